@@ -1,0 +1,37 @@
+"""Command-line interface: ``bilateral <command> ...`` (also ``python -m bilateral``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bilateral",
+        description="Bilateral sliding-mode predictive compound control (Ren & Wang, 2023): "
+        "paper scenarios, FMUs and co-simulation.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    from bilateral.sim import evaluate as _evaluate
+
+    _evaluate.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except (FileNotFoundError, ValueError, KeyError) as exc:  # user errors: one plain line
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"bilateral: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
