@@ -12,8 +12,12 @@ DELTA = np.array([1.0, -1.0])
 
 
 def polymul(a, b) -> np.ndarray:
-    """Product of two z^-1 polynomials."""
-    return np.convolve(np.asarray(a, float), np.asarray(b, float))
+    """Product of two z^-1 polynomials (an empty polynomial is zero)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    if a.size == 0 or b.size == 0:
+        return np.zeros(0)
+    return np.convolve(a, b)
 
 
 def polyadd(a, b) -> np.ndarray:

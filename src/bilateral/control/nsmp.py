@@ -1,0 +1,348 @@
+"""Generalized sliding-mode predictive control (NSMP) with the bilateral structure, eq. (26)-(39).
+
+Per axis i (scan mirror s, imaging detector I), at "now" = k, with the
+newest position measurement d samples old (see :mod:`bilateral.control.gpc`):
+
+Softened reference, eq. (26)-(28).  Eq. (26) prints ``alpha^j y(k) + (1 -
+alpha^j) y(k)``; its second y is the input reference yr (as eq. 27 shows):
+
+    w(now)   = alpha^d     y_m + (1 - alpha^d)     yr(now)
+    w(now+1) = alpha^(d+1) y_m + (1 - alpha^(d+1)) yr(now+1)
+
+``yr(now+1)`` is a one-sample preview of the reference.  With
+``preview=False`` both use yr(now), the literal reading of eq. (31)-(32);
+the difference is that a step in yr is then seen one sample later and a
+sine is tracked with one sample of phase lag in the surface.
+
+Predicted error with the bilateral coupling, eq. (31), (33).  Eq. (33)
+prints ``+ y_s - y_I`` for *both* axes; for the scan mirror that is
+positive feedback on its own position.  Each axis uses partner-minus-self
+(exactly as printed for the detector) with a coupling gain beta:
+
+    E_i = w_i - y^_i + beta (y^_p - y^_i),      s_i = c_i E_i      (eq. 35)
+
+Reaching law (eq. 37, see :mod:`bilateral.control.reaching`):
+s_i(now+1) = s_i - decrement(s_i).  With y^_i(now+1) = f_i + g0_i du_i the
+two axes' laws are linear in (du_s, du_I) and coupled through beta:
+
+    (1+beta) g0_i du_i - beta g0_p du_p = w_i(now+1) - (1+beta) f_i + beta f_p - s_i(now+1)/c_i
+
+solved **jointly** (a 2x2 system, determinant g0_s g0_I (1 + 2 beta)) --
+eq. (39) solves each axis alone with the partner's du taken as zero, which
+``solve="decentralised"`` reproduces.  Eq. (39) also applies the
+reaching-law terms with (c g0)^-1 inside a bracket that is already
+multiplied by g0^-1; the scaling by c^-1 and g0^-1 is applied once here,
+which is what eq. (41) assumes.  Eq. (39)'s first bracket is read as
+(alpha^(j+1) - alpha^j)(y - yr), i.e. w(now+1) - w(now).  Unilateral
+structure = beta 0.
+
+The increment is of the nominal control u_f; the plant receives the
+compound input u = u_f - d^ (Fig. 1), and the predictor is fed u_f, the
+input of the nominal plant that the disturbance observer restores.
+
+Baseline without prediction (NMRL, eq. 61; garbled as printed, rebuilt from
+the one-step model): the delayed measurement is treated as the current
+output (:class:`bilateral.control.gpc.OneStepModel`), w(now) = yr(now) and
+w(now+1) = alpha y_m + (1 - alpha) yr(now+1).  The same reference is used by
+the GPC predictor at delay 0, where eq. (26) with j = 0 would make w(now)
+the measurement itself and the surface identically zero.
+
+Divergence: when any output or the sliding variable becomes non-finite or
+exceeds ``divergence_bound`` the controller latches ``status = 1``
+(:data:`DIVERGED`) and holds its last outputs; simulators turn this into a
+``diverged`` result with the time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, replace
+from typing import Sequence
+
+from bilateral.control.gpc import DelayPredictor, OneStepModel
+from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel
+from bilateral.control.reaching import SWITCHING, ReachingLaw
+
+OK = 0
+DIVERGED = 1
+
+PREDICTORS = ("gpc", "none")
+STRUCTURES = ("bilateral", "unilateral")
+SOLVES = ("joint", "decentralised")
+
+
+@dataclass(frozen=True)
+class AxisGains:
+    """Per-axis NSMP parameters: softening alpha (eq. 26), surface gain c (eq. 35),
+    reaching-law gains k1, k2, k3, powers alpha1, alpha2 (eq. 37), boundary layer rho (eq. 56)."""
+
+    alpha: float
+    c: float
+    k1: float
+    k2: float
+    k3: float
+    alpha1: float
+    alpha2: float
+    rho: float
+
+    def validate(self, name: str = "") -> None:
+        """ValueError naming the parameter when a gain is outside the paper's ranges."""
+        p = f"{name}." if name else ""
+        rules = [
+            ("alpha", 0.0 <= self.alpha < 1.0, "must be in [0, 1)"),
+            ("c", self.c > 0.0, "must be > 0"),
+            ("k1", self.k1 > 0.0, "must be > 0"),
+            ("k2", self.k2 >= 0.0, "must be >= 0"),
+            ("k3", self.k3 >= 0.0, "must be >= 0"),
+            ("alpha1", 0.0 < self.alpha1 < 1.0, "must be in (0, 1)"),
+            ("alpha2", 1.0 <= self.alpha2 < 2.0, "must be in [1, 2)"),
+            ("rho", 0.0 < self.rho < 1.0, "must be in (0, 1)"),
+        ]
+        for attr, ok, why in rules:
+            v = getattr(self, attr)
+            if not math.isfinite(v):
+                raise ValueError(f"{p}{attr} = {v} must be finite")
+            if not ok:
+                raise ValueError(f"{p}{attr} = {v} {why}")
+
+
+@dataclass(frozen=True)
+class AxisConfig:
+    """One axis: its name, nominal discrete model (eq. 4) and NSMP gains."""
+
+    name: str
+    model: DiscreteModel
+    gains: AxisGains
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything that defines the NSMP part of the compound controller."""
+
+    axes: tuple[AxisConfig, ...]
+    structure: str = "bilateral"
+    beta: float = 1.0
+    solve: str = "joint"
+    predictor: str = "gpc"
+    switching: str = "fal"
+    delay: int = 10
+    dt: float = 0.002
+    preview: bool = True
+    divergence_bound: float = 1e6
+
+    @property
+    def coupling(self) -> float:
+        """The effective beta: 0 for the unilateral structure or a single axis."""
+        return self.beta if self.structure == "bilateral" and len(self.axes) == 2 else 0.0
+
+    def validate(self) -> None:
+        if len(self.axes) not in (1, 2):
+            raise ValueError("the controller has one or two axes")
+        for choice, allowed, name in (
+            (self.structure, STRUCTURES, "structure"),
+            (self.solve, SOLVES, "solve"),
+            (self.predictor, PREDICTORS, "predictor"),
+            (self.switching, SWITCHING, "switching"),
+        ):
+            if choice not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {choice!r}")
+        if not (math.isfinite(self.beta) and self.beta >= 0.0):
+            raise ValueError(f"beta = {self.beta} must be finite and >= 0")
+        if int(self.delay) != self.delay or self.delay < 0:
+            raise ValueError(f"delay = {self.delay} must be a whole number of samples >= 0")
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f"dt = {self.dt} must be > 0")
+        if not self.divergence_bound > 0.0:
+            raise ValueError("divergence_bound must be > 0")
+        for ax in self.axes:
+            ax.gains.validate(ax.name)
+            if ax.model.b[0] == 0.0:
+                raise ValueError(f"{ax.name}: b0 must be non-zero")
+
+    def with_gains(self, index: int, **changes) -> "ControllerConfig":
+        axes = list(self.axes)
+        axes[index] = replace(axes[index], gains=replace(axes[index].gains, **changes))
+        return replace(self, axes=tuple(axes))
+
+
+class _Axis:
+    """Run-time state of one axis (plain floats)."""
+
+    __slots__ = ("cfg", "law", "predictor", "observer", "w_now_pow", "w_next_pow", "uf", "u", "d_hat", "y_hat", "s")
+
+    def __init__(self, cfg: AxisConfig, config: ControllerConfig, observer):
+        self.cfg = cfg
+        if config.predictor == "gpc":
+            self.predictor = DelayPredictor(cfg.model.a, cfg.model.b, config.delay)
+        else:
+            self.predictor = OneStepModel(cfg.model.a, cfg.model.b)
+        self.observer = observer
+        self.uf = self.u = self.d_hat = self.y_hat = self.s = 0.0
+        self.set_gains(cfg.gains, config)
+
+    def set_gains(self, g: AxisGains, config: ControllerConfig) -> None:
+        self.cfg = replace(self.cfg, gains=g)
+        self.law = ReachingLaw(g.k1, g.k2, g.k3, g.alpha1, g.alpha2, g.rho, config.dt, config.switching)
+        if config.predictor == "gpc" and config.delay > 0:
+            self.w_now_pow = g.alpha ** config.delay
+            self.w_next_pow = g.alpha ** (config.delay + 1)
+        else:  # no prediction, or nothing to predict: eq. (26) at j = 0 would give w(now) = y_m
+            self.w_now_pow = None  # w(now) = yr(now)
+            self.w_next_pow = g.alpha
+
+
+class NoObserver:
+    """No disturbance compensation: d^ = 0.  Same interface as the observers."""
+
+    def update(self, y_enc: float) -> float:
+        return 0.0
+
+    def apply(self, u: float) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state) -> None:
+        pass
+
+
+class CompoundController:
+    """NSMP (or the NMRL baseline) plus a disturbance observer per axis, bilateral coupling.
+
+    ``step(yr, yr_next, y_meas, enc)`` with ``y_meas``/``enc`` one value per
+    axis (the delayed position measurement and the undelayed encoder) returns
+    the status (:data:`OK` or :data:`DIVERGED`); the outputs are in
+    :attr:`u`, :attr:`uf`, :attr:`d_hat`, :attr:`y_hat`, :attr:`s`.
+    """
+
+    def __init__(self, config: ControllerConfig, observers: Sequence | None = None):
+        config.validate()
+        self.config = config
+        if observers is None:
+            observers = [NoObserver() for _ in config.axes]
+        if len(observers) != len(config.axes):
+            raise ValueError("one observer per axis")
+        self._axes = [_Axis(ax, config, ob) for ax, ob in zip(config.axes, observers)]
+        self.status = OK
+        self._beta = config.coupling
+
+    # -- tunable gains -------------------------------------------------
+    def set_gains(self, index: int, **changes) -> None:
+        """Change an axis' gains; they take effect at the next step."""
+        ax = self._axes[index]
+        g = replace(ax.cfg.gains, **changes)
+        g.validate(ax.cfg.name)
+        ax.set_gains(g, self.config)
+        self.config = self.config.with_gains(index, **changes)
+
+    def set_beta(self, beta: float) -> None:
+        if not (math.isfinite(beta) and beta >= 0.0):
+            raise ValueError(f"beta = {beta} must be finite and >= 0")
+        self.config = replace(self.config, beta=beta)
+        self._beta = self.config.coupling
+
+    # -- outputs ---------------------------------------------------------
+    @property
+    def u(self) -> list[float]:
+        return [a.u for a in self._axes]
+
+    @property
+    def uf(self) -> list[float]:
+        return [a.uf for a in self._axes]
+
+    @property
+    def d_hat(self) -> list[float]:
+        return [a.d_hat for a in self._axes]
+
+    @property
+    def y_hat(self) -> list[float]:
+        return [a.y_hat for a in self._axes]
+
+    @property
+    def s(self) -> list[float]:
+        return [a.s for a in self._axes]
+
+    # -- the control law ---------------------------------------------------
+    def step(self, yr: float, yr_next: float, y_meas: Sequence[float], enc: Sequence[float]) -> int:
+        if self.status != OK:
+            return self.status
+        cfg = self.config
+        beta = self._beta
+        if not cfg.preview:
+            yr_next = yr
+        axes = self._axes
+        n = len(axes)
+        y_now = [0.0] * n
+        free = [0.0] * n
+        w_next = [0.0] * n
+        w_now = [0.0] * n
+        for i, ax in enumerate(axes):
+            ym = y_meas[i]
+            ax.predictor.push_measurement(ym)
+            y_now[i], free[i] = ax.predictor.predict()
+            w_now[i] = yr if ax.w_now_pow is None else ax.w_now_pow * ym + (1.0 - ax.w_now_pow) * yr
+            w_next[i] = ax.w_next_pow * ym + (1.0 - ax.w_next_pow) * yr_next
+
+        rhs = [0.0] * n
+        s = [0.0] * n
+        for i, ax in enumerate(axes):
+            p = 1 - i if n == 2 else i
+            e = w_now[i] - y_now[i] + beta * (y_now[p] - y_now[i])  # eq. (33), partner minus self
+            c = ax.cfg.gains.c
+            s[i] = c * e
+            target = ax.law.next_surface(s[i])  # eq. (37)
+            rhs[i] = w_next[i] - (1.0 + beta) * free[i] + beta * free[p] - target / c
+
+        if n == 2 and beta != 0.0 and cfg.solve == "joint":
+            g_s, g_i = axes[0].predictor.g0, axes[1].predictor.g0
+            a11, a12 = (1.0 + beta) * g_s, -beta * g_i
+            a21, a22 = -beta * g_s, (1.0 + beta) * g_i
+            det = a11 * a22 - a12 * a21
+            du = [(rhs[0] * a22 - a12 * rhs[1]) / det, (a11 * rhs[1] - a21 * rhs[0]) / det]
+        else:
+            du = [rhs[i] / ((1.0 + beta) * ax.predictor.g0) for i, ax in enumerate(axes)]
+
+        uf = [ax.uf + du[i] for i, ax in enumerate(axes)]
+        d_hat = [ax.observer.update(enc[i]) for i, ax in enumerate(axes)]
+        u = [uf[i] - d_hat[i] for i in range(n)]
+
+        bound = cfg.divergence_bound
+        for vals in (u, uf, s, y_now):
+            for v in vals:
+                if not (-bound <= v <= bound):  # also catches NaN
+                    self.status = DIVERGED
+        for i, ax in enumerate(axes):
+            ax.predictor.push_increment(du[i])
+            ax.observer.apply(u[i])
+            ax.uf, ax.u, ax.d_hat, ax.y_hat, ax.s = uf[i], u[i], d_hat[i], y_now[i], s[i]
+        return self.status
+
+    # -- state save / restore (FMI get/setFMUstate) --------------------------
+    def get_state(self) -> dict:
+        return {
+            "status": self.status,
+            "beta": self.config.beta,
+            "gains": [list(astuple(a.cfg.gains)) for a in self._axes],
+            "axes": [
+                {
+                    "predictor": a.predictor.get_state(),
+                    "observer": a.observer.get_state(),
+                    "out": [a.uf, a.u, a.d_hat, a.y_hat, a.s],
+                }
+                for a in self._axes
+            ],
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.set_beta(state["beta"])
+        for i, (a, st) in enumerate(zip(self._axes, state["axes"])):
+            a.set_gains(AxisGains(*state["gains"][i]), self.config)
+            a.predictor.set_state(st["predictor"])
+            a.observer.set_state(st["observer"])
+            a.uf, a.u, a.d_hat, a.y_hat, a.s = st["out"]
+        self.config = replace(self.config, axes=tuple(a.cfg for a in self._axes))
+        self.status = state["status"]
