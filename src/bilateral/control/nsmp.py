@@ -42,10 +42,17 @@ input of the nominal plant that the disturbance observer restores.
 
 Baseline without prediction (NMRL, eq. 61; garbled as printed, rebuilt from
 the one-step model): the delayed measurement is treated as the current
-output (:class:`bilateral.control.gpc.OneStepModel`), w(now) = yr(now) and
-w(now+1) = alpha y_m + (1 - alpha) yr(now+1).  The same reference is used by
-the GPC predictor at delay 0, where eq. (26) with j = 0 would make w(now)
-the measurement itself and the surface identically zero.
+output (:class:`bilateral.control.gpc.OneStepModel`), and the softened
+reference is eq. (26) with j = 1 at both samples:
+
+    w(now)   = alpha y_m(now-1) + (1 - alpha) yr(now)     (set one sample earlier)
+    w(now+1) = alpha y_m(now)   + (1 - alpha) yr(now+1)
+
+(Taking w(now) = yr(now) instead makes the law unstable for alpha > 0: holding
+s(now+1) = s(now) against a reference that moved towards y pushes y away,
+by a factor 1 + alpha per sample.)  The same reference is used by the GPC
+predictor at delay 0, where eq. (26) with j = 0 would make w(now) the
+measurement itself and the surface identically zero.
 
 Divergence: when any output or the sliding variable becomes non-finite or
 exceeds ``divergence_bound`` the controller latches ``status = 1``
@@ -168,7 +175,7 @@ class ControllerConfig:
 class _Axis:
     """Run-time state of one axis (plain floats)."""
 
-    __slots__ = ("cfg", "law", "predictor", "observer", "w_now_pow", "w_next_pow", "uf", "u", "d_hat", "y_hat", "s")
+    __slots__ = ("cfg", "law", "predictor", "observer", "w_now_pow", "w_next_pow", "ym_prev", "uf", "u", "d_hat", "y_hat", "s")
 
     def __init__(self, cfg: AxisConfig, config: ControllerConfig, observer):
         self.cfg = cfg
@@ -177,7 +184,7 @@ class _Axis:
         else:
             self.predictor = OneStepModel(cfg.model.a, cfg.model.b)
         self.observer = observer
-        self.uf = self.u = self.d_hat = self.y_hat = self.s = 0.0
+        self.uf = self.u = self.d_hat = self.y_hat = self.s = self.ym_prev = 0.0
         self.set_gains(cfg.gains, config)
 
     def set_gains(self, g: AxisGains, config: ControllerConfig) -> None:
@@ -187,7 +194,7 @@ class _Axis:
             self.w_now_pow = g.alpha ** config.delay
             self.w_next_pow = g.alpha ** (config.delay + 1)
         else:  # no prediction, or nothing to predict: eq. (26) at j = 0 would give w(now) = y_m
-            self.w_now_pow = None  # w(now) = yr(now)
+            self.w_now_pow = None  # w(now) = alpha y_m(now-1) + (1 - alpha) yr(now)
             self.w_next_pow = g.alpha
 
 
@@ -284,8 +291,12 @@ class CompoundController:
             ym = y_meas[i]
             ax.predictor.push_measurement(ym)
             y_now[i], free[i] = ax.predictor.predict()
-            w_now[i] = yr if ax.w_now_pow is None else ax.w_now_pow * ym + (1.0 - ax.w_now_pow) * yr
+            if ax.w_now_pow is None:
+                w_now[i] = ax.w_next_pow * ax.ym_prev + (1.0 - ax.w_next_pow) * yr
+            else:
+                w_now[i] = ax.w_now_pow * ym + (1.0 - ax.w_now_pow) * yr
             w_next[i] = ax.w_next_pow * ym + (1.0 - ax.w_next_pow) * yr_next
+            ax.ym_prev = ym
 
         rhs = [0.0] * n
         s = [0.0] * n
@@ -331,7 +342,7 @@ class CompoundController:
                 {
                     "predictor": a.predictor.get_state(),
                     "observer": a.observer.get_state(),
-                    "out": [a.uf, a.u, a.d_hat, a.y_hat, a.s],
+                    "out": [a.uf, a.u, a.d_hat, a.y_hat, a.s, a.ym_prev],
                 }
                 for a in self._axes
             ],
@@ -343,6 +354,6 @@ class CompoundController:
             a.set_gains(AxisGains(*state["gains"][i]), self.config)
             a.predictor.set_state(st["predictor"])
             a.observer.set_state(st["observer"])
-            a.uf, a.u, a.d_hat, a.y_hat, a.s = st["out"]
+            a.uf, a.u, a.d_hat, a.y_hat, a.s, a.ym_prev = st["out"]
         self.config = replace(self.config, axes=tuple(a.cfg for a in self._axes))
         self.status = state["status"]
