@@ -9,12 +9,28 @@ import sys
 from bilateral.sim import scenarios
 
 
+def _load_extensions() -> None:
+    """Import the modules that register further scenarios (missing ones are skipped)."""
+    import importlib
+
+    for mod in EXTENSIONS:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+
+
+EXTENSIONS = ("bilateral.sim.bench",)
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "evaluate",
         help="run the paper's scenarios in plain Python and print metrics",
         description="Run named paper scenarios with the pure-Python closed loop. "
-        f"Scenarios: {', '.join(scenarios.SCENARIOS)}, or 'all'.",
+        "Scenarios: the paper's (dob-low, dob-high, gamma, nsmp-delay, bilateral-step, "
+        "bilateral-sine) and the benchmark ones; 'all' runs every one.",
     )
     p.add_argument("scenario", nargs="+", help="scenario name(s) or 'all'")
     p.add_argument("--noise", type=float, default=None,
@@ -62,10 +78,12 @@ def table(results: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    names = list(scenarios.SCENARIOS) if "all" in args.scenario else args.scenario
+    _load_extensions()
+    known = scenarios.REGISTRY
+    names = list(known) if "all" in args.scenario else args.scenario
     for n in names:
-        if n not in scenarios.SCENARIOS:
-            raise ValueError(f"unknown scenario {n!r}; known: {', '.join(scenarios.SCENARIOS)}, all")
+        if n not in known:
+            raise ValueError(f"unknown scenario {n!r}; known: {', '.join(known)}, all")
     levels = (0.0, scenarios.DEFAULT_NOISE) if args.noise is None else (args.noise,)
     results = {n: scenarios.evaluate(n, levels, args.plant) for n in names}
     if args.json:

@@ -170,10 +170,7 @@ def record(kind: str, traj: Trajectory) -> dict:
     return observer_record(traj) if kind == "observer" else closed_loop_record(traj)
 
 
-def evaluate(name: str, noise_levels=(0.0, DEFAULT_NOISE), plant: str = "printed") -> dict:
-    """``{VARIANT: {"noise-STD": RECORD}}`` for one named scenario."""
-    if name not in SCENARIOS:
-        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+def _evaluate_variants(name: str, noise_levels, plant: str) -> dict:
     out: dict = {}
     for variant, (kind, spec) in SCENARIOS[name].items():
         out[variant] = {}
@@ -181,3 +178,27 @@ def evaluate(name: str, noise_levels=(0.0, DEFAULT_NOISE), plant: str = "printed
             traj = run(replace(spec, noise=noise, plant=plant))
             out[variant][f"noise-{noise:g}"] = record(kind, traj)
     return out
+
+
+REGISTRY: dict = {}
+"""Scenario name -> ``fn(noise_levels, plant) -> {VARIANT: {"noise-STD": RECORD}}``.
+
+Other modules add their scenarios with :func:`register` (e.g. the
+benchmark scenarios of the robust mode)."""
+
+
+def register(name: str, fn) -> None:
+    if name in REGISTRY:
+        raise ValueError(f"scenario {name!r} is already registered")
+    REGISTRY[name] = fn
+
+
+for _name in SCENARIOS:
+    register(_name, lambda levels, plant, _n=_name: _evaluate_variants(_n, levels, plant))
+
+
+def evaluate(name: str, noise_levels=(0.0, DEFAULT_NOISE), plant: str = "printed") -> dict:
+    """``{VARIANT: {"noise-STD": RECORD}}`` for one registered scenario."""
+    if name not in REGISTRY:
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(REGISTRY)}")
+    return REGISTRY[name](tuple(noise_levels), plant)
