@@ -1,0 +1,229 @@
+#!/usr/bin/env python3
+"""Build every bilateral FMU into dist/ in one command, reproducibly.
+
+    python build_fmu.py [--out dist/] [--only MotorPlant ...]
+
+For each entry of ``FMUS``:
+
+1. import the face script (each has a unique module name) and take its
+   FmuFace subclass: the variable declaration, model name and flags;
+2. run the face's ``build_hook`` (build-time work, e.g. computing parameter
+   start values) and write resources/bilateral_fmu_build.json (start-value
+   overrides, digest of the bundled sources);
+3. build with pythonfmu's FmuBuilder, bundling src/bilateral (-> resources/bilateral);
+4. complete modelDescription.xml from the declaration
+   (bilateral.fmi.modeldesc.complete) and rewrite the archive
+   deterministically: sorted entries, fixed dates and permissions, no
+   __pycache__, a GUID derived from a hash of the FMU's contents, no timestamp.
+
+The same sources give byte-identical .fmu files.  Adding an FMU (the
+controller) is one more entry in ``FMUS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib.util
+import inspect
+import io
+import json
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+SRC = ROOT / "src"
+PACKAGE = SRC / "bilateral"
+if str(SRC) not in sys.path:
+    sys.path.insert(0, str(SRC))
+
+import bilateral.fmi.boot  # noqa: E402
+from bilateral.fmi.bundle import package_digest, package_files  # noqa: E402
+
+#: the scripts' bootstrap, bundled as resources/bilateral_fmu_boot.py (see bilateral/fmi/boot.py)
+BOOT = Path(bilateral.fmi.boot.__file__)
+sys.modules.setdefault("bilateral_fmu_boot", bilateral.fmi.boot)
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """One FMU to build: its face script (file name = unique module name)."""
+
+    script: str
+    #: extra files/folders (relative to the repo) copied into resources/
+    extra: tuple = field(default_factory=tuple)
+
+
+FMUS = [
+    FmuSpec("plants/bilateral_motor_plant.py"),
+    FmuSpec("plants/bilateral_transport_delay.py"),
+    FmuSpec("plants/bilateral_signal_source.py"),
+    # FmuSpec("fmu_src/bilateral_controller.py"),   # <- the controller: one entry
+]
+
+#: fixed zip metadata: the DOS epoch, unix permissions
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+NAMESPACE = uuid.UUID("6f1c1d8e-5b1a-4c43-9a57-2f0d3c8e4b11")
+
+
+def load_face(script: Path):
+    """Import a face script by its own (unique) module name; return its face class."""
+    from bilateral.fmi.face import FmuFace
+
+    name = script.stem
+    module = sys.modules.get(name)
+    if module is None or Path(getattr(module, "__file__", "")).resolve() != script.resolve():
+        spec = importlib.util.spec_from_file_location(name, script)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    faces = [
+        obj for obj in vars(module).values()
+        if inspect.isclass(obj) and issubclass(obj, FmuFace) and obj is not FmuFace
+        and obj.__module__ == module.__name__
+    ]
+    if len(faces) != 1:
+        raise SystemExit(f"{script}: expected exactly one FmuFace subclass, found {faces}")
+    return faces[0]
+
+
+def cosim_flags(face) -> dict:
+    """The CoSimulation capability flags, derived from the face (and true)."""
+    variable = not (face.constant_step or face.fixed_step_parameter)
+    return {
+        "canHandleVariableCommunicationStepSize": variable,
+        "canGetAndSetFMUstate": True,  # the face saves the whole state (see FmuFace)
+        "canSerializeFMUstate": True,
+        "canBeInstantiatedOnlyOncePerProcess": False,
+        "canInterpolateInputs": False,
+        "needsExecutionTool": True,  # needs a Python interpreter with numpy in the host
+    }
+
+
+def _zip_bytes(entries: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # unix, so external_attr holds the mode
+            mode = 0o755 if name.startswith("binaries/") else 0o644
+            info.external_attr = (0o100000 | mode) << 16
+            zf.writestr(info, entries[name], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
+    return buf.getvalue()
+
+
+def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
+    import bilateral
+    import pythonfmu
+    from pythonfmu.builder import FmuBuilder
+
+    from bilateral.fmi.modeldesc import complete
+
+    script = (ROOT / spec.script).resolve()
+    face = load_face(script)
+    name = face.model_name or face.__name__
+    products = face.build_hook({"root": ROOT, "script": script, "model_name": name}) or {}
+    start = dict(products.get("start", {}))
+    files = dict(products.get("files", {}))
+    for key, value in start.items():  # refuse a bad build-time start value here, not at run time
+        reason = face.variables[key].check_value(value)
+        if reason:
+            raise SystemExit(f"{name}: build hook start value {key} = {value!r}: {reason}")
+
+    with tempfile.TemporaryDirectory(prefix="bilateral_fmu_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        info = {
+            "model_name": name,
+            "bundle_digest": package_digest(PACKAGE),
+            "start": start,
+        }
+        (stage / "bilateral_fmu_build.json").write_text(
+            json.dumps(info, sort_keys=True, indent=1) + "\n", encoding="utf-8")
+        (stage / "bilateral_fmu_boot.py").write_bytes(BOOT.read_bytes())
+        extra_paths = [stage / "bilateral_fmu_build.json", stage / "bilateral_fmu_boot.py"]
+        for rel, data in files.items():
+            p = stage / rel
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(data)
+            if p.parent == stage:
+                extra_paths.append(p)
+        for top in {Path(rel).parts[0] for rel in files if len(Path(rel).parts) > 1}:
+            extra_paths.append(stage / top)
+        extra_paths += [(ROOT / e).resolve() for e in spec.extra]
+        built = FmuBuilder.build_FMU(
+            script,
+            dest=tmp / f"{name}.fmu",
+            project_files=[PACKAGE, *extra_paths],
+            **cosim_flags(face),
+        )
+        with zipfile.ZipFile(built) as zf:
+            raw = {i.filename: zf.read(i) for i in zf.infolist() if not i.is_dir()}
+
+    # keep only what the FMU needs; the bundled package exactly as bundle.package_files lists it
+    bundled = {f"resources/bilateral/{rel}" for rel, _ in package_files(PACKAGE)}
+    entries = {}
+    for fname, data in raw.items():
+        parts = Path(fname).parts
+        if "__pycache__" in parts or fname.endswith(".pyc"):
+            continue
+        if fname.startswith("resources/bilateral/") and fname not in bundled:
+            continue
+        entries[fname] = data
+    missing = bundled - set(entries)
+    if missing:
+        raise SystemExit(f"{name}: bundled files missing from the FMU: {sorted(missing)[:5]}")
+
+    tool = f"bilateral build_fmu.py (PythonFMU {pythonfmu.__version__})"
+
+    def md(guid: str) -> bytes:
+        return complete(
+            raw["modelDescription.xml"], face.variables, guid=guid, start=start,
+            cosim_flags=cosim_flags(face), generation_tool=tool, version=bilateral.__version__,
+        )
+
+    # GUID = hash of every entry, with the GUID itself blanked
+    entries["modelDescription.xml"] = md("")
+    h = hashlib.sha256()
+    for fname in sorted(entries):
+        h.update(fname.encode() + b"\0" + hashlib.sha256(entries[fname]).digest())
+    guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+    entries["modelDescription.xml"] = md(guid)
+
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / f"{name}.fmu"
+    target.write_bytes(_zip_bytes(entries))
+    if verbose:
+        print(f"built {target.relative_to(ROOT) if target.is_relative_to(ROOT) else target}  guid {guid}")
+    return target
+
+
+def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
+    result = []
+    for spec in FMUS:
+        if only:
+            face = load_face((ROOT / spec.script).resolve())
+            if (face.model_name or face.__name__) not in only:
+                continue
+        result.append(build_one(spec, out, verbose))
+    return result
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(ROOT / "dist"), help="output folder (default: dist/)")
+    ap.add_argument("--only", nargs="*", help="model names to build (default: all)")
+    ap.add_argument("-q", "--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

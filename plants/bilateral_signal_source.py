@@ -1,0 +1,71 @@
+"""SignalSource FMU: y(t) and y_next = y(t + h) for a reference preview.
+
+A thin face over bilateral.plants.signals.Signal.  At every communication
+point t the outputs are y = value(t) and y_next = value(t + h), where h is
+the step of the last doStep (before the first step: the DefaultExperiment
+step, 2 ms, or the parameter preview_step when > 0).  The signal parameters
+are tunable: a change after initialization takes effect at the next step.
+"""
+
+try:  # must come first: see bilateral/fmi/boot.py (a dead cached 'bilateral' package)
+    import bilateral_fmu_boot
+except ImportError:  # running outside an FMU
+    pass
+else:
+    bilateral_fmu_boot.ensure_bilateral()
+
+from bilateral.fmi.face import FmuFace
+from bilateral.fmi.variables import Var, declare
+from bilateral.plants.signals import KINDS, Signal
+
+
+class BilateralSignalSource(FmuFace):
+    model_name = "SignalSource"
+    description = "Reference / disturbance signal: constant, step, sine or ramp, with a one-step preview"
+
+    variables = declare(
+        Var("y", "output", description="signal value at the communication point t"),
+        Var("y_next", "output", description="signal value one communication step ahead, at t + h"),
+        Var("kind", "parameter", "Enumeration", start=2, items=KINDS, enum_type="SignalKind", variability="tunable",
+            description="1 = constant (offset), 2 = step (offset, then offset + amplitude from start_time), "
+                        "3 = sine, 4 = ramp (amplitude = slope)"),
+        Var("amplitude", "parameter", start=1.0, variability="tunable",
+            description="step height, sine amplitude or ramp slope (per s)"),
+        Var("frequency", "parameter", start=0.0, min=0.0, unit="Hz", variability="tunable",
+            description="sine frequency"),
+        Var("phase", "parameter", start=0.0, unit="rad", variability="tunable", description="sine phase"),
+        Var("offset", "parameter", start=0.0, variability="tunable", description="value before start_time"),
+        Var("start_time", "parameter", start=0.0, unit="s", variability="tunable",
+            description="step time / start of the sine or ramp"),
+        Var("preview_step", "parameter", start=0.0, min=0.0, unit="s",
+            description="h for y_next before the first step (0: the DefaultExperiment step, 2 ms)"),
+    )
+
+    def setup(self):
+        p = self.values
+        self.signal = Signal(
+            kind=KINDS[p["kind"] - 1], amplitude=p["amplitude"], frequency=p["frequency"],
+            phase=p["phase"], offset=p["offset"], start_time=p["start_time"],
+        )
+        if not hasattr(self, "h"):
+            self.h = p["preview_step"] or type(self).default_experiment.step_size
+
+    def _outputs(self, t):
+        self.values["y"] = self.signal.value(t)
+        self.values["y_next"] = self.signal.value(t + self.h)
+
+    def start(self):
+        self._outputs(self.time)
+
+    def step(self, t, h):
+        self.h = h
+        self._outputs(t + h)
+
+    def retune(self, names):
+        self.setup()  # the signal is a pure function of t: rebuilding loses nothing
+
+    def get_state(self):
+        return {"h": self.h}
+
+    def set_state(self, s):
+        self.h = float(s["h"])

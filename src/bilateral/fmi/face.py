@@ -1,0 +1,623 @@
+"""FmuFace: the shared FMI face on top of ``pythonfmu.Fmi2Slave``.
+
+A face subclass declares its variables once (``variables = declare(...)``)
+and implements a few model hooks; this class does everything FMI:
+
+- registers the declaration with pythonfmu (value reference = position);
+- stores every variable's value in ``self.values`` (name -> value) and answers
+  ``get_*``/``set_*`` from there, checking the calling sequence, finiteness,
+  min/max, enumeration range and ``fixed`` parameters in one place;
+- builds the pure-Python model at ``exit_initialization_mode`` (hook
+  ``setup``), computes the outputs at the start time (hook ``start``) and
+  advances it in ``do_step`` (hook ``step``);
+- enforces an optional fixed communication step (a parameter) or a constant
+  step (the first step latched);
+- saves and restores the *whole* state through pythonfmu's state hooks
+  (``_get_fmu_state``/``_set_fmu_state``/``_fmu_state_to_bytes``/
+  ``_fmu_state_from_bytes``), including the model's hidden state from the
+  hook ``get_state``/``set_state``;
+- never lets a Python exception escape into pythonfmu's C++ layer (an escaped
+  exception makes pythonfmu release the instance twice and the host crashes
+  later in garbage collection).
+
+What pythonfmu 0.7.0 maps return values to (``PySlaveInstance.cpp``,
+``fmi2.cpp``): only ``do_step`` has a meaningful return value -- truthy ->
+fmi2OK, falsy -> fmi2Discard (and ``fmi2GetBooleanStatus(fmi2Terminated)``
+turns true for good).  Every other callback returns fmi2OK whatever it
+returns, or fmi2Fatal if an exception escapes.  fmi2Error is unreachable from
+Python.  So a refusal that FMI would answer with fmi2Error is logged with
+status error at once and makes the next ``doStep`` return fmi2Discard.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, ClassVar, Optional
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from .variables import Var, Variables
+
+#: name of the file that build_fmu.py writes into each FMU's resources
+BUILD_INFO = "bilateral_fmu_build.json"
+STATE_FORMAT = "bilateral-fmu-state/1"
+
+# calling-sequence modes (the FMI 2.0 co-simulation state machine)
+INSTANTIATED = "instantiated"
+INIT_MODE = "initializationMode"
+STEP_COMPLETE = "stepComplete"
+STEP_FAILED = "stepFailed"
+TERMINATED = "terminated"
+ERROR = "error"
+
+_PYFMU_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_DEFAULT = {"Real": 0.0, "Integer": 0, "Enumeration": 1, "Boolean": False, "String": ""}
+_MAX_MSG = 1500  # fmpy's logger proxy formats into a 2048-byte buffer
+
+
+class FmuFace(Fmi2Slave):
+    """Base class of every bilateral FMU face.  See the module docstring.
+
+    Class attributes a face sets:
+
+    ``variables``        the declaration (:func:`bilateral.fmi.declare`)
+    ``model_name``       model name / modelIdentifier / FMU file name
+    ``description``      one line for the modelDescription
+    ``fixed_step_parameter``  name of a parameter the communication step
+                         must equal (or override :meth:`fixed_step`)
+    ``constant_step``    the first step size is latched; other sizes refused
+    ``default_experiment``  pythonfmu DefaultExperiment
+
+    Hooks a face implements (plain Python, may raise ValueError with a
+    message naming the parameter; the face turns that into a refusal):
+
+    ``setup()``          build the model objects from ``self.values``
+    ``start()``          write the outputs at the start time into ``self.values``
+    ``step(t, h)``       advance the model from t to t+h with the inputs in
+                         ``self.values`` held, write the outputs at t+h
+    ``get_state()`` / ``set_state(s)``  every hidden state (JSON-able)
+    ``check_step(h)``    step-dependent parameter rules, called at the first step
+    ``check_parameters()`` model rules across parameters at exit of initialization
+    ``retune(names)``    apply tunable parameters set after initialization
+    ``build_hook(ctx)``  classmethod, build time only (see build_fmu.py)
+    """
+
+    variables: ClassVar[Variables]
+    model_name: ClassVar[Optional[str]] = None
+    description: ClassVar[Optional[str]] = None
+    author: ClassVar[Optional[str]] = "bilateral project"
+    license: ClassVar[Optional[str]] = "MIT"
+    version: ClassVar[Optional[str]] = None
+    fixed_step_parameter: ClassVar[Optional[str]] = None
+    constant_step: ClassVar[bool] = False
+    default_experiment: ClassVar[Optional[DefaultExperiment]] = DefaultExperiment(
+        start_time=0.0, stop_time=1.0, step_size=0.002
+    )
+    #: relative tolerance on step sizes and communication points
+    time_tolerance: ClassVar[float] = 1e-9
+
+    # ------------------------------------------------------------------ setup
+    def __init__(self, **kwargs):
+        # Everything in here is guarded too: an exception escaping __init__
+        # makes fmi2Instantiate fail (and Reset would crash the host).
+        try:
+            super().__init__(**kwargs)
+        except BaseException as exc:  # pragma: no cover - pythonfmu's own init
+            self.vars = {}
+            self.log_queue = []
+            self.instance_name = str(kwargs.get("instance_name"))
+            self.resources = kwargs.get("resources")
+            self._broken = f"Fmi2Slave.__init__ failed: {exc!r}"
+        else:
+            self._broken = None
+        cls = type(self)
+        self.modelName = cls.model_name or cls.__name__
+        self.values: dict[str, Any] = {}
+        self.mode = INSTANTIATED
+        self.time = 0.0
+        self.stop_time: Optional[float] = None
+        self.latched_step: Optional[float] = None
+        self.first_step_done = False
+        self.built = False
+        self._dirty = True
+        self._rejected: dict[str, str] = {}  # variable -> reason (sticky until a valid set)
+        self._errors: list[str] = []  # refusals not tied to a value (calling sequence, init)
+        self._retuned: set[str] = set()
+        self._specs: dict[int, Var] = {}
+        self._names: dict[int, str] = {}
+        self.build_info: dict[str, Any] = {}
+        try:
+            self._register()
+            self._read_build_info()
+            self._check_bundle()
+        except BaseException as exc:
+            self._fault("instantiate", exc)
+        if self._broken:
+            self._fail(self._broken)
+
+    def _register(self) -> None:
+        decl = type(self).variables
+        for vr, var in enumerate(decl):
+            self.values[var.name] = var.start if var.start is not None else _DEFAULT[var.type]
+            self._specs[vr] = var
+            self._names[vr] = var.name
+            kwargs = dict(
+                causality=getattr(Fmi2Causality, var.causality),
+                variability=getattr(Fmi2Variability, var.variability),
+                description=var.description or None,
+                getter=(lambda n=var.name: self.values[n]),
+                setter=(lambda x, n=var.name: self.values.__setitem__(n, x)),
+            )
+            if var.initial is not None:
+                kwargs["initial"] = getattr(Fmi2Initial, var.initial)
+            pv = _PYFMU_CLASS[var.pythonfmu_type](var.name, **kwargs)
+            self.register_variable(pv, nested=False)
+            if pv.value_reference != vr:  # pragma: no cover - pythonfmu invariant
+                raise RuntimeError(f"{var.name}: value reference {pv.value_reference} != {vr}")
+
+    def _read_build_info(self) -> None:
+        """Start values computed at build time (build hook) override the declaration."""
+        if not self.resources:
+            return
+        path = Path(self.resources) / BUILD_INFO
+        if not path.is_file():
+            return
+        self.build_info = json.loads(path.read_text(encoding="utf-8"))
+        decl = type(self).variables
+        for name, value in self.build_info.get("start", {}).items():
+            var = decl[name]
+            reason = var.check_value(value)
+            if reason:
+                raise ValueError(f"build-time start value of {name}: {reason}")
+            self.values[name] = var.coerce(value)
+
+    def _check_bundle(self) -> None:
+        """Warn when the host's ``bilateral`` (not the bundled copy) runs this FMU
+        and its sources differ from the ones the FMU was built from."""
+        digest = self.build_info.get("bundle_digest")
+        if not digest or not self.resources:
+            return
+        import bilateral
+
+        from .bundle import package_digest
+
+        here = Path(bilateral.__file__).resolve().parent
+        bundled = (Path(self.resources) / "bilateral").resolve()
+        if here == bundled:
+            return
+        if package_digest(here) != digest:
+            self._log(
+                Fmi2Status.warning,
+                f"the 'bilateral' package imported in this process ({here}) differs from the copy "
+                f"bundled in this FMU; the imported one runs (Python keeps the first 'bilateral' "
+                f"it imported).",
+            )
+
+    # ---------------------------------------------------------------- logging
+    def _log(self, status: Fmi2Status, msg: str) -> None:
+        """Queue a message for the FMI logger; never raises.
+
+        pythonfmu passes ``msg`` to the logger as a printf *format* (fmpy's
+        proxy runs vsnprintf on it), so '%' is doubled; the proxy's buffer is
+        2048 bytes, so the message is shortened.
+        """
+        try:
+            text = str(msg)
+            if len(text) > _MAX_MSG:
+                text = text[: _MAX_MSG - 3] + "..."
+            self.log(text.replace("%", "%%"), status=status)
+            if status >= Fmi2Status.warning and os.environ.get("BILATERAL_FMU_STDERR"):
+                print(f"[{self.instance_name}] {status.name}: {text}", file=sys.stderr)
+        except BaseException:
+            pass
+
+    def _fail(self, reason: str) -> None:
+        """Record a refusal that will make the next do_step return fmi2Discard."""
+        self._errors.append(reason)
+        self._log(Fmi2Status.error, reason)
+
+    def _reject(self, name: str, value: Any, reason: str) -> None:
+        text = f"{name} = {value!r} refused: {reason}"
+        self._rejected[name] = text
+        self._log(Fmi2Status.error, text)
+
+    def _fault(self, where: str, exc: BaseException) -> None:
+        """An unexpected exception: log it with its traceback, fail from now on."""
+        try:
+            tb = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+            frames = traceback.extract_tb(exc.__traceback__)[-3:]
+            loc = "; ".join(f"{Path(f.filename).name}:{f.lineno} {f.name}" for f in frames)
+            self.mode = ERROR
+            self._fail(f"{where}: unexpected {tb} (at {loc})")
+        except BaseException:
+            pass
+
+    # ------------------------------------------------------ model hooks (API)
+    def setup(self) -> None:
+        """Build the model objects from ``self.values`` (raise ValueError on a bad parameter)."""
+
+    def start(self) -> None:
+        """Write the outputs at the start time."""
+
+    def step(self, t: float, h: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def get_state(self) -> Any:
+        """Every hidden state of the model (JSON-able: numbers, strings, lists, dicts)."""
+        return None
+
+    def set_state(self, state: Any) -> None:
+        """Restore what :meth:`get_state` returned (after :meth:`setup`)."""
+
+    def check_parameters(self) -> None:
+        """Model rules across parameters (raise ValueError naming the parameter)."""
+
+    def check_step(self, h: float) -> None:
+        """Step-dependent rules, called at the first step (raise ValueError)."""
+
+    def retune(self, names: set[str]) -> None:
+        """Apply tunable parameters set after initialization.
+
+        The default refuses (a rebuild would lose the model's state); a face
+        whose model can take a new value mid-run overrides this.
+        """
+        raise ValueError(f"{', '.join(sorted(names))} cannot be changed while running")
+
+    def fixed_step(self) -> Optional[float]:
+        """The communication step this model requires, or None."""
+        p = type(self).fixed_step_parameter
+        return None if p is None else float(self.values[p])
+
+    @classmethod
+    def build_hook(cls, ctx: dict) -> dict:
+        """Build-time work: return ``{"start": {name: value}, "files": {name: bytes}}``.
+
+        ``start`` overrides parameter start values (written into the XML and
+        into resources/bilateral_fmu_build.json, which every instance reads);
+        ``files`` are added to the FMU's resources.  Runs in build_fmu.py only.
+        """
+        return {}
+
+    # ------------------------------------------------------------- internals
+    def _check_all_parameters(self) -> list[str]:
+        """Declared ranges of every parameter and input, then the model rules."""
+        problems = list(self._rejected.values())
+        for var in type(self).variables:
+            if var.causality == "output":
+                continue
+            reason = var.check_value(self.values[var.name])
+            if reason:
+                problems.append(f"{var.name} = {self.values[var.name]!r}: {reason}")
+        if not problems:
+            try:
+                self.check_parameters()
+            except ValueError as exc:
+                problems.append(f"parameter check: {exc}")
+        return problems
+
+    def _build(self, start: bool = True) -> Optional[str]:
+        """setup() (+ start()); return the reason it failed, or None."""
+        try:
+            self.setup()
+            if start:
+                self.start()
+        except ValueError as exc:
+            self.built = False
+            return f"model setup refused the parameters: {exc}"
+        self.built = True
+        self._dirty = False
+        return None
+
+    def _refuse_step(self, reason: str) -> bool:
+        self._log(Fmi2Status.error, f"doStep at t = {self.time!r} refused: {reason}")
+        if self.mode != ERROR:
+            self.mode = STEP_FAILED
+        return False
+
+    def _sequence_error(self, call: str, allowed: tuple) -> bool:
+        """True (and the error recorded) if ``call`` is illegal in the current mode."""
+        if self.mode in allowed:
+            return False
+        self._fail(f"{call} is not allowed in mode {self.mode} (allowed: {', '.join(allowed)})")
+        return True
+
+    def _close(self, a: float, b: float) -> bool:
+        return abs(a - b) <= type(self).time_tolerance * max(1.0, abs(a), abs(b))
+
+    # ------------------------------------------------------ pythonfmu callbacks
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        try:
+            if self._sequence_error("setupExperiment", (INSTANTIATED,)):
+                return
+            self.time = float(start_time)
+            self.stop_time = None if stop_time is None else float(stop_time)
+        except BaseException as exc:
+            self._fault("setupExperiment", exc)
+
+    def enter_initialization_mode(self):
+        try:
+            if self._sequence_error("enterInitializationMode", (INSTANTIATED,)):
+                return
+            self.mode = INIT_MODE
+        except BaseException as exc:
+            self._fault("enterInitializationMode", exc)
+
+    def exit_initialization_mode(self):
+        try:
+            if self._sequence_error("exitInitializationMode", (INIT_MODE,)):
+                return
+            problems = self._check_all_parameters()
+            if not problems:
+                reason = self._build(start=True)
+                if reason:
+                    problems.append(reason)
+            self.mode = STEP_COMPLETE
+            for p in problems:
+                # fmi2ExitInitializationMode returns fmi2OK whatever we do (pythonfmu):
+                # log now, refuse at the first doStep.
+                self._fail(f"exitInitializationMode: {p}; the first doStep will be refused")
+        except BaseException as exc:
+            self._fault("exitInitializationMode", exc)
+
+    def do_step(self, current_time, step_size, no_set_fmu_state_prior=None):
+        try:
+            t = float(current_time)
+            h = float(step_size)
+            if self.mode != STEP_COMPLETE:
+                if self.mode == STEP_FAILED:
+                    return self._refuse_step("a previous step failed; use setFMUstate, reset or terminate")
+                why = f" ({'; '.join(dict.fromkeys(self._errors))})" if self._errors else ""
+                return self._refuse_step(f"doStep is not allowed in mode {self.mode}{why}")
+            if self._errors or self._rejected:
+                reasons = list(self._rejected.values()) + self._errors
+                return self._refuse_step("; ".join(dict.fromkeys(reasons)))
+            if not (math.isfinite(h) and h > 0.0):
+                return self._refuse_step(f"communication step size {h!r} must be > 0")
+            if not self._close(t, self.time):
+                return self._refuse_step(
+                    f"communication point {t!r} does not match the FMU time {self.time!r}"
+                )
+            fixed = self.fixed_step()
+            if fixed is not None and abs(h - fixed) > type(self).time_tolerance * fixed:
+                return self._refuse_step(
+                    f"communication step {h!r} s differs from the fixed sample period "
+                    f"{type(self).fixed_step_parameter or 'of this model'} = {fixed!r} s"
+                )
+            if type(self).constant_step and self.latched_step is not None:
+                if abs(h - self.latched_step) > type(self).time_tolerance * self.latched_step:
+                    return self._refuse_step(
+                        f"communication step {h!r} s differs from the first step {self.latched_step!r} s; "
+                        "this model needs a constant step"
+                    )
+            if not self.first_step_done:
+                problems = self._check_all_parameters()
+                if problems:
+                    return self._refuse_step("; ".join(problems))
+                if not self.built:
+                    reason = self._build(start=True)
+                    if reason:
+                        return self._refuse_step(reason)
+                try:
+                    self.check_step(h)
+                except ValueError as exc:
+                    return self._refuse_step(str(exc))
+                self.latched_step = h
+                self.first_step_done = True
+            if self._retuned:
+                names, self._retuned = self._retuned, set()
+                try:
+                    self.retune(names)
+                except ValueError as exc:
+                    return self._refuse_step(f"tunable parameter change refused: {exc}")
+            try:
+                self.step(t, h)
+            except ValueError as exc:
+                return self._refuse_step(str(exc))
+            self.time = t + h
+            return True
+        except BaseException as exc:
+            self._fault("doStep", exc)
+            return False
+
+    def terminate(self):
+        try:
+            if self._sequence_error("terminate", (STEP_COMPLETE, STEP_FAILED, ERROR)):
+                return
+            if self.mode != ERROR:
+                self.mode = TERMINATED
+        except BaseException as exc:
+            self._fault("terminate", exc)
+
+    # getters: always return exactly len(vrs) values of the right Python type,
+    # or pythonfmu's C++ reads past the list with an exception pending.
+    def _get(self, kind: str, vrs, cast):
+        try:
+            if self._dirty and self.mode == INIT_MODE:
+                # outputs read during initialization: compute them now
+                if not self._check_all_parameters():
+                    self._build(start=True)
+            values = self.values
+            names = self._names
+            specs = self._specs
+            out = []
+            for vr in vrs:
+                spec = specs.get(vr)
+                if spec is None or spec.pythonfmu_type != kind:
+                    self._fail(f"get{kind}: value reference {vr} is not a {kind} variable")
+                    out.append(cast(_DEFAULT[kind]) if kind != "Real" else math.nan)
+                else:
+                    out.append(cast(values[names[vr]]))
+            return out
+        except BaseException as exc:
+            self._fault(f"get{kind}", exc)
+            return [math.nan if kind == "Real" else cast(_DEFAULT[kind]) for _ in vrs]
+
+    def get_real(self, vrs):
+        try:
+            if not self._dirty or self.mode != INIT_MODE:
+                v, n = self.values, self._names
+                return [float(v[n[vr]]) for vr in vrs]  # fast path
+        except BaseException:
+            pass
+        return self._get("Real", vrs, float)
+
+    def get_integer(self, vrs):
+        return self._get("Integer", vrs, int)
+
+    def get_boolean(self, vrs):
+        return self._get("Boolean", vrs, bool)
+
+    def get_string(self, vrs):
+        return self._get("String", vrs, str)
+
+    def _set(self, kind: str, vrs, values) -> None:
+        try:
+            mode = self.mode
+            for vr, value in zip(vrs, values):
+                spec = self._specs.get(vr)
+                if spec is None or spec.pythonfmu_type != kind:
+                    self._fail(f"set{kind}: value reference {vr} is not a {kind} variable")
+                    continue
+                name = spec.name
+                if spec.causality == "output":
+                    self._reject(name, value, "it is an output and cannot be set")
+                    continue
+                if mode in (STEP_FAILED, TERMINATED, ERROR):
+                    self._reject(name, value, f"variables cannot be set in mode {mode}")
+                    continue
+                if mode == STEP_COMPLETE and spec.causality == "parameter":
+                    if spec.variability == "fixed":
+                        self._reject(
+                            name, value,
+                            f"{name} is a fixed parameter; it cannot be changed after initialization "
+                            f"(it stays {self.values[name]!r})",
+                        )
+                        continue
+                reason = spec.check_value(value)
+                if reason:
+                    self._reject(name, value, reason)
+                    continue
+                self.values[name] = spec.coerce(value)
+                if self._rejected:
+                    self._rejected.pop(name, None)
+                if spec.causality == "parameter":
+                    if mode == STEP_COMPLETE:
+                        self._retuned.add(name)
+                    else:
+                        self._dirty = True
+        except BaseException as exc:
+            self._fault(f"set{kind}", exc)
+
+    def set_real(self, vrs, values):
+        try:
+            # fast path: inputs in stepComplete with finite values in range
+            if self.mode == STEP_COMPLETE:
+                specs, store = self._specs, self.values
+                for vr, value in zip(vrs, values):
+                    spec = specs[vr]
+                    if spec.causality != "input" or spec.type != "Real" or spec.check_value(value):
+                        break
+                    store[spec.name] = value
+                else:
+                    if self._rejected:
+                        for vr in vrs:
+                            self._rejected.pop(specs[vr].name, None)
+                    return
+        except BaseException:
+            pass
+        self._set("Real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("Integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("Boolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("String", vrs, values)
+
+    # ------------------------------------------------------------ FMU state
+    def _get_fmu_state(self):
+        try:
+            return {
+                "format": STATE_FORMAT,
+                "model": self.modelName,
+                "mode": self.mode,
+                "time": self.time,
+                "stop_time": self.stop_time,
+                "latched_step": self.latched_step,
+                "first_step_done": self.first_step_done,
+                "built": self.built,
+                "dirty": self._dirty,
+                "values": dict(self.values),
+                "rejected": dict(self._rejected),
+                "errors": list(self._errors),
+                "retuned": sorted(self._retuned),
+                "model_state": copy.deepcopy(self.get_state()) if self.built else None,
+            }
+        except BaseException as exc:
+            self._fault("getFMUstate", exc)
+            return {"format": "invalid", "reason": f"getFMUstate failed: {exc!r}"}
+
+    def _set_fmu_state(self, state):
+        try:
+            if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+                reason = state.get("reason") if isinstance(state, dict) else None
+                self._fail(f"setFMUstate: not a state of this FMU ({reason or 'unknown format'})")
+                return
+            if state.get("model") != self.modelName:
+                self._fail(f"setFMUstate: state of model {state.get('model')!r}, this is {self.modelName!r}")
+                return
+            decl = type(self).variables
+            values = dict(state["values"])
+            if set(values) != {v.name for v in decl}:
+                self._fail("setFMUstate: the state's variables do not match this FMU")
+                return
+            for var in decl:
+                values[var.name] = var.coerce(values[var.name])
+            self.values = values
+            self.time = float(state["time"])
+            self.stop_time = state["stop_time"]
+            self.latched_step = state["latched_step"]
+            self.first_step_done = bool(state["first_step_done"])
+            self._rejected = dict(state["rejected"])
+            self._errors = list(state["errors"])
+            self._retuned = set(state["retuned"])
+            self.mode = state["mode"]
+            if state["built"]:
+                reason = self._build(start=False)
+                if reason:
+                    self._fail(f"setFMUstate: {reason}")
+                    return
+                self.set_state(copy.deepcopy(state["model_state"]))
+            else:
+                self.built = False
+            self._dirty = bool(state["dirty"])
+        except BaseException as exc:
+            self._fault("setFMUstate", exc)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        try:
+            return json.dumps(state, allow_nan=True, separators=(",", ":")).encode("utf-8")
+        except BaseException as exc:
+            return json.dumps({"format": "invalid", "reason": f"serialization failed: {exc!r}"}).encode()
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        try:
+            return json.loads(bytes(data).decode("utf-8"))
+        except BaseException as exc:
+            return {"format": "invalid", "reason": f"deserialization failed: {exc!r}"}
+
+    def _get_log_queue(self):
+        return self.log_queue
