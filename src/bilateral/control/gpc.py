@@ -28,6 +28,7 @@ up to rounding (tested to 1e-9).
 
 from __future__ import annotations
 
+from operator import mul
 from typing import Sequence
 
 import numpy as np
@@ -85,7 +86,10 @@ class DelayPredictor:
 
     Per sample: ``push_measurement(y_m)`` then read :meth:`predict`, then
     ``push_increment(du)`` with the increment actually applied (the nominal
-    controller output u_f, see :mod:`bilateral.control.nsmp`).  Plain floats.
+    controller output u_f, see :mod:`bilateral.control.nsmp`).  Plain floats;
+    the measurement and increment histories live in one list
+    ``[y(m), y(m-1), y(m-2), du(now-1), ..., du(now-1-d)]`` so that each
+    prediction is a single dot product.
     """
 
     def __init__(self, a: Sequence[float], b: Sequence[float], delay: int):
@@ -94,40 +98,36 @@ class DelayPredictor:
         self.delay = d = int(delay)
         f_now, g_now = prediction_polynomials(a, b, d)
         f_next, g_next = prediction_polynomials(a, b, d + 1)
-        self.f_now = [float(x) for x in f_now]
-        self.f_next = [float(x) for x in f_next]
-        self.g_now = [float(x) for x in g_now]  # over du(now-1) .. du(now-1-d)
-        self.g_next_past = [float(x) for x in g_next[1:]]  # over du(now-1) .. du(now-1-d)
+        self.n_y = len(f_now)
+        g_now = list(g_now) + [0.0] * (d + 1 - len(g_now))
+        # coefficients over the history list
+        self.c_now = [float(x) for x in list(f_now) + g_now]
+        self.c_next = [float(x) for x in list(f_next) + list(g_next[1:])]
         self.g0 = float(g_next[0])
-        self.y_hist = [0.0] * len(self.f_now)  # y(m), y(m-1), ...
-        self.du_hist = [0.0] * (d + 1)  # du(now-1), du(now-2), ...
+        self.hist = [0.0] * (self.n_y + d + 1)
 
     def push_measurement(self, y_m: float) -> None:
-        h = self.y_hist
-        h.pop()
+        h = self.hist
+        del h[self.n_y - 1]
         h.insert(0, y_m)
 
     def predict(self) -> tuple[float, float]:
         """``(y^(now), free response of y^(now+1))``; y^(now+1) = free + g0 du(now)."""
-        y, du = self.y_hist, self.du_hist
-        now = sum(f * v for f, v in zip(self.f_now, y)) + sum(g * v for g, v in zip(self.g_now, du))
-        nxt = sum(f * v for f, v in zip(self.f_next, y)) + sum(g * v for g, v in zip(self.g_next_past, du))
-        return now, nxt
+        h = self.hist
+        return sum(map(mul, self.c_now, h)), sum(map(mul, self.c_next, h))
 
     def push_increment(self, du: float) -> None:
-        h = self.du_hist
+        h = self.hist
         h.pop()
-        h.insert(0, du)
+        h.insert(self.n_y, du)
 
     def get_state(self) -> list[float]:
-        return self.y_hist + self.du_hist
+        return list(self.hist)
 
     def set_state(self, state: Sequence[float]) -> None:
-        n = len(self.y_hist)
-        if len(state) != n + len(self.du_hist):
-            raise ValueError("predictor state has the wrong length")
-        self.y_hist = [float(x) for x in state[:n]]
-        self.du_hist = [float(x) for x in state[n:]]
+        if len(state) != len(self.hist):
+            raise ValueError(f"predictor state has {len(self.hist)} entries, got {len(state)}")
+        self.hist = [float(x) for x in state]
 
 
 class OneStepModel:

@@ -97,7 +97,7 @@ def simulate(
     for k in range(n_steps):
         t = k * dt
         yr = reference.value(t)
-        yr_next = reference.value(t + dt)
+        yr_next = reference.value((k + 1) * dt)
         for i, ax in enumerate(axes):
             th = ax.plant.theta
             y_meas[i] = delays[i].step(th + ax.meas_noise.sample())
