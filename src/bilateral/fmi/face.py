@@ -361,10 +361,12 @@ class FmuFace(Fmi2Slave):
                 if reason:
                     problems.append(reason)
             self.mode = STEP_COMPLETE
+            # fmi2ExitInitializationMode returns fmi2OK whatever we do (pythonfmu):
+            # log now, refuse at the first doStep.
             for p in problems:
-                # fmi2ExitInitializationMode returns fmi2OK whatever we do (pythonfmu):
-                # log now, refuse at the first doStep.
-                self._fail(f"exitInitializationMode: {p}; the first doStep will be refused")
+                self._log(Fmi2Status.error, f"exitInitializationMode: {p}; the first doStep will be refused")
+                if p not in self._rejected.values():
+                    self._errors.append(p)
         except BaseException as exc:
             self._fault("exitInitializationMode", exc)
 

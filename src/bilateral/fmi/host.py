@@ -1,0 +1,170 @@
+"""A small fmpy-based host for one FMU instance: set/get by name, logging captured.
+
+Used by the tests and the benchmark; handy for a master too.  Needs fmpy
+(imported here, not by the faces).
+
+    with Instance("dist/MotorPlant.fmu") as m:
+        m.initialize(K=700.0)
+        m.set(u=1.0)
+        status = m.step(0.002)          # 0 = OK, 2 = Discard
+        theta, = m.get("theta")
+        m.messages                      # [(status, category, text), ...] of this instance
+
+Logging: pythonfmu forwards the FMU's messages only when logging is on for
+the instance (``loggingOn`` at instantiate, or fmi2SetDebugLogging), so
+:class:`Instance` instantiates with ``logging=True`` by default.  fmpy's
+logger proxy keeps ONE process-wide target, so every instance here shares a
+single capture callback and messages are told apart by instance name.
+"""
+
+from __future__ import annotations
+
+import atexit
+import itertools
+import shutil
+import tempfile
+from ctypes import byref
+from pathlib import Path
+from typing import Any, Optional
+
+_counter = itertools.count(1)
+_MESSAGES: list[tuple[str, int, str, str]] = []  # (instance, status, category, message)
+_CALLBACKS = None
+_EXTRACTED: dict[str, str] = {}
+_TMP: list[str] = []
+
+STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+def _log(env, instance, status, category, message):
+    _MESSAGES.append((
+        (instance or b"").decode("utf-8", "replace"),
+        int(status),
+        (category or b"").decode("utf-8", "replace"),
+        (message or b"").decode("utf-8", "replace"),
+    ))
+
+
+def callbacks():
+    """The process-wide fmi2CallbackFunctions whose logger captures messages."""
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy.fmi2 import (
+            calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free,
+        )
+        from fmpy.logging import addLoggerProxy
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_log)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        _CALLBACKS = cb
+    return _CALLBACKS
+
+
+def extract(fmu: str | Path) -> str:
+    """Extract once per process and keep the folder until exit.
+
+    Keeping it matters: a deleted extraction folder leaves the process with a
+    cached ``bilateral`` package whose files are gone (see bilateral/fmi/boot.py).
+    """
+    import fmpy
+
+    key = str(Path(fmu).resolve())
+    if key not in _EXTRACTED:
+        tmp = tempfile.mkdtemp(prefix="bilateral_fmu_host_")
+        _TMP.append(tmp)
+        _EXTRACTED[key] = fmpy.extract(key, unzipdir=tmp)
+    return _EXTRACTED[key]
+
+
+@atexit.register
+def _cleanup():  # pragma: no cover - process exit
+    for tmp in _TMP:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+class Instance:
+    """One co-simulation instance of an FMU through fmpy's FMU2Slave."""
+
+    def __init__(self, fmu: str | Path, name: Optional[str] = None, logging: bool = True):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.path = str(fmu)
+        self.unzipdir = extract(fmu)
+        self.md = read_model_description(self.unzipdir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.name = name or f"{self.md.modelName}_{next(_counter)}"
+        self.fmu = FMU2Slave(
+            guid=self.md.guid, unzipDirectory=self.unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name,
+        )
+        self.fmu.instantiate(callbacks=callbacks(), loggingOn=logging)
+        self.time = 0.0
+        self.start_time = 0.0
+        self.steps = 0
+        self._freed = False
+
+    # -- by-name access
+    def vr(self, name: str) -> int:
+        return self.vars[name].valueReference
+
+    def set(self, **values: Any) -> None:
+        for name, value in values.items():
+            v = self.vars[name]
+            t = "Integer" if v.type == "Enumeration" else v.type
+            getattr(self.fmu, "set" + t)([v.valueReference], [value])
+
+    def get(self, *names: str) -> list:
+        out = []
+        for name in names:
+            v = self.vars[name]
+            t = "Integer" if v.type == "Enumeration" else v.type
+            out.append(getattr(self.fmu, "get" + t)([v.valueReference])[0])
+        return out
+
+    # -- calling sequence
+    def initialize(self, start_time: float = 0.0, stop_time: Optional[float] = None, **values: Any) -> None:
+        self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+        self.fmu.enterInitializationMode()
+        self.set(**values)
+        self.fmu.exitInitializationMode()
+        self.time = self.start_time = start_time
+        self.steps = 0
+
+    def step(self, h: float) -> int:
+        """doStep(time, h); return the fmi2Status (2 = Discard) instead of raising."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            self.fmu.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        except FMICallException as exc:
+            return exc.status
+        self.steps += 1
+        self.time = self.time + h  # the same arithmetic as the FMU's own clock
+        return 0
+
+    @property
+    def messages(self) -> list[tuple[int, str, str]]:
+        return [(s, c, m) for (i, s, c, m) in _MESSAGES if i == self.name]
+
+    def text(self) -> str:
+        return "\n".join(f"[{STATUS[s]}] {m}" for s, c, m in self.messages)
+
+    def free(self) -> None:
+        if not self._freed:
+            self._freed = True
+            self.fmu.freeInstance()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            self.fmu.terminate()
+        except Exception:
+            pass
+        self.free()
