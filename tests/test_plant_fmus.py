@@ -395,3 +395,13 @@ def test_fmus_run_after_an_earlier_fmu_folder_was_deleted(dist, tmp_path):
     line = [x for x in p.stdout.splitlines() if x.startswith("BILATERAL")][0]
     # resources/ is put FIRST on sys.path: the host's later `import bilateral` got an FMU's copy
     assert "/resources/bilateral/" in line, line
+
+
+def test_reset_after_a_refusal_gives_a_fresh_instance(dist):
+    with Instance(fmu(dist, "MotorPlant")) as m:
+        m.initialize(K=-1.0)
+        assert m.step(H) == 2
+        m.fmu.reset()  # pythonfmu constructs a new Python instance
+        m.initialize()
+        m.set(u=1.0)
+        assert m.step(H) == 0 and m.get("theta")[0] > 0.0
