@@ -28,7 +28,6 @@ PAPER_DISTURBANCES = (Signal("sine", 0.1, 2.5), Signal("sine", 0.1, 7.5))
 
 MODELS = {"scan_mirror": SCAN_MIRROR, "detector": DETECTOR}
 NSMP_GAINS = {"scan_mirror": presets.NSMP_SCAN_MIRROR, "detector": presets.NSMP_DETECTOR}
-TRADITIONAL_GAINS = {"scan_mirror": presets.TRADITIONAL_SCAN_MIRROR, "detector": presets.TRADITIONAL_DETECTOR}
 
 
 @dataclass(frozen=True)
@@ -133,6 +132,7 @@ STEP = Signal("step", 1.0, start_time=0.1)
 SINE = Signal("sine", 0.5, 1.0)
 SCAN_ONLY = ("scan_mirror",)
 ZERO = Signal("constant")
+TRADITIONAL = (presets.TRADITIONAL_SCAN_MIRROR, presets.TRADITIONAL_DETECTOR)
 
 
 def _observer_variants(dist: Signal) -> dict:
@@ -155,13 +155,16 @@ SCENARIOS: dict[str, dict[str, tuple[str, RunSpec]]] = {
         "nsmp": ("closed", RunSpec(axes=SCAN_ONLY, reference=STEP)),
     },
     # Figs 9 and 10: unilateral vs bilateral structure, both axes with the paper's disturbances
+    # (plus the paper's "traditional tracking mode" with its own printed gains)
     "bilateral-step": {
         "unilateral": ("closed", RunSpec(reference=STEP, structure="unilateral")),
         "bilateral": ("closed", RunSpec(reference=STEP)),
+        "traditional": ("closed", RunSpec(reference=STEP, structure="unilateral", gains=TRADITIONAL)),
     },
     "bilateral-sine": {
         "unilateral": ("closed", RunSpec(reference=SINE, structure="unilateral")),
         "bilateral": ("closed", RunSpec(reference=SINE)),
+        "traditional": ("closed", RunSpec(reference=SINE, structure="unilateral", gains=TRADITIONAL)),
     },
 }
 
