@@ -126,6 +126,7 @@ class FmuFace(Fmi2Slave):
         self.time = 0.0
         self.stop_time: Optional[float] = None
         self.latched_step: Optional[float] = None
+        self._step_ref: Optional[float] = None
         self.first_step_done = False
         self.built = False
         self._dirty = True
@@ -133,6 +134,7 @@ class FmuFace(Fmi2Slave):
         self._errors: list[str] = []  # refusals not tied to a value (calling sequence, init)
         self._retuned: set[str] = set()
         self._specs: dict[int, Var] = {}
+        self._free_real_inputs: dict[int, str] = {}  # Real inputs without min/max: vr -> name
         self._names: dict[int, str] = {}
         self.build_info: dict[str, Any] = {}
         try:
@@ -149,6 +151,8 @@ class FmuFace(Fmi2Slave):
         for vr, var in enumerate(decl):
             self.values[var.name] = var.start if var.start is not None else _DEFAULT[var.type]
             self._specs[vr] = var
+            if var.causality == "input" and var.type == "Real" and var.min is None and var.max is None:
+                self._free_real_inputs[vr] = var.name
             self._names[vr] = var.name
             kwargs = dict(
                 causality=getattr(Fmi2Causality, var.causality),
@@ -372,6 +376,33 @@ class FmuFace(Fmi2Slave):
 
     def do_step(self, current_time, step_size, no_set_fmu_state_prior=None):
         try:
+            # fast path: a regular step after the first one, nothing pending
+            if (self.mode == STEP_COMPLETE and self.first_step_done and not self._errors
+                    and not self._rejected and not self._retuned):
+                t, h = current_time, step_size
+                ref, tol = self._step_ref, type(self).time_tolerance
+                if (h > 0.0 and (ref is None or abs(h - ref) <= tol * ref)
+                        and abs(t - self.time) <= tol * max(1.0, abs(t))):
+                    try:
+                        self.step(t, h)
+                    except ValueError as exc:
+                        return self._refuse_step(str(exc))
+                    self.time = t + h
+                    return True
+            return self._do_step_checked(current_time, step_size)
+        except BaseException as exc:
+            self._fault("doStep", exc)
+            return False
+
+    def _reference_step(self) -> Optional[float]:
+        """The step every later step must equal (fixed period, or the latched first step)."""
+        fixed = self.fixed_step()
+        if fixed is not None:
+            return float(fixed)
+        return self.latched_step if type(self).constant_step else None
+
+    def _do_step_checked(self, current_time, step_size) -> bool:
+        try:
             t = float(current_time)
             h = float(step_size)
             if self.mode != STEP_COMPLETE:
@@ -414,12 +445,14 @@ class FmuFace(Fmi2Slave):
                     return self._refuse_step(str(exc))
                 self.latched_step = h
                 self.first_step_done = True
+                self._step_ref = self._reference_step()
             if self._retuned:
                 names, self._retuned = self._retuned, set()
                 try:
                     self.retune(names)
                 except ValueError as exc:
                     return self._refuse_step(f"tunable parameter change refused: {exc}")
+                self._step_ref = self._reference_step()
             try:
                 self.step(t, h)
             except ValueError as exc:
@@ -523,16 +556,17 @@ class FmuFace(Fmi2Slave):
         try:
             # fast path: inputs in stepComplete with finite values in range
             if self.mode == STEP_COMPLETE:
-                specs, store = self._specs, self.values
+                free, store = self._free_real_inputs, self.values
                 for vr, value in zip(vrs, values):
-                    spec = specs[vr]
-                    if spec.causality != "input" or spec.type != "Real" or spec.check_value(value):
+                    name = free.get(vr)
+                    # value - value is 0.0 for finite values, NaN for NaN and +-inf
+                    if name is None or value - value != 0.0:
                         break
-                    store[spec.name] = value
+                    store[name] = value
                 else:
                     if self._rejected:
                         for vr in vrs:
-                            self._rejected.pop(specs[vr].name, None)
+                            self._rejected.pop(free[vr], None)
                     return
         except BaseException:
             pass
@@ -558,6 +592,7 @@ class FmuFace(Fmi2Slave):
                 "stop_time": self.stop_time,
                 "latched_step": self.latched_step,
                 "first_step_done": self.first_step_done,
+                "step_ref": self._step_ref,
                 "built": self.built,
                 "dirty": self._dirty,
                 "values": dict(self.values),
@@ -591,6 +626,7 @@ class FmuFace(Fmi2Slave):
             self.stop_time = state["stop_time"]
             self.latched_step = state["latched_step"]
             self.first_step_done = bool(state["first_step_done"])
+            self._step_ref = state.get("step_ref")
             self._rejected = dict(state["rejected"])
             self._errors = list(state["errors"])
             self._retuned = set(state["retuned"])

@@ -1,0 +1,185 @@
+#!/usr/bin/env python3
+"""Cost of one co-simulation step of each FMU, next to the same model in plain Python.
+
+    python benchmarks/bench_fmu.py [--dist dist/] [--steps 20000]
+
+For every entry of ``BENCHES`` it measures, in the same run:
+
+- ``fmu``: one step through fmpy's FMU2Slave -- setReal of the inputs,
+  doStep, getReal of the outputs (what a master pays per FMU and step);
+- ``face``: the same three calls on the face object in-process (pythonfmu's
+  Python side without the C/ctypes crossing);
+- ``model``: the plain-Python model call that the face wraps.
+
+Each figure is the median over single steps (perf_counter_ns per step).
+The FMUs are built into a temporary folder when --dist has none.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "src"))
+
+import build_fmu  # noqa: E402
+
+H = 0.002
+
+
+@dataclass
+class Bench:
+    name: str  # model name (FMU file name)
+    script: str  # face script
+    inputs: tuple  # input names set every step
+    outputs: tuple  # output names read every step
+    model: Callable[[], Callable[[int], None]]  # returns a one-step plain-Python call
+
+
+def motor_model():
+    from bilateral.plants.motor import MotorPlant
+    from bilateral.plants.noise import GaussianNoise
+
+    m, enc, meas = MotorPlant(), GaussianNoise(0.0, 1), GaussianNoise(0.01, 2)
+
+    def one(k):
+        m.step(0.5, 0.1, H)
+        (m.theta, m.omega, m.theta + enc.sample(), m.theta + meas.sample())
+
+    return one
+
+
+def delay_model():
+    from bilateral.plants.delay import TransportDelay
+
+    d = TransportDelay(0.02, H)
+
+    def one(k):
+        d.step(0.5)
+        d.peek()
+
+    return one
+
+
+def signal_model():
+    from bilateral.plants.signals import Signal
+
+    s = Signal("sine", 1.0, 5.0)
+
+    def one(k):
+        s.value(k * H)
+        s.value(k * H + H)
+
+    return one
+
+
+BENCHES = [
+    Bench("MotorPlant", "plants/bilateral_motor_plant.py", ("u", "d"),
+          ("theta", "omega", "theta_enc", "theta_meas"), motor_model),
+    Bench("TransportDelay", "plants/bilateral_transport_delay.py", ("u",), ("y",), delay_model),
+    Bench("SignalSource", "plants/bilateral_signal_source.py", (), ("y", "y_next"), signal_model),
+    # The controller: one more entry, e.g.
+    # Bench("Controller", "fmu_src/bilateral_controller.py", ("r", "r_next", "theta_enc", "theta_meas"),
+    #       ("u",), controller_model),
+]
+
+
+def median_us(samples_ns) -> float:
+    return statistics.median(samples_ns) / 1000.0
+
+
+def time_steps(one, n: int) -> float:
+    clock = time.perf_counter_ns
+    for k in range(min(n, 1000)):  # warm-up
+        one(k)
+    out = []
+    for k in range(n):
+        t0 = clock()
+        one(k)
+        out.append(clock() - t0)
+    return median_us(out)
+
+
+def bench_fmu(path: Path, b: Bench, n: int) -> float:
+    from bilateral.fmi.host import Instance
+
+    inst = Instance(path, logging=False)
+    inst.initialize()
+    fmu = inst.fmu
+    vin = [inst.vr(x) for x in b.inputs]
+    vout = [inst.vr(x) for x in b.outputs]
+    vals = [0.5] * len(vin)
+    state = {"t": 0.0}
+
+    def one(k):
+        if vin:
+            fmu.setReal(vin, vals)
+        fmu.doStep(state["t"], H)
+        state["t"] += H
+        fmu.getReal(vout)
+
+    try:
+        return time_steps(one, n)
+    finally:
+        inst.free()
+
+
+def bench_face(b: Bench, n: int) -> float:
+    face_cls = build_fmu.load_face(ROOT / b.script)
+    f = face_cls(instance_name="bench", resources=None)
+    f.setup_experiment(0.0, None, None)
+    f.enter_initialization_mode()
+    f.exit_initialization_mode()
+    vin = [face_cls.variables.vr(x) for x in b.inputs]
+    vout = [face_cls.variables.vr(x) for x in b.outputs]
+    vals = [0.5] * len(vin)
+    state = {"t": 0.0}
+
+    def one(k):
+        if vin:
+            f.set_real(vin, vals)
+        ok = f.do_step(state["t"], H)
+        state["t"] += H
+        f.get_real(vout)
+        if not ok:
+            raise RuntimeError("step refused")
+
+    return time_steps(one, n)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dist", default=str(ROOT / "dist"))
+    ap.add_argument("--steps", type=int, default=20000)
+    args = ap.parse_args(argv)
+    dist = Path(args.dist)
+    tmp = None
+    if not all((dist / f"{b.name}.fmu").is_file() for b in BENCHES):
+        tmp = tempfile.TemporaryDirectory(prefix="bench_fmu_")
+        dist = Path(tmp.name)
+        build_fmu.build_all(dist, verbose=False)
+    rows = []
+    for b in BENCHES:
+        fmu_us = bench_fmu(dist / f"{b.name}.fmu", b, args.steps)
+        face_us = bench_face(b, args.steps)
+        model_us = time_steps(b.model(), args.steps)
+        rows.append((b.name, len(b.inputs), len(b.outputs), fmu_us, face_us, model_us))
+    print(f"median us per step, {args.steps} steps of {H} s (setReal inputs + doStep + getReal outputs)")
+    print(f"{'FMU':<16}{'in':>3}{'out':>4}{'fmu (fmpy)':>12}{'face (py)':>11}{'model (py)':>12}{'fmu/model':>11}")
+    for name, ni, no, a, f, m in rows:
+        print(f"{name:<16}{ni:>3}{no:>4}{a:>12.2f}{f:>11.2f}{m:>12.2f}{a / m:>10.1f}x")
+    if tmp:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
