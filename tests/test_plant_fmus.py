@@ -83,10 +83,13 @@ def test_motor_declares_units_ranges_and_enumeration(dist):
     assert [i.name for i in v["model"].declaredType.items] == ["continuous", "printed-discrete"]
 
 
-def test_rebuild_is_byte_identical(dist, tmp_path):
-    again = build_fmu.build_all(tmp_path, verbose=False)
-    for path in again:
-        assert path.read_bytes() == (dist / path.name).read_bytes(), path.name
+def test_rebuild_is_byte_identical(tmp_path):
+    # two builds back to back (the sources must not change in between)
+    first = build_fmu.build_all(tmp_path / "a", verbose=False)
+    second = build_fmu.build_all(tmp_path / "b", verbose=False)
+    assert [p.name for p in first] == [f"{n}.fmu" for n in NAMES]
+    for a, b in zip(first, second):
+        assert a.read_bytes() == b.read_bytes(), a.name
 
 
 # --------------------------------------------------------------- standalone
