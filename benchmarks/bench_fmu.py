@@ -165,7 +165,10 @@ def main(argv=None) -> int:
     if not all((dist / f"{b.name}.fmu").is_file() for b in BENCHES):
         tmp = tempfile.TemporaryDirectory(prefix="bench_fmu_")
         dist = Path(tmp.name)
-        build_fmu.build_all(dist, verbose=False)
+        scripts = {b.script for b in BENCHES}
+        for spec in build_fmu.FMUS:
+            if spec.script in scripts:
+                build_fmu.build_one(spec, dist, verbose=False)
     rows = []
     for b in BENCHES:
         fmu_us = bench_fmu(dist / f"{b.name}.fmu", b, args.steps)

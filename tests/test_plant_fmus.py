@@ -28,10 +28,18 @@ NAMES = ("MotorPlant", "TransportDelay", "SignalSource")
 H = 0.002
 
 
+PLANT_SPECS = [s for s in build_fmu.FMUS if s.script.startswith("plants/")]
+
+
+def build_plants(out):
+    """Only the plant FMUs (other entries of build_fmu.FMUS are tested by their owners)."""
+    return [build_fmu.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
+
+
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
-    build_fmu.build_all(out, verbose=False)
+    build_plants(out)
     return out
 
 
@@ -85,8 +93,8 @@ def test_motor_declares_units_ranges_and_enumeration(dist):
 
 def test_rebuild_is_byte_identical(tmp_path):
     # two builds back to back (the sources must not change in between)
-    first = build_fmu.build_all(tmp_path / "a", verbose=False)
-    second = build_fmu.build_all(tmp_path / "b", verbose=False)
+    first = build_plants(tmp_path / "a")
+    second = build_plants(tmp_path / "b")
     assert [p.name for p in first] == [f"{n}.fmu" for n in NAMES]
     for a, b in zip(first, second):
         assert a.read_bytes() == b.read_bytes(), a.name
