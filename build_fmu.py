@@ -62,7 +62,7 @@ FMUS = [
     FmuSpec("plants/bilateral_motor_plant.py"),
     FmuSpec("plants/bilateral_transport_delay.py"),
     FmuSpec("plants/bilateral_signal_source.py"),
-    # FmuSpec("fmu_src/bilateral_controller.py"),   # <- the controller: one entry
+    FmuSpec("fmu_src/bilateral_controller.py"),
 ]
 
 #: fixed zip metadata: the DOS epoch, unix permissions

@@ -49,6 +49,7 @@ class Trajectory:
     yr: np.ndarray
     theta: np.ndarray
     y_meas: np.ndarray
+    enc: np.ndarray
     u: np.ndarray
     uf: np.ndarray
     d: np.ndarray
@@ -62,7 +63,7 @@ class Trajectory:
     def truncated(self) -> "Trajectory":
         n = self.n
         return Trajectory(
-            *(getattr(self, f)[:n] for f in ("t", "yr", "theta", "y_meas", "u", "uf", "d", "d_hat", "y_hat", "s")),
+            *(getattr(self, f)[:n] for f in ("t", "yr", "theta", "y_meas", "enc", "u", "uf", "d", "d_hat", "y_hat", "s")),
             diverged=self.diverged,
             t_diverged=self.t_diverged,
             n=n,
@@ -87,7 +88,7 @@ def simulate(
     m = len(axes)
     delays = [TransportDelay(delay_samples * dt, dt) for _ in axes]
     shape = (n_steps, m)
-    out = {k: np.full(shape, np.nan) for k in ("theta", "y_meas", "u", "uf", "d", "d_hat", "y_hat", "s")}
+    out = {k: np.full(shape, np.nan) for k in ("theta", "y_meas", "enc", "u", "uf", "d", "d_hat", "y_hat", "s")}
     t_arr = np.arange(n_steps) * dt
     yr_arr = np.empty(n_steps)
     diverged, t_div, n_done = False, None, n_steps
@@ -109,6 +110,7 @@ def simulate(
         for i, ax in enumerate(axes):
             out["theta"][k, i] = ax.plant.theta
             out["y_meas"][k, i] = y_meas[i]
+            out["enc"][k, i] = enc[i]
             out["d"][k, i] = dist[i]
         for key, vals in (("u", u), ("uf", controller.uf), ("d_hat", controller.d_hat),
                           ("y_hat", controller.y_hat), ("s", controller.s)):
