@@ -544,11 +544,11 @@ class FmuFace(Fmi2Slave):
                 self.values[name] = spec.coerce(value)
                 if self._rejected:
                     self._rejected.pop(name, None)
-                if spec.causality == "parameter":
-                    if mode == STEP_COMPLETE:
+                if mode == STEP_COMPLETE:
+                    if spec.causality == "parameter":
                         self._retuned.add(name)
-                    else:
-                        self._dirty = True
+                else:  # before the end of initialization: outputs read now must be recomputed
+                    self._dirty = True
         except BaseException as exc:
             self._fault(f"set{kind}", exc)
 
