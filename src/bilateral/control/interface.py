@@ -1,0 +1,108 @@
+"""The controller interface the closed-loop simulator and the controller FMUs drive.
+
+RUN TIME, plain Python floats (no numpy), so the same classes can run inside
+an FMU.  Every controller of the benchmark (:mod:`bilateral.control.robust`,
+:mod:`bilateral.control.pid_smith`, :mod:`bilateral.control.lqg`) derives
+from :class:`AxisController` and is stepped once per sample::
+
+    status = ctrl.step(yr, yr_next, y_meas, enc)   # 0 = OK, 1 = DIVERGED (latched)
+    ctrl.u, ctrl.uf, ctrl.d_hat, ctrl.y_hat, ctrl.s  # one float per axis
+
+``y_meas`` is the delayed position measurement, ``enc`` the undelayed
+encoder (one value per axis), ``yr_next`` the one-sample reference preview.
+``u`` is the total plant input, ``uf`` the nominal (closed-loop) part,
+``d_hat`` the disturbance estimate (``u = uf - d_hat``), ``y_hat`` the
+controller's estimate of the present output, ``s`` its error/sliding
+variable.  ``get_state()`` returns a JSON-able dict of lists of floats,
+``set_state()`` restores it exactly (FMI get/setFMUstate).
+
+Divergence, as in :class:`bilateral.control.nsmp.CompoundController`: when
+any output becomes non-finite or exceeds ``divergence_bound`` the status
+latches to :data:`DIVERGED` and the outputs are held.
+"""
+
+from __future__ import annotations
+
+OK = 0
+DIVERGED = 1
+
+
+class AxisController:
+    """Base class: per-axis output lists, divergence latch, state save/restore.
+
+    Subclasses implement :meth:`_step` (which fills ``self._out`` -- a list of
+    ``[u, uf, d_hat, y_hat, s]`` per axis) and :meth:`_get_state` /
+    :meth:`_set_state` for their own memory.
+    """
+
+    n_axes = 2
+
+    def __init__(self, n_axes: int = 2, divergence_bound: float = 1e6):
+        if n_axes not in (1, 2):
+            raise ValueError("the controller has one or two axes")
+        if not divergence_bound > 0.0:
+            raise ValueError("divergence_bound must be > 0")
+        self.n_axes = n_axes
+        self.divergence_bound = float(divergence_bound)
+        self.status = OK
+        self._out = [[0.0] * 5 for _ in range(n_axes)]
+
+    # -- outputs -------------------------------------------------------------
+    @property
+    def u(self) -> list[float]:
+        return [o[0] for o in self._out]
+
+    @property
+    def uf(self) -> list[float]:
+        return [o[1] for o in self._out]
+
+    @property
+    def d_hat(self) -> list[float]:
+        return [o[2] for o in self._out]
+
+    @property
+    def y_hat(self) -> list[float]:
+        return [o[3] for o in self._out]
+
+    @property
+    def s(self) -> list[float]:
+        return [o[4] for o in self._out]
+
+    # -- stepping --------------------------------------------------------------
+    def step(self, yr: float, yr_next: float, y_meas, enc) -> int:
+        if self.status != OK:
+            return self.status
+        out = self._step(float(yr), float(yr_next), [float(v) for v in y_meas], [float(v) for v in enc])
+        bound = self.divergence_bound
+        for row in out:
+            for v in row:
+                if not (-bound <= v <= bound):  # also catches NaN
+                    self.status = DIVERGED
+        if self.status == OK:
+            self._out = out
+        else:  # hold the last finite outputs
+            self._out = [[v if -bound <= v <= bound else 0.0 for v in row] for row in out]
+        return self.status
+
+    def _step(self, yr: float, yr_next: float, y_meas: list[float], enc: list[float]) -> list[list[float]]:
+        raise NotImplementedError
+
+    # -- state -------------------------------------------------------------------
+    def get_state(self) -> dict:
+        return {"status": self.status, "out": [list(o) for o in self._out], "own": self._get_state()}
+
+    def set_state(self, state: dict) -> None:
+        self._set_state(state["own"])
+        self._out = [[float(v) for v in o] for o in state["out"]]
+        self.status = int(state["status"])
+
+    def _get_state(self):
+        raise NotImplementedError
+
+    def _set_state(self, state) -> None:
+        raise NotImplementedError
+
+
+def matvec(m: list[list[float]], x: list[float]) -> list[float]:
+    """``m @ x`` for a list-of-rows matrix (plain floats)."""
+    return [sum(a * b for a, b in zip(row, x)) for row in m]

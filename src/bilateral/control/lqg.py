@@ -1,0 +1,196 @@
+"""The linear-optimal reference of the benchmark: per-axis Kalman filter + LQR (LQG).
+
+Per axis, the nominal motor (integrator-exact ZOH of ``K/(s(tau s+1))``, see
+:mod:`bilateral.control.smith`) is augmented with
+
+- a *generic* input-disturbance model, a chain of ``dist_order`` discrete
+  integrators driven by white noise of variance ``q_dist`` (order 2 = an
+  integrated random walk: the disturbance is modelled as "smooth", nothing
+  about 2.5 or 7.5 Hz is built in), and
+- the ``delay`` (10) delay states of the position measurement,
+
+and both measurements are used: the undelayed encoder ``theta(k) + v_enc``
+and the delayed position ``theta(k - d) + v_meas`` (variances ``r_enc``,
+``r_meas``).  A small process noise ``q_omega`` on the velocity stands for
+model error.  The stationary Kalman gain comes from ``control.dlqe`` (in its
+filter/"current estimate" form ``M = P C' (C P C' + R)^-1``).
+
+Control: ``u = u_ff - K_lqr (x^ - x_r) - d^``, with ``x_r, u_ff`` from the
+noise-free reference model (:class:`bilateral.control.smith.ReferenceModel`,
+one-sample preview) and the disturbance estimate cancelled (it enters like
+the input).  ``K_lqr`` from ``control.dlqr`` on the two axes jointly with
+cost ``sum q_pos e_i^2 + q_vel ev_i^2 + r_u u_i^2 + q_sync (e_s - e_I)^2``
+(``q_sync = 0`` gives two independent axes).
+
+DESIGN TIME (:func:`design_lqg`) needs python-control; the run-time class
+:class:`LQGController` uses plain floats only and takes the flat
+:class:`LQGDesign` (every entry a float or a list of floats).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from bilateral.control.interface import AxisController, matvec
+from bilateral.control.smith import NominalModel, ReferenceModel
+
+
+@dataclass(frozen=True)
+class LQGParameters:
+    """Flat design parameters (the defaults are the benchmark's ``lqg`` variant)."""
+
+    K_s: float = 700.0
+    tau_s: float = 0.0039996
+    K_i: float = 599.887
+    tau_i: float = 0.0034282
+    dt: float = 0.002
+    delay: int = 10
+    dist_order: int = 4
+    q_dist_s: float = 1e-13
+    q_dist_i: float = 1e-9
+    q_omega: float = 0.0
+    r_meas: float = 1e-4
+    r_enc: float = 1e-4
+    q_pos: float = 1.0
+    q_vel: float = 0.0
+    r_u: float = 1e-3
+    q_sync: float = 0.0
+
+
+@dataclass(frozen=True)
+class LQGAxisDesign:
+    K: float
+    tau: float
+    A: list = field(repr=False)  # n x n rows
+    B: list = field(repr=False)  # n
+    M: list = field(repr=False)  # n x 2: gains on (encoder, delayed measurement) innovations
+    poles_est: list = field(repr=False)
+
+
+@dataclass(frozen=True)
+class LQGDesign:
+    params: LQGParameters
+    axes: tuple
+    K_lqr: list  # 2 x 4 rows (or 1 x 2 for one axis): u_i = -K_lqr[i] . [e_s, ev_s, e_I, ev_I]
+    poles_cl: list = field(repr=False)
+
+
+def _axis_matrices(K, tau, dt, delay, dist_order):
+    import numpy as np
+
+    m = NominalModel(K, tau, dt)
+    nd = dist_order
+    n = 2 + nd + delay
+    A = np.zeros((n, n))
+    B = np.zeros(n)
+    A[0, 0], A[0, 1], A[1, 1] = 1.0, m.a12, m.p
+    B[0], B[1] = m.b1, m.b2
+    if nd:
+        A[0, 2], A[1, 2] = m.b1, m.b2
+        for j in range(nd):
+            A[2 + j, 2 + j] = 1.0
+            if j + 1 < nd:
+                A[2 + j, 3 + j] = 1.0
+    z0 = 2 + nd
+    for j in range(delay):
+        A[z0 + j, 0 if j == 0 else z0 + j - 1] = 1.0
+    C = np.zeros((2, n))
+    C[0, 0] = 1.0  # encoder
+    C[1, n - 1 if delay else 0] = 1.0  # delayed measurement
+    G = np.zeros((n, 2))
+    G[1, 0] = 1.0
+    if nd:
+        G[2 + nd - 1, 1] = 1.0
+    return m, A, B, C, G
+
+
+def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign:
+    """Kalman gains per axis (``control.dlqe``) and the joint LQR (``control.dlqr``)."""
+    import warnings
+
+    import control
+    import numpy as np
+
+    axes = []
+    lqr_A, lqr_B = [], []
+    for K, tau, q_dist in ((p.K_s, p.tau_s, p.q_dist_s), (p.K_i, p.tau_i, p.q_dist_i))[:n_axes]:
+        m, A, B, C, G = _axis_matrices(K, tau, p.dt, p.delay, p.dist_order)
+        QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14])
+        RN = np.diag([p.r_enc, p.r_meas])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, P, E = control.dlqe(A, G, C, QN, RN)
+        M = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)
+        axes.append(LQGAxisDesign(K=K, tau=tau, A=A.tolist(), B=B.tolist(), M=M.tolist(),
+                                  poles_est=sorted(abs(E).tolist())))
+        lqr_A.append(np.array([[1.0, m.a12], [0.0, m.p]]))
+        lqr_B.append(np.array([m.b1, m.b2]))
+    na = n_axes
+    Aj = np.zeros((2 * na, 2 * na))
+    Bj = np.zeros((2 * na, na))
+    Q = np.zeros((2 * na, 2 * na))
+    for i in range(na):
+        Aj[2 * i:2 * i + 2, 2 * i:2 * i + 2] = lqr_A[i]
+        Bj[2 * i:2 * i + 2, i] = lqr_B[i]
+        Q[2 * i, 2 * i] = p.q_pos
+        Q[2 * i + 1, 2 * i + 1] = p.q_vel
+    if na == 2 and p.q_sync:
+        c = np.zeros(4)
+        c[0], c[2] = 1.0, -1.0
+        Q += p.q_sync * np.outer(c, c)
+    R = p.r_u * np.eye(na)
+    Kl, _, Ecl = control.dlqr(Aj, Bj, Q, R)
+    return LQGDesign(params=p, axes=tuple(axes), K_lqr=np.asarray(Kl).tolist(),
+                     poles_cl=sorted(abs(np.asarray(Ecl)).tolist()))
+
+
+class LQGController(AxisController):
+    """Run-time LQG of a :class:`LQGDesign` (plain floats)."""
+
+    def __init__(self, design: LQGDesign, divergence_bound: float = 1e6):
+        n_axes = len(design.axes)
+        super().__init__(n_axes, divergence_bound)
+        self.design = design
+        dt = design.params.dt
+        self._A = [[[float(v) for v in row] for row in ax.A] for ax in design.axes]
+        self._B = [[float(v) for v in ax.B] for ax in design.axes]
+        self._M = [[[float(v) for v in row] for row in ax.M] for ax in design.axes]
+        self._K = [[float(v) for v in row] for row in design.K_lqr]
+        self._ref = [ReferenceModel(ax.K, ax.tau, dt) for ax in design.axes]
+        self._x = [[0.0] * len(ax.B) for ax in design.axes]  # x^(k|k-1)
+        self._nd = design.params.dist_order
+
+    def _step(self, yr, yr_next, y_meas, enc):
+        n = self.n_axes
+        xs, err, ffs = [], [], []
+        for i in range(n):
+            x = self._x[i]
+            e_enc = enc[i] - x[0]
+            e_m = y_meas[i] - x[-1]
+            x = [xi + mi[0] * e_enc + mi[1] * e_m for xi, mi in zip(x, self._M[i])]
+            th_r, om_r, u_ff = self._ref[i].step(yr_next)
+            xs.append(x)
+            err += [x[0] - th_r, x[1] - om_r]
+            ffs.append(u_ff)
+        out = []
+        for i in range(n):
+            x = xs[i]
+            d_hat = x[2] if self._nd else 0.0
+            uf = ffs[i] - sum(k * e for k, e in zip(self._K[i], err))
+            u = uf - d_hat
+            out.append([u, uf, d_hat, x[0], err[2 * i]])
+            self._x[i] = [a + b * u for a, b in zip(matvec(self._A[i], x), self._B[i])]
+        return out
+
+    def _get_state(self):
+        return {"x": [list(x) for x in self._x], "ref": [r.get_state() for r in self._ref]}
+
+    def _set_state(self, st) -> None:
+        self._x = [[float(v) for v in x] for x in st["x"]]
+        for r, s in zip(self._ref, st["ref"]):
+            r.set_state(s)
+
+
+def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:
+    return LQGController(design_lqg(params, n_axes))

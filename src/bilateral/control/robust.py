@@ -1,0 +1,394 @@
+"""Robust mode: bilateral sliding-mode predictive control that survives the sensor noise.
+
+The paper's design (NSMP + RDOB, :mod:`bilateral.control.nsmp`) with the
+weaknesses that make it fail on a noisy sensor removed (docs/robust-mode.md
+has the measurements behind every change):
+
+1. **Delay predictor with noise gain 1** -- a Smith predictor on the
+   integrator-exact nominal model (:class:`bilateral.control.smith.SmithPredictor`)
+   instead of the GPC predictor of eq. (22), whose F polynomial
+   (~ [24, -36, 13]) multiplies the measurement noise by ~ 45.
+2. **2-DOF sliding-mode law** -- the previewed reference is followed by a
+   noise-free reference model (the "softened reference" of eq. 26-28 taken to
+   its end: a trajectory the nominal plant can follow exactly,
+   :class:`bilateral.control.smith.ReferenceModel`); the sliding surface is
+   the predicted error with the bilateral coupling of eq. (33)/(35)::
+
+       E_i = (theta_r - y^_i) + beta (y^_p - y^_i),     s_i = c E_i
+
+3. **Gentle increment law** -- the reaching law is imposed ``horizon`` (2)
+   samples ahead with the correcting input held (GPC-style move blocking),
+   so the correction is divided by the 2-step gain g_2 = 2 b0 + tau q K q
+   (~ 1.0) instead of b0 (~ 0.3) and the B zero at -0.847 is *not* inverted
+   (with ``horizon = 1`` it is, as in eq. 39).
+4. **Bounded continuous switching** -- the NMRL (eq. 37) with ``sat(s/phi)``
+   in place of sgn/fal, and the decrement clamped so that the target never
+   crosses the surface (``|h dec| <= |s|``).
+5. **RDOB designed for the disturbance band** -- the same H-infinity S/KS
+   synthesis (:func:`bilateral.control.hinf.design_rdob`) with a
+   higher-order W_S (``ws_order``, corner ``ws_band_hz``) instead of eq. 58's
+   first-order weight: |1 - Q| ~ 1e-3 at 2.5 Hz and ~ 1e-2 at 7.5 Hz instead
+   of 0.10 and 0.30.  Designed on the integrator-exact model.
+
+DESIGN TIME: :func:`design_robust` (python-control + slycot through
+:mod:`bilateral.control.hinf`).  RUN TIME: :class:`RobustController`, plain
+floats (the observers are :class:`bilateral.control.observers.RDOB`).
+:class:`RobustParameters` is the flat parameter list (every field a float or
+an int), i.e. what becomes the FMU's parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from bilateral.control.interface import AxisController
+from bilateral.control.smith import ReferenceModel, SmithPredictor
+
+
+@dataclass(frozen=True)
+class RobustParameters:
+    """Every parameter of the robust mode (defaults = the benchmark's ``robust`` variant)."""
+
+    # nominal models (identify(eq. 57), identify(eq. 62))
+    K_s: float = 700.0
+    tau_s: float = 0.0039996
+    K_i: float = 599.887
+    tau_i: float = 0.0034282
+    dt: float = 0.002
+    delay: int = 10
+    # bilateral coupling (eq. 33)
+    beta: float = 1.0
+    # sliding surface and reaching law (eq. 35, 37 with sat)
+    c: float = 1.0
+    k1: float = 10.0
+    k2: float = 0.0
+    k3: float = 0.0
+    alpha1: float = 0.5
+    alpha2: float = 1.5
+    phi: float = 0.02
+    horizon: int = 2
+    # Smith predictor
+    mismatch_pole: float = 0.0
+    # RDOB weights, per axis: W_S = ((s/M^(1/n) + wb)/(s + wb A^(1/n)))^n (Tustin), W_KS constant
+    ws_order_s: int = 6
+    ws_band_hz_s: float = 8.0
+    ws_lf_s: float = 1e-5
+    ws_hf_s: float = 4.0
+    wks_s: float = 0.3
+    ws_order_i: int = 6
+    ws_band_hz_i: float = 20.0
+    ws_lf_i: float = 1e-5
+    ws_hf_i: float = 2.0
+    wks_i: float = 0.3
+    gamma_margin: float = 1.05
+    divergence_bound: float = 1e6
+
+    def validate(self) -> None:
+        checks = [
+            ("K_s", self.K_s > 0), ("tau_s", self.tau_s > 0), ("K_i", self.K_i > 0), ("tau_i", self.tau_i > 0),
+            ("dt", self.dt > 0), ("delay", self.delay >= 0 and int(self.delay) == self.delay),
+            ("beta", self.beta >= 0), ("c", self.c > 0), ("k1", self.k1 >= 0), ("k2", self.k2 >= 0),
+            ("k3", self.k3 >= 0), ("alpha1", 0 < self.alpha1 <= 1), ("alpha2", self.alpha2 >= 1),
+            ("phi", self.phi > 0), ("horizon", self.horizon >= 1 and int(self.horizon) == self.horizon),
+            ("mismatch_pole", 0 <= self.mismatch_pole < 1), ("gamma_margin", self.gamma_margin >= 1),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise ValueError(f"{name} = {getattr(self, name)} is out of range")
+
+
+@dataclass(frozen=True)
+class RobustDesign:
+    """Parameters plus the synthesised RDOB filters (z^-1 coefficient lists, one entry per axis)."""
+
+    params: RobustParameters
+    q_num: tuple
+    q_den: tuple
+    ks_num: tuple
+    ks_den: tuple
+    gamma: tuple = ()
+    s_at_band: tuple = field(default=(), repr=False)  # |1 - Q| at 2.5 and 7.5 Hz per axis
+    rdob: tuple = field(default=(), repr=False)  # AxisRDOB per axis (design checks)
+
+
+def ws_weight(order: int, band_hz: float, lf: float, hf: float, dt: float):
+    """The higher-order W_S of the robust RDOB as z^-1 ``(num, den)`` (Tustin of the s-domain weight).
+
+    ``W_S(s) = ((s / hf^(1/n) + wb) / (s + wb lf^(1/n)))^n``: gain 1/lf at low
+    frequency, 1/hf at high frequency, crossing 1 near ``band_hz``; n = 1 is
+    the shape of eq. (9).
+    """
+    import math
+
+    import control
+
+    from bilateral.control.polynomials import from_tf
+
+    s = control.tf("s")
+    wb = 2 * math.pi * band_hz
+    n = int(order)
+    W = ((s / hf ** (1.0 / n) + wb) / (s + wb * lf ** (1.0 / n))) ** n
+    num, den = from_tf(control.c2d(W, dt, "tustin"))
+    return [float(x) for x in num], [float(x) for x in den]
+
+
+@dataclass(frozen=True)
+class AxisRDOB:
+    """One axis' robust RDOB: filters (z^-1 lists), gamma, and the checks of the design."""
+
+    q_num: tuple
+    q_den: tuple
+    ks_num: tuple
+    ks_den: tuple
+    gamma: float
+    gamma_opt: float
+    radius: float  # largest |pole| of Q, KS
+    s_2_5: float  # |1 - Q| at 2.5 Hz
+    s_7_5: float  # |1 - Q| at 7.5 Hz
+    q_h2: float  # ||Q||_2: encoder noise -> output
+    ks_h2: float  # ||KS||_2: encoder noise -> control
+    fit_error: float  # max error of the realised S, KS vs the state-space design, f >= 0.5 Hz (S: relative to max(|S|, 1e-3))
+
+
+def _zinv(p, z):
+    import numpy as np
+
+    return np.polyval(np.asarray(p, float)[::-1], 1.0 / z)
+
+
+def _h2(num, den, n=20000) -> float:
+    import numpy as np
+    from scipy.signal import lfilter
+
+    x = np.zeros(n)
+    x[0] = 1.0
+    return float(np.sqrt(np.sum(lfilter(num, den, x) ** 2)))
+
+
+def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float, hf: float, wks: float,
+                     dt: float = 0.002, gamma_margin: float = 1.05) -> AxisRDOB:
+    """The robust RDOB of one axis on the integrator-exact model.
+
+    The H-infinity S/KS problem of :mod:`bilateral.control.hinf` (same
+    generalized plant, same eps/delta regularisation, SB10DD) with the
+    higher-order W_S of :func:`ws_weight`; gamma = ``gamma_margin`` x the
+    optimum found by bisection (raised by 5 % steps if SB10DD reports
+    numerical difficulties there).  The controller is turned into the RDOB
+    filters Q = GK/(1+GK), KS = K/(1+GK) with
+    :func:`bilateral.control.hinf.rdob_filters`.
+
+    Why not :func:`bilateral.control.hinf.design_rdob` directly: its final
+    check evaluates ``W_S (1 - Q)`` from the realised coefficients, and with
+    a W_S whose low-frequency gain is 1e4-1e5 the ~1e-6 relative round-off of
+    the coefficients (from the near pole-zero cancellations) is amplified
+    into a spurious "achieved norm exceeds gamma" below 1 Hz, where |S| is
+    ~1e-5.  Here the realised S and KS are instead checked against the
+    state-space design for f >= 0.5 Hz (``fit_error``, the error of S
+    relative to max(|S|, 1e-3)) and the filters'
+    poles against the unit circle.
+    """
+    import numpy as np
+
+    from bilateral.control import hinf
+    from bilateral.control.smith import NominalModel
+
+    a, b = NominalModel(K, tau, dt).ab
+    ws = ws_weight(order, band_hz, lf, hf, dt)
+    (wsn, wsd), (wkn, wkd) = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
+    P = hinf.generalized_plant(a, b, (wsn, wsd), (wkn, wkd), dt, hinf.DELTA_DEFAULT)
+    _, hi = hinf.gamma_bisection(P, rtol=1e-3)
+    g = gamma_margin * hi
+    for _ in range(20):
+        try:
+            Kss = hinf.hinf_synthesis(P, g)
+            break
+        except hinf.HinfInfeasible:
+            g *= 1.05
+    else:
+        raise hinf.HinfInfeasible(f"no admissible controller between {gamma_margin * hi} and {g}")
+    kn, kd = hinf.controller_coeffs(Kss)
+    qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd)
+    radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
+    if not radius < 1.0:
+        raise hinf.HinfInfeasible(f"RDOB filters unstable (pole radius {radius})")
+    f = np.geomspace(0.5, 0.499 / dt, 400)
+    z = np.exp(2j * np.pi * f * dt)
+    Gz = _zinv(np.concatenate([[0.0], b]), z) / _zinv(a, z)
+    Kz = np.array([complex(np.squeeze(Kss(zz))) for zz in z])
+    S = 1.0 / (1.0 + Gz * Kz)
+    KSz = Kz * S
+    Qt = _zinv(qn, z) / _zinv(qd, z)
+    KSt = _zinv(ksn, z) / _zinv(ksd, z)
+    fit = float(max(np.max(np.abs((1.0 - Qt) - S) / np.maximum(np.abs(S), 1e-3)),
+                    np.max(np.abs(KSt - KSz) / np.abs(KSz))))
+    if fit > 1e-2:
+        raise hinf.HinfInfeasible(f"realised RDOB filters deviate from the design by {fit:.2g}")
+    z2 = np.exp(2j * np.pi * np.array([2.5, 7.5]) * dt)
+    s_band = np.abs(1.0 - _zinv(qn, z2) / _zinv(qd, z2))
+    lst = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
+    return AxisRDOB(q_num=lst(qn), q_den=lst(qd), ks_num=lst(ksn), ks_den=lst(ksd), gamma=float(g),
+                    gamma_opt=float(hi), radius=radius, s_2_5=float(s_band[0]), s_7_5=float(s_band[1]),
+                    q_h2=_h2(qn, qd), ks_h2=_h2(ksn, ksd), fit_error=fit)
+
+
+def design_robust(p: RobustParameters = RobustParameters(), n_axes: int = 2) -> RobustDesign:
+    import warnings
+
+    p.validate()
+    per_axis = [
+        (p.K_s, p.tau_s, p.ws_order_s, p.ws_band_hz_s, p.ws_lf_s, p.ws_hf_s, p.wks_s),
+        (p.K_i, p.tau_i, p.ws_order_i, p.ws_band_hz_i, p.ws_lf_i, p.ws_hf_i, p.wks_i),
+    ][:n_axes]
+    ds = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for K, tau, n, wb, lf, hf, wks in per_axis:
+            ds.append(_cached_rdob(K, tau, n, wb, lf, hf, wks, p.dt, p.gamma_margin))
+    lst = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
+    return RobustDesign(
+        params=p,
+        q_num=tuple(lst(d.q_num) for d in ds), q_den=tuple(lst(d.q_den) for d in ds),
+        ks_num=tuple(lst(d.ks_num) for d in ds), ks_den=tuple(lst(d.ks_den) for d in ds),
+        gamma=tuple(float(d.gamma) for d in ds),
+        s_at_band=tuple((d.s_2_5, d.s_7_5) for d in ds),
+        rdob=tuple(ds),
+    )
+
+
+_RDOB_CACHE: dict = {}
+
+
+def _cached_rdob(*key):
+    if key not in _RDOB_CACHE:
+        _RDOB_CACHE[key] = design_rdob_axis(*key)
+    return _RDOB_CACHE[key]
+
+
+def _sat(x: float) -> float:
+    return 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
+
+
+class RobustController(AxisController):
+    """Run time of the robust mode for one or two axes (plain floats)."""
+
+    def __init__(self, design: RobustDesign):
+        from bilateral.control.observers import RDOB
+
+        p = design.params
+        n_axes = len(design.q_num)
+        super().__init__(n_axes, p.divergence_bound)
+        self.design = design
+        self.p = p
+        models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n_axes]
+        self._smith = [SmithPredictor(K, tau, p.delay, p.dt, p.mismatch_pole) for K, tau in models]
+        self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
+        self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i])
+                     for i in range(n_axes)]
+        h = int(p.horizon)
+        self._h = h
+        # h-step response of theta to a held input: g_h, and of the free motion (theta, omega)
+        self._gh = []
+        self._free = []
+        for sp in self._smith:
+            m = sp.model
+            # theta(k+h) = theta + cw omega + g_h v for the input v held over the h samples
+            cw, pw = 0.0, 1.0
+            for _ in range(h):
+                cw += m.a12 * pw
+                pw *= m.p
+            m0 = type(m)(m.K, m.tau, m.dt)
+            for _ in range(h):
+                m0.advance(1.0)
+            self._gh.append(m0.theta)
+            self._free.append(cw)
+        self.beta = float(p.beta) if n_axes == 2 else 0.0
+        self._uc = [0.0] * n_axes  # the sliding-mode correction of the previous sample
+
+    def set_beta(self, beta: float) -> None:
+        if not beta >= 0.0:
+            raise ValueError("beta must be >= 0")
+        self.beta = float(beta) if self.n_axes == 2 else 0.0
+
+    def _decrement(self, s: float) -> float:
+        """T (k1 s + (k2 |s|^a1 + k3 |s|^a2) sat(s/phi)), clamped to |h dec| <= |s|."""
+        p = self.p
+        a = abs(s)
+        dec = p.dt * (p.k1 * s + (p.k2 * a ** p.alpha1 + p.k3 * a ** p.alpha2) * _sat(s / p.phi))
+        lim = a / self._h
+        return lim if dec > lim else -lim if dec < -lim else dec
+
+    def _step(self, yr, yr_next, y_meas, enc):
+        n = self.n_axes
+        h = self._h
+        beta = self.beta
+        c = self.p.c
+        y_hat, th_r, u_ff, dev_free = [], [], [], []
+        for i in range(n):
+            sp = self._smith[i]
+            y_hat.append(sp.predict(y_meas[i]))
+            tr, wr, uff = self._ref[i].step(yr_next)
+            th_r.append(tr)
+            u_ff.append(uff)
+            # free h-step deviation of the nominal model from the reference model, input u_ff only:
+            # the reference model reaches theta_r(k+h) with u_ff held as well -> difference of free motions
+            m, r = sp.model, self._ref[i].model
+            dev_free.append((m.theta - tr) + self._free[i] * (m.omega - wr))
+        # predicted error E_i(k+h) = -(dev_i(k+h) + mis_i) - beta (dev_i + mis_i - dev_p - mis_p)
+        mis = [y_hat[i] - self._smith[i].model.theta for i in range(n)]
+        s_now, rhs = [], []
+        for i in range(n):
+            pi = 1 - i if n == 2 else i
+            e = (th_r[i] - y_hat[i]) + beta * (y_hat[pi] - y_hat[i])
+            s = c * e
+            target = (s - h * self._decrement(s)) / c  # E(k+h) demanded
+            s_now.append(s)
+            # E(k+h) = -(1+beta) x_i + beta x_p - g_i (1+beta) uc_i + beta g_p uc_p,  x = dev_free + mis
+            xi = dev_free[i] + mis[i]
+            xp = dev_free[pi] + mis[pi]
+            rhs.append(-(1.0 + beta) * xi + beta * xp - target)
+        g = self._gh
+        if n == 2 and beta != 0.0:
+            a11, a12 = (1.0 + beta) * g[0], -beta * g[1]
+            a21, a22 = -beta * g[0], (1.0 + beta) * g[1]
+            det = a11 * a22 - a12 * a21
+            uc = [(rhs[0] * a22 - a12 * rhs[1]) / det, (a11 * rhs[1] - a21 * rhs[0]) / det]
+        else:
+            uc = [rhs[i] / g[i] for i in range(n)]
+        out = []
+        for i in range(n):
+            uf = u_ff[i] + uc[i]
+            d_hat = self._obs[i].update(enc[i])
+            u = uf - d_hat
+            self._obs[i].apply(u)
+            self._smith[i].advance(uf)
+            out.append([u, uf, d_hat, y_hat[i], s_now[i]])
+        self._uc = uc
+        return out
+
+    def _get_state(self):
+        return {
+            "smith": [sp.get_state() for sp in self._smith],
+            "ref": [r.get_state() for r in self._ref],
+            "obs": [o.get_state() for o in self._obs],
+            "uc": list(self._uc),
+            "beta": self.beta,
+        }
+
+    def _set_state(self, st) -> None:
+        for sp, s in zip(self._smith, st["smith"]):
+            sp.set_state(s)
+        for r, s in zip(self._ref, st["ref"]):
+            r.set_state(s)
+        for o, s in zip(self._obs, st["obs"]):
+            o.set_state(s)
+        self._uc = [float(x) for x in st["uc"]]
+        self.beta = float(st["beta"])
+
+
+def robust_controller(params: RobustParameters = RobustParameters(), n_axes: int = 2) -> RobustController:
+    return RobustController(design_robust(params, n_axes))
+
+
+def parameter_list(params: RobustParameters = RobustParameters()) -> dict:
+    """The flat parameter list (name -> default), e.g. for an FMU's model description."""
+    return asdict(params)

@@ -1,0 +1,176 @@
+"""Benchmark scenarios of the robust mode: paper vs robust vs industry (PID + Smith) vs LQG.
+
+Registered with :func:`bilateral.sim.scenarios.register` (``bilateral
+evaluate bench-A`` etc.); ``python -m bilateral.sim.bench`` prints the whole
+comparison table.
+
+Common setting (both axes, T = 2 ms, 10 s runs, metrics over t in [5, 10] s
+on the true outputs, plus the whole-run max of the sync error): the delayed
+(10 samples) position measurement and the undelayed encoder each carry white
+noise of std 0.01 rad (seeded: measurement seed 1000 s + 10 i + 1, encoder
++ 2, as :func:`bilateral.sim.scenarios.build`); every controller gets the
+one-sample reference preview.
+
+- ``bench-A``: step yr = 1 rad at t = 0.1 s, no disturbance.
+- ``bench-B``: yr = 0.5 sin(2 pi t), input disturbances 0.1 sin(5 pi t)
+  (scan mirror) and 0.1 sin(15 pi t) (detector).
+- ``bench-C``: bench-B without noise.
+- ``bench-B-60s``: bench-B over 60 s (metrics over [55, 60] s): long-run stability.
+
+The noise level of these scenarios is fixed (the ``noise_levels`` argument
+of ``bilateral evaluate`` is ignored); the result is keyed
+``{VARIANT: {"noise-STD": RECORD}}`` like the paper's scenarios.
+
+Variants: ``paper`` (faithful NSMP + RDOB, literal fal), ``paper-sat``
+(saturating fal), ``robust`` (:mod:`bilateral.control.robust`),
+``pid-smith`` (:mod:`bilateral.control.pid_smith`), ``lqg``
+(:mod:`bilateral.control.lqg`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+from bilateral.control.plant import DETECTOR, SCAN_MIRROR, identify
+from bilateral.plants.motor import MotorPlant
+from bilateral.plants.noise import GaussianNoise
+from bilateral.plants.signals import Signal
+from bilateral.sim.closed_loop import AxisSetup, simulate
+from bilateral.sim.metrics import closed_loop_record
+
+NOISE = 0.01
+STEP = Signal("step", 1.0, start_time=0.1)
+SINE = Signal("sine", 0.5, 1.0)
+DISTURBANCES = (Signal("sine", 0.1, 2.5), Signal("sine", 0.1, 7.5))
+NO_DISTURBANCE = (Signal("constant"), Signal("constant"))
+MODELS = (SCAN_MIRROR, DETECTOR)
+VARIANTS = ("paper", "paper-sat", "robust", "pid-smith", "lqg")
+
+
+@dataclass(frozen=True)
+class Bench:
+    """One benchmark run (plant side and signals)."""
+
+    reference: Signal = field(default_factory=lambda: SINE)
+    disturbances: tuple = DISTURBANCES
+    noise: float = NOISE
+    duration: float = 10.0
+    t_ss: float = 5.0
+    plant: str = "printed"  # printed | continuous
+    seed: int = 0
+    dt: float = 0.002
+    delay: int = 10
+    K_scale: tuple = (1.0, 1.0)  # plant-side parameter changes (continuous plant only)
+    tau_scale: tuple = (1.0, 1.0)
+
+
+BENCHES = {
+    "bench-A": Bench(reference=STEP, disturbances=NO_DISTURBANCE),
+    "bench-B": Bench(),
+    "bench-C": Bench(noise=0.0),
+    "bench-B-60s": Bench(duration=60.0, t_ss=55.0),
+}
+
+
+def make_setups(b: Bench) -> list[AxisSetup]:
+    setups = []
+    for i, model in enumerate(MODELS):
+        servo = identify(model)
+        if b.plant == "printed":
+            if b.K_scale[i] != 1.0 or b.tau_scale[i] != 1.0:
+                raise ValueError("K/tau changes need the continuous plant")
+            plant = MotorPlant(K=servo.K, tau=servo.tau, model="printed-discrete", a=model.a, b=model.b, dt=b.dt)
+        elif b.plant == "continuous":
+            plant = MotorPlant(K=servo.K * b.K_scale[i], tau=servo.tau * b.tau_scale[i], model="continuous", dt=b.dt)
+        else:
+            raise ValueError(f"plant must be printed or continuous, got {b.plant!r}")
+        base = 1000 * b.seed + 10 * i
+        setups.append(AxisSetup(plant=plant, disturbance=b.disturbances[i],
+                                meas_noise=GaussianNoise(b.noise, base + 1),
+                                enc_noise=GaussianNoise(b.noise, base + 2)))
+    return setups
+
+
+# -- the controllers ------------------------------------------------------------
+@lru_cache(maxsize=None)
+def _paper_rdob_designs():
+    from bilateral.sim.scenarios import rdob_design
+
+    return tuple(rdob_design(m, 0.98) for m in MODELS)
+
+
+def make_controller(variant: str, **overrides):
+    """A fresh controller of one benchmark variant (``overrides``: flat parameters of robust/pid-smith/lqg)."""
+    if variant in ("paper", "paper-sat"):
+        from bilateral.control import observers, presets
+        from bilateral.control.nsmp import CompoundController
+
+        cfg = presets.paper_bilateral(switching="fal" if variant == "paper" else "saturation", **overrides)
+        return CompoundController(cfg, [observers.RDOB.from_design(d) for d in _paper_rdob_designs()])
+    if variant == "robust":
+        from bilateral.control import robust
+
+        return robust.robust_controller(robust.RobustParameters(**overrides))
+    if variant == "pid-smith":
+        from bilateral.control import pid_smith
+
+        return pid_smith.pid_smith_controller(pid_smith.PIDSmithParameters(**overrides))
+    if variant == "lqg":
+        from bilateral.control import lqg
+
+        return lqg.lqg_controller(lqg.LQGParameters(**overrides))
+    raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
+
+
+def run(variant: str, bench: Bench, controller=None, **overrides):
+    """Simulate one variant on one bench; returns the :class:`~bilateral.sim.closed_loop.Trajectory`."""
+    ctrl = controller if controller is not None else make_controller(variant, **overrides)
+    return simulate(ctrl, make_setups(bench), bench.reference, bench.duration, bench.dt, bench.delay)
+
+
+def record(variant: str, bench: Bench, controller=None, **overrides) -> dict:
+    return closed_loop_record(run(variant, bench, controller, **overrides), t_ss=bench.t_ss)
+
+
+def evaluate_bench(name: str, plant: str = "printed", variants=VARIANTS) -> dict:
+    b = replace(BENCHES[name], plant=plant)
+    return {v: {f"noise-{b.noise:g}": record(v, b)} for v in variants}
+
+
+def _register() -> None:
+    from bilateral.sim import scenarios
+
+    for name in BENCHES:
+        if name not in scenarios.REGISTRY:
+            scenarios.register(name, lambda levels, plant, _n=name: evaluate_bench(_n, plant))
+
+
+_register()
+
+COLUMNS = ("track_s_rms", "track_i_rms", "sync_rms", "u_s_rms", "u_i_rms")
+
+
+def comparison_table(names=("bench-A", "bench-B", "bench-C"), plants=("printed", "continuous"),
+                     variants=VARIANTS) -> str:
+    """The Markdown comparison table of the docs (every variant x bench x plant)."""
+    head = "| bench | plant | variant | " + " | ".join(COLUMNS) + " | diverged |"
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 4)]
+    for name in names:
+        for plant in plants:
+            res = evaluate_bench(name, plant, variants)
+            for v in variants:
+                rec = next(iter(res[v].values()))
+                cells = ["-" if rec[c] is None else f"{rec[c]:.4f}" for c in COLUMNS]
+                div = f"at {rec['t_diverged']:.3f} s" if rec["diverged"] else "no"
+                lines.append(f"| {name} | {plant} | {v} | " + " | ".join(cells) + f" | {div} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+    import warnings
+
+    warnings.simplefilter("ignore")
+    names = tuple(sys.argv[1:]) or ("bench-A", "bench-B", "bench-C")
+    print(comparison_table(names))
