@@ -16,6 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bilateral.sim import evaluate as _evaluate
 
     _evaluate.add_parser(sub)
+    from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub)  # noqa: E702
     return parser
 
 

@@ -1,0 +1,29 @@
+"""bilateral.cosim: a fixed-step co-simulation master for SSP systems of FMI 2.0 CS FMUs.
+
+fmpy-style flat API::
+
+    from bilateral.cosim import load_system, simulate_system, write_csv
+
+    with load_system("ssp/", parameter_set="nominal", overrides={"controller.Kp": 2.0}) as system:
+        result = simulate_system(system, stop=10.0, step=0.002, coupling="gauss-seidel",
+                                 record=["controller.*"])
+        write_csv("out.csv", result, system)          # + out.csv.json (units)
+        d = loop_delay_samples(system, "jacobi", ["controller", "plant", "controller"])
+
+See docs/cosim.md for the sample semantics of the two coupling schemes, the
+step-size annotation and how parameter sets are resolved.
+"""
+
+from .errors import (AlgebraicLoopError, CosimError, Diverged, FMUError, Interrupted,
+                     SimulationStopped)
+from .master import ProgressBar, result_units, simulate_system, steps_between
+from .results import plot_result, read_csv, register_layout, write_csv
+from .ssp import ANNOTATION_NS, ANNOTATION_TYPE
+from .system import Component, Connection, System, load_system, loop_delay_samples
+
+__all__ = [
+    "load_system", "simulate_system", "write_csv", "read_csv", "plot_result", "register_layout",
+    "loop_delay_samples", "result_units", "steps_between", "System", "Component", "Connection",
+    "ProgressBar", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
+    "Interrupted", "ANNOTATION_TYPE", "ANNOTATION_NS",
+]

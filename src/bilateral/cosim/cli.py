@@ -1,0 +1,143 @@
+"""``bilateral simulate``: run an SSP with the fixed-step master.
+
+Exit status: 0 done; 2 bad input (SSP, SSV, names, values, options);
+3 an FMU failed (fmi2Discard/Error/Fatal); 4 a ``status`` output became
+non-zero (diverged); 130 interrupted (Ctrl-C).  Whatever was recorded before
+a stop is written to ``--output`` (a valid, truncated CSV).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from .errors import CosimError, Diverged, FMUError, Interrupted, SimulationStopped, one_line
+
+EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 4, 130
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs",
+        description="Co-simulate an SSP with a fixed step (Gauss-Seidel or Jacobi). Start/stop come "
+        "from the SSD's DefaultExperiment, the step and coupling from its org.bilateral.cosim "
+        "annotation (or the OSP FixedStepAlgorithm one); options override them. "
+        "See docs/cosim.md.",
+    )
+    p.add_argument("ssp", help=".ssp archive, SSP directory, or a .ssd file")
+    p.add_argument("--parameter-set", "-p", metavar="P",
+                   help="an .ssv file, or NAME of parameters/NAME.ssv (or resources/NAME.ssv) in the SSP")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="C.V=X",
+                   help="start value of component C's variable V (repeatable; applied last)")
+    p.add_argument("--start", type=float, metavar="T0", help="start time in s")
+    p.add_argument("--stop-time", type=float, metavar="T1", help="stop time in s")
+    p.add_argument("--step", type=float, metavar="H", help="communication step in s")
+    p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"),
+                   help="coupling scheme (default: the SSD's annotation, else gauss-seidel)")
+    p.add_argument("--output", "-o", metavar="OUT.csv",
+                   help="write the recorded signals as CSV (+ OUT.csv.json with units)")
+    p.add_argument("--record", action="append", default=[], metavar="C.V",
+                   help="also record this variable (repeatable; glob patterns like 'controller.*')")
+    p.add_argument("--plot", metavar="OUT.png", help="draw the recorded signals into an image")
+    p.add_argument("--plot-layout", metavar="L",
+                   help="registered layout name, module:function, or a .json list of panels")
+    p.add_argument("--info", action="store_true",
+                   help="print the system (order, per-connection delays, start values) and exit")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--progress", dest="progress", action="store_true", default=None,
+                   help="always show the progress bar (default: on a terminal, after 1 s)")
+    g.add_argument("--no-progress", dest="progress", action="store_false")
+    p.add_argument("--fmu-log", action="store_true", help="echo the FMUs' log messages to stderr")
+    p.set_defaults(func=run)
+
+
+def _say(msg: str) -> None:
+    print(f"bilateral: {one_line(msg)}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .master import ProgressBar, simulate_system
+    from .results import plot_result, write_csv
+    from .system import load_system
+
+    try:
+        system = load_system(args.ssp, parameter_set=args.parameter_set, overrides=args.overrides)
+    except CosimError as exc:
+        _say(f"error: {exc}")
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        _say("interrupted while loading")
+        return EXIT_INTERRUPTED
+    with system:
+        for w in system.warnings:
+            _say(f"warning: {w}")
+        coupling = args.coupling or system.coupling
+        if args.info:
+            try:
+                print(system.describe(coupling))
+            except CosimError as exc:
+                _say(f"error: {exc}")
+                return EXIT_INPUT
+            return 0
+        bar = ProgressBar(force=bool(args.progress)) if args.progress is not False else None
+        echo = (lambda m: print(m, file=sys.stderr)) if args.fmu_log else None
+        tic = time.perf_counter()
+        stopped: SimulationStopped | None = None
+        try:
+            result = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
+                                     coupling=coupling, record=args.record, progress=bar, fmu_log=echo)
+        except CosimError as exc:
+            _say(f"error: {exc}")
+            return EXIT_INPUT
+        except SimulationStopped as exc:
+            stopped, result = exc, exc.result
+        finally:
+            if bar is not None:
+                bar.close()
+        wall = time.perf_counter() - tic
+        t0 = system.start_time if args.start is None else args.start
+        h = system.step_size if args.step is None else args.step
+        t1 = system.stop_time if args.stop_time is None else args.stop_time
+        meta = {
+            "ssp": str(system.path), "system": system.name, "coupling": coupling,
+            "order": [c.name for c in system.order(coupling)], "start": t0, "stop": t1, "step": h,
+            "parameter_set": system.parameter_set,
+            "overrides": {k: v for k, v in system.overrides},
+            "rows": int(len(result)) if result is not None else 0,
+            "stopped": stopped.reason if stopped else None,
+            "stopped_at": stopped.time if stopped else None,
+            "message": str(stopped) if stopped else None, "wall_time_s": round(wall, 4),
+        }
+        wrote = ""
+        try:
+            if args.output and result is not None:
+                write_csv(args.output, result, system, meta=meta)
+                trunc = " (truncated)" if stopped else ""
+                wrote = f"wrote {len(result)} rows{trunc} to {args.output}"
+            if args.plot and result is not None and len(result):
+                from .master import result_units
+
+                plot_result(result, args.plot, layout=args.plot_layout, units=result_units(system, result),
+                            title=f"{system.name} ({coupling}, h = {h} s)")
+                wrote += (", " if wrote else "") + f"plot {args.plot}"
+        except CosimError as exc:
+            _say(f"error: {exc}")
+            return EXIT_INPUT
+        tail = f"; {wrote}" if wrote else ("; nothing written (no --output)" if not args.output else "")
+        if isinstance(stopped, Interrupted):
+            _say(f"{stopped}{tail}")
+            return EXIT_INTERRUPTED
+        if isinstance(stopped, Diverged):
+            _say(f"{stopped}{tail}")
+            return EXIT_DIVERGED
+        if isinstance(stopped, FMUError):
+            _say(f"error: {stopped}{tail}")
+            return EXIT_FMU
+        n = len(result) - 1
+        span = n * h
+        rt = f", {span / wall:.0f}x real time" if wall > 0 else ""
+        _say(f"simulated {system.name!r} {t0!r}..{t0 + span!r} s: {n} steps of {h!r} s ({coupling}, "
+             f"{len(system.components)} FMUs) in {wall:.3f} s{rt}{tail}")
+        return 0

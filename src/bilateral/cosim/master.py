@@ -1,0 +1,622 @@
+"""The fixed-step master: ``simulate_system(system, ...)``.
+
+Per run: instantiate every component through fmpy's ``FMU2Slave`` (with a
+logger callback that keeps the FMUs' messages), set the resolved start
+values, ``setupExperiment``, ``enterInitializationMode``, propagate the
+connected values through the initialization (N rounds for N components, like
+libcosim), ``exitInitializationMode``, read the values at the start time
+(row 0), then step.
+
+Sample semantics (see docs/cosim.md).  Let y(t_j) be an output's value at
+communication point t_j = t0 + j*h (after the source's doStep(t_{j-1}, h), or
+after initialization for j = 0).  In doStep(t_k, h) a connected input holds
+
+- ``jacobi``: y(t_k) for every connection (every FMU steps on the previous
+  outputs, like libcosim's fixed-step algorithm);
+- ``gauss-seidel``: y(t_{k+1}) if the source comes earlier in the order
+  (forward connection), y(t_k) otherwise (backward connection).
+
+Row j of the result holds every recorded value at t_j (time stamps are the
+communication points *after* the step, unlike fmpy's simulate_ssp, which
+stamps a row with the step's start time).
+
+The step loop is generated Python source specialised for the system (value
+references, slots and function pointers bound as closure constants, one
+batched set/get per type per FMU per step, pre-allocated ctypes arrays, the
+FMU's own entry points called directly -- the library fmpy's FMU2Slave
+loaded), so a step costs the FMI calls plus well under a microsecond per FMU.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import time as _time
+from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
+from typing import Callable, Iterable, Optional
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .errors import CosimError, Diverged, FMUError, Interrupted, one_line
+from .system import System, check_coupling
+
+STATUS_NAMES = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"]
+_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_, "String": object}
+
+
+def _status_name(s: int) -> str:
+    return STATUS_NAMES[s] if 0 <= s < len(STATUS_NAMES) else f"status {s}"
+
+
+class FMULog:
+    """FMU log messages (fmpy logger callback), per instance name."""
+
+    def __init__(self, echo: Optional[Callable[[str], None]] = None):
+        self.messages: list = []  # (instance, status, category, message)
+        self.echo = echo
+
+    def __call__(self, env, instance, status, category, message):
+        try:
+            inst = instance.decode("utf-8", "replace") if instance else "?"
+            msg = message.decode("utf-8", "replace") if message else ""
+            cat = category.decode("utf-8", "replace") if category else ""
+            self.messages.append((inst, int(status), cat, msg))
+            if len(self.messages) > 10000:
+                del self.messages[:5000]
+            if self.echo is not None:
+                self.echo(f"[{inst}] {_status_name(int(status))}: {msg}")
+        except Exception:  # never raise into the FMU
+            pass
+
+    def last(self, instance: str, n: int = 3) -> list:
+        mine = [m for m in self.messages if m[0] == instance]
+        bad = [m for m in mine if m[1] >= 2] or [m for m in mine if m[1] >= 1] or mine
+        return [m[3] for m in bad[-n:]]
+
+
+def _callbacks(log: FMULog):
+    from fmpy import calloc, free
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:  # formats the variadic message in C, then calls our logger
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(cb))
+    except Exception:  # pragma: no cover - fmpy without its logging library
+        pass
+    return cb
+
+
+# -------------------------------------------------------------------- plan
+class _Slot:
+    __slots__ = ("comp", "var", "type", "vr", "table", "index")
+
+    def __init__(self, comp, var, type_, vr):
+        self.comp, self.var, self.type, self.vr = comp, var, type_, vr
+        self.table = self.index = None
+
+
+def _vtype(v) -> str:
+    return "Integer" if v.type == "Enumeration" else v.type
+
+
+class _Plan:
+    """Slots (which values are read, where they live) and the columns of the result."""
+
+    def __init__(self, system: System, record: list):
+        wanted: dict = {c.name: set() for c in system.components}
+        for conn in system.connections:
+            wanted[conn.src.name].add(conn.src_var)
+            if conn.transformed:
+                wanted[conn.dst.name].add(conn.dst_var)
+        for comp, var in record:
+            wanted[comp.name].add(var)
+        for comp in system.components:
+            if comp.status:
+                wanted[comp.name].add(comp.status)
+        self.slots: dict = {}  # (comp name, var) -> _Slot
+        self.columns: list = []  # _Slot in column order
+        n_real = n_int = n_str = 0
+        self.per_comp: dict = {}
+        for comp in system.components:
+            order = [v.name for v in comp.model_description.modelVariables if v.name in wanted[comp.name]]
+            groups = {"Real": [], "Integer": [], "Boolean": [], "String": []}
+            for name in order:
+                v = comp.variables[name]
+                s = _Slot(comp, name, _vtype(v), v.valueReference)
+                groups[s.type].append(s)
+                self.slots[(comp.name, name)] = s
+                self.columns.append(s)
+            for s in groups["Real"]:
+                s.table, s.index = "V", n_real
+                n_real += 1
+            for s in groups["Integer"] + groups["Boolean"]:
+                s.table, s.index = "VI", n_int
+                n_int += 1
+            for s in groups["String"]:
+                s.table, s.index = "VS", n_str
+                n_str += 1
+            self.per_comp[comp.name] = groups
+        self.n_real, self.n_int, self.n_str = n_real, n_int, n_str
+
+
+# ----------------------------------------------------------------- codegen
+def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict) -> str:
+    """Python source of ``make(env) -> run(k0, k1, t0, h)``; fills env with the objects it binds."""
+    idx = {c.name: i for i, c in enumerate(system.components)}
+    set_blocks, step_blocks, get_blocks = {}, {}, {}
+    for comp in system.components:
+        i = idx[comp.name]
+        fmu = env[f"fmu{i}"]
+        env[f"c{i}"] = c_void_p(fmu.component)
+        L_set, L_get = [], []
+        into = [c for c in system.connections if c.dst is comp]
+        by_type = {"Real": [], "Integer": [], "Boolean": [], "String": []}
+        for conn in into:
+            by_type[conn.type].append(conn)
+        for typ, letter, fn, ctype in (("Real", "r", "fmi2SetReal", c_double),
+                                       ("Integer", "n", "fmi2SetInteger", c_int),
+                                       ("Boolean", "b", "fmi2SetBoolean", c_int)):
+            conns = by_type[typ]
+            if not conns:
+                continue
+            m = len(conns)
+            env[f"{letter}vr{i}"] = (c_uint * m)(*[comp.variables[c.dst_var].valueReference for c in conns])
+            env[f"{letter}buf{i}"] = (ctype * m)()
+            env[f"{letter}n{i}"] = c_size_t(m)
+            env[f"{letter}set{i}"] = _cfunc(fmu, fn)
+            for pos, conn in enumerate(conns):
+                src = plan.slots[(conn.src.name, conn.src_var)]
+                expr = f"{src.table}[{src.index}]"
+                if conn.transformed:
+                    expr = f"{expr} * {conn.factor!r} + {conn.offset!r}"
+                elif typ == "Boolean":
+                    expr = f"{expr}"
+                L_set.append(f"{letter}buf{i}[{pos}] = {expr}")
+            L_set.append(f"s = {letter}set{i}(c{i}, {letter}vr{i}, {letter}n{i}, {letter}buf{i})")
+            L_set.append(f"if s > 1: return k, {i}, {fn!r}, s")
+        if by_type["String"]:
+            env[f"sset{i}"] = _string_setter(fmu, comp, by_type["String"], plan)
+            L_set.append(f"s = sset{i}(VS)")
+            L_set.append(f"if s > 1: return k, {i}, 'fmi2SetString', s")
+        groups = plan.per_comp[comp.name]
+        for typ, letter, fn, table in (("Real", "R", "fmi2GetReal", "V"),
+                                       ("Integer", "N", "fmi2GetInteger", "VI"),
+                                       ("Boolean", "B", "fmi2GetBoolean", "VI")):
+            slots = groups[typ]
+            if not slots:
+                continue
+            m = len(slots)
+            env[f"{letter}vr{i}"] = (c_uint * m)(*[s.vr for s in slots])
+            env[f"{letter}n{i}"] = c_size_t(m)
+            size = 8 if typ == "Real" else 4
+            env[f"{letter}ptr{i}"] = byref(env[table], slots[0].index * size)
+            env[f"{letter}get{i}"] = _cfunc(fmu, fn)
+            L_get.append(f"s = {letter}get{i}(c{i}, {letter}vr{i}, {letter}n{i}, {letter}ptr{i})")
+            L_get.append(f"if s > 1: return k, {i}, {fn!r}, s")
+        if groups["String"]:
+            env[f"sget{i}"] = _string_getter(fmu, groups["String"])
+            L_get.append(f"s = sget{i}(VS)")
+            L_get.append(f"if s > 1: return k, {i}, 'fmi2GetString', s")
+        env[f"step{i}"] = _cfunc(fmu, "fmi2DoStep", [c_void_p, c_double, c_double, c_int])
+        set_blocks[i] = L_set
+        step_blocks[i] = [f"s = step{i}(c{i}, t, h, 1)", f"if s > 1: return k, {i}, 'fmi2DoStep', s"]
+        get_blocks[i] = L_get
+
+    body = []
+    seq = [idx[c.name] for c in order]
+    if coupling == "gauss-seidel":
+        for i in seq:
+            body += [f"# {system.components[i].name}"] + set_blocks[i] + step_blocks[i] + get_blocks[i]
+    else:
+        for i in seq:
+            body += [f"# {system.components[i].name}"] + set_blocks[i] + step_blocks[i]
+        for i in seq:
+            body += get_blocks[i]
+    if plan.n_real:
+        body.append("R[k + 1] = Vn")
+    if plan.n_int:
+        body.append("RI[k + 1] = VIn")
+    if plan.n_str:
+        body.append("RS.append(list(VS))")
+    for comp in system.components:
+        if comp.status:
+            s = plan.slots[(comp.name, comp.status)]
+            body.append(f"if VI[{s.index}]: return k + 1, {idx[comp.name]}, 'status', VI[{s.index}]")
+
+    names = sorted(k for k in env if not k.startswith("fmu"))
+    src = ["def make(" + ", ".join(names) + "):",
+           "    def run(k0, k1, t0, h):",
+           "        k = k0",
+           "        try:",
+           "            for k in range(k0, k1):",
+           "                t = t0 + k * h"]
+    src += ["                " + line for line in body]
+    src += ["        except KeyboardInterrupt:",
+            "            return k, None, 'interrupt', 0",
+            "        return k1, None, None, 0",
+            "    return run"]
+    return "\n".join(src) + "\n"
+
+
+def _cfunc(fmu: FMU2Slave, name: str, argtypes=None):
+    """Our own function pointer to the FMU's entry point (fmpy's copy keeps its argtypes)."""
+    f = fmu.dll[name]
+    f.argtypes = argtypes
+    f.restype = c_int
+    return f
+
+
+def _string_setter(fmu, comp, conns, plan):
+    vrs = [comp.variables[c.dst_var].valueReference for c in conns]
+    srcs = [plan.slots[(c.src.name, c.src_var)].index for c in conns]
+
+    def sset(VS):
+        try:
+            fmu.setString(vrs, [VS[j] for j in srcs])
+        except FMICallException as exc:
+            return exc.status
+        return 0
+
+    return sset
+
+
+def _string_getter(fmu, slots):
+    vrs = [s.vr for s in slots]
+    first = slots[0].index
+
+    def sget(VS):
+        try:
+            vals = fmu.getString(vrs)
+        except FMICallException as exc:
+            return exc.status
+        for j, v in enumerate(vals):
+            VS[first + j] = v.decode("utf-8", "replace") if v is not None else ""
+        return 0
+
+    return sget
+
+
+# ------------------------------------------------------------------ helpers
+def _set_value(fmu, var, value):
+    vr = [var.valueReference]
+    t = var.type
+    if t == "Real":
+        fmu.setReal(vr, [float(value)])
+    elif t in ("Integer", "Enumeration"):
+        fmu.setInteger(vr, [int(value)])
+    elif t == "Boolean":
+        fmu.setBoolean(vr, [1 if value else 0])
+    elif t == "String":
+        fmu.setString(vr, [str(value)])
+    else:  # pragma: no cover
+        raise CosimError(f"{var.name}: type {t} not supported")
+
+
+def _get_value(fmu, var):
+    vr = [var.valueReference]
+    t = var.type
+    if t == "Real":
+        return fmu.getReal(vr)[0]
+    if t in ("Integer", "Enumeration"):
+        return fmu.getInteger(vr)[0]
+    if t == "Boolean":
+        return fmu.getBoolean(vr)[0]
+    v = fmu.getString(vr)[0]
+    return v.decode("utf-8", "replace") if v is not None else ""
+
+
+def steps_between(start: float, stop: float, step: float) -> int:
+    """Number of fixed steps from start to stop (CosimError unless a whole number)."""
+    if not (math.isfinite(step) and step > 0):
+        raise CosimError(f"step size {step!r} must be a positive number")
+    if not (math.isfinite(start) and math.isfinite(stop)) or stop <= start:
+        raise CosimError(f"stop time {stop!r} must be after the start time {start!r}")
+    span = stop - start
+    n = int(round(span / step))
+    if n < 1 or abs(n * step - span) > 1e-6 * step:
+        raise CosimError(f"the interval {start!r} .. {stop!r} s is not a whole number of steps of "
+                         f"{step!r} s ({span / step!r} steps)")
+    return n
+
+
+class ProgressBar:
+    """A progress bar on stderr, shown once a run has taken more than ``delay`` seconds."""
+
+    def __init__(self, stream=None, delay: float = 1.0, width: int = 30, force: bool = False):
+        self.stream = stream or sys.stderr
+        self.delay, self.width = delay, width
+        self.enabled = force or getattr(self.stream, "isatty", lambda: False)()
+        self.t_start = _time.perf_counter()
+        self.shown = False
+        self._last = 0.0
+
+    def __call__(self, k: int, n: int, t: float, t1: float) -> None:
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        el = now - self.t_start
+        if el < self.delay or (now - self._last < 0.1 and k < n):
+            return
+        self._last = now
+        frac = k / n if n else 1.0
+        fill = int(round(self.width * frac))
+        eta = el / frac * (1 - frac) if frac > 0 else float("inf")
+        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {100 * frac:5.1f}%  "
+                          f"t = {t:.4g} s  elapsed {el:.1f} s  eta {eta:.1f} s ")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+# -------------------------------------------------------------------- run
+def simulate_system(system: System, start: Optional[float] = None, stop: Optional[float] = None,
+                    step: Optional[float] = None, coupling: Optional[str] = None,
+                    record: Iterable[str] = (), *, progress: Optional[Callable] = None,
+                    callback: Optional[Callable] = None, logging_on: bool = True,
+                    fmu_log: Optional[Callable[[str], None]] = None) -> np.ndarray:
+    """Run ``system`` with a fixed step; return a numpy structured array.
+
+    Fields: ``time`` then ``component.variable`` for every connection's
+    source, every connected input whose connection has a LinearTransformation,
+    every ``status`` output, and ``record`` (names or glob patterns).  Row j
+    is time ``start + j * step`` (j = 0 after initialization).
+
+    ``progress(k, n, t, t_stop)`` and ``callback(k, n, t)`` are called between
+    chunks of steps (a callback may raise KeyboardInterrupt to stop the run).
+
+    Raises :class:`CosimError` before the run (bad options), and during the
+    run :class:`FMUError`, :class:`Diverged` (an Integer output named
+    ``status`` became non-zero) or :class:`Interrupted` -- each with
+    ``.result`` holding the rows recorded up to ``.time``.
+    """
+    t0 = system.start_time if start is None else float(start)
+    t_stop = system.stop_time if stop is None else float(stop)
+    h = system.step_size if step is None else float(step)
+    if t_stop is None:
+        raise CosimError("no stop time: give one (--stop-time) or set DefaultExperiment stopTime in the SSD")
+    if h is None:
+        raise CosimError("no step size: give one (--step) or add the step-size annotation "
+                         "(ssc:Annotation type=\"org.bilateral.cosim\", see docs/cosim.md) to the SSD")
+    coupling = check_coupling(coupling or system.coupling)
+    n = steps_between(t0, t_stop, h)
+    t_end = t0 + n * h
+    order = system.order(coupling)  # AlgebraicLoopError before anything is instantiated
+    selected = system.select(list(record))
+    plan = _Plan(system, selected)
+
+    log = FMULog(echo=fmu_log)
+    env: dict = {}
+    V = (c_double * max(1, plan.n_real))()
+    VI = (c_int * max(1, plan.n_int))()
+    VS = [""] * plan.n_str
+    env.update(V=V, VI=VI, VS=VS)
+    R = np.empty((n + 1, plan.n_real), dtype=np.float64)
+    RI = np.empty((n + 1, plan.n_int), dtype=np.int32)
+    RS: list = []
+    env.update(R=R, RI=RI, RS=RS, Vn=np.ctypeslib.as_array(V)[: plan.n_real],
+               VIn=np.ctypeslib.as_array(VI)[: plan.n_int])
+
+    fmus: list = []
+    fatal: set = set()
+    last_row = -1
+    stop_exc = None
+    try:
+        try:
+            last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on)
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted during initialization", t0)
+        if last_row == 0:
+            for comp in system.components:  # status at the start time
+                if comp.status:
+                    s = plan.slots[(comp.name, comp.status)]
+                    if VI[s.index]:
+                        stop_exc = Diverged(f"{comp.name}.{comp.status} = {VI[s.index]} at t = {t0!r} s "
+                                            "(initialization): diverged, run stopped", t0, comp.name,
+                                            int(VI[s.index]))
+        if stop_exc is None:
+            source = _gen_loop(system, order, coupling, plan, env)
+            ns: dict = {}
+            exec(compile(source, f"<bilateral.cosim step loop: {system.name}>", "exec"), ns)
+            bound = {k: v for k, v in env.items() if not k.startswith("fmu")}
+            run = ns["make"](**bound)
+            k = 0
+            chunk = 64
+            while k < n:
+                k1 = min(n, k + chunk)
+                tic = _time.perf_counter()
+                try:
+                    row, ci, what, status = run(k, k1, t0, h)
+                except KeyboardInterrupt:  # arrived between our checks
+                    row, ci, what, status = k, None, "interrupt", 0
+                last_row = row
+                if what is not None:
+                    stop_exc = _stop_exception(system, log, row, ci, what, status, t0, h, fatal)
+                    break
+                k = k1
+                try:
+                    if progress is not None:
+                        progress(k, n, t0 + k * h, t_end)
+                    if callback is not None:
+                        callback(k, n, t0 + k * h)
+                except KeyboardInterrupt:
+                    stop_exc = Interrupted(f"interrupted at t = {t0 + k * h!r} s", t0 + k * h)
+                    break
+                el = _time.perf_counter() - tic
+                chunk = int(min(100000, max(16, chunk * (0.1 / el) if el > 0 else chunk * 2)))
+    except FMUError as exc:
+        stop_exc = exc
+    except Interrupted as exc:
+        stop_exc = exc
+    finally:
+        _free(fmus, fatal)
+    result = _assemble(plan, R, RI, RS, last_row + 1, t0, h)
+    if stop_exc is not None:
+        stop_exc.result = result
+        raise stop_exc
+    return result
+
+
+def _stop_exception(system, log, row, ci, what, status, t0, h, fatal):
+    t_row = t0 + row * h
+    if what == "interrupt":
+        return Interrupted(f"interrupted at t = {t_row!r} s", t_row)
+    comp = system.components[ci]
+    if what == "status":
+        return Diverged(f"{comp.name}.{comp.status} = {status} at t = {t_row!r} s: diverged, run stopped",
+                        t_row, comp.name, int(status))
+    if status >= 4:
+        fatal.add(comp.name)
+    msgs = log.last(comp.name)
+    detail = f": {' | '.join(msgs)}" if msgs else " (the FMU logged no message)"
+    where = f"doStep at t = {t_row!r} s" if what == "fmi2DoStep" else f"{what} at t = {t_row!r} s"
+    return FMUError(f"component '{comp.name}': {where} returned {_status_name(status)}{detail}",
+                    t_row, comp.name, what, status, msgs)
+
+
+def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on) -> int:
+    """Instantiate, set start values, initialize, read row 0.  Returns 0."""
+    idx = {c.name: i for i, c in enumerate(system.components)}
+
+    def fail(comp, what, exc, t=t0):
+        status = getattr(exc, "status", None)
+        msgs = log.last(comp.name)
+        detail = f": {' | '.join(msgs)}" if msgs else ""
+        st = f" returned {_status_name(status)}" if status is not None else f" failed ({one_line(exc)})"
+        if status is not None and status >= 4:
+            fatal.add(comp.name)
+        return FMUError(f"component '{comp.name}': {what}{st}{detail}", t, comp.name, what, status, msgs)
+
+    for comp in system.components:
+        md = comp.model_description
+        try:
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
+        except Exception as exc:
+            raise fail(comp, "loading the FMU's shared library", exc)
+        fmu._bilateral_callbacks = _callbacks(log)  # keep alive
+        try:
+            fmu.instantiate(callbacks=fmu._bilateral_callbacks, loggingOn=logging_on)
+        except Exception as exc:
+            fmu.freeLibrary()
+            raise fail(comp, "fmi2Instantiate", exc)
+        fmus.append((comp, fmu))
+        env[f"fmu{idx[comp.name]}"] = fmu
+        for var, (value, origin) in comp.start.items():
+            try:
+                _set_value(fmu, comp.variables[var], value)
+            except FMICallException as exc:
+                raise fail(comp, f"setting {var} = {value!r} ({origin})", exc)
+        try:
+            fmu.setupExperiment(startTime=t0, stopTime=t_end)
+        except FMICallException as exc:
+            raise fail(comp, "fmi2SetupExperiment", exc)
+    for comp, fmu in fmus:
+        try:
+            fmu.enterInitializationMode()
+        except FMICallException as exc:
+            raise fail(comp, "fmi2EnterInitializationMode", exc)
+    # propagate connected values through the initialization
+    values: dict = {}
+    srcs = {(c.src.name, c.src_var) for c in system.connections}
+    by = {c.name: f for c, f in fmus}
+    for _round in range(len(system.components)):
+        changed = False
+        for comp in order:
+            fmu = by[comp.name]
+            for conn in system.connections:
+                if conn.dst is comp and (conn.src.name, conn.src_var) in values:
+                    v = values[(conn.src.name, conn.src_var)]
+                    if conn.transformed:
+                        v = conn.factor * v + conn.offset
+                    try:
+                        _set_value(fmu, comp.variables[conn.dst_var], v)
+                    except FMICallException as exc:
+                        raise fail(comp, f"setting input {conn.dst_var} during initialization", exc)
+            for (cn, var) in srcs:
+                if cn == comp.name:
+                    try:
+                        v = _get_value(fmu, comp.variables[var])
+                    except FMICallException as exc:
+                        raise fail(comp, f"getting {var} during initialization", exc)
+                    if values.get((cn, var), object()) != v:
+                        changed = True
+                    values[(cn, var)] = v
+        if not changed and _round > 0:
+            break
+    for comp, fmu in fmus:
+        try:
+            fmu.exitInitializationMode()
+        except FMICallException as exc:
+            raise fail(comp, "fmi2ExitInitializationMode", exc)
+    # row 0: every slot at the start time
+    V, VI, VS = env["V"], env["VI"], env["VS"]
+    for s in plan.columns:
+        fmu = by[s.comp.name]
+        try:
+            v = _get_value(fmu, s.comp.variables[s.var])
+        except FMICallException as exc:
+            raise fail(s.comp, f"getting {s.var} after initialization", exc)
+        if s.table == "V":
+            V[s.index] = v
+        elif s.table == "VI":
+            VI[s.index] = int(v)
+        else:
+            VS[s.index] = v
+    if plan.n_real:
+        env["R"][0] = env["Vn"]
+    if plan.n_int:
+        env["RI"][0] = env["VIn"]
+    if plan.n_str:
+        env["RS"].append(list(VS))
+    return 0
+
+
+def _free(fmus: list, fatal: set) -> None:
+    for comp, fmu in reversed(fmus):
+        if comp.name not in fatal:
+            try:
+                fmu.terminate()
+            except Exception:
+                pass
+        try:
+            fmu.freeInstance()
+        except Exception:
+            pass
+
+
+def _assemble(plan: _Plan, R, RI, RS, m: int, t0: float, h: float) -> np.ndarray:
+    m = max(0, m)
+    dtype = [("time", np.float64)] + [(f"{s.comp.name}.{s.var}", _DTYPES[s.type]) for s in plan.columns]
+    out = np.zeros(m, dtype=dtype)
+    out["time"] = t0 + np.arange(m) * h
+    for s in plan.columns:
+        name = f"{s.comp.name}.{s.var}"
+        if s.table == "V":
+            out[name] = R[:m, s.index]
+        elif s.table == "VI":
+            out[name] = RI[:m, s.index] != 0 if s.type == "Boolean" else RI[:m, s.index]
+        else:
+            out[name] = [row[s.index] for row in RS[:m]]
+    return out
+
+
+def result_units(system: System, result: np.ndarray) -> dict:
+    """{column: unit or None} from the modelDescriptions ('s' for time)."""
+    out = {"time": "s"}
+    for name in result.dtype.names[1:]:
+        comp, var = system.resolve(name)
+        out[name] = comp.unit(var)
+    return out

@@ -1,0 +1,394 @@
+"""Tiny pythonfmu FMUs and an SSD writer, for the master's tests and benchmarks.
+
+``build_test_fmus(dest)`` builds (in ~0.1 s each) FMI 2.0 co-simulation FMUs
+whose behaviour is easy to compute by hand:
+
+========== ===================================================================
+Source     no inputs; ``y = offset + slope * t`` at every communication point
+Gain       ``y = k * u``, *direct feedthrough* (y follows u without a step)
+Filter     ``y <- a * y + b * u`` in each doStep (no feedthrough); y(t0) = y0
+Types      Integer/Boolean/String: ``count`` (steps done), ``flag`` (count odd),
+           ``text`` ("n<count>"), and ``oi = ni + inc``, ``ob = not nb``,
+           ``os = ns + "!"`` from the inputs held in the step
+Guard      ``y = u`` after each step; ``status`` (Integer) becomes 1 at the end
+           of the step that reaches ``diverge_at``; doStep returns fmi2Discard
+           (after logging an error) when ``t >= fail_at``
+========== ===================================================================
+
+Each script has a unique module name (``cosimtest_*``): pythonfmu runs the
+first-loaded module of a given name for every FMU in a process.  After the
+build, the modelDescription is completed with output dependencies and units
+(pythonfmu writes neither).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, Optional
+from xml.sax.saxutils import quoteattr
+
+from lxml import etree
+
+_HEADER = """\
+from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real, Integer, Boolean, String
+from pythonfmu.enums import Fmi2Status
+
+IN = Fmi2Causality.input
+OUT = Fmi2Causality.output
+PAR = Fmi2Causality.parameter
+FIXED = Fmi2Variability.fixed
+DISCRETE = Fmi2Variability.discrete
+"""
+
+SCRIPTS = {
+    "Source": ("cosimtest_source", _HEADER + '''
+class CosimTestSource(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.offset = 0.0
+        self.slope = 1.0
+        self.y = 0.0
+        self.t0 = 0.0
+        self.register_variable(Real("offset", causality=PAR, variability=FIXED))
+        self.register_variable(Real("slope", causality=PAR, variability=FIXED))
+        self.register_variable(Real("y", causality=OUT))
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.t0 = start_time
+
+    def exit_initialization_mode(self):
+        self.y = self.offset + self.slope * self.t0
+
+    def do_step(self, t, h):
+        self.y = self.offset + self.slope * (t + h)
+        return True
+''', {"y": ""}, {"y": "rad"}),
+    "Gain": ("cosimtest_gain", _HEADER + '''
+class CosimTestGain(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.u = 0.0
+        self.k = 1.0
+        self.register_variable(Real("u", causality=IN))
+        self.register_variable(Real("k", causality=PAR, variability=FIXED))
+        self.register_variable(Real("y", causality=OUT, getter=lambda: self.k * self.u))
+
+    def do_step(self, t, h):
+        return True
+''', {"y": "u"}, {"u": "rad", "y": "V"}),
+    "Filter": ("cosimtest_filter", _HEADER + '''
+class CosimTestFilter(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.u = 0.0
+        self.a = 1.0
+        self.b = 1.0
+        self.y0 = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=IN))
+        self.register_variable(Real("a", causality=PAR, variability=FIXED))
+        self.register_variable(Real("b", causality=PAR, variability=FIXED))
+        self.register_variable(Real("y0", causality=PAR, variability=FIXED))
+        self.register_variable(Real("y", causality=OUT))
+
+    def exit_initialization_mode(self):
+        self.y = self.y0
+
+    def do_step(self, t, h):
+        self.y = self.a * self.y + self.b * self.u
+        return True
+''', {"y": ""}, {"u": "rad", "y": "rad"}),
+    "Types": ("cosimtest_types", _HEADER + '''
+class CosimTestTypes(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.ni = 0
+        self.nb = False
+        self.ns = ""
+        self.inc = 1
+        self.count = 0
+        self.flag = False
+        self.text = "n0"
+        self.oi = 0
+        self.ob = False
+        self.os = ""
+        self.register_variable(Integer("ni", causality=IN, variability=DISCRETE))
+        self.register_variable(Boolean("nb", causality=IN, variability=DISCRETE))
+        self.register_variable(String("ns", causality=IN, variability=DISCRETE))
+        self.register_variable(Integer("inc", causality=PAR, variability=FIXED))
+        self.register_variable(Integer("count", causality=OUT, variability=DISCRETE))
+        self.register_variable(Boolean("flag", causality=OUT, variability=DISCRETE))
+        self.register_variable(String("text", causality=OUT, variability=DISCRETE))
+        self.register_variable(Integer("oi", causality=OUT, variability=DISCRETE))
+        self.register_variable(Boolean("ob", causality=OUT, variability=DISCRETE))
+        self.register_variable(String("os", causality=OUT, variability=DISCRETE))
+
+    def do_step(self, t, h):
+        self.oi = self.ni + self.inc
+        self.ob = not self.nb
+        self.os = self.ns + "!"
+        self.count += 1
+        self.flag = bool(self.count % 2)
+        self.text = "n%d" % self.count
+        return True
+''', {"count": "", "flag": "", "text": "", "oi": "", "ob": "", "os": ""}, {}),
+    "Guard": ("cosimtest_guard", _HEADER + '''
+class CosimTestGuard(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.u = 0.0
+        self.y = 0.0
+        self.fail_at = 1e9
+        self.diverge_at = 1e9
+        self.status = 0
+        self.register_variable(Real("u", causality=IN))
+        self.register_variable(Real("fail_at", causality=PAR, variability=FIXED))
+        self.register_variable(Real("diverge_at", causality=PAR, variability=FIXED))
+        self.register_variable(Real("y", causality=OUT))
+        self.register_variable(Integer("status", causality=OUT, variability=DISCRETE))
+
+    def do_step(self, t, h):
+        try:
+            if t >= self.fail_at - 1e-9:
+                self.log("guard: refusing the step at t=%.6g (u=%.6g)" % (t, self.u), Fmi2Status.error)
+                return False
+            self.y = self.u
+            if t + h >= self.diverge_at - 1e-9:
+                self.status = 1
+            return True
+        except Exception:
+            return False
+''', {"y": "", "status": ""}, {"u": "rad", "y": "rad"}),
+}
+
+
+def _complete(xml: bytes, deps: dict, units: dict) -> bytes:
+    """Add output dependencies and units to pythonfmu's modelDescription.xml."""
+    root = etree.fromstring(xml)
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    index = {v.get("name"): i + 1 for i, v in enumerate(variables)}
+    for u in root.findall("ModelStructure/Outputs/Unknown"):
+        name = variables[int(u.get("index")) - 1].get("name")
+        if name in deps:
+            names = [n for n in deps[name].split() if n]
+            u.set("dependencies", " ".join(str(index[n]) for n in names))
+            u.set("dependenciesKind", " ".join("dependent" for _ in names))
+    if units:
+        ud = etree.Element("UnitDefinitions")
+        for name in sorted(set(units.values())):
+            etree.SubElement(ud, "Unit", name=name)
+        anchor = root.find("LogCategories")
+        if anchor is None:
+            anchor = root.find("CoSimulation")
+        anchor.addprevious(ud) if anchor.tag == "LogCategories" else anchor.addnext(ud)
+        for v in variables:
+            if v.get("name") in units:
+                v.find("Real").set("unit", units[v.get("name")])
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _rewrite_fmu(path: Path, deps: dict, units: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = _complete(data, deps, units)
+            zout.writestr(item, data)
+    tmp.replace(path)
+
+
+def build_test_fmus(dest, which: Optional[Iterable[str]] = None) -> dict:
+    """Build the test FMUs into ``dest``; returns {name: path to NAME.fmu}."""
+    from pythonfmu.builder import FmuBuilder
+
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in which or SCRIPTS:
+            module, code, deps, units = SCRIPTS[name]
+            script = Path(tmp, module + ".py")
+            script.write_text(code)
+            built = Path(FmuBuilder.build_FMU(script, dest=tmp))
+            _rewrite_fmu(built, deps, units)
+            target = dest / f"{name}.fmu"
+            shutil.move(str(built), target)
+            out[name] = target
+    return out
+
+
+# --------------------------------------------------------------------- SSD
+_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+
+
+def _param_xml(params, indent: str) -> str:
+    lines = []
+    for p in params:
+        name, typ, value = p[0], p[1], p[2]
+        unit = p[3] if len(p) > 3 else None
+        if typ == "Boolean":
+            value = "true" if value in (True, "true", 1, "1") else "false"
+        attrs = f"value={quoteattr(str(value))}" + (f" unit={quoteattr(unit)}" if unit else "")
+        lines.append(f"{indent}<ssv:Parameter name={quoteattr(name)}><ssv:{typ} {attrs}/></ssv:Parameter>")
+    return "\n".join(lines)
+
+
+def ssv_xml(params, name: str = "parameters") -> str:
+    """An .ssv file: params = [(name, type, value[, unit]), ...]."""
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        f'version="1.0" name={quoteattr(name)}>\n  <ssv:Parameters>\n'
+        + _param_xml(params, "    ") + "\n  </ssv:Parameters>\n</ssv:ParameterSet>\n"
+    )
+
+
+class SSDBuilder:
+    """Write a flat SSP 1.0 SystemStructure.ssd (components, connections, bindings).
+
+    ``component(name, source, connectors)`` with connectors a list of
+    ``(name, kind, type)`` (type None: no type element);
+    ``connect(a, ya, b, ub, factor=None, offset=None)``;
+    ``binding(owner, params=None, source=None, prefix=None)`` with owner a
+    component name or None for the system; ``experiment(...)``.
+    """
+
+    def __init__(self, name: str = "test", system: str = "root"):
+        self.name = name
+        self.system = system
+        self.components: list = []
+        self.connections: list = []
+        self.bindings: dict = {}
+        self.exp: dict = {}
+
+    def component(self, name, source, connectors=()):
+        self.components.append((name, source, list(connectors)))
+        return self
+
+    def connect(self, a, ya, b, ub, factor=None, offset=None):
+        self.connections.append((a, ya, b, ub, factor, offset))
+        return self
+
+    def binding(self, owner=None, params=None, source=None, prefix=None):
+        self.bindings.setdefault(owner, []).append((params, source, prefix))
+        return self
+
+    def experiment(self, start=None, stop=None, step=None, coupling=None, osp_step=None):
+        self.exp = dict(start=start, stop=stop, step=step, coupling=coupling, osp_step=osp_step)
+        return self
+
+    def _bindings_xml(self, owner, indent):
+        items = self.bindings.get(owner)
+        if not items:
+            return ""
+        out = [f"{indent}<ssd:ParameterBindings>"]
+        for params, source, prefix in items:
+            attrs = (f" source={quoteattr(source)}" if source else "") + (
+                f" prefix={quoteattr(prefix)}" if prefix is not None else "")
+            if params is None:
+                out.append(f"{indent}  <ssd:ParameterBinding{attrs}/>")
+            else:
+                out.append(f"{indent}  <ssd:ParameterBinding{attrs}>")
+                out.append(f"{indent}    <ssd:ParameterValues>")
+                out.append(f'{indent}      <ssv:ParameterSet version="1.0" name="inline">')
+                out.append(f"{indent}        <ssv:Parameters>")
+                out.append(_param_xml(params, indent + "          "))
+                out.append(f"{indent}        </ssv:Parameters>")
+                out.append(f"{indent}      </ssv:ParameterSet>")
+                out.append(f"{indent}    </ssd:ParameterValues>")
+                out.append(f"{indent}  </ssd:ParameterBinding>")
+        out.append(f"{indent}</ssd:ParameterBindings>")
+        return "\n".join(out) + "\n"
+
+    def xml(self) -> str:
+        L = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<ssd:SystemStructureDescription version="1.0" name=%s' % quoteattr(self.name),
+             '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
+             '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
+             '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
+             '    xmlns:bc="urn:bilateral:cosim"',
+             '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">',
+             f"  <ssd:System name={quoteattr(self.system)}>"]
+        L.append("    <ssd:Elements>")
+        for name, source, connectors in self.components:
+            L.append(f"      <ssd:Component name={quoteattr(name)} source={quoteattr(source)}>")
+            if connectors:
+                L.append("        <ssd:Connectors>")
+                for cname, kind, typ in connectors:
+                    inner = f"<ssc:{typ}/>" if typ else ""
+                    L.append(f"          <ssd:Connector name={quoteattr(cname)} kind={quoteattr(kind)}>"
+                             f"{inner}</ssd:Connector>")
+                L.append("        </ssd:Connectors>")
+            b = self._bindings_xml(name, "        ")
+            if b:
+                L.append(b.rstrip("\n"))
+            L.append("      </ssd:Component>")
+        L.append("    </ssd:Elements>")
+        if self.connections:
+            L.append("    <ssd:Connections>")
+            for a, ya, b, ub, factor, offset in self.connections:
+                attrs = (f"startElement={quoteattr(a)} startConnector={quoteattr(ya)} "
+                         f"endElement={quoteattr(b)} endConnector={quoteattr(ub)}")
+                if factor is None and offset is None:
+                    L.append(f"      <ssd:Connection {attrs}/>")
+                else:
+                    lt = "<ssc:LinearTransformation" + (f' factor="{factor!r}"' if factor is not None else "") + (
+                        f' offset="{offset!r}"' if offset is not None else "") + "/>"
+                    L.append(f"      <ssd:Connection {attrs}>{lt}</ssd:Connection>")
+            L.append("    </ssd:Connections>")
+        b = self._bindings_xml(None, "    ")
+        if b:
+            L.append(b.rstrip("\n"))
+        L.append("  </ssd:System>")
+        e = self.exp
+        if e:
+            attrs = "".join(f' {k}="{e[v]!r}"' for k, v in (("startTime", "start"), ("stopTime", "stop"))
+                            if e.get(v) is not None)
+            anns = []
+            if e.get("step") is not None or e.get("coupling"):
+                a = "".join(f' {k}="{e[v]}"' for k, v in (("stepSize", "step"), ("coupling", "coupling"))
+                            if e.get(v) is not None)
+                anns.append(f'      <ssc:Annotation type="org.bilateral.cosim"><bc:CoSimulation{a}/>'
+                            "</ssc:Annotation>")
+            if e.get("osp_step") is not None:
+                anns.append('      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
+                            f'<osp:FixedStepAlgorithm baseStepSize="{e["osp_step"]!r}"/></osp:Algorithm>'
+                            "</ssc:Annotation>")
+            if anns:
+                L.append(f"  <ssd:DefaultExperiment{attrs}>")
+                L.append("    <ssd:Annotations>")
+                L.extend(anns)
+                L.append("    </ssd:Annotations>")
+                L.append("  </ssd:DefaultExperiment>")
+            else:
+                L.append(f"  <ssd:DefaultExperiment{attrs}/>")
+        L.append("</ssd:SystemStructureDescription>")
+        return "\n".join(L) + "\n"
+
+    def write_dir(self, directory, fmus: dict, files: Optional[dict] = None) -> Path:
+        """An SSP directory: SystemStructure.ssd, FMUs copied to their members, extra files."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "SystemStructure.ssd").write_text(self.xml(), encoding="utf-8")
+        for member, src in fmus.items():
+            (d / member).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, d / member)
+        for member, text in (files or {}).items():
+            (d / member).parent.mkdir(parents=True, exist_ok=True)
+            (d / member).write_text(text, encoding="utf-8")
+        return d
+
+    def write_ssp(self, path, fmus: dict, files: Optional[dict] = None) -> Path:
+        """An .ssp archive with the same content."""
+        p = Path(path)
+        with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", self.xml())
+            for member, src in fmus.items():
+                zf.write(src, member)
+            for member, text in (files or {}).items():
+                zf.writestr(member, text)
+        return p
