@@ -42,6 +42,9 @@ class Bench:
     inputs: tuple  # input names set every step
     outputs: tuple  # output names read every step
     model: Callable[[], Callable[[int], None]]  # returns a one-step plain-Python call
+    #: input values at step k (default: a constant 0.5 on every input)
+    inputs_at: Callable[[int], list] | None = None
+    params: dict | None = None  # parameters set at initialization
 
 
 def motor_model():
@@ -87,9 +90,41 @@ BENCHES = [
     Bench("TransportDelay", "plants/bilateral_transport_delay.py", ("u",), ("y",), delay_model),
     Bench("SignalSource", "plants/bilateral_signal_source.py", (), ("y", "y_next"), signal_model),
     # The controller: one more entry, e.g.
-    # Bench("Controller", "fmu_src/bilateral_controller.py", ("r", "r_next", "theta_enc", "theta_meas"),
-    #       ("u",), controller_model),
+    Bench("BilateralController", "fmu_src/bilateral_controller.py",
+          ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I"),
+          ("u_s", "u_I", "uf_s", "uf_I", "d_hat_s", "d_hat_I", "y_hat_s", "y_hat_I", "s_s", "s_I"),
+          lambda: controller_model(), inputs_at=lambda k: controller_inputs(k)),
 ]
+
+
+_CONTROLLER_INPUTS: list = []
+
+
+def controller_inputs(k: int) -> list:
+    """The inputs the controller sees at sample k of the paper's bilateral sine run (RDOB, literal fal)."""
+    if not _CONTROLLER_INPUTS:
+        from bilateral.sim.scenarios import SINE, RunSpec, run
+
+        tr = run(RunSpec(reference=SINE, noise=0.0, duration=200.0))  # long enough for any --steps
+        for i in range(len(tr.t) - 1):
+            _CONTROLLER_INPUTS.append([float(tr.yr[i]), float(tr.yr[i + 1]), float(tr.y_meas[i, 0]),
+                                       float(tr.y_meas[i, 1]), float(tr.enc[i, 0]), float(tr.enc[i, 1])])
+    return _CONTROLLER_INPUTS[k]
+
+
+def controller_model():
+    """The core call the FMU wraps: CompoundController.step, both axes, RDOB, joint bilateral solve."""
+    from bilateral.sim.scenarios import RunSpec, build
+
+    ctl, _ = build(RunSpec(noise=0.0))
+    counter = iter(range(10**9))  # continuous sample index across warm-up and timing
+
+    def one(k):
+        x = controller_inputs(next(counter))
+        ctl.step(x[0], x[1], x[2:4], x[4:6])
+        (ctl.u, ctl.uf, ctl.d_hat, ctl.y_hat, ctl.s)
+
+    return one
 
 
 def median_us(samples_ns) -> float:
@@ -117,13 +152,15 @@ def bench_fmu(path: Path, b: Bench, n: int) -> float:
     vin = [inst.vr(x) for x in b.inputs]
     vout = [inst.vr(x) for x in b.outputs]
     vals = [0.5] * len(vin)
-    state = {"t": 0.0}
+    state = {"t": 0.0, "k": 0}
+    feed = b.inputs_at
 
     def one(k):
         if vin:
-            fmu.setReal(vin, vals)
+            fmu.setReal(vin, feed(state["k"]) if feed else vals)
         fmu.doStep(state["t"], H)
         state["t"] += H
+        state["k"] += 1
         fmu.getReal(vout)
 
     try:
@@ -141,13 +178,15 @@ def bench_face(b: Bench, n: int) -> float:
     vin = [face_cls.variables.vr(x) for x in b.inputs]
     vout = [face_cls.variables.vr(x) for x in b.outputs]
     vals = [0.5] * len(vin)
-    state = {"t": 0.0}
+    state = {"t": 0.0, "k": 0}
+    feed = b.inputs_at
 
     def one(k):
         if vin:
-            f.set_real(vin, vals)
+            f.set_real(vin, feed(state["k"]) if feed else vals)
         ok = f.do_step(state["t"], H)
         state["t"] += H
+        state["k"] += 1
         f.get_real(vout)
         if not ok:
             raise RuntimeError("step refused")

@@ -205,7 +205,8 @@ def test_divergence_sets_status_and_discards(fmu):
 
 
 CRASH = textwrap.dedent("""
-    import gc, math, sys
+    import faulthandler, gc, math, sys
+    faulthandler.enable()
     from bilateral.fmi.host import Instance
     fmu, case = sys.argv[1], sys.argv[2]
     for _ in range(3):
@@ -222,6 +223,7 @@ CRASH = textwrap.dedent("""
         elif case == "step":
             m.initialize(); m.step(0.004)
         assert m.step(0.002) == 2
+        print(m.text()[-400:], file=sys.stderr, flush=True)
         m.free()
         gc.collect()
     ok = Instance(fmu); ok.initialize(); assert ok.step(0.002) == 0; ok.free(); gc.collect()
@@ -237,7 +239,7 @@ def test_bad_input_never_crashes_the_host(fmu):
     for c, p in procs:
         out, err = p.communicate(timeout=120)
         if p.returncode != 0 or f"done {c}" not in out:
-            bad.append((c, p.returncode, err[-600:]))
+            bad.append((c, p.returncode, err[-3000:]))
     assert not bad, bad
 
 

@@ -12,11 +12,24 @@ CLOSED_KEYS = {"diverged", "t_diverged", "track_s_rms", "track_s_max", "track_i_
                "sync_rms", "sync_max", "sync_max_all", "u_s_rms", "u_i_rms"}
 
 
-def test_evaluate_all_json_has_every_scenario_and_the_schema(capsys):
+PAPER = ("dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step", "bilateral-sine")
+
+
+def test_evaluate_all_expands_to_every_registered_scenario(monkeypatch, capsys):
+    from bilateral.sim import evaluate, scenarios
+
+    evaluate._load_extensions()
+    monkeypatch.setattr(scenarios, "REGISTRY", {n: (lambda levels, plant, _n=n: {"v": {"noise-0": {"n": _n}}})
+                                                 for n in scenarios.REGISTRY})
     assert main(["evaluate", "all", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for name in ("dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step", "bilateral-sine"):
-        assert name in out
+    assert set(out) == set(scenarios.REGISTRY) and set(PAPER) <= set(out)
+
+
+def test_evaluate_paper_scenarios_json_schema(capsys):
+    assert main(["evaluate", *PAPER, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == set(PAPER)
     assert set(out["dob-low"]) == {"rdob", "dob"}
     assert set(out["gamma"]) == {"gamma-0.98", "gamma-1.065"}
     assert {"nmrl", "nsmp"} <= set(out["nsmp-delay"])

@@ -70,3 +70,58 @@ class Filter:
         if len(state) != self._n:
             raise ValueError(f"filter state has {self._n} entries, got {len(state)}")
         self.z = [float(x) for x in state]
+
+
+class SharedDenominatorFilter:
+    """``y(k) = (B1 u1 + B2 u2)/A`` for two inputs sharing one denominator, in one DF-II-T state.
+
+    ``B2[0]`` must be 0, so the output at k depends on ``u2`` only up to k-1:
+    :meth:`output` takes ``u1(k)`` and returns ``y(k)``; :meth:`advance`
+    takes ``u2(k)`` afterwards and moves the state on.  One state vector
+    instead of two filters halves the work (the RDOB's Q and K S share the
+    loop's characteristic polynomial).
+    """
+
+    __slots__ = ("b1", "b2", "a", "z", "_n", "_u1", "_y")
+
+    def __init__(self, num1: Sequence[float], num2: Sequence[float], den: Sequence[float]):
+        n = max(len(num1), len(num2), len(den))
+        pad = lambda c: [float(x) for x in c] + [0.0] * (n - len(c))  # noqa: E731
+        num1, num2, den = pad(num1), pad(num2), pad(den)
+        if den[0] == 0.0:
+            raise ValueError("denominator must start with a non-zero coefficient")
+        if num2[0] != 0.0:
+            raise ValueError("the second input must not feed through (num2[0] == 0)")
+        a0 = den[0]
+        self.b1 = [x / a0 for x in num1]
+        self.b2 = [x / a0 for x in num2]
+        self.a = [x / a0 for x in den]
+        self._n = n - 1
+        self.z = [0.0] * self._n
+        self._u1 = self._y = 0.0
+
+    def output(self, u1: float) -> float:
+        self._u1 = u1
+        self._y = y = self.b1[0] * u1 + (self.z[0] if self._n else 0.0)
+        return y
+
+    def advance(self, u2: float) -> None:
+        b1, b2, a, z, n = self.b1, self.b2, self.a, self.z, self._n
+        u1, y = self._u1, self._y
+        for i in range(n - 1):
+            z[i] = z[i + 1] + b1[i + 1] * u1 + b2[i + 1] * u2 - a[i + 1] * y
+        if n:
+            z[n - 1] = b1[n] * u1 + b2[n] * u2 - a[n] * y
+
+    def reset(self) -> None:
+        self.z = [0.0] * self._n
+        self._u1 = self._y = 0.0
+
+    def get_state(self) -> list[float]:
+        return self.z + [self._u1, self._y]
+
+    def set_state(self, state: Sequence[float]) -> None:
+        if len(state) != self._n + 2:
+            raise ValueError(f"filter state has {self._n + 2} entries, got {len(state)}")
+        self.z = [float(x) for x in state[: self._n]]
+        self._u1, self._y = float(state[self._n]), float(state[self._n + 1])

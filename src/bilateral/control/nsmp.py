@@ -175,7 +175,7 @@ class ControllerConfig:
 class _Axis:
     """Run-time state of one axis (plain floats)."""
 
-    __slots__ = ("cfg", "law", "predictor", "observer", "w_now_pow", "w_next_pow", "ym_prev", "uf", "u", "d_hat", "y_hat", "s")
+    __slots__ = ("cfg", "law", "predictor", "observer", "w_now_pow", "w_next_pow", "ym_prev", "uf", "c", "inv_c")
 
     def __init__(self, cfg: AxisConfig, config: ControllerConfig, observer):
         self.cfg = cfg
@@ -184,11 +184,13 @@ class _Axis:
         else:
             self.predictor = OneStepModel(cfg.model.a, cfg.model.b)
         self.observer = observer
-        self.uf = self.u = self.d_hat = self.y_hat = self.s = self.ym_prev = 0.0
+        self.uf = self.ym_prev = 0.0
         self.set_gains(cfg.gains, config)
 
     def set_gains(self, g: AxisGains, config: ControllerConfig) -> None:
         self.cfg = replace(self.cfg, gains=g)
+        self.c = g.c
+        self.inv_c = 1.0 / g.c
         self.law = ReachingLaw(g.k1, g.k2, g.k3, g.alpha1, g.alpha2, g.rho, config.dt, config.switching)
         if config.predictor == "gpc" and config.delay > 0:
             self.w_now_pow = g.alpha ** config.delay
@@ -235,7 +237,18 @@ class CompoundController:
             raise ValueError("one observer per axis")
         self._axes = [_Axis(ax, config, ob) for ax, ob in zip(config.axes, observers)]
         self.status = OK
+        n = len(self._axes)
+        self._two = n == 2
         self._beta = config.coupling
+        self._joint = config.solve == "joint"
+        self._preview = config.preview
+        self._bound = config.divergence_bound
+        #: outputs of the last step, one value per axis
+        self.u = [0.0] * n
+        self.uf = [0.0] * n
+        self.d_hat = [0.0] * n
+        self.y_hat = [0.0] * n
+        self.s = [0.0] * n
 
     # -- tunable gains -------------------------------------------------
     def set_gains(self, index: int, **changes) -> None:
@@ -252,84 +265,67 @@ class CompoundController:
         self.config = replace(self.config, beta=beta)
         self._beta = self.config.coupling
 
-    # -- outputs ---------------------------------------------------------
-    @property
-    def u(self) -> list[float]:
-        return [a.u for a in self._axes]
-
-    @property
-    def uf(self) -> list[float]:
-        return [a.uf for a in self._axes]
-
-    @property
-    def d_hat(self) -> list[float]:
-        return [a.d_hat for a in self._axes]
-
-    @property
-    def y_hat(self) -> list[float]:
-        return [a.y_hat for a in self._axes]
-
-    @property
-    def s(self) -> list[float]:
-        return [a.s for a in self._axes]
-
     # -- the control law ---------------------------------------------------
     def step(self, yr: float, yr_next: float, y_meas: Sequence[float], enc: Sequence[float]) -> int:
         if self.status != OK:
             return self.status
-        cfg = self.config
-        beta = self._beta
-        if not cfg.preview:
+        if not self._preview:
             yr_next = yr
+        beta = self._beta
+        bp1 = 1.0 + beta
         axes = self._axes
-        n = len(axes)
-        y_now = [0.0] * n
-        free = [0.0] * n
-        w_next = [0.0] * n
-        w_now = [0.0] * n
-        for i, ax in enumerate(axes):
-            ym = y_meas[i]
-            ax.predictor.push_measurement(ym)
-            y_now[i], free[i] = ax.predictor.predict()
+        two = self._two
+        # predictions and softened references (eq. 22, 26)
+        y_now, free, w_now, w_next = [], [], [], []
+        for ax, ym in zip(axes, y_meas):
+            pred = ax.predictor
+            pred.push_measurement(ym)
+            yn, fr = pred.predict()
+            y_now.append(yn)
+            free.append(fr)
+            wp = ax.w_next_pow
             if ax.w_now_pow is None:
-                w_now[i] = ax.w_next_pow * ax.ym_prev + (1.0 - ax.w_next_pow) * yr
+                w_now.append(wp * ax.ym_prev + (1.0 - wp) * yr)
             else:
-                w_now[i] = ax.w_now_pow * ym + (1.0 - ax.w_now_pow) * yr
-            w_next[i] = ax.w_next_pow * ym + (1.0 - ax.w_next_pow) * yr_next
+                w_now.append(ax.w_now_pow * ym + (1.0 - ax.w_now_pow) * yr)
+            w_next.append(wp * ym + (1.0 - wp) * yr_next)
             ax.ym_prev = ym
-
-        rhs = [0.0] * n
-        s = [0.0] * n
+        # sliding variables and the reaching laws' right-hand sides (eq. 33, 35, 37)
+        s, rhs = [], []
         for i, ax in enumerate(axes):
-            p = 1 - i if n == 2 else i
-            e = w_now[i] - y_now[i] + beta * (y_now[p] - y_now[i])  # eq. (33), partner minus self
-            c = ax.cfg.gains.c
-            s[i] = c * e
-            target = ax.law.next_surface(s[i])  # eq. (37)
-            rhs[i] = w_next[i] - (1.0 + beta) * free[i] + beta * free[p] - target / c
-
-        if n == 2 and beta != 0.0 and cfg.solve == "joint":
+            p = 1 - i if two else i
+            si = ax.c * (w_now[i] - y_now[i] + beta * (y_now[p] - y_now[i]))
+            s.append(si)
+            target = si - ax.law.decrement(si)
+            rhs.append(w_next[i] - bp1 * free[i] + beta * free[p] - target * ax.inv_c)
+        # the increments: joint 2x2 solve, or per axis
+        if two and beta != 0.0 and self._joint:
             g_s, g_i = axes[0].predictor.g0, axes[1].predictor.g0
-            a11, a12 = (1.0 + beta) * g_s, -beta * g_i
-            a21, a22 = -beta * g_s, (1.0 + beta) * g_i
-            det = a11 * a22 - a12 * a21
-            du = [(rhs[0] * a22 - a12 * rhs[1]) / det, (a11 * rhs[1] - a21 * rhs[0]) / det]
+            det = g_s * g_i * (bp1 * bp1 - beta * beta)
+            du = [(rhs[0] * bp1 * g_i + beta * g_i * rhs[1]) / det,
+                  (bp1 * g_s * rhs[1] + beta * g_s * rhs[0]) / det]
         else:
-            du = [rhs[i] / ((1.0 + beta) * ax.predictor.g0) for i, ax in enumerate(axes)]
-
-        uf = [ax.uf + du[i] for i, ax in enumerate(axes)]
-        d_hat = [ax.observer.update(enc[i]) for i, ax in enumerate(axes)]
-        u = [uf[i] - d_hat[i] for i in range(n)]
-
-        bound = cfg.divergence_bound
-        for vals in (u, uf, s, y_now):
-            for v in vals:
-                if not (-bound <= v <= bound):  # also catches NaN
-                    self.status = DIVERGED
+            du = [r / (bp1 * ax.predictor.g0) for r, ax in zip(rhs, axes)]
+        # compound input u = u_f - d_hat (Fig. 1)
+        uf, d_hat, u = [], [], []
+        bound = self._bound
+        ok = True
         for i, ax in enumerate(axes):
+            ufi = ax.uf + du[i]
+            di = ax.observer.update(enc[i])
+            ui = ufi - di
+            uf.append(ufi)
+            d_hat.append(di)
+            u.append(ui)
+            for v in (ui, ufi, s[i], y_now[i]):
+                if not (-bound <= v <= bound):  # also catches NaN
+                    ok = False
             ax.predictor.push_increment(du[i])
-            ax.observer.apply(u[i])
-            ax.uf, ax.u, ax.d_hat, ax.y_hat, ax.s = uf[i], u[i], d_hat[i], y_now[i], s[i]
+            ax.observer.apply(ui)
+            ax.uf = ufi
+        self.u, self.uf, self.d_hat, self.y_hat, self.s = u, uf, d_hat, y_now, s
+        if not ok:
+            self.status = DIVERGED
         return self.status
 
     # -- state save / restore (FMI get/setFMUstate) --------------------------
@@ -342,10 +338,11 @@ class CompoundController:
                 {
                     "predictor": a.predictor.get_state(),
                     "observer": a.observer.get_state(),
-                    "out": [a.uf, a.u, a.d_hat, a.y_hat, a.s, a.ym_prev],
+                    "mem": [a.uf, a.ym_prev],
                 }
                 for a in self._axes
             ],
+            "out": [self.u, self.uf, self.d_hat, self.y_hat, self.s],
         }
 
     def set_state(self, state: dict) -> None:
@@ -354,6 +351,7 @@ class CompoundController:
             a.set_gains(AxisGains(*state["gains"][i]), self.config)
             a.predictor.set_state(st["predictor"])
             a.observer.set_state(st["observer"])
-            a.uf, a.u, a.d_hat, a.y_hat, a.s, a.ym_prev = st["out"]
+            a.uf, a.ym_prev = st["mem"]
         self.config = replace(self.config, axes=tuple(a.cfg for a in self._axes))
+        self.u, self.uf, self.d_hat, self.y_hat, self.s = (list(x) for x in state["out"])
         self.status = state["status"]

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from .filters import Filter
+from .filters import Filter, SharedDenominatorFilter
 
 __all__ = ["Observer", "NoObserver", "RDOB", "DOB", "PAPER_QS_NUM", "PAPER_QS_DEN",
            "PRINTED_Q_NUM", "PRINTED_Q_DEN"]
@@ -89,15 +89,15 @@ class Observer:
         """Take the encoder sample y(k); return d_hat(k) (uses plant inputs up to k-1)."""
         if self._phase != _IDLE:
             raise RuntimeError("update() called twice without apply()")
-        self._d_hat = float(self._update(float(y_enc)))
+        self._d_hat = d = self._update(y_enc)
         self._phase = _UPDATED
-        return self._d_hat
+        return d
 
     def apply(self, u_total: float) -> None:
         """Record the total plant input u(k) actually applied (after ``update`` at k)."""
         if self._phase != _UPDATED:
             raise RuntimeError("apply() called without a preceding update()")
-        self._apply(float(u_total))
+        self._apply(u_total)
         self._phase = _IDLE
 
     def reset(self) -> None:
@@ -121,7 +121,7 @@ class Observer:
     @property
     def state_size(self) -> int:
         """Length of the list :meth:`get_state` returns."""
-        return 2 + self._n_extra + sum(len(f.z) for f in self._filters())
+        return 2 + self._n_extra + sum(len(f.get_state()) for f in self._filters())
 
     def get_state(self) -> list[float]:
         """Flat list of floats: ``[phase, d_hat, extra..., filter states...]``."""
@@ -141,7 +141,7 @@ class Observer:
         self._set_extra_state(state[i:i + self._n_extra])
         i += self._n_extra
         for f in self._filters():
-            n = len(f.z)
+            n = len(f.get_state())
             f.set_state(state[i:i + n])
             i += n
 
@@ -176,10 +176,16 @@ class RDOB(Observer):
         super().__init__()
         ks_num = _floats(ks_num, "ks_num")
         q_num = _floats(q_num, "q_num")
-        self._ks = Filter(ks_num, _floats(ks_den, "ks_den"))
-        self._q = Filter(q_num, _floats(q_den, "q_den"))
+        ks_den = _floats(ks_den, "ks_den")
+        q_den = _floats(q_den, "q_den")
+        self._ks = Filter(ks_num, ks_den)
+        self._q = Filter(q_num, q_den)
         if not self._q.strictly_proper:
             raise ValueError("Q must be strictly proper (q_num[0] == 0): G contains z^-1")
+        # Q and K S share the loop's characteristic polynomial: then one state does both
+        self._fused = None
+        if self._ks.a == self._q.a:
+            self._fused = SharedDenominatorFilter(self._ks.b, [-x for x in self._q.b], self._ks.a)
 
     @classmethod
     def from_design(cls, design) -> "RDOB":
@@ -188,14 +194,19 @@ class RDOB(Observer):
         return cls(list(design.ks_num), list(design.ks_den),
                    list(design.q_num), list(design.q_den))
 
-    def _filters(self) -> list[Filter]:
-        return [self._ks, self._q]
+    def _filters(self) -> list:
+        return [self._fused] if self._fused is not None else [self._ks, self._q]
 
     def _update(self, y: float) -> float:
+        if self._fused is not None:
+            return self._fused.output(y)
         return self._ks.step(y) - self._q.peek()
 
     def _apply(self, u: float) -> None:
-        self._q.step(u)
+        if self._fused is not None:
+            self._fused.advance(u)
+        else:
+            self._q.step(u)
 
 
 class DOB(Observer):

@@ -59,12 +59,15 @@ class ReachingLaw:
     def __post_init__(self):
         if self.switching not in SWITCHING_FUNCTIONS:
             raise ValueError(f"switching must be one of {SWITCHING}, got {self.switching!r}")
+        # cached products for the per-sample call (frozen dataclass: bypass __setattr__)
+        for name, value in (("_tk1", self.dt * self.k1), ("_tk2", self.dt * self.k2),
+                            ("_tk3", self.dt * self.k3), ("_sw", SWITCHING_FUNCTIONS[self.switching])):
+            object.__setattr__(self, name, value)
 
     def decrement(self, s: float) -> float:
         """``s(k) - s(k+1)`` demanded by the law: T k1 s + T (k2|s|^a1 + k3|s|^a2) sw(s)."""
         a = abs(s)
-        sw = SWITCHING_FUNCTIONS[self.switching](s, self.rho)
-        return self.dt * (self.k1 * s + (self.k2 * a**self.alpha1 + self.k3 * a**self.alpha2) * sw)
+        return self._tk1 * s + (self._tk2 * a**self.alpha1 + self._tk3 * a**self.alpha2) * self._sw(s, self.rho)
 
     def next_surface(self, s: float) -> float:
         """The target ``s(k+1)`` of eq. (37)."""
