@@ -16,8 +16,12 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 venv: $(STAMP)
 
-demo: $(STAMP)
-	$(BIN)/bilateral evaluate all
+fmus: $(STAMP)
+	$(BIN)/python build_fmu.py --out dist
+
+demo: fmus
+	$(BIN)/bilateral evaluate paper
+	@echo "FMUs in dist/"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

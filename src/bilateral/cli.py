@@ -28,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # e.g. piped into `head`: not an error
+        sys.stderr.close()
+        return 0
     except (FileNotFoundError, ValueError, KeyError) as exc:  # user errors: one plain line
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"bilateral: error: {msg}", file=sys.stderr)

@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
         help="run the paper's scenarios in plain Python and print metrics",
         description="Run named paper scenarios with the pure-Python closed loop. "
         "Scenarios: the paper's (dob-low, dob-high, gamma, nsmp-delay, bilateral-step, "
-        "bilateral-sine) and the benchmark ones; 'all' runs every one.",
+        "bilateral-sine; 'paper' runs these six) and the benchmark ones; 'all' runs every one.",
     )
     p.add_argument("scenario", nargs="+", help="scenario name(s) or 'all'")
     p.add_argument("--noise", type=float, default=None,
@@ -80,10 +80,13 @@ def table(results: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     _load_extensions()
     known = scenarios.REGISTRY
-    names = list(known) if "all" in args.scenario else args.scenario
+    names = []
+    for n in args.scenario:
+        expanded = list(known) if n == "all" else list(scenarios.SCENARIOS) if n == "paper" else [n]
+        names += [x for x in expanded if x not in names]
     for n in names:
         if n not in known:
-            raise ValueError(f"unknown scenario {n!r}; known: {', '.join(known)}, all")
+            raise ValueError(f"unknown scenario {n!r}; known: {', '.join(known)}, paper, all")
     levels = (0.0, scenarios.DEFAULT_NOISE) if args.noise is None else (args.noise,)
     results = {n: scenarios.evaluate(n, levels, args.plant) for n in names}
     if args.json:
