@@ -111,7 +111,8 @@ class _Plan:
     """Slots (which values are read, where they live) and the columns of the result."""
 
     def __init__(self, system: System, record: list):
-        wanted: dict = {c.name: set() for c in system.components}
+        wanted: dict = {c.name: {v.name for v in c.model_description.modelVariables
+                                 if v.causality == "output"} for c in system.components}
         for conn in system.connections:
             wanted[conn.src.name].add(conn.src_var)
             if conn.transformed:
@@ -369,9 +370,10 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     fmu_log: Optional[Callable[[str], None]] = None) -> np.ndarray:
     """Run ``system`` with a fixed step; return a numpy structured array.
 
-    Fields: ``time`` then ``component.variable`` for every connection's
-    source, every connected input whose connection has a LinearTransformation,
-    every ``status`` output, and ``record`` (names or glob patterns).  Row j
+    Fields: ``time`` then ``component.variable`` for every output of every
+    component (so every connection's value), every connected input whose
+    connection has a LinearTransformation, and ``record`` (names or glob
+    patterns), per component in SSD order, variables in modelDescription order.  Row j
     is time ``start + j * step`` (j = 0 after initialization).
 
     ``progress(k, n, t, t_stop)`` and ``callback(k, n, t)`` are called between
@@ -563,18 +565,39 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
             raise fail(comp, "fmi2ExitInitializationMode", exc)
     # row 0: every slot at the start time
     V, VI, VS = env["V"], env["VI"], env["VS"]
-    for s in plan.columns:
-        fmu = by[s.comp.name]
-        try:
-            v = _get_value(fmu, s.comp.variables[s.var])
-        except FMICallException as exc:
-            raise fail(s.comp, f"getting {s.var} after initialization", exc)
-        if s.table == "V":
-            V[s.index] = v
-        elif s.table == "VI":
-            VI[s.index] = int(v)
-        else:
-            VS[s.index] = v
+    tables = {"V": V, "VI": VI, "VS": VS}
+
+    def read(comp):
+        for s in plan.columns:
+            if s.comp is not comp:
+                continue
+            try:
+                v = _get_value(by[comp.name], comp.variables[s.var])
+            except FMICallException as exc:
+                raise fail(comp, f"getting {s.var} after initialization", exc)
+            tables[s.table][s.index] = int(v) if s.table == "VI" else v
+
+    for comp in system.components:
+        read(comp)
+    # then once more in the feedthrough order: connected inputs set from the values after
+    # initialization, outputs re-read -- direct-feedthrough outputs become consistent at t0
+    try:
+        init_order = system.order("gauss-seidel")
+    except CosimError:  # an algebraic loop (Jacobi): one pass in SSD order
+        init_order = system.components
+    for comp in init_order:
+        fmu = by[comp.name]
+        for conn in system.connections:
+            if conn.dst is comp:
+                src = plan.slots[(conn.src.name, conn.src_var)]
+                v = tables[src.table][src.index]
+                if conn.transformed:
+                    v = conn.factor * v + conn.offset
+                try:
+                    _set_value(fmu, comp.variables[conn.dst_var], v)
+                except FMICallException as exc:
+                    raise fail(comp, f"setting input {conn.dst_var} at the start time", exc)
+        read(comp)
     if plan.n_real:
         env["R"][0] = env["Vn"]
     if plan.n_int:

@@ -455,8 +455,10 @@ def read_ssp(path) -> SSPInfo:
         for name, c in _connector_infos(xsys).items():
             ports[(path, name)] = (c, "system")
         xchildren = _children_by_name(xsys)
-        for el in fsys.elements:
-            xel = xchildren.get(el.name)
+        fel_by_name = {el.name: el for el in fsys.elements}
+        # document order (fmpy lists components before subsystems)
+        for name in [n for n in xchildren if n in fel_by_name]:
+            el, xel = fel_by_name[name], xchildren[name]
             cpath = path + (el.name,)
             dotted = ".".join(cpath)
             if isinstance(el, _fssd.Component):

@@ -313,6 +313,9 @@ class SSDBuilder:
              '    xmlns:bc="urn:bilateral:cosim"',
              '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">',
              f"  <ssd:System name={quoteattr(self.system)}>"]
+        b = self._bindings_xml(None, "    ")  # TElement: Connectors, ParameterBindings, then Elements
+        if b:
+            L.append(b.rstrip("\n"))
         L.append("    <ssd:Elements>")
         for name, source, connectors in self.components:
             L.append(f"      <ssd:Component name={quoteattr(name)} source={quoteattr(source)}>")
@@ -340,9 +343,6 @@ class SSDBuilder:
                         f' offset="{offset!r}"' if offset is not None else "") + "/>"
                     L.append(f"      <ssd:Connection {attrs}>{lt}</ssd:Connection>")
             L.append("    </ssd:Connections>")
-        b = self._bindings_xml(None, "    ")
-        if b:
-            L.append(b.rstrip("\n"))
         L.append("  </ssd:System>")
         e = self.exp
         if e:
