@@ -331,9 +331,12 @@ def steps_between(start: float, stop: float, step: float) -> int:
 class ProgressBar:
     """A progress bar on stderr, shown once a run has taken more than ``delay`` seconds."""
 
-    def __init__(self, stream=None, delay: float = 1.0, width: int = 30, force: bool = False):
+    DELAY = 1.0
+
+    def __init__(self, stream=None, delay: Optional[float] = None, width: int = 30, force: bool = False):
         self.stream = stream or sys.stderr
-        self.delay, self.width = delay, width
+        self.delay = self.DELAY if delay is None else delay
+        self.width = width
         self.enabled = force or getattr(self.stream, "isatty", lambda: False)()
         self.t_start = _time.perf_counter()
         self.shown = False
