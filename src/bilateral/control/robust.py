@@ -60,7 +60,7 @@ class RobustParameters:
     beta: float = 1.0
     # sliding surface and reaching law (eq. 35, 37 with sat)
     c: float = 1.0
-    k1: float = 10.0
+    k1: float = 5.0
     k2: float = 0.0
     k3: float = 0.0
     alpha1: float = 0.5
@@ -81,6 +81,7 @@ class RobustParameters:
     ws_hf_i: float = 2.0
     wks_i: float = 0.3
     gamma_margin: float = 1.05
+    observer: int = 1  # 1: the robust RDOB, 0: none (to show what the observer does)
     divergence_bound: float = 1e6
 
     def validate(self) -> None:
@@ -165,8 +166,26 @@ def _h2(num, den, n=20000) -> float:
     return float(np.sqrt(np.sum(lfilter(num, den, x) ** 2)))
 
 
+def wks_weight(wks: float, corner_hz: float, ratio: float, dt: float):
+    """W_KS: the constant ``wks`` (ratio 1), or ``wks (1 + s/w1)/(1 + s/(ratio w1))`` (Tustin), w1 = 2 pi corner_hz:
+    gain wks at low frequency rising to ``ratio * wks`` above the corner (penalises noise -> control there)."""
+    import math
+
+    import control
+
+    from bilateral.control.polynomials import from_tf
+
+    if ratio == 1.0:
+        return float(wks)
+    s = control.tf("s")
+    w1 = 2 * math.pi * corner_hz
+    num, den = from_tf(control.c2d(wks * (1 + s / w1) / (1 + s / (ratio * w1)), dt, "tustin"))
+    return [float(x) for x in num], [float(x) for x in den]
+
+
 def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float, hf: float, wks: float,
-                     dt: float = 0.002, gamma_margin: float = 1.05) -> AxisRDOB:
+                     dt: float = 0.002, gamma_margin: float = 1.05, wks_corner_hz: float = 50.0,
+                     wks_ratio: float = 1.0) -> AxisRDOB:
     """The robust RDOB of one axis on the integrator-exact model.
 
     The H-infinity S/KS problem of :mod:`bilateral.control.hinf` (same
@@ -194,6 +213,7 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
 
     a, b = NominalModel(K, tau, dt).ab
     ws = ws_weight(order, band_hz, lf, hf, dt)
+    wks = wks_weight(wks, wks_corner_hz, wks_ratio, dt)
     (wsn, wsd), (wkn, wkd) = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
     P = hinf.generalized_plant(a, b, (wsn, wsd), (wkn, wkd), dt, hinf.DELTA_DEFAULT)
     _, hi = hinf.gamma_bisection(P, rtol=1e-3)
@@ -272,7 +292,7 @@ class RobustController(AxisController):
     """Run time of the robust mode for one or two axes (plain floats)."""
 
     def __init__(self, design: RobustDesign):
-        from bilateral.control.observers import RDOB
+        from bilateral.control.observers import RDOB, NoObserver
 
         p = design.params
         n_axes = len(design.q_num)
@@ -282,8 +302,11 @@ class RobustController(AxisController):
         models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n_axes]
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt, p.mismatch_pole) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
-        self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i])
-                     for i in range(n_axes)]
+        if p.observer:
+            self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i])
+                         for i in range(n_axes)]
+        else:
+            self._obs = [NoObserver() for _ in range(n_axes)]
         h = int(p.horizon)
         self._h = h
         # h-step response of theta to a held input: g_h, and of the free motion (theta, omega)
@@ -309,11 +332,16 @@ class RobustController(AxisController):
             raise ValueError("beta must be >= 0")
         self.beta = float(beta) if self.n_axes == 2 else 0.0
 
+    @property
+    def _gain(self) -> float:
+        """(1 + beta): the per-axis solve divides the tracking mode's rate by it (see the module doc)."""
+        return 1.0 + self.beta
+
     def _decrement(self, s: float) -> float:
-        """T (k1 s + (k2 |s|^a1 + k3 |s|^a2) sat(s/phi)), clamped to |h dec| <= |s|."""
+        """(1+beta) T (k1 s + (k2 |s|^a1 + k3 |s|^a2) sat(s/phi)), clamped to |h dec| <= |s|."""
         p = self.p
         a = abs(s)
-        dec = p.dt * (p.k1 * s + (p.k2 * a ** p.alpha1 + p.k3 * a ** p.alpha2) * _sat(s / p.phi))
+        dec = self._gain * p.dt * (p.k1 * s + (p.k2 * a ** p.alpha1 + p.k3 * a ** p.alpha2) * _sat(s / p.phi))
         lim = a / self._h
         return lim if dec > lim else -lim if dec < -lim else dec
 
@@ -331,29 +359,24 @@ class RobustController(AxisController):
             u_ff.append(uff)
             # free h-step deviation of the nominal model from the reference model, input u_ff only:
             # the reference model reaches theta_r(k+h) with u_ff held as well -> difference of free motions
-            m, r = sp.model, self._ref[i].model
+            m = sp.model
             dev_free.append((m.theta - tr) + self._free[i] * (m.omega - wr))
-        # predicted error E_i(k+h) = -(dev_i(k+h) + mis_i) - beta (dev_i + mis_i - dev_p - mis_p)
+        # Deviations from the reference trajectory, x_i = theta_M,i - theta_r + mismatch_i (so that
+        # theta_r - y^_i = -x_i), now and h samples ahead with the input held (X_i = free part).
         mis = [y_hat[i] - self._smith[i].model.theta for i in range(n)]
-        s_now, rhs = [], []
+        x_now = [(self._smith[i].model.theta - th_r[i]) + mis[i] for i in range(n)]
+        x_free = [dev_free[i] + mis[i] for i in range(n)]
+        s_now, uc = [], []
+        g = self._gh
         for i in range(n):
             pi = 1 - i if n == 2 else i
-            e = (th_r[i] - y_hat[i]) + beta * (y_hat[pi] - y_hat[i])
+            # eq. (33)/(35): E_i = (theta_r - y^_i) + beta (y^_p - y^_i) = -(1+beta) x_i + beta x_p
+            e = -(1.0 + beta) * x_now[i] + beta * x_now[pi]
             s = c * e
-            target = (s - h * self._decrement(s)) / c  # E(k+h) demanded
+            target = (s - h * self._decrement(s)) / c  # E_i(k+h) demanded by the reaching law
             s_now.append(s)
-            # E(k+h) = -(1+beta) x_i + beta x_p - g_i (1+beta) uc_i + beta g_p uc_p,  x = dev_free + mis
-            xi = dev_free[i] + mis[i]
-            xp = dev_free[pi] + mis[pi]
-            rhs.append(-(1.0 + beta) * xi + beta * xp - target)
-        g = self._gh
-        if n == 2 and beta != 0.0:
-            a11, a12 = (1.0 + beta) * g[0], -beta * g[1]
-            a21, a22 = -beta * g[0], (1.0 + beta) * g[1]
-            det = a11 * a22 - a12 * a21
-            uc = [(rhs[0] * a22 - a12 * rhs[1]) / det, (a11 * rhs[1] - a21 * rhs[0]) / det]
-        else:
-            uc = [rhs[i] / g[i] for i in range(n)]
+            # per-axis solve of eq. (39): E_i(k+h) = -(1+beta)(X_i + g_i uc_i) + beta X_p
+            uc.append((-(1.0 + beta) * x_free[i] + beta * x_free[pi] - target) / ((1.0 + beta) * g[i]))
         out = []
         for i in range(n):
             uf = u_ff[i] + uc[i]
