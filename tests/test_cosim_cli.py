@@ -174,7 +174,10 @@ def test_keyboard_interrupt_hook_gives_truncated_valid_csv(tmp_path, fmus, capsy
     assert json.loads((tmp_path / "o.csv.json").read_text())["run"]["stopped"] == "interrupted"
 
 
-def test_real_sigint_in_a_subprocess(tmp_path, fmus):
+@pytest.mark.parametrize("attempt", [1, 2])
+def test_real_sigint_in_a_subprocess(tmp_path, fmus, attempt):
+    """A real Ctrl-C: deferred to between FMU calls (a KeyboardInterrupt inside a pythonfmu
+    FMU's Python code would make pythonfmu free the instance twice and crash the process)."""
     d = builder(stop=2000.0, step=0.001).write_dir(tmp_path / "d", files(fmus))
     out = tmp_path / "o.csv"
     env = dict(os.environ, PYTHONUNBUFFERED="1")

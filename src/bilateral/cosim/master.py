@@ -366,6 +366,47 @@ class ProgressBar:
 
 
 # -------------------------------------------------------------------- run
+class _SigintFlag:
+    """Ctrl-C during a run only sets a flag, checked between chunks of steps (<= ~0.1 s).
+
+    A KeyboardInterrupt raised while a pythonfmu FMU's Python code runs (doStep
+    executes in this interpreter) escapes the slave callback, and pythonfmu
+    then frees the instance twice: the process crashes later.  So the first
+    Ctrl-C is deferred to a point between FMU calls; a second one restores
+    the previous handler and interrupts at once.
+    """
+
+    def __init__(self):
+        self.hit = False
+        self._old = None
+        self._installed = False
+
+    def _handler(self, signum, frame):
+        self.hit = True
+        self.restore()
+
+    def install(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            try:
+                self._old = signal.signal(signal.SIGINT, self._handler)
+                self._installed = True
+            except (ValueError, OSError):  # pragma: no cover
+                pass
+
+    def restore(self):
+        if self._installed:
+            import signal
+
+            self._installed = False
+            try:
+                signal.signal(signal.SIGINT, self._old)
+            except (ValueError, OSError, TypeError):  # pragma: no cover
+                pass
+
+
 def simulate_system(system: System, start: Optional[float] = None, stop: Optional[float] = None,
                     step: Optional[float] = None, coupling: Optional[str] = None,
                     record: Iterable[str] = (), *, progress: Optional[Callable] = None,
@@ -418,11 +459,15 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     fatal: set = set()
     last_row = -1
     stop_exc = None
+    sigint = _SigintFlag()
     try:
+        sigint.install()
         try:
             last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on)
         except KeyboardInterrupt:
-            raise Interrupted(f"interrupted during initialization", t0)
+            raise Interrupted("interrupted during initialization", t0)
+        if sigint.hit:
+            raise Interrupted("interrupted during initialization", t0)
         if last_row == 0:
             for comp in system.components:  # status at the start time
                 if comp.status:
@@ -451,6 +496,9 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     stop_exc = _stop_exception(system, log, row, ci, what, status, t0, h, fatal)
                     break
                 k = k1
+                if sigint.hit:
+                    stop_exc = Interrupted(f"interrupted at t = {t0 + k * h!r} s", t0 + k * h)
+                    break
                 try:
                     if progress is not None:
                         progress(k, n, t0 + k * h, t_end)
@@ -466,7 +514,10 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     except Interrupted as exc:
         stop_exc = exc
     finally:
-        _free(fmus, fatal)
+        try:
+            _free(fmus, fatal)
+        finally:
+            sigint.restore()
     result = _assemble(plan, R, RI, RS, last_row + 1, t0, h)
     if stop_exc is not None:
         stop_exc.result = result

@@ -5,8 +5,10 @@ whose behaviour is easy to compute by hand:
 
 ========== ===================================================================
 Source     no inputs; ``y = offset + slope * t`` at every communication point
+           (and in initialization mode)
 Gain       ``y = k * u``, *direct feedthrough* (y follows u without a step)
-Filter     ``y <- a * y + b * u`` in each doStep (no feedthrough); y(t0) = y0
+Filter     ``y <- a * y + b * u`` in each doStep (no feedthrough); y = y0 from
+           initialization mode on
 Types      Integer/Boolean/String: ``count`` (steps done), ``flag`` (count odd),
            ``text`` ("n<count>"), and ``oi = ni + inc``, ``ob = not nb``,
            ``os = ns + "!"`` from the inputs held in the step
@@ -59,6 +61,9 @@ class CosimTestSource(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.t0 = start_time
 
+    def enter_initialization_mode(self):
+        self.y = self.offset + self.slope * self.t0
+
     def exit_initialization_mode(self):
         self.y = self.offset + self.slope * self.t0
 
@@ -93,6 +98,9 @@ class CosimTestFilter(Fmi2Slave):
         self.register_variable(Real("b", causality=PAR, variability=FIXED))
         self.register_variable(Real("y0", causality=PAR, variability=FIXED))
         self.register_variable(Real("y", causality=OUT))
+
+    def enter_initialization_mode(self):
+        self.y = self.y0
 
     def exit_initialization_mode(self):
         self.y = self.y0
