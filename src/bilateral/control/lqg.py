@@ -29,7 +29,6 @@ DESIGN TIME (:func:`design_lqg`) needs python-control; the run-time class
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from bilateral.control.interface import AxisController, matvec

@@ -16,19 +16,35 @@ has the measurements behind every change):
 
        E_i = (theta_r - y^_i) + beta (y^_p - y^_i),     s_i = c E_i
 
+   In deviation form, with x_i = theta_M,i - theta_r + (y_m,i - theta_M,i(k-d))
+   (the Smith predictor's nominal-model deviation from the reference plus its
+   measured mismatch), E_i = -(1+beta) x_i + beta x_p.
 3. **Gentle increment law** -- the reaching law is imposed ``horizon`` (2)
    samples ahead with the correcting input held (GPC-style move blocking),
    so the correction is divided by the 2-step gain g_2 = 2 b0 + tau q K q
    (~ 1.0) instead of b0 (~ 0.3) and the B zero at -0.847 is *not* inverted
-   (with ``horizon = 1`` it is, as in eq. 39).
-4. **Bounded continuous switching** -- the NMRL (eq. 37) with ``sat(s/phi)``
+   (``horizon = 1`` inverts it, as eq. 39 does).
+4. **Bilateral coupling that does something** -- solved jointly (as
+   :mod:`bilateral.control.nsmp` does), the coupled surfaces with a *linear*
+   reaching law are only a change of coordinates: beta cancels out of the
+   control exactly.  Each axis therefore solves its own surface with the
+   partner's correction unknown (eq. 39's per-axis reading) and the
+   reaching-law gains multiplied by (1 + beta); then, linearised, the common
+   (tracking) mode converges at rate k1 whatever beta, and the
+   synchronisation mode (theta_s - theta_I) at k1 (1 + 2 beta).  With
+   ``horizon = 1`` this per-axis solve is unstable for every beta > 0
+   (spectral radius 1.12 at beta = 0.25, 1.55 at beta = 1, measured by
+   :func:`correction_loop_radius`), hence the validation; with
+   ``horizon >= 2`` it is stable up to beta = 8 at least.
+5. **Bounded continuous switching** -- the NMRL (eq. 37) with ``sat(s/phi)``
    in place of sgn/fal, and the decrement clamped so that the target never
    crosses the surface (``|h dec| <= |s|``).
-5. **RDOB designed for the disturbance band** -- the same H-infinity S/KS
-   synthesis (:func:`bilateral.control.hinf.design_rdob`) with a
-   higher-order W_S (``ws_order``, corner ``ws_band_hz``) instead of eq. 58's
-   first-order weight: |1 - Q| ~ 1e-3 at 2.5 Hz and ~ 1e-2 at 7.5 Hz instead
-   of 0.10 and 0.30.  Designed on the integrator-exact model.
+6. **RDOB designed for the disturbance band** -- the same H-infinity S/KS
+   synthesis (:mod:`bilateral.control.hinf`) with a higher-order W_S
+   (``ws_order``, corner ``ws_band_hz``, :func:`ws_weight`) instead of eq.
+   58's first-order weight: |1 - Q| = 8e-4 at 2.5 Hz (scan mirror) and 5e-3
+   at 7.5 Hz (detector) instead of 0.10 and 0.30.  Designed on the
+   integrator-exact model.
 
 DESIGN TIME: :func:`design_robust` (python-control + slycot through
 :mod:`bilateral.control.hinf`).  RUN TIME: :class:`RobustController`, plain
@@ -92,10 +108,14 @@ class RobustParameters:
             ("k3", self.k3 >= 0), ("alpha1", 0 < self.alpha1 <= 1), ("alpha2", self.alpha2 >= 1),
             ("phi", self.phi > 0), ("horizon", self.horizon >= 1 and int(self.horizon) == self.horizon),
             ("mismatch_pole", 0 <= self.mismatch_pole < 1), ("gamma_margin", self.gamma_margin >= 1),
+            ("observer", self.observer in (0, 1)),
         ]
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"{name} = {getattr(self, name)} is out of range")
+        if self.horizon == 1 and self.beta > 0:
+            raise ValueError("horizon = 1 with beta > 0: the per-axis solve of the coupled surfaces is "
+                             "unstable (see correction_loop_radius); use horizon >= 2 or beta = 0")
 
 
 @dataclass(frozen=True)
@@ -410,6 +430,53 @@ class RobustController(AxisController):
 
 def robust_controller(params: RobustParameters = RobustParameters(), n_axes: int = 2) -> RobustController:
     return RobustController(design_robust(params, n_axes))
+
+
+def correction_loop_radius(p: RobustParameters = RobustParameters()) -> float:
+    """Spectral radius of :func:`correction_loop_poles` (< 1: the correction loop is stable)."""
+    import numpy as np
+
+    return float(np.max(np.abs(correction_loop_poles(p))))
+
+
+def correction_loop_poles(p: RobustParameters = RobustParameters()):
+    """Poles of the linearised correction loop (nominal plants, no noise, no mismatch).
+
+    State ``[dtheta_s, domega_s, dtheta_I, domega_I]``: the nominal models'
+    deviation from the reference model under the per-axis solve of the
+    reaching law (linear part k1 only).  With ``horizon = 1`` (exact
+    one-step inversion, eq. 39) the B zero shows up as a pole at -0.847 (-0.824
+    for the detector); with ``horizon = 2`` it does not.  DESIGN TIME (numpy).
+    """
+    import numpy as np
+
+    from bilateral.control.smith import NominalModel
+
+    ms = [NominalModel(p.K_s, p.tau_s, p.dt), NominalModel(p.K_i, p.tau_i, p.dt)]
+    h, beta = int(p.horizon), float(p.beta)
+    cw, g = [], []
+    for m in ms:
+        cw.append(sum(m.a12 * m.p ** j for j in range(h)))
+        m0 = NominalModel(m.K, m.tau, m.dt)
+        for _ in range(h):
+            m0.advance(1.0)
+        g.append(m0.theta)
+    M = np.zeros((4, 4))
+    for col in range(4):
+        x = np.zeros(4)
+        x[col] = 1.0
+        th, om = [x[0], x[2]], [x[1], x[3]]
+        X = [th[i] + cw[i] * om[i] for i in range(2)]
+        new = []
+        for i in range(2):
+            q = 1 - i
+            E = -(1.0 + beta) * th[i] + beta * th[q]
+            tgt = (1.0 - (1.0 + beta) * h * p.dt * p.k1) * E
+            uc = (-(1.0 + beta) * X[i] + beta * X[q] - tgt) / ((1.0 + beta) * g[i])
+            m = ms[i]
+            new += [th[i] + m.a12 * om[i] + m.b1 * uc, m.p * om[i] + m.b2 * uc]
+        M[:, col] = new
+    return np.linalg.eigvals(M)
 
 
 def parameter_list(params: RobustParameters = RobustParameters()) -> dict:
