@@ -142,6 +142,17 @@ def test_status_output_nonzero_stops_the_run(tmp_path, fmus, capsys):
     assert ei.value.component == "guard" and ei.value.value == 1 and len(ei.value.result) == 6
 
 
+def test_step_refused_with_status_nonzero_is_reported_as_divergence(tmp_path, fmus, capsys):
+    b = builder()
+    b.binding("guard", [("refuse_at", R, 0.4)])
+    d = b.write_dir(tmp_path / "d", files(fmus))
+    code, _, err = run(capsys, d, "-o", tmp_path / "o.csv")
+    assert code == 4
+    line = one_line_error(err)
+    assert "guard.status = 2 in the step from t = 0.4 s" in line and "guard: diverged at t=0.4" in line
+    assert len(read_csv(tmp_path / "o.csv")) == 5
+
+
 def test_keyboard_interrupt_hook_gives_truncated_valid_csv(tmp_path, fmus, capsys, monkeypatch):
     d = builder(stop=100.0, step=0.01).write_dir(tmp_path / "d", files(fmus))
     with load_system(d) as s:

@@ -303,3 +303,22 @@ def test_jacobi_agrees_with_fmpy_simulate_ssp(tmp_path, fmus):
     for col in ("src.y", "lp.y", "G.y", "out.y"):
         np.testing.assert_allclose(theirs[col], ours[col][1:], rtol=0, atol=1e-12, err_msg=col)
     assert np.ptp(ours["out.y"]) > 1.0  # not a trivial comparison
+
+
+def test_order_from_annotation_and_feedthrough_check(tmp_path, fmus):
+    b = SSDBuilder("annot")
+    b.component("src", "resources/Source.fmu", io("y"))
+    b.component("H", "resources/Filter.fmu", io("u", "y"))
+    b.connect("src", "y", "H", "u")
+    b.binding("H", [("a", R, 0.0)])
+    b.experiment(stop=3.0, step=1.0, order=["H", "src"])  # hold first: a backward connection
+    d = b.write_dir(tmp_path / "annot", _fmu_files(fmus, "Source", "Filter"))
+    with load_system(d) as s:
+        assert [c.name for c in s.order("gauss-seidel")] == ["H", "src"]
+        assert "annotation org.bilateral.cosim order" in s.describe()
+        assert loop_delay_samples(s, "gauss-seidel", ["src", "H"]) == 1
+        r = simulate_system(s, coupling="gauss-seidel")
+    np.testing.assert_array_equal(r["H.y"], [0, 0, 1, 2])  # like Jacobi on this path
+    with load_system(loop2(tmp_path, fmus)) as s:
+        with pytest.raises(CosimError, match="A.y -> G.u enters a direct-feedthrough input"):
+            s.set_order(["G", "A"])

@@ -36,6 +36,9 @@ def add_parser(sub) -> None:
     p.add_argument("--step", type=float, metavar="H", help="communication step in s")
     p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"),
                    help="coupling scheme (default: the SSD's annotation, else gauss-seidel)")
+    p.add_argument("--order", metavar="A,B,...",
+                   help="Gauss-Seidel stepping order, every component once (default: the SSD's "
+                   "annotation, else fewest backward connections)")
     p.add_argument("--output", "-o", metavar="OUT.csv",
                    help="write the recorded signals as CSV (+ OUT.csv.json with units)")
     p.add_argument("--record", action="append", default=[], metavar="C.V",
@@ -74,6 +77,12 @@ def run(args: argparse.Namespace) -> int:
         for w in system.warnings:
             _say(f"warning: {w}")
         coupling = args.coupling or system.coupling
+        if args.order:
+            try:
+                system.set_order([n.strip() for n in args.order.split(",") if n.strip()], "--order")
+            except CosimError as exc:
+                _say(f"error: {exc}")
+                return EXIT_INPUT
         if args.info:
             try:
                 print(system.describe(coupling))

@@ -48,6 +48,11 @@ STATUS_NAMES = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal"
 _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_, "String": object}
 
 
+def ft(t: float) -> str:
+    """A time for messages: 0.026, not 0.026000000000000002."""
+    return f"{t:.12g}"
+
+
 def _status_name(s: int) -> str:
     return STATUS_NAMES[s] if 0 <= s < len(STATUS_NAMES) else f"status {s}"
 
@@ -473,7 +478,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                 if comp.status:
                     s = plan.slots[(comp.name, comp.status)]
                     if VI[s.index]:
-                        stop_exc = Diverged(f"{comp.name}.{comp.status} = {VI[s.index]} at t = {t0!r} s "
+                        stop_exc = Diverged(f"{comp.name}.{comp.status} = {VI[s.index]} at t = {ft(t0)} s "
                                             "(initialization): diverged, run stopped", t0, comp.name,
                                             int(VI[s.index]))
         if stop_exc is None:
@@ -493,11 +498,11 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     row, ci, what, status = k, None, "interrupt", 0
                 last_row = row
                 if what is not None:
-                    stop_exc = _stop_exception(system, log, row, ci, what, status, t0, h, fatal)
+                    stop_exc = _stop_exception(system, log, row, ci, what, status, t0, h, fatal, env)
                     break
                 k = k1
                 if sigint.hit:
-                    stop_exc = Interrupted(f"interrupted at t = {t0 + k * h!r} s", t0 + k * h)
+                    stop_exc = Interrupted(f"interrupted at t = {ft(t0 + k * h)} s", t0 + k * h)
                     break
                 try:
                     if progress is not None:
@@ -505,7 +510,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     if callback is not None:
                         callback(k, n, t0 + k * h)
                 except KeyboardInterrupt:
-                    stop_exc = Interrupted(f"interrupted at t = {t0 + k * h!r} s", t0 + k * h)
+                    stop_exc = Interrupted(f"interrupted at t = {ft(t0 + k * h)} s", t0 + k * h)
                     break
                 el = _time.perf_counter() - tic
                 chunk = int(min(100000, max(16, chunk * (0.1 / el) if el > 0 else chunk * 2)))
@@ -525,19 +530,29 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     return result
 
 
-def _stop_exception(system, log, row, ci, what, status, t0, h, fatal):
+def _stop_exception(system, log, row, ci, what, status, t0, h, fatal, env):
     t_row = t0 + row * h
     if what == "interrupt":
-        return Interrupted(f"interrupted at t = {t_row!r} s", t_row)
+        return Interrupted(f"interrupted at t = {ft(t_row)} s", t_row)
     comp = system.components[ci]
     if what == "status":
-        return Diverged(f"{comp.name}.{comp.status} = {status} at t = {t_row!r} s: diverged, run stopped",
+        return Diverged(f"{comp.name}.{comp.status} = {status} at t = {ft(t_row)} s: diverged, run stopped",
                         t_row, comp.name, int(status))
     if status >= 4:
         fatal.add(comp.name)
     msgs = log.last(comp.name)
     detail = f": {' | '.join(msgs)}" if msgs else " (the FMU logged no message)"
-    where = f"doStep at t = {t_row!r} s" if what == "fmi2DoStep" else f"{what} at t = {t_row!r} s"
+    if what == "fmi2DoStep" and comp.status and status < 4:
+        # a controller that refuses the step because it diverged: report the divergence
+        try:
+            value = _get_value(env[f"fmu{ci}"], comp.variables[comp.status])
+        except Exception:
+            value = 0
+        if value:
+            return Diverged(f"{comp.name}.{comp.status} = {value} in the step from t = {ft(t_row)} s "
+                            f"(doStep returned {_status_name(status)}{detail}): diverged, run stopped",
+                            t_row, comp.name, int(value))
+    where = f"doStep at t = {ft(t_row)} s" if what == "fmi2DoStep" else f"{what} at t = {ft(t_row)} s"
     return FMUError(f"component '{comp.name}': {where} returned {_status_name(status)}{detail}",
                     t_row, comp.name, what, status, msgs)
 

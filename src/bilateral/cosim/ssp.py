@@ -113,6 +113,7 @@ class Experiment:
     stop: Optional[float] = None
     step: Optional[float] = None
     coupling: Optional[str] = None
+    order: Optional[list] = None  # explicit Gauss-Seidel order (component names)
     step_origin: str = ""
 
 
@@ -295,13 +296,14 @@ def read_annotations(xroot) -> Experiment:
             if coupling is not None and coupling not in COUPLINGS:
                 raise CosimError(f"annotation {ANNOTATION_TYPE}: coupling={coupling!r} "
                                  f"(expected {' or '.join(COUPLINGS)})")
-            own = (step, coupling)
+            order = el.get("order")
+            own = (step, coupling, order.split() if order is not None else None)
         elif a.get("type") == OSP_TYPE:
             fsa = a.find("{%s}Algorithm/{%s}FixedStepAlgorithm" % (OSP_NS, OSP_NS))
             if fsa is not None:
                 osp = _float_attr(fsa, "baseStepSize", f"annotation {OSP_TYPE} FixedStepAlgorithm")
     if own is not None:
-        exp.step, exp.coupling = own
+        exp.step, exp.coupling, exp.order = own
         exp.step_origin = f"annotation {ANNOTATION_TYPE}"
         if exp.step is not None and osp is not None and abs(osp - exp.step) > 1e-12 * max(osp, exp.step):
             raise CosimError(f"step sizes disagree: annotation {ANNOTATION_TYPE} stepSize={exp.step!r} "

@@ -188,6 +188,9 @@ class System:
         self.step_origin = exp.step_origin
         self.coupling = exp.coupling or "gauss-seidel"
         self._order = None
+        self.order_origin = "computed (fewest backward connections, then SSD order)"
+        if exp.order is not None:
+            self.set_order(exp.order, f"annotation {_ssp.ANNOTATION_TYPE} order")
         self._tmpdir = tmpdir
         self._finalizer = weakref.finalize(self, shutil.rmtree, tmpdir, True)
 
@@ -250,6 +253,29 @@ class System:
             self._order = gauss_seidel_order(self.components, self.connections)
         return list(self._order)
 
+    def set_order(self, names: Sequence[str], origin: str = "set_order") -> None:
+        """Fix the Gauss-Seidel order (every component once).  A connection into an input
+        with direct feedthrough must still go forward (CosimError otherwise)."""
+        names = list(names)
+        where = f"Gauss-Seidel order ({origin})"
+        unknown = [n for n in names if n not in self.by_name]
+        if unknown:
+            raise CosimError(f"{where}: unknown component(s) {', '.join(unknown)} "
+                             f"(components: {', '.join(self.by_name)})")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        missing = [c.name for c in self.components if c.name not in names]
+        if dup or missing:
+            what = (f"listed twice: {', '.join(dup)}" if dup else "") + ("; " if dup and missing else "") + (
+                f"missing: {', '.join(missing)}" if missing else "")
+            raise CosimError(f"{where}: every component exactly once ({what})")
+        pos = {n: i for i, n in enumerate(names)}
+        for conn in self.connections:
+            if conn.feedthrough and pos[conn.src.name] >= pos[conn.dst.name]:
+                raise CosimError(f"{where}: {conn.name} enters a direct-feedthrough input, so "
+                                 f"{conn.src.name} must come before {conn.dst.name}")
+        self._order = [self.by_name[n] for n in names]
+        self.order_origin = origin
+
     def connection_delay(self, conn: Connection, coupling: Optional[str] = None) -> int:
         """Samples the master adds on one connection: 1 (Jacobi, or a Gauss-Seidel
         backward edge) or 0 (Gauss-Seidel forward edge: source steps first)."""
@@ -291,7 +317,8 @@ class System:
                  f"coupling {coupling}"]
         try:
             order = [c.name for c in self.order(coupling)]
-            lines.append(f"  {coupling} order: {' -> '.join(order)}")
+            how = f" ({self.order_origin})" if coupling == "gauss-seidel" else " (all step on the previous outputs)"
+            lines.append(f"  {coupling} order: {' -> '.join(order)}{how}")
         except AlgebraicLoopError as exc:
             lines.append(f"  {coupling} order: none ({exc})")
             order = None

@@ -14,7 +14,9 @@ Types      Integer/Boolean/String: ``count`` (steps done), ``flag`` (count odd),
            ``os = ns + "!"`` from the inputs held in the step
 Guard      ``y = u`` after each step; ``status`` (Integer) becomes 1 at the end
            of the step that reaches ``diverge_at``; doStep returns fmi2Discard
-           (after logging an error) when ``t >= fail_at``
+           (after logging an error) when ``t >= fail_at``, and also sets
+           ``status = 2`` when ``t >= refuse_at`` (a controller that refuses a
+           diverged step)
 ========== ===================================================================
 
 Each script has a unique module name (``cosimtest_*``): pythonfmu runs the
@@ -151,10 +153,12 @@ class CosimTestGuard(Fmi2Slave):
         self.y = 0.0
         self.fail_at = 1e9
         self.diverge_at = 1e9
+        self.refuse_at = 1e9
         self.status = 0
         self.register_variable(Real("u", causality=IN))
         self.register_variable(Real("fail_at", causality=PAR, variability=FIXED))
         self.register_variable(Real("diverge_at", causality=PAR, variability=FIXED))
+        self.register_variable(Real("refuse_at", causality=PAR, variability=FIXED))
         self.register_variable(Real("y", causality=OUT))
         self.register_variable(Integer("status", causality=OUT, variability=DISCRETE))
 
@@ -162,6 +166,10 @@ class CosimTestGuard(Fmi2Slave):
         try:
             if t >= self.fail_at - 1e-9:
                 self.log("guard: refusing the step at t=%.6g (u=%.6g)" % (t, self.u), Fmi2Status.error)
+                return False
+            if t >= self.refuse_at - 1e-9:
+                self.status = 2
+                self.log("guard: diverged at t=%.6g" % t, Fmi2Status.error)
                 return False
             self.y = self.u
             if t + h >= self.diverge_at - 1e-9:
@@ -285,8 +293,9 @@ class SSDBuilder:
         self.bindings.setdefault(owner, []).append((params, source, prefix))
         return self
 
-    def experiment(self, start=None, stop=None, step=None, coupling=None, osp_step=None):
-        self.exp = dict(start=start, stop=stop, step=step, coupling=coupling, osp_step=osp_step)
+    def experiment(self, start=None, stop=None, step=None, coupling=None, osp_step=None, order=None):
+        self.exp = dict(start=start, stop=stop, step=step, coupling=coupling, osp_step=osp_step,
+                        order=" ".join(order) if order else None)
         return self
 
     def _bindings_xml(self, owner, indent):
@@ -357,8 +366,9 @@ class SSDBuilder:
             attrs = "".join(f' {k}="{e[v]!r}"' for k, v in (("startTime", "start"), ("stopTime", "stop"))
                             if e.get(v) is not None)
             anns = []
-            if e.get("step") is not None or e.get("coupling"):
-                a = "".join(f' {k}="{e[v]}"' for k, v in (("stepSize", "step"), ("coupling", "coupling"))
+            if e.get("step") is not None or e.get("coupling") or e.get("order"):
+                a = "".join(f' {k}="{e[v]}"' for k, v in (("stepSize", "step"), ("coupling", "coupling"),
+                                                          ("order", "order"))
                             if e.get(v) is not None)
                 anns.append(f'      <ssc:Annotation type="org.bilateral.cosim"><bc:CoSimulation{a}/>'
                             "</ssc:Annotation>")
