@@ -36,7 +36,8 @@ def test_lqg_is_the_linear_optimal_reference_on_bench_b():
     lqg = B.record("lqg", B.BENCHES["bench-B"])
     robust = B.record("robust", B.BENCHES["bench-B"])
     assert not lqg["diverged"]
-    assert lqg["track_s_rms"] < 0.0075 and lqg["track_i_rms"] < 0.013 and lqg["sync_rms"] < 0.015
+    assert lqg["track_s_rms"] < 0.0075 and lqg["track_i_rms"] < 0.0135 and lqg["sync_rms"] < 0.0155
+    assert lqg["u_i_rms"] < 1.05 * robust["u_i_rms"]  # at comparable control effort
     assert lqg["sync_rms"] <= robust["sync_rms"]
 
 

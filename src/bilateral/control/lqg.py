@@ -47,13 +47,13 @@ class LQGParameters:
     delay: int = 10
     dist_order: int = 4
     q_dist_s: float = 1e-13
-    q_dist_i: float = 1e-9
+    q_dist_i: float = 3e-10
     q_omega: float = 0.0
     r_meas: float = 1e-4
     r_enc: float = 1e-4
     q_pos: float = 1.0
     q_vel: float = 0.0
-    r_u: float = 1e-3
+    r_u: float = 1e-2
     q_sync: float = 0.0
 
 

@@ -78,10 +78,10 @@ class RobustParameters:
     c: float = 1.0
     k1: float = 5.0
     k2: float = 0.0
-    k3: float = 0.0
+    k3: float = 20.0
     alpha1: float = 0.5
     alpha2: float = 1.5
-    phi: float = 0.02
+    phi: float = 0.2
     horizon: int = 2
     # Smith predictor
     mismatch_pole: float = 0.0
