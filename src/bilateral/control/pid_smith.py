@@ -18,10 +18,11 @@ sensors and the same disturbance observer:
       D_i      = filtered difference of e~_i: (1 - a) (e~(k) - e~(k-1))/T + a D_i(k-1),
                  a = exp(-2 pi d_filter_hz T)
 
-Gains (defaults) were tuned by the procedure in docs/robust-mode.md (a grid
-search on bench-B with a different noise seed, minimising the sync rms with
-the control rms no larger than the robust mode's, then checked for stability
-over +-20 % K and tau).
+Gains (defaults kp = 0.01, ki = 0, kd = 2e-4, 20 Hz derivative filter,
+kc = 1) were tuned by the procedure in docs/robust-mode.md: a grid search on
+bench-B with noise seeds 1 and 2 (not the benchmark's seed 0) minimising the
+sync rms, with the robust mode's bandwidth floor (kp K >= 5 rad/s) and kc = 1
+to match its beta = 1, then checked for stability over +-20 % K and tau.
 
 DESIGN TIME (the RDOB synthesis) needs python-control + slycot; the run
 time (:class:`PIDSmithController`) is plain floats.
