@@ -130,6 +130,9 @@ class BilateralController(FmuFace):
             description="disturbance observer per axis: 1 = RDOB (H-inf), 2 = traditional DOB (printed Q_S), 3 = none"),
         Var("delay", "parameter", "Integer", start=10, min=0,
             description="total loop delay of the position measurement in samples = prediction horizon j (eq. 22)"),
+        Var("encoder_delay", "parameter", "Integer", start=0, min=0,
+            description="extra samples of delay on the encoder path added by the master (e.g. 1 under Jacobi "
+                        "coupling); the observers delay their input history by as much"),
         Var("preview", "parameter", "Boolean", start=True,
             description="true: w(now+1) uses yr_next; false: both samples use yr (literal eq. 31-32)"),
         Var("dt", "parameter", start=0.002, min=0.0, min_exclusive=True, unit="s",
@@ -187,6 +190,7 @@ class BilateralController(FmuFace):
             dt=p["dt"],
             preview=bool(p["preview"]),
             divergence_bound=p["divergence_bound"],
+            encoder_delay=p["encoder_delay"],
         )
         self.controller = CompoundController(config, observers)  # validates, ValueError names the parameter
         self._y = [0.0, 0.0]

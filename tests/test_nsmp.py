@@ -130,3 +130,34 @@ def test_state_roundtrip_is_bitwise():
         ctl.step(0.1, 0.1, row[:2], row[2:])
         second.append(ctl.u)
     assert first == second
+
+
+def test_encoder_delay_keeps_the_observer_and_prediction_exact():
+    """An encoder that arrives one sample late (as under Jacobi coupling) with encoder_delay = 1:
+    d^ stays 0 and the prediction exact; without it the observer sees a model mismatch."""
+    from bilateral.control.nsmp import CompoundController
+    from bilateral.plants.delay import TransportDelay
+    from bilateral.sim.scenarios import MODELS, controller_config, make_observer
+
+    spec = RunSpec(reference=SINE, noise=0.0, disturbances=(ZERO, ZERO), switching="saturation")
+
+    def worst(enc_delay):
+        cfg = replace(controller_config(spec), encoder_delay=enc_delay)
+        ctl = CompoundController(cfg, [make_observer("rdob", MODELS[a]) for a in spec.axes])
+        _, setups = build(spec)
+        delays = [TransportDelay(0.02, 0.002) for _ in setups]
+        late = [0.0, 0.0]
+        err = 0.0
+        for k in range(1500):
+            th = [a.plant.theta for a in setups]
+            ym = [d.step(x) for d, x in zip(delays, th)]
+            if ctl.step(spec.reference.value(k * 0.002), spec.reference.value((k + 1) * 0.002), ym, late):
+                return float("inf")
+            err = max(err, max(abs(a - b) for a, b in zip(ctl.y_hat, th)))
+            late = th
+            for i, a in enumerate(setups):
+                a.plant.step(ctl.u[i], 0.0, 0.002)
+        return err
+
+    assert worst(1) < 1e-9
+    assert worst(0) > 1e-6

@@ -54,6 +54,12 @@ by a factor 1 + alpha per sample.)  The same reference is used by the GPC
 predictor at delay 0, where eq. (26) with j = 0 would make w(now) the
 measurement itself and the surface identically zero.
 
+Co-simulation: a master may put samples of delay on the encoder path
+(``encoder_delay``, e.g. 1 under Jacobi coupling); the observers then compare
+the encoder with their input history delayed by as much (see
+:class:`bilateral.control.observers.InputDelayed`).  The measurement path's
+total delay is ``delay``.
+
 Divergence: when any output or the sliding variable becomes non-finite or
 exceeds ``divergence_bound`` the controller latches ``status = 1``
 (:data:`DIVERGED`) and holds its last outputs; simulators turn this into a
@@ -136,6 +142,7 @@ class ControllerConfig:
     dt: float = 0.002
     preview: bool = True
     divergence_bound: float = 1e6
+    encoder_delay: int = 0
 
     @property
     def coupling(self) -> float:
@@ -161,6 +168,8 @@ class ControllerConfig:
             raise ValueError(f"dt = {self.dt} must be > 0")
         if not self.divergence_bound > 0.0:
             raise ValueError("divergence_bound must be > 0")
+        if int(self.encoder_delay) != self.encoder_delay or self.encoder_delay < 0:
+            raise ValueError(f"encoder_delay = {self.encoder_delay} must be a whole number of samples >= 0")
         for ax in self.axes:
             ax.gains.validate(ax.name)
             if ax.model.b[0] == 0.0:
@@ -235,6 +244,10 @@ class CompoundController:
             observers = [NoObserver() for _ in config.axes]
         if len(observers) != len(config.axes):
             raise ValueError("one observer per axis")
+        if config.encoder_delay:
+            from bilateral.control.observers import InputDelayed
+
+            observers = [InputDelayed(ob, config.encoder_delay) for ob in observers]
         self._axes = [_Axis(ax, config, ob) for ax, ob in zip(config.axes, observers)]
         self.status = OK
         n = len(self._axes)

@@ -251,3 +251,46 @@ class DOB(Observer):
 
     def _apply(self, u: float) -> None:
         self._u_prev = u
+
+
+class InputDelayed:
+    """An observer whose encoder reaches it ``m`` samples later than its model assumes.
+
+    A co-simulation master can add samples of delay on the encoder path
+    (e.g. Jacobi coupling: one per connection).  Then y = z^-m G (u + d), and
+    the observer must compare it with its input history delayed by the same
+    m: ``apply(u(k))`` feeds the wrapped observer ``u(k - m)``.  For the RDOB
+    this keeps ``d_hat = z^-m Q d`` exact.  Same interface as :class:`Observer`.
+    """
+
+    def __init__(self, observer, m: int):
+        if int(m) != m or m < 0:
+            raise ValueError(f"encoder delay must be a whole number of samples >= 0, got {m}")
+        self.inner = observer
+        self.m = int(m)
+        self._fifo = [0.0] * self.m
+
+    @property
+    def d_hat(self) -> float:
+        return self.inner.d_hat
+
+    def update(self, y_enc: float) -> float:
+        return self.inner.update(y_enc)
+
+    def apply(self, u_total: float) -> None:
+        if self.m:
+            self._fifo.append(u_total)
+            u_total = self._fifo.pop(0)
+        self.inner.apply(u_total)
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self._fifo = [0.0] * self.m
+
+    def get_state(self) -> list[float]:
+        return self.inner.get_state() + self._fifo
+
+    def set_state(self, state) -> None:
+        n = len(state) - self.m
+        self.inner.set_state(state[:n])
+        self._fifo = [float(x) for x in state[n:]]
