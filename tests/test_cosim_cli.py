@@ -290,3 +290,56 @@ def test_step_from_osp_annotation_and_info(tmp_path, fmus, capsys):
     assert "gauss-seidel order: src -> gain" in out
     assert "connection src.y -> gain.u: 0 sample(s)" in out
     assert "start k = 2.0" in out
+
+
+LOGGER_SCRIPT = r"""
+import gc, sys
+from ctypes import byref
+from fmpy import extract, read_model_description, calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
+from fmpy.logging import addLoggerProxy
+from bilateral.cosim import load_system, simulate_system, FMUError
+
+got = []
+def other_logger(env, inst, status, cat, msg):   # another module's process-wide proxied logger
+    got.append(msg.decode())
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(other_logger)
+cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(byref(cb))
+
+ssp, guard = sys.argv[1], sys.argv[2]
+for _ in range(3):
+    with load_system(ssp) as s:
+        try:
+            simulate_system(s)
+        except FMUError as e:
+            assert "guard: refusing" in str(e), e
+    gc.collect()
+    md = read_model_description(guard)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(guard),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="other")
+    fmu.instantiate(callbacks=cb, loggingOn=True)
+    fmu.setReal([1], [0.0])                        # fail_at = 0: the first step logs and refuses
+    fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+    try:
+        fmu.doStep(0.0, 0.1)
+    except Exception:
+        pass
+    fmu.terminate(); fmu.freeInstance()
+    gc.collect()
+assert sum("guard: refusing" in m for m in got) == 3, got
+print("ok")
+"""
+
+
+def test_fmu_logging_leaves_other_fmpy_loggers_alone(tmp_path, fmus):
+    """A run must not re-point fmpy's global logger proxy at a logger it frees afterwards."""
+    b = builder()
+    b.binding("guard", [("fail_at", R, 0.2)])
+    d = b.write_dir(tmp_path / "d", files(fmus))
+    p = subprocess.run([sys.executable, "-c", LOGGER_SCRIPT, str(d), str(fmus["Guard"])],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == "ok", (p.returncode, p.stderr[-1500:])

@@ -58,24 +58,19 @@ def _status_name(s: int) -> str:
 
 
 class FMULog:
-    """FMU log messages (fmpy logger callback), per instance name."""
+    """FMU log messages of one run, per instance name (fed by the process-wide logger)."""
 
     def __init__(self, echo: Optional[Callable[[str], None]] = None):
         self.messages: list = []  # (instance, status, category, message)
         self.echo = echo
+        self.instances: set = set()
 
-    def __call__(self, env, instance, status, category, message):
-        try:
-            inst = instance.decode("utf-8", "replace") if instance else "?"
-            msg = message.decode("utf-8", "replace") if message else ""
-            cat = category.decode("utf-8", "replace") if category else ""
-            self.messages.append((inst, int(status), cat, msg))
-            if len(self.messages) > 10000:
-                del self.messages[:5000]
-            if self.echo is not None:
-                self.echo(f"[{inst}] {_status_name(int(status))}: {msg}")
-        except Exception:  # never raise into the FMU
-            pass
+    def add(self, inst: str, status: int, cat: str, msg: str) -> None:
+        self.messages.append((inst, status, cat, msg))
+        if len(self.messages) > 10000:
+            del self.messages[:5000]
+        if self.echo is not None:
+            self.echo(f"[{inst}] {_status_name(status)}: {msg}")
 
     def last(self, instance: str, n: int = 3) -> list:
         mine = [m for m in self.messages if m[0] == instance]
@@ -83,20 +78,41 @@ class FMULog:
         return [m[3] for m in bad[-n:]]
 
 
-def _callbacks(log: FMULog):
-    from fmpy import calloc, free
+# One process-wide callbacks struct whose logger never goes away, dispatching to the
+# FMULogs of the runs under way.  fmpy's addLoggerProxy is NOT used: it keeps a single
+# global target (the last logger registered by anyone), so a per-run logger registered
+# there is left dangling after the run -- any FMU that logs later through the proxy
+# (ours or another module's) then calls freed memory and the process crashes -- and it
+# steals the messages of every other fmpy user in the process.  Without the proxy the
+# message arrives unformatted: pythonfmu passes the final text as the format (with '%'
+# doubled, which is undone here); a C FMU's printf arguments would be missing.
+_ACTIVE_LOGS: list = []
+_CALLBACKS = None
 
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(log)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:  # formats the variadic message in C, then calls our logger
-        from fmpy.logging import addLoggerProxy
 
-        addLoggerProxy(byref(cb))
-    except Exception:  # pragma: no cover - fmpy without its logging library
+def _dispatch(env, instance, status, category, message):
+    try:
+        inst = instance.decode("utf-8", "replace") if instance else "?"
+        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
+        cat = category.decode("utf-8", "replace") if category else ""
+        for log in list(_ACTIVE_LOGS):
+            if inst in log.instances:
+                log.add(inst, int(status), cat, msg)
+    except Exception:  # never raise into the FMU
         pass
-    return cb
+
+
+def _callbacks():
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_dispatch)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        _CALLBACKS = cb
+    return _CALLBACKS
 
 
 # -------------------------------------------------------------------- plan
@@ -465,6 +481,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     last_row = -1
     stop_exc = None
     sigint = _SigintFlag()
+    _ACTIVE_LOGS.append(log)
     try:
         sigint.install()
         try:
@@ -523,6 +540,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
             _free(fmus, fatal)
         finally:
             sigint.restore()
+            _ACTIVE_LOGS.remove(log)
     result = _assemble(plan, R, RI, RS, last_row + 1, t0, h)
     if stop_exc is not None:
         stop_exc.result = result
@@ -577,9 +595,9 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
         except Exception as exc:
             raise fail(comp, "loading the FMU's shared library", exc)
-        fmu._bilateral_callbacks = _callbacks(log)  # keep alive
+        log.instances.add(comp.name)
         try:
-            fmu.instantiate(callbacks=fmu._bilateral_callbacks, loggingOn=logging_on)
+            fmu.instantiate(callbacks=_callbacks(), loggingOn=logging_on)
         except Exception as exc:
             fmu.freeLibrary()
             raise fail(comp, "fmi2Instantiate", exc)
