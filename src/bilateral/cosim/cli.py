@@ -61,7 +61,7 @@ def _say(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .master import ProgressBar, simulate_system
+    from .master import ProgressBar, ft, simulate_system
     from .results import plot_result, write_csv
     from .system import load_system
 
@@ -147,6 +147,6 @@ def run(args: argparse.Namespace) -> int:
         n = len(result) - 1
         span = n * h
         rt = f", {span / wall:.0f}x real time" if wall > 0 else ""
-        _say(f"simulated {system.name!r} {t0!r}..{t0 + span!r} s: {n} steps of {h!r} s ({coupling}, "
+        _say(f"simulated {system.name!r} {ft(t0)}..{ft(t0 + span)} s: {n} steps of {ft(h)} s ({coupling}, "
              f"{len(system.components)} FMUs) in {wall:.3f} s{rt}{tail}")
         return 0
