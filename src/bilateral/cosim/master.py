@@ -29,7 +29,6 @@ loaded), so a step costs the FMI calls plus well under a microsecond per FMU.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import sys
 import time as _time
