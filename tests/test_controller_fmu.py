@@ -137,12 +137,14 @@ def test_state_save_restore_is_bitwise(fmu):
         t1 = m.time
         first = drive(m, 40, 140)
         m.fmu.setFMUstate(st)
+        m.fmu.freeFMUstate(st)  # FMI: free every state before the instance
         m.time = t1
         again = drive(m, 40, 140)
     assert first == again
     with Instance(fmu) as other:
         s2 = other.fmu.deSerializeFMUstate(blob)
         other.fmu.setFMUstate(s2)
+        other.fmu.freeFMUstate(s2)
         other.time = t1
         assert drive(other, 40, 140) == first
 

@@ -23,7 +23,6 @@ import atexit
 import itertools
 import shutil
 import tempfile
-from ctypes import byref
 from pathlib import Path
 from typing import Any, Optional
 
@@ -37,29 +36,37 @@ STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
 def _log(env, instance, status, category, message):
+    # the message is a printf format (FMI): the faces double '%', undone here
     _MESSAGES.append((
         (instance or b"").decode("utf-8", "replace"),
         int(status),
         (category or b"").decode("utf-8", "replace"),
-        (message or b"").decode("utf-8", "replace"),
+        (message or b"").decode("utf-8", "replace").replace("%%", "%"),
     ))
 
 
 def callbacks():
-    """The process-wide fmi2CallbackFunctions whose logger captures messages."""
+    """The process-wide fmi2CallbackFunctions whose logger captures messages.
+
+    fmpy's ``addLoggerProxy`` is deliberately not used: it keeps ONE global
+    target, the last logger anybody registered.  ``fmpy.simulate_fmu``
+    registers its own per-run logger there and frees it when the run ends, so
+    every later message through the proxy calls freed memory -- measured here
+    as rare heap corruption and segfaults in test processes that mix
+    ``simulate_fmu`` with longer-lived instances.  Without the proxy the
+    message arrives unformatted, which is what pythonfmu sends anyway.
+    """
     global _CALLBACKS
     if _CALLBACKS is None:
         from fmpy.fmi2 import (
             calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
             fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free,
         )
-        from fmpy.logging import addLoggerProxy
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(_log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(cb))
         _CALLBACKS = cb
     return _CALLBACKS
 
