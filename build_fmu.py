@@ -17,7 +17,8 @@ For each entry of ``FMUS``:
    __pycache__, a GUID derived from a hash of the FMU's contents, no timestamp.
 
 The same sources give byte-identical .fmu files.  Adding an FMU (the
-controller) is one more entry in ``FMUS``.
+controller) is one more entry in ``FMUS``.  Finally dist/bilateral.ssp packs
+ssp/SystemStructure.ssd, ssp/parameters/*.ssv and the FMUs (resources/).
 """
 
 from __future__ import annotations
@@ -212,7 +213,19 @@ def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
             if (face.model_name or face.__name__) not in only:
                 continue
         result.append(build_one(spec, out, verbose))
+    if not only:
+        result.append(build_ssp(out, verbose))
     return result
+
+
+def build_ssp(out: Path, verbose: bool = True) -> Path:
+    """dist/bilateral.ssp: ssp/SystemStructure.ssd, ssp/parameters/*.ssv and the FMUs (reproducible)."""
+    from bilateral.cosim.project import write_archive
+
+    path = write_archive(out)
+    if verbose:
+        print(f"built {path}")
+    return path
 
 
 def main(argv=None) -> int:

@@ -6,10 +6,20 @@ disturbance observer per axis (:mod:`bilateral.control.observers`).
 
 Sampled controller: the communication step must equal the parameter ``dt``
 (2 ms); any other step is refused (fmi2Discard from doStep, with a log line
-that says so).  In ``doStep(t, h)`` the controller reads its inputs (the
-values at t), computes u(t) and writes it to its outputs, meant to be held
-over [t, t + h]; the diagnostic outputs (y_hat, s, d_hat) refer to t too.
-The outputs change only in doStep, so they have no direct feedthrough.
+that says so).  It takes one sample per communication point:
+
+- at the end of initialization (``exitInitializationMode``) from the inputs
+  set then (the values at t0): its outputs are the control for [t0, t0 + h];
+- in each ``doStep(t, h)`` from the inputs set before it: its outputs are the
+  control for [t + h, t + 2h].
+
+With Gauss-Seidel coupling and the controller stepped after the plants, the
+inputs set before ``doStep(t, h)`` are the values at t + h, so every sample
+sees the present; with Jacobi coupling they are the values at t, one sample
+old (the master's ``CouplingOffset`` adds that sample to ``delay`` and
+``encoder_delay``).  The diagnostic outputs (y_hat, s, d_hat) belong to the
+same sample as u.  The outputs change only at these points, so they have no
+direct feedthrough.
 
 The RDOB filter coefficients are synthesised **at build time** by
 ``build_fmu.py`` (H-infinity S/KS, python-control + slycot, gamma = 0.98) and
@@ -197,12 +207,13 @@ class BilateralController(FmuFace):
         self._e = [0.0, 0.0]
 
     def start(self):
-        v = self.values
-        for key in ("u", "uf", "d_hat", "y_hat", "s"):
-            v[f"{key}_s"] = v[f"{key}_I"] = 0.0
-        v["status"] = 0
+        self.values["status"] = 0
+        self._sample(self.time)
 
     def step(self, t, h):
+        self._sample(t + h)
+
+    def _sample(self, t):
         v = self.values
         c = self.controller
         y, e = self._y, self._e

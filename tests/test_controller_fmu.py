@@ -64,16 +64,25 @@ def _fmu_params(spec: RunSpec) -> dict:
                 structure=ENUM["structure"][spec.structure], beta=spec.beta, delay=spec.delay)
 
 
+def _inputs(spec, traj, k):
+    yr_next = traj.yr[k + 1] if k + 1 < len(traj.t) else spec.reference.value((k + 1) * H)
+    return dict(yr=traj.yr[k], yr_next=yr_next, y_s=traj.y_meas[k, 0], y_I=traj.y_meas[k, 1],
+                enc_s=traj.enc[k, 0], enc_I=traj.enc[k, 1])
+
+
 def _replay(fmu, spec, traj, changes=None):
-    """Drive the FMU with the inputs the core saw in ``traj``; return its outputs per sample."""
+    """Drive the FMU with the inputs the core saw in ``traj``; return its outputs per sample.
+
+    Sample 0 is taken at the end of initialization (inputs set in initialization mode),
+    sample k >= 1 by the doStep that follows setting the inputs of sample k."""
     rows = []
     with Instance(fmu) as m:
-        m.initialize(**_fmu_params(spec))
-        for k in range(len(traj.t)):
+        m.initialize(**_fmu_params(spec), **_inputs(spec, traj, 0))
+        rows.append(m.get(*OUTPUTS))
+        for k in range(1, len(traj.t)):
             if changes and k in changes:
                 m.set(**changes[k])
-            m.set(yr=traj.yr[k], yr_next=traj.yr[k + 1] if k + 1 < len(traj.t) else spec.reference.value((k + 1) * H),
-                  y_s=traj.y_meas[k, 0], y_I=traj.y_meas[k, 1], enc_s=traj.enc[k, 0], enc_I=traj.enc[k, 1])
+            m.set(**_inputs(spec, traj, k))
             assert m.step(H) == 0, m.text()
             rows.append(m.get(*OUTPUTS))
     return np.array(rows)
@@ -123,15 +132,14 @@ def test_state_save_restore_is_bitwise(fmu):
     def drive(m, k0, k1):
         rows = []
         for k in range(k0, k1):
-            m.set(yr=traj.yr[k], yr_next=traj.yr[k + 1], y_s=traj.y_meas[k, 0], y_I=traj.y_meas[k, 1],
-                  enc_s=traj.enc[k, 0], enc_I=traj.enc[k, 1])
+            m.set(**_inputs(spec, traj, k))
             assert m.step(H) == 0
             rows.append(m.get(*OUTPUTS))
         return rows
 
     with Instance(fmu) as m:
-        m.initialize(switching=2)
-        drive(m, 0, 40)
+        m.initialize(switching=2, **_inputs(spec, traj, 0))
+        drive(m, 1, 40)
         st = m.fmu.getFMUstate()
         blob = m.fmu.serializeFMUstate(st)
         t1 = m.time

@@ -460,6 +460,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     n = steps_between(t0, t_stop, h)
     t_end = t0 + n * h
     order = system.order(coupling)  # AlgebraicLoopError before anything is instantiated
+    starts = system.start_values(coupling)  # with the coupling scheme's offsets
     selected = system.select(list(record))
     plan = _Plan(system, selected)
 
@@ -484,7 +485,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     try:
         sigint.install()
         try:
-            last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on)
+            last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on, starts)
         except KeyboardInterrupt:
             raise Interrupted("interrupted during initialization", t0)
         if sigint.hit:
@@ -574,7 +575,7 @@ def _stop_exception(system, log, row, ci, what, status, t0, h, fatal, env):
                     t_row, comp.name, what, status, msgs)
 
 
-def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on) -> int:
+def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on, starts) -> int:
     """Instantiate, set start values, initialize, read row 0.  Returns 0."""
     idx = {c.name: i for i, c in enumerate(system.components)}
 
@@ -602,7 +603,7 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
             raise fail(comp, "fmi2Instantiate", exc)
         fmus.append((comp, fmu))
         env[f"fmu{idx[comp.name]}"] = fmu
-        for var, (value, origin) in comp.start.items():
+        for var, (value, origin) in starts[comp.name].items():
             try:
                 _set_value(fmu, comp.variables[var], value)
             except FMICallException as exc:

@@ -115,6 +115,8 @@ class Experiment:
     coupling: Optional[str] = None
     order: Optional[list] = None  # explicit Gauss-Seidel order (component names)
     step_origin: str = ""
+    #: (coupling, "component.variable", add): start-value offsets for one coupling scheme
+    offsets: list = field(default_factory=list)
 
 
 @dataclass
@@ -298,6 +300,16 @@ def read_annotations(xroot) -> Experiment:
                                  f"(expected {' or '.join(COUPLINGS)})")
             order = el.get("order")
             own = (step, coupling, order.split() if order is not None else None)
+            for off in el.findall("{%s}CouplingOffset" % ANNOTATION_NS):
+                where = f"annotation {ANNOTATION_TYPE} CouplingOffset"
+                sch, var, add = off.get("coupling"), off.get("variable"), off.get("add")
+                if sch not in COUPLINGS or not var or add is None:
+                    raise CosimError(f"{where}: needs coupling= ({' or '.join(COUPLINGS)}), variable= and add=")
+                try:
+                    add_value = float(add)
+                except ValueError:
+                    raise CosimError(f"{where}: add={add!r} is not a number") from None
+                exp.offsets.append((sch, var, add_value))
         elif a.get("type") == OSP_TYPE:
             fsa = a.find("{%s}Algorithm/{%s}FixedStepAlgorithm" % (OSP_NS, OSP_NS))
             if fsa is not None:

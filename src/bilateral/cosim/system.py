@@ -276,6 +276,45 @@ class System:
         self._order = [self.by_name[n] for n in names]
         self.order_origin = origin
 
+    def coupling_offsets(self, coupling: Optional[str] = None) -> dict:
+        """``{(component, variable): add}`` for a coupling scheme, from the step-size annotation.
+
+        A coupling scheme changes the samples of delay in the loops (see
+        :meth:`connection_delay`); a model parameter that must match them
+        (the controller's ``delay``) gets the difference added to its
+        resolved start value for that scheme.  A value given with ``--set``
+        is taken as final and not offset.
+        """
+        coupling = check_coupling(coupling or self.coupling)
+        out = {}
+        for sch, name, add in self.info.experiment.offsets:
+            if sch == coupling:
+                comp, var = self.resolve(name, f"CouplingOffset {name}")
+                out[(comp.name, var)] = out.get((comp.name, var), 0.0) + add
+        return out
+
+    def start_values(self, coupling: Optional[str] = None) -> dict:
+        """``{component name: {variable: (value, origin)}}`` as they are set for a run with ``coupling``."""
+        offsets = self.coupling_offsets(coupling)
+        out = {}
+        for c in self.components:
+            vals = dict(c.start)
+            for (cname, var), add in offsets.items():
+                if cname != c.name:
+                    continue
+                value, origin = vals.get(var, (None, None))
+                if origin == "--set":
+                    continue
+                if value is None:
+                    mv = c.variables[var]
+                    value = parse_value(mv, mv.start, f"{c.name}.{var} start")
+                new = value + add
+                if isinstance(value, int) and not isinstance(value, bool) and float(new).is_integer():
+                    new = int(new)
+                vals[var] = (new, f"{origin or 'FMU start'} + {add:g} ({coupling or self.coupling} coupling offset)")
+            out[c.name] = vals
+        return out
+
     def connection_delay(self, conn: Connection, coupling: Optional[str] = None) -> int:
         """Samples the master adds on one connection: 1 (Jacobi, or a Gauss-Seidel
         backward edge) or 0 (Gauss-Seidel forward edge: source steps first)."""
@@ -322,11 +361,12 @@ class System:
         except AlgebraicLoopError as exc:
             lines.append(f"  {coupling} order: none ({exc})")
             order = None
+        starts = self.start_values(coupling)
         for c in self.components:
             ft = ", ".join(sorted(c.feedthrough_inputs)) or "none"
             lines.append(f"  component {c.name}: {c.source} (model {c.model_description.modelName}; "
                          f"direct feedthrough from: {ft})")
-            for var, (value, origin) in c.start.items():
+            for var, (value, origin) in starts[c.name].items():
                 lines.append(f"    start {var} = {value!r}  [{origin}]")
         for conn in self.connections:
             extra = f" (x{conn.factor!r} + {conn.offset!r})" if conn.transformed else ""
