@@ -215,6 +215,11 @@ def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
         result.append(build_one(spec, out, verbose))
     if not only:
         result.append(build_ssp(out, verbose))
+        from bilateral.fmi.crosscheck import write as write_cross_check
+
+        written = write_cross_check(out)
+        if verbose:
+            print(f"wrote {len(written)} cross-check files (<Model>_in.csv, _ref.csv, _ref.opt) into {out}")
     return result
 
 
