@@ -16,8 +16,9 @@ def test_cross_check_files_follow_the_rules(built_fmus, model):
     opts = read_ref_opt_file(built_fmus / f"{model}_ref.opt")
     assert opts["StopTime"] == STOP and opts["StepSize"] == STEP
     names = [v.name for v in read_model_description(str(built_fmus / f"{model}.fmu")).modelVariables]
-    ref = read_csv(built_fmus / f"{model}_ref.csv", variable_names=names)
+    ref = read_csv(built_fmus / f"{model}_ref.csv")
     assert 1 <= len(ref.dtype.names) - 1 <= 10  # at most 10 variables
+    assert set(ref.dtype.names[1:]) <= set(names)
     assert ref["time"][-1] == pytest.approx(STOP)  # the run reached the stop time
     has_inputs = cases()[model][0] is not None
     assert (built_fmus / f"{model}_in.csv").is_file() == has_inputs
