@@ -20,8 +20,13 @@ fmus: $(STAMP)
 	$(BIN)/python build_fmu.py --out dist
 
 demo: fmus
+	@mkdir -p results
 	$(BIN)/bilateral evaluate paper
-	@echo "FMUs in dist/"
+	$(BIN)/bilateral simulate dist/bilateral.ssp --parameter-set noise-free \
+		--output results/noise-free.csv --plot results/noise-free.png
+	-$(BIN)/bilateral simulate dist/bilateral.ssp --output results/paper-bilateral.csv
+	$(BIN)/bilateral report --out results
+	@echo "FMUs and dist/bilateral.ssp in dist/; results (report.md, metrics.json, figures, CSVs) in results/"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
