@@ -1,0 +1,233 @@
+"""One sample of a campaign: one co-simulation through the master, in whichever process runs it.
+
+The SSP is loaded (FMUs unpacked, modelDescriptions read, base parameter set
+and the campaign's ``[set]`` values resolved) **once per worker thread** and
+kept.  A sample then only changes the start values of its varied variables
+on that cached :class:`~bilateral.cosim.System`, runs
+:func:`~bilateral.cosim.simulate_system` -- which instantiates fresh FMU
+instances, initializes, steps and frees them, so no FMU instance outlives a
+sample -- and restores the start values in a ``finally``.  The cache is
+per thread (``threading.local``), so a worker with several threads never
+shares a System between two running samples.
+
+Every outcome is a record (a dict), never an exception: ``ok``,
+``diverged`` (the controller's ``status`` output), ``fmu-error`` (an FMU
+refused a value or a step), ``error`` (anything else, e.g. a value of the
+wrong type).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+#: result columns the metrics adapter reads (the project's SSP, ssp/SystemStructure.ssd)
+AXES = ("scan_mirror", "detector")
+CONTROLLER = "controller"
+REFERENCE = "reference"
+DISTURBANCES = ("disturbance_s", "disturbance_I")
+DELAYS = ("delay_s", "delay_I")
+SUFFIX = ("s", "I")
+
+
+@dataclass(frozen=True)
+class SystemSpec:
+    """Everything a worker needs to load the campaign's base system (picklable, small)."""
+
+    ssp_name: str  # file name of the archive (or the folder path when not shipped)
+    ssp_digest: str
+    parameter_set: Optional[str]  # a name inside the SSP, or a file name shipped in ps_bytes
+    ps_bytes: Optional[bytes]
+    fixed: tuple  # ((name, value), ...)
+    start: Optional[float]
+    stop: float
+    step: Optional[float]
+    coupling: Optional[str]
+    t_ss: float
+
+
+# ------------------------------------------------------------------ metrics
+def trajectory(result: np.ndarray, diverged: bool = False, t_diverged: Optional[float] = None):
+    """A :class:`bilateral.sim.closed_loop.Trajectory` from a co-simulation result of the project's SSP."""
+    from bilateral.sim.closed_loop import Trajectory
+
+    names = set(result.dtype.names or ())
+
+    def col(name: str) -> np.ndarray:
+        if name not in names:
+            raise KeyError(f"the co-simulation result has no column {name!r} (not the project's SSP?)")
+        return np.asarray(result[name], dtype=float)
+
+    def axes(fmt) -> np.ndarray:
+        cols = []
+        for i, ax in enumerate(AXES):
+            name = fmt(i, ax)
+            cols.append(col(name) if name in names else np.zeros(len(result)))
+        return np.column_stack(cols) if len(result) else np.zeros((0, len(AXES)))
+
+    theta = np.column_stack([col(f"{ax}.theta") for ax in AXES]) if len(result) else np.zeros((0, 2))
+    return Trajectory(
+        t=np.asarray(result["time"], dtype=float), yr=col(f"{REFERENCE}.y"), theta=theta,
+        y_meas=axes(lambda i, ax: f"{DELAYS[i]}.y"), enc=axes(lambda i, ax: f"{ax}.theta_enc"),
+        u=axes(lambda i, ax: f"{CONTROLLER}.u_{SUFFIX[i]}"), uf=axes(lambda i, ax: f"{CONTROLLER}.uf_{SUFFIX[i]}"),
+        d=axes(lambda i, ax: f"{DISTURBANCES[i]}.y"), d_hat=axes(lambda i, ax: f"{CONTROLLER}.d_hat_{SUFFIX[i]}"),
+        y_hat=axes(lambda i, ax: f"{CONTROLLER}.y_hat_{SUFFIX[i]}"), s=axes(lambda i, ax: f"{CONTROLLER}.s_{SUFFIX[i]}"),
+        diverged=diverged, t_diverged=t_diverged, n=len(result))
+
+
+def metrics_of(result: np.ndarray, t_ss: float, diverged: bool = False,
+               t_diverged: Optional[float] = None) -> dict:
+    """The ``bilateral evaluate`` record (:func:`bilateral.sim.metrics.closed_loop_record`) of a run."""
+    from bilateral.sim.metrics import closed_loop_record
+
+    rec = closed_loop_record(trajectory(result, diverged, t_diverged), t_ss=t_ss)
+    for k, v in rec.items():  # a non-finite figure without a divergence report is a divergence too
+        if isinstance(v, float) and not math.isfinite(v) and k != "t_diverged":
+            rec[k] = None
+    return rec
+
+
+# ------------------------------------------------------------- system cache
+_LOCAL = threading.local()
+_PROCESS_DIR: Optional[str] = None
+_LOCK = threading.Lock()
+#: per-process counters (read by tests and the benchmark): loads and samples
+STATS = {"loads": 0, "samples": 0}
+
+
+def _process_dir() -> str:
+    global _PROCESS_DIR
+    with _LOCK:
+        if _PROCESS_DIR is None:
+            _PROCESS_DIR = tempfile.mkdtemp(prefix=f"bilateral-sweep-{os.getpid()}-")
+            import atexit
+            import shutil
+
+            atexit.register(shutil.rmtree, _PROCESS_DIR, True)
+        return _PROCESS_DIR
+
+
+def _materialize(spec: SystemSpec, ssp: Any) -> tuple:
+    """(ssp path, parameter set) usable in this process: shipped bytes are written once."""
+    if isinstance(ssp, (bytes, bytearray, memoryview)):
+        target = Path(_process_dir(), f"{spec.ssp_digest[:16]}-{Path(spec.ssp_name).name}")
+        with _LOCK:
+            if not target.exists():
+                tmp = target.with_suffix(target.suffix + ".tmp")
+                tmp.write_bytes(bytes(ssp))
+                tmp.replace(target)
+        path = str(target)
+    else:
+        path = str(ssp)
+    ps = spec.parameter_set
+    if spec.ps_bytes is not None:
+        target = Path(_process_dir(), f"{spec.ssp_digest[:16]}-ps-{Path(ps).name}")
+        with _LOCK:
+            if not target.exists():
+                target.write_bytes(spec.ps_bytes)
+        ps = str(target)
+    return path, ps
+
+
+def cached_system(spec: SystemSpec, ssp: Any):
+    """This thread's System for ``spec`` (loaded on first use, then reused)."""
+    from bilateral.cosim import load_system
+
+    key = (spec.ssp_digest, spec.parameter_set, spec.ps_bytes, spec.fixed)
+    cur = getattr(_LOCAL, "entry", None)
+    if cur is not None and cur[0] == key:
+        return cur[1]
+    if cur is not None:
+        _LOCAL.entry = None
+        cur[1].close()
+    path, ps = _materialize(spec, ssp)
+    system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
+    _LOCAL.entry = (key, system)
+    STATS["loads"] += 1
+    return system
+
+
+def release() -> None:
+    """Close this thread's cached System (its extracted FMUs are deleted)."""
+    cur = getattr(_LOCAL, "entry", None)
+    _LOCAL.entry = None
+    if cur is not None:
+        cur[1].close()
+
+
+class _Applied:
+    """Start values of one sample on a cached System; the previous ones come back on exit."""
+
+    def __init__(self, system, values: dict):
+        self.system, self.values = system, values
+        self.saved: dict = {}
+
+    def __enter__(self):
+        from bilateral.cosim.errors import CosimError
+        from bilateral.cosim.system import parse_value, settable
+
+        try:
+            for name, raw in self.values.items():
+                comp, var = self.system.resolve(name, f"sample value {name}")
+                conn = self.system.connection_into(comp, var)
+                if conn is not None:
+                    raise CosimError(f"{name} is connected ({conn.name}); vary the source instead")
+                mv = comp.variables[var]
+                why = settable(mv)
+                if why:
+                    raise CosimError(f"{name}: cannot be given a start value ({why})")
+                value = parse_value(mv, raw, f"sample value {name}")
+                if comp.name not in self.saved:
+                    self.saved[comp.name] = comp.start
+                    comp.start = dict(comp.start)
+                comp.start.pop(var, None)  # re-inserted last, as load_system's overrides are
+                comp.start[var] = (value, "--set")
+        except BaseException:
+            self.__exit__()
+            raise
+        return self.system
+
+    def __exit__(self, *exc):
+        for cname, start in self.saved.items():
+            self.system.by_name[cname].start = start
+        self.saved = {}
+
+
+def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
+    """Run one sample; return its record (never raises, except KeyboardInterrupt in-process)."""
+    from bilateral.cosim import CosimError, Diverged, FMUError, simulate_system
+    from bilateral.cosim.errors import one_line
+
+    tic = time.perf_counter()
+    rec: dict = {"index": int(index), "values": dict(values), "status": "ok", "message": "",
+                 "metrics": None, "pid": os.getpid()}
+    try:
+        system = cached_system(spec, ssp)
+        with _Applied(system, values):
+            try:
+                result = simulate_system(system, start=spec.start, stop=spec.stop, step=spec.step,
+                                         coupling=spec.coupling)
+                rec["metrics"] = metrics_of(result, spec.t_ss)
+                if rec["metrics"].get("diverged"):
+                    rec["status"] = "diverged"
+            except Diverged as exc:
+                rec["status"], rec["message"] = "diverged", one_line(exc)
+                rec["metrics"] = metrics_of(exc.result, spec.t_ss, True, float(f"{exc.time:.12g}"))
+            except FMUError as exc:
+                rec["status"], rec["message"] = "fmu-error", one_line(exc)
+    except CosimError as exc:
+        rec["status"], rec["message"] = "error", one_line(exc)
+    except Exception as exc:  # a bug or an unexpected state: a row, not a lost campaign
+        rec["status"], rec["message"] = "error", f"{type(exc).__name__}: {one_line(exc)}"
+    STATS["samples"] += 1
+    rec["loads"] = STATS["loads"]
+    rec["wall_s"] = time.perf_counter() - tic
+    return rec
