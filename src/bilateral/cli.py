@@ -18,7 +18,6 @@ def build_parser() -> argparse.ArgumentParser:
     _evaluate.add_parser(sub)
     from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub)  # noqa: E702
     from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
-    from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
     from bilateral import report as _report; _report.add_parser(sub)  # noqa: E702
     return parser
 
