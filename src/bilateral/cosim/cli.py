@@ -128,7 +128,12 @@ def run(args: argparse.Namespace) -> int:
             if args.plot and result is not None and len(result):
                 from .master import result_units
 
-                plot_result(result, args.plot, layout=args.plot_layout, units=result_units(system, result),
+                layout = args.plot_layout
+                if layout is None:  # the project's SSP gets the paper's figure layout
+                    from .records import default_layout
+
+                    layout = default_layout(result)
+                plot_result(result, args.plot, layout=layout, units=result_units(system, result),
                             title=f"{system.name} ({coupling}, h = {h} s)")
                 wrote += (", " if wrote else "") + f"plot {args.plot}"
         except CosimError as exc:
