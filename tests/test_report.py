@@ -1,11 +1,22 @@
 import json
+from pathlib import Path
+
+import pytest
 
 from bilateral.cli import main
 
+ROOT = Path(__file__).resolve().parents[1]
 
-def test_report_writes_everything_and_fmu_equals_core(built_fmus, tmp_path, capsys):
-    out = tmp_path / "results"
+
+@pytest.fixture(scope="module")
+def report_dir(built_fmus, tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
     assert main(["report", "--ssp", str(built_fmus / "bilateral.ssp"), "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_report_writes_everything_and_fmu_equals_core(report_dir):
+    out = report_dir
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics) == {"dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step", "bilateral-sine"}
     rec = metrics["bilateral-sine"]["bilateral"]["noise-0"]
@@ -27,6 +38,25 @@ def test_report_writes_everything_and_fmu_equals_core(built_fmus, tmp_path, caps
     assert "Fig. 4" in text and "| 0.1 sin(5πt) | RDOB | 0.0004 |" in text
     for png in ("fig4_disturbance_estimation", "fig5_gamma", "fig6_8_prediction", "fig9_10_structure"):
         assert (out / f"{png}.png").stat().st_size > 10_000
+
+
+def test_readme_report_section_is_the_report(report_dir):
+    """The README's results come from `bilateral report --readme`: compare with a fresh report."""
+    from bilateral.fmi.docs import replace_between
+    from bilateral.report import README_MARKERS, readme_section
+
+    readme = (ROOT / "README.md").read_text()
+    expected = replace_between(readme, *README_MARKERS, readme_section((report_dir / "report.md").read_text()))
+    assert readme == expected, "README results are stale: run `bilateral report --readme README.md --figures docs/figures`"
+
+
+def test_readme_variable_table_is_the_built_fmu(built_fmus):
+    from bilateral.fmi.docs import markers, replace_between, variables_table
+
+    readme = (ROOT / "README.md").read_text()
+    expected = replace_between(readme, *markers("BilateralController"),
+                               variables_table(built_fmus / "BilateralController.fmu"))
+    assert readme == expected, "run `python -m bilateral.fmi.docs dist/BilateralController.fmu README.md`"
 
 
 def test_report_without_the_ssp_is_one_plain_line(tmp_path, capsys):

@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="results", help="output folder (default: results/)")
     p.add_argument("--ssp", default="dist/bilateral.ssp", help="the SSP archive (default: dist/bilateral.ssp)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--readme", metavar="README.md",
+                   help="also rewrite the report section of this README (between its report markers)")
+    p.add_argument("--figures", metavar="DIR", help="also copy the figures into DIR (e.g. docs/figures)")
     p.set_defaults(func=main)
 
 
@@ -322,6 +325,29 @@ def main(args: argparse.Namespace) -> int:
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     (out / "report.md").write_text(markdown(metrics, fx))
     pngs = figures(trajs, out)
+    if args.figures:
+        import shutil
+
+        Path(args.figures).mkdir(parents=True, exist_ok=True)
+        for png in pngs:
+            shutil.copyfile(png, Path(args.figures) / png.name)
+    if args.readme:
+        update_readme(Path(args.readme), (out / "report.md").read_text())
     print(f"wrote {out / 'metrics.json'}, {out / 'report.md'} and {len(pngs)} figures "
           f"in {time.perf_counter() - t0:.0f} s")
     return 0
+
+
+README_MARKERS = ("<!-- report:start -->", "<!-- report:end -->")
+
+
+def readme_section(report_md: str) -> str:
+    """The README's copy of report.md: its body, headings one level down."""
+    body = report_md.split("\n", 1)[1].strip()
+    return "\n".join(("#" + line) if line.startswith("## ") else line for line in body.splitlines())
+
+
+def update_readme(readme: Path, report_md: str) -> None:
+    from bilateral.fmi.docs import replace_between
+
+    readme.write_text(replace_between(readme.read_text(), *README_MARKERS, readme_section(report_md)))
