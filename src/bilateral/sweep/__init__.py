@@ -16,11 +16,10 @@ from .campaign import Campaign, CampaignError, Variable, load_campaign, parse_ca
 from .runner import (RunReport, journal_path, read_journal, read_table, rows, run_campaign,
                      write_table)
 from .summary import format_summary, plot_summary, summarize, write_summary
-from .worker import metrics_of, run_sample, trajectory
+from .worker import metrics_of, run_sample
 
 __all__ = [
     "Campaign", "CampaignError", "Variable", "load_campaign", "parse_campaign", "RunReport",
     "run_campaign", "rows", "write_table", "read_table", "journal_path", "read_journal",
     "summarize", "format_summary", "plot_summary", "write_summary", "metrics_of", "run_sample",
-    "trajectory",
 ]

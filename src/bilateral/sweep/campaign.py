@@ -69,7 +69,7 @@ RANDOM = ("normal", "uniform", "choice")
 METRICS = ("sync_rms", "sync_max", "sync_max_all", "track_s_rms", "track_s_max", "track_i_rms",
            "track_i_max", "u_s_rms", "u_i_rms", "diverged", "t_diverged")
 DEFAULT_METRICS = ("sync_rms", "sync_max", "track_s_rms", "track_s_max", "track_i_rms", "track_i_max",
-                   "u_s_rms", "u_i_rms", "diverged")
+                   "u_s_rms", "u_i_rms", "diverged", "t_diverged")
 FORMAT = "bilateral-sweep/1"
 
 _CAMPAIGN_KEYS = {"name", "description", "ssp", "parameter_set", "samples", "seed", "stop_time", "step",
@@ -221,7 +221,7 @@ class Campaign:
     def resolve(self, system) -> "Campaign":
         """Check every name against a loaded system (base parameter set + ``[set]``), record the
         nominal values and types, fix the stop time.  Raises CampaignError."""
-        from bilateral.cosim.system import settable
+        from bilateral.cosim.system import parse_value, settable
 
         starts = system.start_values(self.coupling)
         for v in self.variables:
@@ -241,8 +241,6 @@ class Campaign:
             if var in starts[comp.name]:
                 v.nominal = starts[comp.name][var][0]
             else:
-                from bilateral.cosim.system import parse_value
-
                 v.nominal = parse_value(mv, mv.start, where) if mv.start is not None else None
             if v.type not in ("Real", "Integer"):
                 if v.distribution not in ("choice", "grid"):
@@ -256,11 +254,22 @@ class Campaign:
                 if needs_nominal and not isinstance(v.nominal, (int, float)):
                     raise CampaignError(f"{where}: no nominal value; give "
                                         f"{'mean' if v.distribution == 'normal' else 'center'}")
-            if v.type in ("Integer",):
-                vals = v.grid_values if v.distribution == "grid" else v.spec.get("values", [])
-                if v.distribution == "sequence":
-                    vals = [v.spec.get("start", 0), v.spec.get("step", 1)]
-                bad = [x for x in vals if not float(x).is_integer()]
+            if v.distribution in ("grid", "choice"):
+                vals = v.grid_values if v.distribution == "grid" else v.spec["values"]
+                parsed = []
+                for x in vals:
+                    if isinstance(x, (dict, list)):
+                        raise CampaignError(f"{where}: {x!r} is not a value")
+                    try:
+                        parsed.append(parse_value(mv, x, where))
+                    except ValueError as exc:
+                        raise CampaignError(str(exc))
+                if v.distribution == "grid":
+                    v.grid_values = parsed
+                else:
+                    v.spec["values"] = parsed
+            if v.distribution == "sequence" and v.type == "Integer":
+                bad = [x for x in (v.spec.get("start", 0), v.spec.get("step", 1)) if not float(x).is_integer()]
                 if bad:
                     raise CampaignError(f"{where}: {bad[0]!r} is not an integer ({v.name} is {mv.type})")
         if self.stop_time is None:

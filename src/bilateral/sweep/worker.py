@@ -29,15 +29,6 @@ from typing import Any, Optional
 
 import numpy as np
 
-#: result columns the metrics adapter reads (the project's SSP, ssp/SystemStructure.ssd)
-AXES = ("scan_mirror", "detector")
-CONTROLLER = "controller"
-REFERENCE = "reference"
-DISTURBANCES = ("disturbance_s", "disturbance_I")
-DELAYS = ("delay_s", "delay_I")
-SUFFIX = ("s", "I")
-
-
 @dataclass(frozen=True)
 class SystemSpec:
     """Everything a worker needs to load the campaign's base system (picklable, small)."""
@@ -55,40 +46,22 @@ class SystemSpec:
 
 
 # ------------------------------------------------------------------ metrics
-def trajectory(result: np.ndarray, diverged: bool = False, t_diverged: Optional[float] = None):
-    """A :class:`bilateral.sim.closed_loop.Trajectory` from a co-simulation result of the project's SSP."""
-    from bilateral.sim.closed_loop import Trajectory
+def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = None) -> dict:
+    """The ``bilateral evaluate`` record (:func:`bilateral.sim.metrics.closed_loop_record`) of a
+    co-simulation of the project's SSP (adapter: :func:`bilateral.cosim.records.trajectory`).
 
-    names = set(result.dtype.names or ())
-
-    def col(name: str) -> np.ndarray:
-        if name not in names:
-            raise KeyError(f"the co-simulation result has no column {name!r} (not the project's SSP?)")
-        return np.asarray(result[name], dtype=float)
-
-    def axes(fmt) -> np.ndarray:
-        cols = []
-        for i, ax in enumerate(AXES):
-            name = fmt(i, ax)
-            cols.append(col(name) if name in names else np.zeros(len(result)))
-        return np.column_stack(cols) if len(result) else np.zeros((0, len(AXES)))
-
-    theta = np.column_stack([col(f"{ax}.theta") for ax in AXES]) if len(result) else np.zeros((0, 2))
-    return Trajectory(
-        t=np.asarray(result["time"], dtype=float), yr=col(f"{REFERENCE}.y"), theta=theta,
-        y_meas=axes(lambda i, ax: f"{DELAYS[i]}.y"), enc=axes(lambda i, ax: f"{ax}.theta_enc"),
-        u=axes(lambda i, ax: f"{CONTROLLER}.u_{SUFFIX[i]}"), uf=axes(lambda i, ax: f"{CONTROLLER}.uf_{SUFFIX[i]}"),
-        d=axes(lambda i, ax: f"{DISTURBANCES[i]}.y"), d_hat=axes(lambda i, ax: f"{CONTROLLER}.d_hat_{SUFFIX[i]}"),
-        y_hat=axes(lambda i, ax: f"{CONTROLLER}.y_hat_{SUFFIX[i]}"), s=axes(lambda i, ax: f"{CONTROLLER}.s_{SUFFIX[i]}"),
-        diverged=diverged, t_diverged=t_diverged, n=len(result))
-
-
-def metrics_of(result: np.ndarray, t_ss: float, diverged: bool = False,
-               t_diverged: Optional[float] = None) -> dict:
-    """The ``bilateral evaluate`` record (:func:`bilateral.sim.metrics.closed_loop_record`) of a run."""
+    ``diverged_at``: the time of the sample that diverged (the master's ``Diverged.time`` plus one
+    step, as ``bilateral evaluate`` reports it), None if the run did not diverge.
+    """
+    from bilateral.cosim.records import trajectory
     from bilateral.sim.metrics import closed_loop_record
 
-    rec = closed_loop_record(trajectory(result, diverged, t_diverged), t_ss=t_ss)
+    names = set(result.dtype.names or ())
+    missing = [c for c in ("reference.y", "scan_mirror.theta", "detector.theta", "controller.u_s",
+                           "controller.u_I") if c not in names]
+    if missing:
+        raise KeyError(f"the result has no column {missing[0]!r}: the metrics need the project's SSP")
+    rec = closed_loop_record(trajectory(result, 2, None, diverged_at), t_ss=t_ss)
     for k, v in rec.items():  # a non-finite figure without a divergence report is a divergence too
         if isinstance(v, float) and not math.isfinite(v) and k != "t_diverged":
             rec[k] = None
@@ -220,7 +193,8 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
                     rec["status"] = "diverged"
             except Diverged as exc:
                 rec["status"], rec["message"] = "diverged", one_line(exc)
-                rec["metrics"] = metrics_of(exc.result, spec.t_ss, True, float(f"{exc.time:.12g}"))
+                h = spec.step if spec.step is not None else system.step_size
+                rec["metrics"] = metrics_of(exc.result, spec.t_ss, float(f"{exc.time + h:.12g}"))
             except FMUError as exc:
                 rec["status"], rec["message"] = "fmu-error", one_line(exc)
     except CosimError as exc:
