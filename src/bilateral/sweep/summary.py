@@ -93,13 +93,17 @@ def format_summary(s: dict, campaign: Campaign) -> str:
         if not d.get("n"):
             table.append([m, "0", "-", "-", "-", "-", "-", "-"])
             continue
-        wv = ", ".join(f"{k}={_g(v)}" for k, v in d["worst_values"].items())
         table.append([m, str(d["n"]), _g(d["min"]), _g(d["p5"]), _g(d["p50"]), _g(d["p95"]), _g(d["max"]),
-                      f"#{d['worst_sample']}" + (f" ({wv})" if wv else "")])
+                      f"#{d['worst_sample']}"])
     widths = [max(len(r[i]) for r in [head] + table) for i in range(len(head))]
     for r in [head] + table:
         lines.append("  " + "  ".join(c.ljust(w) if i in (0, 7) else c.rjust(w)
                                       for i, (c, w) in enumerate(zip(r, widths))).rstrip())
+    w = s["metrics"].get(campaign.summary_metric) or {}
+    if w.get("n"):
+        wv = ", ".join(f"{k} = {_g(v)}" for k, v in w["worst_values"].items())
+        lines.append(f"  worst {campaign.summary_metric} among the runs: {_g(w['max'])} at sample "
+                     f"#{w['worst_sample']}" + (f" ({wv})" if wv else ""))
     if s.get("grid"):
         sm = campaign.summary_metric
         names = [v.name for v in campaign.grid]
@@ -120,8 +124,9 @@ def plot_summary(campaign: Campaign, rows: list, path, metric: Optional[str] = N
     from matplotlib.figure import Figure
 
     metric = metric or campaign.summary_metric
+    # every varied number but the sequences (noise seeds: identifiers, not magnitudes)
     varied = [v for v in campaign.variables if len({r[v.name] for r in rows}) > 1
-              and v.type in ("Real", "Integer")]
+              and v.type in ("Real", "Integer") and v.distribution != "sequence"]
     n = len(varied) + 1
     cols = min(3, n)
     nrows = math.ceil(n / cols)
@@ -147,6 +152,7 @@ def plot_summary(campaign: Campaign, rows: list, path, metric: Optional[str] = N
             ax.plot(xs, [float(np.median(med[x])) for x in xs], "-", color="C1", label="median")
         ax.set_xlabel(v.name)
         ax.set_ylabel(metric)
+        ax.locator_params(axis="x", nbins=5)
         ax.grid(True, alpha=0.3)
         if bad or failed or v.distribution == "grid":
             ax.legend(fontsize="small")
