@@ -58,7 +58,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 from bilateral.control.interface import AxisController
-from bilateral.control.smith import ReferenceModel, SmithPredictor
+from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,7 @@ class RobustParameters:
     tau_i: float = 0.0034282
     dt: float = 0.002
     delay: int = 10
+    encoder_delay: int = 0  # extra samples on the encoder path (e.g. 1 under Jacobi coupling)
     # bilateral coupling (eq. 33)
     beta: float = 1.0
     # sliding surface and reaching law (eq. 35, 37 with sat)
@@ -100,22 +101,25 @@ class RobustParameters:
     observer: int = 1  # 1: the robust RDOB, 0: none (to show what the observer does)
     divergence_bound: float = 1e6
 
-    def validate(self) -> None:
+    def validate(self, names: dict | None = None) -> None:
+        """Raise ValueError naming the first bad field (``names`` maps fields to other names, e.g. the FMU's)."""
+        n = (lambda f: names.get(f, f)) if names else (lambda f: f)
         checks = [
             ("K_s", self.K_s > 0), ("tau_s", self.tau_s > 0), ("K_i", self.K_i > 0), ("tau_i", self.tau_i > 0),
             ("dt", self.dt > 0), ("delay", self.delay >= 0 and int(self.delay) == self.delay),
+            ("encoder_delay", self.encoder_delay >= 0 and int(self.encoder_delay) == self.encoder_delay),
             ("beta", self.beta >= 0), ("c", self.c > 0), ("k1", self.k1 >= 0), ("k2", self.k2 >= 0),
             ("k3", self.k3 >= 0), ("alpha1", 0 < self.alpha1 <= 1), ("alpha2", self.alpha2 >= 1),
             ("phi", self.phi > 0), ("horizon", self.horizon >= 1 and int(self.horizon) == self.horizon),
             ("mismatch_pole", 0 <= self.mismatch_pole < 1), ("gamma_margin", self.gamma_margin >= 1),
-            ("observer", self.observer in (0, 1)),
+            ("observer", self.observer in (0, 1)), ("divergence_bound", self.divergence_bound > 0),
         ]
         for name, ok in checks:
             if not ok:
-                raise ValueError(f"{name} = {getattr(self, name)} is out of range")
+                raise ValueError(f"{n(name)} = {getattr(self, name)} is out of range")
         if self.horizon == 1 and self.beta > 0:
-            raise ValueError("horizon = 1 with beta > 0: the per-axis solve of the coupled surfaces is "
-                             "unstable (see correction_loop_radius); use horizon >= 2 or beta = 0")
+            raise ValueError(f"{n('horizon')} = 1 with {n('beta')} > 0: the per-axis solve of the coupled surfaces "
+                             f"is unstable (see correction_loop_radius); use {n('horizon')} >= 2 or {n('beta')} = 0")
 
 
 @dataclass(frozen=True)
@@ -304,6 +308,10 @@ def _cached_rdob(*key):
     return _RDOB_CACHE[key]
 
 
+TUNABLE_GAINS = ("c", "k1", "k2", "k3", "alpha1", "alpha2", "phi")
+"""Reaching-law parameters :meth:`RobustController.set_gains` changes while running (and ``beta``)."""
+
+
 def _sat(x: float) -> float:
     return 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
 
@@ -312,9 +320,10 @@ class RobustController(AxisController):
     """Run time of the robust mode for one or two axes (plain floats)."""
 
     def __init__(self, design: RobustDesign):
-        from bilateral.control.observers import RDOB, NoObserver
+        from bilateral.control.observers import RDOB, InputDelayed, NoObserver
 
         p = design.params
+        p.validate()
         n_axes = len(design.q_num)
         super().__init__(n_axes, p.divergence_bound)
         self.design = design
@@ -327,6 +336,8 @@ class RobustController(AxisController):
                          for i in range(n_axes)]
         else:
             self._obs = [NoObserver() for _ in range(n_axes)]
+        if p.encoder_delay:  # the encoder arrives late: compare it with an equally delayed input history
+            self._obs = [InputDelayed(ob, p.encoder_delay) for ob in self._obs]
         h = int(p.horizon)
         self._h = h
         # h-step response of theta to a held input: g_h, and of the free motion (theta, omega)
@@ -347,10 +358,28 @@ class RobustController(AxisController):
         self.beta = float(p.beta) if n_axes == 2 else 0.0
         self._uc = [0.0] * n_axes  # the sliding-mode correction of the previous sample
 
-    def set_beta(self, beta: float) -> None:
+    def set_beta(self, beta: float, names: dict | None = None) -> None:
+        """Change the coupling gain from the next sample on (validated as :meth:`RobustParameters.validate`,
+        whose ``names`` it takes)."""
         if not beta >= 0.0:
-            raise ValueError("beta must be >= 0")
+            raise ValueError(f"{(names or {}).get('beta', 'beta')} must be >= 0")
+        self._replace_params(names, beta=float(beta))
         self.beta = float(beta) if self.n_axes == 2 else 0.0
+
+    def set_gains(self, names: dict | None = None, **changes) -> None:
+        """Change reaching-law gains (any of :data:`TUNABLE_GAINS`) from the next sample on."""
+        bad = set(changes) - set(TUNABLE_GAINS)
+        if bad:
+            raise ValueError(f"{', '.join(sorted(bad))} cannot be changed while running")
+        self._replace_params(names, **{k: float(v) for k, v in changes.items()})
+
+    def _replace_params(self, names, **changes) -> None:
+        from dataclasses import replace
+
+        p = replace(self.p, **changes)
+        p.validate(names)
+        self.p = p
+        self.design = replace(self.design, params=p)
 
     @property
     def _gain(self) -> float:
@@ -482,3 +511,131 @@ def correction_loop_poles(p: RobustParameters = RobustParameters()):
 def parameter_list(params: RobustParameters = RobustParameters()) -> dict:
     """The flat parameter list (name -> default), e.g. for an FMU's model description."""
     return asdict(params)
+
+
+# -- the FMU's parameters (fmu_src/bilateral_controller.py, preset = robust) -----------------------
+FMU_TAPS = 12
+"""Coefficients per RDOB polynomial parameter block of the FMU (order <= 11; the default design has order 9)."""
+FMU_POLYS = ("q_num", "q_den", "ks_num", "ks_den")
+FMU_AXES = ("s", "I")
+FMU_SHARED = ("dt", "delay", "encoder_delay", "beta", "divergence_bound")
+"""Fields the FMU's robust preset shares with its paper preset: same name, meaning and default."""
+RUN_TIME_FIELDS = ("K_s", "tau_s", "K_i", "tau_i", "dt", "delay", "encoder_delay", "beta", "c", "k1", "k2", "k3",
+                   "alpha1", "alpha2", "phi", "horizon", "mismatch_pole", "observer", "divergence_bound")
+"""The fields :class:`RobustController` reads.  The others (``ws_*``, ``wks_*``, ``gamma_margin``) only shape the
+RDOB synthesis; the FMU carries its result, the filter coefficients."""
+_INT_FIELDS = ("delay", "encoder_delay", "horizon")
+FILTER_MATCH_RTOL = 1e-9
+"""Largest relative residual of Q (a) ks_den = z^-1 b KS q_den accepted by :func:`design_from_fmu`
+(the synthesised filters meet it to ~1e-16; a 0.1 % change of K breaks it by 1e-3)."""
+
+
+def fmu_name(field: str) -> str:
+    """FMU parameter name of a run-time field: shared ones as they are, the others ``robust_<field>``
+    (detector suffix ``_I`` as in the rest of the FMU)."""
+    if field in FMU_SHARED:
+        return field
+    if field.endswith("_i"):
+        field = field[:-2] + "_I"
+    return "robust_" + field
+
+
+def fmu_filter_name(poly: str, axis: int, k: int) -> str:
+    """FMU parameter name of coefficient ``k`` (of z^-k) of one RDOB polynomial of one axis (0 = scan mirror)."""
+    return f"robust_rdob_{poly}_{FMU_AXES[axis]}_{k}"
+
+
+FMU_NAMES = {f: fmu_name(f) for f in RUN_TIME_FIELDS}
+FMU_FIELDS = {v: k for k, v in FMU_NAMES.items()}
+
+
+def fmu_parameters(design: RobustDesign) -> dict:
+    """DESIGN TIME: ``{FMU parameter name: value}`` of everything the FMU's robust preset reads --
+    the run-time fields of ``design.params`` and the synthesised RDOB filters, padded with zeros to
+    :data:`FMU_TAPS` coefficients.  Bools/ints/floats as the FMU declares them.  Two-axis designs only."""
+    p = design.params
+    if len(design.q_num) != 2:
+        raise ValueError("the FMU runs both axes: design with n_axes = 2")
+    out: dict = {}
+    for f in RUN_TIME_FIELDS:
+        v = getattr(p, f)
+        out[FMU_NAMES[f]] = bool(v) if f == "observer" else int(v) if f in _INT_FIELDS else float(v)
+    for axis in range(2):
+        for poly in FMU_POLYS:
+            coeffs = [float(x) for x in getattr(design, poly)[axis]]
+            if len(coeffs) > FMU_TAPS:
+                raise ValueError(f"RDOB {poly} of axis {FMU_AXES[axis]} has {len(coeffs)} coefficients, "
+                                 f"more than the FMU's {FMU_TAPS}")
+            for k in range(FMU_TAPS):
+                out[fmu_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+def _conv(a, b) -> list[float]:
+    out = [0.0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
+
+
+def filter_residual(params: RobustParameters, axis: int, q_num, q_den, ks_num, ks_den) -> float:
+    """Relative residual of the RDOB identity Q = G KS on the nominal model of ``axis`` (0 = scan mirror):
+    ``max |q_num a ks_den - z^-1 b ks_num q_den| / max |coefficient|``.  ~1e-16 for filters synthesised
+    for this model; large when K, tau or dt changed without new filters."""
+    K, tau = ((params.K_s, params.tau_s), (params.K_i, params.tau_i))[axis]
+    a, b = NominalModel(K, tau, params.dt).ab
+    lhs = _conv(_conv(list(q_num), list(a)), list(ks_den))
+    rhs = _conv(_conv([0.0, *b], list(ks_num)), list(q_den))
+    n = max(len(lhs), len(rhs))
+    lhs += [0.0] * (n - len(lhs))
+    rhs += [0.0] * (n - len(rhs))
+    scale = max(max(abs(x) for x in lhs), max(abs(x) for x in rhs))
+    return max(abs(x - y) for x, y in zip(lhs, rhs)) / scale if scale > 0 else 0.0
+
+
+def design_from_fmu(values) -> RobustDesign:
+    """RUN TIME (the FMU's setup): the inverse of :func:`fmu_parameters`.
+
+    ``values`` maps FMU names to values.  Validates with the FMU's names (ValueError naming the
+    parameter): the parameter ranges, then -- with the observer on -- per axis: a non-zero leading
+    denominator coefficient, Q strictly proper, Q = G KS on the nominal model (the filters belong to
+    ``robust_K_*``, ``robust_tau_*`` and ``dt``: :data:`FILTER_MATCH_RTOL`) and stable filters.  No
+    synthesis (python-control is not needed); the design-time fields of ``params`` keep their defaults.
+    """
+    kw = {}
+    for f in RUN_TIME_FIELDS:
+        v = values[FMU_NAMES[f]]
+        kw[f] = int(bool(v)) if f == "observer" else int(v) if f in _INT_FIELDS else float(v)
+    p = RobustParameters(**kw)
+    p.validate(names=FMU_NAMES)
+    filt = {poly: [] for poly in FMU_POLYS}
+    for axis, sfx in enumerate(FMU_AXES):
+        for poly in FMU_POLYS:
+            coeffs = [float(values[fmu_filter_name(poly, axis, k)]) for k in range(FMU_TAPS)]
+            while len(coeffs) > 1 and coeffs[-1] == 0.0:
+                coeffs.pop()
+            filt[poly].append(tuple(coeffs))
+        if not p.observer:
+            continue
+        qn, qd, kn, kd = (filt[poly][axis] for poly in FMU_POLYS)
+        for poly, c in (("q_den", qd), ("ks_den", kd)):
+            if c[0] == 0.0:
+                raise ValueError(f"{fmu_filter_name(poly, axis, 0)} must be non-zero (the RDOB filter denominator)")
+        if qn[0] != 0.0:
+            raise ValueError(f"{fmu_filter_name('q_num', axis, 0)} = {qn[0]!r} must be 0 (Q = GK/(1+GK) is "
+                             f"strictly proper)")
+        r = filter_residual(p, axis, qn, qd, kn, kd)
+        if not r <= FILTER_MATCH_RTOL:
+            K, tau = (FMU_NAMES["K_s"], FMU_NAMES["tau_s"]) if axis == 0 else (FMU_NAMES["K_i"], FMU_NAMES["tau_i"])
+            raise ValueError(
+                f"robust_rdob_*_{sfx} do not belong to the nominal model {K}, {tau}, dt (Q != G KS, relative "
+                f"residual {r:.3g} > {FILTER_MATCH_RTOL:g}): synthesise them for that model with "
+                f"bilateral.control.robust.fmu_parameters(design_robust(RobustParameters(...)))")
+        import numpy as np
+
+        for poly, c in (("q_den", qd), ("ks_den", kd)):
+            radius = float(np.max(np.abs(np.roots(c)))) if len(c) > 1 else 0.0
+            if not radius < 1.0:
+                raise ValueError(f"robust_rdob_{poly}_{sfx}_*: the RDOB filter is unstable (pole radius {radius:.6g})")
+    return RobustDesign(params=p, **{poly: tuple(filt[poly]) for poly in FMU_POLYS})

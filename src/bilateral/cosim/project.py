@@ -42,6 +42,7 @@ ENUM = {
     "predictor": ("gpc", "none"),
     "switching": ("fal", "saturation", "sgn"),
     "observer": ("rdob", "dob", "none"),
+    "preset": ("paper", "robust"),
 }
 MOTOR_MODEL = {"continuous": 1, "printed": 2}
 
@@ -109,6 +110,30 @@ def _scenario(name: str, variant: str, **changes) -> sc.RunSpec:
     return replace(sc.SCENARIOS[name][variant][1], **changes)
 
 
+def _bench(name: str) -> sc.RunSpec:
+    """The plant side of a benchmark of the robust mode (:data:`bilateral.sim.bench.BENCHES`) as a RunSpec."""
+    from bilateral.sim.bench import BENCHES
+
+    b = BENCHES[name]
+    if b.K_scale != (1.0, 1.0) or b.tau_scale != (1.0, 1.0):
+        raise ValueError(f"{name}: K/tau scaling has no RunSpec equivalent")
+    return sc.RunSpec(reference=b.reference, disturbances=tuple(b.disturbances), noise=b.noise, plant=b.plant,
+                      seed=b.seed, dt=b.dt, delay=b.delay, duration=b.duration)
+
+
+def robust_controller(spec: sc.RunSpec, params=None) -> dict:
+    """``controller.*`` of the robust preset (``preset = 2``) for ``spec``'s plant side: every parameter the
+    preset reads -- the run-time fields of ``params`` (default: the robust mode's defaults) and the RDOB
+    filters :func:`bilateral.control.robust.design_robust` synthesises for them (DESIGN TIME, python-control)."""
+    from bilateral.control import robust
+
+    params = params or robust.RobustParameters()
+    if (params.delay, params.dt) != (spec.delay, spec.dt):
+        raise ValueError(f"robust parameters delay/dt {params.delay}/{params.dt} != the spec's {spec.delay}/{spec.dt}")
+    values = robust.fmu_parameters(robust.design_robust(params))
+    return {"controller.preset": ENUM["preset"].index("robust") + 1, **{f"controller.{k}": v for k, v in values.items()}}
+
+
 PARAMETER_SETS: dict = {
     "paper-bilateral": (_scenario("bilateral-sine", "bilateral"),
                         "the paper's bilateral NSMP + RDOB (Fig. 10): sine reference, paper disturbances, noise 0.01"),
@@ -127,8 +152,16 @@ PARAMETER_SETS: dict = {
                  "disturbance estimation, 0.1 sin(15 pi t) on the scan mirror, RDOB (Fig. 4b)"),
     "gamma-1.065": (_scenario("gamma", "gamma-1.065"),
                     "dob-low with the RDOB synthesised at gamma = 1.065 instead of 0.98 (Fig. 5)"),
+    "robust-bilateral": (_bench("bench-B"),
+                         "the robust mode (controller.preset = 2, docs/robust-mode.md) on bench-B: sine reference, "
+                         "paper disturbances, noise 0.01, printed-discrete plants",
+                         robust_controller),
 }
-"""Parameter-set name -> (RunSpec, description).  The SSD binds ``paper-bilateral`` by default."""
+"""Parameter-set name -> (RunSpec, description[, controller]).  The SSD binds ``paper-bilateral`` by default.
+
+A third element ``controller(spec) -> {"controller.name": value}`` replaces the ``controller.*`` entries
+that :func:`parameters_for` derives from the spec (a controller that is not a RunSpec controller, e.g.
+the robust preset)."""
 
 
 def _value_xml(value) -> str:
@@ -154,10 +187,20 @@ def ssv_text(name: str, params: dict, description: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def parameter_set_parameters(name: str) -> dict:
+    """``{"component.variable": value}`` of one entry of :data:`PARAMETER_SETS`."""
+    spec, _, *controller = PARAMETER_SETS[name]
+    params = parameters_for(spec)
+    if controller:
+        params = {k: v for k, v in params.items() if not k.startswith("controller.")}
+        params.update(controller[0](spec))
+    return params
+
+
 def parameter_set_files() -> dict:
     """``{relative path: text}`` of every parameter set."""
-    return {f"parameters/{name}.ssv": ssv_text(name, parameters_for(spec), desc)
-            for name, (spec, desc) in PARAMETER_SETS.items()}
+    return {f"parameters/{name}.ssv": ssv_text(name, parameter_set_parameters(name), entry[1])
+            for name, entry in PARAMETER_SETS.items()}
 
 
 def write_parameter_sets(ssp_dir: Path = SSP_DIR) -> list:
