@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""Campaign throughput: samples per second with 1 and 2 local dask workers, in one run.
+
+    python benchmarks/bench_sweep.py [--campaign ssp/campaigns/plant-uncertainty.toml]
+                                     [--ssp dist/bilateral.ssp] [--samples 40] [--stop-time T]
+                                     [--workers 1 2] [--json]
+
+For each worker count: start a LocalCluster (processes, one thread each, on
+127.0.0.1), warm it up (every worker loads the SSP once: a short campaign of
+2 samples per worker on the same system), then time ``--samples`` samples of
+the campaign through :func:`bilateral.sweep.run_campaign` on that cluster
+(``scheduler=`` its address), so the figure is the steady throughput of the
+co-simulations, not the cluster's start-up (reported separately).  A serial
+in-process run of the same samples gives the per-core reference.
+
+Printed per configuration: cluster start-up and warm-up time, wall time,
+samples/s, the mean wall time of one sample inside the worker, the number of
+SSP loads during the timed part (0: the per-worker cache held), and the
+speed-up against 1 worker.  The machine's load average is printed too:
+other processes on a 2-core machine take cores from the workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
+    ap.add_argument("--ssp", default=None, help="SSP to use (default: the campaign's, dist/bilateral.ssp)")
+    ap.add_argument("--samples", type=int, default=40, help="timed samples per configuration")
+    ap.add_argument("--stop-time", type=float, default=None, help="override the campaign's stop time")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--no-serial", action="store_true", help="skip the serial in-process reference")
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    args = ap.parse_args(argv)
+
+    from distributed import LocalCluster
+
+    from bilateral.sweep import load_campaign, run_campaign
+
+    def campaign():
+        c = load_campaign(args.campaign)
+        if args.stop_time is not None:
+            c.stop_time = args.stop_time
+            c.steady_state = None
+        return c
+
+    c0 = campaign()
+    n_total = c0.n_samples
+    if n_total < args.samples + 2 * max(args.workers):
+        c0.samples = args.samples + 2 * max(args.workers)
+    total = c0.n_samples
+    warm_n = lambda w: list(range(total - 2 * w, total))  # noqa: E731  (samples not timed)
+    timed = list(range(args.samples))
+
+    def fresh():
+        c = campaign()
+        c.samples = c0.samples
+        return c
+
+    out = {"campaign": c0.name, "stop_time": args.stop_time or c0.stop_time, "samples": args.samples,
+           "cpus": os.cpu_count(), "load_before": os.getloadavg(), "runs": []}
+    if not args.no_serial:
+        run_campaign(fresh(), None, workers=0, ssp=args.ssp, indices=[total - 1])  # warm the process
+        tic = time.perf_counter()
+        rep = run_campaign(fresh(), None, workers=0, ssp=args.ssp, indices=timed)
+        wall = time.perf_counter() - tic
+        out["serial"] = {"wall_s": wall, "samples_per_s": len(timed) / wall,
+                         "sample_s": statistics.mean(r["wall_s"] for r in rep.records)}
+    base = None
+    for w in args.workers:
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        t_start = time.perf_counter() - t0
+        try:
+            t1 = time.perf_counter()
+            warm = run_campaign(fresh(), None, scheduler=cluster.scheduler_address, ssp=args.ssp,
+                                indices=warm_n(w))
+            t_warm = time.perf_counter() - t1
+            loads_before = {r["pid"]: r["loads"] for r in warm.records}
+            tic = time.perf_counter()
+            rep = run_campaign(fresh(), None, scheduler=cluster.scheduler_address, ssp=args.ssp, indices=timed)
+            wall = time.perf_counter() - tic
+        finally:
+            cluster.close()
+        reloads = sum(max(0, r["loads"] - loads_before.get(r["pid"], 0)) for r in rep.records
+                      if r["pid"] in loads_before) + len({r["pid"] for r in rep.records} - set(loads_before))
+        per_worker = {}
+        for r in rep.records:
+            per_worker[r["pid"]] = per_worker.get(r["pid"], 0) + 1
+        row = {"workers": w, "cluster_start_s": t_start, "warmup_s": t_warm, "wall_s": wall,
+               "samples_per_s": len(timed) / wall,
+               "sample_s": statistics.mean(r["wall_s"] for r in rep.records),
+               "loads_during_timed": reloads, "samples_per_worker": sorted(per_worker.values()),
+               "statuses": sorted({r["status"] for r in rep.records}),
+               "end_to_end_samples_per_s": len(timed) / (wall + t_start + t_warm)}
+        if base is None:
+            base = row["samples_per_s"]
+        row["speedup"] = row["samples_per_s"] / base
+        out["runs"].append(row)
+    out["load_after"] = os.getloadavg()
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    print(f"campaign {out['campaign']!r}: {args.samples} timed samples of {out['stop_time']:g} s, "
+          f"{out['cpus']} CPUs, load average before {out['load_before'][0]:.2f}, after "
+          f"{out['load_after'][0]:.2f}")
+    if "serial" in out:
+        s = out["serial"]
+        print(f"  serial (in process): {s['samples_per_s']:.2f} samples/s, {s['sample_s'] * 1000:.0f} ms a sample")
+    print("  workers  start (s)  warm-up (s)  wall (s)  samples/s  ms/sample in worker  loads  split    speed-up")
+    for r in out["runs"]:
+        print(f"  {r['workers']:7d}  {r['cluster_start_s']:9.2f}  {r['warmup_s']:11.2f}  {r['wall_s']:8.2f}  "
+              f"{r['samples_per_s']:9.2f}  {r['sample_s'] * 1000:19.0f}  {r['loads_during_timed']:5d}  "
+              f"{'/'.join(map(str, r['samples_per_worker'])):7s}  {r['speedup']:8.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
