@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     for w in args.workers:
         t0 = time.perf_counter()
         cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
         t_start = time.perf_counter() - t0
         try:
             t1 = time.perf_counter()

@@ -62,7 +62,7 @@ def cluster():
     from distributed import LocalCluster
 
     c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None, silence_logs=logging.ERROR)
+                     dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     yield c
     c.close()
 
@@ -282,3 +282,44 @@ def test_shipped_campaigns_resolve(built_fmus):
     for f in files:
         c, _, _ = prepare(load_campaign(f), ssp=str(built_fmus / "bilateral.ssp"))
         assert c.n_samples >= 1 and len(c.sample_values()) == c.n_samples
+
+
+# ----------------------------------------------------------- dead workers
+def _kill_first_worker(seen):
+    import os
+    import signal
+
+    def on_result(rec):
+        if not seen and "pid" in rec:
+            seen.append(rec["pid"])
+            os.kill(rec["pid"], signal.SIGKILL)
+    return on_result
+
+
+def test_a_killed_worker_loses_no_sample(small, tmp_path):
+    """SIGKILL of a worker mid-campaign: dask re-runs its samples elsewhere; the table is complete."""
+    seen = []
+    rep = run_campaign(small(), tmp_path / "k.parquet", workers=2, on_result=_kill_first_worker(seen))
+    assert seen and len(rep.records) == 8
+    ser = run_campaign(small(), tmp_path / "s.parquet", workers=0)
+    assert read_table(tmp_path / "k.parquet") == read_table(tmp_path / "s.parquet")
+    assert rep.records and ser.records
+
+
+def test_crashed_samples_are_rows_and_rerun_on_resume(small, tmp_path):
+    import dask
+
+    out = tmp_path / "c.parquet"
+    seen = []
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        rep = run_campaign(small(), out, workers=2, on_result=_kill_first_worker(seen))
+    crashed = [r for r in rep.records if r["status"] == "crashed"]
+    assert crashed and len(rep.records) == 8  # no lost campaign: every sample has a row
+    assert "worker process died" in crashed[0]["message"]
+    t = read_table(out)
+    assert sorted(r["status"] for r in t if r["status"] == "crashed") == ["crashed"] * len(crashed)
+    again = run_campaign(small(), out, workers=0)
+    assert again.computed == len(crashed) and again.reused == 8 - len(crashed)
+    assert all(r["status"] in ("ok", "diverged") for r in again.records)
+    run_campaign(small(), tmp_path / "s.parquet", workers=0)
+    assert read_table(out) == read_table(tmp_path / "s.parquet")

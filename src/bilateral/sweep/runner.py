@@ -13,7 +13,8 @@ on it.
 Journal.  Every finished sample is appended as one JSON line to
 ``OUT.journal.jsonl`` (flushed and fsynced) as soon as it arrives; the first
 line names the campaign hash.  A run with the same campaign (same hash)
-skips the samples already in the journal, so an interrupted campaign resumes
+skips the samples already in the journal -- except ``crashed`` ones (their
+worker process died: they run again) -- so an interrupted campaign resumes
 where it stopped; a journal of another campaign is refused unless
 ``fresh=True``.  The table (``OUT``: ``.parquet`` or ``.csv``) is written at
 the end from the journal, sorted by sample index: it holds only
@@ -268,7 +269,7 @@ def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign):
                 raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})")
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
             client = Client(cluster)
     except BaseException:
         if cluster is not None:
@@ -331,7 +332,8 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
         raise CampaignError(f"--out {out}: the file name must end in .parquet or .csv")
     jpath = journal_path(out) if out is not None else None
     done = read_journal(jpath, campaign.digest, fresh) if jpath is not None else {}
-    done = {i: r for i, r in done.items() if 0 <= i < len(values)}
+    # a sample whose worker died ("crashed") is run again: the crash may not be the sample's fault
+    done = {i: r for i, r in done.items() if 0 <= i < len(values) and r.get("status") != "crashed"}
     journal = Journal(jpath, campaign, fresh) if jpath is not None else None
     records = {i: done[i] for i in wanted if i in done}
     reused = len(records)

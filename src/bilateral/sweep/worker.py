@@ -176,7 +176,7 @@ class _Applied:
 
 def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     """Run one sample; return its record (never raises, except KeyboardInterrupt in-process)."""
-    from bilateral.cosim import CosimError, Diverged, FMUError, simulate_system
+    from bilateral.cosim import CosimError, Diverged, FMUError, Interrupted, simulate_system
     from bilateral.cosim.errors import one_line
 
     tic = time.perf_counter()
@@ -197,6 +197,8 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
                 rec["metrics"] = metrics_of(exc.result, spec.t_ss, float(f"{exc.time + h:.12g}"))
             except FMUError as exc:
                 rec["status"], rec["message"] = "fmu-error", one_line(exc)
+    except Interrupted:  # Ctrl-C in a serial run (the master stops between FMU calls): stop the campaign
+        raise
     except CosimError as exc:
         rec["status"], rec["message"] = "error", one_line(exc)
     except Exception as exc:  # a bug or an unexpected state: a row, not a lost campaign
