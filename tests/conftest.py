@@ -7,6 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from bilateral.fmi.preload import before_fmu
+
+# fmpy.simulate_fmu and other direct FMU loads in the tests: slycot first (see bilateral/fmi/preload.py)
+before_fmu()
+
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))

@@ -105,6 +105,9 @@ class Instance:
         self.md = read_model_description(self.unzipdir)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.name = name or f"{self.md.modelName}_{next(_counter)}"
+        from bilateral.fmi.preload import before_fmu
+
+        before_fmu()  # load order matters when slycot runs later in the process (see preload.py)
         self.fmu = FMU2Slave(
             guid=self.md.guid, unzipDirectory=self.unzipdir,
             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name,
