@@ -14,10 +14,13 @@ co-simulations, not the cluster's start-up (reported separately).  A serial
 in-process run of the same samples gives the per-core reference.
 
 Printed per configuration: cluster start-up and warm-up time, wall time,
-samples/s, the mean wall time of one sample inside the worker, the number of
-SSP loads during the timed part (0: the per-worker cache held), and the
-speed-up against 1 worker.  The machine's load average is printed too:
-other processes on a 2-core machine take cores from the workers.
+samples/s, the speed-up against 1 worker, the mean wall and CPU time of one
+sample inside the worker (its thread's CPU), the number of SSP loads during
+the timed part (0: the per-worker cache held), the samples per worker, the
+CPU the client and the scheduler took (this process), and the CPU that other
+processes took meanwhile (/proc/stat busy time minus ours): on a 2-core
+machine a sample's wall time above its CPU time means someone else had the
+core.
 """
 
 from __future__ import annotations
@@ -33,6 +36,26 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+
+
+def busy_cores_since(stamp):
+    """(seconds, busy CPU seconds) since ``stamp`` from /proc/stat (None off Linux)."""
+    now = _proc_stat()
+    if stamp is None or now is None:
+        return None
+    (t0, b0), (t1, b1) = stamp, now
+    return t1 - t0, b1 - b0
+
+
+def _proc_stat():
+    try:
+        with open("/proc/stat") as fh:
+            f = [int(x) for x in fh.readline().split()[1:]]
+    except OSError:
+        return None
+    hz = os.sysconf("SC_CLK_TCK")
+    idle = f[3] + (f[4] if len(f) > 4 else 0)
+    return time.perf_counter(), (sum(f[:8]) - idle) / hz
 
 
 def main(argv=None) -> int:
@@ -91,9 +114,12 @@ def main(argv=None) -> int:
                                 indices=warm_n(w))
             t_warm = time.perf_counter() - t1
             loads_before = {r["pid"]: r["loads"] for r in warm.records}
+            stamp, main_cpu = _proc_stat(), time.process_time()
             tic = time.perf_counter()
             rep = run_campaign(fresh(), None, scheduler=cluster.scheduler_address, ssp=args.ssp, indices=timed)
             wall = time.perf_counter() - tic
+            busy = busy_cores_since(stamp)
+            main_cpu = time.process_time() - main_cpu
         finally:
             cluster.close()
         reloads = sum(max(0, r["loads"] - loads_before.get(r["pid"], 0)) for r in rep.records
@@ -104,9 +130,16 @@ def main(argv=None) -> int:
         row = {"workers": w, "cluster_start_s": t_start, "warmup_s": t_warm, "wall_s": wall,
                "samples_per_s": len(timed) / wall,
                "sample_s": statistics.mean(r["wall_s"] for r in rep.records),
+               "sample_cpu_s": statistics.mean(r["cpu_s"] for r in rep.records),
+               "client_scheduler_cores": main_cpu / wall,
                "loads_during_timed": reloads, "samples_per_worker": sorted(per_worker.values()),
                "statuses": sorted({r["status"] for r in rep.records}),
                "end_to_end_samples_per_s": len(timed) / (wall + t_start + t_warm)}
+        if busy is not None:
+            span, cpu = busy
+            ours = sum(r["cpu_s"] for r in rep.records) + main_cpu
+            row["busy_cores"] = cpu / span
+            row["other_processes_cores"] = max(0.0, (cpu - ours) / span)
         if base is None:
             base = row["samples_per_s"]
         row["speedup"] = row["samples_per_s"] / base
@@ -121,11 +154,14 @@ def main(argv=None) -> int:
     if "serial" in out:
         s = out["serial"]
         print(f"  serial (in process): {s['samples_per_s']:.2f} samples/s, {s['sample_s'] * 1000:.0f} ms a sample")
-    print("  workers  start (s)  warm-up (s)  wall (s)  samples/s  ms/sample in worker  loads  split    speed-up")
+    print("  workers  start (s)  warm-up (s)  wall (s)  samples/s  speed-up  sample wall/CPU (ms)  loads  split"
+          "  client+scheduler  other processes")
     for r in out["runs"]:
+        other = f"{r['other_processes_cores']:.2f} cores" if "other_processes_cores" in r else "?"
         print(f"  {r['workers']:7d}  {r['cluster_start_s']:9.2f}  {r['warmup_s']:11.2f}  {r['wall_s']:8.2f}  "
-              f"{r['samples_per_s']:9.2f}  {r['sample_s'] * 1000:19.0f}  {r['loads_during_timed']:5d}  "
-              f"{'/'.join(map(str, r['samples_per_worker'])):7s}  {r['speedup']:8.2f}x")
+              f"{r['samples_per_s']:9.2f}  {r['speedup']:7.2f}x  "
+              f"{r['sample_s'] * 1000:11.0f} / {r['sample_cpu_s'] * 1000:<6.0f}  {r['loads_during_timed']:5d}  "
+              f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:10.2f} cores  {other}")
     return 0
 
 

@@ -179,7 +179,7 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     from bilateral.cosim import CosimError, Diverged, FMUError, Interrupted, simulate_system
     from bilateral.cosim.errors import one_line
 
-    tic = time.perf_counter()
+    tic, cpu0 = time.perf_counter(), time.thread_time()
     rec: dict = {"index": int(index), "values": dict(values), "status": "ok", "message": "",
                  "metrics": None, "pid": os.getpid()}
     try:
@@ -206,4 +206,5 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     STATS["samples"] += 1
     rec["loads"] = STATS["loads"]
     rec["wall_s"] = time.perf_counter() - tic
+    rec["cpu_s"] = time.thread_time() - cpu0  # this thread's CPU: wall >> cpu means a busy machine
     return rec
