@@ -30,9 +30,12 @@ loaded), so a step costs the FMI calls plus well under a microsecond per FMU.
 from __future__ import annotations
 
 import math
+import os
 import sys
+import threading
 import time as _time
-from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
+import weakref
+from ctypes import PYFUNCTYPE, byref, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from typing import Callable, Iterable, Optional
 
 import numpy as np
@@ -44,6 +47,7 @@ from .errors import CosimError, Diverged, FMUError, Interrupted, one_line
 from .system import System, check_coupling
 
 STATUS_NAMES = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"]
+_HOLD_GIL = True  # see _cfunc
 _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_, "String": object}
 
 
@@ -169,13 +173,19 @@ class _Plan:
 
 
 # ----------------------------------------------------------------- codegen
-def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict) -> str:
-    """Python source of ``make(env) -> run(k0, k1, t0, h)``; fills env with the objects it binds."""
+def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict,
+              timed: bool = False) -> str:
+    """Python source of ``make(env) -> run(k0, k1, t0, h)``; fills env with the objects it binds.
+
+    ``timed``: wrap every component's set, doStep and get block and the recording in
+    ``perf_counter_ns`` reads, accumulated in ``env["TS"]`` (3 slots per component, then one for
+    the recording), for :func:`simulate_system`'s ``profile``."""
     idx = {c.name: i for i, c in enumerate(system.components)}
     set_blocks, step_blocks, get_blocks = {}, {}, {}
     for comp in system.components:
         i = idx[comp.name]
         fmu = env[f"fmu{i}"]
+        py = _HOLD_GIL and _runs_python(comp)
         env[f"c{i}"] = c_void_p(fmu.component)
         L_set, L_get = [], []
         into = [c for c in system.connections if c.dst is comp]
@@ -192,7 +202,7 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
             env[f"{letter}vr{i}"] = (c_uint * m)(*[comp.variables[c.dst_var].valueReference for c in conns])
             env[f"{letter}buf{i}"] = (ctype * m)()
             env[f"{letter}n{i}"] = c_size_t(m)
-            env[f"{letter}set{i}"] = _cfunc(fmu, fn)
+            env[f"{letter}set{i}"] = _cfunc(fmu, fn, hold_gil=py)
             for pos, conn in enumerate(conns):
                 src = plan.slots[(conn.src.name, conn.src_var)]
                 expr = f"{src.table}[{src.index}]"
@@ -219,18 +229,29 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
             env[f"{letter}n{i}"] = c_size_t(m)
             size = 8 if typ == "Real" else 4
             env[f"{letter}ptr{i}"] = byref(env[table], slots[0].index * size)
-            env[f"{letter}get{i}"] = _cfunc(fmu, fn)
+            env[f"{letter}get{i}"] = _cfunc(fmu, fn, hold_gil=py)
             L_get.append(f"s = {letter}get{i}(c{i}, {letter}vr{i}, {letter}n{i}, {letter}ptr{i})")
             L_get.append(f"if s > 1: return k, {i}, {fn!r}, s")
         if groups["String"]:
             env[f"sget{i}"] = _string_getter(fmu, groups["String"])
             L_get.append(f"s = sget{i}(VS)")
             L_get.append(f"if s > 1: return k, {i}, 'fmi2GetString', s")
-        env[f"step{i}"] = _cfunc(fmu, "fmi2DoStep", [c_void_p, c_double, c_double, c_int])
+        env[f"step{i}"] = _cfunc(fmu, "fmi2DoStep", [c_void_p, c_double, c_double, c_int], hold_gil=py)
         set_blocks[i] = L_set
         step_blocks[i] = [f"s = step{i}(c{i}, t, h, 1)", f"if s > 1: return k, {i}, 'fmi2DoStep', s"]
         get_blocks[i] = L_get
 
+    if timed:
+        env["clock"] = _time.perf_counter_ns
+        env["TS"] = [0] * (3 * len(system.components) + 1)
+
+        def clocked(lines, slot):
+            return ["_c0 = clock()"] + lines + [f"TS[{slot}] += clock() - _c0"]
+
+        for i in set_blocks:
+            set_blocks[i] = clocked(set_blocks[i], 3 * i)
+            step_blocks[i] = clocked(step_blocks[i], 3 * i + 1)
+            get_blocks[i] = clocked(get_blocks[i], 3 * i + 2)
     body = []
     seq = [idx[c.name] for c in order]
     if coupling == "gauss-seidel":
@@ -241,12 +262,14 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
             body += [f"# {system.components[i].name}"] + set_blocks[i] + step_blocks[i]
         for i in seq:
             body += get_blocks[i]
+    rec = []
     if plan.n_real:
-        body.append("R[k + 1] = Vn")
+        rec.append("R[k + 1] = Vn")
     if plan.n_int:
-        body.append("RI[k + 1] = VIn")
+        rec.append("RI[k + 1] = VIn")
     if plan.n_str:
-        body.append("RS.append(list(VS))")
+        rec.append("RS.append(list(VS))")
+    body += clocked(rec, 3 * len(system.components)) if timed else rec
     for comp in system.components:
         if comp.status:
             s = plan.slots[(comp.name, comp.status)]
@@ -267,12 +290,29 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
     return "\n".join(src) + "\n"
 
 
-def _cfunc(fmu: FMU2Slave, name: str, argtypes=None):
-    """Our own function pointer to the FMU's entry point (fmpy's copy keeps its argtypes)."""
+def _cfunc(fmu: FMU2Slave, name: str, argtypes=None, hold_gil: bool = False):
+    """Our own function pointer to the FMU's entry point (fmpy's copy keeps its argtypes).
+
+    ``hold_gil``: a ``PYFUNCTYPE`` pointer, which keeps the GIL during the call, for an FMU that
+    runs Python in this interpreter (pythonfmu): its entry point takes the GIL back at once
+    (``PyGILState_Ensure``), so releasing it first is two GIL hand-overs per call for nothing.
+    A C FMU's calls release the GIL as before (other Python threads run meanwhile).
+    """
+    if hold_gil:
+        proto = PYFUNCTYPE(c_int, *argtypes) if argtypes else PYFUNCTYPE(c_int)
+        f = proto(cast(fmu.dll[name], c_void_p).value)
+        if not argtypes:
+            f.argtypes = None
+        return f
     f = fmu.dll[name]
     f.argtypes = argtypes
     f.restype = c_int
     return f
+
+
+def _runs_python(comp) -> bool:
+    """A pythonfmu FMU: its slave is Python code run by this process's interpreter."""
+    return os.path.isfile(os.path.join(comp.unzipdir, "resources", "slavemodule.txt"))
 
 
 def _string_setter(fmu, comp, conns, plan):
@@ -431,7 +471,8 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     step: Optional[float] = None, coupling: Optional[str] = None,
                     record: Iterable[str] = (), *, progress: Optional[Callable] = None,
                     callback: Optional[Callable] = None, logging_on: bool = True,
-                    fmu_log: Optional[Callable[[str], None]] = None) -> np.ndarray:
+                    fmu_log: Optional[Callable[[str], None]] = None,
+                    profile: Optional[dict] = None) -> np.ndarray:
     """Run ``system`` with a fixed step; return a numpy structured array.
 
     Fields: ``time`` then ``component.variable`` for every output of every
@@ -447,6 +488,11 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     run :class:`FMUError`, :class:`Diverged` (an Integer output named
     ``status`` became non-zero) or :class:`Interrupted` -- each with
     ``.result`` holding the rows recorded up to ``.time``.
+
+    ``profile``: a dict to fill with where the time went (the step loop is then generated with a
+    clock read around every block; the results are the same): ``steps``, ``init_s`` (instantiate
+    to row 0), ``loop_s``, ``record_s`` and ``components`` = ``{name: {"set": s, "doStep": s,
+    "get": s}}``, summed over the steps.
     """
     t0 = system.start_time if start is None else float(start)
     t_stop = system.stop_time if stop is None else float(stop)
@@ -484,6 +530,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     _ACTIVE_LOGS.append(log)
     try:
         sigint.install()
+        tic_init = _time.perf_counter()
         try:
             last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on, starts)
         except KeyboardInterrupt:
@@ -498,8 +545,10 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                         stop_exc = Diverged(f"{comp.name}.{comp.status} = {VI[s.index]} at t = {ft(t0)} s "
                                             "(initialization): diverged, run stopped", t0, comp.name,
                                             int(VI[s.index]))
+        init_s = _time.perf_counter() - tic_init
+        tic_loop = _time.perf_counter()
         if stop_exc is None:
-            source = _gen_loop(system, order, coupling, plan, env)
+            source = _gen_loop(system, order, coupling, plan, env, timed=profile is not None)
             ns: dict = {}
             exec(compile(source, f"<bilateral.cosim step loop: {system.name}>", "exec"), ns)
             bound = {k: v for k, v in env.items() if not k.startswith("fmu")}
@@ -531,13 +580,20 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     break
                 el = _time.perf_counter() - tic
                 chunk = int(min(100000, max(16, chunk * (0.1 / el) if el > 0 else chunk * 2)))
+        if profile is not None:
+            TS = env.get("TS") or [0] * (3 * len(system.components) + 1)
+            profile.update(steps=max(0, last_row), init_s=init_s, loop_s=_time.perf_counter() - tic_loop,
+                           record_s=TS[-1] * 1e-9, components={
+                               c.name: {"set": TS[3 * i] * 1e-9, "doStep": TS[3 * i + 1] * 1e-9,
+                                        "get": TS[3 * i + 2] * 1e-9}
+                               for i, c in enumerate(system.components)})
     except FMUError as exc:
         stop_exc = exc
     except Interrupted as exc:
         stop_exc = exc
     finally:
         try:
-            _free(fmus, fatal)
+            _free(fmus, fatal, system)
         finally:
             sigint.restore()
             _ACTIVE_LOGS.remove(log)
@@ -589,10 +645,8 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
         return FMUError(f"component '{comp.name}': {what}{st}{detail}", t, comp.name, what, status, msgs)
 
     for comp in system.components:
-        md = comp.model_description
         try:
-            fmu = FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
-                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
+            fmu = _take_slave(system, comp)
         except Exception as exc:
             raise fail(comp, "loading the FMU's shared library", exc)
         log.instances.add(comp.name)
@@ -603,11 +657,7 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
             raise fail(comp, "fmi2Instantiate", exc)
         fmus.append((comp, fmu))
         env[f"fmu{idx[comp.name]}"] = fmu
-        for var, (value, origin) in starts[comp.name].items():
-            try:
-                _set_value(fmu, comp.variables[var], value)
-            except FMICallException as exc:
-                raise fail(comp, f"setting {var} = {value!r} ({origin})", exc)
+        _set_start_values(comp, fmu, starts[comp.name], fail)
         try:
             fmu.setupExperiment(startTime=t0, stopTime=t_end)
         except FMICallException as exc:
@@ -655,11 +705,24 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
     tables = {"V": V, "VI": VI, "VS": VS}
 
     def read(comp):
-        for s in plan.columns:
-            if s.comp is not comp:
-                continue
+        """Every slot of ``comp``: one fmi2Get call per type (one by one if that fails, so that
+        the error names the variable)."""
+        fmu = by[comp.name]
+        groups = plan.per_comp[comp.name]
+        try:
+            for typ in ("Real", "Integer", "Boolean"):
+                slots = groups[typ]
+                if slots:
+                    vals = getattr(fmu, f"get{typ}")([s.vr for s in slots])
+                    table = tables[slots[0].table]
+                    for s, v in zip(slots, vals):
+                        table[s.index] = v if typ == "Real" else int(v)
+            singles = groups["String"]
+        except FMICallException:
+            singles = [s for s in plan.columns if s.comp is comp]
+        for s in singles:
             try:
-                v = _get_value(by[comp.name], comp.variables[s.var])
+                v = _get_value(fmu, comp.variables[s.var])
             except FMICallException as exc:
                 raise fail(comp, f"getting {s.var} after initialization", exc)
             tables[s.table][s.index] = int(v) if s.table == "VI" else v
@@ -694,7 +757,86 @@ def _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_o
     return 0
 
 
-def _free(fmus: list, fatal: set) -> None:
+def _set_start_values(comp, fmu, values: dict, fail) -> None:
+    """Set a component's start values: one fmi2Set call per type (in the resolved order within a
+    type).  If a batched call fails, the values are set one by one so that the error names the
+    variable."""
+    batches: dict = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+    singles = []
+    for var, (value, origin) in values.items():
+        mv = comp.variables[var]
+        t = "Integer" if mv.type == "Enumeration" else mv.type
+        if t in batches:
+            batches[t][0].append(mv.valueReference)
+            batches[t][1].append(float(value) if t == "Real" else int(value) if t == "Integer"
+                                 else (1 if value else 0))
+        else:
+            singles.append((var, value, origin))
+    try:
+        for t, (vrs, vals) in batches.items():
+            if vrs:
+                getattr(fmu, f"set{t}")(vrs, vals)
+    except FMICallException as batch_exc:
+        for var, (value, origin) in values.items():
+            try:
+                _set_value(fmu, comp.variables[var], value)
+            except FMICallException as exc:
+                raise fail(comp, f"setting {var} = {value!r} ({origin})", exc)
+        raise fail(comp, "setting the start values", batch_exc)
+    for var, value, origin in singles:
+        try:
+            _set_value(fmu, comp.variables[var], value)
+        except FMICallException as exc:
+            raise fail(comp, f"setting {var} = {value!r} ({origin})", exc)
+
+
+# Idle FMU2Slave objects of pythonfmu FMUs, per system and component, kept from one run to the
+# next.  Creating an FMU2Slave loads the library and wraps ~40 entry points (inspect.signature
+# for each: milliseconds), and fmpy's freeInstance also unloads the library, which the next run
+# loads again.  A pythonfmu library holds no model state (the slave is a Python object of this
+# interpreter, released by fmi2FreeInstance), so its loaded library is reused.  Other FMUs are
+# loaded and unloaded per run as before (a C FMU may keep state in its library).
+_POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_POOL_LOCK = threading.Lock()
+
+
+def _take_slave(system: System, comp) -> FMU2Slave:
+    if _runs_python(comp):  # (also False once the system is closed: its folder is gone)
+        with _POOL_LOCK:
+            idle = _POOLS.get(system, {}).get(comp.name)
+            if idle:
+                return idle.pop()
+    md = comp.model_description
+    from bilateral.fmi.preload import before_fmu
+
+    before_fmu()  # load order matters when slycot runs later in the process (see bilateral/fmi/preload.py)
+    return FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
+                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
+
+
+def _unload(pool: dict) -> None:
+    for slaves in pool.values():
+        for fmu in slaves:
+            try:
+                fmu.freeLibrary()
+            except Exception:
+                pass
+    pool.clear()
+
+
+def _release_slave(system: System, comp, fmu: FMU2Slave) -> None:
+    """fmi2FreeInstance and keep the loaded library for the next run (pythonfmu FMUs)."""
+    fmu.fmi2FreeInstance(fmu.component)
+    fmu.component = None
+    with _POOL_LOCK:
+        pool = _POOLS.get(system)
+        if pool is None:
+            pool = _POOLS[system] = {}
+            weakref.finalize(system, _unload, pool).atexit = False  # at exit: left to the OS
+        pool.setdefault(comp.name, []).append(fmu)
+
+
+def _free(fmus: list, fatal: set, system: Optional[System] = None) -> None:
     for comp, fmu in reversed(fmus):
         if comp.name not in fatal:
             try:
@@ -702,7 +844,10 @@ def _free(fmus: list, fatal: set) -> None:
             except Exception:
                 pass
         try:
-            fmu.freeInstance()
+            if system is not None and comp.name not in fatal and _runs_python(comp):
+                _release_slave(system, comp, fmu)
+            else:
+                fmu.freeInstance()
         except Exception:
             pass
 

@@ -62,6 +62,9 @@ ERROR = "error"
 _PYFMU_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _DEFAULT = {"Real": 0.0, "Integer": 0, "Enumeration": 1, "Boolean": False, "String": ""}
 _MAX_MSG = 1500  # fmpy's logger proxy formats into a 2048-byte buffer
+#: digest of the host's ``bilateral`` package per folder, computed at the first instantiation
+#: (the package a process imported does not change under it)
+_HOST_DIGESTS: dict = {}
 
 
 class FmuFace(Fmi2Slave):
@@ -198,7 +201,10 @@ class FmuFace(Fmi2Slave):
         bundled = (Path(self.resources) / "bilateral").resolve()
         if here == bundled:
             return
-        if package_digest(here) != digest:
+        host = _HOST_DIGESTS.get(here)
+        if host is None:  # hashing the package costs milliseconds: once per process
+            host = _HOST_DIGESTS[here] = package_digest(here)
+        if host != digest:
             self._log(
                 Fmi2Status.warning,
                 f"the 'bilateral' package imported in this process ({here}) differs from the copy "
