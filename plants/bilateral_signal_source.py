@@ -2,7 +2,7 @@
 
 A thin face over bilateral.plants.signals.Signal.  At every communication
 point t the outputs are y = value(t) and y_next = value(t + h), where h is
-the step of the last doStep (before the first step: the DefaultExperiment
+the step of the last doStep and t is counted as t0 + n h (see _outputs) (before the first step: the DefaultExperiment
 step, 2 ms, or the parameter preview_step when > 0).  The signal parameters
 are tunable: a change after initialization takes effect at the next step.
 """
@@ -50,22 +50,31 @@ class BilateralSignalSource(FmuFace):
         if not hasattr(self, "h"):
             self.h = p["preview_step"] or type(self).default_experiment.step_size
 
-    def _outputs(self, t):
-        self.values["y"] = self.signal.value(t)
-        self.values["y_next"] = self.signal.value(t + self.h)
+    # Times are counted, not accumulated: the n-th point of a run of equal steps h
+    # from t0 is t0 + n h (as a sampled loop computes k T), so y and y_next carry no
+    # rounding drift of t + h + h + ...; a new step size starts a new run.
+    def _outputs(self):
+        t0, h, n = self.t0, self.h, self.n
+        self.values["y"] = self.signal.value(t0 + n * h)
+        self.values["y_next"] = self.signal.value(t0 + (n + 1) * h)
 
     def start(self):
-        self._outputs(self.time)
+        self.t0, self.n = self.time, 0
+        self._outputs()
 
     def step(self, t, h):
-        self.h = h
-        self._outputs(t + h)
+        if abs(h - self.h) > 1e-12 * self.h:  # a new run of steps
+            self.t0, self.n, self.h = t, 0, h
+        self.n += 1
+        self._outputs()
 
     def retune(self, names):
+        clock = (self.t0, self.n, self.h)
         self.setup()  # the signal is a pure function of t: rebuilding loses nothing
+        self.t0, self.n, self.h = clock
 
     def get_state(self):
-        return {"h": self.h}
+        return {"h": self.h, "t0": self.t0, "n": self.n}
 
     def set_state(self, s):
-        self.h = float(s["h"])
+        self.h, self.t0, self.n = float(s["h"]), float(s["t0"]), int(s["n"])

@@ -312,25 +312,23 @@ def test_cosim_runs_the_robust_mode_without_diverging(cosim):
 
 
 def test_cosim_matches_the_plain_python_bench_b(cosim, design):
-    """The co-simulated metrics against ``bilateral evaluate bench-B`` (robust).
+    """The co-simulated metrics against ``bilateral evaluate bench-B`` (robust), to 1e-9.
 
-    The sampling is the same, but the SignalSource FMUs compute the reference and disturbances at
-    t + h from the communication point t (the plain loop: at k T), which differs from k T by an ulp
-    now and then (<= 1e-15 here); the robust loop (its ninth-order RDOB) carries these differences
-    to ~1e-7 in the rms metrics (measured: <= 9e-8) and ~3e-6 in the max metrics.  With the very same
-    signal samples the two runs are identical bit for bit: next test."""
+    The SignalSource FMUs count their sample times (t0 + n h) as the plain loop does (k T), so the
+    reference and the disturbances are the same samples bit for bit; with t accumulated as t + h the
+    ulp differences grew to ~1e-7 in the rms metrics through the robust loop's ninth-order RDOB."""
     b = B.BENCHES["bench-B"]
     ref = B.record("robust", b, controller=_controller(design))
     n = int(round(b.duration / b.dt))
     got = closed_loop_record(_trajectory(cosim, n), t_ss=b.t_ss)
     assert not ref["diverged"] and not got["diverged"]
     for key in METRICS:
-        assert abs(got[key] - ref[key]) <= (1e-6 if key.endswith("rms") else 1e-5), (key, got[key], ref[key])
+        assert abs(got[key] - ref[key]) <= 1e-9, (key, got[key], ref[key])
     t = np.arange(n) * b.dt
     sig = np.concatenate([cosim["reference.y"][:n] - [b.reference.value(x) for x in t],
-                          cosim["reference.y_next"][:n] - [b.reference.value(x + b.dt) for x in t],
+                          cosim["reference.y_next"][:n] - [b.reference.value((k + 1) * b.dt) for k in range(n)],
                           cosim["disturbance_I.y"][:n] - [b.disturbances[1].value(x) for x in t]])
-    assert np.max(np.abs(sig)) <= 1e-13
+    assert np.max(np.abs(sig)) == 0.0
 
 
 class _Replayed:
