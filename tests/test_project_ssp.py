@@ -29,7 +29,7 @@ TOL = 1e-9
 # ssp/parameters/dob-low.ssv is malformed (lxml: "Double hyphen within comment") and no engine can
 # read it.  The fix belongs in bilateral.cosim.project (e.g. description.replace("--", "- -"), or
 # the description as an ssc:Annotation) plus regenerating the sets; then remove these marks.
-BROKEN_SETS = {"dob-low": "ssp/parameters/dob-low.ssv is malformed XML: '--' inside the description comment"}
+BROKEN_SETS: dict = {}  # name -> reason, for a set known to be broken
 
 
 def _sets():
