@@ -1,0 +1,456 @@
+#!/usr/bin/env python3
+"""The project's closed loop (dist/bilateral.ssp, 10 s at 2 ms) on every engine, side by side.
+
+    python benchmarks/bench_cosim.py [--dist dist/] [--repeat 5] [--parameter-set noise-free]
+                                     [--no-libcosim] [--no-simulate-ssp] [--no-profile]
+
+One process, one run of everything (the baseline is measured in the same run):
+
+- ``core``: the plain-Python simulator, ``bilateral.sim.scenarios.run(spec)`` on the RunSpec the
+  parameter set was generated from (the RDOB synthesis is cached by a warm-up call first);
+- ``master gauss-seidel`` / ``master jacobi``: ``bilateral.cosim.simulate_system`` on a loaded
+  system (FMU extraction excluded; instantiation, initialization, stepping and recording
+  included);
+- ``libcosim``: libcosimpy's ``CosimExecution`` in a subprocess on a libcosim-friendly copy of the
+  archive (:func:`libcosim_copy`) with the master's resolved Jacobi start values
+  (:func:`start_value_table`); the time is ``simulate_until`` (libcosim's initialization and the
+  steps), loading is reported apart;
+- ``fmpy simulate_ssp``: ``fmpy.ssp.simulate_ssp`` with the parameter set it needs
+  (:func:`simulate_ssp_parameter_set`); one call extracts, instantiates and runs.
+
+Every engine's wall time is the best of ``--repeat`` runs (the machine is shared: the best is the
+least disturbed), the median is printed too.  Then the agreement of libcosim and simulate_ssp
+with the master's ``jacobi`` run, and where the master's time goes: microseconds per FMU per step
+(set, doStep, get; ``simulate_system(profile=...)``) next to the floor of pythonfmu + ctypes,
+measured in the same run on a chain of 8 trivial pythonfmu FMUs (one setReal, doStep, getReal
+each; ``bilateral.cosim.testing``).
+
+The helpers are used by tests/test_project_libcosim.py, so the benchmark compares what the tests
+check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+for p in (ROOT, ROOT / "src"):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+H = 0.002
+STOP = 10.0
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+
+
+# ------------------------------------------------------------------ the archive
+def ensure_archive(dist: Path | None) -> Path:
+    """dist/bilateral.ssp, built into a temporary folder when ``dist`` has none."""
+    if dist is not None and (Path(dist) / "bilateral.ssp").is_file():
+        return Path(dist) / "bilateral.ssp"
+    import build_fmu
+
+    out = Path(tempfile.mkdtemp(prefix="bench_cosim_"))
+    build_fmu.build_all(out, verbose=False)
+    return out / "bilateral.ssp"
+
+
+# -------------------------------------------------------------------- libcosim
+def libcosim_ssd(text: str) -> str:
+    """The SSD as libcosim 0.0.6 can read it: ``xmlns:osp`` declared on the root element.
+
+    libcosim reads the SSD into a boost property tree, where an element's attributes are a child
+    named ``<xmlattr>``; it takes every child of ``osp:Algorithm`` for an algorithm, so a
+    namespace declared on ``osp:Algorithm`` itself fails the load with "Unknown algorithm:
+    <xmlattr>".  The same declaration on the root element means the same XML to every other
+    reader.
+    """
+    decl = f' xmlns:osp="{OSP_NS}"'
+    if decl not in text:
+        return text
+    head, sep, rest = text.partition("<ssd:SystemStructureDescription")
+    if not sep:
+        raise ValueError("no ssd:SystemStructureDescription element")
+    root_end = rest.index(">")
+    rest = rest.replace(f"<osp:Algorithm{decl}>", "<osp:Algorithm>")
+    if decl not in rest[:root_end]:
+        rest = rest[:root_end] + decl + rest[root_end:]
+    return head + sep + rest
+
+
+def libcosim_fmu(data: bytes) -> tuple[bytes, list]:
+    """The FMU with its Enumeration variables declared as Integer (binaries untouched).
+
+    libcosim 0.0.6 leaves Enumeration variables out of its model (they are not listed and
+    ``integer_initial_value`` refuses their value references), so the enumeration parameters
+    (plant model, signal kinds, controller structure/solve/predictor/switching/observer) could
+    not be set.  FMI 2.0 gets and sets an enumeration with fmi2Get/SetInteger, so the FMU itself
+    sees exactly the same calls.  Returns the new bytes and the retyped variable names.
+    """
+    from lxml import etree
+
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        entries = [(i, zf.read(i)) for i in zf.infolist()]
+    out, retyped = io.BytesIO(), []
+    with zipfile.ZipFile(out, "w") as zf:
+        for info, raw in entries:
+            if info.filename == "modelDescription.xml":
+                root = etree.fromstring(raw)
+                for sv in root.iter("ScalarVariable"):
+                    e = sv.find("Enumeration")
+                    if e is not None:
+                        e.tag = "Integer"
+                        e.attrib.pop("declaredType", None)
+                        retyped.append(sv.get("name"))
+                raw = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            zf.writestr(info, raw)
+    return out.getvalue(), retyped
+
+
+def libcosim_copy(archive: Path, dest: Path) -> Path:
+    """An SSP folder that libcosim loads: the archive's content with :func:`libcosim_ssd` and
+    :func:`libcosim_fmu` applied, nothing else changed.  Returns ``dest``."""
+    dest = Path(dest)
+    with zipfile.ZipFile(archive) as zf:
+        for info in zf.infolist():
+            if info.is_dir():
+                continue
+            data = zf.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = libcosim_ssd(data.decode("utf-8")).encode("utf-8")
+            elif info.filename.endswith(".fmu"):
+                data, _ = libcosim_fmu(data)
+            path = dest / info.filename
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+    return dest
+
+
+def start_value_table(system, coupling: str) -> dict:
+    """``{component: [[value reference, "Real"|"Integer"|"Boolean", value], ...]}``: the master's
+    resolved start values for ``coupling`` (SSD bindings, parameter set, --set, CouplingOffset),
+    for libcosim's ``*_initial_value`` calls."""
+    out = {}
+    for comp in system.components:
+        rows = []
+        for var, (value, _origin) in system.start_values(coupling)[comp.name].items():
+            mv = comp.variables[var]
+            typ = "Integer" if mv.type == "Enumeration" else mv.type
+            if typ == "Real":
+                value = float(value)
+            elif typ == "Integer":
+                value = int(value)
+            elif typ == "Boolean":
+                value = bool(value)
+            else:
+                raise ValueError(f"{comp.name}.{var}: {typ} start values are not passed to libcosim")
+            rows.append([mv.valueReference, typ, value])
+        out[comp.name] = rows
+    return out
+
+
+LIBCOSIM_WORKER = r'''
+import json, os, sys, time
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimEnums import CosimVariableType, CosimVariableCausality
+from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
+from libcosimpy._internal import get_last_error_message
+
+log_output_level(CosimLogLevel.ERROR)   # the default, debug, is very chatty
+job = json.loads(sys.stdin.read())
+n, h_ns = job["steps"], job["step_ns"]
+tic = time.perf_counter()
+try:
+    ex = CosimExecution.from_ssp_file(job["ssp"], step_size=h_ns)
+except AssertionError:
+    print(json.dumps({"error": "load: " + get_last_error_message()})); sys.stdout.flush(); os._exit(0)
+idx = {i.name.decode(): i.index for i in ex.slave_infos()}
+setters = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
+           "Boolean": ex.boolean_initial_value}
+for comp, rows in job["starts"].items():
+    for vr, typ, value in rows:
+        if not setters[typ](idx[comp], vr, value):
+            print(json.dumps({"error": f"initial value {comp} vr {vr}: {get_last_error_message()}"}))
+            sys.stdout.flush(); os._exit(0)
+refs = {}
+obs = None
+if job["series"]:
+    obs = CosimObserver.create_time_series(buffer_size=n + 10)
+    ex.add_observer(obs)
+    for comp, i in idx.items():
+        for v in ex.slave_variables(i):
+            if v.causality == CosimVariableCausality.OUTPUT.value:
+                refs[f"{comp}.{v.name.decode()}"] = (i, v.reference, v.type)
+                obs.start_time_series(i, v.reference, CosimVariableType(v.type))
+load_s = time.perf_counter() - tic
+tic = time.perf_counter()
+ok = ex.simulate_until(n * h_ns)
+run_s = time.perf_counter() - tic
+series = {}
+for name, (i, vr, typ) in refs.items():
+    f = obs.time_series_real_samples if typ == CosimVariableType.REAL.value else obs.time_series_integer_samples
+    # libcosimpy drops the last sample when from_step=0 (it counts step number 0 as empty)
+    t0, s0, v0 = f(i, vr, from_step=0, sample_count=2)
+    t, s, v = f(i, vr, from_step=1, sample_count=n)
+    series[name] = {"time_ns": t0 + t, "step": s0 + s, "values": v0 + v}
+print(json.dumps({"ok": bool(ok), "load_s": load_s, "run_s": run_s, "slaves": sorted(idx),
+                  "error": None if ok else get_last_error_message(), "series": series}))
+sys.stdout.flush()
+# skip the exit handlers: pythonfmu 0.7.0's library destructor (finalizePythonInterpreter) uses
+# C++ statics already destroyed at exit and corrupts the heap ("corrupted double-linked list",
+# SIGABRT) in some processes -- after all work is done.
+os._exit(0)
+'''
+
+
+def run_libcosim(ssp, starts: dict, steps: int, h: float = H, series: bool = True, timeout: float = 600) -> dict:
+    """Run libcosim in a subprocess; ``{"ok", "load_s", "run_s", "error", "series": {name:
+    {"time_ns", "step", "values"}}}`` (every output of every slave)."""
+    job = {"ssp": str(ssp), "steps": int(steps), "step_ns": int(round(h * 1e9)), "starts": starts,
+           "series": series}
+    p = subprocess.run([sys.executable, "-c", LIBCOSIM_WORKER], input=json.dumps(job), capture_output=True,
+                       text=True, timeout=timeout)
+    lines = p.stdout.strip().splitlines()
+    if p.returncode != 0 or not lines:
+        raise RuntimeError(f"libcosim worker failed (exit {p.returncode}): {p.stderr[-2000:]}")
+    return json.loads(lines[-1])
+
+
+def libcosim_difference(ours: np.ndarray, lc: dict) -> dict:
+    """``{column: max |libcosim - master|}`` over every row (same time stamps: step j at t_j)."""
+    out = {}
+    n = len(ours)
+    for name, s in lc["series"].items():
+        if s["step"] != list(range(n)):
+            raise AssertionError(f"{name}: libcosim steps {s['step'][:3]}... do not match the master's {n} rows")
+        out[name] = float(np.max(np.abs(np.asarray(s["values"], dtype=float) - ours[name].astype(float))))
+    return out
+
+
+# ------------------------------------------------------------- fmpy simulate_ssp
+def simulate_ssp_parameter_set(path, resource=None, system=None, coupling: str = "jacobi"):
+    """fmpy's ParameterSet for ``simulate_ssp``: an .ssv read with fmpy's ``read_ssv`` (a file,
+    or ``resource`` inside the archive ``path``), plus the SSD's CouplingOffset for ``coupling``
+    (fmpy applies neither the SSD's bindings nor its annotation).  Booleans become 1.0/0.0: fmpy
+    sets a Boolean to ``value != 0.0``, which is true for the text "false" as well."""
+    from fmpy.ssp.ssd import Parameter, read_ssv
+
+    ps = read_ssv(str(path), resource=resource)
+    offsets = system.coupling_offsets(coupling) if system is not None else {}
+    by_name = {p.name: p for p in ps.parameters}
+    for (comp, var), add in offsets.items():
+        key = f"{comp}.{var}"
+        p = by_name.get(key)
+        if p is None:
+            mv = system.component(comp).variables[var]
+            p = Parameter(name=key)
+            p.type, p.value = mv.type, mv.start
+            ps.parameters.append(p)
+        base = float(p.value)
+        p.value = str(int(base + add)) if p.type in ("Integer", "Enumeration") else repr(base + add)
+    for p in ps.parameters:
+        if p.type == "Boolean":
+            p.value = 1.0 if str(p.value).strip().lower() in ("true", "1") else 0.0
+    return ps
+
+
+def run_simulate_ssp(archive, parameter_set, stop: float = STOP, h: float = H):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    tic = time.perf_counter()
+    r = simulate_ssp(str(archive), stop_time=stop, step_size=h, parameter_set=parameter_set)
+    return r, time.perf_counter() - tic
+
+
+def simulate_ssp_difference(ours: np.ndarray, theirs: np.ndarray, skip: int = 0) -> dict:
+    """``{column: max |simulate_ssp row k - master row k+1|}`` over k >= ``skip``: simulate_ssp
+    stamps a row with its step's start time, so its row k holds the values at t_{k+1}."""
+    m = min(len(theirs), len(ours) - 1)
+    out = {"time": float(np.max(np.abs(theirs["time"][:m] - ours["time"][:m])))}
+    for name in theirs.dtype.names[1:]:
+        if name in ours.dtype.names:
+            d = np.abs(theirs[name][skip:m].astype(float) - ours[name][skip + 1:m + 1].astype(float))
+            out[name] = float(np.max(d)) if len(d) else 0.0
+    return out
+
+
+# ------------------------------------------------------------------- the floor
+def floor_system(tmp: Path, steps: int = 5000) -> Path:
+    """An SSP folder of 8 trivial pythonfmu FMUs (Source -> 7 Gains, one setReal, doStep, getReal
+    each): what pythonfmu + ctypes cost with (almost) no Python model.
+
+    Build it before any pythonfmu FMU is instantiated in the process: pythonfmu puts each
+    instance's resources/ first on sys.path, and a later ``import pythonfmu.builder`` then finds
+    the FMU's bundled copy of pythonfmu, which has no binaries (the built FMUs would have none).
+    """
+    from bilateral.cosim.testing import SSDBuilder, build_test_fmus
+
+    fmus = build_test_fmus(tmp / "fmus", ["Source", "Gain"])
+    b = SSDBuilder("floor")
+    b.component("src", "resources/Source.fmu", [("y", "output", "Real")])
+    prev = "src"
+    for i in range(7):
+        b.component(f"g{i}", "resources/Gain.fmu", [("u", "input", "Real"), ("y", "output", "Real")])
+        b.connect(prev, "y", f"g{i}", "u")
+        prev = f"g{i}"
+    b.experiment(start=0.0, stop=steps * H, step=H)
+    return b.write_dir(tmp / "floor", {f"resources/{n}.fmu": p for n, p in fmus.items()})
+
+
+def floor_us_per_fmu_step(ssp: Path, repeat: int = 5) -> float:
+    """µs per FMU per step of the master's loop on :func:`floor_system` (best of ``repeat``)."""
+    from bilateral.cosim import load_system, simulate_system
+
+    with load_system(ssp) as s:
+        best = None
+        for _ in range(repeat):
+            prof: dict = {}
+            simulate_system(s, profile=prof)
+            if best is None or prof["loop_s"] < best["loop_s"]:
+                best = prof
+    return best["loop_s"] / best["steps"] / 8 * 1e6
+
+
+# ----------------------------------------------------------------------- main
+def _timed(fn, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        tic = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - tic)
+    return out, times
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dist", default=str(ROOT / "dist"), help="folder with bilateral.ssp (built if missing)")
+    ap.add_argument("--parameter-set", default="noise-free")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--no-libcosim", action="store_true")
+    ap.add_argument("--no-simulate-ssp", action="store_true")
+    ap.add_argument("--no-profile", action="store_true")
+    args = ap.parse_args(argv)
+
+    from bilateral.cosim import load_system, simulate_system
+    from bilateral.cosim.project import PARAMETER_SETS
+    from bilateral.sim import scenarios as sc
+
+    archive = ensure_archive(Path(args.dist))
+    spec = PARAMETER_SETS[args.parameter_set][0]
+    R = max(1, args.repeat)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_cosim_"))
+    floor_ssp = None if args.no_profile else floor_system(tmp)  # first: see floor_system
+    rows = {}  # engine -> (times, note)
+
+    sc.run(spec)  # warm-up: the RDOB design is cached
+    traj, t = _timed(lambda: sc.run(spec), R)
+    assert not traj.diverged
+    rows["core (plain Python)"] = (t, "bilateral.sim.scenarios.run")
+
+    results = {}
+    with load_system(archive, parameter_set=args.parameter_set) as system:
+        n = int(round(STOP / system.step_size))
+        for coupling in ("gauss-seidel", "jacobi"):
+            results[coupling], t = _timed(lambda: simulate_system(system, coupling=coupling), R)
+            rows[f"master {coupling}"] = (t, "bilateral.cosim.simulate_system")
+        starts = start_value_table(system, "jacobi")
+        profile = None
+        if not args.no_profile:
+            best = None
+            for _ in range(R):
+                prof: dict = {}
+                simulate_system(system, coupling="gauss-seidel", profile=prof)
+                if best is None or prof["loop_s"] < best["loop_s"]:
+                    best = prof
+            profile = best
+        ps = None if args.no_simulate_ssp else simulate_ssp_parameter_set(
+            archive, f"parameters/{args.parameter_set}.ssv", system)
+
+    agreement = {}
+    lc_load = None
+    if not args.no_libcosim:
+        try:
+            import libcosimpy  # noqa: F401
+        except ImportError:
+            print("libcosimpy is not installed: libcosim skipped")
+        else:
+            copy = libcosim_copy(archive, tmp / "libcosim")
+            first = run_libcosim(copy, starts, n, series=True)
+            if first.get("error"):
+                raise SystemExit(f"libcosim: {first['error']}")
+            diff = libcosim_difference(results["jacobi"], first)
+            agreement["libcosim vs master jacobi, every output, every row"] = max(diff.values())
+            runs = [first] + [run_libcosim(copy, starts, n, series=False) for _ in range(R - 1)]
+            rows["libcosim 0.0.6"] = ([r["run_s"] for r in runs], "CosimExecution.simulate_until (subprocess)")
+            lc_load = min(r["load_s"] for r in runs)
+    if ps is not None:
+        sim_runs = [run_simulate_ssp(archive, ps) for _ in range(max(1, min(R, 3)))]
+        rows["fmpy simulate_ssp"] = ([w for _, w in sim_runs], "fmpy.ssp.simulate_ssp (extract + run)")
+        d_all = simulate_ssp_difference(results["jacobi"], sim_runs[0][0])
+        d_late = simulate_ssp_difference(results["jacobi"], sim_runs[0][0], skip=int(round(1.0 / H)))
+        agreement["simulate_ssp row k vs master jacobi row k+1, every row"] = max(
+            v for k, v in d_all.items() if k != "time")
+        agreement["  ... from t = 1 s on"] = max(v for k, v in d_late.items() if k != "time")
+        agreement["  ... time stamps (simulate_ssp accumulates t += h)"] = d_all["time"]
+
+    base_gs = min(rows["master gauss-seidel"][0])
+    base_core = min(rows["core (plain Python)"][0])
+    print(f"closed loop {args.parameter_set}: {STOP:g} s at {H * 1e3:g} ms ({n} steps), 8 FMUs; "
+          f"best of {R} (median in brackets), {os.cpu_count()} CPUs")
+    print(f"{'engine':<24}{'wall s':>16}{'x real time':>13}{'/ master GS':>13}{'/ core':>9}")
+    for name, (times, note) in rows.items():
+        best = min(times)
+        print(f"{name:<24}{best:>8.3f} ({statistics.median(times):.3f}){STOP / best:>12.1f}x"
+              f"{best / base_gs:>12.2f}x{best / base_core:>8.2f}x   {note}")
+    if lc_load is not None:
+        print(f"  (libcosim load + instantiate, not in its wall time: {lc_load:.3f} s)")
+    if agreement:
+        print("\nagreement (max abs difference):")
+        for k, v in agreement.items():
+            print(f"  {k:<58}{v:.3g}")
+    if profile is not None:
+        steps = profile["steps"]
+        print(f"\nwhere the master's time goes (gauss-seidel, profiled run, us per step; loop "
+              f"{profile['loop_s'] / steps * 1e6:.1f} us/step, initialization {profile['init_s'] * 1e3:.0f} ms)")
+        print(f"  {'component':<15}{'set':>7}{'doStep':>8}{'get':>7}{'total':>8}")
+        total = 0.0
+        for comp, d in profile["components"].items():
+            us = [d[k] / steps * 1e6 for k in ("set", "doStep", "get")]
+            total += sum(us)
+            print(f"  {comp:<15}{us[0]:>7.2f}{us[1]:>8.2f}{us[2]:>7.2f}{sum(us):>8.2f}")
+        print(f"  {'recording':<15}{profile['record_s'] / steps * 1e6:>30.2f}")
+        floor = floor_us_per_fmu_step(floor_ssp, repeat=R)
+        print(f"  sum of the FMU blocks: {total:.1f} us/step = {total / 8:.1f} us per FMU-step; "
+              f"floor (pythonfmu + ctypes, trivial FMUs, same run): {floor:.2f} us per FMU-step "
+              f"(setReal + doStep + getReal), {8 * floor:.1f} us for 8")
+    gs = min(rows["master gauss-seidel"][0])
+    print("\ntargets:")
+    print(f"  master >= 40x real time ({STOP:g} s in <= {STOP / 40:.2f} s): {STOP / gs:.1f}x -> "
+          f"{'met' if gs <= STOP / 40 else 'NOT met'}")
+    if "libcosim 0.0.6" in rows:
+        lc = min(rows["libcosim 0.0.6"][0])
+        print(f"  master faster than libcosim: {lc / gs:.1f}x faster -> {'met' if gs < lc else 'NOT met'}")
+    print(f"  master <= 3x the plain-Python simulator: {gs / base_core:.2f}x -> "
+          f"{'met' if gs <= 3 * base_core else 'NOT met'}")
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    # see LIBCOSIM_WORKER: pythonfmu's exit-time destructor may abort the process after the work
+    os._exit(code)
