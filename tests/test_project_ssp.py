@@ -1,6 +1,7 @@
 """The project's SSP (ssp/SystemStructure.ssd, ssp/parameters/*.ssv, dist/bilateral.ssp) run by the
-project's master: the files, the loop-delay accounting under both coupling schemes, and the
-equivalence with the pure-Python loop of ``bilateral evaluate``.
+project's master: the files, the loop-delay accounting under both coupling schemes, the
+equivalence with the pure-Python loop of ``bilateral evaluate``, and fmpy's own ``simulate_ssp``
+on the same archive (libcosim: tests/test_project_libcosim.py).
 
 Run with ``-s`` to see the measured figures (docs/cosim.md quotes them).
 """
@@ -24,17 +25,6 @@ from bilateral.sim.metrics import closed_loop_record
 
 TOL = 1e-9
 
-# Known defect, outside this test's files: project.ssv_text writes the set's description into an
-# XML comment, and dob-low's description contains "--set", which XML forbids inside a comment, so
-# ssp/parameters/dob-low.ssv is malformed (lxml: "Double hyphen within comment") and no engine can
-# read it.  The fix belongs in bilateral.cosim.project (e.g. description.replace("--", "- -"), or
-# the description as an ssc:Annotation) plus regenerating the sets; then remove these marks.
-BROKEN_SETS: dict = {}  # name -> reason, for a set known to be broken
-
-
-def _sets():
-    return [pytest.param(n, marks=pytest.mark.xfail(reason=BROKEN_SETS[n], strict=True)) if n in BROKEN_SETS
-            else n for n in sorted(project.PARAMETER_SETS)]
 AXES = (("scan_mirror", "s", "delay_s", "disturbance_s"), ("detector", "I", "delay_I", "disturbance_I"))
 
 
@@ -53,6 +43,14 @@ def test_committed_parameter_sets_are_the_generated_ones():
         assert committed[rel] == text, f"{rel} differs from the generated set (python -m bilateral.cosim.project)"
 
 
+def test_every_parameter_set_is_well_formed():
+    # regression: dob-low.ssv once carried "--" inside its XML comment (malformed XML)
+    from lxml import etree
+
+    for p in sorted((project.SSP_DIR / "parameters").glob("*.ssv")):
+        etree.parse(str(p))
+
+
 def test_fmpy_validates_the_ssd(archive):
     # the committed SSD against fmpy's SSP 1.0 schema (fmpy reads zips only: an in-memory one of
     # ssp/; fmpy also parses the .ssv that the SSD binds, paper-bilateral)
@@ -67,7 +65,7 @@ def test_fmpy_validates_the_ssd(archive):
     read_ssd(str(archive), validate=True)  # and the packed one
 
 
-@pytest.mark.parametrize("name", _sets())
+@pytest.mark.parametrize("name", sorted(project.PARAMETER_SETS))
 def test_every_parameter_set_loads(archive, name):
     ps = read_ssv(str(project.SSP_DIR / "parameters" / f"{name}.ssv"), validate=True)  # fmpy's schema
     assert ps.parameters
@@ -243,3 +241,68 @@ def test_cosim_reproduces_evaluate(archive, evaluate_records, tmp_path, name):
     for key, v in worst.items():
         print(f"  {key}: {v[0]:.2e} {v[1]:.2e} {v[2]}")
     assert any(v[2] is not None for v in worst.values()) and any(v[2] is None for v in worst.values())
+
+
+# ------------------------------------------------------------ fmpy's simulate_ssp
+def _simulate_ssp_pair(archive, ssv):
+    """(master jacobi, simulate_ssp) on one parameter set; simulate_ssp gets the set read with
+    fmpy's read_ssv plus the SSD's Jacobi CouplingOffset (it applies neither SSD bindings nor
+    annotations)."""
+    from benchmarks.bench_cosim import run_simulate_ssp, simulate_ssp_parameter_set
+
+    with load_system(archive, parameter_set=ssv) as s:
+        ours = simulate_system(s, coupling="jacobi")
+        ps = simulate_ssp_parameter_set(ssv, system=s)
+    assert {p.name: p.value for p in ps.parameters}["controller.delay"] == "11"
+    theirs, _ = run_simulate_ssp(archive, ps)
+    return ours, theirs
+
+
+def _step_set(tmp_path, **changes):
+    spec = replace(sc.SCENARIOS["bilateral-step"]["bilateral"][1], noise=0.0, **changes)
+    ssv = tmp_path / "step.ssv"
+    ssv.write_text(project.ssv_text("step", project.parameters_for(spec)))
+    return ssv
+
+
+def test_simulate_ssp_equals_the_master_when_every_output_starts_at_zero(archive, tmp_path):
+    """simulate_ssp starts every connector at 0.0 and stamps a row with its step's start time.
+    With a loop whose outputs are all 0 after initialization (step reference at 0.1 s, no noise,
+    the paper's sine disturbances start at sin 0 = 0), its row k is the master's row k+1, every
+    output, bit for bit."""
+    from benchmarks.bench_cosim import simulate_ssp_difference
+
+    ours, theirs = _simulate_ssp_pair(archive, _step_set(tmp_path))
+    assert not any(ours[n][0] for n in ours.dtype.names[1:] if not n.endswith(".y_next"))
+    assert len(theirs) == len(ours) - 1  # rows stamped t_0 .. t_{N-1}
+    diff = simulate_ssp_difference(ours, theirs)
+    print(f"\nsimulate_ssp vs master (all outputs 0 at t0): time stamps {diff.pop('time'):.1e} s, "
+          f"values {max(diff.values()):.1e}")
+    # its time stamps accumulate t += h: 6.6e-13 s off t0 + k h after 5000 steps (the project's
+    # SignalSource counts its own sample times, so the values do not see that)
+    assert np.max(np.abs(theirs["time"] - ours["time"][:-1])) < 1e-11
+    assert max(diff.values()) == 0.0
+    assert float(np.ptp(ours["scan_mirror.theta"])) > 0.5
+
+
+def test_simulate_ssp_differs_only_in_the_first_rows_when_outputs_start_nonzero(archive):
+    """The noise-free set (sine reference): reference.y_next and the controller's u are non-zero
+    after initialization.  simulate_ssp never hands them over: the controller's sample at the
+    end of initialization sees y_next = 0 (no input is set before initialization) and in the
+    first step every input is 0.0.  That perturbs the first samples; the closed loop forgets it.
+    Measured: up to 3.1 rad/s in omega and 1.2e-2 rad in theta in the first samples, 8e-12 from
+    t = 1 s on."""
+    from benchmarks.bench_cosim import simulate_ssp_difference
+
+    ours, theirs = _simulate_ssp_pair(archive, project.SSP_DIR / "parameters" / "noise-free.ssv")
+    nonzero = [n for n in ours.dtype.names[1:] if ours[n][0] != 0.0]
+    assert "reference.y_next" in nonzero and "controller.u_s" in nonzero
+    early = simulate_ssp_difference(ours, theirs)
+    early.pop("time")
+    late = simulate_ssp_difference(ours, theirs, skip=int(round(1.0 / 0.002)))
+    late.pop("time")
+    theta = max(early[f"{p}.theta"] for p in ("scan_mirror", "detector"))
+    print(f"\nsimulate_ssp vs master (noise-free): first rows {max(early.values()):.2g} "
+          f"(theta {theta:.2g} rad), from t = 1 s on {max(late.values()):.2g}")
+    assert theta > 1e-3  # the difference is real ...
+    assert max(late.values()) <= TOL  # ... and gone after the transient
