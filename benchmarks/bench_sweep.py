@@ -20,7 +20,9 @@ the timed part (0: the per-worker cache held), the samples per worker, the
 CPU the client and the scheduler took (this process), and the CPU that other
 processes took meanwhile (/proc/stat busy time minus ours): on a 2-core
 machine a sample's wall time above its CPU time means someone else had the
-core.
+core.  "CPU-bound speed-up" = workers x (CPU per sample with 1 worker) / (CPU
+per sample now): the speed-up the workers' own cost allows when each has a
+free core (a model, not a measurement; the measured one is "speed-up").
 """
 
 from __future__ import annotations
@@ -142,7 +144,10 @@ def main(argv=None) -> int:
             row["other_processes_cores"] = max(0.0, (cpu - ours) / span)
         if base is None:
             base = row["samples_per_s"]
+            base_cpu = row["sample_cpu_s"]
         row["speedup"] = row["samples_per_s"] / base
+        # what the workers' CPU cost per sample allows if each had a core of its own
+        row["cpu_bound_speedup"] = w * base_cpu / row["sample_cpu_s"]
         out["runs"].append(row)
     out["load_after"] = os.getloadavg()
     if args.json:
@@ -155,13 +160,14 @@ def main(argv=None) -> int:
         s = out["serial"]
         print(f"  serial (in process): {s['samples_per_s']:.2f} samples/s, {s['sample_s'] * 1000:.0f} ms a sample")
     print("  workers  start (s)  warm-up (s)  wall (s)  samples/s  speed-up  sample wall/CPU (ms)  loads  split"
-          "  client+scheduler  other processes")
+          "  client+scheduler  other processes  CPU-bound speed-up")
     for r in out["runs"]:
         other = f"{r['other_processes_cores']:.2f} cores" if "other_processes_cores" in r else "?"
         print(f"  {r['workers']:7d}  {r['cluster_start_s']:9.2f}  {r['warmup_s']:11.2f}  {r['wall_s']:8.2f}  "
               f"{r['samples_per_s']:9.2f}  {r['speedup']:7.2f}x  "
               f"{r['sample_s'] * 1000:11.0f} / {r['sample_cpu_s'] * 1000:<6.0f}  {r['loads_during_timed']:5d}  "
-              f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:10.2f} cores  {other}")
+              f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:10.2f} cores  "
+              f"{other:>15s}  {r['cpu_bound_speedup']:17.2f}x")
     return 0
 
 
