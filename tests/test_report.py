@@ -18,7 +18,13 @@ def report_dir(built_fmus, tmp_path_factory):
 def test_report_writes_everything_and_fmu_equals_core(report_dir):
     out = report_dir
     metrics = json.loads((out / "metrics.json").read_text())
+    comparison = metrics.pop("controller-comparison")
     assert set(metrics) == {"dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step", "bilateral-sine"}
+    assert set(comparison) == {"bench-A", "bench-B", "bench-C"}
+    assert set(comparison["bench-B"]) == {"paper", "paper-sat", "robust", "pid-smith", "lqg"}
+    robust = comparison["bench-B"]["robust"]["noise-0.01"]["printed"]
+    assert abs(robust["fmu"]["sync_rms"] - robust["core"]["sync_rms"]) <= 1e-9
+    assert comparison["bench-B"]["paper"]["noise-0.01"]["printed"]["core"]["diverged"]
     rec = metrics["bilateral-sine"]["bilateral"]["noise-0"]
     assert set(rec) == {"printed", "continuous"} and set(rec["printed"]) == {"fmu", "core"}
     for scen, variants in metrics.items():
@@ -36,7 +42,8 @@ def test_report_writes_everything_and_fmu_equals_core(report_dir):
                             assert v == core[k] or abs(v - core[k]) <= 1e-9, (scen, var, k)
     text = (out / "report.md").read_text()
     assert "Fig. 4" in text and "| 0.1 sin(5πt) | RDOB | 0.0004 |" in text
-    for png in ("fig4_disturbance_estimation", "fig5_gamma", "fig6_8_prediction", "fig9_10_structure"):
+    for png in ("fig4_disturbance_estimation", "fig5_gamma", "fig6_8_prediction", "fig9_10_structure",
+                "comparison_bench-A", "comparison_bench-B", "comparison_bench-C"):
         assert (out / f"{png}.png").stat().st_size > 10_000
 
 

@@ -138,6 +138,8 @@ def _agree(metrics: dict) -> float:
     """Largest |fmu - core| over every number of every record where both ran the same loop."""
     worst = 0.0
     for name, variants in metrics.items():
+        if name == "controller-comparison":
+            continue
         for variant, levels in variants.items():
             if name == "nsmp-delay" and variant == "nmrl":
                 continue  # the SSP also runs the detector axis, which diverges first (see the report)
@@ -246,6 +248,84 @@ def markdown(metrics: dict, fx: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+# ------------------------------------------------------------------ beyond the paper
+BENCH_NAMES = ("bench-A", "bench-B", "bench-C")
+
+
+def run_comparison(ssp: str):
+    """The five controllers of docs/robust-mode.md on bench-A/B/C, both plants (plain Python), and
+    the robust preset through the FMUs on bench-B (printed plant, ``robust-bilateral`` set)."""
+    from bilateral.sim import bench as B
+    from bilateral.sim.metrics import closed_loop_record
+
+    out: dict = {}
+    trajs: dict = {}
+    for name in BENCH_NAMES:
+        for plant in PLANTS:
+            b = replace(B.BENCHES[name], plant=plant)
+            for v in B.VARIANTS:
+                traj = B.run(v, b)
+                if plant == "printed":
+                    trajs[(name, v)] = traj
+                rec = closed_loop_record(traj, t_ss=b.t_ss)
+                out.setdefault(name, {}).setdefault(v, {}).setdefault(f"noise-{b.noise:g}", {})[plant] = {"core": rec}
+    from bilateral.cosim import load_system, simulate_system
+    from bilateral.cosim.records import trajectory
+    from bilateral.sim.metrics import closed_loop_record
+
+    b = B.BENCHES["bench-B"]
+    with load_system(ssp, parameter_set="robust-bilateral") as system:
+        res = simulate_system(system, coupling="gauss-seidel")
+    fmu = closed_loop_record(trajectory(res, 2, int(round(b.duration / b.dt))), t_ss=b.t_ss)
+    out["bench-B"]["robust"][f"noise-{b.noise:g}"]["printed"]["fmu"] = fmu
+    return out, trajs
+
+
+def comparison_markdown(comp: dict) -> str:
+    from bilateral.sim import bench as B
+
+    L = ["## Beyond the paper: five controllers on the noisy sensor", "",
+         "bench-A: 1 rad step at 0.1 s, no disturbance; bench-B: 0.5 sin(2πt), the paper's disturbances; "
+         "bench-C: bench-B without noise. Both axes, 20 ms delay, noise 0.01 rad on the delayed measurement and "
+         "on the encoder, printed-discrete plant, rms over t ∈ [5, 10] s (docs/robust-mode.md; both plants in "
+         "metrics.json). `paper` is the faithful design (literal fal), `paper-sat` the same with a saturating "
+         "boundary layer; `robust`, `pid-smith` and `lqg` are described in docs/robust-mode.md.", "",
+         "| bench | variant | track_s rms | track_i rms | sync rms | u_s rms | u_I rms | diverged |",
+         "|---|---|---|---|---|---|---|---|"]
+    for name in BENCH_NAMES:
+        for v in B.VARIANTS:
+            rec = next(iter(comp[name][v].values()))["printed"]["core"]
+            cells = [_f(rec[k]) for k in ("track_s_rms", "track_i_rms", "sync_rms", "u_s_rms", "u_i_rms")]
+            div = f"at {rec['t_diverged']:.3f} s" if rec["diverged"] else "no"
+            L.append(f"| {name} | {v} | " + " | ".join(cells) + f" | {div} |")
+    paper = next(iter(comp["bench-B"]["paper"].values()))["printed"]["core"]
+    fmu = next(iter(comp["bench-B"]["robust"].values()))["printed"]
+    L += ["", f"**The paper's literal design diverges under its own noise assumption** (bench-A and bench-B: at "
+          f"{paper['t_diverged']:.3f} s). Through the FMUs (`--parameter-set robust-bilateral`), the robust "
+          f"preset gives sync rms {_f(fmu['fmu']['sync_rms'])} rad on bench-B, the same as in plain Python "
+          f"({_f(fmu['core']['sync_rms'])}); |difference| = {_f(abs(fmu['fmu']['sync_rms'] - fmu['core']['sync_rms']))}.",
+          "", "Figures: `comparison_bench-A.png`, `comparison_bench-B.png`, `comparison_bench-C.png` "
+          "(synchronisation error of every variant over time).", ""]
+    return "\n".join(L) + "\n"
+
+
+def comparison_figures(trajs: dict, out: Path) -> list[Path]:
+    from bilateral.sim import bench as B
+
+    paths = []
+    for name in BENCH_NAMES:
+        curves = []
+        for v in B.VARIANTS:
+            tr = trajs[(name, v)]
+            label = v + (f" (diverged at {tr.t_diverged:.3f} s)" if tr.diverged else "")
+            curves.append((tr.t, tr.theta[:, 0] - tr.theta[:, 1], label))
+        p = out / f"comparison_{name}.png"
+        _figure(p, f"{name}: synchronisation error θ_s − θ_I of the five controllers (printed plant)",
+                [("θ_s − θ_I (rad)", curves)])
+        paths.append(p)
+    return paths
+
+
 # ------------------------------------------------------------------ figures
 def _figure(path: Path, title: str, panels: list) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -321,10 +401,12 @@ def main(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     metrics, trajs = run_all(str(ssp), progress=not args.no_progress and sys.stderr.isatty())
+    comparison, comp_trajs = run_comparison(str(ssp))
+    metrics["controller-comparison"] = comparison
     fx = facts()
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    (out / "report.md").write_text(markdown(metrics, fx))
-    pngs = figures(trajs, out)
+    (out / "report.md").write_text(markdown(metrics, fx) + comparison_markdown(comparison))
+    pngs = figures(trajs, out) + comparison_figures(comp_trajs, out)
     if args.figures:
         import shutil
 
