@@ -196,9 +196,9 @@ if job["series"]:
                 refs[f"{comp}.{v.name.decode()}"] = (i, v.reference, v.type)
                 obs.start_time_series(i, v.reference, CosimVariableType(v.type))
 load_s = time.perf_counter() - tic
-tic = time.perf_counter()
+tic, cpu = time.perf_counter(), time.process_time()
 ok = ex.simulate_until(n * h_ns)
-run_s = time.perf_counter() - tic
+run_s, cpu_s = time.perf_counter() - tic, time.process_time() - cpu
 series = {}
 for name, (i, vr, typ) in refs.items():
     f = obs.time_series_real_samples if typ == CosimVariableType.REAL.value else obs.time_series_integer_samples
@@ -206,7 +206,7 @@ for name, (i, vr, typ) in refs.items():
     t0, s0, v0 = f(i, vr, from_step=0, sample_count=2)
     t, s, v = f(i, vr, from_step=1, sample_count=n)
     series[name] = {"time_ns": t0 + t, "step": s0 + s, "values": v0 + v}
-print(json.dumps({"ok": bool(ok), "load_s": load_s, "run_s": run_s, "slaves": sorted(idx),
+print(json.dumps({"ok": bool(ok), "load_s": load_s, "run_s": run_s, "cpu_s": cpu_s, "slaves": sorted(idx),
                   "error": None if ok else get_last_error_message(), "series": series}))
 sys.stdout.flush()
 # skip the exit handlers: pythonfmu 0.7.0's library destructor (finalizePythonInterpreter) uses
@@ -268,11 +268,12 @@ def simulate_ssp_parameter_set(path, resource=None, system=None, coupling: str =
 
 
 def run_simulate_ssp(archive, parameter_set, stop: float = STOP, h: float = H):
+    """(result, (wall s, CPU s)) of one ``fmpy.ssp.simulate_ssp`` call."""
     from fmpy.ssp.simulation import simulate_ssp
 
-    tic = time.perf_counter()
+    tic, cpu = time.perf_counter(), time.thread_time()
     r = simulate_ssp(str(archive), stop_time=stop, step_size=h, parameter_set=parameter_set)
-    return r, time.perf_counter() - tic
+    return r, (time.perf_counter() - tic, time.thread_time() - cpu)
 
 
 def simulate_ssp_difference(ours: np.ndarray, theirs: np.ndarray, skip: int = 0) -> dict:
@@ -288,30 +289,62 @@ def simulate_ssp_difference(ours: np.ndarray, theirs: np.ndarray, skip: int = 0)
 
 
 # ------------------------------------------------------------------- the floor
+FLOOR_SCRIPT = """
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class BenchCosimFloor(Fmi2Slave):
+    # y = u after each step; the setter, the getter and do_step do the least they can
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def set_real(self, vrs, values):
+        self.u = values[0]
+
+    def get_real(self, vrs):
+        return [self.y]
+
+    def do_step(self, t, h):
+        self.y = self.u
+        return True
+"""
+
+
 def floor_system(tmp: Path, steps: int = 5000) -> Path:
-    """An SSP folder of 8 trivial pythonfmu FMUs (Source -> 7 Gains, one setReal, doStep, getReal
-    each): what pythonfmu + ctypes cost with (almost) no Python model.
+    """An SSP folder of 8 minimal pythonfmu FMUs in a chain (``FLOOR_SCRIPT``: one setReal,
+    doStep and getReal per step, each a line of Python): what pythonfmu + ctypes cost per call.
 
     Build it before any pythonfmu FMU is instantiated in the process: pythonfmu puts each
-    instance's resources/ first on sys.path, and a later ``import pythonfmu.builder`` then finds
-    the FMU's bundled copy of pythonfmu, which has no binaries (the built FMUs would have none).
+    instance's resources/ first on sys.path, and an ``import pythonfmu`` after that finds the
+    FMU's bundled copy of pythonfmu, which has no binaries (the built FMU would have none).
     """
-    from bilateral.cosim.testing import SSDBuilder, build_test_fmus
+    from pythonfmu.builder import FmuBuilder
 
-    fmus = build_test_fmus(tmp / "fmus", ["Source", "Gain"])
+    from bilateral.cosim.testing import SSDBuilder
+
+    src = tmp / "floor_src"
+    src.mkdir(parents=True, exist_ok=True)
+    script = src / "bench_cosim_floor.py"  # a unique module name (pythonfmu imports it by name)
+    script.write_text(FLOOR_SCRIPT)
+    fmu = Path(FmuBuilder.build_FMU(script, dest=src))
     b = SSDBuilder("floor")
-    b.component("src", "resources/Source.fmu", [("y", "output", "Real")])
-    prev = "src"
-    for i in range(7):
-        b.component(f"g{i}", "resources/Gain.fmu", [("u", "input", "Real"), ("y", "output", "Real")])
-        b.connect(prev, "y", f"g{i}", "u")
-        prev = f"g{i}"
+    prev = None
+    for i in range(8):
+        b.component(f"f{i}", "resources/Floor.fmu", [("u", "input", "Real"), ("y", "output", "Real")])
+        if prev:
+            b.connect(prev, "y", f"f{i}", "u")
+        prev = f"f{i}"
     b.experiment(start=0.0, stop=steps * H, step=H)
-    return b.write_dir(tmp / "floor", {f"resources/{n}.fmu": p for n, p in fmus.items()})
+    return b.write_dir(tmp / "floor", {"resources/Floor.fmu": fmu})
 
 
-def floor_us_per_fmu_step(ssp: Path, repeat: int = 5) -> float:
-    """µs per FMU per step of the master's loop on :func:`floor_system` (best of ``repeat``)."""
+def floor_per_call(ssp: Path, repeat: int = 5) -> dict:
+    """µs per call of the master's loop on :func:`floor_system` (best of ``repeat``):
+    ``{"set", "doStep", "get", "fmu_step"}`` (fmu_step: set + doStep + get)."""
     from bilateral.cosim import load_system, simulate_system
 
     with load_system(ssp) as s:
@@ -321,16 +354,21 @@ def floor_us_per_fmu_step(ssp: Path, repeat: int = 5) -> float:
             simulate_system(s, profile=prof)
             if best is None or prof["loop_s"] < best["loop_s"]:
                 best = prof
-    return best["loop_s"] / best["steps"] / 8 * 1e6
+    n = best["steps"]
+    comps = [best["components"][f"f{i}"] for i in range(1, 8)]  # f0 has no connected input
+    out = {k: statistics.median(c[k] for c in comps) / n * 1e6 for k in ("set", "doStep", "get")}
+    out["fmu_step"] = out["set"] + out["doStep"] + out["get"]
+    return out
 
 
 # ----------------------------------------------------------------------- main
 def _timed(fn, repeat):
+    """(last result, [(wall s, CPU s of this thread), ...])."""
     times, out = [], None
     for _ in range(repeat):
-        tic = time.perf_counter()
+        tic, cpu = time.perf_counter(), time.thread_time()
         out = fn()
-        times.append(time.perf_counter() - tic)
+        times.append((time.perf_counter() - tic, time.thread_time() - cpu))
     return out, times
 
 
@@ -367,6 +405,12 @@ def main(argv=None) -> int:
             results[coupling], t = _timed(lambda: simulate_system(system, coupling=coupling), R)
             rows[f"master {coupling}"] = (t, "bilateral.cosim.simulate_system")
         starts = start_value_table(system, "jacobi")
+        system_calls = []  # FMI calls per step per component: a batched set/get per type
+        for comp in system.components:
+            into = {c.type for c in system.connections if c.dst is comp}
+            outs = {("Integer" if v.type in ("Enumeration", "Integer") else v.type)
+                    for v in comp.model_description.modelVariables if v.causality == "output"}
+            system_calls.append({"set": len(into), "doStep": 1, "get": len(outs)})
         profile = None
         if not args.no_profile:
             best = None
@@ -394,11 +438,12 @@ def main(argv=None) -> int:
             diff = libcosim_difference(results["jacobi"], first)
             agreement["libcosim vs master jacobi, every output, every row"] = max(diff.values())
             runs = [first] + [run_libcosim(copy, starts, n, series=False) for _ in range(R - 1)]
-            rows["libcosim 0.0.6"] = ([r["run_s"] for r in runs], "CosimExecution.simulate_until (subprocess)")
+            rows["libcosim 0.0.6"] = ([(r["run_s"], r["cpu_s"]) for r in runs],
+                                      "CosimExecution.simulate_until (subprocess; CPU of all its threads)")
             lc_load = min(r["load_s"] for r in runs)
     if ps is not None:
         sim_runs = [run_simulate_ssp(archive, ps) for _ in range(max(1, min(R, 3)))]
-        rows["fmpy simulate_ssp"] = ([w for _, w in sim_runs], "fmpy.ssp.simulate_ssp (extract + run)")
+        rows["fmpy simulate_ssp"] = ([t for _, t in sim_runs], "fmpy.ssp.simulate_ssp (extract + run)")
         d_all = simulate_ssp_difference(results["jacobi"], sim_runs[0][0])
         d_late = simulate_ssp_difference(results["jacobi"], sim_runs[0][0], skip=int(round(1.0 / H)))
         agreement["simulate_ssp row k vs master jacobi row k+1, every row"] = max(
@@ -406,15 +451,20 @@ def main(argv=None) -> int:
         agreement["  ... from t = 1 s on"] = max(v for k, v in d_late.items() if k != "time")
         agreement["  ... time stamps (simulate_ssp accumulates t += h)"] = d_all["time"]
 
-    base_gs = min(rows["master gauss-seidel"][0])
-    base_core = min(rows["core (plain Python)"][0])
+    def best(name, i=0):
+        return min(t[i] for t in rows[name][0])
+
+    base_gs, base_core = best("master gauss-seidel"), best("core (plain Python)")
+    cpu_gs, cpu_core = best("master gauss-seidel", 1), best("core (plain Python)", 1)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"closed loop {args.parameter_set}: {STOP:g} s at {H * 1e3:g} ms ({n} steps), 8 FMUs; "
-          f"best of {R} (median in brackets), {os.cpu_count()} CPUs")
-    print(f"{'engine':<24}{'wall s':>16}{'x real time':>13}{'/ master GS':>13}{'/ core':>9}")
+          f"best of {R} (median in brackets); {os.cpu_count()} CPUs, load average {load:.1f}")
+    print(f"{'engine':<22}{'wall s':>16}{'x real time':>13}{'/ master GS':>12}{'/ core':>8}"
+          f"{'CPU s':>8}{'CPU / core':>11}")
     for name, (times, note) in rows.items():
-        best = min(times)
-        print(f"{name:<24}{best:>8.3f} ({statistics.median(times):.3f}){STOP / best:>12.1f}x"
-              f"{best / base_gs:>12.2f}x{best / base_core:>8.2f}x   {note}")
+        w, c = best(name), best(name, 1)
+        print(f"{name:<22}{w:>8.3f} ({statistics.median(t[0] for t in times):.3f}){STOP / w:>12.1f}x"
+              f"{w / base_gs:>11.2f}x{w / base_core:>7.2f}x{c:>8.3f}{c / cpu_core:>10.2f}x   {note}")
     if lc_load is not None:
         print(f"  (libcosim load + instantiate, not in its wall time: {lc_load:.3f} s)")
     if agreement:
@@ -432,18 +482,26 @@ def main(argv=None) -> int:
             total += sum(us)
             print(f"  {comp:<15}{us[0]:>7.2f}{us[1]:>8.2f}{us[2]:>7.2f}{sum(us):>8.2f}")
         print(f"  {'recording':<15}{profile['record_s'] / steps * 1e6:>30.2f}")
-        floor = floor_us_per_fmu_step(floor_ssp, repeat=R)
-        print(f"  sum of the FMU blocks: {total:.1f} us/step = {total / 8:.1f} us per FMU-step; "
-              f"floor (pythonfmu + ctypes, trivial FMUs, same run): {floor:.2f} us per FMU-step "
-              f"(setReal + doStep + getReal), {8 * floor:.1f} us for 8")
-    gs = min(rows["master gauss-seidel"][0])
-    print("\ntargets:")
-    print(f"  master >= 40x real time ({STOP:g} s in <= {STOP / 40:.2f} s): {STOP / gs:.1f}x -> "
-          f"{'met' if gs <= STOP / 40 else 'NOT met'}")
+        fl = floor_per_call(floor_ssp, repeat=R)
+        calls = {"set": 0, "doStep": 0, "get": 0}
+        for comp in system_calls:
+            for k, m in comp.items():
+                calls[k] += m
+        floor_total = sum(calls[k] * fl[k] for k in calls)
+        print(f"  sum of the FMU blocks: {total:.1f} us/step ({total / 8:.1f} us per FMU-step)")
+        print(f"  floor, pythonfmu + ctypes with one-line Python methods (same run): set {fl['set']:.2f}, "
+              f"doStep {fl['doStep']:.2f}, get {fl['get']:.2f} us per call")
+        print(f"  the loop makes {calls['set']} set, {calls['doStep']} doStep and {calls['get']} get calls per "
+              f"step: floor {floor_total:.1f} us/step; the FMUs' own Python (faces + models) "
+              f"{total - floor_total:.1f} us/step")
+    gs = base_gs
+    print("\ntargets (wall time; CPU time in brackets):")
+    print(f"  master >= 40x real time ({STOP:g} s in <= {STOP / 40:.2f} s): {STOP / gs:.1f}x "
+          f"({STOP / cpu_gs:.1f}x) -> {'met' if gs <= STOP / 40 else 'NOT met'}")
     if "libcosim 0.0.6" in rows:
-        lc = min(rows["libcosim 0.0.6"][0])
+        lc = best("libcosim 0.0.6")
         print(f"  master faster than libcosim: {lc / gs:.1f}x faster -> {'met' if gs < lc else 'NOT met'}")
-    print(f"  master <= 3x the plain-Python simulator: {gs / base_core:.2f}x -> "
+    print(f"  master <= 3x the plain-Python simulator: {gs / base_core:.2f}x ({cpu_gs / cpu_core:.2f}x) -> "
           f"{'met' if gs <= 3 * base_core else 'NOT met'}")
     sys.stdout.flush()
     return 0

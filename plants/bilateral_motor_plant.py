@@ -81,11 +81,13 @@ class BilateralMotorPlant(FmuFace):
         self.meas = GaussianNoise(p["meas_noise_std"], p["meas_noise_seed"])
 
     def _outputs(self):
-        v, m = self.values, self.motor
-        v["theta"] = m.theta
+        v, m, enc, meas = self.values, self.motor, self.enc, self.meas
+        th = m.theta
+        v["theta"] = th
         v["omega"] = m.omega
-        v["theta_enc"] = m.theta + self.enc.sample()
-        v["theta_meas"] = m.theta + self.meas.sample()
+        # sample() is 0.0 without a draw when std == 0: the same, without the call
+        v["theta_enc"] = th + (enc.sample() if enc.std else 0.0)
+        v["theta_meas"] = th + (meas.sample() if meas.std else 0.0)
 
     def start(self):
         self._outputs()

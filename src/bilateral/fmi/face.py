@@ -139,6 +139,10 @@ class FmuFace(Fmi2Slave):
         self._specs: dict[int, Var] = {}
         self._free_real_inputs: dict[int, str] = {}  # Real inputs without min/max: vr -> name
         self._names: dict[int, str] = {}
+        # vr -> name per pythonfmu type: the getters' fast paths serve only variables of the
+        # requested type (anything else takes the checked path, which refuses it)
+        self._real_names: dict[int, str] = {}
+        self._int_names: dict[int, str] = {}
         self.build_info: dict[str, Any] = {}
         try:
             self._register()
@@ -157,6 +161,10 @@ class FmuFace(Fmi2Slave):
             if var.causality == "input" and var.type == "Real" and var.min is None and var.max is None:
                 self._free_real_inputs[vr] = var.name
             self._names[vr] = var.name
+            if var.pythonfmu_type == "Real":
+                self._real_names[vr] = var.name
+            elif var.pythonfmu_type == "Integer":
+                self._int_names[vr] = var.name
             kwargs = dict(
                 causality=getattr(Fmi2Causality, var.causality),
                 variability=getattr(Fmi2Variability, var.variability),
@@ -383,12 +391,13 @@ class FmuFace(Fmi2Slave):
     def do_step(self, current_time, step_size, no_set_fmu_state_prior=None):
         try:
             # fast path: a regular step after the first one, nothing pending
-            if (self.mode == STEP_COMPLETE and self.first_step_done and not self._errors
-                    and not self._rejected and not self._retuned):
+            if (self.first_step_done and self.mode == STEP_COMPLETE
+                    and not (self._errors or self._rejected or self._retuned)):
                 t, h = current_time, step_size
                 ref, tol = self._step_ref, type(self).time_tolerance
+                d = abs(t - self.time)  # (d <= tol * max(1, |t|), without the call)
                 if (h > 0.0 and (ref is None or abs(h - ref) <= tol * ref)
-                        and abs(t - self.time) <= tol * max(1.0, abs(t))):
+                        and (d <= tol or d <= tol * abs(t))):
                     try:
                         self.step(t, h)
                     except ValueError as exc:
@@ -505,13 +514,19 @@ class FmuFace(Fmi2Slave):
     def get_real(self, vrs):
         try:
             if not self._dirty or self.mode != INIT_MODE:
-                v, n = self.values, self._names
-                return [float(v[n[vr]]) for vr in vrs]  # fast path
+                v, n = self.values, self._real_names
+                return [float(v[n[vr]]) for vr in vrs]  # fast path (KeyError: not a Real)
         except BaseException:
             pass
         return self._get("Real", vrs, float)
 
     def get_integer(self, vrs):
+        try:
+            if not self._dirty or self.mode != INIT_MODE:
+                v, n = self.values, self._int_names
+                return [int(v[n[vr]]) for vr in vrs]  # fast path (KeyError: not an Integer)
+        except BaseException:
+            pass
         return self._get("Integer", vrs, int)
 
     def get_boolean(self, vrs):
