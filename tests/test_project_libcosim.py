@@ -4,8 +4,8 @@
 libcosim runs in subprocesses (benchmarks/bench_cosim.py: ``run_libcosim``); the tests are
 skipped without libcosimpy.  What libcosim needs, found here (docs/cosim.md, "libcosim"):
 
-- it cannot load the committed SSD: it takes the ``xmlns:osp`` declaration on ``osp:Algorithm``
-  for an algorithm ("Unknown algorithm: <xmlattr>");
+- it takes an ``xmlns:osp`` declaration on ``osp:Algorithm`` for an algorithm ("Unknown
+  algorithm: <xmlattr>"), so the committed SSD declares the namespace on its root element;
 - it leaves Enumeration variables out of its model, so the enumeration parameters (plant model,
   signal kinds, controller options) cannot be set;
 - it applies only component-level bindings with bare names (not our system-level binding and
@@ -70,8 +70,7 @@ def test_the_copy_changes_only_what_libcosim_cannot_read(archive, copy):
         fmu = zf.read("resources/MotorPlant.fmu")
     assert sorted(p.relative_to(copy).as_posix() for p in copy.rglob("*") if p.is_file()) == members
     fixed = (copy / "SystemStructure.ssd").read_text()
-    assert fixed != ssd and fixed.replace(' xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"', "") \
-        == ssd.replace(' xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"', "")
+    assert fixed == ssd  # the committed SSD already declares the osp namespace on its root
     assert libcosim_ssd(fixed) == fixed
     _, retyped = libcosim_fmu(fmu)
     assert retyped == ["model"]
@@ -82,8 +81,6 @@ def test_the_copy_changes_only_what_libcosim_cannot_read(archive, copy):
             {c: {k: v[0] for k, v in d.items()} for c, d in vb.items()}
 
 
-@pytest.mark.xfail(strict=True, reason="libcosim 0.0.6 refuses ssp/SystemStructure.ssd: 'Unknown algorithm: "
-                   "<xmlattr>' (xmlns:osp is declared on osp:Algorithm; declare it on the root element)")
 def test_the_committed_ssd_loads_in_libcosim(archive, tmp_path):
     import zipfile
 
