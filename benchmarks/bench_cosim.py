@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The project's closed loop (dist/bilateral.ssp, 10 s at 2 ms) on every engine, side by side.
 
-    python benchmarks/bench_cosim.py [--dist dist/] [--repeat 5] [--parameter-set noise-free]
+    python benchmarks/bench_cosim.py [--dist dist/] [--repeat 7] [--parameter-set noise-free]
                                      [--no-libcosim] [--no-simulate-ssp] [--no-profile]
 
 One process, one run of everything (the baseline is measured in the same run):
@@ -19,7 +19,9 @@ One process, one run of everything (the baseline is measured in the same run):
   (:func:`simulate_ssp_parameter_set`); one call extracts, instantiates and runs.
 
 Every engine's wall time is the best of ``--repeat`` runs (the machine is shared: the best is the
-least disturbed), the median is printed too.  Then the agreement of libcosim and simulate_ssp
+least disturbed), the median is printed too, and the CPU time of the running thread(s); core and
+master runs are interleaved so that they see the same load, and their run-by-run ratio is
+printed.  Then the agreement of libcosim and simulate_ssp
 with the master's ``jacobi`` run, and where the master's time goes: microseconds per FMU per step
 (set, doStep, get; ``simulate_system(profile=...)``) next to the floor of pythonfmu + ctypes,
 measured in the same run on a chain of 8 trivial pythonfmu FMUs (one setReal, doStep, getReal
@@ -376,7 +378,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dist", default=str(ROOT / "dist"), help="folder with bilateral.ssp (built if missing)")
     ap.add_argument("--parameter-set", default="noise-free")
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-libcosim", action="store_true")
     ap.add_argument("--no-simulate-ssp", action="store_true")
     ap.add_argument("--no-profile", action="store_true")
@@ -394,16 +396,25 @@ def main(argv=None) -> int:
     rows = {}  # engine -> (times, note)
 
     sc.run(spec)  # warm-up: the RDOB design is cached
-    traj, t = _timed(lambda: sc.run(spec), R)
-    assert not traj.diverged
-    rows["core (plain Python)"] = (t, "bilateral.sim.scenarios.run")
-
     results = {}
     with load_system(archive, parameter_set=args.parameter_set) as system:
         n = int(round(STOP / system.step_size))
-        for coupling in ("gauss-seidel", "jacobi"):
-            results[coupling], t = _timed(lambda: simulate_system(system, coupling=coupling), R)
-            rows[f"master {coupling}"] = (t, "bilateral.cosim.simulate_system")
+        simulate_system(system)  # warm-up: first loads of the libraries
+        # interleaved, so that the three see the same load of the (shared) machine
+        engines = {"core (plain Python)": (lambda: sc.run(spec), "bilateral.sim.scenarios.run"),
+                   "master gauss-seidel": (lambda: simulate_system(system, coupling="gauss-seidel"),
+                                           "bilateral.cosim.simulate_system"),
+                   "master jacobi": (lambda: simulate_system(system, coupling="jacobi"),
+                                     "bilateral.cosim.simulate_system")}
+        for name, (_, note) in engines.items():
+            rows[name] = ([], note)
+        outs = {}
+        for _ in range(R):
+            for name, (fn, _) in engines.items():
+                outs[name], t = _timed(fn, 1)
+                rows[name][0].extend(t)
+        assert not outs["core (plain Python)"].diverged
+        results["gauss-seidel"], results["jacobi"] = outs["master gauss-seidel"], outs["master jacobi"]
         starts = start_value_table(system, "jacobi")
         system_calls = []  # FMI calls per step per component: a batched set/get per type
         for comp in system.components:
@@ -495,7 +506,10 @@ def main(argv=None) -> int:
               f"step: floor {floor_total:.1f} us/step; the FMUs' own Python (faces + models) "
               f"{total - floor_total:.1f} us/step")
     gs = base_gs
-    print("\ntargets (wall time; CPU time in brackets):")
+    pair = [g[0] / c[0] for g, c in zip(rows["master gauss-seidel"][0], rows["core (plain Python)"][0])]
+    print(f"\nmaster gauss-seidel / core, run by run (interleaved): median {statistics.median(pair):.2f}x, "
+          f"range {min(pair):.2f}-{max(pair):.2f}x")
+    print("targets (best wall time; CPU time in brackets):")
     print(f"  master >= 40x real time ({STOP:g} s in <= {STOP / 40:.2f} s): {STOP / gs:.1f}x "
           f"({STOP / cpu_gs:.1f}x) -> {'met' if gs <= STOP / 40 else 'NOT met'}")
     if "libcosim 0.0.6" in rows:

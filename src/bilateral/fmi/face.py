@@ -65,6 +65,34 @@ _MAX_MSG = 1500  # fmpy's logger proxy formats into a 2048-byte buffer
 #: digest of the host's ``bilateral`` package per folder, computed at the first instantiation
 #: (the package a process imported does not change under it)
 _HOST_DIGESTS: dict = {}
+#: generated accessors kept per instance and kind (a host that asks for ever new lists of value
+#: references gets correct answers without the cache)
+_MAX_ACCESSORS = 256
+
+
+def _getter(names: tuple, cast: str):
+    """``f(values) -> [cast(values[n0]), cast(values[n1]), ...]`` for one list of value references
+    (a list display, no comprehension frame: the getters run once per FMU and step)."""
+    items = ", ".join(f"c(v[{n!r}])" for n in names)
+    ns: dict = {}
+    exec(f"def get(v, c={cast}):\n    return [{items}]\n", {}, ns)
+    return ns["get"]
+
+
+def _setter(names: tuple):
+    """``f(store, values) -> bool`` for one list of free Real inputs: stores the values and
+    returns True if every value is finite, else stores nothing and returns False."""
+    xs = [f"x{i}" for i in range(len(names))]
+    lines = [f"def put(store, values):",
+             f"    {', '.join(xs)}, = values",
+             # x - x is 0.0 for finite values, NaN for NaN and +-inf
+             f"    if {' or '.join(f'{x} - {x} != 0.0' for x in xs)}:",
+             "        return False"]
+    lines += [f"    store[{n!r}] = {x}" for n, x in zip(names, xs)]
+    lines.append("    return True")
+    ns: dict = {}
+    exec("\n".join(lines) + "\n", {}, ns)
+    return ns["put"]
 
 
 class FmuFace(Fmi2Slave):
@@ -143,6 +171,10 @@ class FmuFace(Fmi2Slave):
         # requested type (anything else takes the checked path, which refuses it)
         self._real_names: dict[int, str] = {}
         self._int_names: dict[int, str] = {}
+        # tuple(vrs) -> generated accessor (None: not for the fast path), built at first use
+        self._real_getters: dict = {}
+        self._int_getters: dict = {}
+        self._real_setters: dict = {}
         self.build_info: dict[str, Any] = {}
         try:
             self._register()
@@ -511,11 +543,26 @@ class FmuFace(Fmi2Slave):
             self._fault(f"get{kind}", exc)
             return [math.nan if kind == "Real" else cast(_DEFAULT[kind]) for _ in vrs]
 
+    def _fast_getter(self, cache: dict, names: dict, key: tuple, cast: str):
+        """The generated getter of ``key`` (None if a reference is not of the type)."""
+        try:
+            f = _getter(tuple(names[vr] for vr in key), cast)
+        except KeyError:
+            f = None
+        if len(cache) < _MAX_ACCESSORS:
+            cache[key] = f
+        return f
+
     def get_real(self, vrs):
         try:
             if not self._dirty or self.mode != INIT_MODE:
-                v, n = self.values, self._real_names
-                return [float(v[n[vr]]) for vr in vrs]  # fast path (KeyError: not a Real)
+                # fast path: a generated getter per list of value references (only Reals)
+                key = tuple(vrs)
+                f = self._real_getters.get(key)
+                if f is None and key not in self._real_getters:
+                    f = self._fast_getter(self._real_getters, self._real_names, key, "float")
+                if f is not None:
+                    return f(self.values)
         except BaseException:
             pass
         return self._get("Real", vrs, float)
@@ -523,8 +570,12 @@ class FmuFace(Fmi2Slave):
     def get_integer(self, vrs):
         try:
             if not self._dirty or self.mode != INIT_MODE:
-                v, n = self.values, self._int_names
-                return [int(v[n[vr]]) for vr in vrs]  # fast path (KeyError: not an Integer)
+                key = tuple(vrs)
+                f = self._int_getters.get(key)
+                if f is None and key not in self._int_getters:
+                    f = self._fast_getter(self._int_getters, self._int_names, key, "int")
+                if f is not None:
+                    return f(self.values)
         except BaseException:
             pass
         return self._get("Integer", vrs, int)
@@ -575,19 +626,20 @@ class FmuFace(Fmi2Slave):
 
     def set_real(self, vrs, values):
         try:
-            # fast path: inputs in stepComplete with finite values in range
+            # fast path: inputs without min/max in stepComplete, every value finite; a generated
+            # setter per list of value references (anything else: the checked path)
             if self.mode == STEP_COMPLETE:
-                free, store = self._free_real_inputs, self.values
-                for vr, value in zip(vrs, values):
-                    name = free.get(vr)
-                    # value - value is 0.0 for finite values, NaN for NaN and +-inf
-                    if name is None or value - value != 0.0:
-                        break
-                    store[name] = value
-                else:
+                key = tuple(vrs)
+                put = self._real_setters.get(key)
+                if put is None and key not in self._real_setters:
+                    free = self._free_real_inputs
+                    put = _setter(tuple(free[vr] for vr in key)) if key and all(vr in free for vr in key) else None
+                    if len(self._real_setters) < _MAX_ACCESSORS:
+                        self._real_setters[key] = put
+                if put is not None and len(values) == len(key) and put(self.values, values):
                     if self._rejected:
-                        for vr in vrs:
-                            self._rejected.pop(free[vr], None)
+                        for vr in key:
+                            self._rejected.pop(self._free_real_inputs[vr], None)
                     return
         except BaseException:
             pass
