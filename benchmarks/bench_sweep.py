@@ -2,16 +2,19 @@
 """Campaign throughput: samples per second with 1 and 2 local dask workers, in one run.
 
     python benchmarks/bench_sweep.py [--campaign ssp/campaigns/plant-uncertainty.toml]
-                                     [--ssp dist/bilateral.ssp] [--samples 40] [--stop-time T]
-                                     [--workers 1 2] [--json]
+                                     [--ssp dist/bilateral.ssp] [--samples 24] [--repeat 3]
+                                     [--stop-time T] [--workers 1 2] [--json]
 
 For each worker count: start a LocalCluster (processes, one thread each, on
-127.0.0.1), warm it up (every worker loads the SSP once: a short campaign of
-2 samples per worker on the same system), then time ``--samples`` samples of
-the campaign through :func:`bilateral.sweep.run_campaign` on that cluster
-(``scheduler=`` its address), so the figure is the steady throughput of the
-co-simulations, not the cluster's start-up (reported separately).  A serial
-in-process run of the same samples gives the per-core reference.
+127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
+of 2 samples per worker on the same system).  Then time batches of
+``--samples`` samples of the campaign through
+:func:`bilateral.sweep.run_campaign` on each cluster (``scheduler=`` its
+address), ``--repeat`` times, interleaved (1 worker, 2 workers, 1, 2, ...),
+and keep the best batch of each (the median is printed too): the figure is
+the steady throughput of the co-simulations, not the cluster's start-up
+(reported separately), and a burst of outside load hits both alike.  A
+serial in-process run of the same samples gives the per-core reference.
 
 Printed per configuration: cluster start-up and warm-up time, wall time,
 samples/s, the speed-up against 1 worker, the mean wall and CPU time of one
@@ -64,7 +67,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
     ap.add_argument("--ssp", default=None, help="SSP to use (default: the campaign's, dist/bilateral.ssp)")
-    ap.add_argument("--samples", type=int, default=40, help="timed samples per configuration")
+    ap.add_argument("--samples", type=int, default=24, help="timed samples per batch")
+    ap.add_argument("--repeat", type=int, default=3, help="timed batches per worker count (interleaved)")
     ap.add_argument("--stop-time", type=float, default=None, help="override the campaign's stop time")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--no-serial", action="store_true", help="skip the serial in-process reference")
@@ -104,48 +108,57 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - tic
         out["serial"] = {"wall_s": wall, "samples_per_s": len(timed) / wall,
                          "sample_s": statistics.mean(r["wall_s"] for r in rep.records)}
-    base = None
-    for w in args.workers:
-        t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-        t_start = time.perf_counter() - t0
-        try:
+    clusters, info = {}, {}
+    try:
+        for w in args.workers:  # all clusters up and warm first; idle workers cost nothing
+            t0 = time.perf_counter()
+            clusters[w] = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+            t_start = time.perf_counter() - t0
             t1 = time.perf_counter()
-            warm = run_campaign(fresh(), None, scheduler=cluster.scheduler_address, ssp=args.ssp,
+            warm = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=args.ssp,
                                 indices=warm_n(w))
-            t_warm = time.perf_counter() - t1
-            loads_before = {r["pid"]: r["loads"] for r in warm.records}
-            stamp, main_cpu = _proc_stat(), time.process_time()
-            tic = time.perf_counter()
-            rep = run_campaign(fresh(), None, scheduler=cluster.scheduler_address, ssp=args.ssp, indices=timed)
-            wall = time.perf_counter() - tic
-            busy = busy_cores_since(stamp)
-            main_cpu = time.process_time() - main_cpu
-        finally:
-            cluster.close()
-        reloads = sum(max(0, r["loads"] - loads_before.get(r["pid"], 0)) for r in rep.records
-                      if r["pid"] in loads_before) + len({r["pid"] for r in rep.records} - set(loads_before))
+            info[w] = {"cluster_start_s": t_start, "warmup_s": time.perf_counter() - t1,
+                       "loads_before": {r["pid"]: r["loads"] for r in warm.records}, "batches": []}
+        for _ in range(args.repeat):  # interleaved: 1, 2, 1, 2, ... so that outside load hits both alike
+            for w in args.workers:
+                stamp, main_cpu = _proc_stat(), time.process_time()
+                tic = time.perf_counter()
+                rep = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=args.ssp,
+                                   indices=timed)
+                wall = time.perf_counter() - tic
+                info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp),
+                                           time.process_time() - main_cpu))
+    finally:
+        for c in clusters.values():
+            c.close()
+    base = base_cpu = None
+    for w in args.workers:
+        d = info[w]
+        walls = sorted(b[0] for b in d["batches"])
+        wall, records, busy, main_cpu = min(d["batches"], key=lambda b: b[0])  # the best batch
+        lb = d["loads_before"]
+        reloads = sum(max(0, r["loads"] - lb.get(r["pid"], 0)) for b in d["batches"] for r in b[1]
+                      if r["pid"] in lb) + len({r["pid"] for b in d["batches"] for r in b[1]} - set(lb))
         per_worker = {}
-        for r in rep.records:
+        for r in records:
             per_worker[r["pid"]] = per_worker.get(r["pid"], 0) + 1
-        row = {"workers": w, "cluster_start_s": t_start, "warmup_s": t_warm, "wall_s": wall,
-               "samples_per_s": len(timed) / wall,
-               "sample_s": statistics.mean(r["wall_s"] for r in rep.records),
-               "sample_cpu_s": statistics.mean(r["cpu_s"] for r in rep.records),
+        row = {"workers": w, "cluster_start_s": d["cluster_start_s"], "warmup_s": d["warmup_s"],
+               "wall_s": wall, "walls_s": walls, "samples_per_s": len(timed) / wall,
+               "median_samples_per_s": len(timed) / statistics.median(walls),
+               "sample_s": statistics.mean(r["wall_s"] for r in records),
+               "sample_cpu_s": statistics.mean(r["cpu_s"] for r in records),
                "client_scheduler_cores": main_cpu / wall,
                "loads_during_timed": reloads, "samples_per_worker": sorted(per_worker.values()),
-               "statuses": sorted({r["status"] for r in rep.records}),
-               "end_to_end_samples_per_s": len(timed) / (wall + t_start + t_warm)}
+               "statuses": sorted({r["status"] for r in records})}
         if busy is not None:
             span, cpu = busy
-            ours = sum(r["cpu_s"] for r in rep.records) + main_cpu
-            row["busy_cores"] = cpu / span
+            ours = sum(r["cpu_s"] for r in records) + main_cpu
             row["other_processes_cores"] = max(0.0, (cpu - ours) / span)
         if base is None:
-            base = row["samples_per_s"]
-            base_cpu = row["sample_cpu_s"]
+            base, base_med, base_cpu = row["samples_per_s"], row["median_samples_per_s"], row["sample_cpu_s"]
         row["speedup"] = row["samples_per_s"] / base
+        row["median_speedup"] = row["median_samples_per_s"] / base_med
         # what the workers' CPU cost per sample allows if each had a core of its own
         row["cpu_bound_speedup"] = w * base_cpu / row["sample_cpu_s"]
         out["runs"].append(row)
@@ -153,21 +166,21 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
-    print(f"campaign {out['campaign']!r}: {args.samples} timed samples of {out['stop_time']:g} s, "
-          f"{out['cpus']} CPUs, load average before {out['load_before'][0]:.2f}, after "
-          f"{out['load_after'][0]:.2f}")
+    print(f"campaign {out['campaign']!r}: batches of {args.samples} samples of {out['stop_time']:g} s, "
+          f"best of {args.repeat} (interleaved), {out['cpus']} CPUs, load average before "
+          f"{out['load_before'][0]:.2f}, after {out['load_after'][0]:.2f}")
     if "serial" in out:
         s = out["serial"]
         print(f"  serial (in process): {s['samples_per_s']:.2f} samples/s, {s['sample_s'] * 1000:.0f} ms a sample")
-    print("  workers  start (s)  warm-up (s)  wall (s)  samples/s  speed-up  sample wall/CPU (ms)  loads  split"
-          "  client+scheduler  other processes  CPU-bound speed-up")
+    print("  workers  start (s)  warm-up (s)  best batch (s)  samples/s  speed-up  (median)  "
+          "sample wall/CPU (ms)  loads  split  client+sched.  other procs  CPU-bound speed-up")
     for r in out["runs"]:
         other = f"{r['other_processes_cores']:.2f} cores" if "other_processes_cores" in r else "?"
-        print(f"  {r['workers']:7d}  {r['cluster_start_s']:9.2f}  {r['warmup_s']:11.2f}  {r['wall_s']:8.2f}  "
-              f"{r['samples_per_s']:9.2f}  {r['speedup']:7.2f}x  "
+        print(f"  {r['workers']:7d}  {r['cluster_start_s']:9.2f}  {r['warmup_s']:11.2f}  {r['wall_s']:14.2f}  "
+              f"{r['samples_per_s']:9.2f}  {r['speedup']:7.2f}x  ({r['median_speedup']:.2f}x)  "
               f"{r['sample_s'] * 1000:11.0f} / {r['sample_cpu_s'] * 1000:<6.0f}  {r['loads_during_timed']:5d}  "
-              f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:10.2f} cores  "
-              f"{other:>15s}  {r['cpu_bound_speedup']:17.2f}x")
+              f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:7.2f} cores  "
+              f"{other:>11s}  {r['cpu_bound_speedup']:17.2f}x")
     return 0
 
 
