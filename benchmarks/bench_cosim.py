@@ -518,6 +518,9 @@ def main(argv=None) -> int:
     print(f"  master <= 3x the plain-Python simulator: {gs / base_core:.2f}x ({cpu_gs / cpu_core:.2f}x) -> "
           f"{'met' if gs <= 3 * base_core else 'NOT met'}")
     sys.stdout.flush()
+    import shutil
+
+    shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 
