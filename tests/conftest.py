@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -25,3 +26,21 @@ def built_fmus(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist")
     build_fmu.build_all(out, verbose=False)
     return out
+
+
+# pythonfmu 0.7's library destructor reads freed memory at process exit (valgrind); a process
+# that loaded FMUs aborts after all its work in about 1 run in 30.  The tests are over and
+# reported by then: end the test process with its own exit status instead of that teardown.
+_EXIT_STATUS = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _EXIT_STATUS
+    _EXIT_STATUS = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    if _EXIT_STATUS is not None and os.environ.get("BILATERAL_TEST_HARD_EXIT", "1") == "1":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_STATUS)

@@ -1,3 +1,3 @@
-from bilateral.cli import main
+from bilateral.cli import entry
 
-raise SystemExit(main())
+entry()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -37,6 +38,21 @@ def main(argv: list[str] | None = None) -> int:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"bilateral: error: {msg}", file=sys.stderr)
         return 2
+
+
+def entry() -> None:
+    """The console script: :func:`main`, then a hard exit.
+
+    pythonfmu 0.7's shared library reads freed memory in its destructor at
+    process exit (seen with valgrind; about 1 process in 30 aborts after the
+    work is done, even with bilateral.fmi.preload).  Everything is written and
+    flushed before, so skipping the interpreter's exit-time teardown loses
+    nothing and keeps the exit code the command's own.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":
