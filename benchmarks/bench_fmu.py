@@ -194,6 +194,45 @@ def bench_face(b: Bench, n: int) -> float:
     return time_steps(one, n)
 
 
+FLOOR_SCRIPT = '''
+try:
+    import bilateral_fmu_boot
+except ImportError:
+    pass
+else:
+    bilateral_fmu_boot.ensure_bilateral()
+from bilateral.fmi.face import FmuFace
+from bilateral.fmi.variables import Var, declare
+
+INPUTS = {inputs!r}
+OUTPUTS = {outputs!r}
+
+
+class BilateralBenchFloor(FmuFace):
+    model_name = "BilateralBenchFloor"
+    description = "no-op FMU with the controller's inputs and outputs (benchmark floor)"
+    variables = declare(*(Var(n, "input", start=0.0) for n in INPUTS), *(Var(n, "output") for n in OUTPUTS))
+
+    def start(self):
+        for n in OUTPUTS:
+            self.values[n] = 0.0
+
+    def step(self, t, h):
+        pass
+'''
+
+
+def build_floor(like: Bench, workdir: Path) -> Bench:
+    """The host-side floor: a no-op FMU on the same face layer with ``like``'s inputs and outputs.
+
+    Built before any FMU is instantiated: after that, ``import pythonfmu`` finds an FMU's
+    bundled copy (no binaries) and the build would produce an FMU without binaries."""
+    script = workdir / "bilateral_bench_floor.py"  # a unique module name
+    script.write_text(FLOOR_SCRIPT.format(inputs=like.inputs, outputs=like.outputs))
+    build_fmu.build_one(build_fmu.FmuSpec(str(script)), workdir, verbose=False)
+    return Bench("BilateralBenchFloor", str(script), like.inputs, like.outputs, lambda: (lambda k: None))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dist", default=str(ROOT / "dist"))
@@ -208,6 +247,9 @@ def main(argv=None) -> int:
         for spec in build_fmu.FMUS:
             if spec.script in scripts:
                 build_fmu.build_one(spec, dist, verbose=False)
+    ctl = next(b for b in BENCHES if b.name == "BilateralController")
+    work = tempfile.TemporaryDirectory(prefix="bench_floor_")
+    floor = build_floor(ctl, Path(work.name))
     rows = []
     for b in BENCHES:
         fmu_us = bench_fmu(dist / f"{b.name}.fmu", b, args.steps)
@@ -218,6 +260,10 @@ def main(argv=None) -> int:
     print(f"{'FMU':<16}{'in':>3}{'out':>4}{'fmu (fmpy)':>12}{'face (py)':>11}{'model (py)':>12}{'fmu/model':>11}")
     for name, ni, no, a, f, m in rows:
         print(f"{name:<16}{ni:>3}{no:>4}{a:>12.2f}{f:>11.2f}{m:>12.2f}{a / m:>10.1f}x")
+    floor_us = bench_fmu(Path(work.name) / f"{floor.name}.fmu", floor, args.steps)
+    work.cleanup()
+    print(f"floor: a no-op FMU with the controller's {len(ctl.inputs)} inputs and {len(ctl.outputs)} outputs "
+          f"costs {floor_us:.2f} us through fmpy (same layer, same run)")
     if tmp:
         tmp.cleanup()
     return 0

@@ -19,6 +19,7 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from bilateral.cosim import Diverged, load_system, loop_delay_samples, simulate_system
 from bilateral.cosim import project
+from bilateral.cosim.records import divergence_time, trajectory
 from bilateral.sim import scenarios as sc
 from bilateral.sim.closed_loop import Trajectory
 from bilateral.sim.metrics import closed_loop_record
@@ -164,25 +165,9 @@ def cosim_trajectory(result, stopped, axes=("scan_mirror", "detector"), dt=0.002
     sample is at the end of the step (t_j + h, the row that was not written), unless ``status``
     is already 1 in the last row (a divergence at the end of initialization, t0).
     """
-    names = {"scan_mirror": AXES[0], "detector": AXES[1]}
-    n = len(result)
-    diverged, t_div = stopped is not None, None
-    if diverged:
-        t_div = float(result["time"][-1]) + (0.0 if result["controller.status"][-1] else dt)
-    else:
-        n -= 1  # the pure-Python loop records samples 0 .. N-1
-
-    def cols(fmt):
-        return np.column_stack([result[fmt(*names[a])][:n] for a in axes])
-
-    return Trajectory(
-        t=result["time"][:n], yr=result["reference.y"][:n],
-        theta=cols(lambda p, x, d, w: f"{p}.theta"), y_meas=cols(lambda p, x, d, w: f"{d}.y"),
-        enc=cols(lambda p, x, d, w: f"{p}.theta_enc"), u=cols(lambda p, x, d, w: f"controller.u_{x}"),
-        uf=cols(lambda p, x, d, w: f"controller.uf_{x}"), d=cols(lambda p, x, d, w: f"{w}.y"),
-        d_hat=cols(lambda p, x, d, w: f"controller.d_hat_{x}"),
-        y_hat=cols(lambda p, x, d, w: f"controller.y_hat_{x}"), s=cols(lambda p, x, d, w: f"controller.s_{x}"),
-        diverged=diverged, t_diverged=t_div, n=n)
+    n = len(result) if stopped is not None else len(result) - 1  # the pure loop records samples 0 .. N-1
+    t_div = divergence_time(result, dt) if stopped is not None else None
+    return trajectory(result, len(axes), n, t_div)
 
 
 def record_difference(ours: dict, theirs: dict) -> float:

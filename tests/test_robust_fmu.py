@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from bilateral.control import robust as R
+from bilateral.cosim.records import trajectory
 from bilateral.fmi.host import Instance
 from bilateral.sim import bench as B
 from bilateral.sim.closed_loop import Trajectory, simulate
@@ -291,16 +292,7 @@ def cosim(built_fmus, design):
 
 
 def _trajectory(r, n) -> Trajectory:
-    def col(name):
-        return np.column_stack([r[f"{c}.{name}"][:n] for c in ("scan_mirror", "detector")])
-
-    def ctl(name):
-        return np.column_stack([r[f"controller.{name}_{s}"][:n] for s in ("s", "I")])
-
-    return Trajectory(t=r["time"][:n], yr=r["reference.y"][:n], theta=col("theta"), enc=col("theta_enc"),
-                      y_meas=np.column_stack([r["delay_s.y"][:n], r["delay_I.y"][:n]]), u=ctl("u"), uf=ctl("uf"),
-                      d=np.column_stack([r["disturbance_s.y"][:n], r["disturbance_I.y"][:n]]), d_hat=ctl("d_hat"),
-                      y_hat=ctl("y_hat"), s=ctl("s"), n=n)
+    return trajectory(r, 2, n)
 
 
 def test_cosim_runs_the_robust_mode_without_diverging(cosim):

@@ -46,24 +46,6 @@ def add_parser(sub) -> None:
     p.set_defaults(func=main)
 
 
-class _Progress:
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.k, self.enabled, self.t0 = total, 0, enabled, time.perf_counter()
-
-    def step(self, label: str) -> None:
-        self.k += 1
-        if self.enabled:
-            w = 30
-            done = int(w * self.k / self.total)
-            sys.stderr.write(f"\r[{'#' * done}{'.' * (w - done)}] {self.k}/{self.total} {label:<45.45}")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write(f"\r{' ' * 100}\r")
-        sys.stderr.flush()
-
-
 def run_all(ssp: str, progress: bool = True):
     """``(metrics, trajectories)``: metrics as in metrics.json, trajectories[(scenario, variant, noise, plant)]
     = (fmu Trajectory, core Trajectory)."""
@@ -72,17 +54,21 @@ def run_all(ssp: str, progress: bool = True):
     jobs = [(name, variant, kind, spec, noise, plant)
             for name in PAPER_SCENARIOS for variant, (kind, spec) in sc.SCENARIOS[name].items()
             for noise in NOISES for plant in PLANTS]
-    bar = _Progress(len(jobs), progress)
+    from bilateral.cosim.master import ProgressBar
+
+    bar = ProgressBar(delay=0.0, force=progress) if progress else None
     metrics: dict = {}
     trajs: dict = {}
-    for name, variant, kind, spec, noise, plant in jobs:
-        bar.step(f"{name} {variant} noise {noise:g} {plant}")
+    for k, (name, variant, kind, spec, noise, plant) in enumerate(jobs):
+        if bar is not None:
+            bar.draw(k / len(jobs), f"{k}/{len(jobs)} {name} {variant} noise {noise:g} {plant:<12}")
         s = replace(spec, noise=noise, plant=plant)
         fmu, core = run_spec(ssp, s), sc.run(s)
         trajs[(name, variant, noise, plant)] = (fmu, core)
         level = metrics.setdefault(name, {}).setdefault(variant, {}).setdefault(f"noise-{noise:g}", {})
         level[plant] = {"fmu": sc.record(kind, fmu), "core": sc.record(kind, core)}
-    bar.close()
+    if bar is not None:
+        bar.close()
     return metrics, trajs
 
 

@@ -102,10 +102,3 @@ def identify(model: DiscreteModel) -> ServoParameters:
     tau = -model.dt / math.log(p)
     K = (model.b[0] + model.b[1]) / a0 / (model.dt * (1.0 - p))
     return ServoParameters(K=K, tau=tau)
-
-
-def step_difference_equation(model: DiscreteModel, y1: float, y2: float, v1: float, v2: float) -> float:
-    """One step of eq. (4): y(k) from y(k-1), y(k-2), v(k-1), v(k-2)."""
-    a0, a1, a2 = model.a
-    b0, b1 = model.b
-    return (-a1 * y1 - a2 * y2 + b0 * v1 + b1 * v2) / a0

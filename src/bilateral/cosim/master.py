@@ -40,8 +40,7 @@ from typing import Callable, Iterable, Optional
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Slave
 
 from .errors import CosimError, Diverged, FMUError, Interrupted, one_line
 from .system import System, check_coupling
@@ -81,41 +80,23 @@ class FMULog:
         return [m[3] for m in bad[-n:]]
 
 
-# One process-wide callbacks struct whose logger never goes away, dispatching to the
-# FMULogs of the runs under way.  fmpy's addLoggerProxy is NOT used: it keeps a single
-# global target (the last logger registered by anyone), so a per-run logger registered
-# there is left dangling after the run -- any FMU that logs later through the proxy
-# (ours or another module's) then calls freed memory and the process crashes -- and it
-# steals the messages of every other fmpy user in the process.  Without the proxy the
-# message arrives unformatted: pythonfmu passes the final text as the format (with '%'
-# doubled, which is undone here); a C FMU's printf arguments would be missing.
+# The FMUs are instantiated with the project's one process-wide callbacks struct
+# (bilateral.fmi.host.callbacks: no fmpy logger proxy, see there); its messages are
+# dispatched to the FMULogs of the runs under way.
 _ACTIVE_LOGS: list = []
-_CALLBACKS = None
 
 
-def _dispatch(env, instance, status, category, message):
-    try:
-        inst = instance.decode("utf-8", "replace") if instance else "?"
-        msg = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
-        cat = category.decode("utf-8", "replace") if category else ""
-        for log in list(_ACTIVE_LOGS):
-            if inst in log.instances:
-                log.add(inst, int(status), cat, msg)
-    except Exception:  # never raise into the FMU
-        pass
+def _to_logs(inst: str, status: int, cat: str, msg: str) -> None:
+    for log in list(_ACTIVE_LOGS):
+        if inst in log.instances:
+            log.add(inst, status, cat, msg)
 
 
 def _callbacks():
-    global _CALLBACKS
-    if _CALLBACKS is None:
-        from fmpy import calloc, free
+    from bilateral.fmi import host
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(_dispatch)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        _CALLBACKS = cb
-    return _CALLBACKS
+    host.add_listener(_to_logs)
+    return host.callbacks()
 
 
 # -------------------------------------------------------------------- plan
@@ -411,10 +392,14 @@ class ProgressBar:
             return
         self._last = now
         frac = k / n if n else 1.0
-        fill = int(round(self.width * frac))
         eta = el / frac * (1 - frac) if frac > 0 else float("inf")
-        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {100 * frac:5.1f}%  "
-                          f"t = {t:.4g} s  elapsed {el:.1f} s  eta {eta:.1f} s ")
+        self.draw(frac, f"{100 * frac:5.1f}%  t = {t:.4g} s  elapsed {el:.1f} s  eta {eta:.1f} s ")
+
+    def draw(self, frac: float, text: str) -> None:
+        """Redraw the bar at ``frac`` (0..1) followed by ``text`` (the one drawing routine of
+        every progress bar in the project: runs, campaigns, the report)."""
+        fill = int(round(self.width * frac))
+        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {text}")
         self.stream.flush()
         self.shown = True
 

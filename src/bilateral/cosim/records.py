@@ -47,6 +47,16 @@ def trajectory(result: np.ndarray, n_axes: int = 2, samples: int | None = None,
     return traj
 
 
+def divergence_time(result: np.ndarray, dt: float) -> float:
+    """The time of the controller sample that diverged, from the rows a stopped run kept.
+
+    A divergence stops the run in the step whose sample (at its end, t_j + h: the row that
+    was not written) diverged -- unless ``status`` is already 1 in the last row kept, which
+    is the sample taken at the end of initialization (t0).
+    """
+    return float(result["time"][-1]) + (0.0 if result["controller.status"][-1] else dt)
+
+
 def run_spec(ssp, spec, coupling: str = "gauss-seidel"):
     """Co-simulate a :class:`~bilateral.sim.scenarios.RunSpec` on the project's SSP; return a Trajectory.
 
@@ -64,7 +74,7 @@ def run_spec(ssp, spec, coupling: str = "gauss-seidel"):
             result = simulate_system(system, start=0.0, stop=spec.duration, step=spec.dt, coupling=coupling)
             at = None
         except Diverged as exc:
-            result, at = exc.result, exc.time + spec.dt
+            result, at = exc.result, divergence_time(exc.result, spec.dt)
     return trajectory(result, len(spec.axes), samples, at)
 
 

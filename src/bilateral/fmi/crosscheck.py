@@ -12,6 +12,7 @@ cross-check comparison (:func:`fmpy.util.validate_result`).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ def _grid() -> np.ndarray:
     return np.arange(int(round((STOP - START) / STEP)) + 1) * STEP + START
 
 
+@lru_cache(maxsize=1)  # one closed-loop run, however often cases() is asked
 def _controller_inputs() -> dict:
     """The inputs the controller sees in a noise-free paper bilateral run (pure-Python loop):
     a 1 rad step at 0.1 s, the paper's disturbances from 0.2 s on.

@@ -35,26 +35,48 @@ _TMP: list[str] = []
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
+_LISTENERS: list = []  # callables (instance, status, category, message)
+_HOST_INSTANCES: set = set()  # names of the instances made by Instance (their messages are kept)
+
+
+def add_listener(fn) -> None:
+    """Receive every FMU message that reaches :func:`callbacks`' logger: ``fn(instance, status, category, msg)``."""
+    if fn not in _LISTENERS:
+        _LISTENERS.append(fn)
+
+
 def _log(env, instance, status, category, message):
     # the message is a printf format (FMI): the faces double '%', undone here
-    _MESSAGES.append((
-        (instance or b"").decode("utf-8", "replace"),
-        int(status),
-        (category or b"").decode("utf-8", "replace"),
-        (message or b"").decode("utf-8", "replace").replace("%%", "%"),
-    ))
+    try:
+        inst = (instance or b"").decode("utf-8", "replace")
+        cat = (category or b"").decode("utf-8", "replace")
+        msg = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+        for fn in list(_LISTENERS):
+            fn(inst, int(status), cat, msg)
+    except Exception:  # never raise into the FMU
+        pass
+
+
+def _capture(inst, status, cat, msg):
+    if inst in _HOST_INSTANCES:
+        _MESSAGES.append((inst, status, cat, msg))
+
+
+add_listener(_capture)
 
 
 def callbacks():
-    """The process-wide fmi2CallbackFunctions whose logger captures messages.
+    """The process-wide fmi2CallbackFunctions of the project's hosts (this one and the SSP master).
 
-    fmpy's ``addLoggerProxy`` is deliberately not used: it keeps ONE global
-    target, the last logger anybody registered.  ``fmpy.simulate_fmu``
-    registers its own per-run logger there and frees it when the run ends, so
-    every later message through the proxy calls freed memory -- measured here
-    as rare heap corruption and segfaults in test processes that mix
-    ``simulate_fmu`` with longer-lived instances.  Without the proxy the
-    message arrives unformatted, which is what pythonfmu sends anyway.
+    One struct whose logger never goes away, dispatching every message to the
+    listeners (:func:`add_listener`).  fmpy's ``addLoggerProxy`` is
+    deliberately not used: it keeps ONE global target, the last logger anybody
+    registered.  ``fmpy.simulate_fmu`` registers its own per-run logger there
+    and frees it when the run ends, so every later message through the proxy
+    calls freed memory -- measured here as rare heap corruption and segfaults
+    in test processes that mix ``simulate_fmu`` with longer-lived instances.
+    Without the proxy the message arrives unformatted, which is what pythonfmu
+    sends anyway; a C FMU's printf arguments would be missing.
     """
     global _CALLBACKS
     if _CALLBACKS is None:
@@ -112,6 +134,7 @@ class Instance:
             guid=self.md.guid, unzipDirectory=self.unzipdir,
             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name,
         )
+        _HOST_INSTANCES.add(self.name)
         self.fmu.instantiate(callbacks=callbacks(), loggingOn=logging)
         self.time = 0.0
         self.start_time = 0.0

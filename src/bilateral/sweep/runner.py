@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+from bilateral.cosim.master import ProgressBar
+
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
 from .worker import SystemSpec, run_sample
 
@@ -381,15 +383,11 @@ def status_counts(records: list) -> dict:
     return out
 
 
-class SweepProgress:
+class SweepProgress(ProgressBar):
     """A one-line progress bar on stderr: samples done, failed, samples/s, eta."""
 
     def __init__(self, stream=None, force: bool = False, width: int = 30):
-        self.stream = stream or sys.stderr
-        self.enabled = force or getattr(self.stream, "isatty", lambda: False)()
-        self.width = width
-        self.shown = False
-        self._last = 0.0
+        super().__init__(stream, delay=0.0, width=width, force=force)
         self._first: Optional[tuple] = None
 
     def __call__(self, done: int, total: int, failed: int, elapsed: float) -> None:
@@ -401,19 +399,9 @@ class SweepProgress:
         if now - self._last < 0.1 and done < total:
             return
         self._last = now
-        frac = done / total if total else 1.0
-        fill = int(round(self.width * frac))
         d0, e0 = self._first
         rate = (done - d0) / (elapsed - e0) if elapsed > e0 and done > d0 else 0.0
         eta = (total - done) / rate if rate > 0 else math.inf
         eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
-        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} samples, "
-                          f"{failed} not ok, {rate:.2f}/s, elapsed {elapsed:.0f} s, eta {eta_s} ")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.shown = False
+        self.draw(done / total if total else 1.0, f"{done}/{total} samples, {failed} not ok, {rate:.2f}/s, "
+                  f"elapsed {elapsed:.0f} s, eta {eta_s} ")
