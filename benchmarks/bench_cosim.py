@@ -11,10 +11,9 @@ One process, one run of everything (the baseline is measured in the same run):
 - ``master gauss-seidel`` / ``master jacobi``: ``bilateral.cosim.simulate_system`` on a loaded
   system (FMU extraction excluded; instantiation, initialization, stepping and recording
   included);
-- ``libcosim``: libcosimpy's ``CosimExecution`` in a subprocess on a libcosim-friendly copy of the
-  archive (:func:`libcosim_copy`) with the master's resolved Jacobi start values
-  (:func:`start_value_table`); the time is ``simulate_until`` (libcosim's initialization and the
-  steps), loading is reported apart;
+- ``libcosim``: libcosimpy's ``CosimExecution`` in a subprocess on the shipped archive's variant
+  ``<set>.ssd`` (:mod:`bilateral.cosim.libcosim`; no value set from outside); the time is
+  ``simulate_until`` (libcosim's initialization and the steps), loading is reported apart;
 - ``fmpy simulate_ssp``: ``fmpy.ssp.simulate_ssp`` with the parameter set it needs
   (:func:`simulate_ssp_parameter_set`); one call extracts, instantiates and runs.
 
@@ -34,7 +33,6 @@ check.
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
 import statistics
@@ -42,7 +40,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +51,6 @@ for p in (ROOT, ROOT / "src"):
 
 H = 0.002
 STOP = 10.0
-OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
 # ------------------------------------------------------------------ the archive
@@ -70,74 +66,11 @@ def ensure_archive(dist: Path | None) -> Path:
 
 
 # -------------------------------------------------------------------- libcosim
-def libcosim_ssd(text: str) -> str:
-    """The SSD as libcosim 0.0.6 can read it: ``xmlns:osp`` declared on the root element.
+def libcosim_ssd_of(archive: Path, parameter_set: str, into: Path) -> Path:
+    """The shipped SSD libcosim loads for ``parameter_set``: ``<set>.ssd`` of the extracted archive."""
+    from bilateral.cosim.libcosim import ssd_in
 
-    libcosim reads the SSD into a boost property tree, where an element's attributes are a child
-    named ``<xmlattr>``; it takes every child of ``osp:Algorithm`` for an algorithm, so a
-    namespace declared on ``osp:Algorithm`` itself fails the load with "Unknown algorithm:
-    <xmlattr>".  The same declaration on the root element means the same XML to every other
-    reader.
-    """
-    decl = f' xmlns:osp="{OSP_NS}"'
-    if decl not in text:
-        return text
-    head, sep, rest = text.partition("<ssd:SystemStructureDescription")
-    if not sep:
-        raise ValueError("no ssd:SystemStructureDescription element")
-    root_end = rest.index(">")
-    rest = rest.replace(f"<osp:Algorithm{decl}>", "<osp:Algorithm>")
-    if decl not in rest[:root_end]:
-        rest = rest[:root_end] + decl + rest[root_end:]
-    return head + sep + rest
-
-
-def libcosim_fmu(data: bytes) -> tuple[bytes, list]:
-    """The FMU with its Enumeration variables declared as Integer (binaries untouched).
-
-    libcosim 0.0.6 leaves Enumeration variables out of its model (they are not listed and
-    ``integer_initial_value`` refuses their value references), so the enumeration parameters
-    (plant model, signal kinds, controller structure/solve/predictor/switching/observer) could
-    not be set.  FMI 2.0 gets and sets an enumeration with fmi2Get/SetInteger, so the FMU itself
-    sees exactly the same calls.  Returns the new bytes and the retyped variable names.
-    """
-    from lxml import etree
-
-    with zipfile.ZipFile(io.BytesIO(data)) as zf:
-        entries = [(i, zf.read(i)) for i in zf.infolist()]
-    out, retyped = io.BytesIO(), []
-    with zipfile.ZipFile(out, "w") as zf:
-        for info, raw in entries:
-            if info.filename == "modelDescription.xml":
-                root = etree.fromstring(raw)
-                for sv in root.iter("ScalarVariable"):
-                    e = sv.find("Enumeration")
-                    if e is not None:
-                        e.tag = "Integer"
-                        e.attrib.pop("declaredType", None)
-                        retyped.append(sv.get("name"))
-                raw = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-            zf.writestr(info, raw)
-    return out.getvalue(), retyped
-
-
-def libcosim_copy(archive: Path, dest: Path) -> Path:
-    """An SSP folder that libcosim loads: the archive's content with :func:`libcosim_ssd` and
-    :func:`libcosim_fmu` applied, nothing else changed.  Returns ``dest``."""
-    dest = Path(dest)
-    with zipfile.ZipFile(archive) as zf:
-        for info in zf.infolist():
-            if info.is_dir():
-                continue
-            data = zf.read(info)
-            if info.filename == "SystemStructure.ssd":
-                data = libcosim_ssd(data.decode("utf-8")).encode("utf-8")
-            elif info.filename.endswith(".fmu"):
-                data, _ = libcosim_fmu(data)
-            path = dest / info.filename
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
-    return dest
+    return ssd_in(archive, parameter_set, into)
 
 
 def start_value_table(system, coupling: str) -> dict:
@@ -163,68 +96,15 @@ def start_value_table(system, coupling: str) -> dict:
     return out
 
 
-LIBCOSIM_WORKER = r'''
-import json, os, sys, time
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimEnums import CosimVariableType, CosimVariableCausality
-from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
-from libcosimpy._internal import get_last_error_message
-
-log_output_level(CosimLogLevel.ERROR)   # the default, debug, is very chatty
-job = json.loads(sys.stdin.read())
-n, h_ns = job["steps"], job["step_ns"]
-tic = time.perf_counter()
-try:
-    ex = CosimExecution.from_ssp_file(job["ssp"], step_size=h_ns)
-except AssertionError:
-    print(json.dumps({"error": "load: " + get_last_error_message()})); sys.stdout.flush(); os._exit(0)
-idx = {i.name.decode(): i.index for i in ex.slave_infos()}
-setters = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
-           "Boolean": ex.boolean_initial_value}
-for comp, rows in job["starts"].items():
-    for vr, typ, value in rows:
-        if not setters[typ](idx[comp], vr, value):
-            print(json.dumps({"error": f"initial value {comp} vr {vr}: {get_last_error_message()}"}))
-            sys.stdout.flush(); os._exit(0)
-refs = {}
-obs = None
-if job["series"]:
-    obs = CosimObserver.create_time_series(buffer_size=n + 10)
-    ex.add_observer(obs)
-    for comp, i in idx.items():
-        for v in ex.slave_variables(i):
-            if v.causality == CosimVariableCausality.OUTPUT.value:
-                refs[f"{comp}.{v.name.decode()}"] = (i, v.reference, v.type)
-                obs.start_time_series(i, v.reference, CosimVariableType(v.type))
-load_s = time.perf_counter() - tic
-tic, cpu = time.perf_counter(), time.process_time()
-ok = ex.simulate_until(n * h_ns)
-run_s, cpu_s = time.perf_counter() - tic, time.process_time() - cpu
-series = {}
-for name, (i, vr, typ) in refs.items():
-    f = obs.time_series_real_samples if typ == CosimVariableType.REAL.value else obs.time_series_integer_samples
-    # libcosimpy drops the last sample when from_step=0 (it counts step number 0 as empty)
-    t0, s0, v0 = f(i, vr, from_step=0, sample_count=2)
-    t, s, v = f(i, vr, from_step=1, sample_count=n)
-    series[name] = {"time_ns": t0 + t, "step": s0 + s, "values": v0 + v}
-print(json.dumps({"ok": bool(ok), "load_s": load_s, "run_s": run_s, "cpu_s": cpu_s, "slaves": sorted(idx),
-                  "error": None if ok else get_last_error_message(), "series": series}))
-sys.stdout.flush()
-# skip the exit handlers: pythonfmu 0.7.0's library destructor (finalizePythonInterpreter) uses
-# C++ statics already destroyed at exit and corrupts the heap ("corrupted double-linked list",
-# SIGABRT) in some processes -- after all work is done.
-os._exit(0)
-'''
-
-
 def run_libcosim(ssp, starts: dict, steps: int, h: float = H, series: bool = True, timeout: float = 600) -> dict:
     """Run libcosim in a subprocess; ``{"ok", "load_s", "run_s", "error", "series": {name:
     {"time_ns", "step", "values"}}}`` (every output of every slave)."""
     job = {"ssp": str(ssp), "steps": int(steps), "step_ns": int(round(h * 1e9)), "starts": starts,
            "series": series}
-    p = subprocess.run([sys.executable, "-c", LIBCOSIM_WORKER], input=json.dumps(job), capture_output=True,
-                       text=True, timeout=timeout)
+    worker = "from bilateral.cosim.libcosim import _worker; _worker()"  # bilateral.cosim.libcosim.run_job
+    p = subprocess.run([sys.executable, "-c", worker], input=json.dumps(job), capture_output=True,
+                       text=True, timeout=timeout, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                           [str(ROOT / "src")] + [x for x in [os.environ.get("PYTHONPATH")] if x])})
     lines = p.stdout.strip().splitlines()
     if p.returncode != 0 or not lines:
         raise RuntimeError(f"libcosim worker failed (exit {p.returncode}): {p.stderr[-2000:]}")
@@ -415,7 +295,6 @@ def main(argv=None) -> int:
                 rows[name][0].extend(t)
         assert not outs["core (plain Python)"].diverged
         results["gauss-seidel"], results["jacobi"] = outs["master gauss-seidel"], outs["master jacobi"]
-        starts = start_value_table(system, "jacobi")
         system_calls = []  # FMI calls per step per component: a batched set/get per type
         for comp in system.components:
             into = {c.type for c in system.connections if c.dst is comp}
@@ -442,13 +321,13 @@ def main(argv=None) -> int:
         except ImportError:
             print("libcosimpy is not installed: libcosim skipped")
         else:
-            copy = libcosim_copy(archive, tmp / "libcosim")
-            first = run_libcosim(copy, starts, n, series=True)
+            copy = libcosim_ssd_of(archive, args.parameter_set, tmp / "libcosim")  # as shipped: no values set
+            first = run_libcosim(copy, {}, n, series=True)
             if first.get("error"):
                 raise SystemExit(f"libcosim: {first['error']}")
             diff = libcosim_difference(results["jacobi"], first)
             agreement["libcosim vs master jacobi, every output, every row"] = max(diff.values())
-            runs = [first] + [run_libcosim(copy, starts, n, series=False) for _ in range(R - 1)]
+            runs = [first] + [run_libcosim(copy, {}, n, series=False) for _ in range(R - 1)]
             rows["libcosim 0.0.6"] = ([(r["run_s"], r["cpu_s"]) for r in runs],
                                       "CosimExecution.simulate_until (subprocess; CPU of all its threads)")
             lc_load = min(r["load_s"] for r in runs)

@@ -24,7 +24,7 @@ from bilateral.fmi.variables import Var, declare
 from bilateral.plants.motor import MODELS, MotorPlant
 from bilateral.plants.noise import GaussianNoise
 
-TORQUE = dict(unit="N.m", quantity="Torque")
+TORQUE = dict(unit="1", quantity="Torque")  # normalised torque: K is in rad/s per unit torque
 
 
 class BilateralMotorPlant(FmuFace):

@@ -33,17 +33,12 @@ class BilateralTransportDelay(FmuFace):
     variables = declare(
         Var("u", "input", start=0.0, description="delayed signal (input)"),
         Var("y", "output", description="u(t - D); 'initial' before the first D"),
-        Var("D", "parameter", start=0.02, min=0.0, unit="s",
-            description="delay; a whole number (>= 1) of communication steps (paper: 20 ms = 10 steps of 2 ms)"),
+        Var("D", "parameter", start=0.02, min=0.0, min_exclusive=True, unit="s",
+            description="delay, > 0: a whole number (>= 1) of communication steps (paper: 20 ms = 10 steps of "
+                        "2 ms); D = 0 would be direct feedthrough, which this FMU does not declare: connect u "
+                        "directly instead"),
         Var("initial", "parameter", start=0.0, description="output before the first D has passed"),
     )
-
-    def check_parameters(self):
-        if self.values["D"] <= 0.0:
-            raise ValueError(
-                f"D = {self.values['D']!r} s: the delay must be at least one communication step "
-                "(D = 0 would be direct feedthrough, which this FMU does not declare; connect u directly instead)"
-            )
 
     def setup(self):
         self.fifo = None  # built at the first step, when h is known

@@ -85,10 +85,13 @@ def test_model_description_is_complete(dist, name):
 def test_motor_declares_units_ranges_and_enumeration(dist):
     md = fmpy.read_model_description(fmu(dist, "MotorPlant"))
     v = {x.name: x for x in md.modelVariables}
-    assert v["theta"].unit == "rad" and v["omega"].unit == "rad/s" and v["u"].unit == "N.m"
+    # u, d: normalised torque (K is in rad/s per unit torque), dimensionless
+    assert v["theta"].unit == "rad" and v["omega"].unit == "rad/s" and v["u"].unit == "1" == v["d"].unit
     assert v["tau"].unit == "s" and float(v["tau"].min) == 0.0
-    assert v["model"].type == "Enumeration"
-    assert [i.name for i in v["model"].declaredType.items] == ["continuous", "printed-discrete"]
+    # an Enumeration is written as an Integer with min/max and its items in the description
+    # (libcosim drops Enumeration variables; bilateral.fmi.modeldesc.xml_type)
+    assert (v["model"].type, int(v["model"].min), int(v["model"].max)) == ("Integer", 1, 2)
+    assert "1 = continuous" in v["model"].description and "2 = printed-discrete" in v["model"].description
 
 
 def test_rebuild_is_byte_identical(tmp_path):
@@ -267,8 +270,8 @@ def test_non_finite_input_is_refused_with_its_name(dist, name, var, bad):
     ("MotorPlant", dict(tau=0.0), "tau = 0.0 refused: must be > 0.0"),
     ("MotorPlant", dict(tau=-1e-3), "tau = -0.001 refused: must be > 0.0"),
     ("MotorPlant", dict(enc_noise_std=-1.0), "enc_noise_std = -1.0 refused: must be >= 0.0"),
-    ("TransportDelay", dict(D=-0.002), "D = -0.002 refused: must be >= 0.0"),
-    ("TransportDelay", dict(D=0.0), "D = 0.0 s: the delay must be at least one communication step"),
+    ("TransportDelay", dict(D=-0.002), "D = -0.002 refused: must be > 0.0"),
+    ("TransportDelay", dict(D=0.0), "D = 0.0 refused: must be > 0.0"),  # the declared (exclusive) minimum
     ("TransportDelay", dict(D=0.005), "D = 0.005 s is not a whole number of communication steps"),
     ("SignalSource", dict(frequency=-1.0), "frequency = -1.0 refused: must be >= 0.0"),
 ])

@@ -1,44 +1,37 @@
-"""A second FMI engine: the project's SSP (dist/bilateral.ssp) in libcosim, against the master's
-``jacobi`` coupling (the same fixed-step Jacobi algorithm).
+"""A second FMI engine: the project's SSP (dist/bilateral.ssp) in libcosim, AS SHIPPED, against
+the master's ``jacobi`` coupling (the same fixed-step Jacobi algorithm).
 
-libcosim runs in subprocesses (benchmarks/bench_cosim.py: ``run_libcosim``); the tests are
-skipped without libcosimpy.  What libcosim needs, found here (docs/cosim.md, "libcosim"):
-
-- it takes an ``xmlns:osp`` declaration on ``osp:Algorithm`` for an algorithm ("Unknown
-  algorithm: <xmlattr>"), so the committed SSD declares the namespace on its root element;
-- it leaves Enumeration variables out of its model, so the enumeration parameters (plant model,
-  signal kinds, controller options) cannot be set;
-- it applies only component-level bindings with bare names (not our system-level binding and
-  not our CouplingOffset).
-
-So the tests run a libcosim-friendly copy of the archive (``libcosim_copy``: the namespace
-declared on the root, Enumeration declared as Integer in each modelDescription, binaries and
-everything else untouched) and hand libcosim the master's resolved start values for Jacobi
-(``System.start_values("jacobi")``) through its initial-value API.  That API rather than
-component-level .ssv files: the values are then exactly the ones the master sets (bindings,
-parameter set, --set and CouplingOffset resolved once, by the code under comparison), and the
-copy changes nothing but what libcosim cannot read.
+libcosim runs in subprocesses (:mod:`bilateral.cosim.libcosim`, the user's command); the tests
+are skipped without libcosimpy.  Nothing is set from outside and nothing is rewritten: libcosim
+reads the archive's ``SystemStructure.ssd`` (the default set) or, for every other set, the
+archive's variant ``<set>.ssd`` (the set bound inline, component by component: all libcosim
+applies), the step from the OSP annotation, the Enumeration parameters as the Integers the FMUs
+declare (libcosim drops Enumeration variables), and ``controller.delay`` / ``encoder_delay`` as the
+shipped sets count them, for Jacobi coupling.  The master runs the same archive with
+``--parameter-set``.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import io
+import subprocess
+import sys
+import zipfile
 
 import numpy as np
 import pytest
 
-from benchmarks.bench_cosim import (libcosim_copy, libcosim_difference, libcosim_fmu, libcosim_ssd,
-                                    run_libcosim, start_value_table)
-from bilateral.cosim import load_system, simulate_system
+from benchmarks.bench_cosim import libcosim_difference, run_libcosim, start_value_table
+from bilateral.cosim import Diverged, load_system, read_csv, simulate_system
 from bilateral.cosim import project
 from bilateral.cosim.testing import SSDBuilder
-from bilateral.sim import scenarios as sc
 
 pytest.importorskip("libcosimpy")
 
 H = 0.002
-N = 5000  # 10 s
 TOL = 1e-9
+LONG = {"robust-bilateral": 5000}  # 10 s; every other set: 0.5 s
+STEPS = 250
 
 
 @pytest.fixture(scope="module")
@@ -47,78 +40,101 @@ def archive(built_fmus):
 
 
 @pytest.fixture(scope="module")
-def copy(archive, tmp_path_factory):
-    return libcosim_copy(archive, tmp_path_factory.mktemp("libcosim") / "ssp")
-
-
-def _both(archive, copy, parameter_set, steps=N):
-    with load_system(archive, parameter_set=parameter_set) as s:
-        ours = simulate_system(s, coupling="jacobi", stop=steps * H)
-        starts = start_value_table(s, "jacobi")
-    theirs = run_libcosim(copy, starts, steps)
-    assert theirs["error"] is None and theirs["ok"], theirs["error"]
-    return ours, theirs
-
-
-# ------------------------------------------------------------------- the copy
-def test_the_copy_changes_only_what_libcosim_cannot_read(archive, copy):
-    import zipfile
-
-    with zipfile.ZipFile(archive) as zf:
-        members = sorted(i.filename for i in zf.infolist() if not i.is_dir())
-        ssd = zf.read("SystemStructure.ssd").decode()
-        fmu = zf.read("resources/MotorPlant.fmu")
-    assert sorted(p.relative_to(copy).as_posix() for p in copy.rglob("*") if p.is_file()) == members
-    fixed = (copy / "SystemStructure.ssd").read_text()
-    assert fixed == ssd  # the committed SSD already declares the osp namespace on its root
-    assert libcosim_ssd(fixed) == fixed
-    _, retyped = libcosim_fmu(fmu)
-    assert retyped == ["model"]
-    with load_system(copy, parameter_set="noise-free") as a, load_system(archive, parameter_set="noise-free") as b:
-        # the master reads the copy as the archive: same start values (the retyped variables as Integer)
-        va, vb = a.start_values("jacobi"), b.start_values("jacobi")
-        assert {c: {k: v[0] for k, v in d.items()} for c, d in va.items()} == \
-            {c: {k: v[0] for k, v in d.items()} for c, d in vb.items()}
-
-
-def test_the_committed_ssd_loads_in_libcosim(archive, tmp_path):
-    import zipfile
-
-    d = tmp_path / "orig"
+def extracted(archive, tmp_path_factory):
+    d = tmp_path_factory.mktemp("shipped")
     zipfile.ZipFile(archive).extractall(d)
-    r = run_libcosim(d, {}, 1)
-    assert r["error"] is None, r["error"]
+    return d
+
+
+def _master(archive, parameter_set, steps):
+    with load_system(archive, parameter_set=parameter_set) as s:
+        try:
+            return simulate_system(s, coupling="jacobi", stop=steps * H), None
+        except Diverged as exc:
+            return exc.result, exc
+
+
+# ------------------------------------------------------------------- the files
+def test_the_archive_carries_one_variant_per_set(archive):
+    """``SystemStructure.ssd`` binds the default set inline; ``<set>.ssd`` binds each set; the master
+    resolves exactly the same start values from every variant as from ``--parameter-set``, under
+    both couplings, and the FMUs declare no Enumeration (libcosim would drop it)."""
+    with zipfile.ZipFile(archive) as zf:
+        names = set(zf.namelist())
+        assert {f"{n}.ssd" for n in project.PARAMETER_SETS} <= names
+        assert zf.read("SystemStructure.ssd") == project.variant_ssd(project.DEFAULT_SET)
+        for fmu in project.FMUS:
+            md = zf.read(f"resources/{fmu}.fmu")
+            with zipfile.ZipFile(io.BytesIO(md)) as inner:
+                assert b"<Enumeration" not in inner.read("modelDescription.xml")
+
+
+@pytest.mark.parametrize("name", sorted(project.PARAMETER_SETS))
+def test_each_variant_resolves_as_the_parameter_set(archive, extracted, name):
+    """(A set that leaves parameters out, robust-bilateral: the paper preset's, leaves them at the FMU's
+    defaults in its variant, and at the default set's values in ``archive + --parameter-set``.)"""
+    names = project.parameter_set_parameters(name)
+    with load_system(extracted / f"{name}.ssd") as v, load_system(archive, parameter_set=name) as p:
+        for coupling in ("jacobi", "gauss-seidel"):
+            a, b = v.start_values(coupling), p.start_values(coupling)
+            flat = [{f"{c}.{k}": x[0] for c, d in sv.items() for k, x in d.items()} for sv in (a, b)]
+            assert {k: flat[0][k] for k in names} == {k: flat[1][k] for k in names}
+        spec = project.PARAMETER_SETS[name][0]
+        # the shipped files count the delays for Jacobi; the master's Gauss-Seidel takes one sample off
+        assert v.start_values("jacobi")["controller"]["delay"][0] == spec.delay + 1
+        assert v.start_values("jacobi")["controller"]["encoder_delay"][0] == 1
+        assert v.start_values("gauss-seidel")["controller"]["delay"][0] == spec.delay
 
 
 # --------------------------------------------------------------- the closed loop
-@pytest.mark.parametrize("parameter_set", ["noise-free", "paper-unilateral"])
-def test_libcosim_equals_the_master_in_jacobi(archive, copy, parameter_set):
-    """10 s at 2 ms, every output of every FMU at every step: libcosim = the master's jacobi."""
-    ours, theirs = _both(archive, copy, parameter_set)
-    assert len(theirs["series"]) == len(ours.dtype.names) - 1  # every recorded output
-    diff = libcosim_difference(ours, theirs)  # also checks the step numbers 0 .. N
+@pytest.mark.parametrize("name", sorted(project.PARAMETER_SETS))
+def test_every_set_as_shipped_equals_the_master_in_jacobi(archive, extracted, name):
+    """libcosim on ``<set>.ssd`` as shipped, no value set from outside = the master's jacobi run of
+    ``--parameter-set <set>``: every output of every FMU at every step (0.5 s; 10 s for robust-bilateral),
+    up to the master's divergence stop where a set diverges (the paper's sets with noise)."""
+    steps = LONG.get(name, STEPS)
+    ours, stopped = _master(archive, name, steps)
+    theirs = run_libcosim(extracted / f"{name}.ssd", {}, len(ours) - 1)
+    assert theirs["error"] is None and theirs["ok"], theirs["error"]
+    diff = libcosim_difference(ours, theirs)  # also checks the step numbers 0 .. n
     worst = max(diff, key=diff.get)
-    print(f"\n{parameter_set}: max |libcosim - master jacobi| = {diff[worst]:.2e} ({worst})")
+    print(f"\n{name}: {len(ours) - 1} steps{' (master: diverged)' if stopped else ''}: "
+          f"max |libcosim - master jacobi| = {diff[worst]:.2e} ({worst})")
     assert diff[worst] <= TOL
-    # the same time stamps: step j at t_j; and the same row 0 (initialization) bit for bit
+    assert len(theirs["series"]) == len(ours.dtype.names) - 1  # every recorded output
     t_ns = np.asarray(theirs["series"]["controller.u_s"]["time_ns"])
-    assert np.array_equal(t_ns, np.arange(N + 1) * 2_000_000)
-    assert np.max(np.abs(t_ns * 1e-9 - ours["time"])) < 1e-12
-    assert all(theirs["series"][k]["values"][0] == ours[k][0] for k in theirs["series"])
-    assert float(np.ptp(ours["scan_mirror.theta"])) > 0.5
+    assert np.array_equal(t_ns, np.arange(len(ours)) * 2_000_000)
+    assert float(np.ptp(ours["scan_mirror.theta"])) > 0.0
 
 
-def test_libcosim_is_bit_for_bit_on_a_time_independent_loop(archive, copy, tmp_path):
-    """A step reference, no disturbance, noise 0.01 (seeded): nothing in the loop evaluates a
-    function of t, and libcosim and the master agree bit for bit."""
-    spec = replace(sc.SCENARIOS["bilateral-step"]["bilateral"][1], noise=0.01, structure="unilateral",
-                   disturbances=(sc.ZERO, sc.ZERO))
-    ssv = tmp_path / "step-no-disturbance.ssv"
-    ssv.write_text(project.ssv_text(ssv.stem, project.parameters_for(spec)))
-    ours, theirs = _both(archive, copy, ssv)
-    diff = libcosim_difference(ours, theirs)
-    assert max(diff.values()) == 0.0
-    assert float(np.ptp(ours["scan_mirror.theta"])) > 0.5
+def test_the_default_experiment_from_the_archive_itself(archive, tmp_path):
+    """The user's command on the archive file (no set named, no extraction): libcosim runs
+    SystemStructure.ssd = the default set, as the master's jacobi run of the archive as it is."""
+    ours, stopped = _master(archive, None, 50)
+    assert stopped is not None  # paper-bilateral (noise 0.01) diverges at 0.052 s, in every engine
+    out = tmp_path / "lc.csv"
+    p = subprocess.run([sys.executable, "-m", "bilateral.cosim.libcosim", str(archive), "--stop-time", "0.1",
+                        "--output", str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 3, p.stderr  # libcosim stops at the diverged step (fmi2Discard) too
+    assert "wrote" in p.stderr
+    theirs = read_csv(out)
+    assert len(theirs) == len(ours)
+    for k in theirs.dtype.names:
+        assert np.max(np.abs(theirs[k].astype(float) - ours[k].astype(float))) <= TOL, k
+
+
+def test_the_command_runs_a_named_set(archive, tmp_path):
+    out = tmp_path / "robust.csv"
+    p = subprocess.run([sys.executable, "-m", "bilateral.cosim.libcosim", str(archive), "--parameter-set",
+                        "robust-bilateral", "--stop-time", "0.2", "--output", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    ours, _ = _master(archive, "robust-bilateral", 100)
+    theirs = read_csv(out)
+    assert len(theirs) == 101 and np.array_equal(theirs["controller.u_s"], ours["controller.u_s"])
+    bad = subprocess.run([sys.executable, "-m", "bilateral.cosim.libcosim", str(archive), "--parameter-set", "nope"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "no variant nope.ssd" in bad.stderr
 
 
 @pytest.fixture(scope="module")

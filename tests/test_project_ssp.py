@@ -200,7 +200,7 @@ def test_cosim_reproduces_evaluate(archive, evaluate_records, tmp_path, name):
         for noise in (0.0, 0.01):
             spec = replace(base, noise=noise, plant="printed")
             ssv = tmp_path / f"{variant}-{noise:g}.ssv"
-            ssv.write_text(project.ssv_text(ssv.stem, project.parameters_for(spec)))
+            ssv.write_text(project.ssv_text(ssv.stem, project.shipped(project.parameters_for(spec))))
             with load_system(archive, parameter_set=ssv) as s:
                 try:
                     result, stopped = simulate_system(s, stop=spec.duration, coupling="gauss-seidel"), None
@@ -230,14 +230,16 @@ def test_cosim_reproduces_evaluate(archive, evaluate_records, tmp_path, name):
 
 # ------------------------------------------------------------ fmpy's simulate_ssp
 def _simulate_ssp_pair(archive, ssv):
-    """(master jacobi, simulate_ssp) on one parameter set; simulate_ssp gets the set read with
-    fmpy's read_ssv plus the SSD's Jacobi CouplingOffset (it applies neither SSD bindings nor
-    annotations)."""
+    """(master jacobi, simulate_ssp) on one parameter set (a file, or a member of the archive);
+    simulate_ssp gets the set read with fmpy's read_ssv as it is (it applies neither SSD bindings
+    nor annotations; the shipped sets count controller.delay for Jacobi)."""
     from benchmarks.bench_cosim import run_simulate_ssp, simulate_ssp_parameter_set
 
+    member = isinstance(ssv, str)
     with load_system(archive, parameter_set=ssv) as s:
         ours = simulate_system(s, coupling="jacobi")
-        ps = simulate_ssp_parameter_set(ssv, system=s)
+        assert not s.coupling_offsets("jacobi")  # nothing to add for a Jacobi tool
+        ps = simulate_ssp_parameter_set(archive if member else ssv, resource=ssv if member else None, system=s)
     assert {p.name: p.value for p in ps.parameters}["controller.delay"] == "11"
     theirs, _ = run_simulate_ssp(archive, ps)
     return ours, theirs
@@ -246,7 +248,7 @@ def _simulate_ssp_pair(archive, ssv):
 def _step_set(tmp_path, **changes):
     spec = replace(sc.SCENARIOS["bilateral-step"]["bilateral"][1], noise=0.0, **changes)
     ssv = tmp_path / "step.ssv"
-    ssv.write_text(project.ssv_text("step", project.parameters_for(spec)))
+    ssv.write_text(project.ssv_text("step", project.shipped(project.parameters_for(spec))))
     return ssv
 
 
@@ -279,7 +281,7 @@ def test_simulate_ssp_differs_only_in_the_first_rows_when_outputs_start_nonzero(
     t = 1 s on."""
     from benchmarks.bench_cosim import simulate_ssp_difference
 
-    ours, theirs = _simulate_ssp_pair(archive, project.SSP_DIR / "parameters" / "noise-free.ssv")
+    ours, theirs = _simulate_ssp_pair(archive, "parameters/noise-free.ssv")  # the set as shipped
     nonzero = [n for n in ours.dtype.names[1:] if ours[n][0] != 0.0]
     assert "reference.y_next" in nonzero and "controller.u_s" in nonzero
     early = simulate_ssp_difference(ours, theirs)

@@ -85,9 +85,10 @@ def test_validates_and_declares_the_preset(fmu):
     md = fmpy.read_model_description(fmu)
     v = {x.name: x for x in md.modelVariables}
     preset = v["preset"]
-    assert (preset.type, preset.causality, preset.variability, preset.start) == ("Enumeration", "parameter",
+    assert (preset.type, preset.causality, preset.variability, preset.start) == ("Integer", "parameter",
                                                                                   "fixed", "1")
-    assert [i.name for i in preset.declaredType.items] == ["paper", "robust"]
+    assert (int(preset.min), int(preset.max)) == (1, 2)  # an Enumeration, written as Integer (libcosim)
+    assert "1 = paper" in preset.description and "2 = robust" in preset.description
     for f in R.TUNABLE_GAINS:
         assert v[R.fmu_name(f)].variability == "tunable"
     for f in ("K_s", "tau_i", "horizon", "mismatch_pole", "observer"):

@@ -11,9 +11,16 @@ that the committed files equal it), and :func:`write_archive` packs
 Sampling: with the SSD's Gauss-Seidel order (delays, plants, disturbances,
 controller) a co-simulation step samples the loop exactly like
 :func:`bilateral.sim.closed_loop.simulate` (docs/cosim.md, "the project's
-loop"), so ``controller.delay`` is the pure-Python ``delay`` (10); under
-Jacobi the SSD's ``CouplingOffset`` adds one sample to ``controller.delay``
-and to ``controller.encoder_delay``.
+loop"), so :func:`parameters_for` gives ``controller.delay`` = the pure-Python
+``delay`` (10).  Jacobi coupling, the one scheme every SSP tool steps (libcosim,
+fmpy's ``simulate_ssp``), adds one sample to each loop, so the shipped files
+(:func:`shipped`: the .ssv sets and the archive's SSDs) carry the Jacobi
+values (``delay`` 11, ``encoder_delay`` 1) and the SSD's Gauss-Seidel
+``CouplingOffset`` takes the sample off again in the master.
+
+The archive holds, besides ``SystemStructure.ssd`` (the default set), one SSP
+variant ``<set>.ssd`` per parameter set (:func:`variant_ssd`): the same system
+with the set as inline component-level bindings, which is all libcosim reads.
 """
 
 from __future__ import annotations
@@ -164,12 +171,42 @@ that :func:`parameters_for` derives from the spec (a controller that is not a Ru
 the robust preset)."""
 
 
-def _value_xml(value) -> str:
+DEFAULT_SET = "paper-bilateral"
+"""The set the SSD binds (its default experiment)."""
+
+
+def _ssd_root():
+    from lxml import etree
+
+    return etree.parse(str(SSP_DIR / SSD_NAME), etree.XMLParser(remove_blank_text=True)).getroot()
+
+
+def shipped(params: dict) -> dict:
+    """``params`` (:func:`parameters_for`'s convention: the pure-Python loop, which the master's
+    Gauss-Seidel order reproduces) as the shipped files count them: for Jacobi coupling, i.e. minus
+    the SSD's Gauss-Seidel ``CouplingOffset`` (one source: the SSD's annotation)."""
+    from bilateral.cosim.ssp import read_annotations
+
+    out = dict(params)
+    for coupling, name, add in read_annotations(_ssd_root()).offsets:
+        if coupling == "gauss-seidel" and name in out:
+            value = out[name] - add
+            out[name] = int(value) if isinstance(out[name], int) else value
+    return out
+
+
+def _typed(value) -> tuple:
+    """(ssv element name, value text) of a parameter value."""
     if isinstance(value, bool):
-        return f'<ssv:Boolean value="{"true" if value else "false"}"/>'
+        return "Boolean", "true" if value else "false"
     if isinstance(value, int):
-        return f'<ssv:Integer value="{value}"/>'
-    return f'<ssv:Real value="{float(value)!r}"/>'
+        return "Integer", str(value)
+    return "Real", repr(float(value))
+
+
+def _value_xml(value) -> str:
+    tag, text = _typed(value)
+    return f'<ssv:{tag} value="{text}"/>'
 
 
 def ssv_text(name: str, params: dict, description: str = "") -> str:
@@ -190,19 +227,79 @@ def ssv_text(name: str, params: dict, description: str = "") -> str:
 
 
 def parameter_set_parameters(name: str) -> dict:
-    """``{"component.variable": value}`` of one entry of :data:`PARAMETER_SETS`."""
+    """``{"component.variable": value}`` of one entry of :data:`PARAMETER_SETS`, as shipped (:func:`shipped`)."""
     spec, _, *controller = PARAMETER_SETS[name]
     params = parameters_for(spec)
     if controller:
         params = {k: v for k, v in params.items() if not k.startswith("controller.")}
         params.update(controller[0](spec))
-    return params
+    return shipped(params)
+
+
+JACOBI_NOTE = "; controller.delay and controller.encoder_delay count the samples of Jacobi coupling"
 
 
 def parameter_set_files() -> dict:
     """``{relative path: text}`` of every parameter set."""
-    return {f"parameters/{name}.ssv": ssv_text(name, parameter_set_parameters(name), entry[1])
+    return {f"parameters/{name}.ssv": ssv_text(name, parameter_set_parameters(name), entry[1] + JACOBI_NOTE)
             for name, entry in PARAMETER_SETS.items()}
+
+
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+
+def variant_ssd(name: str) -> bytes:
+    """The SSD with parameter set ``name`` as inline component-level bindings (bare variable names).
+
+    An SSP variant (an extra ``.ssd`` at the archive's root, SSP 1.0 section 4) that any SSP tool
+    reads the same way: libcosim applies only component-level bindings and, through its C API,
+    only the first binding of each component; the system-level binding by reference is dropped
+    (the same values, inline).  ``SystemStructure.ssd`` in the archive is the variant of
+    :data:`DEFAULT_SET`."""
+    from lxml import etree
+
+    nsmap = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+             "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    root = _ssd_root()
+    params = parameter_set_parameters(name)
+    # libcosim's XML reader treats xmlns declarations as attributes: declare ssv on the root
+    new_root = etree.Element(root.tag, attrib=dict(root.attrib), nsmap={**root.nsmap, "ssv": SSV_NS})
+    new_root.text, new_root[:] = root.text, list(root)
+    root = new_root
+    system = root.find("ssd:System", nsmap)
+    for old in system.findall("ssd:ParameterBindings", nsmap):
+        system.remove(old)
+    ssd = "{%s}" % nsmap["ssd"]
+    ssv = "{%s}" % SSV_NS
+    seen = set()
+    for comp in system.findall("ssd:Elements/ssd:Component", nsmap):
+        cname = comp.get("name")
+        own = {k[len(cname) + 1:]: v for k, v in params.items() if k.startswith(cname + ".")}
+        seen.update(f"{cname}.{k}" for k in own)
+        if not own:
+            continue
+        bindings = etree.Element(ssd + "ParameterBindings")
+        values = etree.SubElement(etree.SubElement(bindings, ssd + "ParameterBinding"), ssd + "ParameterValues")
+        pset = etree.SubElement(values, ssv + "ParameterSet", version="1.0", name=name)
+        plist = etree.SubElement(pset, ssv + "Parameters")
+        for key in sorted(own):
+            tag, text = _typed(own[key])
+            etree.SubElement(etree.SubElement(plist, ssv + "Parameter", name=key), ssv + tag, value=text)
+        connectors = comp.find("ssd:Connectors", nsmap)
+        connectors.addnext(bindings)
+    if seen != set(params):
+        raise ValueError(f"{name}: parameters for no component: {sorted(set(params) - seen)}")
+    head = (f"<!-- generated by bilateral.cosim.project from {SSD_NAME} and parameters/{name}.ssv: "
+            f"the system with parameter set {name} bound inline (an SSP variant) -->")
+    body = etree.tostring(root, encoding="UTF-8", pretty_print=True).decode()
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + head + "\n" + body).encode()
+
+
+def archive_ssd_files() -> dict:
+    """``{archive member: bytes}`` of the SSDs: ``SystemStructure.ssd`` (the default set) and ``<set>.ssd`` per set."""
+    out = {SSD_NAME: variant_ssd(DEFAULT_SET)}
+    out.update({f"{name}.ssd": variant_ssd(name) for name in PARAMETER_SETS})
+    return out
 
 
 def write_parameter_sets(ssp_dir: Path = SSP_DIR) -> list:
@@ -216,12 +313,12 @@ def write_parameter_sets(ssp_dir: Path = SSP_DIR) -> list:
 
 
 def write_archive(dist: Path, ssp_dir: Path = SSP_DIR, name: str = "bilateral.ssp") -> Path:
-    """``dist/bilateral.ssp``: the SSD, ``parameters/*.ssv`` and ``resources/<FMU>.fmu``.
+    """``dist/bilateral.ssp``: the SSDs (:func:`archive_ssd_files`), ``parameters/*.ssv`` and ``resources/<FMU>.fmu``.
 
     Entries sorted, fixed dates and permissions: the same inputs give the same bytes.
     """
     dist = Path(dist)
-    entries = {SSD_NAME: (Path(ssp_dir) / SSD_NAME).read_bytes()}
+    entries = archive_ssd_files()
     for ssv in sorted((Path(ssp_dir) / "parameters").glob("*.ssv")):
         entries[f"parameters/{ssv.name}"] = ssv.read_bytes()
     for fmu in FMUS:

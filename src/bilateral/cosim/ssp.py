@@ -205,7 +205,8 @@ class Package:
         with zipfile.ZipFile(buf, "w") as zf:
             zf.writestr(SSD_NAME, self.read(self.ssd_member))
             for m in self.members():
-                if m != self.ssd_member and m.lower().endswith(XML_SUFFIXES) and "/binaries/" not in m:
+                # (a variant x.ssd beside SystemStructure.ssd: the chosen one goes in under that name)
+                if m not in (self.ssd_member, SSD_NAME) and m.lower().endswith(XML_SUFFIXES) and "/binaries/" not in m:
                     zf.writestr(m, self.read(m))
         buf.seek(0)
         return buf

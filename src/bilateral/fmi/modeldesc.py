@@ -1,6 +1,6 @@
 """Complete pythonfmu's modelDescription.xml from the single declaration.
 
-pythonfmu 0.7 writes no units, min/max, enumeration types, output
+pythonfmu 0.7 writes no units, min/max, output
 dependencies or InitialUnknowns, writes a random GUID and the build time, and
 prints Real start values with only 16 significant digits.  ``complete``
 rewrites it, checking first that pythonfmu's variables (names, value
@@ -31,6 +31,24 @@ def fmt_value(var: Var, value: Any) -> str:
     if var.type == "Boolean":
         return "true" if value else "false"
     return str(value)
+
+
+def xml_type(var: Var) -> str:
+    """The type element written for ``var``: an Enumeration is written as an Integer with min/max.
+
+    libcosim (the Open Simulation Platform engine) leaves Enumeration variables out of its model,
+    so they could be neither read nor set there; an Integer with min = 1, max = n and the items
+    in the description reaches every importer, and the FMU sees the same fmi2SetInteger calls
+    (FMI 2.0 sets an enumeration with them).  The face keeps checking the value as declared."""
+    return "Integer" if var.type == "Enumeration" else var.type
+
+
+def xml_description(var: Var) -> str:
+    """The description written for ``var``; an Enumeration's items are listed unless it names them all."""
+    text = var.description or var.name
+    if var.type == "Enumeration" and not all(f"{i} = " in text for i in range(1, len(var.items) + 1)):
+        text += " (" + ", ".join(f"{i} = {item}" for i, item in enumerate(var.items, start=1)) + ")"
+    return text
 
 
 def _bound(var: Var, value) -> str:
@@ -81,16 +99,14 @@ def complete(
             del sv.attrib[key]
         sv.set("name", var.name)
         sv.set("valueReference", str(vr))
-        sv.set("description", var.description or var.name)
+        sv.set("description", xml_description(var))
         sv.set("causality", var.causality)
         sv.set("variability", var.variability)
         if var.initial is not None:
             sv.set("initial", var.initial)
         for child in list(sv):
             sv.remove(child)
-        t = etree.SubElement(sv, var.type)
-        if var.type == "Enumeration":
-            t.set("declaredType", var.enum_type)
+        t = etree.SubElement(sv, xml_type(var))
         if var.quantity:
             t.set("quantity", var.quantity)
         if var.unit:
@@ -106,7 +122,7 @@ def complete(
                 raise ValueError(f"start value of {var.name}: {reason}")
             t.set("start", fmt_value(var, value))
 
-    # -- UnitDefinitions and TypeDefinitions
+    # -- UnitDefinitions (no TypeDefinitions: enumerations are written as Integer, see xml_type)
     for tag in ("UnitDefinitions", "TypeDefinitions", "ModelStructure"):
         for old in root.findall(tag):
             root.remove(old)
@@ -119,18 +135,6 @@ def complete(
             for key, exp in UNITS[name].items():
                 base.set(key, str(exp))
         root.append(ud)
-    enums: dict[str, Var] = {}
-    for v in decl:
-        if v.type == "Enumeration":
-            enums.setdefault(v.enum_type, v)
-    if enums:
-        td = etree.Element("TypeDefinitions")
-        for name, v in enums.items():
-            st = etree.SubElement(td, "SimpleType", name=name)
-            en = etree.SubElement(st, "Enumeration")
-            for i, item in enumerate(v.items, start=1):
-                etree.SubElement(en, "Item", name=item, value=str(i))
-        root.append(td)
 
     # -- ModelStructure: Outputs with dependencies, InitialUnknowns
     ms = etree.Element("ModelStructure")
