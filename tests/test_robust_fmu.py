@@ -280,7 +280,7 @@ def test_parameter_set_file_is_generated(design):
     from bilateral.cosim import project
 
     name = "robust-bilateral"
-    text = project.ssv_text(name, project.parameter_set_parameters(name), project.PARAMETER_SETS[name][1])
+    text = project.parameter_set_files()[f"parameters/{name}.ssv"]
     assert (ROOT / "ssp" / "parameters" / f"{name}.ssv").read_text() == text
 
 
