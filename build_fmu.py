@@ -17,8 +17,9 @@ For each entry of ``FMUS``:
    __pycache__, a GUID derived from a hash of the FMU's contents, no timestamp.
 
 The same sources give byte-identical .fmu files.  Adding an FMU (the
-controller) is one more entry in ``FMUS``.  Finally dist/bilateral.ssp packs
-ssp/SystemStructure.ssd, ssp/parameters/*.ssv and the FMUs (resources/).
+controller) is one more entry in ``FMUS``.  Then dist/bilateral.ssp packs
+the SSDs, ssp/parameters/*.ssv and the FMUs (resources/), and dist/BilateralLoop.fmu is the whole
+loop as one FMU (bilateral.fmi.loop; from the FMUs in ``LOOP_FMUS``).
 """
 
 from __future__ import annotations
@@ -205,7 +206,19 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     return target
 
 
-def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
+#: the FMUs dist/BilateralLoop.fmu embeds, relative to --out.  The loop FMU is to need no Python: switch
+#: to the native edition ("native", dist/native/*.fmu) once it is built by this script.
+LOOP_FMUS = "."
+
+
+def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True) -> Path:
+    """dist/BilateralLoop.fmu and dist/BilateralLoop/<set>.txt (bilateral.fmi.loop) from the FMUs in ``fmu_dir``."""
+    from bilateral.fmi.loop import build_loop
+
+    return build_loop(Path(out) / LOOP_FMUS if fmu_dir is None else Path(fmu_dir), out, verbose=verbose)
+
+
+def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True) -> list[Path]:
     result = []
     for spec in FMUS:
         if only:
@@ -215,6 +228,8 @@ def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
         result.append(build_one(spec, out, verbose))
     if not only:
         result.append(build_ssp(out, verbose))
+        if loop:
+            result.append(build_loop_fmu(out, verbose=verbose))
         from bilateral.fmi.crosscheck import write as write_cross_check
 
         written = write_cross_check(out)
@@ -237,9 +252,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "dist"), help="output folder (default: dist/)")
     ap.add_argument("--only", nargs="*", help="model names to build (default: all)")
+    ap.add_argument("--no-loop", action="store_true", help="skip dist/BilateralLoop.fmu")
+    ap.add_argument("--loop-from", help=f"build only dist/BilateralLoop.fmu, from the FMUs in this folder "
+                                        f"(default when building all: --out/{LOOP_FMUS})")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(argv)
-    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet)
+    if args.loop_from:
+        from bilateral.fmi.crosscheck import write as write_cross_check
+
+        build_loop_fmu(Path(args.out).resolve(), Path(args.loop_from).resolve(), verbose=not args.quiet)
+        write_cross_check(Path(args.out).resolve(), ["BilateralLoop"])
+        return 0
+    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet, loop=not args.no_loop)
     return 0
 
 

@@ -61,7 +61,7 @@ def ensure_archive(dist: Path | None) -> Path:
     import build_fmu
 
     out = Path(tempfile.mkdtemp(prefix="bench_cosim_"))
-    build_fmu.build_all(out, verbose=False)
+    build_fmu.build_all(out, verbose=False, loop=False)
     return out / "bilateral.ssp"
 
 

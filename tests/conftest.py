@@ -24,7 +24,7 @@ def built_fmus(tmp_path_factory) -> Path:
     import build_fmu
 
     out = tmp_path_factory.mktemp("dist")
-    build_fmu.build_all(out, verbose=False)
+    build_fmu.build_all(out, verbose=False, loop=False)  # the loop FMU: tests/test_loop_fmu.py
     return out
 
 

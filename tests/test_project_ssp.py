@@ -81,7 +81,7 @@ def test_every_parameter_set_loads(archive, name):
 def test_archive_is_byte_reproducible(built_fmus, tmp_path):
     import build_fmu
 
-    build_fmu.build_all(tmp_path, verbose=False)  # a second, independent build
+    build_fmu.build_all(tmp_path, verbose=False, loop=False)  # a second, independent build
     first, second = (built_fmus / "bilateral.ssp").read_bytes(), (tmp_path / "bilateral.ssp").read_bytes()
     assert first == second
     with zipfile.ZipFile(io.BytesIO(first)) as zf:

@@ -4,9 +4,13 @@ The FMI cross-check rules ask an exporter to ship, next to each FMU,
 ``<Model>_ref.csv`` (a reference result, at most 10 variables),
 ``<Model>_in.csv`` (the input signals, where the model has inputs) and
 ``<Model>_ref.opt`` (StartTime, StopTime, StepSize, RelTol).  They are made
-here by simulating each FMU with fmpy from its ``_in.csv``;
-:func:`check` re-runs an FMU and compares with ``_ref.csv`` using fmpy's
-cross-check comparison (:func:`fmpy.util.validate_result`).
+here by simulating each FMU as shipped -- its own start values, nothing else
+set -- with fmpy from its ``_in.csv``, so anyone re-running it gets the
+reference (``fmpy simulate X.fmu --stop-time 1 --output-interval 0.002
+[--input-file X_in.csv]``); :func:`check` does that and compares with
+``_ref.csv`` using fmpy's cross-check comparison
+(:func:`fmpy.util.validate_result`).  ``BilateralLoop`` (the closed loop as
+one FMU, its robust-bilateral defaults) is covered when it is built.
 """
 
 from __future__ import annotations
@@ -49,14 +53,16 @@ SAMPLED = {"BilateralController"}
 
 
 def cases() -> dict:
-    """Model name -> (input columns or None, output names, parameters)."""
+    """Model name -> (input columns or None, output names).  No start value is set: the FMU as shipped."""
     t = _grid()
     return {
         "MotorPlant": ({"u": 0.01 * np.sin(2 * math.pi * t), "d": 0.005 * np.cos(5 * math.pi * t)},
-                       ["theta", "omega", "theta_enc", "theta_meas"], {}),
-        "TransportDelay": ({"u": np.sin(2 * math.pi * t)}, ["y"], {}),
-        "SignalSource": (None, ["y", "y_next"], {"kind": 3, "amplitude": 0.5, "frequency": 1.0}),
-        "BilateralController": (_controller_inputs(), ["u_s", "u_I", "y_hat_s", "y_hat_I", "s_s", "s_I", "status"], {},),
+                       ["theta", "omega", "theta_enc", "theta_meas"]),
+        "TransportDelay": ({"u": np.sin(2 * math.pi * t)}, ["y"]),
+        "SignalSource": (None, ["y", "y_next"]),
+        "BilateralController": (_controller_inputs(), ["u_s", "u_I", "y_hat_s", "y_hat_I", "s_s", "s_I", "status"]),
+        "BilateralLoop": (None, ["reference.y", "scan_mirror.theta", "detector.theta", "controller.u_s",
+                                 "controller.u_I", "controller.d_hat_s", "controller.d_hat_I", "controller.status"]),
     }
 
 
@@ -84,21 +90,22 @@ def _structured(t, columns: dict) -> np.ndarray:
 def simulate(fmu: Path, model: str, inputs=None) -> np.ndarray:
     import fmpy
 
-    ins, outs, params = cases()[model]
+    ins, outs = cases()[model]
     if inputs is None and ins is not None:
         inputs = _sampled_inputs(ins) if model in SAMPLED else _structured(_grid(), ins)
     return fmpy.simulate_fmu(str(fmu), start_time=START, stop_time=STOP, output_interval=STEP,
-                             input=inputs, output=outs, start_values=params, validate=False)
+                             input=inputs, output=outs, validate=False)
 
 
-def write(dist: Path) -> list[Path]:
-    """Write ``<Model>_in.csv``, ``<Model>_ref.csv`` and ``<Model>_ref.opt`` next to each FMU in ``dist``."""
+def write(dist: Path, models=None) -> list[Path]:
+    """Write ``<Model>_in.csv``, ``<Model>_ref.csv`` and ``<Model>_ref.opt`` next to each FMU in ``dist``
+    (``models``: only these)."""
     from fmpy.util import write_csv
 
     written = []
-    for model, (ins, outs, _) in cases().items():
+    for model, (ins, outs) in cases().items():
         fmu = Path(dist) / f"{model}.fmu"
-        if not fmu.is_file():
+        if not fmu.is_file() or (models is not None and model not in models):
             continue
         inputs = None
         if ins is not None:

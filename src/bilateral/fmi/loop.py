@@ -17,13 +17,15 @@ description that is generated here from the project's SSP, read by the master
   as in the SSP (``reference.amplitude``, ``controller.preset``, ...); every output of every
   component as an output (``scan_mirror.theta``, ``controller.u_s``, ``controller.status``, ...).
 
-**Initialization.**  The toolbox initializes the embedded FMUs in the topological order of the
-links and cuts a loop before its first FMU in the configuration order.  In the SSD's order the
-cuts fall before the delays and the plants, whose outputs at t0 do not depend on their inputs
-(no direct feedthrough: their ModelStructure says so), so the controller, last, is initialized on
-the loop's values at t0 -- as the master does.  :func:`initialization_cuts` checks that at build
-time and refuses an order that would cut the loop before an FMU whose outputs depend on its
-inputs.
+**Initialization.**  The toolbox initializes the embedded FMUs one by one in the topological order
+of the links and cuts a loop before its first FMU in the configuration order: that FMU is
+initialized before the loop's values reach it (the toolbox warns).  The controller takes its
+first sample from its inputs at the end of initialization, so it must not be cut; the delays
+(output ``initial``) and the plants (``theta0`` plus noise) compute their outputs at t0 without
+their inputs.  In the SSD's Gauss-Seidel order (controller last) the cuts fall before the delays
+and the plants only (:func:`initialization_cuts`, printed at build time), so the controller starts
+on the loop's values at t0, as in the master: the results are the master's bit for bit, noisy sets
+included (tests/test_loop_fmu.py).  An order with the controller first would cut before it.
 
 **Every other shipped set** is one start-values file away: ``BilateralLoop/<set>.txt`` holds
 ``name value`` lines (the scenario parameters that differ from the default set) for
@@ -122,7 +124,8 @@ def outputs(system) -> list:
 def initialization_cuts(system, order) -> list:
     """The FMUs before which the toolbox cuts a loop at initialization (its rule: topological order
     of the links, a loop cut before its first FMU in ``order``); raises if one of them has an
-    output that depends on an input (it would start from values the loop has not computed)."""
+    output that depends on an input at a communication point (direct feedthrough: it cannot start
+    from values the loop has not computed)."""
     succ = {n: set() for n in order}
     for conn in system.connections:
         if conn.src.name != conn.dst.name:
@@ -155,7 +158,9 @@ def _text(value) -> str:
 def description(system, exposed) -> dict:
     """The fmucontainer JSON description of the loop (instances named ``<component>.fmu``)."""
     order = [c.name for c in system.order(COUPLING)]
-    initialization_cuts(system, order)
+    cuts = initialization_cuts(system, order)
+    if "controller" in cuts:
+        raise ValueError("the container would initialize the controller before the loop's values reach it")
     model_of = {c.name: c.model_description.modelName for c in system.components}
     starts = resolved(system)
     return {

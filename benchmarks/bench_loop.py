@@ -1,0 +1,153 @@
+#!/usr/bin/env python3
+"""dist/BilateralLoop.fmu (the closed loop as one FMU): speed through ``fmpy simulate`` and in a plain C host.
+
+    python benchmarks/bench_loop.py [--dist dist/] [--repeat 3] [--stop-time 10]
+
+One run of everything, the baseline measured in the same run:
+
+- ``fmpy simulate``: the command a user types, ``fmpy simulate dist/BilateralLoop.fmu
+  --output-interval 0.002``, wall time of the whole process (Python start, extraction, the run,
+  the CSV), best of ``--repeat``; and ``fmpy.simulate_fmu`` in this process (extraction excluded);
+- ``C host``: benchmarks/loop_host.c (compiled here with gcc -O2 -Wall -Wextra -Werror), doStep plus
+  one fmi2GetReal of four outputs per step, wall time of the steps only (initialization printed
+  apart).  An FMU that embeds pythonfmu FMUs needs libpython in the process: the host then gets
+  ``LD_PRELOAD`` (fmi-facts), and the figure is that of the Python edition;
+- baseline: the master (``bilateral.cosim.simulate_system``, Gauss-Seidel) on dist/bilateral.ssp
+  with the same set, in this process.
+
+Targets (issue 14, for the native edition): >= 200x real time through ``fmpy simulate``, >= 2000x
+in the C host.  Which FMUs the loop embeds is printed (build_fmu.LOOP_FMUS).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+for p in (ROOT, ROOT / "src"):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+H = 0.002
+OUTPUTS = ("scan_mirror.theta", "detector.theta", "controller.u_s", "controller.u_I")
+
+
+def compile_host(tmp: Path) -> Path:
+    import fmpy
+
+    exe = tmp / "loop_host"
+    include = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}",
+                    str(ROOT / "benchmarks" / "loop_host.c"), "-o", str(exe), "-ldl"], check=True)
+    return exe
+
+
+def embeds_python(fmu: Path) -> bool:
+    with zipfile.ZipFile(fmu) as zf:
+        return any(n.endswith("pythonfmu/__init__.py") or "/pythonfmu/" in n for n in zf.namelist())
+
+
+def host_env(fmu: Path) -> dict:
+    env = dict(os.environ)
+    if embeds_python(fmu):
+        libdir = sysconfig.get_config_var("LIBDIR")
+        env["LD_PRELOAD"] = str(Path(libdir) / sysconfig.get_config_var("LDLIBRARY"))
+        # the embedded interpreter uses its own site-packages, not the venv's: give it the venv's
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p.endswith("site-packages"))
+    return env
+
+
+def run_host(exe: Path, fmu: Path, tmp: Path, steps: int) -> dict:
+    import fmpy
+
+    md = fmpy.read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = tmp / "extracted"
+    if not d.exists():
+        zipfile.ZipFile(fmu).extractall(d)
+    p = subprocess.run([str(exe), str(d), md.coSimulation.modelIdentifier, md.guid, str(steps), repr(H),
+                        *[str(vr[n]) for n in OUTPUTS]], capture_output=True, text=True, env=host_env(fmu),
+                       timeout=3600)
+    if p.returncode != 0:
+        raise SystemExit(f"loop_host failed ({p.returncode}): {p.stderr[-1500:]}")
+    words = p.stdout.split()
+    out = {words[i]: float(words[i + 1]) for i in range(0, 10, 2)}
+    out["last"] = [float(x) for x in words[11:]]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dist", default=str(ROOT / "dist"))
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--stop-time", type=float, default=10.0)
+    args = ap.parse_args(argv)
+    dist = Path(args.dist)
+    fmu = dist / "BilateralLoop.fmu"
+    if not fmu.is_file():
+        raise SystemExit(f"{fmu} is missing: python build_fmu.py")
+    import build_fmu
+    import fmpy
+
+    from bilateral.cosim import load_system, simulate_system
+
+    steps = int(round(args.stop_time / H))
+    tmp = Path(tempfile.mkdtemp(prefix="bench_loop_"))
+    try:
+        rows = {}
+        cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu), "--output-interval", repr(H),
+               "--stop-time", repr(args.stop_time), "--output-file", str(tmp / "out.csv")]
+        times = []
+        for _ in range(args.repeat):
+            tic = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            times.append(time.perf_counter() - tic)
+        rows["fmpy simulate (the command, whole process)"] = times
+        times = []
+        for _ in range(args.repeat):
+            unzipdir = fmpy.extract(str(fmu))
+            tic = time.perf_counter()
+            fmpy.simulate_fmu(unzipdir, stop_time=args.stop_time, output_interval=H, output=list(OUTPUTS))
+            times.append(time.perf_counter() - tic)
+            shutil.rmtree(unzipdir, ignore_errors=True)
+        rows["fmpy.simulate_fmu (in process, extracted)"] = times
+        exe = compile_host(tmp)
+        host = [run_host(exe, fmu, tmp, steps) for _ in range(args.repeat)]
+        rows["C host (loop_host.c, steps only)"] = [r["wall_s"] for r in host]
+        times = []
+        with load_system(dist / "bilateral.ssp", parameter_set="robust-bilateral") as s:
+            simulate_system(s, stop=args.stop_time)  # warm-up
+            for _ in range(args.repeat):
+                tic = time.perf_counter()
+                simulate_system(s, stop=args.stop_time)
+                times.append(time.perf_counter() - tic)
+        rows["baseline: master on bilateral.ssp (8 FMUs)"] = times
+        load = os.getloadavg()[0]
+        print(f"BilateralLoop.fmu ({'pythonfmu' if embeds_python(fmu) else 'native'} edition inside; "
+              f"build_fmu.LOOP_FMUS = {build_fmu.LOOP_FMUS!r}), robust-bilateral, {args.stop_time:g} s at "
+              f"{H * 1e3:g} ms ({steps} steps); best of {args.repeat} (median); {os.cpu_count()} CPUs, "
+              f"load average {load:.1f}")
+        print(f"{'':<46}{'wall s':>16}{'x real time':>13}")
+        for name, t in rows.items():
+            print(f"{name:<46}{min(t):>8.3f} ({statistics.median(t):.3f}){args.stop_time / min(t):>12.1f}x")
+        print(f"  C host initialization (instantiate .. exitInitializationMode): {min(r['init_s'] for r in host):.3f} s;"
+              f" last {dict(zip(OUTPUTS, host[0]['last']))}")
+        print(json.dumps({k: min(v) for k, v in rows.items()}))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
