@@ -16,6 +16,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from benchmarks.bench_loop import embeds_python
 from bilateral.cosim import Diverged, load_system, project, simulate_system
 
 pytest.importorskip("fmu_manipulation_toolbox")
@@ -39,7 +40,12 @@ def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
     cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(loop), "--output-interval", "0.002",
            "--stop-time", repr(stop), "--output-file", str(out)] + (["--start-values", *values] if values else [])
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-2000:]
+    if p.returncode == -6 and embeds_python(loop) and out.is_file():
+        # pythonfmu 0.7's library destructor corrupts the heap at process exit, after the CSV is
+        # written (fmi-facts; the native edition has no such FMU): the result is complete
+        print(f"\n(fmpy simulate aborted at exit after writing {out.name}: pythonfmu's destructor)")
+    else:
+        assert p.returncode == 0, p.stderr[-2000:]
     return read_csv(str(out))
 
 
@@ -84,21 +90,32 @@ def test_the_interface(loop):
     assert desc["sequential"] is True
 
 
-@pytest.mark.parametrize("name", ["robust-bilateral", "noise-free", "paper-bilateral"])
-def test_fmpy_simulate_equals_the_master_bit_for_bit(loop, built_fmus, tmp_path, name):
+@pytest.mark.parametrize("name,stop", [("robust-bilateral", STOP), ("noise-free", STOP), ("paper-bilateral", 0.05)])
+def test_fmpy_simulate_equals_the_master_bit_for_bit(loop, built_fmus, tmp_path, name, stop):
     """Every output at every step, noisy sets included (robust-bilateral, the default, and paper-bilateral,
-    which diverges at 0.05 s in both: fmpy stops at the controller's fmi2Discard)."""
-    theirs = _fmpy_simulate(loop, tmp_path, name)
-    ours, stopped = _master(built_fmus, name)
+    up to 0.05 s: it diverges at 0.052 s)."""
+    theirs = _fmpy_simulate(loop, tmp_path, name, stop)
+    ours, stopped = _master(built_fmus, name, stop)
     n = len(ours)
-    assert len(theirs) in (n, n + 1) if stopped else len(theirs) == n
-    assert np.array_equal(theirs["time"][:n], ours["time"])
+    assert stopped is None and len(theirs) == n
+    assert np.array_equal(theirs["time"], ours["time"])
     worst = {k: float(np.max(np.abs(theirs[k][:n].astype(float) - ours[k].astype(float))))
              for k in theirs.dtype.names}
-    print(f"\n{name}: {n} rows{' (diverged)' if stopped else ''}: max |fmpy simulate loop - master| = "
-          f"{max(worst.values())}")
+    print(f"\n{name}: {n} rows: max |fmpy simulate loop - master| = {max(worst.values())}")
     assert max(worst.values()) == 0.0, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
     assert len(theirs.dtype.names) == 28 and float(np.ptp(ours["scan_mirror.theta"])) > 0.0
+
+
+def test_a_diverging_set_stops_the_loop_fmu(loop):
+    """paper-bilateral diverges at 0.052 s: the controller returns fmi2Discard, which the toolbox's
+    container reports as fmi2Error (its runtime; fmpy then raises instead of returning the rows)."""
+    import fmpy
+    from fmpy.fmi1 import FMICallException
+
+    values = (loop.parent / "BilateralLoop" / "paper-bilateral.txt").read_text().split()
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        fmpy.simulate_fmu(str(loop), stop_time=0.1, output_interval=0.002,
+                          start_values=dict(zip(values[::2], values[1::2])))
 
 
 def test_every_shipped_set_is_one_start_values_file_away(loop, built_fmus):

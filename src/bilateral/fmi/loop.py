@@ -82,10 +82,6 @@ def _system(fmu_dir: Path, parameter_set: str, tmp: Path):
     return load_system(d)
 
 
-def _model(component) -> str:
-    return Path(component.source).stem if hasattr(component, "source") else component.model_description.modelName
-
-
 def resolved(system) -> dict:
     """``{"component.variable": value}`` of every parameter: the start value the master sets for
     :data:`COUPLING`, else the FMU's own."""
