@@ -127,11 +127,12 @@ def main(argv=None) -> int:
         rows["C host (loop_host.c, steps only)"] = [r["wall_s"] for r in host]
         times = []
         with load_system(dist / "bilateral.ssp", parameter_set="robust-bilateral") as s:
-            simulate_system(s, stop=args.stop_time)  # warm-up
+            ours = simulate_system(s, stop=args.stop_time)  # also the warm-up
             for _ in range(args.repeat):
                 tic = time.perf_counter()
                 simulate_system(s, stop=args.stop_time)
                 times.append(time.perf_counter() - tic)
+        same = [float(ours[n][-1]) for n in OUTPUTS] == host[0]["last"]
         rows["baseline: master on bilateral.ssp (8 FMUs)"] = times
         load = os.getloadavg()[0]
         print(f"BilateralLoop.fmu ({'pythonfmu' if embeds_python(fmu) else 'native'} edition inside; "
@@ -142,7 +143,7 @@ def main(argv=None) -> int:
         for name, t in rows.items():
             print(f"{name:<46}{min(t):>8.3f} ({statistics.median(t):.3f}){args.stop_time / min(t):>12.1f}x")
         print(f"  C host initialization (instantiate .. exitInitializationMode): {min(r['init_s'] for r in host):.3f} s;"
-              f" last {dict(zip(OUTPUTS, host[0]['last']))}")
+              f" its last row {'=' if same else '!='} the master's ({', '.join(OUTPUTS)})")
         print(json.dumps({k: min(v) for k, v in rows.items()}))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -49,9 +49,20 @@ def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
     return read_csv(str(out))
 
 
-def _master(built_fmus, name, stop=STOP):
-    """``bilateral simulate dist/bilateral.ssp --parameter-set <name>`` (its default coupling, Gauss-Seidel)."""
-    with load_system(built_fmus / "bilateral.ssp", parameter_set=name) as s:
+@pytest.fixture(scope="module")
+def reference_ssp(built_fmus):
+    """The project's SSP archive of the FMUs the loop embeds (build_fmu.LOOP_FMUS): dist/bilateral.ssp
+    for the pythonfmu edition, else the same archive packed with the native FMUs."""
+    import build_fmu
+
+    if build_fmu.LOOP_FMUS == ".":
+        return built_fmus / "bilateral.ssp"
+    return project.write_archive(built_fmus / build_fmu.LOOP_FMUS)
+
+
+def _master(ssp, name, stop=STOP):
+    """``bilateral simulate SSP --parameter-set <name>`` (its default coupling, Gauss-Seidel)."""
+    with load_system(ssp, parameter_set=name) as s:
         try:
             return simulate_system(s, stop=stop), None
         except Diverged as exc:
@@ -91,11 +102,11 @@ def test_the_interface(loop):
 
 
 @pytest.mark.parametrize("name,stop", [("robust-bilateral", STOP), ("noise-free", STOP), ("paper-bilateral", 0.05)])
-def test_fmpy_simulate_equals_the_master_bit_for_bit(loop, built_fmus, tmp_path, name, stop):
+def test_fmpy_simulate_equals_the_master_bit_for_bit(loop, reference_ssp, tmp_path, name, stop):
     """Every output at every step, noisy sets included (robust-bilateral, the default, and paper-bilateral,
     up to 0.05 s: it diverges at 0.052 s)."""
     theirs = _fmpy_simulate(loop, tmp_path, name, stop)
-    ours, stopped = _master(built_fmus, name, stop)
+    ours, stopped = _master(reference_ssp, name, stop)
     n = len(ours)
     assert stopped is None and len(theirs) == n
     assert np.array_equal(theirs["time"], ours["time"])
