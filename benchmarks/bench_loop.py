@@ -13,7 +13,10 @@ One run of everything, the baseline measured in the same run:
   apart).  An FMU that embeds pythonfmu FMUs needs libpython in the process: the host then gets
   ``LD_PRELOAD`` (fmi-facts), and the figure is that of the Python edition;
 - baseline: the master (``bilateral.cosim.simulate_system``, Gauss-Seidel) on dist/bilateral.ssp
-  with the same set, in this process.
+  with the same set, in this process;
+- floor: the same container (eight instances, the SSD's links and order, every output) of a
+  no-op C FMU (benchmarks/floor_fmu.c), through ``fmpy simulate`` and the C host: what the
+  container, fmpy and the host cost before any model runs.
 
 Targets (issue 14, for the native edition): >= 200x real time through ``fmpy simulate``, >= 2000x
 in the C host.  Which FMUs the loop embeds is printed (build_fmu.LOOP_FMUS).
@@ -53,6 +56,68 @@ def compile_host(tmp: Path) -> Path:
     return exe
 
 
+FLOOR_MD = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Floor" guid="{{5b0c0f1e-0000-4000-8000-00000000f100}}"
+    variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="Floor" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.002"/>
+  <ModelVariables>
+{variables}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{outputs}
+    </Outputs>
+    <InitialUnknowns>
+{outputs}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def floor_loop(tmp: Path, ssp: Path) -> Path:
+    """The project's loop as a container of eight no-op C FMUs (benchmarks/floor_fmu.c), wired like
+    dist/BilateralLoop.fmu (the SSD's components, connections, order and outputs; no parameters)."""
+    import fmpy
+    from fmu_manipulation_toolbox.assembly import Assembly
+
+    from bilateral.cosim import load_system
+
+    d = tmp / "floor"
+    (d / "fmu" / "binaries" / "linux64").mkdir(parents=True)
+    subprocess.run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror",
+                    f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(ROOT / "benchmarks" / "floor_fmu.c"),
+                    "-o", str(d / "fmu" / "binaries" / "linux64" / "Floor.so")], check=True)
+    sv = [f'    <ScalarVariable name="u{i}" valueReference="{i}" causality="input"><Real start="0"/>'
+          "</ScalarVariable>" for i in range(8)]
+    sv += [f'    <ScalarVariable name="y{i}" valueReference="{8 + i}" causality="output" initial="calculated">'
+           "<Real/></ScalarVariable>" for i in range(16)]
+    outs = "\n".join(f'      <Unknown index="{9 + i}" dependencies=""/>' for i in range(16))
+    (d / "fmu" / "modelDescription.xml").write_text(FLOOR_MD.format(variables="\n".join(sv), outputs=outs))
+    with zipfile.ZipFile(d / "Floor.fmu", "w") as zf:
+        for f in (d / "fmu").rglob("*"):
+            if f.is_file():
+                zf.write(f, f.relative_to(d / "fmu").as_posix())
+    with load_system(ssp) as system:
+        order = [c.name for c in system.order("gauss-seidel")]
+        port = {}
+        for c in system.components:
+            ins = [v.name for v in c.model_description.modelVariables if v.causality == "input"]
+            outs_ = [v.name for v in c.model_description.modelVariables if v.causality == "output"]
+            port.update({(c.name, n): f"u{i}" for i, n in enumerate(ins)})
+            port.update({(c.name, n): f"y{i}" for i, n in enumerate(outs_)})
+        desc = {"name": "FloorLoop.fmu", "step_size": H, "sequential": True, "mt": False, "auto_link": False,
+                "auto_input": False, "auto_output": False, "fmu": [f"{n}.fmu" for n in order],
+                "path": {f"{n}.fmu": "Floor.fmu" for n in order},
+                "link": [[f"{c.src.name}.fmu", port[(c.src.name, c.src_var)], f"{c.dst.name}.fmu",
+                          port[(c.dst.name, c.dst_var)]] for c in system.connections],
+                "output": [[f"{c}.fmu", p, f"{c}.{v}"] for (c, v), p in port.items() if p.startswith("y")]}
+    (d / "FloorLoop.json").write_text(json.dumps(desc))
+    Assembly("FloorLoop.json", fmu_directory=d).make_fmu()
+    return d / "FloorLoop.fmu"
+
+
 def embeds_python(fmu: Path) -> bool:
     with zipfile.ZipFile(fmu) as zf:
         return any(n.endswith("pythonfmu/__init__.py") or "/pythonfmu/" in n for n in zf.namelist())
@@ -71,9 +136,9 @@ def host_env(fmu: Path) -> dict:
 def run_host(exe: Path, fmu: Path, tmp: Path, steps: int) -> dict:
     import fmpy
 
-    md = fmpy.read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = tmp / "extracted"
+    md = fmpy.read_model_description(str(fmu), validate=False)
+    vr = {v.name: v.valueReference for v in md.modelVariables if v.causality == "output"}
+    d = tmp / f"extracted-{fmu.stem}"
     if not d.exists():
         zipfile.ZipFile(fmu).extractall(d)
     p = subprocess.run([str(exe), str(d), md.coSimulation.modelIdentifier, md.guid, str(steps), repr(H),
@@ -92,6 +157,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dist", default=str(ROOT / "dist"))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--stop-time", type=float, default=10.0)
+    ap.add_argument("--no-floor", action="store_true", help="skip the container of no-op C FMUs")
     args = ap.parse_args(argv)
     dist = Path(args.dist)
     fmu = dist / "BilateralLoop.fmu"
@@ -106,22 +172,33 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench_loop_"))
     try:
         rows = {}
-        cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu), "--output-interval", repr(H),
-               "--stop-time", repr(args.stop_time), "--output-file", str(tmp / "out.csv")]
-        times = []
-        for _ in range(args.repeat):
-            tic = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
-            times.append(time.perf_counter() - tic)
-        rows["fmpy simulate (the command, whole process)"] = times
-        times = []
-        for _ in range(args.repeat):
-            unzipdir = fmpy.extract(str(fmu))
-            tic = time.perf_counter()
-            fmpy.simulate_fmu(unzipdir, stop_time=args.stop_time, output_interval=H, output=list(OUTPUTS))
-            times.append(time.perf_counter() - tic)
-            shutil.rmtree(unzipdir, ignore_errors=True)
-        rows["fmpy.simulate_fmu (in process, extracted)"] = times
+
+        def command(path):
+            cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(path), "--output-interval", repr(H),
+                   "--stop-time", repr(args.stop_time), "--output-file", str(tmp / "out.csv")]
+            times = []
+            for _ in range(args.repeat):
+                tic = time.perf_counter()
+                p = subprocess.run(cmd, capture_output=True)
+                if p.returncode not in (0, -6) or not (tmp / "out.csv").is_file():  # -6: pythonfmu at exit
+                    raise SystemExit(f"fmpy simulate {path.name} failed: {p.stderr[-800:]}")
+                times.append(time.perf_counter() - tic)
+                (tmp / "out.csv").unlink()
+            return times
+
+        rows["fmpy simulate (the command, whole process)"] = command(fmu)
+        def in_process(path):
+            times = []
+            for _ in range(args.repeat):
+                unzipdir = fmpy.extract(str(path))
+                tic = time.perf_counter()
+                fmpy.simulate_fmu(unzipdir, stop_time=args.stop_time, output_interval=H, output=list(OUTPUTS),
+                                  validate=False)
+                times.append(time.perf_counter() - tic)
+                shutil.rmtree(unzipdir, ignore_errors=True)
+            return times
+
+        rows["fmpy.simulate_fmu (in process, extracted)"] = in_process(fmu)
         exe = compile_host(tmp)
         host = [run_host(exe, fmu, tmp, steps) for _ in range(args.repeat)]
         rows["C host (loop_host.c, steps only)"] = [r["wall_s"] for r in host]
@@ -134,6 +211,12 @@ def main(argv=None) -> int:
                 times.append(time.perf_counter() - tic)
         same = [float(ours[n][-1]) for n in OUTPUTS] == host[0]["last"]
         rows["baseline: master on bilateral.ssp (8 FMUs)"] = times
+        if not args.no_floor:
+            floor = floor_loop(tmp, dist / "bilateral.ssp")
+            rows["floor: fmpy simulate, the loop of 8 no-op C FMUs"] = command(floor)
+            rows["floor: fmpy.simulate_fmu, the same (in process)"] = in_process(floor)
+            rows["floor: C host, the loop of 8 no-op C FMUs"] = [
+                run_host(exe, floor, tmp, steps)["wall_s"] for _ in range(args.repeat)]
         load = os.getloadavg()[0]
         print(f"BilateralLoop.fmu ({'pythonfmu' if embeds_python(fmu) else 'native'} edition inside; "
               f"build_fmu.LOOP_FMUS = {build_fmu.LOOP_FMUS!r}), robust-bilateral, {args.stop_time:g} s at "
