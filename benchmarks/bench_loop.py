@@ -147,8 +147,8 @@ def run_host(exe: Path, fmu: Path, tmp: Path, steps: int) -> dict:
     if p.returncode != 0:
         raise SystemExit(f"loop_host failed ({p.returncode}): {p.stderr[-1500:]}")
     words = p.stdout.split()
-    out = {words[i]: float(words[i + 1]) for i in range(0, 10, 2)}
-    out["last"] = [float(x) for x in words[11:]]
+    out = {words[i]: float(words[i + 1]) for i in range(0, 12, 2)}
+    out["last"] = [float(x) for x in words[13:]]
     return out
 
 
@@ -202,6 +202,7 @@ def main(argv=None) -> int:
         exe = compile_host(tmp)
         host = [run_host(exe, fmu, tmp, steps) for _ in range(args.repeat)]
         rows["C host (loop_host.c, steps only)"] = [r["wall_s"] for r in host]
+        rows["  ... its CPU time"] = [r["cpu_s"] for r in host]
         times = []
         with load_system(dist / "bilateral.ssp", parameter_set="robust-bilateral") as s:
             ours = simulate_system(s, stop=args.stop_time)  # also the warm-up
@@ -215,8 +216,9 @@ def main(argv=None) -> int:
             floor = floor_loop(tmp, dist / "bilateral.ssp")
             rows["floor: fmpy simulate, the loop of 8 no-op C FMUs"] = command(floor)
             rows["floor: fmpy.simulate_fmu, the same (in process)"] = in_process(floor)
-            rows["floor: C host, the loop of 8 no-op C FMUs"] = [
-                run_host(exe, floor, tmp, steps)["wall_s"] for _ in range(args.repeat)]
+            runs = [run_host(exe, floor, tmp, steps) for _ in range(args.repeat)]
+            rows["floor: C host, the loop of 8 no-op C FMUs"] = [r["wall_s"] for r in runs]
+            rows["  ... its CPU time (floor)"] = [r["cpu_s"] for r in runs]
         load = os.getloadavg()[0]
         print(f"BilateralLoop.fmu ({'pythonfmu' if embeds_python(fmu) else 'native'} edition inside; "
               f"build_fmu.LOOP_FMUS = {build_fmu.LOOP_FMUS!r}), robust-bilateral, {args.stop_time:g} s at "

@@ -4,7 +4,8 @@
  *
  * dlopen binaries/linux64/<modelIdentifier>.so, instantiate (resources as file:///...), setup,
  * initialize, then <steps> times: doStep(t0 + k h, h) and one fmi2GetReal of the given outputs (what
- * a host that records does).  Prints "steps <n> wall_s <s> ns_per_step <ns> x_real_time <x> last <y...>".
+ * a host that records does).  Prints "steps <n> wall_s <s> ns_per_step <ns> x_real_time <x> init_s <s>
+ * cpu_s <s> last <y...>" (wall and CPU time of the steps).
  * No Python in its process (unless an embedded FMU brings it: then LD_PRELOAD libpython).
  * Exit code: 0 done, 1 usage or load error, 2 an FMI call failed (its status is printed). */
 #define _XOPEN_SOURCE 700
@@ -37,11 +38,16 @@ static void *sym(void *lib, const char *name) {
     return f;
 }
 
-static double now(void) {
+static double clock_s(clockid_t id) {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(id, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
+
+static double now(void) { return clock_s(CLOCK_MONOTONIC); }
+
+/* CPU time of this process: on a shared machine the wall time counts the other processes' turns */
+static double cpu(void) { return clock_s(CLOCK_PROCESS_CPUTIME_ID); }
 
 int main(int argc, char **argv) {
     char path[8400], uri[8400], real_dir[4096];
@@ -92,16 +98,16 @@ int main(int argc, char **argv) {
         fprintf(stderr, "loop_host: initialization: status %d\n", (int)s);
         return 2;
     }
-    double t0 = now();
+    double t0 = now(), c0 = cpu();
     long k = 0;
     for (; k < steps; k++) {
         s = do_step(c, 0.0 + (double)k * h, h, fmi2True);
         if (s > fmi2Warning) break;
         if (nvr && get_real(c, vrs, nvr, values) > fmi2Warning) break;
     }
-    double wall = now() - t0;
-    printf("steps %ld wall_s %.6f ns_per_step %.1f x_real_time %.1f init_s %.6f last", k, wall,
-           k ? 1e9 * wall / (double)k : 0.0, wall > 0 ? (double)k * h / wall : 0.0, t0 - t_load);
+    double wall = now() - t0, cpu_s = cpu() - c0;
+    printf("steps %ld wall_s %.6f ns_per_step %.1f x_real_time %.1f init_s %.6f cpu_s %.6f last", k, wall,
+           k ? 1e9 * wall / (double)k : 0.0, wall > 0 ? (double)k * h / wall : 0.0, t0 - t_load, cpu_s);
     for (size_t i = 0; i < nvr; i++) printf(" %.17g", values[i]);
     printf("\n");
     fflush(stdout);
