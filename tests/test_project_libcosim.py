@@ -62,7 +62,7 @@ def test_the_archive_carries_one_variant_per_set(archive):
     with zipfile.ZipFile(archive) as zf:
         names = set(zf.namelist())
         assert {f"{n}.ssd" for n in project.PARAMETER_SETS} <= names
-        assert zf.read("SystemStructure.ssd") == project.variant_ssd(project.DEFAULT_SET)
+        assert zf.read("SystemStructure.ssd") == project.variant_ssd(project.default_set())
         for fmu in project.FMUS:
             md = zf.read(f"resources/{fmu}.fmu")
             with zipfile.ZipFile(io.BytesIO(md)) as inner:

@@ -4,7 +4,7 @@
                                        [--output OUT.csv]
 
 libcosim loads one SSD per execution: from an ``.ssp`` archive always ``SystemStructure.ssd``
-(the default set, :data:`bilateral.cosim.project.DEFAULT_SET`), or any ``.ssd`` file of an
+(the default set, :func:`bilateral.cosim.project.default_set`), or any ``.ssd`` file of an
 extracted archive.  It applies component-level bindings only (and, through its C API, the first
 one of each component), so the archive carries every parameter set as an SSP variant
 ``<set>.ssd`` with the set bound inline (:func:`bilateral.cosim.project.variant_ssd`).  This

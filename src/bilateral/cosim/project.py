@@ -171,14 +171,17 @@ that :func:`parameters_for` derives from the spec (a controller that is not a Ru
 the robust preset)."""
 
 
-DEFAULT_SET = "paper-bilateral"
-"""The set the SSD binds (its default experiment)."""
-
-
 def _ssd_root():
     from lxml import etree
 
     return etree.parse(str(SSP_DIR / SSD_NAME), etree.XMLParser(remove_blank_text=True)).getroot()
+
+
+def default_set() -> str:
+    """The set the committed SSD binds at system level (its default experiment): ``paper-bilateral``."""
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    (binding,) = _ssd_root().findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", ns)
+    return Path(binding.get("source")).stem
 
 
 def shipped(params: dict) -> dict:
@@ -255,7 +258,7 @@ def variant_ssd(name: str) -> bytes:
     reads the same way: libcosim applies only component-level bindings and, through its C API,
     only the first binding of each component; the system-level binding by reference is dropped
     (the same values, inline).  ``SystemStructure.ssd`` in the archive is the variant of
-    :data:`DEFAULT_SET`."""
+    :func:`default_set`."""
     from lxml import etree
 
     nsmap = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -297,7 +300,7 @@ def variant_ssd(name: str) -> bytes:
 
 def archive_ssd_files() -> dict:
     """``{archive member: bytes}`` of the SSDs: ``SystemStructure.ssd`` (the default set) and ``<set>.ssd`` per set."""
-    out = {SSD_NAME: variant_ssd(DEFAULT_SET)}
+    out = {SSD_NAME: variant_ssd(default_set())}
     out.update({f"{name}.ssd": variant_ssd(name) for name in PARAMETER_SETS})
     return out
 
