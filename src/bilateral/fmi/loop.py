@@ -154,9 +154,11 @@ def _text(value) -> str:
 def description(system, exposed) -> dict:
     """The fmucontainer JSON description of the loop (instances named ``<component>.fmu``)."""
     order = [c.name for c in system.order(COUPLING)]
-    cuts = initialization_cuts(system, order)
-    if "controller" in cuts:
-        raise ValueError("the container would initialize the controller before the loop's values reach it")
+    from bilateral.fmi.crosscheck import SAMPLED  # the FMUs that sample their inputs at the end of initialization
+
+    for name in initialization_cuts(system, order):
+        if system.component(name).model_description.modelName in SAMPLED:
+            raise ValueError(f"the container would initialize {name} before the loop's values reach it")
     model_of = {c.name: c.model_description.modelName for c in system.components}
     starts = resolved(system)
     return {
