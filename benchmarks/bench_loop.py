@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """dist/BilateralLoop.fmu (the closed loop as one FMU): speed through ``fmpy simulate`` and in a plain C host.
 
-    python benchmarks/bench_loop.py [--dist dist/] [--repeat 3] [--stop-time 10]
+    python benchmarks/bench_loop.py [--dist dist/] [--repeat 3] [--stop-time 10] [--no-floor]
+    python benchmarks/bench_loop.py [--dist dist/] --compare robust-bilateral noise-free ...
 
 One run of everything, the baseline measured in the same run:
 
@@ -152,17 +153,54 @@ def run_host(exe: Path, fmu: Path, tmp: Path, steps: int) -> dict:
     return out
 
 
+def compare(dist: Path, sets, tmp: Path) -> None:
+    """``fmpy simulate dist/BilateralLoop.fmu --output-interval 0.002 [--start-values ...]`` over the whole
+    DefaultExperiment against the master on dist/bilateral.ssp with the same set: max |difference|."""
+    import numpy as np
+    from fmpy.util import read_csv
+
+    from bilateral.cosim import Diverged, load_system, simulate_system
+
+    for name in sets:
+        values = (dist / "BilateralLoop" / f"{name}.txt").read_text().split()
+        out = tmp / f"{name}.csv"
+        p = subprocess.run([sys.executable, "-m", "fmpy.cli", "simulate", str(dist / "BilateralLoop.fmu"),
+                            "--output-interval", repr(H), "--output-file", str(out)]
+                           + (["--start-values", *values] if values else []), capture_output=True, text=True)
+        if not out.is_file():
+            print(f"{name}: fmpy simulate wrote no rows (exit {p.returncode}; a diverging set: the container "
+                  f"reports the controller's Discard as Error)")
+            continue
+        theirs = read_csv(str(out))
+        with load_system(dist / "bilateral.ssp", parameter_set=name) as s:
+            try:
+                ours = simulate_system(s)
+            except Diverged as exc:
+                ours = exc.result
+        n = min(len(theirs), len(ours))
+        worst = max(float(np.max(np.abs(theirs[k][:n].astype(float) - ours[k][:n].astype(float))))
+                    for k in theirs.dtype.names)
+        print(f"{name}: {len(theirs)} rows (master {len(ours)}), every output: max |fmpy simulate - bilateral "
+              f"simulate| = {worst}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dist", default=str(ROOT / "dist"))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--stop-time", type=float, default=10.0)
     ap.add_argument("--no-floor", action="store_true", help="skip the container of no-op C FMUs")
+    ap.add_argument("--compare", nargs="+", metavar="SET",
+                    help="instead: compare fmpy simulate on the loop FMU with bilateral simulate, whole experiment")
     args = ap.parse_args(argv)
     dist = Path(args.dist)
     fmu = dist / "BilateralLoop.fmu"
     if not fmu.is_file():
         raise SystemExit(f"{fmu} is missing: python build_fmu.py")
+    if args.compare:
+        with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
+            compare(dist, args.compare, Path(tmp))
+        return 0
     import build_fmu
     import fmpy
 
