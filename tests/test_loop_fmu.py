@@ -36,9 +36,10 @@ def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
     from fmpy.util import read_csv
 
     values = (loop.parent / "BilateralLoop" / f"{name}.txt").read_text().split()
+    assert values  # never empty: --start-values needs a pair
     out = tmp_path / f"{name}.csv"
     cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(loop), "--output-interval", "0.002",
-           "--stop-time", repr(stop), "--output-file", str(out)] + (["--start-values", *values] if values else [])
+           "--stop-time", repr(stop), "--output-file", str(out), "--start-values", *values]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     if p.returncode == -6 and embeds_python(loop) and out.is_file():
         # pythonfmu 0.7's library destructor corrupts the heap at process exit, after the CSV is

@@ -28,7 +28,8 @@ on the loop's values at t0, as in the master: the results are the master's bit f
 included (tests/test_loop_fmu.py).  An order with the controller first would cut before it.
 
 **Every other shipped set** is one start-values file away: ``BilateralLoop/<set>.txt`` holds
-``name value`` lines (the scenario parameters that differ from the default set) for
+``name value`` lines (the set's ``controller.preset``, then the scenario parameters that differ
+from the default set) for
 ``fmpy simulate dist/BilateralLoop.fmu --output-interval 0.002 --start-values $(cat
 dist/BilateralLoop/<set>.txt)``.  The scenario parameters include every parameter that differs
 between two shipped sets, so no set needs anything else (checked at build time).
@@ -224,13 +225,19 @@ def _zip(entries: dict) -> bytes:
     return buf.getvalue()
 
 
+#: listed in every start-values file, so that none is empty (``--start-values`` needs a pair)
+ALWAYS = ("controller.preset",)
+
+
 def start_values_files(systems: dict, exposed) -> dict:
-    """``{set: "name value" lines}``: the scenario parameters in which each set differs from the default."""
+    """``{set: "name value" lines}``: the controller preset, then the scenario parameters in which each
+    set differs from the default."""
     base = resolved(systems[DEFAULT_SET])
     out = {}
     for name, system in systems.items():
         vals = resolved(system)
-        changed = {k: v for k, v in vals.items() if _text(v) != _text(base[k])}
+        changed = {k: vals[k] for k in ALWAYS}
+        changed.update({k: v for k, v in vals.items() if _text(v) != _text(base[k])})
         hidden = sorted(k for k in changed if k not in exposed)
         if hidden:
             raise ValueError(f"set {name}: {hidden[:4]} differ from {DEFAULT_SET} but are not parameters of the loop")
