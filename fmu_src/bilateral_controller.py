@@ -60,144 +60,22 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.control import presets, robust
-from bilateral.control.nsmp import (
-    DIVERGED,
-    PREDICTORS,
-    SOLVES,
-    STRUCTURES,
-    AxisConfig,
-    AxisGains,
-    CompoundController,
-    ControllerConfig,
-    NoObserver,
-)
-from bilateral.control.observers import DOB, PAPER_QS_DEN, PAPER_QS_NUM, RDOB
-from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel
-from bilateral.control.reaching import SWITCHING
-from dataclasses import replace
+from bilateral.control.nsmp import DIVERGED, CompoundController
+from bilateral.fmi import controller_presets as cp
+from bilateral.fmi.controller_presets import PAPER, PRESET, ROBUST
+from bilateral.parameters.paper import AXIS_GAINS
 
 from pythonfmu.enums import Fmi2Status
 
 from bilateral.fmi.face import FmuFace
 from bilateral.fmi.variables import Var, declare
 
-OBSERVERS = ("rdob", "dob", "none")
-AXES = (("s", "scan_mirror", SCAN_MIRROR, presets.NSMP_SCAN_MIRROR, "scan mirror"),
-        ("I", "detector", DETECTOR, presets.NSMP_DETECTOR, "imaging detector"))
-FILTER_TAPS = 8
-"""Coefficients per RDOB polynomial parameter block (order <= 7; unused taps are 0)."""
-RDOB_POLYS = ("q_num", "q_den", "ks_num", "ks_den")
-
-# name, min, max, min exclusive, max exclusive, description  (eq. numbers of the paper)
-GAIN_RULES = (
-    ("alpha", 0.0, 1.0, False, True, "softening factor of the reference trajectory (eq. 26)"),
-    ("c", 0.0, None, True, False, "sliding-surface gain c (eq. 35)"),
-    ("k1", 0.0, None, True, False, "exponential reaching gain k1 (eq. 37)"),
-    ("k2", 0.0, None, False, False, "power reaching gain k2 (eq. 37)"),
-    ("k3", 0.0, None, False, False, "double-power reaching gain k3 (eq. 37)"),
-    ("alpha1", 0.0, 1.0, True, True, "power alpha1 of the k2 term, 0 < alpha1 < 1 (eq. 37)"),
-    ("alpha2", 1.0, 2.0, False, True, "power alpha2 of the k3 term, 1 <= alpha2 < 2 (eq. 37)"),
-    ("rho", 0.0, 1.0, True, True, "boundary layer rho of the switching function, 0 < rho < 1 (eq. 56)"),
-)
-GAINS = tuple(r[0] for r in GAIN_RULES)
 RAD = dict(unit="rad")
-
-PRESETS = ("paper", "robust")
-PAPER, ROBUST = 1, 2
-SHARED = robust.FMU_SHARED
-"""Parameters both presets read (same meaning and default; a test checks the defaults)."""
-ROBUST_DEFAULTS = robust.RobustParameters()
-
-# robust-mode field: type, min, max, min exclusive, max exclusive, unit, description
-ROBUST_RULES = {
-    "K_s": ("Real", 0.0, None, True, False, None,
-            "scan mirror nominal motor gain K of K/(s (tau s + 1)) (identify(eq. 57)); the Smith predictor's and "
-            "reference model's integrator-exact model"),
-    "tau_s": ("Real", 0.0, None, True, False, "s", "scan mirror nominal motor time constant tau (identify(eq. 57))"),
-    "K_i": ("Real", 0.0, None, True, False, None, "imaging detector nominal motor gain K (identify(eq. 62))"),
-    "tau_i": ("Real", 0.0, None, True, False, "s", "imaging detector nominal motor time constant tau (identify(eq. 62))"),
-    "c": ("Real", 0.0, None, True, False, None, "sliding-surface gain, s_i = c E_i (eq. 35), both axes"),
-    "k1": ("Real", 0.0, None, False, False, None,
-           "linear reaching gain k1 (1/s), both axes: the tracking mode converges at k1, the sync mode at "
-           "k1 (1 + 2 beta)"),
-    "k2": ("Real", 0.0, None, False, False, None, "power reaching term k2 |s|^alpha1 sat(s/phi) (eq. 37), both axes"),
-    "k3": ("Real", 0.0, None, False, False, None,
-           "double-power reaching term k3 |s|^alpha2 sat(s/phi) (eq. 37), both axes"),
-    "alpha1": ("Real", 0.0, 1.0, True, False, None, "power alpha1 of the k2 term, 0 < alpha1 <= 1"),
-    "alpha2": ("Real", 1.0, None, False, False, None, "power alpha2 of the k3 term, alpha2 >= 1"),
-    "phi": ("Real", 0.0, None, True, False, None, "boundary layer phi of sat(s/phi) in place of sgn/fal"),
-    "horizon": ("Integer", 1, None, False, False, None,
-                "samples ahead the reaching law is imposed with the correction held (1 inverts the B zero as "
-                "eq. 39 does and needs beta = 0)"),
-    "mismatch_pole": ("Real", 0.0, 1.0, False, True, None,
-                      "pole of a low-pass on the Smith predictor's measured mismatch (0 = the classical Smith "
-                      "predictor)"),
-    "observer": ("Boolean", None, None, False, False, None,
-                 "true: the band-designed RDOB per axis (robust_rdob_*); false: no disturbance observer"),
-}
-ROBUST_TUNABLE = ("beta",) + robust.TUNABLE_GAINS
-
-
-def _robust_weights(sfx: str) -> str:
-    p, a = ROBUST_DEFAULTS, sfx.lower()
-    return (f"W_S order {getattr(p, 'ws_order_' + a)}, corner {getattr(p, 'ws_band_hz_' + a):g} Hz, "
-            f"low-frequency gain 1/{getattr(p, 'ws_lf_' + a):g}, high-frequency 1/{getattr(p, 'ws_hf_' + a):g}, "
-            f"W_KS {getattr(p, 'wks_' + a):g}, gamma {p.gamma_margin:g} x optimum")
-
-
-def _robust_variables():
-    out = []
-    for field in robust.RUN_TIME_FIELDS:
-        if field in SHARED:
-            continue
-        typ, lo, hi, lo_x, hi_x, unit, desc = ROBUST_RULES[field]
-        start = getattr(ROBUST_DEFAULTS, field)
-        start = bool(start) if typ == "Boolean" else int(start) if typ == "Integer" else float(start)
-        out.append(Var(robust.fmu_name(field), "parameter", typ, start=start, min=lo, max=hi, min_exclusive=lo_x,
-                       max_exclusive=hi_x, unit=unit,
-                       variability="tunable" if field in robust.TUNABLE_GAINS else "fixed",
-                       description=f"robust preset: {desc}"))
-    for axis, (sfx, _, _, _, label) in enumerate(AXES):
-        for poly in RDOB_POLYS:
-            for i in range(robust.FMU_TAPS):
-                out.append(Var(robust.fmu_filter_name(poly, axis, i), "parameter",
-                               start=1.0 if poly.endswith("den") and i == 0 else 0.0,
-                               description=f"robust preset: {label} band-designed RDOB filter "
-                                           f"{'Q = GK/(1+GK)' if poly.startswith('q') else 'KS = K/(1+GK)'} "
-                                           f"{'numerator' if poly.endswith('num') else 'denominator'}, coefficient "
-                                           f"of z^-{i} (H-inf S/KS at build time on the default robust_K_{sfx}, "
-                                           f"robust_tau_{sfx}: {_robust_weights(sfx)})"))
-    return out
-
-
-def _paper(variables):
-    """Mark the paper preset's own parameters (ignored in the robust preset)."""
-    return [replace(v, description=f"paper preset: {v.description}") for v in variables]
-
-
-def _axis_variables():
-    out = []
-    for sfx, _, model, gains, label in AXES:
-        for name, lo, hi, lo_x, hi_x, desc in GAIN_RULES:
-            out.append(Var(f"{name}_{sfx}", "parameter", start=getattr(gains, name), min=lo, max=hi,
-                           min_exclusive=lo_x, max_exclusive=hi_x, variability="tunable",
-                           description=f"{label}: {desc}"))
-        for name, value in (("a1", model.a[1]), ("a2", model.a[2]), ("b0", model.b[0]), ("b1", model.b[1])):
-            out.append(Var(f"{name}_{sfx}", "parameter", start=value,
-                           description=f"{label} nominal model A = 1 + a1 z^-1 + a2 z^-2, B = b0 + b1 z^-1 "
-                                       f"(eq. 4; default: the printed eq. {57 if sfx == 's' else 62})"))
-        for poly in RDOB_POLYS:
-            for i in range(FILTER_TAPS):
-                out.append(Var(f"rdob_{poly}_{sfx}_{i}", "parameter", start=1.0 if poly.endswith("den") and i == 0 else 0.0,
-                               description=f"{label} RDOB filter {'Q = GK/(1+GK)' if poly.startswith('q') else 'KS = K/(1+GK)'} "
-                                           f"{'numerator' if poly.endswith('num') else 'denominator'}, "
-                                           f"coefficient of z^-{i} (H-inf S/KS design at build time)"))
-    return out
 
 
 def _outputs():
     out = []
-    for sfx, _, _, _, label in AXES:
+    for sfx, _, label, _ in cp.AXES:
         out += [
             Var(f"u_{sfx}", "output", description=f"{label}: compound control input u = u_f - d_hat (held over the step)"),
             Var(f"uf_{sfx}", "output", description=f"{label}: NSMP output u_f"),
@@ -226,72 +104,14 @@ class BilateralController(FmuFace):
         Var("enc_I", "input", start=0.0, description="imaging detector encoder (undelayed), read by its observer", **RAD),
         *_outputs(),
         Var("status", "output", "Integer", description="0 = running, 1 = diverged (the step that diverged returns fmi2Discard)"),
-        *_paper([Var("structure", "parameter", "Enumeration", start=1, items=STRUCTURES, enum_type="Structure",
-                     description="1 = bilateral (eq. 33 coupling with gain beta), 2 = unilateral (beta ignored)")]),
-        Var("beta", "parameter", start=1.0, min=0.0, variability="tunable",
-            description="both presets: bilateral coupling gain: each axis' error carries beta (partner - self) "
-                        "(eq. 33)"),
-        *_paper([
-            Var("solve", "parameter", "Enumeration", start=1, items=SOLVES, enum_type="Solve",
-                description="1 = joint 2x2 solve of both reaching laws, 2 = decentralised (partner's increment taken as 0)"),
-            Var("predictor", "parameter", "Enumeration", start=1, items=PREDICTORS, enum_type="Predictor",
-                description="1 = GPC j-step prediction over the delay (NSMP, eq. 22), 2 = none (NMRL baseline, eq. 61)"),
-            Var("switching", "parameter", "Enumeration", start=1, items=SWITCHING, enum_type="Switching",
-                description="switching function: 1 = fal as printed (eq. 56), 2 = saturation sat(s/rho), 3 = sgn"),
-            Var("observer", "parameter", "Enumeration", start=1, items=OBSERVERS, enum_type="Observer",
-                description="disturbance observer per axis: 1 = RDOB (H-inf), 2 = traditional DOB (printed Q_S), 3 = none"),
-        ]),
-        Var("delay", "parameter", "Integer", start=10, min=0,
-            description="both presets: total loop delay of the position measurement in samples = prediction "
-                        "horizon j (eq. 22) / Smith predictor delay"),
-        Var("encoder_delay", "parameter", "Integer", start=0, min=0,
-            description="both presets: extra samples of delay on the encoder path added by the master (e.g. 1 "
-                        "under Jacobi coupling); the observers delay their input history by as much"),
-        *_paper([Var("preview", "parameter", "Boolean", start=True,
-                     description="true: w(now+1) uses yr_next; false: both samples use yr (literal eq. 31-32); "
-                                 "the robust preset always uses yr_next")]),
-        Var("dt", "parameter", start=0.002, min=0.0, min_exclusive=True, unit="s",
-            description="both presets: sample period T; the communication step must equal it"),
-        Var("divergence_bound", "parameter", start=1e6, min=0.0, min_exclusive=True,
-            description="both presets: |u|, |u_f|, |s| or |y_hat| above this (or non-finite) means diverged"),
-        *_paper(_axis_variables()),
-        *_paper(Var(f"dob_q_{part}_{i}", "parameter", start=coeffs[i],
-                    description=f"traditional DOB filter Q_S {part}erator/denominator coefficient of z^-{i} (printed)")
-                for part, coeffs in (("num", PAPER_QS_NUM), ("den", PAPER_QS_DEN)) for i in range(4)),
+        *cp.paper_variables((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)),
         # appended after the paper's variables: their value references are unchanged
-        Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESETS, enum_type="Preset",
+        Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESET, enum_type="Preset",
             description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
                         "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters); both read "
                         "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
-        *_robust_variables(),
+        *cp.robust_variables(),
     )
-
-    # ------------------------------------------------------------------ model
-    def _model(self, sfx: str) -> DiscreteModel:
-        p = self.values
-        return DiscreteModel(a=(1.0, p[f"a1_{sfx}"], p[f"a2_{sfx}"]), b=(p[f"b0_{sfx}"], p[f"b1_{sfx}"]), dt=p["dt"])
-
-    def _gains(self, sfx: str) -> AxisGains:
-        return AxisGains(**{g: self.values[f"{g}_{sfx}"] for g in GAINS})
-
-    def _poly(self, name: str, sfx: str) -> list[float]:
-        coeffs = [self.values[f"rdob_{name}_{sfx}_{i}"] for i in range(FILTER_TAPS)]
-        while len(coeffs) > 1 and coeffs[-1] == 0.0:
-            coeffs.pop()
-        return coeffs
-
-    def _observer(self, sfx: str, model: DiscreteModel):
-        kind = OBSERVERS[self.values["observer"] - 1]
-        if kind == "none":
-            return NoObserver()
-        if kind == "dob":
-            p = self.values
-            return DOB(model.a, model.b, [p[f"dob_q_num_{i}"] for i in range(4)], [p[f"dob_q_den_{i}"] for i in range(4)])
-        q_den, ks_den = self._poly("q_den", sfx), self._poly("ks_den", sfx)
-        for name, den in (("q_den", q_den), ("ks_den", ks_den)):
-            if den[0] == 0.0:
-                raise ValueError(f"rdob_{name}_{sfx}_0 must be non-zero (the RDOB filter denominator)")
-        return RDOB(self._poly("ks_num", sfx), ks_den, self._poly("q_num", sfx), q_den)
 
     # ------------------------------------------------------------------ preset
     def _default(self, name: str):
@@ -309,43 +129,21 @@ class BilateralController(FmuFace):
         odd = [n for n in names if n not in warned and v[n] != self._default(n)]
         if odd:
             warned.update(odd)
-            preset = PRESETS[v["preset"] - 1]
+            preset = PRESET[v["preset"] - 1]
             self._log(Fmi2Status.warning,
                       f"ignored in the {preset} preset (parameters of the other preset): "
                       + ", ".join(f"{n} = {v[n]!r}" for n in odd))
 
     def setup(self):
+        # validates; a ValueError names the FMU parameter
         if self.values["preset"] == ROBUST:
             self._warn_ignored(PAPER_ONLY)
-            # validates; ValueError names the FMU parameter
-            self.controller = robust.RobustController(robust.design_from_fmu(self.values))
+            self.controller = robust.RobustController(cp.robust_from_fmu(self.values))
         else:
             self._warn_ignored(ROBUST_ONLY)
-            self._setup_paper()
+            self.controller = CompoundController(*cp.paper_from_fmu(self.values))
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
-
-    def _setup_paper(self):
-        p = self.values
-        axes, observers = [], []
-        for sfx, name, _, _, _ in AXES:
-            model = self._model(sfx)
-            axes.append(AxisConfig(name, model, self._gains(sfx)))
-            observers.append(self._observer(sfx, model))
-        config = ControllerConfig(
-            axes=tuple(axes),
-            structure=STRUCTURES[p["structure"] - 1],
-            beta=p["beta"],
-            solve=SOLVES[p["solve"] - 1],
-            predictor=PREDICTORS[p["predictor"] - 1],
-            switching=SWITCHING[p["switching"] - 1],
-            delay=p["delay"],
-            dt=p["dt"],
-            preview=bool(p["preview"]),
-            divergence_bound=p["divergence_bound"],
-            encoder_delay=p["encoder_delay"],
-        )
-        self.controller = CompoundController(config, observers)  # validates, ValueError names the parameter
 
     def start(self):
         self.values["status"] = 0
@@ -372,11 +170,11 @@ class BilateralController(FmuFace):
             self._warn_ignored(ignored)
         for name in sorted(set(names) - set(ignored)):
             if self.values["preset"] == ROBUST:
-                field = robust.FMU_FIELDS.get(name)
+                field = cp.ROBUST_FIELDS.get(name)
                 if field == "beta":
-                    self.controller.set_beta(self.values[name], names=robust.FMU_NAMES)
+                    self.controller.set_beta(self.values[name], names=cp.ROBUST_NAMES)
                 elif field in robust.TUNABLE_GAINS:
-                    self.controller.set_gains(names=robust.FMU_NAMES, **{field: self.values[name]})
+                    self.controller.set_gains(names=cp.ROBUST_NAMES, **{field: self.values[name]})
                 else:
                     raise ValueError(f"{name} cannot be changed while running")
                 continue
@@ -384,9 +182,9 @@ class BilateralController(FmuFace):
                 self.controller.set_beta(self.values["beta"])
                 continue
             gain, _, sfx = name.rpartition("_")
-            if gain not in GAINS or sfx not in ("s", "I"):
+            if gain not in AXIS_GAINS or sfx not in cp.SUFFIXES:
                 raise ValueError(f"{name} cannot be changed while running")
-            self.controller.set_gains(0 if sfx == "s" else 1, **{gain: self.values[name]})
+            self.controller.set_gains(cp.SUFFIXES.index(sfx), **{gain: self.values[name]})
 
     def get_state(self):
         return self.controller.get_state()
@@ -399,26 +197,23 @@ class BilateralController(FmuFace):
         """Synthesise the RDOB filters for the default axis models: the paper's (H-infinity S/KS at
         gamma = 0.98) and the robust preset's (band-designed, :func:`bilateral.control.robust.design_robust`)."""
         from bilateral.control.hinf import design_rdob
+        from bilateral.control.plant import DETECTOR, SCAN_MIRROR
 
         decl = cls.variables
-        robust_values = robust.fmu_parameters(robust.design_robust(ROBUST_DEFAULTS))
+        robust_values = cp.robust_fmu_parameters(robust.design_robust(robust.RobustParameters()))
         for name, value in robust_values.items():  # every default of the robust preset is the robust mode's
             if not name.startswith("robust_rdob_") and decl[name].start != value:
                 raise ValueError(f"{name}: FMU default {decl[name].start!r} != robust-mode default {value!r}")
         start = {n: v for n, v in robust_values.items() if n.startswith("robust_rdob_")}
-        for sfx, _, model, _, _ in AXES:
+        for axis, gains in enumerate((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)):
+            model = (SCAN_MIRROR, DETECTOR)[axis]
             design = design_rdob(model.a, model.b, dt=model.dt, gamma=0.98)
-            for poly in RDOB_POLYS:
-                coeffs = [float(x) for x in getattr(design, poly)]
-                if len(coeffs) > FILTER_TAPS:
-                    raise ValueError(f"RDOB {poly} has {len(coeffs)} coefficients, more than {FILTER_TAPS}")
-                for i in range(FILTER_TAPS):
-                    start[f"rdob_{poly}_{sfx}_{i}"] = coeffs[i] if i < len(coeffs) else 0.0
+            start.update((n, v) for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
+                         if n.startswith("rdob_"))
         return {"start": start}
 
 
-_NAMES = [v.name for v in BilateralController.variables if v.causality == "parameter" and v.name != "preset"]
-ROBUST_ONLY = tuple(n for n in _NAMES if n.startswith("robust_"))
+ROBUST_ONLY = cp.robust_only(BilateralController.variables)
 """Parameters only the robust preset reads."""
-PAPER_ONLY = tuple(n for n in _NAMES if n not in SHARED and not n.startswith("robust_"))
+PAPER_ONLY = cp.paper_only(BilateralController.variables)
 """Parameters only the paper preset reads."""

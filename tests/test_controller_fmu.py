@@ -10,19 +10,19 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import fmpy
 import pytest
 
 from bilateral.fmi.host import Instance
+from bilateral.parameters import paper
 from bilateral.sim.scenarios import SINE, STEP, RunSpec, build, rdob_design, run
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR
-
-fmpy = pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 0.002
 OUTPUTS = ("u_s", "u_I", "uf_s", "uf_I", "d_hat_s", "d_hat_I", "y_hat_s", "y_hat_I", "s_s", "s_I")
-ENUM = {"switching": {"fal": 1, "saturation": 2, "sgn": 3}, "observer": {"rdob": 1, "dob": 2, "none": 3},
-        "structure": {"bilateral": 1, "unilateral": 2}}
+ENUM = {key: {item: i + 1 for i, item in enumerate(paper.OPTIONS[key].items)}
+        for key in ("switching", "observer", "structure")}
 
 
 @pytest.fixture(scope="module")

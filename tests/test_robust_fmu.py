@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from bilateral.control import robust as R
+from bilateral.fmi import controller_presets as CP
 from bilateral.cosim.records import trajectory
 from bilateral.fmi.host import Instance
 from bilateral.sim import bench as B
@@ -48,7 +49,7 @@ def _controller(design, **fields):
 
 
 def _fmu_params(**fields) -> dict:
-    return {"preset": ROBUST, **{R.fmu_name(k): (bool(v) if k == "observer" else v) for k, v in fields.items()}}
+    return {"preset": ROBUST, **{CP.robust_name(k): (bool(v) if k == "observer" else v) for k, v in fields.items()}}
 
 
 def _inputs(bench, traj, k):
@@ -89,9 +90,9 @@ def test_validates_and_declares_the_preset(fmu):
                                                                                   "fixed", "1")
     assert [i.name for i in preset.declaredType.items] == ["paper", "robust"]
     for f in R.TUNABLE_GAINS:
-        assert v[R.fmu_name(f)].variability == "tunable"
+        assert v[CP.robust_name(f)].variability == "tunable"
     for f in ("K_s", "tau_i", "horizon", "mismatch_pole", "observer"):
-        assert v[R.fmu_name(f)].variability == "fixed"
+        assert v[CP.robust_name(f)].variability == "fixed"
     assert v["robust_phi"].min == "0.0" and v["robust_mismatch_pole"].max == "1.0"
     assert v["robust_tau_I"].unit == "s" and v["robust_horizon"].type == "Integer"
     assert v["robust_observer"].type == "Boolean"
@@ -108,13 +109,13 @@ def test_every_robust_default_is_the_robust_mode(fmu, design):
     synthesised filters (build time), bit for bit."""
     md = fmpy.read_model_description(fmu)
     start = {x.name: x for x in md.modelVariables}
-    want = R.fmu_parameters(design)
-    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * R.FMU_TAPS
+    want = CP.robust_fmu_parameters(design)
+    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * CP.ROBUST_TAPS
     for name, value in want.items():
         s = start[name].start
         got = (s == "true") if isinstance(value, bool) else int(s) if isinstance(value, int) else float(s)
         assert got == value, name
-    assert set(R.FMU_SHARED) <= set(want)  # shared with the paper preset, same defaults
+    assert set(CP.SHARED) <= set(want)  # shared with the paper preset, same defaults
 
 
 # -- number for number -------------------------------------------------------------------------------

@@ -46,6 +46,9 @@ from typing import Sequence, Union
 
 import numpy as np
 
+from bilateral.parameters.motor import PRINTED_MODELS
+from bilateral.parameters.paper import PRINTED_QS_DEN, PRINTED_QS_NUM
+
 from .polynomials import polyadd, polymul, roots_in_z, to_tf, from_tf
 
 DT = 0.002
@@ -615,31 +618,25 @@ def design_rdob(a, b, dt: float = DT, gamma: float | None = GAMMA_PAPER, ws=WS_P
 
 # --------------------------------------------------------------------------- plants of the paper
 
-A_SCAN = (1.0, -1.607, 0.6065)
-B_SCAN = (0.2983, 0.2526)
+A_SCAN, B_SCAN = PRINTED_MODELS["scan_mirror"]
 """Printed scan-mirror model, eq. 57 (a1 = -1.607 is a rounding of -1.60653; pole at z ~ 1.00127)."""
 
-A_IMG = (1.0, -1.558, 0.558)
-B_IMG = (0.2908, 0.2395)
+A_IMG, B_IMG = PRINTED_MODELS["detector"]
 """Printed imaging-detector model, eq. 62 (poles 1 and 0.558 exactly)."""
 
 
 def zoh_motor(K: float = 700.0, tau: float = 0.004, dt: float = DT):
-    """Exact ZOH model of K/(s (tau s + 1)) as (a, b) z^-1 arrays (eq. 3-4).
+    """:func:`bilateral.control.plant.zoh_model` as (a, b) z^-1 arrays (eq. 3-4).  K=700, tau=4 ms
+    reproduces eq. 57."""
+    from bilateral.control.plant import zoh_model
 
-    ``A = [1, -(1+p), p]``, ``p = exp(-T/tau)``, ``b0 = K (T - tau (1-p))``,
-    ``b1 = K (tau (1-p) - p T)``.  K=700, tau=4 ms reproduces eq. 57.
-    """
-    p = float(np.exp(-dt / tau))
-    a = np.array([1.0, -(1.0 + p), p])
-    b = np.array([K * (dt - tau * (1.0 - p)), K * (tau * (1.0 - p) - p * dt)])
-    return a, b
+    m = zoh_model(K, tau, dt)
+    return np.array(m.a), np.array(m.b)
 
 
 def paper_qs():
     """The traditional DOB's printed filter Q_S (text after eq. 60) as (num, den)."""
-    return (np.array([0.04207, 0.09466, 0.0631, 0.01052]),
-            np.array([1.0, -0.886, -0.8494, 0.9457]))
+    return np.array(PRINTED_QS_NUM), np.array(PRINTED_QS_DEN)
 
 
 # --------------------------------------------------------------------------- report

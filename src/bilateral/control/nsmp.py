@@ -68,55 +68,34 @@ exceeds ``divergence_bound`` the controller latches ``status = 1``
 
 from __future__ import annotations
 
-import math
-from dataclasses import astuple, dataclass, replace
+from dataclasses import asdict, dataclass, make_dataclass, replace
 from typing import Sequence
 
 from bilateral.control.gpc import DelayPredictor, OneStepModel
-from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel
-from bilateral.control.reaching import SWITCHING, ReachingLaw
+from bilateral.control.plant import DiscreteModel
+from bilateral.control.reaching import ReachingLaw
+from bilateral.parameters import dataclass_fields
+from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER, PREDICTOR, SOLVE, STRUCTURE
 
 OK = 0
 DIVERGED = 1
 
-PREDICTORS = ("gpc", "none")
-STRUCTURES = ("bilateral", "unilateral")
-SOLVES = ("joint", "decentralised")
+PREDICTORS = PREDICTOR.items
+STRUCTURES = STRUCTURE.items
+SOLVES = SOLVE.items
 
 
-@dataclass(frozen=True)
-class AxisGains:
-    """Per-axis NSMP parameters: softening alpha (eq. 26), surface gain c (eq. 35),
-    reaching-law gains k1, k2, k3, powers alpha1, alpha2 (eq. 37), boundary layer rho (eq. 56)."""
+def _validate_gains(self, name: str = "") -> None:
+    """ValueError naming the parameter when a gain is outside its declared range."""
+    AXIS_GAINS.check(self, {g: f"{name}.{g}" for g in AXIS_GAINS.names} if name else None)
 
-    alpha: float
-    c: float
-    k1: float
-    k2: float
-    k3: float
-    alpha1: float
-    alpha2: float
-    rho: float
 
-    def validate(self, name: str = "") -> None:
-        """ValueError naming the parameter when a gain is outside the paper's ranges."""
-        p = f"{name}." if name else ""
-        rules = [
-            ("alpha", 0.0 <= self.alpha < 1.0, "must be in [0, 1)"),
-            ("c", self.c > 0.0, "must be > 0"),
-            ("k1", self.k1 > 0.0, "must be > 0"),
-            ("k2", self.k2 >= 0.0, "must be >= 0"),
-            ("k3", self.k3 >= 0.0, "must be >= 0"),
-            ("alpha1", 0.0 < self.alpha1 < 1.0, "must be in (0, 1)"),
-            ("alpha2", 1.0 <= self.alpha2 < 2.0, "must be in [1, 2)"),
-            ("rho", 0.0 < self.rho < 1.0, "must be in (0, 1)"),
-        ]
-        for attr, ok, why in rules:
-            v = getattr(self, attr)
-            if not math.isfinite(v):
-                raise ValueError(f"{p}{attr} = {v} must be finite")
-            if not ok:
-                raise ValueError(f"{p}{attr} = {v} {why}")
+AxisGains = make_dataclass(
+    "AxisGains", dataclass_fields(AXIS_GAINS), frozen=True,
+    namespace={"validate": _validate_gains, "__module__": __name__,
+               "__doc__": "Per-axis NSMP parameters, one field per :data:`bilateral.parameters.paper.AXIS_GAINS`: "
+                          "softening alpha (eq. 26), surface gain c (eq. 35), reaching-law gains k1, k2, k3, "
+                          "powers alpha1, alpha2 (eq. 37), boundary layer rho (eq. 56)."})
 
 
 @dataclass(frozen=True)
@@ -128,21 +107,27 @@ class AxisConfig:
     gains: AxisGains
 
 
+_D = CONTROLLER.defaults()
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Everything that defines the NSMP part of the compound controller."""
+    """Everything that defines the NSMP part of the compound controller.
+
+    The fields besides ``axes`` are :data:`bilateral.parameters.paper.CONTROLLER` (ranges,
+    defaults, items, descriptions)."""
 
     axes: tuple[AxisConfig, ...]
-    structure: str = "bilateral"
-    beta: float = 1.0
-    solve: str = "joint"
-    predictor: str = "gpc"
-    switching: str = "fal"
-    delay: int = 10
-    dt: float = 0.002
-    preview: bool = True
-    divergence_bound: float = 1e6
-    encoder_delay: int = 0
+    structure: str = _D["structure"]
+    beta: float = _D["beta"]
+    solve: str = _D["solve"]
+    predictor: str = _D["predictor"]
+    switching: str = _D["switching"]
+    delay: int = _D["delay"]
+    dt: float = _D["dt"]
+    preview: bool = _D["preview"]
+    divergence_bound: float = _D["divergence_bound"]
+    encoder_delay: int = _D["encoder_delay"]
 
     @property
     def coupling(self) -> float:
@@ -152,24 +137,7 @@ class ControllerConfig:
     def validate(self) -> None:
         if len(self.axes) not in (1, 2):
             raise ValueError("the controller has one or two axes")
-        for choice, allowed, name in (
-            (self.structure, STRUCTURES, "structure"),
-            (self.solve, SOLVES, "solve"),
-            (self.predictor, PREDICTORS, "predictor"),
-            (self.switching, SWITCHING, "switching"),
-        ):
-            if choice not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {choice!r}")
-        if not (math.isfinite(self.beta) and self.beta >= 0.0):
-            raise ValueError(f"beta = {self.beta} must be finite and >= 0")
-        if int(self.delay) != self.delay or self.delay < 0:
-            raise ValueError(f"delay = {self.delay} must be a whole number of samples >= 0")
-        if not (math.isfinite(self.dt) and self.dt > 0.0):
-            raise ValueError(f"dt = {self.dt} must be > 0")
-        if not self.divergence_bound > 0.0:
-            raise ValueError("divergence_bound must be > 0")
-        if int(self.encoder_delay) != self.encoder_delay or self.encoder_delay < 0:
-            raise ValueError(f"encoder_delay = {self.encoder_delay} must be a whole number of samples >= 0")
+        CONTROLLER.check(self)
         for ax in self.axes:
             ax.gains.validate(ax.name)
             if ax.model.b[0] == 0.0:
@@ -200,7 +168,8 @@ class _Axis:
         self.cfg = replace(self.cfg, gains=g)
         self.c = g.c
         self.inv_c = 1.0 / g.c
-        self.law = ReachingLaw(g.k1, g.k2, g.k3, g.alpha1, g.alpha2, g.rho, config.dt, config.switching)
+        self.law = ReachingLaw(k1=g.k1, k2=g.k2, k3=g.k3, alpha1=g.alpha1, alpha2=g.alpha2, rho=g.rho,
+                               dt=config.dt, switching=config.switching)
         if config.predictor == "gpc" and config.delay > 0:
             self.w_now_pow = g.alpha ** config.delay
             self.w_next_pow = g.alpha ** (config.delay + 1)
@@ -273,8 +242,7 @@ class CompoundController:
         self.config = self.config.with_gains(index, **changes)
 
     def set_beta(self, beta: float) -> None:
-        if not (math.isfinite(beta) and beta >= 0.0):
-            raise ValueError(f"beta = {beta} must be finite and >= 0")
+        CONTROLLER["beta"].check(beta)
         self.config = replace(self.config, beta=beta)
         self._beta = self.config.coupling
 
@@ -346,7 +314,7 @@ class CompoundController:
         return {
             "status": self.status,
             "beta": self.config.beta,
-            "gains": [list(astuple(a.cfg.gains)) for a in self._axes],
+            "gains": [asdict(a.cfg.gains) for a in self._axes],
             "axes": [
                 {
                     "predictor": a.predictor.get_state(),
@@ -361,7 +329,7 @@ class CompoundController:
     def set_state(self, state: dict) -> None:
         self.set_beta(state["beta"])
         for i, (a, st) in enumerate(zip(self._axes, state["axes"])):
-            a.set_gains(AxisGains(*state["gains"][i]), self.config)
+            a.set_gains(AxisGains(**state["gains"][i]), self.config)
             a.predictor.set_state(st["predictor"])
             a.observer.set_state(st["observer"])
             a.uf, a.ym_prev = st["mem"]

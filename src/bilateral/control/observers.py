@@ -29,21 +29,19 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+from bilateral.parameters.paper import PRINTED_QS_DEN, PRINTED_QS_NUM
+
 from .filters import Filter, SharedDenominatorFilter
 
-__all__ = ["Observer", "NoObserver", "RDOB", "DOB", "PAPER_QS_NUM", "PAPER_QS_DEN",
-           "PRINTED_Q_NUM", "PRINTED_Q_DEN"]
+__all__ = ["Observer", "NoObserver", "RDOB", "DOB", "PAPER_QS_NUM", "PAPER_QS_DEN"]
 
-PAPER_QS_NUM = (0.04207, 0.09466, 0.0631, 0.01052)
-PAPER_QS_DEN = (1.0, -0.886, -0.8494, 0.9457)
-"""The traditional DOB's printed filter Q_S (text after eq. 60).
+PAPER_QS_NUM, PAPER_QS_DEN = PRINTED_QS_NUM, PRINTED_QS_DEN
+"""The traditional DOB's printed filter Q_S (text after eq. 60), declared in
+:mod:`bilateral.parameters.paper`.
 
 Its poles (measured: |z| = 0.976, 0.984, 0.984) are inside the unit circle,
 so it is stable but lightly damped; its DC gain is 1.00024.
 """
-
-PRINTED_Q_NUM, PRINTED_Q_DEN = PAPER_QS_NUM, PAPER_QS_DEN
-"""Aliases of :data:`PAPER_QS_NUM` / :data:`PAPER_QS_DEN`."""
 
 _IDLE, _UPDATED = 0.0, 1.0
 

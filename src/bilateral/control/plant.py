@@ -18,9 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from bilateral.control.polynomials import roots_in_z
+from bilateral.parameters.motor import PRINTED_MODELS
 
 SAMPLE_PERIOD = 0.002
 """T of the simulation section (s)."""
@@ -36,7 +34,10 @@ class DiscreteModel:
     name: str = ""
 
     @property
-    def poles(self) -> np.ndarray:
+    def poles(self):
+        """The roots of A in z (numpy array)."""
+        from bilateral.control.polynomials import roots_in_z
+
         return roots_in_z(self.a)
 
     @property
@@ -45,7 +46,7 @@ class DiscreteModel:
         return -self.b[1] / self.b[0]
 
 
-SCAN_MIRROR = DiscreteModel(a=(1.0, -1.607, 0.6065), b=(0.2983, 0.2526), name="scan mirror (eq. 57)")
+SCAN_MIRROR = DiscreteModel(*PRINTED_MODELS["scan_mirror"], name="scan mirror (eq. 57)")
 """The printed scan-mirror model, eq. (57).
 
 The printed a1 = -1.607 is the rounding of -(1 + exp(-0.5)) = -1.60653; with
@@ -55,7 +56,7 @@ integrator pole at z = 1).  The printed model is kept as printed; parts that
 would cancel that pole (Smith-style predictors) must use :func:`zoh_model`.
 """
 
-DETECTOR = DiscreteModel(a=(1.0, -1.558, 0.558), b=(0.2908, 0.2395), name="imaging detector (eq. 62)")
+DETECTOR = DiscreteModel(*PRINTED_MODELS["detector"], name="imaging detector (eq. 62)")
 """The printed imaging-detector model, eq. (62); poles at z = 1 and 0.558."""
 
 

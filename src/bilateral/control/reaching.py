@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-SWITCHING = ("fal", "saturation", "sgn")
+from bilateral.parameters.paper import SWITCHING as _SWITCHING
+
+SWITCHING = _SWITCHING.items
 
 
 def fal(s: float, rho: float) -> float:

@@ -55,71 +55,31 @@ an int), i.e. what becomes the FMU's parameters.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, make_dataclass
 
 from bilateral.control.interface import AxisController
 from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
+from bilateral.parameters import dataclass_fields
+from bilateral.parameters.robust import ROBUST, RUN_TIME
 
 
-@dataclass(frozen=True)
-class RobustParameters:
-    """Every parameter of the robust mode (defaults = the benchmark's ``robust`` variant)."""
+def _validate(self, names: dict | None = None) -> None:
+    """Raise ValueError naming the first bad field (``names`` maps fields to other names, e.g. the FMU's)."""
+    ROBUST.check(self, names)
+    n = (lambda f: names.get(f, f)) if names else (lambda f: f)
+    if self.horizon == 1 and self.beta > 0:
+        raise ValueError(f"{n('horizon')} = 1 with {n('beta')} > 0: the per-axis solve of the coupled surfaces "
+                         f"is unstable (see correction_loop_radius); use {n('horizon')} >= 2 or {n('beta')} = 0")
 
-    # nominal models (identify(eq. 57), identify(eq. 62))
-    K_s: float = 700.0
-    tau_s: float = 0.0039996
-    K_i: float = 599.887
-    tau_i: float = 0.0034282
-    dt: float = 0.002
-    delay: int = 10
-    encoder_delay: int = 0  # extra samples on the encoder path (e.g. 1 under Jacobi coupling)
-    # bilateral coupling (eq. 33)
-    beta: float = 1.0
-    # sliding surface and reaching law (eq. 35, 37 with sat)
-    c: float = 1.0
-    k1: float = 5.0
-    k2: float = 0.0
-    k3: float = 20.0
-    alpha1: float = 0.5
-    alpha2: float = 1.5
-    phi: float = 0.2
-    horizon: int = 2
-    # Smith predictor
-    mismatch_pole: float = 0.0
-    # RDOB weights, per axis: W_S = ((s/M^(1/n) + wb)/(s + wb A^(1/n)))^n (Tustin), W_KS constant
-    ws_order_s: int = 6
-    ws_band_hz_s: float = 8.0
-    ws_lf_s: float = 1e-5
-    ws_hf_s: float = 4.0
-    wks_s: float = 0.3
-    ws_order_i: int = 6
-    ws_band_hz_i: float = 20.0
-    ws_lf_i: float = 1e-5
-    ws_hf_i: float = 2.0
-    wks_i: float = 0.3
-    gamma_margin: float = 1.05
-    observer: int = 1  # 1: the robust RDOB, 0: none (to show what the observer does)
-    divergence_bound: float = 1e6
 
-    def validate(self, names: dict | None = None) -> None:
-        """Raise ValueError naming the first bad field (``names`` maps fields to other names, e.g. the FMU's)."""
-        n = (lambda f: names.get(f, f)) if names else (lambda f: f)
-        checks = [
-            ("K_s", self.K_s > 0), ("tau_s", self.tau_s > 0), ("K_i", self.K_i > 0), ("tau_i", self.tau_i > 0),
-            ("dt", self.dt > 0), ("delay", self.delay >= 0 and int(self.delay) == self.delay),
-            ("encoder_delay", self.encoder_delay >= 0 and int(self.encoder_delay) == self.encoder_delay),
-            ("beta", self.beta >= 0), ("c", self.c > 0), ("k1", self.k1 >= 0), ("k2", self.k2 >= 0),
-            ("k3", self.k3 >= 0), ("alpha1", 0 < self.alpha1 <= 1), ("alpha2", self.alpha2 >= 1),
-            ("phi", self.phi > 0), ("horizon", self.horizon >= 1 and int(self.horizon) == self.horizon),
-            ("mismatch_pole", 0 <= self.mismatch_pole < 1), ("gamma_margin", self.gamma_margin >= 1),
-            ("observer", self.observer in (0, 1)), ("divergence_bound", self.divergence_bound > 0),
-        ]
-        for name, ok in checks:
-            if not ok:
-                raise ValueError(f"{n(name)} = {getattr(self, name)} is out of range")
-        if self.horizon == 1 and self.beta > 0:
-            raise ValueError(f"{n('horizon')} = 1 with {n('beta')} > 0: the per-axis solve of the coupled surfaces "
-                             f"is unstable (see correction_loop_radius); use {n('horizon')} >= 2 or {n('beta')} = 0")
+RobustParameters = make_dataclass(
+    "RobustParameters", dataclass_fields(ROBUST), frozen=True,
+    namespace={"validate": _validate, "__module__": __name__,
+               "__doc__": "Every parameter of the robust mode, one field per "
+                          ":data:`bilateral.parameters.robust.ROBUST` (defaults = the benchmark's ``robust`` "
+                          "variant): nominal models (identify(eq. 57), identify(eq. 62)), bilateral coupling "
+                          "(eq. 33), sliding surface and reaching law (eq. 35, 37 with sat), Smith predictor, "
+                          "RDOB weights per axis."})
 
 
 @dataclass(frozen=True)
@@ -308,7 +268,7 @@ def _cached_rdob(*key):
     return _RDOB_CACHE[key]
 
 
-TUNABLE_GAINS = ("c", "k1", "k2", "k3", "alpha1", "alpha2", "phi")
+TUNABLE_GAINS = tuple(n for n in ROBUST.tunable if n != "beta")
 """Reaching-law parameters :meth:`RobustController.set_gains` changes while running (and ``beta``)."""
 
 
@@ -361,8 +321,7 @@ class RobustController(AxisController):
     def set_beta(self, beta: float, names: dict | None = None) -> None:
         """Change the coupling gain from the next sample on (validated as :meth:`RobustParameters.validate`,
         whose ``names`` it takes)."""
-        if not beta >= 0.0:
-            raise ValueError(f"{(names or {}).get('beta', 'beta')} must be >= 0")
+        ROBUST["beta"].check(beta, (names or {}).get("beta"))
         self._replace_params(names, beta=float(beta))
         self.beta = float(beta) if self.n_axes == 2 else 0.0
 
@@ -513,62 +472,14 @@ def parameter_list(params: RobustParameters = RobustParameters()) -> dict:
     return asdict(params)
 
 
-# -- the FMU's parameters (fmu_src/bilateral_controller.py, preset = robust) -----------------------
-FMU_TAPS = 12
-"""Coefficients per RDOB polynomial parameter block of the FMU (order <= 11; the default design has order 9)."""
-FMU_POLYS = ("q_num", "q_den", "ks_num", "ks_den")
-FMU_AXES = ("s", "I")
-FMU_SHARED = ("dt", "delay", "encoder_delay", "beta", "divergence_bound")
-"""Fields the FMU's robust preset shares with its paper preset: same name, meaning and default."""
-RUN_TIME_FIELDS = ("K_s", "tau_s", "K_i", "tau_i", "dt", "delay", "encoder_delay", "beta", "c", "k1", "k2", "k3",
-                   "alpha1", "alpha2", "phi", "horizon", "mismatch_pole", "observer", "divergence_bound")
+RUN_TIME_FIELDS = RUN_TIME
 """The fields :class:`RobustController` reads.  The others (``ws_*``, ``wks_*``, ``gamma_margin``) only shape the
-RDOB synthesis; the FMU carries its result, the filter coefficients."""
-_INT_FIELDS = ("delay", "encoder_delay", "horizon")
+RDOB synthesis; a run-time host (e.g. the FMU) carries its result, the filter coefficients."""
 FILTER_MATCH_RTOL = 1e-9
-"""Largest relative residual of Q (a) ks_den = z^-1 b KS q_den accepted by :func:`design_from_fmu`
+"""Largest relative residual of Q (a) ks_den = z^-1 b KS q_den accepted by :func:`check_filters`
 (the synthesised filters meet it to ~1e-16; a 0.1 % change of K breaks it by 1e-3)."""
-
-
-def fmu_name(field: str) -> str:
-    """FMU parameter name of a run-time field: shared ones as they are, the others ``robust_<field>``
-    (detector suffix ``_I`` as in the rest of the FMU)."""
-    if field in FMU_SHARED:
-        return field
-    if field.endswith("_i"):
-        field = field[:-2] + "_I"
-    return "robust_" + field
-
-
-def fmu_filter_name(poly: str, axis: int, k: int) -> str:
-    """FMU parameter name of coefficient ``k`` (of z^-k) of one RDOB polynomial of one axis (0 = scan mirror)."""
-    return f"robust_rdob_{poly}_{FMU_AXES[axis]}_{k}"
-
-
-FMU_NAMES = {f: fmu_name(f) for f in RUN_TIME_FIELDS}
-FMU_FIELDS = {v: k for k, v in FMU_NAMES.items()}
-
-
-def fmu_parameters(design: RobustDesign) -> dict:
-    """DESIGN TIME: ``{FMU parameter name: value}`` of everything the FMU's robust preset reads --
-    the run-time fields of ``design.params`` and the synthesised RDOB filters, padded with zeros to
-    :data:`FMU_TAPS` coefficients.  Bools/ints/floats as the FMU declares them.  Two-axis designs only."""
-    p = design.params
-    if len(design.q_num) != 2:
-        raise ValueError("the FMU runs both axes: design with n_axes = 2")
-    out: dict = {}
-    for f in RUN_TIME_FIELDS:
-        v = getattr(p, f)
-        out[FMU_NAMES[f]] = bool(v) if f == "observer" else int(v) if f in _INT_FIELDS else float(v)
-    for axis in range(2):
-        for poly in FMU_POLYS:
-            coeffs = [float(x) for x in getattr(design, poly)[axis]]
-            if len(coeffs) > FMU_TAPS:
-                raise ValueError(f"RDOB {poly} of axis {FMU_AXES[axis]} has {len(coeffs)} coefficients, "
-                                 f"more than the FMU's {FMU_TAPS}")
-            for k in range(FMU_TAPS):
-                out[fmu_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
-    return out
+POLYS = ("q_num", "q_den", "ks_num", "ks_den")
+"""The RDOB filter polynomials of a :class:`RobustDesign`, per axis."""
 
 
 def _conv(a, b) -> list[float]:
@@ -594,48 +505,25 @@ def filter_residual(params: RobustParameters, axis: int, q_num, q_den, ks_num, k
     return max(abs(x - y) for x, y in zip(lhs, rhs)) / scale if scale > 0 else 0.0
 
 
-def design_from_fmu(values) -> RobustDesign:
-    """RUN TIME (the FMU's setup): the inverse of :func:`fmu_parameters`.
+def check_filters(params: RobustParameters, axis: int, q_num, q_den, ks_num, ks_den, coefficient, model) -> None:
+    """RUN TIME: ValueError unless one axis' RDOB filters (no synthesis, python-control not needed) have a
+    non-zero leading denominator coefficient, a strictly proper Q, Q = G KS on the axis' nominal model
+    (:data:`FILTER_MATCH_RTOL`) and stable poles.  ``coefficient(poly, k)`` names a coefficient and
+    ``model`` the nominal model's parameters in the messages (e.g. the FMU's names)."""
+    for poly, c in (("q_den", q_den), ("ks_den", ks_den)):
+        if c[0] == 0.0:
+            raise ValueError(f"{coefficient(poly, 0)} must be non-zero (the RDOB filter denominator)")
+    if q_num[0] != 0.0:
+        raise ValueError(f"{coefficient('q_num', 0)} = {q_num[0]!r} must be 0 (Q = GK/(1+GK) is strictly proper)")
+    r = filter_residual(params, axis, q_num, q_den, ks_num, ks_den)
+    if not r <= FILTER_MATCH_RTOL:
+        raise ValueError(
+            f"{coefficient('*', None)} do not belong to the nominal model {model} (Q != G KS, relative "
+            f"residual {r:.3g} > {FILTER_MATCH_RTOL:g}): synthesise them for that model with "
+            f"bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))")
+    import numpy as np
 
-    ``values`` maps FMU names to values.  Validates with the FMU's names (ValueError naming the
-    parameter): the parameter ranges, then -- with the observer on -- per axis: a non-zero leading
-    denominator coefficient, Q strictly proper, Q = G KS on the nominal model (the filters belong to
-    ``robust_K_*``, ``robust_tau_*`` and ``dt``: :data:`FILTER_MATCH_RTOL`) and stable filters.  No
-    synthesis (python-control is not needed); the design-time fields of ``params`` keep their defaults.
-    """
-    kw = {}
-    for f in RUN_TIME_FIELDS:
-        v = values[FMU_NAMES[f]]
-        kw[f] = int(bool(v)) if f == "observer" else int(v) if f in _INT_FIELDS else float(v)
-    p = RobustParameters(**kw)
-    p.validate(names=FMU_NAMES)
-    filt = {poly: [] for poly in FMU_POLYS}
-    for axis, sfx in enumerate(FMU_AXES):
-        for poly in FMU_POLYS:
-            coeffs = [float(values[fmu_filter_name(poly, axis, k)]) for k in range(FMU_TAPS)]
-            while len(coeffs) > 1 and coeffs[-1] == 0.0:
-                coeffs.pop()
-            filt[poly].append(tuple(coeffs))
-        if not p.observer:
-            continue
-        qn, qd, kn, kd = (filt[poly][axis] for poly in FMU_POLYS)
-        for poly, c in (("q_den", qd), ("ks_den", kd)):
-            if c[0] == 0.0:
-                raise ValueError(f"{fmu_filter_name(poly, axis, 0)} must be non-zero (the RDOB filter denominator)")
-        if qn[0] != 0.0:
-            raise ValueError(f"{fmu_filter_name('q_num', axis, 0)} = {qn[0]!r} must be 0 (Q = GK/(1+GK) is "
-                             f"strictly proper)")
-        r = filter_residual(p, axis, qn, qd, kn, kd)
-        if not r <= FILTER_MATCH_RTOL:
-            K, tau = (FMU_NAMES["K_s"], FMU_NAMES["tau_s"]) if axis == 0 else (FMU_NAMES["K_i"], FMU_NAMES["tau_i"])
-            raise ValueError(
-                f"robust_rdob_*_{sfx} do not belong to the nominal model {K}, {tau}, dt (Q != G KS, relative "
-                f"residual {r:.3g} > {FILTER_MATCH_RTOL:g}): synthesise them for that model with "
-                f"bilateral.control.robust.fmu_parameters(design_robust(RobustParameters(...)))")
-        import numpy as np
-
-        for poly, c in (("q_den", qd), ("ks_den", kd)):
-            radius = float(np.max(np.abs(np.roots(c)))) if len(c) > 1 else 0.0
-            if not radius < 1.0:
-                raise ValueError(f"robust_rdob_{poly}_{sfx}_*: the RDOB filter is unstable (pole radius {radius:.6g})")
-    return RobustDesign(params=p, **{poly: tuple(filt[poly]) for poly in FMU_POLYS})
+    for poly, c in (("q_den", q_den), ("ks_den", ks_den)):
+        radius = float(np.max(np.abs(np.roots(c)))) if len(c) > 1 else 0.0
+        if not radius < 1.0:
+            raise ValueError(f"{coefficient(poly, '*')}: the RDOB filter is unstable (pole radius {radius:.6g})")

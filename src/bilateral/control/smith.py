@@ -49,9 +49,11 @@ class NominalModel:
 
     @property
     def ab(self) -> tuple[tuple[float, float, float], tuple[float, float]]:
-        """The z^-1 coefficients ``(a, b)`` of eq. (4) for this model."""
-        p, K, T, tq = self.p, self.K, self.dt, self.tau * self.q
-        return (1.0, -(1.0 + p), p), (K * (T - tq), K * (tq - p * T))
+        """The z^-1 coefficients ``(a, b)`` of eq. (4) for this model (:func:`bilateral.control.plant.zoh_model`)."""
+        from bilateral.control.plant import zoh_model
+
+        m = zoh_model(self.K, self.tau, self.dt)
+        return m.a, m.b
 
     def next_theta(self, v: float) -> float:
         return self.theta + self.a12 * self.omega + self.b1 * v

@@ -25,7 +25,11 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from bilateral.control.plant import identify
-from bilateral.plants.signals import KINDS, Signal
+from bilateral.fmi import controller_presets as cp
+from bilateral.parameters import paper
+from bilateral.parameters.motor import MOTOR, noise_seeds
+from bilateral.parameters.signal import SIGNAL
+from bilateral.plants.signals import Signal
 from bilateral.sim import scenarios as sc
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -36,19 +40,12 @@ FMUS = ("SignalSource", "MotorPlant", "TransportDelay", "BilateralController")
 SUFFIX = {"scan_mirror": "s", "detector": "I"}
 DISTURBANCE = {"scan_mirror": "disturbance_s", "detector": "disturbance_I"}
 DELAY = {"scan_mirror": "delay_s", "detector": "delay_I"}
-ENUM = {
-    "structure": ("bilateral", "unilateral"),
-    "solve": ("joint", "decentralised"),
-    "predictor": ("gpc", "none"),
-    "switching": ("fal", "saturation", "sgn"),
-    "observer": ("rdob", "dob", "none"),
-    "preset": ("paper", "robust"),
-}
-MOTOR_MODEL = {"continuous": 1, "printed": 2}
+MOTOR_MODEL = {"continuous": cp.enum_value(MOTOR["model"], "continuous"),
+               "printed": cp.enum_value(MOTOR["model"], "printed-discrete")}
 
 
 def _signal(prefix: str, sig: Signal) -> dict:
-    return {f"{prefix}.kind": KINDS.index(sig.kind) + 1, f"{prefix}.amplitude": sig.amplitude,
+    return {f"{prefix}.kind": cp.enum_value(SIGNAL["kind"], sig.kind), f"{prefix}.amplitude": sig.amplitude,
             f"{prefix}.frequency": sig.frequency, f"{prefix}.phase": sig.phase,
             f"{prefix}.offset": sig.offset, f"{prefix}.start_time": sig.start_time}
 
@@ -69,7 +66,7 @@ def parameters_for(spec: sc.RunSpec) -> dict:
     single = len(spec.axes) == 1
     cfg = sc.controller_config(spec)
     gains = {ax.name: ax.gains for ax in cfg.axes}
-    for axis, sfx in SUFFIX.items():
+    for index, (axis, sfx) in enumerate(SUFFIX.items()):
         model = sc.MODELS[axis]
         servo = identify(model)
         p.update(_signal(DISTURBANCE[axis], given.get(axis, sc.ZERO)))
@@ -80,25 +77,16 @@ def parameters_for(spec: sc.RunSpec) -> dict:
         p[f"{m}.b0"], p[f"{m}.b1"] = model.b
         p[f"{m}.dt"] = spec.dt
         i = spec.axes.index(axis) if axis in spec.axes else 1
-        base = 1000 * spec.seed + 10 * i  # the seeds of scenarios.build
         p[f"{m}.meas_noise_std"] = p[f"{m}.enc_noise_std"] = spec.noise
-        p[f"{m}.meas_noise_seed"], p[f"{m}.enc_noise_seed"] = base + 1, base + 2
+        p[f"{m}.meas_noise_seed"], p[f"{m}.enc_noise_seed"] = noise_seeds(spec.seed, i)  # as scenarios.build
         p[f"{DELAY[axis]}.D"] = spec.delay * spec.dt
-        g = gains.get(axis, sc.NSMP_GAINS[axis])
-        for name in ("alpha", "c", "k1", "k2", "k3", "alpha1", "alpha2", "rho"):
-            p[f"controller.{name}_{sfx}"] = getattr(g, name)
-        p[f"controller.a1_{sfx}"], p[f"controller.a2_{sfx}"] = model.a[1], model.a[2]
-        p[f"controller.b0_{sfx}"], p[f"controller.b1_{sfx}"] = model.b
-        if spec.observer == "rdob":
-            design = sc.rdob_design(model, spec.gamma)
-            for poly in ("q_num", "q_den", "ks_num", "ks_den"):
-                coeffs = list(getattr(design, poly))
-                for k in range(8):
-                    p[f"controller.rdob_{poly}_{sfx}_{k}"] = float(coeffs[k]) if k < len(coeffs) else 0.0
-    p["controller.structure"] = ENUM["structure"].index("unilateral" if single else spec.structure) + 1
+        rdob = sc.rdob_design(model, spec.gamma) if spec.observer == "rdob" else None
+        axis_params = cp.paper_axis_fmu_parameters(index, gains.get(axis, sc.NSMP_GAINS[axis]), model, rdob)
+        p.update((f"controller.{k}", v) for k, v in axis_params.items())
+    p["controller.structure"] = cp.enum_value(paper.STRUCTURE, "unilateral" if single else spec.structure)
     p["controller.beta"] = spec.beta
     for key in ("solve", "predictor", "switching", "observer"):
-        p[f"controller.{key}"] = ENUM[key].index(getattr(spec, key)) + 1
+        p[f"controller.{key}"] = cp.enum_value(paper.OPTIONS[key], getattr(spec, key))
     p["controller.delay"] = spec.delay
     p["controller.encoder_delay"] = 0
     p["controller.preview"] = spec.preview
@@ -130,8 +118,8 @@ def robust_controller(spec: sc.RunSpec, params=None) -> dict:
     params = params or robust.RobustParameters()
     if (params.delay, params.dt) != (spec.delay, spec.dt):
         raise ValueError(f"robust parameters delay/dt {params.delay}/{params.dt} != the spec's {spec.delay}/{spec.dt}")
-    values = robust.fmu_parameters(robust.design_robust(params))
-    return {"controller.preset": ENUM["preset"].index("robust") + 1, **{f"controller.{k}": v for k, v in values.items()}}
+    values = cp.robust_fmu_parameters(robust.design_robust(params))
+    return {"controller.preset": cp.ROBUST, **{f"controller.{k}": v for k, v in values.items()}}
 
 
 PARAMETER_SETS: dict = {

@@ -224,6 +224,23 @@ class Variables:
         return {v.name: v.start for v in self.vars}
 
 
+def from_param(param, name: Optional[str] = None, description: Optional[str] = None, start: Any = None,
+               **var_fields) -> Var:
+    """A parameter :class:`Var` from a declaration (:class:`bilateral.parameters.Param`): its type, start
+    (``param.default`` unless ``start`` is given; an Enumeration item becomes its number 1..n), range, unit,
+    variability (tunable or fixed), items and description (``param.text()`` unless ``description`` is
+    given).  ``var_fields``: further :class:`Var` fields (``enum_type``, ``quantity``, ...)."""
+    if start is None:
+        start = param.default
+    if param.type == "Enumeration" and isinstance(start, str):
+        start = param.items.index(start) + 1
+    r = param.range
+    return Var(name or param.name, "parameter", param.type, start=start,
+               description=param.text() if description is None else description, unit=param.unit,
+               min=r.min, max=r.max, min_exclusive=r.min_open, max_exclusive=r.max_open,
+               variability="tunable" if param.tunable else "fixed", items=param.items, **var_fields)
+
+
 def declare(*variables: Var | Iterable[Var]) -> Variables:
     """Check and freeze a declaration (names unique, dependencies exist)."""
     flat: list[Var] = []

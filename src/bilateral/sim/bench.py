@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR, identify
+from bilateral.parameters.motor import noise_seeds
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
 from bilateral.plants.signals import Signal
@@ -85,10 +86,10 @@ def make_setups(b: Bench) -> list[AxisSetup]:
             plant = MotorPlant(K=servo.K * b.K_scale[i], tau=servo.tau * b.tau_scale[i], model="continuous", dt=b.dt)
         else:
             raise ValueError(f"plant must be printed or continuous, got {b.plant!r}")
-        base = 1000 * b.seed + 10 * i
+        meas_seed, enc_seed = noise_seeds(b.seed, i)
         setups.append(AxisSetup(plant=plant, disturbance=b.disturbances[i],
-                                meas_noise=GaussianNoise(b.noise, base + 1),
-                                enc_noise=GaussianNoise(b.noise, base + 2)))
+                                meas_noise=GaussianNoise(b.noise, meas_seed),
+                                enc_noise=GaussianNoise(b.noise, enc_seed)))
     return setups
 
 

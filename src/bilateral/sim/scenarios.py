@@ -14,6 +14,7 @@ from functools import lru_cache
 from bilateral.control import presets
 from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig, NoObserver
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel, identify
+from bilateral.parameters.motor import noise_seeds
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
 from bilateral.plants.signals import Signal
@@ -71,7 +72,7 @@ def make_observer(kind: str, model: DiscreteModel, gamma: float = 0.98):
     if kind == "rdob":
         return observers.RDOB.from_design(rdob_design(model, gamma))
     if kind == "dob":
-        return observers.DOB(model.a, model.b, observers.PRINTED_Q_NUM, observers.PRINTED_Q_DEN)
+        return observers.DOB(model.a, model.b, observers.PAPER_QS_NUM, observers.PAPER_QS_DEN)
     raise ValueError(f"observer must be rdob, dob or none, got {kind!r}")
 
 
@@ -110,13 +111,13 @@ def build(spec: RunSpec):
         dist = tuple(PAPER_DISTURBANCES[0 if a == "scan_mirror" else 1] for a in spec.axes)
     setups = []
     for i, a in enumerate(spec.axes):
-        base = 1000 * spec.seed + 10 * i
+        meas_seed, enc_seed = noise_seeds(spec.seed, i)
         setups.append(
             AxisSetup(
                 plant=make_plant(a, spec.plant, spec.dt),
                 disturbance=dist[i],
-                meas_noise=GaussianNoise(spec.noise, base + 1),
-                enc_noise=GaussianNoise(spec.noise, base + 2),
+                meas_noise=GaussianNoise(spec.noise, meas_seed),
+                enc_noise=GaussianNoise(spec.noise, enc_seed),
             )
         )
     return controller, setups

@@ -1,0 +1,257 @@
+"""The BilateralController FMU's two presets: their FMU parameters and the mapping to the controllers.
+
+One way for both presets (``fmu_src/bilateral_controller.py`` is the face):
+
+- ``paper_variables()`` / ``robust_variables()``: the presets' parameters as FMU variables, built from
+  the declarations (:mod:`bilateral.parameters.paper`, :mod:`bilateral.parameters.robust`);
+- ``paper_from_fmu(values)`` / ``robust_from_fmu(values)``: RUN TIME, the controller's configuration
+  from the FMU's values, validated (a ValueError names the FMU parameter);
+- ``paper_axis_fmu_parameters(...)`` / ``robust_fmu_parameters(design)``: DESIGN TIME, ``{FMU
+  parameter name: value}`` for a configuration (the build's start values, the ``.ssv`` sets).
+
+FMU naming: an axis' own parameters carry the suffix ``_s`` (scan mirror) or ``_I`` (imaging
+detector); the robust preset's are ``robust_<field>``; the parameters both presets read
+(:data:`bilateral.parameters.sampled.SAMPLED`) keep their plain names.
+"""
+
+from __future__ import annotations
+
+from bilateral.fmi.variables import Var, from_param
+from bilateral.parameters import paper as P
+from bilateral.parameters import robust as R
+from bilateral.parameters.motor import PRINTED_MODELS
+from bilateral.parameters.sampled import SAMPLED
+
+AXES = (("s", "scan_mirror", "scan mirror", 57), ("I", "detector", "imaging detector", 62))
+"""FMU suffix, axis name, label, equation of the printed model, per axis (0 = scan mirror)."""
+SUFFIXES = tuple(a[0] for a in AXES)
+PRESET = ("paper", "robust")
+PAPER, ROBUST = 1, 2
+SHARED = SAMPLED.names
+"""Parameters both presets read (same name, meaning and default)."""
+RDOB_POLYS = ("q_num", "q_den", "ks_num", "ks_den")
+PAPER_TAPS = 8
+"""Coefficients per RDOB polynomial parameter block of the paper preset (order <= 7; unused taps are 0)."""
+ROBUST_TAPS = 12
+"""Coefficients per RDOB polynomial block of the robust preset (order <= 11; the default design has order 9)."""
+DOB_TAPS = len(P.PRINTED_QS_NUM)
+
+_PAPER_ORDER = ("structure", "beta", "solve", "predictor", "switching", "observer", "delay", "encoder_delay",
+                "preview", "dt", "divergence_bound")
+"""The paper preset's options in value-reference order (kept: new parameters are appended)."""
+_ENUM_TYPES = {"structure": "Structure", "solve": "Solve", "predictor": "Predictor", "switching": "Switching",
+               "observer": "Observer"}
+
+
+def enum_value(param, item: str) -> int:
+    """The FMU value (1..n) of an Enumeration item."""
+    return param.items.index(item) + 1
+
+
+def _filter_text(poly: str) -> str:
+    return (f"{'Q = GK/(1+GK)' if poly.startswith('q') else 'KS = K/(1+GK)'} "
+            f"{'numerator' if poly.endswith('num') else 'denominator'}")
+
+
+def _unit_start(poly: str, k: int) -> float:
+    """A filter block's neutral start value: the polynomial 1 for denominators, 0 for numerators."""
+    return 1.0 if poly.endswith("den") and k == 0 else 0.0
+
+
+# -- paper preset ---------------------------------------------------------------------------------
+def paper_name(param: str, axis: int) -> str:
+    return f"{param}_{SUFFIXES[axis]}"
+
+
+def paper_filter_name(poly: str, axis: int, k: int) -> str:
+    return f"rdob_{poly}_{SUFFIXES[axis]}_{k}"
+
+
+def _paper_option(name: str) -> Var:
+    if name in SHARED:
+        return from_param(SAMPLED[name], description=f"both presets: {SAMPLED[name].text()}")
+    p = P.OPTIONS[name]
+    return from_param(p, description=f"paper preset: {p.text()}", enum_type=_ENUM_TYPES.get(name))
+
+
+def paper_variables(axis_gains) -> list:
+    """The paper preset's parameters; ``axis_gains`` the default gains per axis (the printed presets)."""
+    out = [_paper_option(n) for n in _PAPER_ORDER]
+    for axis, (sfx, name, label, eq) in enumerate(AXES):
+        for p in P.AXIS_GAINS:
+            out.append(from_param(p, name=paper_name(p.name, axis), start=getattr(axis_gains[axis], p.name),
+                                  description=f"paper preset: {label}: {p.text()}"))
+        a, b = PRINTED_MODELS[name]
+        for p, value in zip(P.NOMINAL_MODEL, (a[1], a[2], b[0], b[1])):
+            out.append(from_param(p, name=paper_name(p.name, axis), start=value,
+                                  description=f"paper preset: {label} {p.description} ({p.equation}; default: the "
+                                              f"printed eq. {eq})"))
+        for poly in RDOB_POLYS:
+            for k in range(PAPER_TAPS):
+                out.append(Var(paper_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
+                               description=f"paper preset: {label} RDOB filter {_filter_text(poly)}, coefficient "
+                                           f"of z^-{k} (H-inf S/KS design at build time)"))
+    for part, coeffs in (("num", P.PRINTED_QS_NUM), ("den", P.PRINTED_QS_DEN)):
+        for k in range(DOB_TAPS):
+            out.append(Var(f"dob_q_{part}_{k}", "parameter", start=coeffs[k],
+                           description=f"paper preset: traditional DOB filter Q_S "
+                                       f"{'numerator' if part == 'num' else 'denominator'} coefficient of z^-{k} "
+                                       f"(printed)"))
+    return out
+
+
+def _trimmed(coeffs) -> list:
+    coeffs = list(coeffs)
+    while len(coeffs) > 1 and coeffs[-1] == 0.0:
+        coeffs.pop()
+    return coeffs
+
+
+def paper_from_fmu(values):
+    """RUN TIME: ``(ControllerConfig, observers)`` of the paper preset from the FMU's values."""
+    from bilateral.control.nsmp import AxisConfig, AxisGains, ControllerConfig, NoObserver
+    from bilateral.control.observers import DOB, RDOB
+    from bilateral.control.plant import DiscreteModel
+
+    v = values
+    kind = P.OBSERVER.items[v["observer"] - 1]
+    axes, observers = [], []
+    for axis, (sfx, name, _, _) in enumerate(AXES):
+        model = DiscreteModel(a=(1.0, v[paper_name("a1", axis)], v[paper_name("a2", axis)]),
+                              b=(v[paper_name("b0", axis)], v[paper_name("b1", axis)]), dt=v["dt"])
+        axes.append(AxisConfig(name, model, AxisGains(**{g: v[paper_name(g, axis)] for g in P.AXIS_GAINS.names})))
+        if kind == "none":
+            observers.append(NoObserver())
+        elif kind == "dob":
+            observers.append(DOB(model.a, model.b, [v[f"dob_q_num_{k}"] for k in range(DOB_TAPS)],
+                                 [v[f"dob_q_den_{k}"] for k in range(DOB_TAPS)]))
+        else:
+            poly = {p: _trimmed(v[paper_filter_name(p, axis, k)] for k in range(PAPER_TAPS)) for p in RDOB_POLYS}
+            for p in ("q_den", "ks_den"):
+                if poly[p][0] == 0.0:
+                    raise ValueError(f"{paper_filter_name(p, axis, 0)} must be non-zero (the RDOB filter "
+                                     f"denominator)")
+            observers.append(RDOB(poly["ks_num"], poly["ks_den"], poly["q_num"], poly["q_den"]))
+    options = {n: (P.CONTROLLER[n].items[v[n] - 1] if P.CONTROLLER[n].items else v[n])
+               for n in P.CONTROLLER.names}
+    options["preview"] = bool(options["preview"])
+    return ControllerConfig(axes=tuple(axes), **options), observers
+
+
+def paper_axis_fmu_parameters(axis: int, gains, model, rdob=None) -> dict:
+    """DESIGN TIME: ``{FMU name: value}`` of one axis of the paper preset: its gains, nominal model and
+    (``rdob``: an object with ``q_num, q_den, ks_num, ks_den``) RDOB filters padded to :data:`PAPER_TAPS`."""
+    out = {paper_name(g, axis): getattr(gains, g) for g in P.AXIS_GAINS.names}
+    out.update(zip((paper_name(n, axis) for n in P.NOMINAL_MODEL.names), (model.a[1], model.a[2], *model.b)))
+    if rdob is not None:
+        for poly in RDOB_POLYS:
+            coeffs = [float(x) for x in getattr(rdob, poly)]
+            if len(coeffs) > PAPER_TAPS:
+                raise ValueError(f"RDOB {poly} has {len(coeffs)} coefficients, more than {PAPER_TAPS}")
+            for k in range(PAPER_TAPS):
+                out[paper_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+# -- robust preset --------------------------------------------------------------------------------
+def robust_name(field: str) -> str:
+    """FMU parameter name of a run-time field: shared ones as they are, the others ``robust_<field>``
+    (detector suffix ``_I`` as in the rest of the FMU)."""
+    if field in SHARED:
+        return field
+    if field.endswith("_i"):
+        field = field[:-2] + "_I"
+    return "robust_" + field
+
+
+def robust_filter_name(poly: str, axis: int, k) -> str:
+    """FMU parameter name of coefficient ``k`` (of z^-k) of one RDOB polynomial of one axis (0 = scan mirror);
+    ``k`` None: the block."""
+    return f"robust_rdob_{poly}_{SUFFIXES[axis]}" + ("" if k is None else f"_{k}")
+
+
+ROBUST_NAMES = {f: robust_name(f) for f in R.RUN_TIME}
+ROBUST_FIELDS = {v: k for k, v in ROBUST_NAMES.items()}
+
+
+def _robust_weights(defaults, sfx: str) -> str:
+    a = sfx.lower()
+    d = defaults
+    return (f"W_S order {d['ws_order_' + a]}, corner {d['ws_band_hz_' + a]:g} Hz, low-frequency gain "
+            f"1/{d['ws_lf_' + a]:g}, high-frequency 1/{d['ws_hf_' + a]:g}, W_KS {d['wks_' + a]:g}, gamma "
+            f"{d['gamma_margin']:g} x optimum")
+
+
+def robust_variables() -> list:
+    """The robust preset's own parameters (the shared ones are the paper preset's variables)."""
+    out = [from_param(R.ROBUST[f], name=robust_name(f), description=f"robust preset: {R.ROBUST[f].text()}")
+           for f in R.RUN_TIME if f not in SHARED]
+    defaults = R.ROBUST.defaults()
+    for axis, (sfx, _, label, _) in enumerate(AXES):
+        for poly in RDOB_POLYS:
+            for k in range(ROBUST_TAPS):
+                out.append(Var(robust_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
+                               description=f"robust preset: {label} band-designed RDOB filter {_filter_text(poly)}, "
+                                           f"coefficient of z^-{k} (H-inf S/KS at build time on the default "
+                                           f"robust_K_{sfx}, robust_tau_{sfx}: {_robust_weights(defaults, sfx)})"))
+    return out
+
+
+def _fmu_value(param, value):
+    return bool(value) if param.type == "Boolean" else int(value) if param.type == "Integer" else float(value)
+
+
+def robust_fmu_parameters(design) -> dict:
+    """DESIGN TIME: ``{FMU parameter name: value}`` of everything the FMU's robust preset reads -- the
+    run-time fields of ``design.params`` (a :class:`bilateral.control.robust.RobustDesign`) and the
+    synthesised RDOB filters, padded with zeros to :data:`ROBUST_TAPS`.  Two-axis designs only."""
+    p = design.params
+    if len(design.q_num) != 2:
+        raise ValueError("the FMU runs both axes: design with n_axes = 2")
+    out = {ROBUST_NAMES[f]: _fmu_value(R.ROBUST[f], getattr(p, f)) for f in R.RUN_TIME}
+    for axis in range(2):
+        for poly in RDOB_POLYS:
+            coeffs = [float(x) for x in getattr(design, poly)[axis]]
+            if len(coeffs) > ROBUST_TAPS:
+                raise ValueError(f"RDOB {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
+                                 f"more than the FMU's {ROBUST_TAPS}")
+            for k in range(ROBUST_TAPS):
+                out[robust_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+def robust_from_fmu(values):
+    """RUN TIME (the FMU's setup): the inverse of :func:`robust_fmu_parameters`, a
+    :class:`bilateral.control.robust.RobustDesign`.
+
+    Validates with the FMU's names: the parameter ranges, then -- with the observer on -- per axis
+    :func:`bilateral.control.robust.check_filters` (the filters belong to ``robust_K_*``,
+    ``robust_tau_*`` and ``dt``).  No synthesis; the design-time fields keep their defaults.
+    """
+    from bilateral.control.robust import RobustDesign, RobustParameters, check_filters
+
+    p = RobustParameters(**{f: _fmu_value(R.ROBUST[f], values[ROBUST_NAMES[f]]) for f in R.RUN_TIME})
+    p.validate(names=ROBUST_NAMES)
+    filt = {poly: [] for poly in RDOB_POLYS}
+    for axis, sfx in enumerate(SUFFIXES):
+        for poly in RDOB_POLYS:
+            filt[poly].append(tuple(_trimmed(float(values[robust_filter_name(poly, axis, k)])
+                                             for k in range(ROBUST_TAPS))))
+        if p.observer:
+            K, tau = ("K_s", "tau_s") if axis == 0 else ("K_i", "tau_i")
+            check_filters(p, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
+                          coefficient=lambda poly, k, _a=axis: robust_filter_name(poly, _a, k),
+                          model=f"{ROBUST_NAMES[K]}, {ROBUST_NAMES[tau]}, dt")
+    return RobustDesign(params=p, **{poly: tuple(filt[poly]) for poly in RDOB_POLYS})
+
+
+def paper_only(variables) -> tuple:
+    """Names of the parameters only the paper preset reads."""
+    return tuple(v.name for v in variables if v.causality == "parameter" and v.name != "preset"
+                 and v.name not in SHARED and not v.name.startswith("robust_"))
+
+
+def robust_only(variables) -> tuple:
+    """Names of the parameters only the robust preset reads."""
+    return tuple(v.name for v in variables if v.causality == "parameter" and v.name.startswith("robust_"))
+

@@ -1,0 +1,20 @@
+"""One declaration per model's parameters: the single source every other layer is generated from.
+
+Modules (plain Python data: no numpy, no FMI):
+
+- :mod:`~bilateral.parameters.declaration`  :class:`Param`, :class:`Range`, :class:`Parameters`
+- :mod:`~bilateral.parameters.sampled`      what every sampled controller reads (dt, delay, beta, ...)
+- :mod:`~bilateral.parameters.paper`        the paper's NSMP + RDOB controller: per-axis gains, options, printed Q_S
+- :mod:`~bilateral.parameters.robust`       the robust mode (docs/robust-mode.md)
+- :mod:`~bilateral.parameters.motor`        the servo motor, its printed models (eq. 57, 62) and noise
+- :mod:`~bilateral.parameters.delay`        the transport delay
+- :mod:`~bilateral.parameters.signal`       the reference / disturbance signal source
+
+From these come the core's validation (``bilateral.control``, ``bilateral.plants``), the
+FMU variables (``fmu_src/``, ``plants/`` through :func:`bilateral.fmi.variables.from_param`),
+hence the ``.ssv`` sets and the README variable tables, and the native edition's tables.
+"""
+
+from bilateral.parameters.declaration import (  # noqa: F401
+    BOOLEAN, ENUMERATION, INTEGER, REAL, Param, Parameters, Range, dataclass_fields,
+)

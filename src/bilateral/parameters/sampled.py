@@ -1,0 +1,23 @@
+"""Parameters every sampled controller of the project reads, with one meaning and one default.
+
+The paper's controller (:mod:`bilateral.parameters.paper`) and the robust mode
+(:mod:`bilateral.parameters.robust`) both declare these very objects, so the
+BilateralController FMU's two presets share them.
+"""
+
+from bilateral.parameters.declaration import INTEGER, NON_NEGATIVE, POSITIVE, Param, Parameters, Range
+
+SAMPLED = Parameters(
+    Param("beta", default=1.0, range=NON_NEGATIVE, tunable=True, equation="eq. 33",
+          description="bilateral coupling gain: each axis' error carries beta (partner - self)"),
+    Param("delay", INTEGER, default=10, range=Range(0), equation="eq. 22",
+          description="total loop delay of the position measurement in samples = prediction horizon j ({eq}) "
+                      "/ Smith predictor delay"),
+    Param("encoder_delay", INTEGER, default=0, range=Range(0),
+          description="extra samples of delay on the encoder path added by the master (e.g. 1 under Jacobi "
+                      "coupling); the observers delay their input history by as much"),
+    Param("dt", default=0.002, range=POSITIVE, unit="s",
+          description="sample period T; the communication step must equal it"),
+    Param("divergence_bound", default=1e6, range=POSITIVE,
+          description="|u|, |u_f|, |s| or |y_hat| above this (or non-finite) means diverged"),
+)
