@@ -20,7 +20,8 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.fmi.face import FmuFace
-from bilateral.fmi.variables import Var, declare
+from bilateral.fmi.variables import Var, declare, from_param
+from bilateral.parameters.motor import MOTOR, NOISE
 from bilateral.plants.motor import MODELS, MotorPlant
 from bilateral.plants.noise import GaussianNoise
 
@@ -40,33 +41,8 @@ class BilateralMotorPlant(FmuFace):
         Var("theta_enc", "output", unit="rad", description="encoder reading: theta + encoder noise"),
         Var("theta_meas", "output", unit="rad",
             description="position measurement: theta + measurement noise (route it through the delay)"),
-        Var("K", "parameter", start=700.0, min=0.0, min_exclusive=True,
-            description="gain of K/(s(tau s+1)) (rad/s per unit torque)"),
-        Var("tau", "parameter", start=0.004, min=0.0, min_exclusive=True, unit="s",
-            description="mechanical time constant"),
-        Var("model", "parameter", "Enumeration", start=1, items=MODELS, enum_type="MotorModel",
-            description="1 = continuous (exact ZOH / ETD-RK2 with nonlinear torques), "
-                        "2 = printed-discrete (the paper's difference equation, step must equal dt)"),
-        Var("a1", "parameter", start=-1.607, description="printed model: a1 of 1 + a1 z^-1 + a2 z^-2"),
-        Var("a2", "parameter", start=0.6065, description="printed model: a2"),
-        Var("b0", "parameter", start=0.2983, description="printed model: b0 of b0 + b1 z^-1 (times z^-1)"),
-        Var("b1", "parameter", start=0.2526, description="printed model: b1"),
-        Var("dt", "parameter", start=0.002, min=0.0, min_exclusive=True, unit="s",
-            description="sample period of the printed model (the required step in printed-discrete mode)"),
-        Var("coulomb", "parameter", start=0.0, min=0.0, description="Coulomb friction torque", **TORQUE),
-        Var("imbalance", "parameter", start=0.0, min=0.0,
-            description="mass-imbalance torque amplitude (times sin theta)", **TORQUE),
-        Var("max_substep", "parameter", start=2.5e-4, min=0.0, min_exclusive=True, unit="s",
-            description="largest internal sub-step of the nonlinear (ETD-RK2) integration"),
-        Var("theta0", "parameter", start=0.0, unit="rad", description="initial angle"),
-        Var("omega0", "parameter", start=0.0, unit="rad/s", description="initial speed"),
-        Var("enc_noise_std", "parameter", start=0.0, min=0.0, unit="rad",
-            description="standard deviation of the encoder noise"),
-        Var("enc_noise_seed", "parameter", "Integer", start=1, min=0, description="seed of the encoder noise"),
-        Var("meas_noise_std", "parameter", start=0.01, min=0.0, unit="rad",
-            description="standard deviation of the position-measurement noise (paper: 0.01)"),
-        Var("meas_noise_seed", "parameter", "Integer", start=2, min=0,
-            description="seed of the position-measurement noise"),
+        *(from_param(p, quantity="Torque" if p.unit == "N.m" else None, enum_type="MotorModel" if p.items else None)
+          for p in MOTOR + NOISE),
     )
 
     def setup(self):

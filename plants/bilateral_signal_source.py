@@ -15,7 +15,8 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.fmi.face import FmuFace
-from bilateral.fmi.variables import Var, declare
+from bilateral.fmi.variables import Var, declare, from_param
+from bilateral.parameters.signal import SIGNAL
 from bilateral.plants.signals import KINDS, Signal
 
 
@@ -26,19 +27,7 @@ class BilateralSignalSource(FmuFace):
     variables = declare(
         Var("y", "output", description="signal value at the communication point t"),
         Var("y_next", "output", description="signal value one communication step ahead, at t + h"),
-        Var("kind", "parameter", "Enumeration", start=2, items=KINDS, enum_type="SignalKind", variability="tunable",
-            description="1 = constant (offset), 2 = step (offset, then offset + amplitude from start_time), "
-                        "3 = sine, 4 = ramp (amplitude = slope)"),
-        Var("amplitude", "parameter", start=1.0, variability="tunable",
-            description="step height, sine amplitude or ramp slope (per s)"),
-        Var("frequency", "parameter", start=0.0, min=0.0, unit="Hz", variability="tunable",
-            description="sine frequency"),
-        Var("phase", "parameter", start=0.0, unit="rad", variability="tunable", description="sine phase"),
-        Var("offset", "parameter", start=0.0, variability="tunable", description="value before start_time"),
-        Var("start_time", "parameter", start=0.0, unit="s", variability="tunable",
-            description="step time / start of the sine or ramp"),
-        Var("preview_step", "parameter", start=0.0, min=0.0, unit="s",
-            description="h for y_next before the first step (0: the DefaultExperiment step, 2 ms)"),
+        *(from_param(p, enum_type="SignalKind" if p.items else None) for p in SIGNAL),
     )
 
     def setup(self):

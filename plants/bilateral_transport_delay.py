@@ -21,7 +21,8 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.fmi.face import FmuFace
-from bilateral.fmi.variables import Var, declare
+from bilateral.fmi.variables import Var, declare, from_param
+from bilateral.parameters.delay import DELAY
 from bilateral.plants.delay import TransportDelay, delay_samples
 
 
@@ -33,9 +34,7 @@ class BilateralTransportDelay(FmuFace):
     variables = declare(
         Var("u", "input", start=0.0, description="delayed signal (input)"),
         Var("y", "output", description="u(t - D); 'initial' before the first D"),
-        Var("D", "parameter", start=0.02, min=0.0, unit="s",
-            description="delay; a whole number (>= 1) of communication steps (paper: 20 ms = 10 steps of 2 ms)"),
-        Var("initial", "parameter", start=0.0, description="output before the first D has passed"),
+        *(from_param(p) for p in DELAY),
     )
 
     def check_parameters(self):

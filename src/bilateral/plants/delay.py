@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from bilateral.parameters.delay import DELAY
+
 
 def delay_samples(delay: float, step: float, tol: float = 1e-9) -> int:
     """The delay ``D`` as a whole number of steps ``h``; refuses a fractional one.
@@ -13,10 +15,9 @@ def delay_samples(delay: float, step: float, tol: float = 1e-9) -> int:
     interpolated; rounding silently changes the loop delay the predictor must
     match, so it is refused instead.
     """
-    if not (math.isfinite(delay) and math.isfinite(step)):
-        raise ValueError("delay and step must be finite")
-    if delay < 0.0:
-        raise ValueError(f"delay must be >= 0, got {delay}")
+    DELAY["D"].check(delay, "delay")
+    if not math.isfinite(step):
+        raise ValueError("step must be finite")
     if step <= 0.0:
         raise ValueError(f"step must be > 0, got {step}")
     n = round(delay / step)

@@ -21,7 +21,10 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-MODELS = ("continuous", "printed-discrete")
+from bilateral.parameters.motor import MOTOR
+
+MODELS = MOTOR["model"].items
+_D = MOTOR.defaults()
 
 
 def zoh_response(theta: float, omega: float, v0: float, ramp: float, h: float, K: float, tau: float):
@@ -47,17 +50,17 @@ class MotorPlant:
 
     def __init__(
         self,
-        K: float = 700.0,
-        tau: float = 0.004,
-        model: str = "continuous",
-        a: Sequence[float] = (1.0, -1.607, 0.6065),
-        b: Sequence[float] = (0.2983, 0.2526),
-        dt: float = 0.002,
-        coulomb: float = 0.0,
-        imbalance: float = 0.0,
-        theta0: float = 0.0,
-        omega0: float = 0.0,
-        max_substep: float = 2.5e-4,
+        K: float = _D["K"],
+        tau: float = _D["tau"],
+        model: str = _D["model"],
+        a: Sequence[float] = (1.0, _D["a1"], _D["a2"]),
+        b: Sequence[float] = (_D["b0"], _D["b1"]),
+        dt: float = _D["dt"],
+        coulomb: float = _D["coulomb"],
+        imbalance: float = _D["imbalance"],
+        theta0: float = _D["theta0"],
+        omega0: float = _D["omega0"],
+        max_substep: float = _D["max_substep"],
     ):
         self.K = float(K)
         self.tau = float(tau)
@@ -77,21 +80,8 @@ class MotorPlant:
         self._v_prev = 0.0
 
     def validate(self) -> None:
-        """Raise ValueError naming the first parameter that is out of range."""
-        checks = [
-            ("K", self.K > 0.0),
-            ("tau", self.tau > 0.0),
-            ("dt", self.dt > 0.0),
-            ("coulomb", self.coulomb >= 0.0),
-            ("imbalance", self.imbalance >= 0.0),
-            ("max_substep", self.max_substep > 0.0),
-        ]
-        for name, ok in checks:
-            value = getattr(self, name)
-            if not math.isfinite(value) or not ok:
-                raise ValueError(f"{name} = {value} is out of range")
-        if self.model not in MODELS:
-            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
+        """Raise ValueError naming the first parameter that is out of its declared range."""
+        MOTOR.check(self)
         if len(self.a) != 3 or self.a[0] == 0.0 or len(self.b) != 2:
             raise ValueError("printed model needs a = (a0, a1, a2) with a0 != 0 and b = (b0, b1)")
         if not all(math.isfinite(x) for x in self.a + self.b):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-KINDS = ("constant", "step", "sine", "ramp")
+from bilateral.parameters.signal import SIGNAL
+
+KINDS = SIGNAL["kind"].items
 
 
 @dataclass
@@ -29,13 +31,8 @@ class Signal:
         self.validate()
 
     def validate(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"signal kind must be one of {KINDS}, got {self.kind!r}")
-        for name in ("amplitude", "frequency", "phase", "offset", "start_time"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"signal {name} must be finite")
-        if self.frequency < 0.0:
-            raise ValueError("signal frequency must be >= 0")
+        """ValueError naming the first field outside its declared range (:data:`bilateral.parameters.signal.SIGNAL`)."""
+        SIGNAL.check(self, {n: f"signal {n}" for n in SIGNAL.names})
 
     def value(self, t: float) -> float:
         k = self.kind
