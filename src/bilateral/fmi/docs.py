@@ -13,8 +13,15 @@ import sys
 from pathlib import Path
 
 
+_COEFFICIENT = re.compile(r"coefficient of z\^-(\d+)")
+
+
 def _rows(md):
-    """(name, causality, variability, unit, start, description), coefficient blocks collapsed."""
+    """(name, causality, variability, unit, start, description), coefficient blocks collapsed.
+
+    A coefficient block is a run of parameters ``<stem>_<k>`` whose description says "coefficient of
+    z^-<k>"; its start column lists the values when they are short, else says how many there are.
+    """
     units = {}
     for t in md.typeDefinitions:
         units[t.name] = getattr(t, "unit", None)
@@ -22,20 +29,23 @@ def _rows(md):
     blocks: dict = {}
     for v in md.modelVariables:
         unit = v.unit or (units.get(v.declaredType.name) if v.declaredType is not None else None) or ""
+        start = "" if v.start is None else str(v.start)
         m = re.fullmatch(r"(.*_)(\d+)", v.name)
-        if m and v.causality == "parameter" and re.fullmatch(r"(rdob|dob|robust)_.*", v.name):
+        c = _COEFFICIENT.search(v.description or "")
+        if m and c and c.group(1) == m.group(2) and v.causality == "parameter":
             key = m.group(1)
             if key in blocks:
                 blocks[key][1].append(int(m.group(2)))
+                blocks[key][2].append(start)
                 continue
-            blocks[key] = [len(rows), [int(m.group(2))]]
-        rows.append([v.name, v.causality, v.variability, unit, "" if v.start is None else str(v.start),
-                     (v.description or "").replace("|", "\\|")])
-    for key, (i, idx) in blocks.items():
+            blocks[key] = [len(rows), [int(m.group(2))], [start]]
+        rows.append([v.name, v.causality, v.variability, unit, start, (v.description or "").replace("|", "\\|")])
+    for key, (i, idx, starts) in blocks.items():
         if len(idx) > 1:
             rows[i][0] = f"{key}{min(idx)} … {key}{max(idx)}"
-            rows[i][4] = "(build-time design)"
-            rows[i][5] = re.sub(r"coefficient of z\^-\d+", f"coefficients of z^-{min(idx)} … z^-{max(idx)}", rows[i][5])
+            values = ", ".join(starts)
+            rows[i][4] = values if len(values) <= 48 else f"({len(idx)} values in the modelDescription)"
+            rows[i][5] = _COEFFICIENT.sub(f"coefficients of z^-{min(idx)} … z^-{max(idx)}", rows[i][5])
     return rows
 
 
