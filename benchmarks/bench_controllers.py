@@ -9,6 +9,7 @@
     python benchmarks/bench_controllers.py rdob       # |1 - Q| in the band, ||Q||_2, ||KS||_2 of the observers
     python benchmarks/bench_controllers.py printed-pole  # Smith prediction on the printed eq. 57 vs integrator-exact
     python benchmarks/bench_controllers.py timing     # run-time cost per controller step
+    python benchmarks/bench_controllers.py design-timing  # RDOB synthesis time: higher-order W_S vs eq. 58's
 
 All runs are deterministic (seeded noise, see bilateral.sim.bench).
 """
@@ -223,10 +224,35 @@ def cmd_timing(args) -> None:
         print(f"  {v:10s} {ns[len(ns) // 2] / 1000:7.1f} us{note}")
 
 
+def cmd_design_timing(_args) -> None:
+    """The H-inf RDOB synthesis with a second-order W_S and W_KS = 0.5 against the paper's eq. 58 weight
+    (the baseline), both measured here, best of 5 after a warm-up."""
+    import numpy as np
+
+    from bilateral.control import hinf as H
+
+    a, b = H.A_IMG, H.B_IMG
+    ws2 = (np.convolve(H.WS_PAPER[0], [1.0, -0.5]), np.convolve(H.WS_PAPER[1], [1.0, -0.8]))
+    cases = {"eq. 58 W_S (baseline)": {}, "second-order W_S, W_KS 0.5": dict(ws=ws2, wks=([0.5, 0.0], [1.0, 0.0]))}
+    H.design_rdob(a, b)  # warm-up (imports)
+    best = {}
+    for label, kw in cases.items():
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            H.design_rdob(a, b, gamma=None, **kw)
+            times.append(time.perf_counter() - t0)
+        best[label] = min(times)
+    base = best["eq. 58 W_S (baseline)"]
+    for label, t in best.items():
+        print(f"  {label:28s} {t * 1000:8.1f} ms  ({t / base:.2f} x baseline)")
+
+
 def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("table", "long", "ablation", "beta", "grid", "rdob", "printed-pole", "timing"))
+    ap.add_argument("what", choices=("table", "long", "ablation", "beta", "grid", "rdob", "printed-pole", "timing",
+                                    "design-timing"))
     args = ap.parse_args(argv)
     globals()["cmd_" + args.what.replace("-", "_")](args)
     return 0

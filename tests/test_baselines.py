@@ -11,8 +11,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-pytest.importorskip("control")
-pytest.importorskip("slycot")
 
 from bilateral.control import lqg as L  # noqa: E402
 from bilateral.control import pid_smith as P  # noqa: E402

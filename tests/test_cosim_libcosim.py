@@ -1,7 +1,7 @@
 """Cross-check: our ``jacobi`` coupling against libcosim's fixed-step algorithm.
 
-libcosimpy is not a project dependency: the test is skipped when it is not
-installed.  libcosim runs in a subprocess (its worker threads and debug log stay
+libcosimpy is in the test extra (pyproject.toml): a missing one fails the
+import.  libcosim runs in a subprocess (its worker threads and debug log stay
 out of the test process).
 """
 
@@ -11,13 +11,12 @@ import json
 import subprocess
 import sys
 
+import libcosimpy  # noqa: F401  (the test extra: a missing one must fail)
 import numpy as np
 import pytest
 
 from bilateral.cosim import load_system, simulate_system
 from bilateral.cosim.testing import SSDBuilder, build_test_fmus
-
-pytest.importorskip("libcosimpy")
 
 R = "Real"
 

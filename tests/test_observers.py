@@ -13,17 +13,18 @@ from bilateral.control.filters import Filter
 from bilateral.control.observers import (DOB, PAPER_QS_DEN, PAPER_QS_NUM, RDOB, NoObserver,
                                          Observer)
 from bilateral.control.polynomials import roots_in_z
+from bilateral.parameters.motor import PRINTED_MODELS
 
 T = 0.002
-A_SCAN, B_SCAN = (1.0, -1.607, 0.6065), (0.2983, 0.2526)
-A_IMG, B_IMG = (1.0, -1.558, 0.558), (0.2908, 0.2395)
+A_SCAN, B_SCAN = PRINTED_MODELS["scan_mirror"]
+A_IMG, B_IMG = PRINTED_MODELS["detector"]
 PLANTS = {"scan": (A_SCAN, B_SCAN), "img": (A_IMG, B_IMG)}
 
 
 @pytest.fixture(scope="module")
 def designs():
-    hinf = pytest.importorskip("bilateral.control.hinf")
-    pytest.importorskip("slycot")
+    from bilateral.control import hinf
+
     return {name: hinf.design_rdob(a, b, gamma=0.98) for name, (a, b) in PLANTS.items()}
 
 

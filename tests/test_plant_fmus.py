@@ -13,6 +13,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import fmpy
 import numpy as np
 import pytest
 
@@ -22,7 +23,6 @@ sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
 from bilateral.fmi.host import Instance  # noqa: E402
 
-fmpy = pytest.importorskip("fmpy")
 
 NAMES = ("MotorPlant", "TransportDelay", "SignalSource")
 H = 0.002

@@ -1,8 +1,8 @@
 """A second FMI engine: the project's SSP (dist/bilateral.ssp) in libcosim, against the master's
 ``jacobi`` coupling (the same fixed-step Jacobi algorithm).
 
-libcosim runs in subprocesses (benchmarks/bench_cosim.py: ``run_libcosim``); the tests are
-skipped without libcosimpy.  What libcosim needs, found here (docs/cosim.md, "libcosim"):
+libcosim runs in subprocesses (benchmarks/bench_cosim.py: ``run_libcosim``); libcosimpy is in the
+test extra: a missing one fails the import.  What libcosim needs, found here (docs/cosim.md, "libcosim"):
 
 - it takes an ``xmlns:osp`` declaration on ``osp:Algorithm`` for an algorithm ("Unknown
   algorithm: <xmlattr>"), so the committed SSD declares the namespace on its root element;
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import libcosimpy  # noqa: F401  (the test extra: a missing one must fail)
 import numpy as np
 import pytest
 
@@ -33,8 +34,6 @@ from bilateral.cosim import load_system, simulate_system
 from bilateral.cosim import project
 from bilateral.cosim.testing import SSDBuilder
 from bilateral.sim import scenarios as sc
-
-pytest.importorskip("libcosimpy")
 
 H = 0.002
 N = 5000  # 10 s

@@ -11,8 +11,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-pytest.importorskip("control")
-pytest.importorskip("slycot")
 
 from bilateral.control import robust as R  # noqa: E402
 from bilateral.control.gpc import prediction_polynomials  # noqa: E402

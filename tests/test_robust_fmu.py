@@ -12,6 +12,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import fmpy
 import numpy as np
 import pytest
 
@@ -23,7 +24,6 @@ from bilateral.sim import bench as B
 from bilateral.sim.closed_loop import Trajectory, simulate
 from bilateral.sim.metrics import closed_loop_record
 
-fmpy = pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 0.002

@@ -1,7 +1,8 @@
 """Tiny pythonfmu FMUs and an SSD writer, for the master's tests and benchmarks.
 
 ``build_test_fmus(dest)`` builds (in ~0.1 s each) FMI 2.0 co-simulation FMUs
-whose behaviour is easy to compute by hand:
+whose behaviour is easy to compute by hand; their scripts are ordinary,
+lintable files in ``tests/fmus/`` of the source tree (:data:`SOURCES`):
 
 ========== ===================================================================
 Source     no inputs; ``y = offset + slope * t`` at every communication point
@@ -36,148 +37,16 @@ from xml.sax.saxutils import quoteattr
 
 from lxml import etree
 
-_HEADER = """\
-from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real, Integer, Boolean, String
-from pythonfmu.enums import Fmi2Status
+SOURCES = Path(__file__).resolve().parents[3] / "tests" / "fmus"
+"""The test FMUs' scripts (a source checkout's ``tests/fmus/``)."""
 
-IN = Fmi2Causality.input
-OUT = Fmi2Causality.output
-PAR = Fmi2Causality.parameter
-FIXED = Fmi2Variability.fixed
-DISCRETE = Fmi2Variability.discrete
-"""
-
-SCRIPTS = {
-    "Source": ("cosimtest_source", _HEADER + '''
-class CosimTestSource(Fmi2Slave):
-    def __init__(self, **kw):
-        super().__init__(**kw)
-        self.offset = 0.0
-        self.slope = 1.0
-        self.y = 0.0
-        self.t0 = 0.0
-        self.register_variable(Real("offset", causality=PAR, variability=FIXED))
-        self.register_variable(Real("slope", causality=PAR, variability=FIXED))
-        self.register_variable(Real("y", causality=OUT))
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.t0 = start_time
-
-    def enter_initialization_mode(self):
-        self.y = self.offset + self.slope * self.t0
-
-    def exit_initialization_mode(self):
-        self.y = self.offset + self.slope * self.t0
-
-    def do_step(self, t, h):
-        self.y = self.offset + self.slope * (t + h)
-        return True
-''', {"y": ""}, {"y": "rad"}),
-    "Gain": ("cosimtest_gain", _HEADER + '''
-class CosimTestGain(Fmi2Slave):
-    def __init__(self, **kw):
-        super().__init__(**kw)
-        self.u = 0.0
-        self.k = 1.0
-        self.register_variable(Real("u", causality=IN))
-        self.register_variable(Real("k", causality=PAR, variability=FIXED))
-        self.register_variable(Real("y", causality=OUT, getter=lambda: self.k * self.u))
-
-    def do_step(self, t, h):
-        return True
-''', {"y": "u"}, {"u": "rad", "y": "V"}),
-    "Filter": ("cosimtest_filter", _HEADER + '''
-class CosimTestFilter(Fmi2Slave):
-    def __init__(self, **kw):
-        super().__init__(**kw)
-        self.u = 0.0
-        self.a = 1.0
-        self.b = 1.0
-        self.y0 = 0.0
-        self.y = 0.0
-        self.register_variable(Real("u", causality=IN))
-        self.register_variable(Real("a", causality=PAR, variability=FIXED))
-        self.register_variable(Real("b", causality=PAR, variability=FIXED))
-        self.register_variable(Real("y0", causality=PAR, variability=FIXED))
-        self.register_variable(Real("y", causality=OUT))
-
-    def enter_initialization_mode(self):
-        self.y = self.y0
-
-    def exit_initialization_mode(self):
-        self.y = self.y0
-
-    def do_step(self, t, h):
-        self.y = self.a * self.y + self.b * self.u
-        return True
-''', {"y": ""}, {"u": "rad", "y": "rad"}),
-    "Types": ("cosimtest_types", _HEADER + '''
-class CosimTestTypes(Fmi2Slave):
-    def __init__(self, **kw):
-        super().__init__(**kw)
-        self.ni = 0
-        self.nb = False
-        self.ns = ""
-        self.inc = 1
-        self.count = 0
-        self.flag = False
-        self.text = "n0"
-        self.oi = 0
-        self.ob = False
-        self.os = ""
-        self.register_variable(Integer("ni", causality=IN, variability=DISCRETE))
-        self.register_variable(Boolean("nb", causality=IN, variability=DISCRETE))
-        self.register_variable(String("ns", causality=IN, variability=DISCRETE))
-        self.register_variable(Integer("inc", causality=PAR, variability=FIXED))
-        self.register_variable(Integer("count", causality=OUT, variability=DISCRETE))
-        self.register_variable(Boolean("flag", causality=OUT, variability=DISCRETE))
-        self.register_variable(String("text", causality=OUT, variability=DISCRETE))
-        self.register_variable(Integer("oi", causality=OUT, variability=DISCRETE))
-        self.register_variable(Boolean("ob", causality=OUT, variability=DISCRETE))
-        self.register_variable(String("os", causality=OUT, variability=DISCRETE))
-
-    def do_step(self, t, h):
-        self.oi = self.ni + self.inc
-        self.ob = not self.nb
-        self.os = self.ns + "!"
-        self.count += 1
-        self.flag = bool(self.count % 2)
-        self.text = "n%d" % self.count
-        return True
-''', {"count": "", "flag": "", "text": "", "oi": "", "ob": "", "os": ""}, {}),
-    "Guard": ("cosimtest_guard", _HEADER + '''
-class CosimTestGuard(Fmi2Slave):
-    def __init__(self, **kw):
-        super().__init__(**kw)
-        self.u = 0.0
-        self.y = 0.0
-        self.fail_at = 1e9
-        self.diverge_at = 1e9
-        self.refuse_at = 1e9
-        self.status = 0
-        self.register_variable(Real("u", causality=IN))
-        self.register_variable(Real("fail_at", causality=PAR, variability=FIXED))
-        self.register_variable(Real("diverge_at", causality=PAR, variability=FIXED))
-        self.register_variable(Real("refuse_at", causality=PAR, variability=FIXED))
-        self.register_variable(Real("y", causality=OUT))
-        self.register_variable(Integer("status", causality=OUT, variability=DISCRETE))
-
-    def do_step(self, t, h):
-        try:
-            if t >= self.fail_at - 1e-9:
-                self.log("guard: refusing the step at t=%.6g (u=%.6g)" % (t, self.u), Fmi2Status.error)
-                return False
-            if t >= self.refuse_at - 1e-9:
-                self.status = 2
-                self.log("guard: diverged at t=%.6g" % t, Fmi2Status.error)
-                return False
-            self.y = self.u
-            if t + h >= self.diverge_at - 1e-9:
-                self.status = 1
-            return True
-        except Exception:
-            return False
-''', {"y": "", "status": ""}, {"u": "rad", "y": "rad"}),
+TEST_FMUS = {
+    # name: (script module, output dependencies, units)
+    "Source": ("cosimtest_source", {"y": ""}, {"y": "rad"}),
+    "Gain": ("cosimtest_gain", {"y": "u"}, {"u": "rad", "y": "V"}),
+    "Filter": ("cosimtest_filter", {"y": ""}, {"u": "rad", "y": "rad"}),
+    "Types": ("cosimtest_types", {"count": "", "flag": "", "text": "", "oi": "", "ob": "", "os": ""}, {}),
+    "Guard": ("cosimtest_guard", {"y": "", "status": ""}, {"u": "rad", "y": "rad"}),
 }
 
 
@@ -225,10 +94,11 @@ def build_test_fmus(dest, which: Optional[Iterable[str]] = None) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name in which or SCRIPTS:
-            module, code, deps, units = SCRIPTS[name]
-            script = Path(tmp, module + ".py")
-            script.write_text(code)
+        for name in which or TEST_FMUS:
+            module, deps, units = TEST_FMUS[name]
+            script = SOURCES / f"{module}.py"
+            if not script.is_file():
+                raise FileNotFoundError(f"{script}: the test FMUs are built from a source checkout's tests/fmus/")
             built = Path(FmuBuilder.build_FMU(script, dest=tmp))
             _rewrite_fmu(built, deps, units)
             target = dest / f"{name}.fmu"

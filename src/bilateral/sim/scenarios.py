@@ -15,6 +15,7 @@ from bilateral.control import presets
 from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig, NoObserver
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel, identify
 from bilateral.parameters.motor import noise_seeds
+from bilateral.parameters.paper import CONTROLLER, OBSERVER
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
 from bilateral.plants.signals import Signal
@@ -31,28 +32,39 @@ MODELS = {"scan_mirror": SCAN_MIRROR, "detector": DETECTOR}
 NSMP_GAINS = {"scan_mirror": presets.NSMP_SCAN_MIRROR, "detector": presets.NSMP_DETECTOR}
 
 
+_C = CONTROLLER.defaults()
+
+
 @dataclass(frozen=True)
 class RunSpec:
-    """One closed-loop run."""
+    """One closed-loop run.
+
+    ``structure`` ... ``dt``: the :class:`~bilateral.control.nsmp.ControllerConfig` fields of the same
+    names (declared in :data:`bilateral.parameters.paper.CONTROLLER`, defaults from there);
+    :func:`controller_config` passes them on by name."""
 
     axes: tuple[str, ...] = ("scan_mirror", "detector")
     gains: tuple[AxisGains, ...] | None = None  # None: the NSMP presets of each axis
     plant: str = "printed"  # printed | continuous
     noise: float = DEFAULT_NOISE  # std of the position measurement and of the encoder
     seed: int = 0
-    observer: str = "rdob"  # rdob | dob | none
+    observer: str = OBSERVER.default  # rdob | dob | none (bilateral.parameters.paper.OBSERVER)
     gamma: float = 0.98
-    structure: str = "bilateral"
-    beta: float = 1.0
-    solve: str = "joint"
-    predictor: str = "gpc"
-    switching: str = "fal"
-    delay: int = 10
-    preview: bool = True
+    structure: str = _C["structure"]
+    beta: float = _C["beta"]
+    solve: str = _C["solve"]
+    predictor: str = _C["predictor"]
+    switching: str = _C["switching"]
+    delay: int = _C["delay"]
+    preview: bool = _C["preview"]
     reference: Signal = field(default_factory=lambda: Signal("step", 1.0, start_time=0.1))
     disturbances: tuple[Signal, ...] | None = None  # None: the paper's, per axis
     duration: float = 10.0
-    dt: float = 0.002
+    dt: float = _C["dt"]
+
+
+CONTROLLER_FIELDS = tuple(n for n in CONTROLLER.names if n in RunSpec.__dataclass_fields__)
+"""The controller options a RunSpec carries (the others keep their ControllerConfig defaults)."""
 
 
 @lru_cache(maxsize=None)
@@ -80,14 +92,7 @@ def controller_config(spec: RunSpec) -> ControllerConfig:
     gains = spec.gains or tuple(NSMP_GAINS[a] for a in spec.axes)
     return ControllerConfig(
         axes=tuple(AxisConfig(a, MODELS[a], g) for a, g in zip(spec.axes, gains)),
-        structure=spec.structure,
-        beta=spec.beta,
-        solve=spec.solve,
-        predictor=spec.predictor,
-        switching=spec.switching,
-        delay=spec.delay,
-        dt=spec.dt,
-        preview=spec.preview,
+        **{n: getattr(spec, n) for n in CONTROLLER_FIELDS},
     )
 
 
