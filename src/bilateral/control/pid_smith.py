@@ -77,13 +77,9 @@ class PIDSmithDesign:
 
 
 def design_pid_smith(p: PIDSmithParameters = PIDSmithParameters(), n_axes: int = 2) -> PIDSmithDesign:
-    from bilateral.control.robust import _cached_rdob
+    from bilateral.control.robust import axis_rdob
 
-    per_axis = [
-        (p.K_s, p.tau_s, p.ws_order_s, p.ws_band_hz_s, p.ws_lf_s, p.ws_hf_s, p.wks_s),
-        (p.K_i, p.tau_i, p.ws_order_i, p.ws_band_hz_i, p.ws_lf_i, p.ws_hf_i, p.wks_i),
-    ][:n_axes]
-    ds = [_cached_rdob(*ax, p.dt, p.gamma_margin) for ax in per_axis]
+    ds = [axis_rdob(p, axis) for axis in range(n_axes)]
     return PIDSmithDesign(params=p, q_num=tuple(d.q_num for d in ds), q_den=tuple(d.q_den for d in ds),
                           ks_num=tuple(d.ks_num for d in ds), ks_den=tuple(d.ks_den for d in ds))
 

@@ -46,7 +46,8 @@ class DiscreteModel:
         return -self.b[1] / self.b[0]
 
 
-SCAN_MIRROR = DiscreteModel(*PRINTED_MODELS["scan_mirror"], name="scan mirror (eq. 57)")
+SCAN_MIRROR = DiscreteModel(a=PRINTED_MODELS["scan_mirror"][0], b=PRINTED_MODELS["scan_mirror"][1],
+                            name="scan mirror (eq. 57)")
 """The printed scan-mirror model, eq. (57).
 
 The printed a1 = -1.607 is the rounding of -(1 + exp(-0.5)) = -1.60653; with
@@ -56,7 +57,8 @@ integrator pole at z = 1).  The printed model is kept as printed; parts that
 would cancel that pole (Smith-style predictors) must use :func:`zoh_model`.
 """
 
-DETECTOR = DiscreteModel(*PRINTED_MODELS["detector"], name="imaging detector (eq. 62)")
+DETECTOR = DiscreteModel(a=PRINTED_MODELS["detector"][0], b=PRINTED_MODELS["detector"][1],
+                         name="imaging detector (eq. 62)")
 """The printed imaging-detector model, eq. (62); poles at z = 1 and 0.558."""
 
 

@@ -239,15 +239,9 @@ def design_robust(p: RobustParameters = RobustParameters(), n_axes: int = 2) -> 
     import warnings
 
     p.validate()
-    per_axis = [
-        (p.K_s, p.tau_s, p.ws_order_s, p.ws_band_hz_s, p.ws_lf_s, p.ws_hf_s, p.wks_s),
-        (p.K_i, p.tau_i, p.ws_order_i, p.ws_band_hz_i, p.ws_lf_i, p.ws_hf_i, p.wks_i),
-    ][:n_axes]
-    ds = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for K, tau, n, wb, lf, hf, wks in per_axis:
-            ds.append(_cached_rdob(K, tau, n, wb, lf, hf, wks, p.dt, p.gamma_margin))
+        ds = [axis_rdob(p, axis) for axis in range(n_axes)]
     lst = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
     return RobustDesign(
         params=p,
@@ -262,9 +256,19 @@ def design_robust(p: RobustParameters = RobustParameters(), n_axes: int = 2) -> 
 _RDOB_CACHE: dict = {}
 
 
-def _cached_rdob(*key):
+def axis_rdob(p, axis: int) -> AxisRDOB:
+    """The band-designed RDOB of one axis (0 = scan mirror) for any parameters carrying the robust mode's
+    per-axis model and weight fields (``K_s, tau_s, ws_order_s, ...``, ``dt``, ``gamma_margin``); cached."""
+    sfx = ("s", "i")[axis]
+    f = lambda name: getattr(p, f"{name}_{sfx}")  # noqa: E731  (this axis' field)
+    return _cached_rdob(K=f("K"), tau=f("tau"), order=f("ws_order"), band_hz=f("ws_band_hz"), lf=f("ws_lf"),
+                        hf=f("ws_hf"), wks=f("wks"), dt=p.dt, gamma_margin=p.gamma_margin)
+
+
+def _cached_rdob(**kw):
+    key = tuple(sorted(kw.items()))
     if key not in _RDOB_CACHE:
-        _RDOB_CACHE[key] = design_rdob_axis(*key)
+        _RDOB_CACHE[key] = design_rdob_axis(**kw)
     return _RDOB_CACHE[key]
 
 
