@@ -30,6 +30,7 @@ def test_lqg_design_is_stable_and_uses_both_sensors():
     assert max(d.poles_cl) < 1.0
 
 
+@pytest.mark.slow
 def test_lqg_is_the_linear_optimal_reference_on_bench_b():
     lqg = B.record("lqg", B.BENCHES["bench-B"])
     robust = B.record("robust", B.BENCHES["bench-B"])
@@ -39,6 +40,7 @@ def test_lqg_is_the_linear_optimal_reference_on_bench_b():
     assert lqg["sync_rms"] <= robust["sync_rms"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["pid-smith", "lqg"])
 def test_baselines_survive_plus_minus_20_percent(variant):
     for K_scale, tau_scale in (((0.8, 1.2), (1.2, 0.8)), ((1.2, 0.8), (0.8, 1.2))):

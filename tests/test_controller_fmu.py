@@ -241,6 +241,7 @@ CRASH = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_bad_input_never_crashes_the_host(fmu):
     procs = [(c, subprocess.Popen([sys.executable, "-c", CRASH, fmu, c], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, cwd=str(ROOT)))

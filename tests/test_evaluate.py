@@ -26,6 +26,7 @@ def test_evaluate_all_expands_to_every_registered_scenario(monkeypatch, capsys):
     assert set(out) == set(scenarios.REGISTRY) and set(PAPER) <= set(out)
 
 
+@pytest.mark.slow
 def test_evaluate_paper_scenarios_json_schema(capsys):
     assert main(["evaluate", *PAPER, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

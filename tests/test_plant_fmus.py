@@ -369,6 +369,7 @@ CRASH_SCRIPT = textwrap.dedent("""
 CRASH_CASES = ("nan_input", "inf_input", "bad_parameter", "bad_delay", "fixed_after_init", "wrong_step", "bad_state")
 
 
+@pytest.mark.slow
 def test_bad_sequences_never_crash_the_host(dist):
     runs = 3
     procs = []

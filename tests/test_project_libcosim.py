@@ -35,6 +35,8 @@ from bilateral.cosim import project
 from bilateral.cosim.testing import SSDBuilder
 from bilateral.sim import scenarios as sc
 
+pytestmark = pytest.mark.slow  # libcosim over the 10 s project runs
+
 H = 0.002
 N = 5000  # 10 s
 TOL = 1e-9

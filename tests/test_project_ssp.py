@@ -190,6 +190,7 @@ def evaluate_records():
     return {name: sc.evaluate(name, (0.0, 0.01), "printed") for name in ("bilateral-step", "bilateral-sine")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["bilateral-step", "bilateral-sine"])
 def test_cosim_reproduces_evaluate(archive, evaluate_records, tmp_path, name):
     """Every variant and noise level of the scenario: the co-simulated loop (Gauss-Seidel,
@@ -250,6 +251,7 @@ def _step_set(tmp_path, **changes):
     return ssv
 
 
+@pytest.mark.slow
 def test_simulate_ssp_equals_the_master_when_every_output_starts_at_zero(archive, tmp_path):
     """simulate_ssp starts every connector at 0.0 and stamps a row with its step's start time.
     With a loop whose outputs are all 0 after initialization (step reference at 0.1 s, no noise,
@@ -270,6 +272,7 @@ def test_simulate_ssp_equals_the_master_when_every_output_starts_at_zero(archive
     assert float(np.ptp(ours["scan_mirror.theta"])) > 0.5
 
 
+@pytest.mark.slow
 def test_simulate_ssp_differs_only_in_the_first_rows_when_outputs_start_nonzero(archive):
     """The noise-free set (sine reference): reference.y_next and the controller's u are non-zero
     after initialization.  simulate_ssp never hands them over: the controller's sample at the

@@ -15,6 +15,7 @@ def report_dir(built_fmus, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_report_writes_everything_and_fmu_equals_core(report_dir):
     out = report_dir
     metrics = json.loads((out / "metrics.json").read_text())
@@ -47,6 +48,7 @@ def test_report_writes_everything_and_fmu_equals_core(report_dir):
         assert (out / f"{png}.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_readme_report_section_is_the_report(report_dir):
     """The README's results come from `bilateral report --readme`: compare with a fresh report."""
     from bilateral.fmi.docs import replace_between

@@ -140,6 +140,7 @@ def test_sync_error_decreases_with_beta():
     assert syncs[2] < 0.6 * syncs[0]
 
 
+@pytest.mark.slow
 def test_stable_over_60_s_on_the_printed_plant():
     r = B.record("robust", B.BENCHES["bench-B-60s"])
     assert not r["diverged"]

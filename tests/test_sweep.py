@@ -11,6 +11,8 @@ import pytest
 from bilateral.sweep import (CampaignError, load_campaign, read_journal, read_table, rows, run_campaign)
 from bilateral.sweep.runner import journal_path
 
+pytestmark = pytest.mark.slow  # campaigns on Dask clusters: every test here takes tens of seconds
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SMALL = """
