@@ -21,7 +21,8 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.fmi.face import FmuFace
-from bilateral.fmi.variables import Var, declare
+from bilateral.fmi.variables import Var, declare, from_param
+from bilateral.parameters.delay import DELAY
 from bilateral.plants.delay import TransportDelay, delay_samples
 
 
@@ -33,11 +34,7 @@ class BilateralTransportDelay(FmuFace):
     variables = declare(
         Var("u", "input", start=0.0, description="delayed signal (input)"),
         Var("y", "output", description="u(t - D); 'initial' before the first D"),
-        Var("D", "parameter", start=0.02, min=0.0, min_exclusive=True, unit="s",
-            description="delay, > 0: a whole number (>= 1) of communication steps (paper: 20 ms = 10 steps of "
-                        "2 ms); D = 0 would be direct feedthrough, which this FMU does not declare: connect u "
-                        "directly instead"),
-        Var("initial", "parameter", start=0.0, description="output before the first D has passed"),
+        *(from_param(p) for p in DELAY),
     )
 
     def setup(self):

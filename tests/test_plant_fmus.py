@@ -13,6 +13,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import fmpy
 import numpy as np
 import pytest
 
@@ -22,7 +23,6 @@ sys.path.insert(0, str(ROOT))
 import build_fmu  # noqa: E402
 from bilateral.fmi.host import Instance  # noqa: E402
 
-fmpy = pytest.importorskip("fmpy")
 
 NAMES = ("MotorPlant", "TransportDelay", "SignalSource")
 H = 0.002
@@ -372,6 +372,7 @@ CRASH_SCRIPT = textwrap.dedent("""
 CRASH_CASES = ("nan_input", "inf_input", "bad_parameter", "bad_delay", "fixed_after_init", "wrong_step", "bad_state")
 
 
+@pytest.mark.slow
 def test_bad_sequences_never_crash_the_host(dist):
     runs = 3
     procs = []

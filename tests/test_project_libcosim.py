@@ -1,8 +1,8 @@
 """A second FMI engine: the project's SSP (dist/bilateral.ssp) in libcosim, AS SHIPPED, against
 the master's ``jacobi`` coupling (the same fixed-step Jacobi algorithm).
 
-libcosim runs in subprocesses (:mod:`bilateral.cosim.libcosim`, the user's command); the tests
-are skipped without libcosimpy.  Nothing is set from outside and nothing is rewritten: libcosim
+libcosim runs in subprocesses (:mod:`bilateral.cosim.libcosim`, the user's command); libcosimpy
+is in the test extra: a missing one fails the import.  Nothing is set from outside and nothing is rewritten: libcosim
 reads the archive's ``SystemStructure.ssd`` (the default set) or, for every other set, the
 archive's variant ``<set>.ssd`` (the set bound inline, component by component: all libcosim
 applies), the step from the OSP annotation, the Enumeration parameters as the Integers the FMUs
@@ -18,6 +18,7 @@ import subprocess
 import sys
 import zipfile
 
+import libcosimpy  # noqa: F401  (the test extra: a missing one must fail)
 import numpy as np
 import pytest
 
@@ -26,7 +27,7 @@ from bilateral.cosim import Diverged, load_system, read_csv, simulate_system
 from bilateral.cosim import project
 from bilateral.cosim.testing import SSDBuilder
 
-pytest.importorskip("libcosimpy")
+pytestmark = pytest.mark.slow  # libcosim over the 10 s project runs
 
 H = 0.002
 TOL = 1e-9

@@ -6,6 +6,7 @@ import math
 from collections import deque
 
 
+
 def delay_samples(delay: float, step: float, tol: float = 1e-9) -> int:
     """The delay ``D`` as a whole number of steps ``h``; refuses a fractional one.
 
@@ -13,10 +14,12 @@ def delay_samples(delay: float, step: float, tol: float = 1e-9) -> int:
     interpolated; rounding silently changes the loop delay the predictor must
     match, so it is refused instead.
     """
-    if not (math.isfinite(delay) and math.isfinite(step)):
-        raise ValueError("delay and step must be finite")
-    if delay < 0.0:
-        raise ValueError(f"delay must be >= 0, got {delay}")
+    # 0 passes straight through here; the TransportDelay FMU's D (DELAY) must be > 0 because it
+    # declares no direct feedthrough
+    if not (math.isfinite(delay) and delay >= 0.0):
+        raise ValueError(f"delay = {delay!r} must be >= 0")
+    if not math.isfinite(step):
+        raise ValueError("step must be finite")
     if step <= 0.0:
         raise ValueError(f"step must be > 0, got {step}")
     n = round(delay / step)
