@@ -13,6 +13,11 @@ copy.  A live package (the host's installed one, or another FMU's that still
 exists) is kept: Python cannot hold two ``bilateral`` packages at once, and
 swapping a live one under running instances would be worse.
 
+pythonfmu also inserts ``resources/`` into ``sys.path`` again at every
+instantiation (``PySlaveInstance.cpp``), so ``sys.path`` would grow by one
+entry per instance and every later import would search the same folder
+hundreds of times; :func:`ensure_bilateral` drops the repeated entries.
+
 This file is standalone (no ``bilateral`` import) because it must work when
 the cached ``bilateral`` is the broken one.
 """
@@ -29,6 +34,7 @@ def ensure_bilateral(resources=None):
     Returns the path the package will come from (or None if unchanged).
     """
     res = resources if resources is not None else (sys.path[0] if sys.path else "")
+    _drop_repeats(res)
     bundled = os.path.join(res, "bilateral")
     mod = sys.modules.get("bilateral")
     if mod is None or not os.path.isdir(bundled):
@@ -41,3 +47,10 @@ def ensure_bilateral(resources=None):
     if res not in sys.path[:1]:
         sys.path.insert(0, res)
     return bundled
+
+
+def _drop_repeats(entry) -> None:
+    """Keep the first ``entry`` in ``sys.path`` and remove its later copies (in place)."""
+    if entry and sys.path.count(entry) > 1:
+        first = sys.path.index(entry)
+        sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != entry]
