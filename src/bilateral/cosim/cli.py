@@ -1,9 +1,12 @@
 """``bilateral simulate``: run an SSP with the fixed-step master.
 
-Exit status: 0 done; 2 bad input (SSP, SSV, names, values, options);
-3 an FMU failed (fmi2Discard/Error/Fatal); 4 a ``status`` output became
-non-zero (diverged); 130 interrupted (Ctrl-C).  Whatever was recorded before
-a stop is written to ``--output`` (a valid, truncated CSV).
+Exit status: 0 done; 2 bad input (SSP, SSV, names, values, options, an
+output that must not be written or that another run holds); 3 an FMU failed
+(fmi2Discard/Error/Fatal); 4 a ``status`` output became non-zero (diverged);
+128 + the signal's number when a stop signal arrived (SIGINT 130, SIGTERM 143,
+SIGHUP 129; 130 for a KeyboardInterrupt raised by a hook).  The rows are
+streamed to ``--output`` as the run goes; whatever was recorded before a stop
+is in it (valid, truncated at a whole row; the sidecar says so).
 """
 
 from __future__ import annotations
@@ -40,10 +43,12 @@ def add_parser(sub) -> None:
                    help="Gauss-Seidel stepping order, every component once (default: the SSD's "
                    "annotation, else fewest backward connections)")
     p.add_argument("--output", "-o", metavar="OUT.csv",
-                   help="write the recorded signals as CSV (+ OUT.csv.json with units)")
+                   help="stream the recorded signals to OUT.csv, or OUT.parquet (+ OUT.csv.json with "
+                   "units and the run's description)")
     p.add_argument("--record", action="append", default=[], metavar="C.V",
                    help="also record this variable (repeatable; glob patterns like 'controller.*')")
-    p.add_argument("--plot", metavar="OUT.png", help="draw the recorded signals into an image")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="draw the recorded signals into an image (keeps the rows in memory)")
     p.add_argument("--plot-layout", metavar="L",
                    help="registered layout name, module:function, or a .json list of panels")
     p.add_argument("--info", action="store_true",
@@ -60,12 +65,68 @@ def _say(msg: str) -> None:
     print(f"bilateral: {one_line(msg)}", file=sys.stderr)
 
 
+class _Count:
+    """The sink when no file is written: counts the rows, keeps none."""
+
+    def __init__(self):
+        self.rows = 0
+
+    def start(self, dtype) -> None:
+        pass
+
+    def write(self, chunk) -> None:
+        self.rows += len(chunk)
+
+
+class _Tee:
+    """Rows to the file writer and into memory (for --plot)."""
+
+    def __init__(self, *sinks):
+        self.sinks = sinks
+
+    def start(self, dtype) -> None:
+        for s in self.sinks:
+            s.start(dtype)
+
+    def write(self, chunk) -> None:
+        for s in self.sinks:
+            s.write(chunk)
+
+
+def run_inputs(args: argparse.Namespace) -> list:
+    """Files and folders the run reads (never replaced by its outputs)."""
+    from pathlib import Path
+
+    ssp = Path(args.ssp)
+    inputs = [ssp.parent if ssp.suffix.lower() == ".ssd" else ssp]
+    if args.parameter_set and Path(args.parameter_set).is_file():
+        inputs.append(Path(args.parameter_set))
+    return inputs
+
+
 def run(args: argparse.Namespace) -> int:
-    from .master import ProgressBar, ft, simulate_system
-    from .results import plot_result, write_csv
+    from .master import StopSignals
+
+    # every stop signal, from the start: loading, the run and the writing finish cleanly
+    with StopSignals() as stop:
+        return _run(args, stop)
+
+
+def _interrupted(stop, what: str) -> int:
+    _say(f"interrupted ({stop.name}) {what}; nothing written")
+    return 128 + stop.signum
+
+
+def _run(args: argparse.Namespace, stop) -> int:
+    from .master import _Collect, ft, simulate_system
+    from .outputs import output_target
+    from .results import ResultWriter, plot_result
     from .system import load_system
 
     try:
+        inputs = run_inputs(args)
+        if args.plot:
+            output_target(args.plot, inputs, what="plot")
         system = load_system(args.ssp, parameter_set=args.parameter_set, overrides=args.overrides)
     except CosimError as exc:
         _say(f"error: {exc}")
@@ -74,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
         _say("interrupted while loading")
         return EXIT_INTERRUPTED
     with system:
+        if stop.hit:
+            return _interrupted(stop, "while loading")
         for w in system.warnings:
             _say(f"warning: {w}")
         coupling = args.coupling or system.coupling
@@ -90,68 +153,98 @@ def run(args: argparse.Namespace) -> int:
                 _say(f"error: {exc}")
                 return EXIT_INPUT
             return 0
-        bar = ProgressBar(force=bool(args.progress)) if args.progress is not False else None
-        echo = (lambda m: print(m, file=sys.stderr)) if args.fmu_log else None
-        tic = time.perf_counter()
-        stopped: SimulationStopped | None = None
+        writer = None
+        if args.output:
+            try:
+                writer = ResultWriter(args.output, system, inputs=inputs)
+            except CosimError as exc:
+                _say(f"error: {exc}")
+                return EXIT_INPUT
         try:
-            result = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
-                                     coupling=coupling, record=args.record, progress=bar, fmu_log=echo)
-        except CosimError as exc:
-            _say(f"error: {exc}")
-            return EXIT_INPUT
-        except SimulationStopped as exc:
-            stopped, result = exc, exc.result
+            return _simulate(args, stop, system, coupling, writer)
         finally:
-            if bar is not None:
-                bar.close()
-        wall = time.perf_counter() - tic
-        t0 = system.start_time if args.start is None else args.start
-        h = system.step_size if args.step is None else args.step
-        t1 = system.stop_time if args.stop_time is None else args.stop_time
-        meta = {
-            "ssp": str(system.path), "system": system.name, "coupling": coupling,
-            "order": [c.name for c in system.order(coupling)], "start": t0, "stop": t1, "step": h,
-            "parameter_set": system.parameter_set,
-            "overrides": {k: v for k, v in system.overrides},
-            "rows": int(len(result)) if result is not None else 0,
-            "stopped": stopped.reason if stopped else None,
-            "stopped_at": stopped.time if stopped else None,
-            "message": str(stopped) if stopped else None, "wall_time_s": round(wall, 4),
-        }
-        wrote = ""
-        try:
-            if args.output and result is not None:
-                write_csv(args.output, result, system, meta=meta)
-                trunc = " (truncated)" if stopped else ""
-                wrote = f"wrote {len(result)} rows{trunc} to {args.output}"
-            if args.plot and result is not None and len(result):
-                from .master import result_units
+            if writer is not None:
+                writer.abort()  # (a no-op once finished) no temporary file, no lock left
 
-                layout = args.plot_layout
-                if layout is None:  # the project's SSP gets the paper's figure layout
-                    from .records import default_layout
 
-                    layout = default_layout(result)
-                plot_result(result, args.plot, layout=layout, units=result_units(system, result),
-                            title=f"{system.name} ({coupling}, h = {h} s)")
-                wrote += (", " if wrote else "") + f"plot {args.plot}"
-        except CosimError as exc:
-            _say(f"error: {exc}")
-            return EXIT_INPUT
-        tail = f"; {wrote}" if wrote else ("; nothing written (no --output)" if not args.output else "")
-        if isinstance(stopped, Interrupted):
-            _say(f"{stopped}{tail}")
-            return EXIT_INTERRUPTED
-        if isinstance(stopped, Diverged):
-            _say(f"{stopped}{tail}")
-            return EXIT_DIVERGED
-        if isinstance(stopped, FMUError):
-            _say(f"error: {stopped}{tail}")
-            return EXIT_FMU
-        n = len(result) - 1
-        span = n * h
-        rt = f", {span / wall:.0f}x real time" if wall > 0 else ""
-        _say(f"simulated {system.name!r} {ft(t0)}..{ft(t0 + span)} s: {n} steps of {ft(h)} s ({coupling}, "
-             f"{len(system.components)} FMUs) in {wall:.3f} s{rt}{tail}")
-        return 0
+def _simulate(args, stop, system, coupling, writer) -> int:
+    from .master import ProgressBar, _Collect, ft, simulate_system
+    from .results import plot_result
+
+    memory = _Collect() if args.plot else None
+    counter = _Count()
+    sinks = [s for s in (writer, memory) if s is not None] or [counter]
+    sink = sinks[0] if len(sinks) == 1 else _Tee(*sinks)
+    bar = ProgressBar(force=bool(args.progress)) if args.progress is not False else None
+    echo = (lambda m: print(m, file=sys.stderr)) if args.fmu_log else None
+    tic = time.perf_counter()
+    stopped: SimulationStopped | None = None
+    rows = 0
+    try:
+        rows = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
+                               coupling=coupling, record=args.record, progress=bar, fmu_log=echo,
+                               sink=sink)
+    except CosimError as exc:
+        _say(f"error: {exc}")
+        return EXIT_INPUT
+    except SimulationStopped as exc:
+        stopped, rows = exc, exc.rows
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - tic
+    t0 = system.start_time if args.start is None else args.start
+    h = system.step_size if args.step is None else args.step
+    t1 = system.stop_time if args.stop_time is None else args.stop_time
+    meta = {
+        "ssp": str(system.path), "system": system.name, "coupling": coupling,
+        "order": [c.name for c in system.order(coupling)], "start": t0, "stop": t1, "step": h,
+        "parameter_set": system.parameter_set,
+        "overrides": {k: v for k, v in system.overrides},
+        "rows": int(rows),
+        "stopped": stopped.reason if stopped else None,
+        "stopped_at": stopped.time if stopped else None,
+        "message": str(stopped) if stopped else None, "wall_time_s": round(wall, 4),
+        "signal": stop.name or None,
+    }
+    wrote = ""
+    try:
+        if writer is not None:
+            writer.finish(meta, complete=stopped is None)
+            trunc = " (truncated)" if stopped else ""
+            wrote = f"wrote {rows} rows{trunc} to {args.output}"
+        if args.plot and memory is not None and rows and not stop.hit:
+            from .master import result_units
+
+            result = memory.result()
+            layout = args.plot_layout
+            if layout is None:  # the project's SSP gets the paper's figure layout
+                from .records import default_layout
+
+                layout = default_layout(result)
+            plot_result(result, args.plot, layout=layout, units=result_units(system, result),
+                        title=f"{system.name} ({coupling}, h = {h} s)")
+            wrote += (", " if wrote else "") + f"plot {args.plot}"
+    except CosimError as exc:
+        _say(f"error: {exc}")
+        return EXIT_INPUT
+    tail = f"; {wrote}" if wrote else ("; nothing written (no --output)" if not args.output else "")
+    if isinstance(stopped, Interrupted):
+        _say(f"{stopped}{tail}")
+        return 128 + stop.signum if stop.hit else EXIT_INTERRUPTED
+    if isinstance(stopped, Diverged):
+        _say(f"{stopped}{tail}")
+        return EXIT_DIVERGED
+    if isinstance(stopped, FMUError):
+        _say(f"error: {stopped}{tail}")
+        return EXIT_FMU
+    n = rows - 1
+    span = n * h
+    rt = f", {span / wall:.0f}x real time" if wall > 0 else ""
+    done = (f"simulated {system.name!r} {ft(t0)}..{ft(t0 + span)} s: {n} steps of {ft(h)} s ({coupling}, "
+            f"{len(system.components)} FMUs) in {wall:.3f} s{rt}{tail}")
+    if stop.hit:  # arrived after the last step: nothing was cut
+        _say(f"{done} (complete; {stop.name} arrived after the last step)")
+        return 128 + stop.signum
+    _say(done)
+    return 0

@@ -3,7 +3,8 @@
 Every message is one line (the CLI prints it as is).  ``CosimError`` is a
 ``ValueError``: a problem with the input (SSP, SSV, names, values, options).
 Problems during a run are ``SimulationStopped`` subclasses and carry the rows
-recorded so far in ``.result`` (a numpy structured array, possibly empty).
+recorded so far in ``.result`` (a numpy structured array, possibly empty; None when the run
+streamed its rows to a sink) and their count in ``.rows``.
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ class SimulationStopped(Exception):
         super().__init__(one_line(message))
         self.time = time
         self.result = result
+        #: rows recorded (in ``result``, or handed to the run's sink)
+        self.rows = 0 if result is None else len(result)
 
 
 class FMUError(SimulationStopped):
@@ -72,6 +75,7 @@ class Diverged(SimulationStopped):
 
 
 class Interrupted(SimulationStopped, KeyboardInterrupt):
-    """Ctrl-C (KeyboardInterrupt) during the run; also a KeyboardInterrupt."""
+    """A stop signal (SIGINT, SIGTERM, SIGHUP) or a KeyboardInterrupt during the run; also a
+    KeyboardInterrupt."""
 
     reason = "interrupted"

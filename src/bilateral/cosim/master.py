@@ -156,7 +156,10 @@ class _Plan:
 # ----------------------------------------------------------------- codegen
 def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict,
               timed: bool = False) -> str:
-    """Python source of ``make(env) -> run(k0, k1, t0, h)``; fills env with the objects it binds.
+    """Python source of ``make(env) -> run(k0, k1, t0, h, b)``; fills env with the objects it binds.
+
+    ``run`` records row k + 1 (after the step from t0 + k h) at ``R[k - b]`` (a chunk buffer whose
+    first row is row b + 1).
 
     ``timed``: wrap every component's set, doStep and get block and the recording in
     ``perf_counter_ns`` reads, accumulated in ``env["TS"]`` (3 slots per component, then one for
@@ -245,9 +248,9 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
             body += get_blocks[i]
     rec = []
     if plan.n_real:
-        rec.append("R[k + 1] = Vn")
+        rec.append("R[k - b] = Vn")
     if plan.n_int:
-        rec.append("RI[k + 1] = VIn")
+        rec.append("RI[k - b] = VIn")
     if plan.n_str:
         rec.append("RS.append(list(VS))")
     body += clocked(rec, 3 * len(system.components)) if timed else rec
@@ -258,7 +261,7 @@ def _gen_loop(system: System, order: list, coupling: str, plan: _Plan, env: dict
 
     names = sorted(k for k in env if not k.startswith("fmu"))
     src = ["def make(" + ", ".join(names) + "):",
-           "    def run(k0, k1, t0, h):",
+           "    def run(k0, k1, t0, h, b):",
            "        k = k0",
            "        try:",
            "            for k in range(k0, k1):",
@@ -355,13 +358,24 @@ def _get_value(fmu, var):
     return v.decode("utf-8", "replace") if v is not None else ""
 
 
+#: the most steps a run may have (1e9 steps of the project's loop take about 2 months of wall time)
+MAX_STEPS = 1e9
+#: rows recorded in memory before they are handed to the sink (about 2 s of wall time at most)
+CHUNK_ROWS = 4096
+FLUSH_S = 2.0
+
+
 def steps_between(start: float, stop: float, step: float) -> int:
-    """Number of fixed steps from start to stop (CosimError unless a whole number)."""
+    """Number of fixed steps from start to stop (CosimError unless a whole number, or above
+    :data:`MAX_STEPS`)."""
     if not (math.isfinite(step) and step > 0):
         raise CosimError(f"step size {step!r} must be a positive number")
     if not (math.isfinite(start) and math.isfinite(stop)) or stop <= start:
         raise CosimError(f"stop time {stop!r} must be after the start time {start!r}")
     span = stop - start
+    if span / step > MAX_STEPS:
+        raise CosimError(f"{span / step:.3g} steps of {step!r} s from {start!r} to {stop!r} s: more than "
+                         f"{MAX_STEPS:.0e} steps is refused (a longer step, or a shorter run)")
     n = int(round(span / step))
     if n < 1 or abs(n * step - span) > 1e-6 * step:
         raise CosimError(f"the interval {start!r} .. {stop!r} s is not a whole number of steps of "
@@ -411,45 +425,100 @@ class ProgressBar:
 
 
 # -------------------------------------------------------------------- run
-class _SigintFlag:
-    """Ctrl-C during a run only sets a flag, checked between chunks of steps (<= ~0.1 s).
+class StopSignals:
+    """SIGINT, SIGTERM and SIGHUP during a run only set a flag, checked between chunks of steps.
 
     A KeyboardInterrupt raised while a pythonfmu FMU's Python code runs (doStep
     executes in this interpreter) escapes the slave callback, and pythonfmu
-    then frees the instance twice: the process crashes later.  So the first
-    Ctrl-C is deferred to a point between FMU calls; a second one restores
-    the previous handler and interrupts at once.
+    then frees the instance twice: the process crashes later.  A handler that
+    raises nothing also means the writing of results, the sidecar and the
+    cleanup of temporary files are never cut short.  So every stop signal is
+    alike: the first one asks the run to stop at the next chunk boundary
+    (<= ~0.1 s), the signals after it are counted and change nothing (the stop
+    is under way).  ``signum`` is the first signal's number (exit status
+    128 + signum, the shell's convention).
+
+    Installed by the CLI for the whole command; :func:`simulate_system` uses
+    the one installed (or installs its own for the run).  Only in the main
+    thread (elsewhere a no-op: signals go to the main thread).
     """
 
+    SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+    active: "Optional[StopSignals]" = None
+
     def __init__(self):
-        self.hit = False
-        self._old = None
-        self._installed = False
+        self.signum: Optional[int] = None
+        self.count = 0
+        self._old: dict = {}
+
+    @property
+    def hit(self) -> bool:
+        return self.signum is not None
+
+    @property
+    def name(self) -> str:
+        import signal
+
+        return signal.Signals(self.signum).name if self.signum is not None else ""
 
     def _handler(self, signum, frame):
-        self.hit = True
-        self.restore()
+        self.count += 1
+        if self.signum is None:
+            self.signum = signum
 
-    def install(self):
+    def install(self) -> "StopSignals":
         import signal
-        import threading
 
-        if threading.current_thread() is threading.main_thread():
+        if threading.current_thread() is not threading.main_thread() or StopSignals.active is not None:
+            return self
+        for name in self.SIGNALS:
+            sig = getattr(signal, name, None)
+            if sig is None:  # pragma: no cover - not on this platform
+                continue
             try:
-                self._old = signal.signal(signal.SIGINT, self._handler)
-                self._installed = True
+                self._old[sig] = signal.signal(sig, self._handler)
             except (ValueError, OSError):  # pragma: no cover
                 pass
+        if self._old:
+            StopSignals.active = self
+        return self
 
-    def restore(self):
-        if self._installed:
-            import signal
+    def restore(self) -> None:
+        import signal
 
-            self._installed = False
+        for sig, old in self._old.items():
             try:
-                signal.signal(signal.SIGINT, self._old)
+                signal.signal(sig, old if old is not None else signal.SIG_DFL)
             except (ValueError, OSError, TypeError):  # pragma: no cover
                 pass
+        self._old = {}
+        if StopSignals.active is self:
+            StopSignals.active = None
+
+    def __enter__(self) -> "StopSignals":
+        return self.install()
+
+    def __exit__(self, *exc) -> None:
+        self.restore()
+
+
+class _Collect:
+    """The default sink: keeps every chunk; ``result()`` joins them."""
+
+    def __init__(self):
+        self.chunks: list = []
+        self.dtype = None
+
+    def start(self, dtype) -> None:
+        self.dtype = dtype
+
+    def write(self, chunk: np.ndarray) -> None:
+        self.chunks.append(chunk)
+
+    def result(self) -> np.ndarray:
+        if not self.chunks:
+            return np.zeros(0, dtype=self.dtype)
+        return self.chunks[0] if len(self.chunks) == 1 else np.concatenate(self.chunks)
 
 
 def simulate_system(system: System, start: Optional[float] = None, stop: Optional[float] = None,
@@ -457,7 +526,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     record: Iterable[str] = (), *, progress: Optional[Callable] = None,
                     callback: Optional[Callable] = None, logging_on: bool = True,
                     fmu_log: Optional[Callable[[str], None]] = None,
-                    profile: Optional[dict] = None) -> np.ndarray:
+                    profile: Optional[dict] = None, sink=None):
     """Run ``system`` with a fixed step; return a numpy structured array.
 
     Fields: ``time`` then ``component.variable`` for every output of every
@@ -478,6 +547,16 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     clock read around every block; the results are the same): ``steps``, ``init_s`` (instantiate
     to row 0), ``loop_s``, ``record_s`` and ``components`` = ``{name: {"set": s, "doStep": s,
     "get": s}}``, summed over the steps.
+
+    ``sink``: stream the rows instead of returning them: ``sink.start(dtype)`` before the
+    FMUs are instantiated, then ``sink.write(rows)`` with consecutive chunks of rows (a
+    structured array, at most :data:`CHUNK_ROWS` rows and about 2 s of wall time each) as the
+    run goes, the last one before the function returns or raises; memory stays flat whatever the
+    run's length.  The function then returns the number of rows written, and a stop exception's
+    ``.result`` is None (``.rows`` is the count in both modes).
+
+    SIGINT, SIGTERM and SIGHUP stop the run at the next chunk of steps with
+    :class:`Interrupted` (see :class:`StopSignals`).
     """
     t0 = system.start_time if start is None else float(start)
     t_stop = system.stop_time if stop is None else float(stop)
@@ -494,6 +573,16 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     starts = system.start_values(coupling)  # with the coupling scheme's offsets
     selected = system.select(list(record))
     plan = _Plan(system, selected)
+    dtype = _dtype(plan)
+    collect = None
+    if sink is None:  # every row in memory: refuse what cannot fit, before allocating
+        need = (n + 1) * 2 * dtype.itemsize  # the chunks, then the joined array
+        avail = _available_memory()
+        if avail is not None and need > avail:
+            raise CosimError(f"{n + 1} rows of {dtype.itemsize} bytes would need {need / 1e9:.3g} GB of "
+                             f"memory ({avail / 1e9:.3g} GB available): stream them to a file instead "
+                             "(--output, or simulate_system(..., sink=...))")
+        sink = collect = _Collect()
 
     log = FMULog(echo=fmu_log)
     env: dict = {}
@@ -501,8 +590,9 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     VI = (c_int * max(1, plan.n_int))()
     VS = [""] * plan.n_str
     env.update(V=V, VI=VI, VS=VS)
-    R = np.empty((n + 1, plan.n_real), dtype=np.float64)
-    RI = np.empty((n + 1, plan.n_int), dtype=np.int32)
+    cap = min(n + 1, CHUNK_ROWS)
+    R = np.empty((cap, plan.n_real), dtype=np.float64)
+    RI = np.empty((cap, plan.n_int), dtype=np.int32)
     RS: list = []
     env.update(R=R, RI=RI, RS=RS, Vn=np.ctypeslib.as_array(V)[: plan.n_real],
                VIn=np.ctypeslib.as_array(VI)[: plan.n_int])
@@ -510,18 +600,31 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     fmus: list = []
     fatal: set = set()
     last_row = -1
+    written = 0  # rows handed to the sink
+
+    def flush(upto: int) -> None:
+        """Hand rows written .. upto - 1 (the buffer's first upto - written rows) to the sink."""
+        nonlocal written
+        if upto > written:
+            sink.write(_assemble(plan, R, RI, RS, upto - written, t0, h, first=written))
+            del RS[:]
+            written = upto
+
     stop_exc = None
-    sigint = _SigintFlag()
+    stop = StopSignals.active or StopSignals()
+    own_signals = stop is not StopSignals.active
+    sink.start(dtype)
     _ACTIVE_LOGS.append(log)
     try:
-        sigint.install()
+        if own_signals:
+            stop.install()
         tic_init = _time.perf_counter()
         try:
             last_row = _initialize(system, order, plan, log, env, fmus, fatal, t0, t_end, logging_on, starts)
         except KeyboardInterrupt:
             raise Interrupted("interrupted during initialization", t0)
-        if sigint.hit:
-            raise Interrupted("interrupted during initialization", t0)
+        if stop.hit:
+            raise Interrupted(f"interrupted during initialization ({stop.name})", t0)
         if last_row == 0:
             for comp in system.components:  # status at the start time
                 if comp.status:
@@ -540,11 +643,15 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
             run = ns["make"](**bound)
             k = 0
             chunk = 64
+            tic_flush = _time.perf_counter()
             while k < n:
-                k1 = min(n, k + chunk)
+                if k + 1 - written >= cap or _time.perf_counter() - tic_flush > FLUSH_S:
+                    flush(k + 1)
+                    tic_flush = _time.perf_counter()
+                k1 = min(n, k + chunk, written + cap - 1)  # rows k + 1 .. k1 fit in the buffer
                 tic = _time.perf_counter()
                 try:
-                    row, ci, what, status = run(k, k1, t0, h)
+                    row, ci, what, status = run(k, k1, t0, h, written - 1)
                 except KeyboardInterrupt:  # arrived between our checks
                     row, ci, what, status = k, None, "interrupt", 0
                 last_row = row
@@ -552,8 +659,8 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     stop_exc = _stop_exception(system, log, row, ci, what, status, t0, h, fatal, env)
                     break
                 k = k1
-                if sigint.hit:
-                    stop_exc = Interrupted(f"interrupted at t = {ft(t0 + k * h)} s", t0 + k * h)
+                if stop.hit:
+                    stop_exc = Interrupted(f"interrupted at t = {ft(t0 + k * h)} s ({stop.name})", t0 + k * h)
                     break
                 try:
                     if progress is not None:
@@ -580,13 +687,15 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
         try:
             _free(fmus, fatal, system)
         finally:
-            sigint.restore()
+            if own_signals:
+                stop.restore()
             _ACTIVE_LOGS.remove(log)
-    result = _assemble(plan, R, RI, RS, last_row + 1, t0, h)
+    flush(last_row + 1)
     if stop_exc is not None:
-        stop_exc.result = result
+        stop_exc.result = collect.result() if collect is not None else None
+        stop_exc.rows = written
         raise stop_exc
-    return result
+    return collect.result() if collect is not None else written
 
 
 def _stop_exception(system, log, row, ci, what, status, t0, h, fatal, env):
@@ -837,11 +946,31 @@ def _free(fmus: list, fatal: set, system: Optional[System] = None) -> None:
             pass
 
 
-def _assemble(plan: _Plan, R, RI, RS, m: int, t0: float, h: float) -> np.ndarray:
+def _dtype(plan: _Plan) -> np.dtype:
+    return np.dtype([("time", np.float64)] + [(f"{s.comp.name}.{s.var}", _DTYPES[s.type])
+                                              for s in plan.columns])
+
+
+def _available_memory() -> Optional[int]:
+    """Bytes of memory available to a new allocation (MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return None
+
+
+def _assemble(plan: _Plan, R, RI, RS, m: int, t0: float, h: float, first: int = 0) -> np.ndarray:
+    """Rows first .. first + m - 1 from the buffers' first m rows."""
     m = max(0, m)
-    dtype = [("time", np.float64)] + [(f"{s.comp.name}.{s.var}", _DTYPES[s.type]) for s in plan.columns]
-    out = np.zeros(m, dtype=dtype)
-    out["time"] = t0 + np.arange(m) * h
+    out = np.zeros(m, dtype=_dtype(plan))
+    out["time"] = t0 + np.arange(first, first + m) * h
     for s in plan.columns:
         name = f"{s.comp.name}.{s.var}"
         if s.table == "V":

@@ -1,21 +1,37 @@
-"""Results: CSV with a JSON sidecar for units, and plots with pluggable layouts.
+"""Results: CSV or Parquet streamed to disk with a JSON sidecar, and plots with pluggable layouts.
 
-CSV (``write_csv``): one header row ``time,component.variable,...``, then one
-row per communication point.  Reals are written with Python's shortest
-round-trip repr, Integers as integers, Booleans as 0/1, Strings quoted when
-needed.  The file is written to ``OUT.csv.tmp`` and renamed, so an
-interrupted write never leaves a half file.
+Writing (:class:`ResultWriter`, used by ``bilateral simulate --output`` and :func:`write_csv`):
+the rows arrive in chunks as the run goes and go straight to a unique hidden temporary file
+next to the output (``.OUT.XXXXXXXX.part``), so memory stays flat whatever the run's length.
+``finish`` writes the sidecar and moves both into place with :func:`os.replace` (atomic); an
+exclusive lock (:class:`bilateral.cosim.outputs.OutputLock`) refuses a second run on the same
+output.  A run killed with SIGKILL leaves its temporary file: a CSV readable up to its last
+complete line, or for Parquet an Arrow IPC stream readable up to its last complete chunk
+(:func:`read_result` reads both).
 
-Sidecar (``OUT.csv.json``, same name plus ``.json``)::
+CSV: one header row ``time,component.variable,...``, then one row per communication point.
+Reals are written with Python's shortest round-trip repr, Integers as integers, Booleans as
+0/1, Strings quoted when needed.
 
-    {"format": "bilateral-cosim-result/1", "csv": "OUT.csv",
+Parquet (``OUT.parquet``, pyarrow's ``ParquetWriter``): one column per signal (float64, int32,
+bool, string), row groups of up to 65 536 rows, the sidecar's document also in the file's
+key-value metadata (key ``bilateral-cosim-result``).  During the run the chunks go to an Arrow
+IPC stream (``.OUT.XXXXXXXX.arrows``), converted chunk by chunk at the end.
+
+Sidecar (``OUT.csv.json`` / ``OUT.parquet.json``, same name plus ``.json``)::
+
+    {"format": "bilateral-cosim-result/1", "data": "OUT.csv", "csv": "OUT.csv",
+     "rows": 30001, "complete": true,       # false: the run stopped early (see run.stopped)
+     "checksum": {"sha256": "...", "bytes": 16048814},   # of the data file it describes
      "units": {"time": "s", "plant.theta": "rad", "controller.status": null, ...},
      "columns": [{"name": "plant.theta", "type": "Real", "unit": "rad",
                   "causality": "output", "description": "..."}, ...],
      "run": {...}}      # what produced it: SSP, coupling, step, start/stop, stop reason
 
-Units are the modelDescription's unit names (``unit`` or the declaredType's);
-``null`` when the FMU declares none.
+The data file is replaced first, then its sidecar (an old sidecar is removed before), so a
+reader that finds both compares the checksum: :func:`read_csv` refuses a sidecar that
+describes another file.  Units are the modelDescription's unit names (``unit`` or the
+declaredType's); ``null`` when the FMU declares none.
 
 Plots (``plot_result``): a *layout* says what to draw.  It is ``None`` (one
 panel per component), a list of panels ``{"title", "signals", "ylabel"}``
@@ -29,18 +45,23 @@ JSON file holding a list of panels.  The project registers its own figure
 from __future__ import annotations
 
 import csv
+import hashlib
 import importlib
+import io
 import json
 import os
 import re
 from pathlib import Path
-from typing import Callable, Optional, Union
+from typing import Callable, Iterable, Optional, Union
 
 import numpy as np
 
 from .errors import CosimError
+from .outputs import OutputLock, output_target, remove, temporary
 
 FORMAT = "bilateral-cosim-result/1"
+PARQUET_KEY = b"bilateral-cosim-result"
+ROW_GROUP = 65536
 _LAYOUTS: dict = {}
 
 
@@ -57,53 +78,21 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def write_csv(path, result: np.ndarray, system=None, units: Optional[dict] = None,
-              meta: Optional[dict] = None, sidecar: bool = True) -> Path:
-    """Write ``result`` as CSV (+ ``path + '.json'`` with units and ``meta``); returns the path."""
-    path = Path(path)
-    names = list(result.dtype.names)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(names)
-            for row in result.tolist():
-                w.writerow([_fmt(v) for v in row])
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise CosimError(f"{path}: cannot write ({exc})")
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    if sidecar:
-        cols = []
-        if units is None:
-            units = {}
-            if system is not None:
-                from .master import result_units
-
-                units = result_units(system, result)
-        for name in names:
-            entry = {"name": name, "unit": units.get(name, "s" if name == "time" else None)}
-            if name == "time":
-                entry["type"] = "Real"
-            elif system is not None:
-                comp, var = system.resolve(name)
-                v = comp.variables[var]
-                entry.update(type=v.type, causality=v.causality, description=v.description)
-            else:
-                entry["type"] = _np_type(result.dtype[name])
-            cols.append(entry)
-        doc = {"format": FORMAT, "csv": path.name, "units": {c["name"]: c["unit"] for c in cols},
-               "columns": cols, "rows": int(len(result)), "run": meta or {}}
-        side = sidecar_path(path)
-        stmp = side.with_name(side.name + ".tmp")
-        try:
-            stmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-            os.replace(stmp, side)
-        except OSError as exc:
-            raise CosimError(f"{side}: cannot write ({exc})")
-    return path
+def _csv_text(chunk: np.ndarray) -> str:
+    """The CSV lines of ``chunk`` (no header), exactly as ``csv.writer`` writes ``_fmt`` cells."""
+    if any(chunk.dtype[n].kind == "O" for n in chunk.dtype.names):  # strings: csv quoting
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        for row in chunk.tolist():
+            w.writerow([_fmt(v) for v in row])
+        return buf.getvalue()
+    cols = []
+    for n in chunk.dtype.names:
+        kind = chunk.dtype[n].kind
+        vals = chunk[n].tolist()
+        cols.append(list(map(float.__repr__, vals)) if kind == "f"
+                    else ["1" if v else "0" for v in vals] if kind == "b" else list(map(str, vals)))
+    return "".join(",".join(r) + "\n" for r in zip(*cols))
 
 
 def _np_type(dt) -> str:
@@ -116,29 +105,327 @@ def _np_type(dt) -> str:
     return "String"
 
 
+def _columns(dtype, system=None, units: Optional[dict] = None) -> list:
+    """The sidecar's column entries (name, unit, type; causality and description from the FMU)."""
+    names = list(dtype.names)
+    if units is None:
+        units = {"time": "s"}
+        if system is not None:
+            for name in names[1:]:
+                comp, var = system.resolve(name)
+                units[name] = comp.unit(var)
+    cols = []
+    for name in names:
+        entry = {"name": name, "unit": units.get(name, "s" if name == "time" else None)}
+        if name == "time":
+            entry["type"] = "Real"
+        elif system is not None:
+            comp, var = system.resolve(name)
+            v = comp.variables[var]
+            entry.update(type=v.type, causality=v.causality, description=v.description)
+        else:
+            entry["type"] = _np_type(dtype[name])
+        cols.append(entry)
+    return cols
+
+
+def _arrow_schema(dtype):
+    import pyarrow as pa
+
+    types = {"f": pa.float64(), "b": pa.bool_(), "O": pa.string()}
+    return pa.schema([(n, types.get(dtype[n].kind, pa.int32() if dtype[n].itemsize <= 4 else pa.int64()))
+                      for n in dtype.names])
+
+
+class ResultWriter:
+    """Stream a run's rows to ``path`` (CSV, or Parquet when it ends in ``.parquet``).
+
+    ``ResultWriter(path, system=None, units=None, inputs=(), sidecar=True)`` checks the target
+    (:func:`bilateral.cosim.outputs.output_target`: never an input of the run, a read-only file
+    or something that is not a regular file; a symlink's target is written) and takes the
+    output's lock; both raise :class:`CosimError` before anything runs.  Then ``start(dtype)``,
+    ``write(chunk)`` (each chunk flushed to the OS: a killed run keeps every chunk but the one
+    being written), and ``finish(meta, complete)`` (sidecar, atomic replace, lock released;
+    returns the path) or ``abort()`` (temporary files removed, lock released).  It is the
+    ``sink`` of :func:`bilateral.cosim.simulate_system`.
+    """
+
+    def __init__(self, path, system=None, units: Optional[dict] = None, inputs: Iterable = (),
+                 sidecar: bool = True):
+        self.path = Path(path)
+        self.parquet = self.path.suffix.lower() == ".parquet"
+        self.system, self.units, self.sidecar = system, units, sidecar
+        self.target = output_target(self.path, inputs)
+        if sidecar:
+            output_target(sidecar_path(self.path), inputs, what="sidecar")
+        self.lock = OutputLock(self.target)
+        self.rows = 0
+        self.dtype = None
+        self._fh = self._ipc = None
+        self._hash = hashlib.sha256()
+        self._bytes = 0
+        self._tmp: list = []
+        try:
+            self.part = self._temp(".arrows" if self.parquet else ".part")
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def _temp(self, suffix: str) -> Path:
+        p = temporary(self.target, suffix)
+        self._tmp.append(p)
+        return p
+
+    def _oserror(self, exc: OSError):
+        return CosimError(f"{self.path}: cannot write ({exc.strerror or exc})")
+
+    # -- sink protocol
+    def start(self, dtype) -> None:
+        self.dtype = np.dtype(dtype)
+        try:
+            if self.parquet:
+                import pyarrow as pa
+
+                self._schema = _arrow_schema(self.dtype)
+                self._fh = pa.OSFile(str(self.part), "wb")
+                self._ipc = pa.ipc.new_stream(self._fh, self._schema)
+            else:
+                self._fh = open(self.part, "wb")
+                buf = io.StringIO()
+                csv.writer(buf, lineterminator="\n").writerow(list(self.dtype.names))
+                self._put(buf.getvalue().encode("utf-8"))
+        except OSError as exc:
+            raise self._oserror(exc)
+
+    def _put(self, data: bytes) -> None:
+        self._fh.write(data)
+        self._fh.flush()
+        self._hash.update(data)
+        self._bytes += len(data)
+
+    def write(self, chunk: np.ndarray) -> None:
+        if not len(chunk):
+            return
+        try:
+            if self.parquet:
+                import pyarrow as pa
+
+                schema = self._schema
+                arrays = [pa.array(chunk[n] if chunk.dtype[n].kind != "O" else chunk[n].tolist(),
+                                   type=schema.field(n).type) for n in chunk.dtype.names]
+                self._ipc.write_batch(pa.RecordBatch.from_arrays(arrays, schema=schema))
+                self._fh.flush()
+            else:
+                self._put(_csv_text(chunk).encode("utf-8"))
+        except OSError as exc:
+            raise self._oserror(exc)
+        self.rows += len(chunk)
+
+    # -- the end
+    def _doc(self, meta: Optional[dict], complete: bool) -> dict:
+        cols = _columns(self.dtype, self.system, self.units)
+        doc = {"format": FORMAT, "data": self.target.name}
+        if not self.parquet:
+            doc["csv"] = self.target.name
+        doc.update(rows=self.rows, complete=bool(complete), units={c["name"]: c["unit"] for c in cols},
+                   columns=cols, run=meta or {})
+        return doc
+
+    def finish(self, meta: Optional[dict] = None, complete: bool = True) -> Path:
+        """Close, write the sidecar, move the files into place (atomic replace); returns the path."""
+        try:
+            doc = self._doc(meta, complete)
+            if self.parquet:
+                data = self._to_parquet(doc)
+            else:
+                self._fh.close()
+                data = self.part
+            doc["checksum"] = {"sha256": self._hash.hexdigest(), "bytes": self._bytes}
+            side = sidecar_path(self.target)
+            stmp = None
+            if self.sidecar:
+                stmp = self._temp(".json")
+                stmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+                _fsync(stmp)
+            _fsync(data)
+            os.chmod(data, 0o666 & ~_umask())
+            if self.sidecar:
+                remove(side)  # no moment where an old sidecar sits next to the new data
+            os.replace(data, self.target)
+            if stmp is not None:
+                os.chmod(stmp, 0o666 & ~_umask())
+                os.replace(stmp, side)
+        except OSError as exc:
+            self.abort()
+            raise self._oserror(exc)
+        except BaseException:
+            self.abort()
+            raise
+        self._cleanup()
+        return self.path
+
+    def _to_parquet(self, doc: dict) -> Path:
+        """The IPC stream of the run, converted chunk by chunk into a Parquet file."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self._ipc.close()
+        self._fh.close()
+        out = self._temp(".parquet")
+        schema = _arrow_schema(self.dtype).with_metadata({PARQUET_KEY: json.dumps(doc).encode("utf-8")})
+        with pa.memory_map(str(self.part)) as src, pq.ParquetWriter(str(out), schema) as w:
+            pending, n = [], 0
+            for batch in pa.ipc.open_stream(src):
+                pending.append(batch)
+                n += batch.num_rows
+                if n >= ROW_GROUP:
+                    w.write_table(pa.Table.from_batches(pending, schema=schema), row_group_size=ROW_GROUP)
+                    pending, n = [], 0
+            if pending or not self.rows:
+                w.write_table(pa.Table.from_batches(pending, schema=schema), row_group_size=ROW_GROUP)
+        with open(out, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                self._hash.update(block)
+                self._bytes += len(block)
+        return out
+
+    def abort(self) -> None:
+        """Remove the temporary files and release the lock (the previous output stays)."""
+        for fh in (self._ipc, self._fh):
+            try:
+                if fh is not None:
+                    fh.close()
+            except Exception:
+                pass
+        self._cleanup()
+
+    def _cleanup(self) -> None:
+        for p in self._tmp:
+            remove(p)
+        self._tmp = []
+        self.lock.release()
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_csv(path, result: np.ndarray, system=None, units: Optional[dict] = None,
+              meta: Optional[dict] = None, sidecar: bool = True, inputs: Iterable = ()) -> Path:
+    """Write ``result`` as CSV (+ ``path + '.json'`` with units and ``meta``); returns the path.
+    (A ``.parquet`` path writes Parquet.)  See :class:`ResultWriter` for the rules."""
+    w = ResultWriter(path, system, units=units, inputs=inputs, sidecar=sidecar)
+    try:
+        w.start(result.dtype)
+        for i in range(0, len(result), ROW_GROUP):
+            w.write(result[i:i + ROW_GROUP])
+    except BaseException:
+        w.abort()
+        raise
+    stopped = (meta or {}).get("stopped")
+    return w.finish(meta, complete=not stopped)
+
+
+def _check_sidecar(path: Path, doc: dict, data: bytes) -> None:
+    ck = doc.get("checksum")
+    if not ck:
+        return
+    if ck.get("bytes") != len(data) or ck.get("sha256") != hashlib.sha256(data).hexdigest():
+        raise CosimError(f"{sidecar_path(path)} does not describe {path} (checksum differs: the data "
+                         "were replaced or edited after it was written); remove the sidecar to read the "
+                         "data without it")
+
+
+_CONV = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": lambda s: s == "1", "String": str}
+_NPT = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_,
+        "String": object}
+
+
 def read_csv(path) -> np.ndarray:
-    """Read a CSV written by :func:`write_csv` (types from the sidecar when present)."""
+    """Read a CSV written by :func:`write_csv` (types from the sidecar when present; a sidecar
+    whose checksum does not match is refused).  A last line without its newline (a killed run's
+    temporary file) is dropped."""
     path = Path(path)
     types = {}
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CosimError(f"{path}: cannot read ({exc.strerror})")
     side = sidecar_path(path)
     if side.is_file():
         doc = json.loads(side.read_text(encoding="utf-8"))
+        _check_sidecar(path, doc, data)
         types = {c["name"]: c.get("type", "Real") for c in doc.get("columns", [])}
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
+    text = data.decode("utf-8")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = list(csv.reader(io.StringIO(text, newline="")))
     if not rows:
         raise CosimError(f"{path}: empty CSV")
     names, body = rows[0], rows[1:]
-    conv = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": lambda s: s == "1",
-            "String": str}
-    dtypes = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_,
-              "String": object}
-    dtype = [(n, dtypes[types.get(n, "Real")]) for n in names]
+    dtype = [(n, _NPT[types.get(n, "Real")]) for n in names]
     out = np.zeros(len(body), dtype=dtype)
     for j, n in enumerate(names):
-        c = conv[types.get(n, "Real")]
+        c = _CONV[types.get(n, "Real")]
         out[n] = [c(r[j]) for r in body]
     return out
+
+
+def _from_arrow(table) -> np.ndarray:
+    kinds = {"double": np.float64, "int32": np.int32, "int64": np.int64, "bool": np.bool_}
+    dtype = [(f.name, kinds.get(str(f.type), object)) for f in table.schema]
+    out = np.zeros(table.num_rows, dtype=dtype)
+    for f in table.schema:
+        col = table.column(f.name)
+        out[f.name] = col.to_numpy(zero_copy_only=False) if str(f.type) in kinds else col.to_pylist()
+    return out
+
+
+def read_result(path) -> np.ndarray:
+    """Read a result: CSV, Parquet, or a killed run's temporary file (``.part`` CSV, ``.arrows``
+    IPC stream: every complete chunk)."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".parquet"):
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(str(path))
+        except (OSError, ValueError) as exc:
+            raise CosimError(f"{path}: not a readable Parquet file ({exc})")
+        side = sidecar_path(path)
+        if side.is_file():
+            _check_sidecar(path, json.loads(side.read_text(encoding="utf-8")), path.read_bytes())
+        return _from_arrow(table)
+    if name.endswith(".arrows"):
+        import pyarrow as pa
+
+        batches = []
+        try:
+            with pa.memory_map(str(path)) as src:
+                reader = pa.ipc.open_stream(src)
+                schema = reader.schema
+                while True:
+                    try:
+                        batches.append(reader.read_next_batch())
+                    except StopIteration:
+                        break
+                    except (OSError, ValueError, pa.ArrowInvalid):  # the chunk being written
+                        break
+        except (OSError, ValueError, pa.ArrowInvalid) as exc:
+            raise CosimError(f"{path}: not a readable Arrow IPC stream ({exc})")
+        return _from_arrow(pa.Table.from_batches(batches, schema=schema))
+    return read_csv(path)
 
 
 # -------------------------------------------------------------------- plots

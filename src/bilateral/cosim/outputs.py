@@ -1,0 +1,154 @@
+"""Output files shared safely: checked targets, a lock per output, unique temporary names.
+
+Rules (docs/cosim.md, "Output files"):
+
+- :func:`output_target` resolves a path to the file that will be written and refuses, with one
+  line, what must not be replaced: an input of the run (the ``.ssp``, a file in an SSP folder,
+  the ``.ssv``, a campaign file), something that is not a regular file (a folder, a device
+  node, a FIFO), a read-only file (also for root, who could write it), a missing or read-only
+  folder.  A symlink is followed: its *target* is replaced and the link stays.
+- :class:`OutputLock` is an exclusive ``fcntl.flock`` on ``.NAME.lock`` next to the output,
+  taken without waiting: a second run on the same output is refused at once (the message names
+  the holder's pid).  The lock file is removed on release; a run killed with SIGKILL leaves it,
+  unlocked (the kernel drops the lock), and the next run takes it over.
+- :func:`temporary` makes a unique hidden name in the target's folder (``.NAME.XXXXXXXX.part``),
+  so that the final :func:`os.replace` is atomic and two runs never share a temporary file.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import Iterable, Optional
+
+from .errors import CosimError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: no lock
+    fcntl = None
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def output_target(path, inputs: Iterable = (), what: str = "output") -> Path:
+    """The file that writing ``path`` replaces (a symlink's target), checked; CosimError if it
+    must not be written.  ``inputs``: files or folders the run reads."""
+    given = Path(path)
+    if str(path) == "" or given.name in ("", ".", ".."):
+        raise CosimError(f"{what} {str(path)!r}: not a file name")
+    target = Path(os.path.realpath(given))
+    for inp in inputs:
+        if inp is None:
+            continue
+        inp = Path(inp)
+        if inp.is_dir():
+            real = Path(os.path.realpath(inp))
+            if target == real or real in target.parents:
+                raise CosimError(f"{what} {given}: inside the run's input folder {inp}: refused "
+                                 "(choose a path outside it)")
+        elif inp.exists() and target.exists() and _same(target, inp):
+            raise CosimError(f"{what} {given} is an input of this run ({inp}): refused")
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise CosimError(f"{what} {given}: {exc.strerror}")
+    if st is not None:
+        if not stat.S_ISREG(st.st_mode):
+            raise CosimError(f"{what} {given}: exists and is not a regular file: refused")
+        if not (st.st_mode & 0o222) or not os.access(target, os.W_OK):
+            raise CosimError(f"{what} {given}: the file is read-only: refused")
+    folder = target.parent
+    if not folder.is_dir():
+        raise CosimError(f"{what} {given}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CosimError(f"{what} {given}: the folder {folder} is not writable")
+    return target
+
+
+def temporary(target: Path, suffix: str = ".part") -> Path:
+    """A new, unique, hidden file next to ``target`` (created empty)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    except OSError as exc:
+        raise CosimError(f"{target}: cannot create a temporary file in {target.parent} ({exc.strerror})")
+    os.close(fd)
+    return Path(name)
+
+
+def remove(path: Optional[Path]) -> None:
+    """Remove a file if it is there (no error)."""
+    if path is None:
+        return
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+    except OSError:  # pragma: no cover
+        pass
+
+
+class OutputLock:
+    """An exclusive lock on an output, held from before the run until its files are in place.
+
+    ``OutputLock(target)`` raises CosimError at once when another process holds it.
+    """
+
+    def __init__(self, target: Path, what: str = "output"):
+        self.path = target.with_name(f".{target.name}.lock")
+        self.fd: Optional[int] = None
+        if fcntl is None:  # pragma: no cover
+            return
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise CosimError(f"{what} {target}: cannot create its lock file {self.path} ({exc.strerror})")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = ""
+                try:
+                    holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+                except OSError:  # pragma: no cover
+                    pass
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    who = f" (pid {holder})" if holder.isdigit() else ""
+                    raise CosimError(f"{what} {target} is being written by another run{who}: refused "
+                                     "(wait for it, or choose another path)")
+                raise CosimError(f"{what} {target}: cannot lock {self.path} ({exc.strerror})")
+            # a run that finished unlinks its lock file: the one locked must still be the one there
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        self.fd = fd
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        remove(self.path)  # while still locked: a waiting run then finds another inode and retries
+        os.close(self.fd)
+        self.fd = None
+
+    def __enter__(self) -> "OutputLock":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
