@@ -19,6 +19,8 @@ except ImportError:  # running outside an FMU
 else:
     bilateral_fmu_boot.ensure_bilateral()
 
+import math
+
 from bilateral.fmi.face import FmuFace
 from bilateral.fmi.variables import Var, declare
 from bilateral.plants.motor import MODELS, MotorPlant
@@ -94,7 +96,12 @@ class BilateralMotorPlant(FmuFace):
 
     def step(self, t, h):
         v = self.values
-        self.motor.step(v["u"], v["d"], h)
+        m = self.motor
+        m.step(v["u"], v["d"], h)
+        if not (math.isfinite(m.theta) and math.isfinite(m.omega)):  # e.g. u = 1e308: refused, not inf
+            raise ValueError(f"the motor state is not finite after the step to t = {t + h!r} s (theta = "
+                             f"{m.theta!r}, omega = {m.omega!r}; u = {v['u']!r}, d = {v['d']!r}): the input "
+                             "torque is out of any physical range")
         self._outputs()
 
     def fixed_step(self):

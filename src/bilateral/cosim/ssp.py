@@ -21,9 +21,11 @@ reader opens everything through ``zipfile``).
 from __future__ import annotations
 
 import io
+import math
 import os
 import posixpath
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -185,8 +187,10 @@ class Package:
                 with zipfile.ZipFile(self.path) as zf:
                     return zf.read(member)
             return (self.root / member).read_bytes()
-        except (KeyError, OSError) as exc:
+        except (KeyError, OSError, EOFError) as exc:
             raise CosimError(f"{self.describe(member)}: cannot read ({exc})")
+        except (zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:  # a damaged entry
+            raise CosimError(f"{self.describe(member)}: damaged archive entry ({one_line(exc)})")
 
     def members(self) -> list[str]:
         if self.kind == "archive":
@@ -382,12 +386,28 @@ def _check_binding_xml(pkg: Package, xb, where: str) -> None:
             raise CosimError(f"{where}: parameter mapping {pkg.describe(member)} not found")
 
 
+def _refuse_non_finite(root, where: str) -> None:
+    """NaN and infinities in any spelling (xs:double's NaN/INF pass the schema, nan/Infinity do
+    not): one message naming the parameter, whichever spelling."""
+    for p in root.iter(f"{{{NS['ssv']}}}Parameter"):
+        for real in p.iterfind("ssv:Real", NS):
+            raw = real.get("value")
+            try:
+                ok = math.isfinite(float(raw))
+            except (TypeError, ValueError):
+                continue  # not a number at all: the schema check says so
+            if not ok:
+                raise CosimError(f"{where}: parameter {p.get('name')!r}: {raw!r} is not a finite number "
+                                 "(NaN and infinities are refused)")
+
+
 def check_ssv_bytes(data: bytes, where: str):
     """Parse and validate an .ssv (fmpy's schema); return the fmpy ParameterSet."""
     try:
         root = etree.fromstring(data)
     except etree.XMLSyntaxError as exc:
         raise CosimError(f"{where}: malformed XML: {exc}")
+    _refuse_non_finite(root, where)
     try:
         _fssd.validate_tree(root, "SystemStructureParameterValues.xsd")
     except Exception as exc:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import difflib
 import fnmatch
+import math
 import shutil
 import tempfile
 import weakref
@@ -105,11 +106,16 @@ _FALSE = {"false", "0", "no", "off"}
 def parse_value(var, raw: Any, where: str) -> Any:
     """A Python value of the variable's type from a string / number (CosimError if not)."""
     t = var.type
+    why = f"not a valid {t} value for {var.name}"
     try:
         if t == "Real":
             if isinstance(raw, bool):
                 raise ValueError
-            return float(raw)
+            f = float(raw)
+            if math.isfinite(f):  # NaN, inf in any spelling (nan, NaN, -INF, Infinity, 1e999): refused
+                return f
+            why = "not a finite number (NaN and infinities are refused)"
+            raise ValueError
         if t in ("Integer", "Enumeration"):
             if isinstance(raw, bool):
                 raise ValueError
@@ -144,7 +150,7 @@ def parse_value(var, raw: Any, where: str) -> Any:
         pass
     else:
         raise CosimError(f"{where}: variable type {t} is not supported")
-    raise CosimError(f"{where}: {raw!r} is not a valid {t} value for {var.name}")
+    raise CosimError(f"{where}: {raw!r} is {why}")
 
 
 def settable(var) -> Optional[str]:

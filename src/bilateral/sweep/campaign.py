@@ -350,6 +350,21 @@ def _number(where: str, key: str, x, integer: bool = False, positive: bool = Fal
     return x
 
 
+def _finite_values(where: str, values: list) -> list:
+    """Refuse NaN and infinities in a list of values, in any spelling (TOML nan/inf, "NaN", ...)."""
+    for i, x in enumerate(values):
+        if isinstance(x, bool):
+            continue
+        try:
+            f = float(x) if isinstance(x, (int, float, str)) else 0.0
+        except ValueError:
+            continue  # not a number: the variable's type decides later
+        if not math.isfinite(f):
+            raise CampaignError(f"{where}: values[{i}] = {x!r} is not a finite number (NaN and infinities "
+                                "are refused)")
+    return values
+
+
 def _variable(where: str, name: str, t: Any) -> Variable:
     if not isinstance(t, dict):
         raise CampaignError(f"{where}: expected a table like {{ distribution = \"uniform\", relative = 0.2 }}")
@@ -391,6 +406,7 @@ def _variable(where: str, name: str, t: Any) -> Variable:
     elif d == "choice":
         if not isinstance(spec.get("values"), list) or not spec["values"]:
             raise CampaignError(f"{where}: values must be a non-empty list")
+        _finite_values(where, spec["values"])
     elif d == "sequence":
         for k in ("start", "step"):
             if k in spec:
@@ -401,7 +417,7 @@ def _variable(where: str, name: str, t: Any) -> Variable:
                 raise CampaignError(f"{where}: give values, or start, stop and num")
             if not isinstance(spec["values"], list) or not spec["values"]:
                 raise CampaignError(f"{where}: values must be a non-empty list")
-            var.grid_values = list(spec["values"])
+            var.grid_values = list(_finite_values(where, spec["values"]))
         else:
             if set(spec) != {"start", "stop", "num"}:
                 raise CampaignError(f"{where}: give values, or start, stop and num")

@@ -57,9 +57,24 @@ def _say(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import signal
+
+    # SIGTERM and SIGHUP stop a campaign like Ctrl-C (the journal keeps every finished sample);
+    # during a serial sample the master's own handler defers them to between FMU calls
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        return _run(args)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _run(args: argparse.Namespace) -> int:
     from .campaign import CampaignError, load_campaign
-    from .runner import SweepProgress, rows, run_campaign, status_counts
-    from .summary import format_summary, plot_summary, summarize, summary_paths
+    from .runner import lock_out
 
     try:
         campaign = load_campaign(args.campaign)
@@ -75,13 +90,27 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path("results") / f"{Path(args.campaign).stem}.parquet"
         if out.suffix.lower() not in (".parquet", ".csv"):
             raise CampaignError(f"--out {out}: the file name must end in .parquet or .csv")
+        if args.ssp is not None:
+            campaign.ssp = str(args.ssp)
+        held = lock_out(out, campaign)  # the journal, table, summary and plot: one sweep at a time
     except CampaignError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
+    try:
+        return _sweep(args, campaign, out, workers)
+    finally:
+        held.release()
+
+
+def _sweep(args, campaign, out, workers) -> int:
+    from .campaign import CampaignError
+    from .runner import SweepProgress, rows, run_campaign, status_counts
+    from .summary import format_summary, plot_summary, summarize, summary_paths
+
     bar = SweepProgress(force=bool(args.progress)) if args.progress is not False else None
     try:
         report = run_campaign(campaign, out, workers=workers, scheduler=args.scheduler, ssp=args.ssp,
-                              fresh=args.fresh, progress=bar)
+                              fresh=args.fresh, progress=bar, lock=False)
     except CampaignError as exc:
         if bar is not None:
             bar.close()
@@ -100,7 +129,14 @@ def run(args: argparse.Namespace) -> int:
     js, png = summary_paths(out)
     import json
 
-    js.write_text(json.dumps(s, indent=1) + "\n", encoding="utf-8")
+    from bilateral.cosim.outputs import remove, temporary
+
+    tmp = temporary(js, ".tmp")
+    try:
+        tmp.write_text(json.dumps(s, indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, js)
+    finally:
+        remove(tmp)
     files = [str(out), str(js)]
     if not args.no_plot:
         plot_summary(campaign, table, png)

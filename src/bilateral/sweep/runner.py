@@ -35,7 +35,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+from bilateral.cosim.errors import CosimError
 from bilateral.cosim.master import ProgressBar
+from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
 from .worker import SystemSpec, run_sample
@@ -188,8 +190,19 @@ def write_table(path: Path, campaign: Campaign, records: list) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     cols = table_columns(campaign)
     data = rows(campaign, records)
-    tmp = path.with_name(path.name + ".tmp")
     suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".csv"):
+        raise CampaignError(f"--out {path}: the file name must end in .parquet or .csv")
+    tmp = temporary(path, ".tmp")  # unique per run: two writers never share it
+    try:
+        _write_table_file(tmp, suffix, campaign, cols, data)
+        os.replace(tmp, path)
+    finally:
+        remove(tmp)
+    return path
+
+
+def _write_table_file(tmp: Path, suffix: str, campaign: Campaign, cols: list, data: list) -> None:
     if suffix == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -208,10 +221,6 @@ def write_table(path: Path, campaign: Campaign, records: list) -> Path:
         for r in data:
             w.writerow([_csv_cell(r[n]) for n, _ in cols])
         tmp.write_text(buf.getvalue(), encoding="utf-8")
-    else:
-        raise CampaignError(f"--out {path}: the file name must end in .parquet or .csv")
-    tmp.replace(path)
-    return path
 
 
 def _csv_cell(v):
@@ -313,7 +322,7 @@ def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign):
 # ---------------------------------------------------------------------- run
 def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: Optional[str] = None,
                  ssp: Optional[str] = None, fresh: bool = False, progress: Optional[Callable] = None,
-                 on_result: Optional[Callable] = None, indices=None) -> RunReport:
+                 on_result: Optional[Callable] = None, indices=None, lock: bool = True) -> RunReport:
     """Run (or resume) a campaign.  ``out``: the table path (None: no files, nothing resumed).
 
     ``workers = 0``: serial, in this process.  ``scheduler``: an existing dask
@@ -321,6 +330,8 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
     failed, elapsed)`` after every sample; ``on_result(record)`` too (it may
     raise KeyboardInterrupt to stop: the journal keeps what finished).
     ``indices``: run only these sample indices (default all).
+    ``lock``: hold ``out``'s lock (see :func:`lock_out`) while the journal and the table are written
+    (False: the caller holds it).
     """
     tic = time.perf_counter()
     campaign, spec, ssp_path = prepare(campaign, ssp)
@@ -332,6 +343,37 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
     out = Path(out) if out is not None else None
     if out is not None and out.suffix.lower() not in (".parquet", ".csv"):
         raise CampaignError(f"--out {out}: the file name must end in .parquet or .csv")
+    held = lock_out(out, campaign) if out is not None and lock else None
+    try:
+        return _run_campaign(campaign, out, spec, ssp_path, values, wanted, tic, workers, scheduler, fresh,
+                             progress, on_result)
+    finally:
+        if held is not None:
+            held.release()
+
+
+def lock_out(out: Path, campaign: Campaign) -> OutputLock:
+    """The lock of a campaign's ``out`` (its journal, table, summary and plot): a second sweep on
+    the same ``out`` is refused with one line (CampaignError).  Also refuses an ``out`` that is an
+    input of the campaign (its file, SSP or parameter set), read-only, or not a regular file."""
+    inputs = [getattr(campaign, "path", None), campaign.ssp_path()]
+    if campaign.parameter_set and Path(str(campaign.parameter_set)).is_file():
+        inputs.append(Path(str(campaign.parameter_set)))
+    try:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CampaignError(f"--out {out}: cannot create its folder ({exc.strerror})")
+    try:
+        target = output_target(out, inputs, what="--out")
+        for p in [journal_path(out)]:
+            output_target(p, inputs, what="journal")
+        return OutputLock(target, what="--out")
+    except CosimError as exc:
+        raise CampaignError(str(exc))
+
+
+def _run_campaign(campaign, out, spec, ssp_path, values, wanted, tic, workers, scheduler, fresh, progress,
+                  on_result) -> RunReport:
     jpath = journal_path(out) if out is not None else None
     done = read_journal(jpath, campaign.digest, fresh) if jpath is not None else {}
     # a sample whose worker died ("crashed") is run again: the crash may not be the sample's fault

@@ -1,0 +1,221 @@
+#!/usr/bin/env python3
+"""Memory of long runs and of many FMU instances (issue 15): peak RSS and how flat it is.
+
+    python benchmarks/bench_memory.py run [--ssp dist/bilateral.ssp] [--stop-time 3600]
+                                          [--output /tmp/x.csv|.parquet] [--json]
+    python benchmarks/bench_memory.py cycles [--dist dist] [--cycles 300] [--json]
+    python benchmarks/bench_memory.py sweep [--campaign ssp/campaigns/plant-uncertainty.toml]
+                                            [--ssp dist/bilateral.ssp] [--samples 1000]
+                                            [--stop-time 1] [--json]
+
+``run``: ``bilateral simulate SSP --parameter-set noise-free --stop-time T --output OUT`` in a
+subprocess; its RSS is read from /proc every 0.2 s.  Printed: the peak RSS (VmHWM), the RSS at
+10 %, 25 %, 50 %, 75 % and 100 % of the simulated time (from the rows in the output so far) and
+the growth from 25 % to 100 %: a flat run has a growth near zero whatever T.  The baseline in
+the same run: the same command with ``--stop-time 10`` (the cost of the process itself).
+
+``cycles``: per pythonfmu FMU of ``--dist``, in a fresh process, ``--cycles`` times
+instantiate, setupExperiment, initialize, one doStep, terminate, freeInstance on one loaded
+library (what the master's pool does run after run); RSS growth after 10 warm-up cycles.
+
+``sweep``: one local dask worker runs ``--samples`` samples of the campaign; the worker's RSS
+after each tenth of the samples (read by the worker itself, so the figure is the worker's, not
+the client's) and the growth from the first tenth to the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+
+def _status(pid: int, key: str) -> float:
+    """MB of ``key`` (VmRSS, VmHWM) of process ``pid`` (0 if gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
+def _rows(path: Path) -> int:
+    """Rows written so far (CSV: newlines of the temporary or final file)."""
+    parts = sorted(path.parent.glob(f".{path.name}.*.part")) or ([path] if path.exists() else [])
+    n = 0
+    for p in parts:
+        try:
+            with open(p, "rb") as fh:
+                n = max(n, sum(b.count(b"\n") for b in iter(lambda: fh.read(1 << 20), b"")) - 1)
+        except OSError:
+            pass
+    return n
+
+
+def measure_run(ssp: str, stop: float, out: Path, step: float = 0.002) -> dict:
+    cmd = [sys.executable, "-m", "bilateral", "simulate", ssp, "--parameter-set", "noise-free",
+           "--stop-time", str(stop), "--output", str(out), "--no-progress"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    tic = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    n = int(round(stop / step)) + 1
+    marks = {0.1: None, 0.25: None, 0.5: None, 0.75: None}
+    peak = last = 0.0
+    csv = out.suffix.lower() == ".csv"
+    while p.poll() is None:
+        last = _status(p.pid, "VmRSS") or last
+        peak = max(peak, _status(p.pid, "VmHWM"))
+        if csv and any(v is None for v in marks.values()):
+            done = _rows(out) / n
+            for f in marks:
+                if marks[f] is None and done >= f:
+                    marks[f] = round(last, 1)
+        time.sleep(0.2)
+    _, err = p.communicate()
+    wall = time.perf_counter() - tic
+    res = {"stop_time": stop, "rows": n, "peak_rss_mb": round(peak, 1), "rss_at_end_mb": round(last, 1),
+           "rss_at_fraction_mb": {str(k): v for k, v in marks.items()}, "wall_s": round(wall, 1),
+           "exit": p.returncode, "message": err.strip().splitlines()[-1] if err.strip() else "",
+           "output_mb": round(out.stat().st_size / 1e6, 1) if out.exists() else None}
+    if marks[0.25] is not None:
+        res["growth_25_to_end_mb"] = round(last - marks[0.25], 1)
+    return res
+
+
+def cmd_run(args) -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="bench-memory-"))
+    suffix = Path(args.output).suffix if args.output else ".csv"
+    out = Path(args.output) if args.output else tmp / f"run{suffix}"
+    base = measure_run(args.ssp, 10.0, tmp / f"base{suffix}")
+    res = measure_run(args.ssp, args.stop_time, out)
+    if not args.output:
+        for p in tmp.iterdir():
+            p.unlink()
+        tmp.rmdir()
+    return {"baseline_10s": base, "run": res}
+
+
+_CYCLES = r"""
+import gc, os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from bilateral.fmi.preload import before_fmu
+before_fmu()
+def rss():
+    with open('/proc/self/status') as fh:
+        for line in fh:
+            if line.startswith('VmRSS'):
+                return int(line.split()[1]) / 1024
+d = extract(sys.argv[1]); md = read_model_description(d)
+s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName='x')
+def cycle():
+    s.instantiate(loggingOn=False); s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode(); s.exitInitializationMode()
+    try:
+        s.doStep(0.0, 0.002)
+    except Exception:
+        pass
+    s.terminate(); s.fmi2FreeInstance(s.component)
+for _ in range(10):
+    cycle()
+gc.collect(); r0 = rss(); p0 = len(sys.path)
+for _ in range(int(sys.argv[2])):
+    cycle()
+gc.collect()
+print(rss() - r0, len(sys.path) - p0)
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def cmd_cycles(args) -> dict:
+    out = {}
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    for fmu in sorted(Path(args.dist).glob("*.fmu")):
+        r = subprocess.run([sys.executable, "-c", _CYCLES, str(fmu), str(args.cycles)], env=env,
+                           capture_output=True, text=True)
+        grow, paths = r.stdout.split()[-2:] if r.returncode == 0 else ("nan", "nan")
+        out[fmu.stem] = {"rss_growth_mb": round(float(grow), 2), "sys_path_growth": int(float(paths))
+                         if paths != "nan" else None, "cycles": args.cycles}
+    return out
+
+
+def _worker_rss() -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def cmd_sweep(args) -> dict:
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    from bilateral.sweep import load_campaign
+    from bilateral.sweep.runner import prepare
+    from bilateral.sweep.worker import run_sample
+
+    campaign = load_campaign(args.campaign)
+    campaign.stop_time = args.stop_time
+    campaign.steady_state = None
+    campaign.samples = args.samples
+    campaign, spec, ssp_path = prepare(campaign, args.ssp)
+    values = campaign.sample_values()[: args.samples]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cl, Client(cl) as client:
+        [blob] = client.scatter([Path(ssp_path).read_bytes()], broadcast=True, hash=False)
+        marks, statuses = [], {}
+        tenth = max(1, len(values) // 10)
+        for start in range(0, len(values), tenth):
+            futs = [client.submit(run_sample, spec, blob, i, v, pure=False)
+                    for i, v in enumerate(values[start:start + tenth], start)]
+            for rec in client.gather(futs):
+                statuses[rec.get("status")] = statuses.get(rec.get("status"), 0) + 1
+            marks.append(round(next(iter(client.run(_worker_rss).values())), 1))
+    return {"samples": len(values), "statuses": statuses, "worker_rss_mb_per_tenth": marks,
+            "growth_first_tenth_to_end_mb": round(marks[-1] - marks[0], 1),
+            "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(values) - tenth), 2)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--ssp", default=str(ROOT / "dist" / "bilateral.ssp"))
+    r.add_argument("--stop-time", type=float, default=3600.0)
+    r.add_argument("--output")
+    c = sub.add_parser("cycles")
+    c.add_argument("--dist", default=str(ROOT / "dist"))
+    c.add_argument("--cycles", type=int, default=300)
+    s = sub.add_parser("sweep")
+    s.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
+    s.add_argument("--ssp", default=str(ROOT / "dist" / "bilateral.ssp"))
+    s.add_argument("--samples", type=int, default=1000)
+    s.add_argument("--stop-time", type=float, default=1.0)
+    for p in (r, c, s):
+        p.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    res = {"run": cmd_run, "cycles": cmd_cycles, "sweep": cmd_sweep}[args.what](args)
+    print(json.dumps(res, indent=1) if args.json else json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.stdout.flush()
+    code = main()
+    sys.stdout.flush()
+    os._exit(code)  # pythonfmu's library destructor can abort at exit (see tests/conftest.py)
