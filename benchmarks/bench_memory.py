@@ -50,17 +50,28 @@ def _status(pid: int, key: str) -> float:
     return 0.0
 
 
-def _rows(path: Path) -> int:
-    """Rows written so far (CSV: newlines of the temporary or final file)."""
-    parts = sorted(path.parent.glob(f".{path.name}.*.part")) or ([path] if path.exists() else [])
-    n = 0
-    for p in parts:
+class _RowCounter:
+    """Rows written so far to a CSV output (its temporary file while the run goes): newlines
+    counted in the bytes added since the last call only."""
+
+    def __init__(self, out: Path):
+        self.out, self.file, self.offset, self.lines = out, None, 0, 0
+
+    def __call__(self) -> int:
+        if self.file is None or not self.file.exists():
+            parts = sorted(self.out.parent.glob(f".{self.out.name}.*.part"))
+            if not parts:
+                return max(0, self.lines - 1)
+            self.file, self.offset, self.lines = parts[0], 0, 0
         try:
-            with open(p, "rb") as fh:
-                n = max(n, sum(b.count(b"\n") for b in iter(lambda: fh.read(1 << 20), b"")) - 1)
+            with open(self.file, "rb") as fh:
+                fh.seek(self.offset)
+                data = fh.read()
         except OSError:
-            pass
-    return n
+            return max(0, self.lines - 1)
+        self.offset += len(data)
+        self.lines += data.count(b"\n")
+        return max(0, self.lines - 1)
 
 
 def measure_run(ssp: str, stop: float, out: Path, step: float = 0.002) -> dict:
@@ -72,16 +83,18 @@ def measure_run(ssp: str, stop: float, out: Path, step: float = 0.002) -> dict:
     n = int(round(stop / step)) + 1
     marks = {0.1: None, 0.25: None, 0.5: None, 0.75: None}
     peak = last = 0.0
-    csv = out.suffix.lower() == ".csv"
+    count = _RowCounter(out) if out.suffix.lower() == ".csv" else None
     while p.poll() is None:
         last = _status(p.pid, "VmRSS") or last
         peak = max(peak, _status(p.pid, "VmHWM"))
-        if csv and any(v is None for v in marks.values()):
-            done = _rows(out) / n
+        if count is not None and any(v is None for v in marks.values()):
+            done = count() / n
             for f in marks:
                 if marks[f] is None and done >= f:
                     marks[f] = round(last, 1)
-        time.sleep(0.2)
+                    print(f"  {stop:g} s run: {100 * f:.0f} % at {time.perf_counter() - tic:.0f} s, RSS "
+                          f"{last:.1f} MB, peak {peak:.1f} MB", file=sys.stderr, flush=True)
+        time.sleep(0.5)
     _, err = p.communicate()
     wall = time.perf_counter() - tic
     res = {"stop_time": stop, "rows": n, "peak_rss_mb": round(peak, 1), "rss_at_end_mb": round(last, 1),
