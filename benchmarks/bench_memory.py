@@ -16,7 +16,8 @@ the same run: the same command with ``--stop-time 10`` (the cost of the process 
 
 ``cycles``: per pythonfmu FMU of ``--dist``, in a fresh process, ``--cycles`` times
 instantiate, setupExperiment, initialize, one doStep, terminate, freeInstance on one loaded
-library (what the master's pool does run after run); RSS growth after 10 warm-up cycles.
+library (what the master's pool does run after run); RSS growth after ``--warmup`` (50) cycles
+that take the first-use costs (imports, caches, allocator arenas).
 
 ``sweep``: one local dask worker runs ``--samples`` samples of the campaign; the worker's RSS
 after each tenth of the samples (read by the worker itself, so the figure is the worker's, not
@@ -141,7 +142,7 @@ def cycle():
     except Exception:
         pass
     s.terminate(); s.fmi2FreeInstance(s.component)
-for _ in range(10):
+for _ in range(int(sys.argv[3])):
     cycle()
 gc.collect(); r0 = rss(); p0 = len(sys.path)
 for _ in range(int(sys.argv[2])):
@@ -157,11 +158,11 @@ def cmd_cycles(args) -> dict:
     out = {}
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     for fmu in sorted(Path(args.dist).glob("*.fmu")):
-        r = subprocess.run([sys.executable, "-c", _CYCLES, str(fmu), str(args.cycles)], env=env,
+        r = subprocess.run([sys.executable, "-c", _CYCLES, str(fmu), str(args.cycles), str(args.warmup)], env=env,
                            capture_output=True, text=True)
         grow, paths = r.stdout.split()[-2:] if r.returncode == 0 else ("nan", "nan")
         out[fmu.stem] = {"rss_growth_mb": round(float(grow), 2), "sys_path_growth": int(float(paths))
-                         if paths != "nan" else None, "cycles": args.cycles}
+                         if paths != "nan" else None, "cycles": args.cycles, "warmup": args.warmup}
     return out
 
 
@@ -214,6 +215,8 @@ def main(argv=None) -> int:
     c = sub.add_parser("cycles")
     c.add_argument("--dist", default=str(ROOT / "dist"))
     c.add_argument("--cycles", type=int, default=300)
+    c.add_argument("--warmup", type=int, default=50,
+                   help="cycles before the first reading (first-use costs: imports, caches, allocator arenas)")
     s = sub.add_parser("sweep")
     s.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
     s.add_argument("--ssp", default=str(ROOT / "dist" / "bilateral.ssp"))

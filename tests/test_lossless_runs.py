@@ -490,7 +490,7 @@ def cycle():
     except Exception:
         pass
     s.terminate(); s.fmi2FreeInstance(s.component)
-for _ in range(10):
+for _ in range(int(sys.argv[3])):
     cycle()
 gc.collect(); r0 = rss(); p0 = len(sys.path)
 for _ in range(int(sys.argv[2])):
@@ -505,7 +505,9 @@ os._exit(0)
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["BilateralController", "MotorPlant", "SignalSource", "TransportDelay"])
 def test_300_instantiate_free_cycles_grow_rss_by_at_most_5_mb(built_fmus, tmp_path, name):
-    r = subprocess.run([sys.executable, "-c", _CYCLES, str(built_fmus / f"{name}.fmu"), "300"],
+    # 50 warm-up cycles first: the first instances pay one-time costs (imports, caches, allocator
+    # arenas); pythonfmu 0.7 itself still leaks a little per instance (see bilateral/fmi/face.py)
+    r = subprocess.run([sys.executable, "-c", _CYCLES, str(built_fmus / f"{name}.fmu"), "300", "50"],
                        env=_env(tmp_path), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     grow, paths = r.stdout.split()[-2:]
