@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks.bench_memory import _CYCLES
 from bilateral.cli import main
 from bilateral.cosim import CosimError, load_system, read_csv, simulate_system, write_csv
 from bilateral.cosim import master as _master
@@ -468,38 +469,6 @@ def test_memory_is_flat_over_a_streamed_run(fmus, tmp_path):
     assert late - early < 8.0, (early, late)
 
 
-_CYCLES = r"""
-import gc, os, sys
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-from bilateral.fmi.preload import before_fmu
-before_fmu()
-def rss():
-    with open('/proc/self/status') as fh:
-        for line in fh:
-            if line.startswith('VmRSS'):
-                return int(line.split()[1]) / 1024
-d = extract(sys.argv[1]); md = read_model_description(d)
-s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-              instanceName='x')
-def cycle():
-    s.instantiate(loggingOn=False); s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode(); s.exitInitializationMode()
-    try:
-        s.doStep(0.0, 0.002)
-    except Exception:
-        pass
-    s.terminate(); s.fmi2FreeInstance(s.component)
-for _ in range(int(sys.argv[3])):
-    cycle()
-gc.collect(); r0 = rss(); p0 = len(sys.path)
-for _ in range(int(sys.argv[2])):
-    cycle()
-gc.collect()
-print(rss() - r0, len(sys.path) - p0)
-sys.stdout.flush()
-os._exit(0)
-"""
 
 
 @pytest.mark.slow
