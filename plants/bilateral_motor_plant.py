@@ -94,7 +94,7 @@ class BilateralMotorPlant(FmuFace):
 
     def step(self, t, h):
         v = self.values
-        self.motor.step(v["u"], v["d"], h)
+        self.motor.step_checked(v["u"], v["d"], h)  # a non-finite result is refused, the state kept
         self._outputs()
 
     def fixed_step(self):

@@ -106,8 +106,8 @@ class MotorPlant:
         tq = 0.0
         if self.coulomb:
             tq -= self.coulomb * (1.0 if omega > 0.0 else -1.0 if omega < 0.0 else 0.0)
-        if self.imbalance:
-            tq -= self.imbalance * math.sin(theta)
+        if self.imbalance:  # sin(+-inf) is NaN, as in C (math.sin would raise)
+            tq -= self.imbalance * (math.sin(theta) if math.isfinite(theta) else math.nan)
         return tq
 
     def step(self, u: float, d: float, h: float) -> None:
@@ -134,6 +134,16 @@ class MotorPlant:
                 th, om = zoh_response(th, om, t0, (t1 - t0) / hs, hs, self.K, self.tau)
             self.theta, self.omega = th, om
         self.t += h
+
+    def step_checked(self, u: float, d: float, h: float) -> None:
+        """``step``, refusing a non-finite result (e.g. ``u = 1e308``): ValueError, state kept."""
+        saved = self.get_state()
+        self.step(u, d, h)
+        if not (math.isfinite(self.theta) and math.isfinite(self.omega)):
+            theta, omega = self.theta, self.omega
+            self.set_state(saved)
+            raise ValueError(f"the motor state would not be finite (theta = {theta!r}, omega = {omega!r}) "
+                             f"with u = {u!r}, d = {d!r}")
 
     def get_state(self) -> list[float]:
         return [self.t, self.theta, self.omega, self._y_prev, self._v_prev]
