@@ -1,0 +1,1219 @@
+/* BilateralController algorithm, C99: see bilateral_controller.h and README.md.
+ *
+ * Every function mirrors one Python function (named in its comment) with the same
+ * floating-point operations in the same order, so that the results are bit for bit
+ * those of the Python edition (same libm).  Keep it that way: no reassociation, no
+ * "simplifications", no fused multiply-add (-ffp-contract=off; the pragma below for clang).
+ */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
+#include "bilateral_controller.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#define MAXN 12 /* longest filter polynomial (robust.FMU_TAPS) */
+#define NY 3    /* len(F_j) = deg A + 1 (gpc.DelayPredictor.n_y) */
+#define MAGIC 0x424c4331u /* "BLC1" */
+
+#define WHY(...) ((why && why_len) ? (void)snprintf(why, why_len, __VA_ARGS__) : (void)0)
+
+/* ------------------------------------------------------------------ messages */
+
+/* Python's repr(float): the shortest digits that round-trip, fixed notation for
+ * 1e-4 <= |x| < 1e16, else d.ddde+XX; "1.0" keeps its ".0". */
+static void py_repr(char *out, size_t n, double x)
+{
+    char tmp[40], digits[24];
+    int p, exp10 = 0, nd = 0, i;
+    double y = 0.0;
+    const char *s;
+    size_t k = 0;
+    if (isnan(x)) { snprintf(out, n, "nan"); return; }
+    if (isinf(x)) { snprintf(out, n, x > 0 ? "inf" : "-inf"); return; }
+    if (x == 0.0) { snprintf(out, n, signbit(x) ? "-0.0" : "0.0"); return; }
+    for (p = 1; p <= 17; p++) {
+        snprintf(tmp, sizeof tmp, "%.*e", p - 1, x);
+        if (sscanf(tmp, "%lf", &y) == 1 && y == x) break;
+    }
+    s = tmp;
+    if (*s == '-') s++;
+    for (; *s && *s != 'e'; s++)
+        if (*s >= '0' && *s <= '9' && nd < (int)sizeof digits - 1) digits[nd++] = *s;
+    digits[nd] = 0;
+    if (*s == 'e') sscanf(s + 1, "%d", &exp10);
+    while (nd > 1 && digits[nd - 1] == '0') digits[--nd] = 0;
+    char buf[64];
+    if (x < 0) buf[k++] = '-';
+    if (exp10 >= -4 && exp10 < 16) {
+        if (exp10 >= 0) {
+            for (i = 0; i <= exp10; i++) buf[k++] = i < nd ? digits[i] : '0';
+            buf[k++] = '.';
+            if (nd > exp10 + 1)
+                for (i = exp10 + 1; i < nd; i++) buf[k++] = digits[i];
+            else
+                buf[k++] = '0';
+        } else {
+            buf[k++] = '0';
+            buf[k++] = '.';
+            for (i = 0; i < -exp10 - 1; i++) buf[k++] = '0';
+            for (i = 0; i < nd; i++) buf[k++] = digits[i];
+        }
+        buf[k] = 0;
+    } else {
+        buf[k++] = digits[0];
+        if (nd > 1) {
+            buf[k++] = '.';
+            for (i = 1; i < nd; i++) buf[k++] = digits[i];
+        }
+        buf[k] = 0;
+        snprintf(buf + k, sizeof buf - k, "e%c%02d", exp10 < 0 ? '-' : '+', exp10 < 0 ? -exp10 : exp10);
+    }
+    snprintf(out, n, "%s", buf);
+}
+
+/* repr(x) into a local buffer `buf` (a char array), as an expression */
+#define REPR(buf, x) (py_repr(buf, sizeof buf, (x)), buf)
+
+/* ------------------------------------------------------------------ filters */
+
+/* bilateral.control.filters.Filter: B/A in direct form II transposed. */
+typedef struct {
+    double b[MAXN], a[MAXN], z[MAXN];
+    int n; /* order = len - 1 */
+} Filt;
+
+/* Filter.__init__: pad num/den to the same length, divide by den[0] (caller checked != 0). */
+static void filt_init(Filt *f, const double *num, int nn, const double *den, int nd)
+{
+    int n = nn > nd ? nn : nd, i;
+    double a0 = den[0];
+    memset(f, 0, sizeof *f);
+    for (i = 0; i < n; i++) {
+        f->b[i] = (i < nn ? num[i] : 0.0) / a0;
+        f->a[i] = (i < nd ? den[i] : 0.0) / a0;
+    }
+    f->n = n - 1;
+}
+
+/* Filter.step */
+static double filt_step(Filt *f, double u)
+{
+    int n = f->n, i;
+    double y;
+    if (n == 0) return f->b[0] * u;
+    y = f->b[0] * u + f->z[0];
+    for (i = 0; i < n - 1; i++) f->z[i] = f->z[i + 1] + f->b[i + 1] * u - f->a[i + 1] * y;
+    f->z[n - 1] = f->b[n] * u - f->a[n] * y;
+    return y;
+}
+
+/* Filter.peek */
+static double filt_peek(const Filt *f) { return f->n ? f->z[0] : 0.0; }
+
+/* filters.SharedDenominatorFilter: (B1 u1 + B2 u2)/A in one DF-II-T state. */
+typedef struct {
+    double b1[MAXN], b2[MAXN], a[MAXN], z[MAXN];
+    int n;
+    double u1, y;
+} Shared;
+
+/* SharedDenominatorFilter.__init__(ks.b, [-x for x in q.b], ks.a): all of length n + 1. */
+static void shared_init(Shared *f, const Filt *ks, const Filt *q)
+{
+    int i, n = ks->n;
+    double a0 = ks->a[0];
+    memset(f, 0, sizeof *f);
+    for (i = 0; i <= n; i++) {
+        f->b1[i] = ks->b[i] / a0;
+        f->b2[i] = -q->b[i] / a0;
+        f->a[i] = ks->a[i] / a0;
+    }
+    f->n = n;
+}
+
+/* SharedDenominatorFilter.output */
+static double shared_output(Shared *f, double u1)
+{
+    f->u1 = u1;
+    f->y = f->b1[0] * u1 + (f->n ? f->z[0] : 0.0);
+    return f->y;
+}
+
+/* SharedDenominatorFilter.advance */
+static void shared_advance(Shared *f, double u2)
+{
+    int n = f->n, i;
+    double u1 = f->u1, y = f->y;
+    for (i = 0; i < n - 1; i++) f->z[i] = f->z[i + 1] + f->b1[i + 1] * u1 + f->b2[i + 1] * u2 - f->a[i + 1] * y;
+    if (n) f->z[n - 1] = f->b1[n] * u1 + f->b2[n] * u2 - f->a[n] * y;
+}
+
+/* ---------------------------------------------------------------- observers */
+
+enum { OBS_NONE = 0, OBS_RDOB = 1, OBS_DOB = 2 };
+
+/* observers.NoObserver / RDOB / DOB, wrapped in InputDelayed when encoder_delay > 0. */
+typedef struct {
+    int kind, fused;
+    Filt f1, f2;   /* RDOB: KS, Q (unfused); DOB: A/B, Q_S */
+    Shared sh;     /* RDOB fused */
+    double u_prev; /* DOB: u(k-1) */
+    size_t fifo;   /* offset (in doubles) of InputDelayed's FIFO in the tail */
+} Obs;
+
+/* Observer.update -> d_hat */
+static double obs_update(Obs *o, double y)
+{
+    switch (o->kind) {
+    case OBS_RDOB:
+        if (o->fused) return shared_output(&o->sh, y);
+        return filt_step(&o->f1, y) - filt_peek(&o->f2);
+    case OBS_DOB:
+        return filt_step(&o->f2, filt_step(&o->f1, y) - o->u_prev);
+    default:
+        return 0.0;
+    }
+}
+
+/* InputDelayed.apply + Observer.apply */
+static void obs_apply(Obs *o, double *tail, int m, double u)
+{
+    if (m) { /* fifo.append(u); u = fifo.pop(0) */
+        double *q = tail + o->fifo, out = q[0];
+        memmove(q, q + 1, (size_t)(m - 1) * sizeof *q);
+        q[m - 1] = u;
+        u = out;
+    }
+    switch (o->kind) {
+    case OBS_RDOB:
+        if (o->fused) shared_advance(&o->sh, u);
+        else (void)filt_step(&o->f2, u);
+        break;
+    case OBS_DOB:
+        o->u_prev = u;
+        break;
+    default:
+        break;
+    }
+}
+
+/* length after fmu_src _poly / robust.design_from_fmu: trailing zeros dropped, >= 1 kept */
+static int trimmed(const double *c, int n)
+{
+    while (n > 1 && c[n - 1] == 0.0) n--;
+    return n;
+}
+
+/* RDOB.__init__ (after the face's trimming and denominator checks). */
+static void rdob_init(Obs *o, const double *ksn, int nksn, const double *ksd, int nksd,
+                      const double *qn, int nqn, const double *qd, int nqd)
+{
+    int i, same;
+    o->kind = OBS_RDOB;
+    filt_init(&o->f1, ksn, nksn, ksd, nksd);
+    filt_init(&o->f2, qn, nqn, qd, nqd);
+    same = o->f1.n == o->f2.n; /* self._ks.a == self._q.a (lists) */
+    for (i = 0; same && i <= o->f1.n; i++) same = o->f1.a[i] == o->f2.a[i];
+    o->fused = same;
+    if (same) shared_init(&o->sh, &o->f1, &o->f2);
+}
+
+/* ------------------------------------------------------------------ state */
+
+/* Paper preset, one axis: nsmp._Axis with its predictor and observer. */
+typedef struct {
+    int gpc;                  /* 1: gpc.DelayPredictor, 0: gpc.OneStepModel */
+    size_t c_now, c_next, hist; /* DelayPredictor arrays (offsets in the tail), NY + d + 1 each */
+    double g0;
+    double os_a1, os_a2, os_b0, os_b1, os_y0, os_y1, os_u_prev; /* OneStepModel */
+    double c, inv_c, tk1, tk2, tk3, alpha1, alpha2, rho;        /* gains, ReachingLaw */
+    int w_now_none;
+    double w_now_pow, w_next_pow;
+    double ym_prev, uf;
+    Obs obs;
+} PaperAxis;
+
+/* smith.NominalModel */
+typedef struct {
+    double K, tau, dt, p, q, a12, b1, b2, theta, omega;
+} Nominal;
+
+/* Robust preset, one axis: SmithPredictor, ReferenceModel, observer, h-step constants. */
+typedef struct {
+    Nominal smith, ref;
+    double pole, mismatch;
+    size_t hist; /* y_M(k) .. y_M(k-d), d + 1 doubles in the tail */
+    double gh, free;
+    double uc;
+    Obs obs;
+} RobustAxis;
+
+typedef struct {
+    uint32_t magic;
+    int status; /* 0 ok, 1 diverged (latched) */
+    blc_Config cfg;
+    int d, m;       /* delay, encoder_delay */
+    size_t n_tail;  /* doubles after the header */
+    double beta;    /* paper: ControllerConfig.coupling; robust: RobustController.beta */
+    blc_Outputs out;
+    PaperAxis pa[2];
+    RobustAxis ra[2];
+} State;
+
+static double *tail_of(State *s) { return (double *)(void *)((char *)s + sizeof(State)); }
+
+/* doubles after the header; 0 when the config cannot be sized (init refuses it) */
+static size_t tail_doubles(const blc_Config *cfg, int *ok)
+{
+    size_t d, m, per_axis;
+    *ok = 0;
+    if (!cfg || cfg->delay < 0 || cfg->encoder_delay < 0) return 0;
+    d = (size_t)cfg->delay;
+    m = (size_t)cfg->encoder_delay;
+    if (d > SIZE_MAX / 64 - 16 || m > SIZE_MAX / 64 - 16) return 0;
+    if (cfg->preset == BLC_PRESET_PAPER)
+        per_axis = 3 * (NY + d + 1) + m;
+    else if (cfg->preset == BLC_PRESET_ROBUST)
+        per_axis = (d + 1) + m;
+    else
+        return 0;
+    if (per_axis > (SIZE_MAX - sizeof(State)) / (2 * sizeof(double))) return 0;
+    *ok = 1;
+    return 2 * per_axis;
+}
+
+size_t blc_state_size(const blc_Config *cfg)
+{
+    int ok;
+    return sizeof(State) + tail_doubles(cfg, &ok) * sizeof(double);
+}
+
+/* ---------------------------------------------------------- GPC (gpc.py) */
+
+/* gpc.diophantine(a, j) for a = (1, a1, a2): E_j (j values), F_j (NY values).
+ * polymul = np.convolve: every output here has at most two terms, which numpy
+ * sums as 0.0 + p0 + p1 like this loop (checked bit for bit in the tests). */
+static void diophantine(const double a[3], int j, double *e, double f[NY], double *r /* j + 3 scratch */)
+{
+    static const double delta[2] = {1.0, -1.0};
+    double at[4], scale;
+    int i, k, m, n = 3;
+    for (k = 0; k < 4; k++) { /* np.convolve(a, DELTA) */
+        double acc = 0.0;
+        for (m = 0; m < 3; m++)
+            if (k - m >= 0 && k - m < 2) acc += a[m] * delta[k - m];
+        at[k] = acc;
+    }
+    {
+        double a0 = at[0];
+        for (k = 0; k < 4; k++) at[k] = at[k] / a0;
+    }
+    scale = 1.0 / a[0];
+    for (i = 0; i < j + n; i++) r[i] = 0.0;
+    r[0] = 1.0;
+    for (i = 0; i < j; i++) {
+        e[i] = r[i];
+        for (k = 0; k <= n; k++) { /* r[i:i+n+1] -= e[i] * a_tilde */
+            double t = e[i] * at[k];
+            r[i + k] = r[i + k] - t;
+        }
+    }
+    for (k = 0; k < NY; k++) f[k] = r[j + k];
+    for (i = 0; i < j; i++) e[i] = e[i] * scale;
+}
+
+/* polymul(e, b) for len(b) = 2 (np.convolve, at most two terms per output) */
+static void polymul_b(const double *e, int j, const double b[2], double *g /* j + 1 */)
+{
+    int k, m;
+    if (j == 0) return;
+    for (k = 0; k < j + 1; k++) {
+        double acc = 0.0;
+        /* np.convolve swaps so that the longer array comes first: terms in ascending e index */
+        for (m = 0; m < j; m++)
+            if (k - m >= 0 && k - m < 2) acc += e[m] * b[k - m];
+        g[k] = acc;
+    }
+}
+
+/* gpc.DelayPredictor.__init__: c_now = F_d ++ G_d (padded to d + 1), c_next = F_{d+1} ++ G_{d+1}[1:],
+ * g0 = G_{d+1}[0].  Scratch in the axis' own arrays: E in hist (d + 1 <= NY + d + 1), the long
+ * division's remainder (j + 3 <= NY + d + 1) in c_next before c_next is written; hist is zeroed after. */
+static void gpc_init(PaperAxis *ax, double *tail, const double a[3], const double b[2], int d)
+{
+    double *c_now = tail + ax->c_now, *c_next = tail + ax->c_next, *e = tail + ax->hist;
+    double f[NY], g0 = 0.0;
+    int n_h = NY + d + 1, i, k, m;
+    diophantine(a, d, e, f, c_next);
+    for (i = 0; i < NY; i++) c_now[i] = f[i];
+    for (i = 0; i < d + 1; i++) c_now[NY + i] = 0.0; /* d = 0: G empty, padded with one 0.0 */
+    polymul_b(e, d, b, c_now + NY);
+    diophantine(a, d + 1, e, f, c_next);
+    for (k = 0; k < d + 2; k++) { /* polymul(E_{d+1}, b): d + 2 values */
+        double acc = 0.0;
+        for (m = 0; m < d + 1; m++)
+            if (k - m >= 0 && k - m < 2) acc += e[m] * b[k - m];
+        if (k == 0) g0 = acc;
+        else c_next[NY + k - 1] = acc;
+    }
+    for (i = 0; i < NY; i++) c_next[i] = f[i];
+    ax->g0 = g0;
+    for (i = 0; i < n_h; i++) e[i] = 0.0;
+}
+
+/* ------------------------------------------------------------ paper preset */
+
+typedef struct { double alpha, c, k1, k2, k3, alpha1, alpha2, rho; } Gains;
+
+static Gains gains_of(const blc_Config *c, int axis)
+{
+    Gains g;
+    if (axis == 0) {
+        g.alpha = c->alpha_s; g.c = c->c_s; g.k1 = c->k1_s; g.k2 = c->k2_s;
+        g.k3 = c->k3_s; g.alpha1 = c->alpha1_s; g.alpha2 = c->alpha2_s; g.rho = c->rho_s;
+    } else {
+        g.alpha = c->alpha_I; g.c = c->c_I; g.k1 = c->k1_I; g.k2 = c->k2_I;
+        g.k3 = c->k3_I; g.alpha1 = c->alpha1_I; g.alpha2 = c->alpha2_I; g.rho = c->rho_I;
+    }
+    return g;
+}
+
+static const char *const GAIN_NAMES[8] = {"alpha", "c", "k1", "k2", "k3", "alpha1", "alpha2", "rho"};
+static const char *const SFX[2] = {"s", "I"};
+
+/* nsmp.AxisGains.validate, with the FMU names (alpha_s for scan_mirror.alpha) */
+static int gains_validate(const Gains *g, int axis, char *why, size_t why_len)
+{
+    char rb[40];
+    const double v[8] = {g->alpha, g->c, g->k1, g->k2, g->k3, g->alpha1, g->alpha2, g->rho};
+    const int ok[8] = {0.0 <= g->alpha && g->alpha < 1.0, g->c > 0.0, g->k1 > 0.0, g->k2 >= 0.0,
+                       g->k3 >= 0.0, 0.0 < g->alpha1 && g->alpha1 < 1.0,
+                       1.0 <= g->alpha2 && g->alpha2 < 2.0, 0.0 < g->rho && g->rho < 1.0};
+    static const char *const rule[8] = {"must be in [0, 1)", "must be > 0", "must be > 0", "must be >= 0",
+                                        "must be >= 0", "must be in (0, 1)", "must be in [1, 2)",
+                                        "must be in (0, 1)"};
+    int i;
+    for (i = 0; i < 8; i++) {
+        if (!isfinite(v[i])) {
+            WHY("%s_%s = %s must be finite", GAIN_NAMES[i], SFX[axis], REPR(rb, v[i]));
+            return BLC_REFUSED;
+        }
+        if (!ok[i]) {
+            WHY("%s_%s = %s %s", GAIN_NAMES[i], SFX[axis], REPR(rb, v[i]), rule[i]);
+            return BLC_REFUSED;
+        }
+    }
+    return BLC_OK;
+}
+
+/* nsmp._Axis.set_gains (with ReachingLaw's cached products) */
+static void paper_set_gains(PaperAxis *ax, const Gains *g, const blc_Config *cfg)
+{
+    ax->c = g->c;
+    ax->inv_c = 1.0 / g->c;
+    ax->tk1 = cfg->dt * g->k1;
+    ax->tk2 = cfg->dt * g->k2;
+    ax->tk3 = cfg->dt * g->k3;
+    ax->alpha1 = g->alpha1;
+    ax->alpha2 = g->alpha2;
+    ax->rho = g->rho;
+    if (cfg->predictor == BLC_PREDICTOR_GPC && cfg->delay > 0) {
+        ax->w_now_none = 0;
+        ax->w_now_pow = pow(g->alpha, (double)cfg->delay);
+        ax->w_next_pow = pow(g->alpha, (double)(cfg->delay + 1));
+    } else {
+        ax->w_now_none = 1;
+        ax->w_now_pow = 0.0;
+        ax->w_next_pow = g->alpha;
+    }
+}
+
+/* ControllerConfig.coupling */
+static double coupling(const blc_Config *c)
+{
+    return c->structure == BLC_STRUCTURE_BILATERAL ? c->beta : 0.0;
+}
+
+static int check_finite_block(const double *c, int n, const char *name, char *why, size_t why_len)
+{
+    char rb[40];
+    int i;
+    for (i = 0; i < n; i++)
+        if (!isfinite(c[i])) {
+            WHY("%s_%d = %s must be finite", name, i, REPR(rb, c[i]));
+            return BLC_REFUSED;
+        }
+    return BLC_OK;
+}
+
+/* fmu_src BilateralController._observer + the observer constructors: checks (in that order) */
+static int paper_observer(State *s, int axis, char *why, size_t why_len)
+{
+    char rb[40];
+    const blc_Config *c = &s->cfg;
+    Obs *o = &s->pa[axis].obs;
+    const char *x = SFX[axis];
+    memset(o, 0, sizeof *o);
+    if (c->observer == BLC_OBSERVER_NONE) {
+        o->kind = OBS_NONE;
+    } else if (c->observer == BLC_OBSERVER_DOB) {
+        double a[3], b[2];
+        a[0] = 1.0;
+        a[1] = axis ? c->a1_I : c->a1_s;
+        a[2] = axis ? c->a2_I : c->a2_s;
+        b[0] = axis ? c->b0_I : c->b0_s;
+        b[1] = axis ? c->b1_I : c->b1_s;
+        if (!isfinite(a[1]) || !isfinite(a[2])) {
+            WHY("%s_%s = %s must be finite", isfinite(a[1]) ? "a2" : "a1", x, REPR(rb, isfinite(a[1]) ? a[2] : a[1]));
+            return BLC_REFUSED;
+        }
+        if (!isfinite(b[0]) || !isfinite(b[1])) {
+            WHY("%s_%s = %s must be finite", isfinite(b[0]) ? "b1" : "b0", x, REPR(rb, isfinite(b[0]) ? b[1] : b[0]));
+            return BLC_REFUSED;
+        }
+        if (b[0] == 0.0) {
+            WHY("b0_%s must be non-zero: (A/B) is realised as a causal filter", x);
+            return BLC_REFUSED;
+        }
+        if (check_finite_block(c->dob_q_num, BLC_DOB_TAPS, "dob_q_num", why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(c->dob_q_den, BLC_DOB_TAPS, "dob_q_den", why, why_len)) return BLC_REFUSED;
+        if (c->dob_q_den[0] == 0.0) {
+            WHY("dob_q_den_0 must be non-zero (the denominator must start with a non-zero coefficient)");
+            return BLC_REFUSED;
+        }
+        o->kind = OBS_DOB;
+        filt_init(&o->f1, a, 3, b, 2);
+        filt_init(&o->f2, c->dob_q_num, BLC_DOB_TAPS, c->dob_q_den, BLC_DOB_TAPS);
+    } else {
+        const double *qn = axis ? c->rdob_q_num_I : c->rdob_q_num_s, *qd = axis ? c->rdob_q_den_I : c->rdob_q_den_s;
+        const double *kn = axis ? c->rdob_ks_num_I : c->rdob_ks_num_s, *kd = axis ? c->rdob_ks_den_I : c->rdob_ks_den_s;
+        int nqn = trimmed(qn, BLC_PAPER_TAPS), nqd = trimmed(qd, BLC_PAPER_TAPS);
+        int nkn = trimmed(kn, BLC_PAPER_TAPS), nkd = trimmed(kd, BLC_PAPER_TAPS);
+        char nm[32];
+        if (qd[0] == 0.0) { WHY("rdob_q_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        if (kd[0] == 0.0) { WHY("rdob_ks_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        /* RDOB._floats order: ks_num, q_num, ks_den, q_den */
+        snprintf(nm, sizeof nm, "rdob_ks_num_%s", x);
+        if (check_finite_block(kn, nkn, nm, why, why_len)) return BLC_REFUSED;
+        snprintf(nm, sizeof nm, "rdob_q_num_%s", x);
+        if (check_finite_block(qn, nqn, nm, why, why_len)) return BLC_REFUSED;
+        snprintf(nm, sizeof nm, "rdob_ks_den_%s", x);
+        if (check_finite_block(kd, nkd, nm, why, why_len)) return BLC_REFUSED;
+        snprintf(nm, sizeof nm, "rdob_q_den_%s", x);
+        if (check_finite_block(qd, nqd, nm, why, why_len)) return BLC_REFUSED;
+        if (qn[0] / qd[0] != 0.0) { /* Filter.strictly_proper: b[0] == 0 after normalisation */
+            WHY("rdob_q_num_%s_0 = %s: Q must be strictly proper (q_num[0] == 0): G contains z^-1", x, REPR(rb, qn[0]));
+            return BLC_REFUSED;
+        }
+        rdob_init(o, kn, nkn, kd, nkd, qn, nqn, qd, nqd);
+    }
+    return BLC_OK;
+}
+
+static int check_enum(int v, int n, const char *name, const char *items, char *why, size_t why_len)
+{
+    if (v >= 1 && v <= n) return BLC_OK;
+    WHY("%s = %d must be one of %s", name, v, items);
+    return BLC_REFUSED;
+}
+
+/* fmu_src BilateralController._setup_paper -> CompoundController.__init__ */
+static int paper_init(State *s, char *why, size_t why_len)
+{
+    char rb[40];
+    const blc_Config *c = &s->cfg;
+    double *tail = tail_of(s);
+    size_t off = 0;
+    int i, d = c->delay, m = c->encoder_delay;
+    if (check_enum(c->structure, 2, "structure", "1 (bilateral), 2 (unilateral)", why, why_len) ||
+        check_enum(c->solve, 2, "solve", "1 (joint), 2 (decentralised)", why, why_len) ||
+        check_enum(c->predictor, 2, "predictor", "1 (gpc), 2 (none)", why, why_len) ||
+        check_enum(c->switching, 3, "switching", "1 (fal), 2 (saturation), 3 (sgn)", why, why_len) ||
+        check_enum(c->observer, 3, "observer", "1 (rdob), 2 (dob), 3 (none)", why, why_len))
+        return BLC_REFUSED;
+    for (i = 0; i < 2; i++)
+        if (paper_observer(s, i, why, why_len)) return BLC_REFUSED;
+    /* ControllerConfig.validate */
+    if (!(isfinite(c->beta) && c->beta >= 0.0)) { WHY("beta = %s must be finite and >= 0", REPR(rb, c->beta)); return BLC_REFUSED; }
+    if (d < 0) { WHY("delay = %d must be a whole number of samples >= 0", d); return BLC_REFUSED; }
+    if (!(isfinite(c->dt) && c->dt > 0.0)) { WHY("dt = %s must be > 0", REPR(rb, c->dt)); return BLC_REFUSED; }
+    if (!(c->divergence_bound > 0.0)) { WHY("divergence_bound must be > 0"); return BLC_REFUSED; }
+    if (m < 0) { WHY("encoder_delay = %d must be a whole number of samples >= 0", m); return BLC_REFUSED; }
+    for (i = 0; i < 2; i++) {
+        Gains g = gains_of(c, i);
+        if (gains_validate(&g, i, why, why_len)) return BLC_REFUSED;
+        if ((i ? c->b0_I : c->b0_s) == 0.0) { WHY("b0_%s must be non-zero", SFX[i]); return BLC_REFUSED; }
+    }
+    s->beta = coupling(c);
+    for (i = 0; i < 2; i++) {
+        PaperAxis *ax = &s->pa[i];
+        double a[3], b[2];
+        Gains g = gains_of(c, i);
+        a[0] = 1.0;
+        a[1] = i ? c->a1_I : c->a1_s;
+        a[2] = i ? c->a2_I : c->a2_s;
+        b[0] = i ? c->b0_I : c->b0_s;
+        b[1] = i ? c->b1_I : c->b1_s;
+        ax->gpc = c->predictor == BLC_PREDICTOR_GPC;
+        ax->c_now = off;
+        ax->c_next = off + (size_t)(NY + d + 1);
+        ax->hist = off + 2 * (size_t)(NY + d + 1);
+        off += 3 * (size_t)(NY + d + 1);
+        ax->obs.fifo = off;
+        off += (size_t)m;
+        if (ax->gpc) {
+            gpc_init(ax, tail, a, b, d);
+        } else { /* OneStepModel (a0 = 1) */
+            ax->os_a1 = a[1] / a[0];
+            ax->os_a2 = a[2] / a[0];
+            ax->os_b0 = b[0] / a[0];
+            ax->os_b1 = b[1] / a[0];
+            ax->g0 = ax->os_b0;
+        }
+        paper_set_gains(ax, &g, c);
+    }
+    return BLC_OK;
+}
+
+/* reaching.fal / saturation / sgn */
+static double switching(int kind, double s, double rho)
+{
+    if (kind == BLC_SWITCHING_FAL) return fabs(s) <= rho ? atan(s) : s / rho;
+    if (kind == BLC_SWITCHING_SATURATION) {
+        double x = s / rho;
+        return x > 1.0 ? 1.0 : x < -1.0 ? -1.0 : x;
+    }
+    return s > 0.0 ? 1.0 : s < 0.0 ? -1.0 : 0.0;
+}
+
+/* ReachingLaw.decrement */
+static double paper_decrement(const PaperAxis *ax, int kind, double s)
+{
+    double a = fabs(s);
+    return ax->tk1 * s + (ax->tk2 * pow(a, ax->alpha1) + ax->tk3 * pow(a, ax->alpha2)) * switching(kind, s, ax->rho);
+}
+
+/* "[u_s, u_I]" as Python prints a list of floats */
+static void list2(char *out, size_t n, double a, double b)
+{
+    char ra[40], rb[40];
+    snprintf(out, n, "[%s, %s]", REPR(ra, a), REPR(rb, b));
+}
+
+static void diverged_why(const State *s, double t, char *why, size_t why_len)
+{
+    char u[96], sv[96];
+    list2(u, sizeof u, s->out.u_s, s->out.u_I);
+    list2(sv, sizeof sv, s->out.s_s, s->out.s_I);
+    WHY("controller diverged at t = %.6g s (u = %s, s = %s); status = 1", t, u, sv);
+}
+
+/* CompoundController.step */
+static int paper_step(State *s, const blc_Inputs *in)
+{
+    const blc_Config *c = &s->cfg;
+    double *tail = tail_of(s);
+    const double ym[2] = {in->y_s, in->y_I}, enc[2] = {in->enc_s, in->enc_I};
+    double yr = in->yr, yr_next = c->preview ? in->yr_next : in->yr;
+    double beta = s->beta, bp1 = 1.0 + beta, bound = c->divergence_bound;
+    double y_now[2], fr[2], w_now[2], w_next[2], sv[2], rhs[2], du[2], uf[2], dh[2], u[2];
+    int i, ok = 1, d = s->d;
+    /* predictions and softened references (eq. 22, 26) */
+    for (i = 0; i < 2; i++) {
+        PaperAxis *ax = &s->pa[i];
+        double wp;
+        if (ax->gpc) {
+            double *h = tail + ax->hist, *cn = tail + ax->c_now, *cx = tail + ax->c_next, a0 = 0.0, a1 = 0.0;
+            int n = NY + d + 1, k;
+            /* push_measurement: del h[n_y - 1]; h.insert(0, y_m) */
+            memmove(h + 1, h, (NY - 1) * sizeof *h);
+            h[0] = ym[i];
+            /* predict: sum(map(mul, c, h)) -- Python's sum: 0 + c0 h0 + c1 h1 + ... in order */
+            for (k = 0; k < n; k++) a0 += cn[k] * h[k];
+            for (k = 0; k < n; k++) a1 += cx[k] * h[k];
+            y_now[i] = a0;
+            fr[i] = a1;
+        } else {
+            ax->os_y1 = ax->os_y0;
+            ax->os_y0 = ym[i];
+            y_now[i] = ax->os_y0;
+            fr[i] = -ax->os_a1 * ax->os_y0 - ax->os_a2 * ax->os_y1 + (ax->os_b0 + ax->os_b1) * ax->os_u_prev;
+        }
+        wp = ax->w_next_pow;
+        if (ax->w_now_none)
+            w_now[i] = wp * ax->ym_prev + (1.0 - wp) * yr;
+        else
+            w_now[i] = ax->w_now_pow * ym[i] + (1.0 - ax->w_now_pow) * yr;
+        w_next[i] = wp * ym[i] + (1.0 - wp) * yr_next;
+        ax->ym_prev = ym[i];
+    }
+    /* sliding variables and the reaching laws' right-hand sides (eq. 33, 35, 37) */
+    for (i = 0; i < 2; i++) {
+        PaperAxis *ax = &s->pa[i];
+        int p = 1 - i;
+        double si = ax->c * (w_now[i] - y_now[i] + beta * (y_now[p] - y_now[i]));
+        double target = si - paper_decrement(ax, c->switching, si);
+        sv[i] = si;
+        rhs[i] = w_next[i] - bp1 * fr[i] + beta * fr[p] - target * ax->inv_c;
+    }
+    /* the increments: joint 2x2 solve, or per axis */
+    if (beta != 0.0 && c->solve == BLC_SOLVE_JOINT) {
+        double g_s = s->pa[0].g0, g_i = s->pa[1].g0;
+        double det = g_s * g_i * (bp1 * bp1 - beta * beta);
+        du[0] = (rhs[0] * bp1 * g_i + beta * g_i * rhs[1]) / det;
+        du[1] = (bp1 * g_s * rhs[1] + beta * g_s * rhs[0]) / det;
+    } else {
+        for (i = 0; i < 2; i++) du[i] = rhs[i] / (bp1 * s->pa[i].g0);
+    }
+    /* compound input u = u_f - d_hat (Fig. 1) */
+    for (i = 0; i < 2; i++) {
+        PaperAxis *ax = &s->pa[i];
+        const double *v;
+        int k;
+        uf[i] = ax->uf + du[i];
+        dh[i] = obs_update(&ax->obs, enc[i]);
+        u[i] = uf[i] - dh[i];
+        {
+            const double chk[4] = {u[i], uf[i], sv[i], y_now[i]};
+            v = chk;
+            for (k = 0; k < 4; k++)
+                if (!(-bound <= v[k] && v[k] <= bound)) ok = 0; /* also catches NaN */
+        }
+        if (ax->gpc) { /* push_increment: h.pop(); h.insert(n_y, du) */
+            double *h = tail + ax->hist;
+            memmove(h + NY + 1, h + NY, (size_t)d * sizeof *h);
+            h[NY] = du[i];
+        } else {
+            ax->os_u_prev += du[i];
+        }
+        obs_apply(&ax->obs, tail, s->m, u[i]);
+        ax->uf = uf[i];
+    }
+    s->out.u_s = u[0]; s->out.u_I = u[1];
+    s->out.uf_s = uf[0]; s->out.uf_I = uf[1];
+    s->out.d_hat_s = dh[0]; s->out.d_hat_I = dh[1];
+    s->out.y_hat_s = y_now[0]; s->out.y_hat_I = y_now[1];
+    s->out.s_s = sv[0]; s->out.s_I = sv[1];
+    return ok;
+}
+
+/* ----------------------------------------------------------- robust preset */
+
+/* smith.NominalModel.__init__ */
+static void nominal_init(Nominal *m, double K, double tau, double dt)
+{
+    double q = -expm1(-dt / tau);
+    m->K = K; m->tau = tau; m->dt = dt;
+    m->q = q;
+    m->p = 1.0 - q;
+    m->a12 = tau * q;
+    m->b1 = K * (dt - tau * q);
+    m->b2 = K * q;
+    m->theta = m->omega = 0.0;
+}
+
+/* NominalModel.advance */
+static void nominal_advance(Nominal *m, double v)
+{
+    double th = m->theta + m->a12 * m->omega + m->b1 * v;
+    double om = m->p * m->omega + m->b2 * v;
+    m->theta = th;
+    m->omega = om;
+}
+
+/* robust._conv: out[i + j] += x * y, i outer, j inner */
+static int conv(const double *a, int na, const double *b, int nb, double *out)
+{
+    int i, j, n = na + nb - 1;
+    for (i = 0; i < n; i++) out[i] = 0.0;
+    for (i = 0; i < na; i++)
+        for (j = 0; j < nb; j++) out[i + j] += a[i] * b[j];
+    return n;
+}
+
+/* robust.filter_residual */
+static double filter_residual(double K, double tau, double dt, const double *qn, int nqn, const double *qd, int nqd,
+                              const double *kn, int nkn, const double *kd, int nkd)
+{
+    Nominal m;
+    double a[3], zb[3], t1[MAXN + 3], lhs[2 * MAXN + 3], rhs[2 * MAXN + 3], tk, scale = 0.0, mx = 0.0, x;
+    int nl, nr, n, i, nt;
+    nominal_init(&m, K, tau, dt);
+    /* NominalModel.ab */
+    tk = m.tau * m.q;
+    a[0] = 1.0; a[1] = -(1.0 + m.p); a[2] = m.p;
+    zb[0] = 0.0; zb[1] = m.K * (m.dt - tk); zb[2] = m.K * (tk - m.p * m.dt);
+    nt = conv(qn, nqn, a, 3, t1);
+    nl = conv(t1, nt, kd, nkd, lhs);
+    nt = conv(zb, 3, kn, nkn, t1);
+    nr = conv(t1, nt, qd, nqd, rhs);
+    n = nl > nr ? nl : nr;
+    for (i = nl; i < n; i++) lhs[i] = 0.0;
+    for (i = nr; i < n; i++) rhs[i] = 0.0;
+    /* scale = max(max(abs(lhs)), max(abs(rhs))): Python's max keeps the first of equals, and skips NaN
+     * comparisons the same way as this loop (x > best is False for NaN) */
+    {
+        double ml = fabs(lhs[0]), mr = fabs(rhs[0]);
+        for (i = 1; i < n; i++) { x = fabs(lhs[i]); if (x > ml) ml = x; }
+        for (i = 1; i < n; i++) { x = fabs(rhs[i]); if (x > mr) mr = x; }
+        scale = mr > ml ? mr : ml;
+    }
+    if (!(scale > 0)) return 0.0;
+    mx = fabs(lhs[0] - rhs[0]);
+    for (i = 1; i < n; i++) { x = fabs(lhs[i] - rhs[i]); if (x > mx) mx = x; }
+    return mx / scale;
+}
+
+/* Largest |root| of c0 z^(n-1) + c1 z^(n-2) + ... + c_{n-1} (np.roots order), c0 != 0:
+ * Aberth-Ehrlich iteration in double complex arithmetic.  np.roots computes the eigenvalues
+ * of the companion matrix instead: the two agree to rounding (~1e-12 for these filters),
+ * which only matters for a pole on the unit circle itself. */
+typedef struct { double re, im; } Cx;
+static Cx cx(double re, double im) { Cx z; z.re = re; z.im = im; return z; }
+static Cx cadd(Cx a, Cx b) { return cx(a.re + b.re, a.im + b.im); }
+static Cx csub(Cx a, Cx b) { return cx(a.re - b.re, a.im - b.im); }
+static Cx cmul(Cx a, Cx b) { return cx(a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re); }
+static Cx cdiv(Cx a, Cx b)
+{
+    double d = b.re * b.re + b.im * b.im;
+    return cx((a.re * b.re + a.im * b.im) / d, (a.im * b.re - a.re * b.im) / d);
+}
+static double cabs_(Cx a) { return hypot(a.re, a.im); }
+
+static double max_root_radius(const double *c, int n)
+{
+    Cx z[MAXN];
+    double p[MAXN], bound = 0.0, rad = 0.0;
+    int deg = n - 1, i, j, it;
+    if (deg < 1) return 0.0;
+    for (i = 0; i < n; i++) p[i] = c[i] / c[0];
+    for (i = 1; i < n; i++) if (fabs(p[i]) > bound) bound = fabs(p[i]);
+    {
+        double r0 = pow(fabs(p[deg]), 1.0 / deg); /* geometric mean of the root moduli */
+        if (!(r0 > 0.0)) r0 = 0.5;
+        for (i = 0; i < deg; i++) {
+            double ang = 6.283185307179586 * i / deg + 0.4;
+            z[i] = cx(r0 * cos(ang), r0 * sin(ang));
+        }
+    }
+    for (it = 0; it < 1000; it++) {
+        double worst = 0.0;
+        for (i = 0; i < deg; i++) {
+            Cx pv = cx(p[0], 0.0), dv = cx(0.0, 0.0), ratio, sum = cx(0.0, 0.0), w;
+            for (j = 1; j < n; j++) { /* Horner: value and derivative */
+                dv = cadd(cmul(dv, z[i]), pv);
+                pv = cadd(cmul(pv, z[i]), cx(p[j], 0.0));
+            }
+            if (pv.re == 0.0 && pv.im == 0.0) continue;
+            if (dv.re == 0.0 && dv.im == 0.0) dv = cx(1e-300, 0.0);
+            ratio = cdiv(pv, dv);
+            for (j = 0; j < deg; j++)
+                if (j != i) {
+                    Cx dz = csub(z[i], z[j]);
+                    if (dz.re == 0.0 && dz.im == 0.0) dz = cx(1e-300, 0.0);
+                    sum = cadd(sum, cdiv(cx(1.0, 0.0), dz));
+                }
+            w = cdiv(ratio, csub(cx(1.0, 0.0), cmul(ratio, sum)));
+            z[i] = csub(z[i], w);
+            {
+                double rel = cabs_(w) / (cabs_(z[i]) > 1.0 ? cabs_(z[i]) : 1.0);
+                if (!(rel <= worst)) worst = rel;
+            }
+        }
+        if (worst <= 1e-16) break;
+    }
+    (void)bound;
+    for (i = 0; i < deg; i++) {
+        double r = cabs_(z[i]);
+        if (!(r <= rad)) rad = r;
+    }
+    return rad;
+}
+
+static const char *const RPOLY[4] = {"q_num", "q_den", "ks_num", "ks_den"};
+
+/* robust.RobustParameters.validate(names=FMU_NAMES) for the run-time fields */
+static int robust_validate(const blc_Config *c, double beta, char *why, size_t why_len)
+{
+    char rb[40];
+    struct { const char *name; int ok; double v; int is_int; } chk[19];
+    int n = 0, i;
+#define CHK(nm, cond, val, isint) do { chk[n].name = nm; chk[n].ok = (cond); chk[n].v = (val); chk[n].is_int = isint; n++; } while (0)
+    CHK("robust_K_s", c->robust_K_s > 0, c->robust_K_s, 0);
+    CHK("robust_tau_s", c->robust_tau_s > 0, c->robust_tau_s, 0);
+    CHK("robust_K_I", c->robust_K_I > 0, c->robust_K_I, 0);
+    CHK("robust_tau_I", c->robust_tau_I > 0, c->robust_tau_I, 0);
+    CHK("dt", c->dt > 0, c->dt, 0);
+    CHK("delay", c->delay >= 0, c->delay, 1);
+    CHK("encoder_delay", c->encoder_delay >= 0, c->encoder_delay, 1);
+    CHK("beta", beta >= 0, beta, 0);
+    CHK("robust_c", c->robust_c > 0, c->robust_c, 0);
+    CHK("robust_k1", c->robust_k1 >= 0, c->robust_k1, 0);
+    CHK("robust_k2", c->robust_k2 >= 0, c->robust_k2, 0);
+    CHK("robust_k3", c->robust_k3 >= 0, c->robust_k3, 0);
+    CHK("robust_alpha1", 0 < c->robust_alpha1 && c->robust_alpha1 <= 1, c->robust_alpha1, 0);
+    CHK("robust_alpha2", c->robust_alpha2 >= 1, c->robust_alpha2, 0);
+    CHK("robust_phi", c->robust_phi > 0, c->robust_phi, 0);
+    CHK("robust_horizon", c->robust_horizon >= 1, c->robust_horizon, 1);
+    CHK("robust_mismatch_pole", 0 <= c->robust_mismatch_pole && c->robust_mismatch_pole < 1,
+        c->robust_mismatch_pole, 0);
+    /* gamma_margin: a design-time field, always its default here */
+    CHK("robust_observer", 1, c->robust_observer ? 1 : 0, 1); /* int(bool(v)) is always 0 or 1 */
+    CHK("divergence_bound", c->divergence_bound > 0, c->divergence_bound, 0);
+#undef CHK
+    for (i = 0; i < n; i++)
+        if (!chk[i].ok) {
+            if (chk[i].is_int) WHY("%s = %d is out of range", chk[i].name, (int)chk[i].v);
+            else WHY("%s = %s is out of range", chk[i].name, REPR(rb, chk[i].v));
+            return BLC_REFUSED;
+        }
+    if (c->robust_horizon == 1 && beta > 0) {
+        WHY("robust_horizon = 1 with beta > 0: the per-axis solve of the coupled surfaces is unstable (see "
+            "correction_loop_radius); use robust_horizon >= 2 or beta = 0");
+        return BLC_REFUSED;
+    }
+    return BLC_OK;
+}
+
+static const double *robust_poly(const blc_Config *c, int axis, int poly)
+{
+    static const size_t off[2][4] = {
+        {offsetof(blc_Config, robust_rdob_q_num_s), offsetof(blc_Config, robust_rdob_q_den_s),
+         offsetof(blc_Config, robust_rdob_ks_num_s), offsetof(blc_Config, robust_rdob_ks_den_s)},
+        {offsetof(blc_Config, robust_rdob_q_num_I), offsetof(blc_Config, robust_rdob_q_den_I),
+         offsetof(blc_Config, robust_rdob_ks_num_I), offsetof(blc_Config, robust_rdob_ks_den_I)}};
+    return (const double *)(const void *)((const char *)c + off[axis][poly]);
+}
+
+/* robust.design_from_fmu + RobustController.__init__ */
+static int robust_init(State *s, char *why, size_t why_len)
+{
+    char rb[40];
+    const blc_Config *c = &s->cfg;
+    size_t off = 0;
+    int i, k, d = c->delay, m = c->encoder_delay, h;
+    if (robust_validate(c, c->beta, why, why_len)) return BLC_REFUSED;
+    for (i = 0; i < 2 && c->robust_observer; i++) {
+        const char *x = SFX[i];
+        const double *qn = robust_poly(c, i, 0), *qd = robust_poly(c, i, 1);
+        const double *kn = robust_poly(c, i, 2), *kd = robust_poly(c, i, 3);
+        int nqn = trimmed(qn, BLC_ROBUST_TAPS), nqd = trimmed(qd, BLC_ROBUST_TAPS);
+        int nkn = trimmed(kn, BLC_ROBUST_TAPS), nkd = trimmed(kd, BLC_ROBUST_TAPS);
+        double r;
+        if (qd[0] == 0.0) { WHY("robust_rdob_q_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        if (kd[0] == 0.0) { WHY("robust_rdob_ks_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        if (qn[0] != 0.0) {
+            WHY("robust_rdob_q_num_%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", x, REPR(rb, qn[0]));
+            return BLC_REFUSED;
+        }
+        r = filter_residual(i ? c->robust_K_I : c->robust_K_s, i ? c->robust_tau_I : c->robust_tau_s, c->dt,
+                            qn, nqn, qd, nqd, kn, nkn, kd, nkd);
+        if (!(r <= 1e-9)) {
+            WHY("robust_rdob_*_%s do not belong to the nominal model %s, %s, dt (Q != G KS, relative residual "
+                "%.3g > %g): synthesise them for that model with "
+                "bilateral.control.robust.fmu_parameters(design_robust(RobustParameters(...)))",
+                x, i ? "robust_K_I" : "robust_K_s", i ? "robust_tau_I" : "robust_tau_s", r, 1e-9);
+            return BLC_REFUSED;
+        }
+        for (k = 0; k < 2; k++) {
+            const double *p = k ? kd : qd;
+            int np = k ? nkd : nqd;
+            double radius = np > 1 ? max_root_radius(p, np) : 0.0;
+            if (!(radius < 1.0)) {
+                WHY("robust_rdob_%s_%s_*: the RDOB filter is unstable (pole radius %.6g)", k ? "ks_den" : "q_den", x,
+                    radius);
+                return BLC_REFUSED;
+            }
+        }
+        /* RDOB._floats: the face refuses non-finite values; an inf that slipped through is refused here */
+        for (k = 0; k < 4; k++) {
+            char nm[40];
+            const double *p = robust_poly(c, i, k);
+            snprintf(nm, sizeof nm, "robust_rdob_%s_%s", RPOLY[k], x);
+            if (check_finite_block(p, trimmed(p, BLC_ROBUST_TAPS), nm, why, why_len)) return BLC_REFUSED;
+        }
+    }
+    h = c->robust_horizon;
+    s->beta = c->beta;
+    for (i = 0; i < 2; i++) {
+        RobustAxis *ax = &s->ra[i];
+        double K = i ? c->robust_K_I : c->robust_K_s, tau = i ? c->robust_tau_I : c->robust_tau_s;
+        double cw = 0.0, pw = 1.0;
+        Nominal m0;
+        nominal_init(&ax->smith, K, tau, c->dt);
+        nominal_init(&ax->ref, K, tau, c->dt);
+        ax->pole = c->robust_mismatch_pole;
+        ax->mismatch = 0.0;
+        ax->hist = off;
+        off += (size_t)d + 1;
+        memset(&ax->obs, 0, sizeof ax->obs);
+        ax->obs.fifo = off;
+        off += (size_t)m;
+        if (c->robust_observer) {
+            const double *qn = robust_poly(c, i, 0), *qd = robust_poly(c, i, 1);
+            const double *kn = robust_poly(c, i, 2), *kd = robust_poly(c, i, 3);
+            rdob_init(&ax->obs, kn, trimmed(kn, BLC_ROBUST_TAPS), kd, trimmed(kd, BLC_ROBUST_TAPS),
+                      qn, trimmed(qn, BLC_ROBUST_TAPS), qd, trimmed(qd, BLC_ROBUST_TAPS));
+        } else {
+            ax->obs.kind = OBS_NONE;
+        }
+        for (k = 0; k < h; k++) {
+            cw += ax->smith.a12 * pw;
+            pw *= ax->smith.p;
+        }
+        nominal_init(&m0, K, tau, c->dt);
+        for (k = 0; k < h; k++) nominal_advance(&m0, 1.0);
+        ax->gh = m0.theta;
+        ax->free = cw;
+        ax->uc = 0.0;
+    }
+    return BLC_OK;
+}
+
+/* RobustController._decrement */
+static double robust_decrement(const State *st, double s)
+{
+    const blc_Config *p = &st->cfg;
+    double a = fabs(s), x = s / p->robust_phi, sat = x > 1.0 ? 1.0 : x < -1.0 ? -1.0 : x;
+    double gain = 1.0 + st->beta;
+    double dec = gain * p->dt * (p->robust_k1 * s + (p->robust_k2 * pow(a, p->robust_alpha1) +
+                                                     p->robust_k3 * pow(a, p->robust_alpha2)) * sat);
+    double lim = a / (double)p->robust_horizon;
+    return dec > lim ? lim : dec < -lim ? -lim : dec;
+}
+
+/* RobustController._step + AxisController.step (divergence: hold the finite outputs, 0 for the others) */
+static int robust_step(State *st, const blc_Inputs *in)
+{
+    const blc_Config *c = &st->cfg;
+    double *tail = tail_of(st);
+    const double ym[2] = {in->y_s, in->y_I}, enc[2] = {in->enc_s, in->enc_I};
+    double y_hat[2], th_r[2], u_ff[2], dev_free[2], mis[2], x_now[2], x_free[2], s_now[2], uc[2];
+    double out[2][5], beta = st->beta, cc = c->robust_c, bound = c->divergence_bound;
+    int i, k, ok = 1, h = c->robust_horizon, d = st->d;
+    for (i = 0; i < 2; i++) {
+        RobustAxis *ax = &st->ra[i];
+        Nominal *m = &ax->smith, *r = &ax->ref;
+        double *hist = tail + ax->hist, mm, th, om, uff;
+        /* SmithPredictor.predict */
+        mm = ym[i] - hist[d];
+        ax->mismatch = ax->pole * ax->mismatch + (1.0 - ax->pole) * mm;
+        y_hat[i] = m->theta + ax->mismatch;
+        /* ReferenceModel.step(yr_next) */
+        th = r->theta;
+        om = r->omega;
+        uff = (in->yr_next - r->theta - r->a12 * r->omega) / r->b1;
+        nominal_advance(r, uff);
+        th_r[i] = th;
+        u_ff[i] = uff;
+        dev_free[i] = (m->theta - th) + ax->free * (m->omega - om);
+    }
+    for (i = 0; i < 2; i++) mis[i] = y_hat[i] - st->ra[i].smith.theta;
+    for (i = 0; i < 2; i++) x_now[i] = (st->ra[i].smith.theta - th_r[i]) + mis[i];
+    for (i = 0; i < 2; i++) x_free[i] = dev_free[i] + mis[i];
+    for (i = 0; i < 2; i++) {
+        int p = 1 - i;
+        double e = -(1.0 + beta) * x_now[i] + beta * x_now[p];
+        double s = cc * e;
+        double target = (s - (double)h * robust_decrement(st, s)) / cc;
+        s_now[i] = s;
+        uc[i] = (-(1.0 + beta) * x_free[i] + beta * x_free[p] - target) / ((1.0 + beta) * st->ra[i].gh);
+    }
+    for (i = 0; i < 2; i++) {
+        RobustAxis *ax = &st->ra[i];
+        double *hist = tail + ax->hist;
+        double uf = u_ff[i] + uc[i], dh = obs_update(&ax->obs, enc[i]), u = uf - dh;
+        obs_apply(&ax->obs, tail, st->m, u);
+        /* SmithPredictor.advance: model.advance(v); hist.pop(); hist.insert(0, theta) */
+        nominal_advance(&ax->smith, uf);
+        memmove(hist + 1, hist, (size_t)d * sizeof *hist);
+        hist[0] = ax->smith.theta;
+        out[i][0] = u; out[i][1] = uf; out[i][2] = dh; out[i][3] = y_hat[i]; out[i][4] = s_now[i];
+    }
+    for (i = 0; i < 2; i++) st->ra[i].uc = uc[i];
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < 5; k++)
+            if (!(-bound <= out[i][k] && out[i][k] <= bound)) ok = 0;
+    if (!ok)
+        for (i = 0; i < 2; i++)
+            for (k = 0; k < 5; k++)
+                if (!(-bound <= out[i][k] && out[i][k] <= bound)) out[i][k] = 0.0;
+    st->out.u_s = out[0][0]; st->out.u_I = out[1][0];
+    st->out.uf_s = out[0][1]; st->out.uf_I = out[1][1];
+    st->out.d_hat_s = out[0][2]; st->out.d_hat_I = out[1][2];
+    st->out.y_hat_s = out[0][3]; st->out.y_hat_I = out[1][3];
+    st->out.s_s = out[0][4]; st->out.s_I = out[1][4];
+    return ok;
+}
+
+/* ------------------------------------------------------------- public API */
+
+int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
+{
+    State *s = (State *)state;
+    int ok, rc;
+    size_t n;
+    if (why && why_len) why[0] = 0;
+    if (!state || !cfg) { WHY("no state or config"); return BLC_REFUSED; }
+    memset(s, 0, sizeof *s);
+    if (cfg->preset != BLC_PRESET_PAPER && cfg->preset != BLC_PRESET_ROBUST) {
+        WHY("preset = %d must be one of 1 (paper), 2 (robust)", cfg->preset);
+        return BLC_REFUSED;
+    }
+    n = tail_doubles(cfg, &ok);
+    if (!ok) {
+        if (cfg->delay < 0) WHY("delay = %d must be a whole number of samples >= 0", cfg->delay);
+        else if (cfg->encoder_delay < 0) WHY("encoder_delay = %d must be a whole number of samples >= 0", cfg->encoder_delay);
+        else WHY("delay = %d, encoder_delay = %d: the state would not fit in memory", cfg->delay, cfg->encoder_delay);
+        return BLC_REFUSED;
+    }
+    s->cfg = *cfg;
+    s->d = cfg->delay;
+    s->m = cfg->encoder_delay;
+    s->n_tail = n;
+    memset(tail_of(s), 0, n * sizeof(double));
+    rc = cfg->preset == BLC_PRESET_PAPER ? paper_init(s, why, why_len) : robust_init(s, why, why_len);
+    if (rc != BLC_OK) {
+        s->magic = 0;
+        return BLC_REFUSED;
+    }
+    s->magic = MAGIC;
+    return BLC_OK;
+}
+
+int blc_step(void *state, const blc_Inputs *in, double t, blc_Outputs *out, char *why, size_t why_len)
+{
+    State *s = (State *)state;
+    int ok;
+    if (why && why_len) why[0] = 0;
+    if (!s || s->magic != MAGIC || !in) { WHY("the controller is not initialized"); return BLC_REFUSED; }
+    if (s->status) {
+        if (out) *out = s->out;
+        diverged_why(s, t, why, why_len);
+        return BLC_DIVERGED;
+    }
+    ok = s->cfg.preset == BLC_PRESET_PAPER ? paper_step(s, in) : robust_step(s, in);
+    if (!ok) {
+        s->status = 1;
+        s->out.status = 1;
+    }
+    if (out) *out = s->out;
+    if (!ok) {
+        diverged_why(s, t, why, why_len);
+        return BLC_DIVERGED;
+    }
+    return BLC_OK;
+}
+
+void blc_outputs(const void *state, blc_Outputs *out)
+{
+    const State *s = (const State *)state;
+    if (!out) return;
+    if (!s || s->magic != MAGIC) { memset(out, 0, sizeof *out); return; }
+    *out = s->out;
+}
+
+const blc_Config *blc_config(const void *state)
+{
+    const State *s = (const State *)state;
+    return (s && s->magic == MAGIC) ? &s->cfg : NULL;
+}
+
+/* the per-axis paper gain fields, by FMU name */
+static double *paper_gain_field(blc_Config *c, const char *name, int *axis, int *which)
+{
+    double *f[2][8] = {{&c->alpha_s, &c->c_s, &c->k1_s, &c->k2_s, &c->k3_s, &c->alpha1_s, &c->alpha2_s, &c->rho_s},
+                       {&c->alpha_I, &c->c_I, &c->k1_I, &c->k2_I, &c->k3_I, &c->alpha1_I, &c->alpha2_I, &c->rho_I}};
+    int a, g;
+    for (a = 0; a < 2; a++)
+        for (g = 0; g < 8; g++) {
+            size_t n = strlen(GAIN_NAMES[g]);
+            if (!strncmp(name, GAIN_NAMES[g], n) && name[n] == '_' && !strcmp(name + n + 1, SFX[a])) {
+                *axis = a;
+                *which = g;
+                return f[a][g];
+            }
+        }
+    return NULL;
+}
+
+/* the parameters only the paper preset reads (fmu_src PAPER_ONLY): not shared, not robust_* */
+static int paper_only(const char *name)
+{
+    static const char *const shared[] = {"dt", "delay", "encoder_delay", "beta", "divergence_bound", "preset"};
+    size_t i;
+    if (!strncmp(name, "robust_", 7)) return 0;
+    for (i = 0; i < sizeof shared / sizeof *shared; i++)
+        if (!strcmp(name, shared[i])) return 0;
+    return 1;
+}
+
+int blc_retune(void *state, const char *name, double value, char *why, size_t why_len)
+{
+    char rb[40];
+    State *s = (State *)state;
+    blc_Config *c;
+    if (why && why_len) why[0] = 0;
+    if (!s || s->magic != MAGIC || !name) { WHY("the controller is not initialized"); return BLC_REFUSED; }
+    c = &s->cfg;
+    if (c->preset == BLC_PRESET_PAPER) {
+        int axis, which;
+        double *field;
+        if (!strncmp(name, "robust_", 7)) {
+            WHY("%s is ignored in the paper preset (a parameter of the other preset)", name);
+            return BLC_IGNORED;
+        }
+        if (!strcmp(name, "beta")) { /* CompoundController.set_beta */
+            if (!(isfinite(value) && value >= 0.0)) { WHY("beta = %s must be finite and >= 0", REPR(rb, value)); return BLC_REFUSED; }
+            c->beta = value;
+            s->beta = coupling(c);
+            return BLC_OK;
+        }
+        field = paper_gain_field(c, name, &axis, &which);
+        if (!field) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
+        { /* CompoundController.set_gains */
+            double old = *field;
+            Gains g;
+            *field = value;
+            g = gains_of(c, axis);
+            if (gains_validate(&g, axis, why, why_len)) { *field = old; return BLC_REFUSED; }
+            paper_set_gains(&s->pa[axis], &g, c);
+        }
+        (void)which;
+        return BLC_OK;
+    }
+    /* robust preset */
+    if (paper_only(name)) {
+        WHY("%s is ignored in the robust preset (a parameter of the other preset)", name);
+        return BLC_IGNORED;
+    }
+    if (!strcmp(name, "beta")) { /* RobustController.set_beta */
+        if (!(value >= 0.0)) { WHY("beta must be >= 0"); return BLC_REFUSED; }
+        if (robust_validate(c, value, why, why_len)) return BLC_REFUSED;
+        c->beta = value;
+        s->beta = value;
+        return BLC_OK;
+    }
+    {
+        static const char *const tunable[] = {"robust_c", "robust_k1", "robust_k2", "robust_k3",
+                                              "robust_alpha1", "robust_alpha2", "robust_phi"};
+        double *fields[7];
+        size_t i;
+        fields[0] = &c->robust_c; fields[1] = &c->robust_k1; fields[2] = &c->robust_k2; fields[3] = &c->robust_k3;
+        fields[4] = &c->robust_alpha1; fields[5] = &c->robust_alpha2; fields[6] = &c->robust_phi;
+        for (i = 0; i < 7; i++)
+            if (!strcmp(name, tunable[i])) { /* RobustController.set_gains -> _replace_params */
+                double old = *fields[i];
+                *fields[i] = value;
+                if (robust_validate(c, c->beta, why, why_len)) { *fields[i] = old; return BLC_REFUSED; }
+                return BLC_OK;
+            }
+    }
+    WHY("%s cannot be changed while running", name);
+    return BLC_REFUSED;
+}

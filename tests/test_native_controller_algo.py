@@ -1,0 +1,539 @@
+"""The BilateralController algorithm in C (native/models/controller) against the Python edition.
+
+The C library is compiled into tmp_path and driven with ctypes.  The reference is the pythonfmu
+face's own code path (fmu_src/bilateral_controller.py: ``setup`` builds the controller from the
+FMU parameters, ``_sample`` steps it, ``retune`` applies tunable parameters), fed with inputs
+recorded from the Python closed loop (bilateral.sim) for each preset and structural option, with
+and without noise.  Every output is compared BIT FOR BIT (both editions use this machine's libm).
+One run also goes through a small C driver built with -fsanitize=address,undefined.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bilateral.control.presets import NMRL
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "native" / "models" / "controller"
+HEADER = SRC / "bilateral_controller.h"
+H = 0.002
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+OUTPUTS = ("u_s", "u_I", "uf_s", "uf_I", "d_hat_s", "d_hat_I", "y_hat_s", "y_hat_I", "s_s", "s_I")
+INPUTS = ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I")
+ENUMS = {"structure": ("bilateral", "unilateral"), "solve": ("joint", "decentralised"),
+         "predictor": ("gpc", "none"), "switching": ("fal", "saturation", "sgn"),
+         "observer": ("rdob", "dob", "none")}
+BLC_OK, BLC_REFUSED, BLC_DIVERGED, BLC_IGNORED = 0, 1, 2, 3
+GAINS = ("alpha", "c", "k1", "k2", "k3", "alpha1", "alpha2", "rho")
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+
+
+# ---------------------------------------------------------------------- the C side
+def _struct_fields(name: str):
+    """(field, ctype) of a typedef struct in the header (so the test cannot drift from it)."""
+    text = re.sub(r"/\*.*?\*/", "", HEADER.read_text(), flags=re.S)
+    macros = {m[0]: int(m[1]) for m in re.findall(r"#define\s+(\w+)\s+(\d+)", text)}
+    body = re.search(r"typedef struct \{([^{}]*)\}\s*" + name + ";", text).group(1)
+    fields = []
+    for stmt in body.split(";"):
+        stmt = stmt.strip()
+        if not stmt:
+            continue
+        typ, rest = stmt.split(None, 1)
+        ctype = {"double": ctypes.c_double, "int": ctypes.c_int}[typ]
+        for decl in rest.split(","):
+            decl = decl.strip()
+            m = re.fullmatch(r"(\w+)\[(\w+)\]", decl)
+            if m:
+                fields.append((m[1], ctype * (macros[m[2]] if m[2] in macros else int(m[2]))))
+            else:
+                fields.append((decl, ctype))
+    return fields
+
+
+class Config(ctypes.Structure):
+    _fields_ = _struct_fields("blc_Config")
+
+
+class Inputs(ctypes.Structure):
+    _fields_ = _struct_fields("blc_Inputs")
+
+
+class Outputs(ctypes.Structure):
+    _fields_ = _struct_fields("blc_Outputs")
+
+
+ARRAYS = {n: t._length_ for n, t in Config._fields_ if hasattr(t, "_length_")}
+
+
+def _compile(out: Path, extra=(), sources=()) -> Path:
+    cmd = ["cc", *CFLAGS, *extra, str(SRC / "bilateral_controller.c"), *map(str, sources), "-o", str(out), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    path = _compile(tmp_path_factory.mktemp("blc") / "libblc.so", ("-shared", "-fPIC"))
+    so = ctypes.CDLL(str(path))
+    so.blc_state_size.restype = ctypes.c_size_t
+    so.blc_state_size.argtypes = [ctypes.POINTER(Config)]
+    so.blc_init.argtypes = [ctypes.c_void_p, ctypes.POINTER(Config), ctypes.c_char_p, ctypes.c_size_t]
+    so.blc_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(Inputs), ctypes.c_double, ctypes.POINTER(Outputs),
+                            ctypes.c_char_p, ctypes.c_size_t]
+    so.blc_retune.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
+    so.blc_outputs.argtypes = [ctypes.c_void_p, ctypes.POINTER(Outputs)]
+    return so
+
+
+class Native:
+    """One C controller instance (state block owned by Python)."""
+
+    def __init__(self, lib, values: dict):
+        self.lib = lib
+        self.cfg = config_from_values(values)
+        self.size = lib.blc_state_size(ctypes.byref(self.cfg))
+        self.state = ctypes.create_string_buffer(self.size)
+        self.why = ctypes.create_string_buffer(2048)
+        self.rc = lib.blc_init(self.state, ctypes.byref(self.cfg), self.why, len(self.why))
+        self.inp, self.out = Inputs(), Outputs()
+
+    @property
+    def reason(self) -> str:
+        return self.why.value.decode()
+
+    def step(self, row, t):
+        for name, v in zip(INPUTS, row):
+            setattr(self.inp, name, v)
+        rc = self.lib.blc_step(self.state, ctypes.byref(self.inp), t, ctypes.byref(self.out), self.why, len(self.why))
+        return rc, [getattr(self.out, n) for n in OUTPUTS] + [self.out.status]
+
+    def retune(self, name, value):
+        return self.lib.blc_retune(self.state, name.encode(), float(value), self.why, len(self.why))
+
+    def save(self) -> bytes:
+        return self.state.raw
+
+    def restore(self, raw: bytes) -> None:
+        ctypes.memmove(self.state, raw, self.size)
+
+
+def config_from_values(values: dict) -> Config:
+    cfg = Config()
+    for name, typ in Config._fields_:
+        if name in ARRAYS:
+            arr = getattr(cfg, name)
+            for k in range(ARRAYS[name]):
+                arr[k] = float(values[f"{name}_{k}"])
+        else:
+            v = values[name]
+            setattr(cfg, name, int(v) if typ is ctypes.c_int else float(v))
+    return cfg
+
+
+# ---------------------------------------------------------------------- the Python side
+@pytest.fixture(scope="module")
+def face_module():
+    sys.path.insert(0, str(ROOT / "fmu_src"))
+    try:
+        import bilateral_controller as bc
+    finally:
+        sys.path.remove(str(ROOT / "fmu_src"))
+    return bc
+
+
+@pytest.fixture(scope="module")
+def defaults(face_module):
+    """Every FMU parameter at its start value, the RDOB filters from the build hook (as in the FMU)."""
+    cls = face_module.BilateralController
+    from bilateral.control import robust
+    from bilateral.sim.scenarios import rdob_design
+
+    values = {v.name: v.start for v in cls.variables if v.causality == "parameter"}
+    # = cls.build_hook(None)["start"] (test_controller_fmu checks that), from the designs the
+    # closed-loop recordings use too (cached: each H-infinity synthesis runs once)
+    values.update({n: v for n, v in robust.fmu_parameters(robust.design_robust()).items() if n.startswith("robust_rdob_")})
+    for sfx, _, model, _, _ in face_module.AXES:
+        design = rdob_design(model, 0.98)
+        for poly in face_module.RDOB_POLYS:
+            coeffs = [float(x) for x in getattr(design, poly)]
+            for i in range(face_module.FILTER_TAPS):
+                values[f"rdob_{poly}_{sfx}_{i}"] = coeffs[i] if i < len(coeffs) else 0.0
+    return values
+
+
+class Face:
+    """The pythonfmu face's model hooks, without FMI around them."""
+
+    def __init__(self, bc, values: dict):
+        self.f = bc.BilateralController(instance_name="ref", resources=None)
+        self.f.values.update(values)
+        self.error = None
+        try:
+            self.f.setup()
+        except ValueError as exc:
+            self.error = str(exc)
+
+    def step(self, row, t):
+        v = self.f.values
+        for name, x in zip(INPUTS, row):
+            v[name] = x
+        try:
+            self.f._sample(t)
+            err = None
+        except ValueError as exc:
+            err = str(exc)
+        return err, [float(v[n]) for n in OUTPUTS] + [int(v["status"])]
+
+    def retune(self, name, value):
+        self.f.values[name] = value
+        try:
+            self.f.retune({name})
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+
+# ---------------------------------------------------------------------- recorded inputs
+def _record_paper(spec_fields: dict, noise: float, duration: float = 2.0) -> np.ndarray:
+    from bilateral.sim.scenarios import SINE, RunSpec, run
+
+    spec = RunSpec(noise=noise, duration=duration, reference=SINE, **spec_fields)
+    return _rows(run(spec), spec.reference)
+
+
+def _record_robust(noise: float, duration: float = 2.0) -> np.ndarray:
+    from bilateral.sim import bench
+
+    b = bench.Bench(noise=noise, duration=duration)
+    return _rows(bench.run("robust", b), b.reference)
+
+
+def _rows(traj, reference) -> np.ndarray:
+    n = len(traj.t)
+    yr_next = np.array([reference.value((k + 1) * H) for k in range(n)])
+    return np.column_stack([traj.yr, yr_next, traj.y_meas[:, 0], traj.y_meas[:, 1], traj.enc[:, 0], traj.enc[:, 1]])
+
+
+def _bits(rows) -> np.ndarray:
+    return np.asarray(rows, dtype=float).view(np.int64)
+
+
+def _replay(lib, bc, values, rows, changes=None):
+    """Both editions over the recorded rows; ``changes``: {sample: {name: value}} retuned before it."""
+    native, face = Native(lib, values), Face(bc, values)
+    assert face.error is None and native.rc == BLC_OK, (face.error, native.reason)
+    py, c = [], []
+    for k, row in enumerate(rows.tolist()):  # Python floats, as the FMU's inputs are
+        for name, value in (changes or {}).get(k, {}).items():
+            assert face.retune(name, value) is None
+            assert native.retune(name, value) == BLC_OK, native.reason
+        t = k * H
+        err, out_py = face.step(row, t)
+        rc, out_c = native.step(row, t)
+        py.append(out_py)
+        c.append(out_c)
+        if err is not None:
+            assert rc == BLC_DIVERGED and native.reason == err
+            break
+        assert rc == BLC_OK, native.reason
+    return np.array(py), np.array(c)
+
+
+def _assert_bitwise(py, c):
+    assert py.shape == c.shape
+    diff = np.argwhere(_bits(py) != _bits(c))
+    if diff.size:
+        k, j = diff[0]
+        name = (OUTPUTS + ("status",))[j]
+        pytest.fail(f"first difference at sample {k}, {name}: python {py[k, j]!r} != C {c[k, j]!r} "
+                    f"(max |diff| {np.nanmax(np.abs(py - c)):.3g}, {len(diff)} values differ)")
+
+
+# name: (face parameters, RunSpec fields of the recording)
+PAPER_CASES = {
+    "default": ({}, {}),
+    "decentralised": ({"solve": 2}, {"solve": "decentralised"}),
+    "unilateral": ({"structure": 2}, {"structure": "unilateral"}),
+    "beta-0.5": ({"beta": 0.5}, {"beta": 0.5}),
+    "no-prediction": ({"predictor": 2, **{f"{g}_{x}": getattr(NMRL, g) for g in GAINS for x in "sI"}},
+                      {"predictor": "none", "gains": (NMRL, NMRL)}),
+    "saturation": ({"switching": 2}, {"switching": "saturation"}),
+    "sgn": ({"switching": 3}, {"switching": "sgn"}),
+    "dob": ({"observer": 2}, {"observer": "dob"}),
+    "no-observer": ({"observer": 3}, {"observer": "none"}),
+    "no-preview": ({"preview": False}, {"preview": False}),
+    "encoder-delay-1": ({"encoder_delay": 1}, {}),
+    "delay-3": ({"delay": 3}, {"delay": 3}),
+    "delay-0": ({"delay": 0}, {"delay": 0}),
+}
+
+ROBUST_CASES = {
+    "default": {},
+    "encoder-delay-1": {"encoder_delay": 1},
+    "mismatch-pole": {"robust_mismatch_pole": 0.5},
+    "no-observer": {"robust_observer": False},
+    "horizon-1-beta-0": {"robust_horizon": 1, "beta": 0.0},
+    "horizon-3": {"robust_horizon": 3, "beta": 2.0},
+}
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    return {}
+
+
+def _recorded(recordings, key, make):
+    if key not in recordings:
+        recordings[key] = make()
+    return recordings[key]
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.003], ids=["clean", "noisy"])
+@pytest.mark.parametrize("case", list(PAPER_CASES))
+def test_paper_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
+    params, spec = PAPER_CASES[case]
+    rows = _recorded(recordings, ("paper", case, noise), lambda: _record_paper(spec, noise))
+    py, c = _replay(lib, face_module, {**defaults, **params}, rows)
+    assert len(py) == len(rows)  # up to the end, or the sample where the closed loop diverged
+    print(case, noise, len(rows))
+    _assert_bitwise(py, c)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01], ids=["clean", "noisy"])
+@pytest.mark.parametrize("case", list(ROBUST_CASES))
+def test_robust_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
+    rows = _recorded(recordings, ("robust", noise), lambda: _record_robust(noise))
+    py, c = _replay(lib, face_module, {**defaults, "preset": 2, **ROBUST_CASES[case]}, rows)
+    assert len(py) == len(rows)
+    _assert_bitwise(py, c)
+
+
+def test_retuning_while_running_is_the_python_retune(lib, face_module, defaults, recordings):
+    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    changes = {200: {"beta": 0.3, "k1_s": 2.0, "alpha_I": 0.001}, 500: {"rho_s": 0.3, "c_I": 1.5}}
+    py, c = _replay(lib, face_module, defaults, rows, changes)
+    _assert_bitwise(py, c)
+    rows = _recorded(recordings, ("robust", 0.01), lambda: _record_robust(0.01))
+    changes = {300: {"beta": 0.5, "robust_k1": 8.0}, 600: {"robust_phi": 0.1, "robust_alpha2": 1.2, "robust_c": 2.0}}
+    py, c = _replay(lib, face_module, {**defaults, "preset": 2}, rows, changes)
+    _assert_bitwise(py, c)
+
+
+def test_divergence_latches_with_the_python_message(lib, face_module, defaults, recordings):
+    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    for preset in (1, 2):
+        values = {**defaults, "preset": preset, "divergence_bound": 0.05}
+        py, c = _replay(lib, face_module, values, rows)
+        assert c[-1, -1] == 1 and len(c) < len(rows)  # diverged (and the same message: in _replay)
+        _assert_bitwise(py, c)
+        native = Native(lib, values)
+        for k, row in enumerate(rows[: len(c)]):
+            rc, out = native.step(row, k * H)
+        assert rc == BLC_DIVERGED
+        held = out
+        for k in range(3):  # latched: later steps change nothing
+            rc, out = native.step(rows[len(c) + k], (len(c) + k) * H)
+            assert rc == BLC_DIVERGED and out == held and "controller diverged at t = " in native.reason
+
+
+def test_state_copy_resumes_exactly(lib, defaults, recordings):
+    for preset, key in ((1, ("paper", "default", 0.01)), (2, ("robust", 0.01))):
+        rows = _recorded(recordings, key, (lambda: _record_paper({}, 0.01)) if preset == 1 else
+                         (lambda: _record_robust(0.01)))
+        values = {**defaults, "preset": preset, "encoder_delay": 1}
+        a = Native(lib, values)
+        for k in range(300):
+            a.step(rows[k], k * H)
+        saved = a.save()
+        first = [a.step(rows[k], k * H)[1] for k in range(300, 600)]
+        a.retune("beta", 0.2)  # the copy holds the tunables too
+        a.restore(saved)
+        again = [a.step(rows[k], k * H)[1] for k in range(300, 600)]
+        assert _bits(first).tolist() == _bits(again).tolist()
+        b = Native(lib, values)  # a second instance restored from the bytes continues identically
+        b.restore(saved)
+        other = [b.step(rows[k], k * H)[1] for k in range(300, 600)]
+        assert _bits(first).tolist() == _bits(other).tolist()
+
+
+# ---------------------------------------------------------------------- refusals
+def _python_setup_error(face_module, values):
+    return Face(face_module, values).error
+
+
+PAPER_REFUSALS = [  # changes, C reason, Python reason (where it differs: the Python names its own objects)
+    ({"k1_s": 0.0}, "k1_s = 0.0 must be > 0", "scan_mirror.k1 = 0.0 must be > 0"),
+    ({"alpha2_I": 2.0}, "alpha2_I = 2.0 must be in [1, 2)", "detector.alpha2 = 2.0 must be in [1, 2)"),
+    ({"rho_s": math.inf}, "rho_s = inf must be finite", "scan_mirror.rho = inf must be finite"),
+    ({"rdob_q_den_s_0": 0.0}, "rdob_q_den_s_0 must be non-zero (the RDOB filter denominator)", None),
+    ({"rdob_ks_den_I_0": 0.0}, "rdob_ks_den_I_0 must be non-zero (the RDOB filter denominator)", None),
+    ({"rdob_q_num_I_0": 0.25},
+     "rdob_q_num_I_0 = 0.25: Q must be strictly proper (q_num[0] == 0): G contains z^-1",
+     "Q must be strictly proper (q_num[0] == 0): G contains z^-1"),
+    ({"b0_s": 0.0}, "b0_s must be non-zero", "scan_mirror: b0 must be non-zero"),
+    ({"observer": 2, "b0_I": 0.0}, "b0_I must be non-zero: (A/B) is realised as a causal filter",
+     "b[0] must be non-zero: (A/B) is realised as a causal filter"),
+    ({"observer": 2, "dob_q_den_0": 0.0},
+     "dob_q_den_0 must be non-zero (the denominator must start with a non-zero coefficient)",
+     "denominator must start with a non-zero coefficient"),
+    ({"beta": -1.0}, "beta = -1.0 must be finite and >= 0", None),
+    ({"dt": 0.0}, "dt = 0.0 must be > 0", None),
+    ({"divergence_bound": 0.0}, "divergence_bound must be > 0", None),
+    ({"delay": -1}, "delay = -1 must be a whole number of samples >= 0", None),
+    ({"structure": 3}, "structure = 3 must be one of 1 (bilateral), 2 (unilateral)", "(not reachable)"),
+]
+
+
+@pytest.mark.parametrize("changes, reason, py_reason", PAPER_REFUSALS, ids=[str(c[0]) for c in PAPER_REFUSALS])
+def test_paper_refusals_name_the_fmu_variable(lib, face_module, defaults, changes, reason, py_reason):
+    values = {**defaults, **changes}
+    native = Native(lib, values)
+    assert native.rc == BLC_REFUSED and native.reason == reason
+    if py_reason == "(not reachable)":  # the FMU's declared range refuses it before the model sees it
+        return
+    assert _python_setup_error(face_module, values) == (py_reason or reason)
+
+
+def _unstable_but_matching_filters(values, K, tau, dt):
+    """Q = z^-1 B / D, KS = A / D with D = (1 - 1.1 z^-1)(1 - z^-1): Q = G KS holds, the poles are 1.1 and 1."""
+    from bilateral.control.smith import NominalModel
+
+    a, b = NominalModel(K, tau, dt).ab
+    out = dict(values)
+    polys = {"q_num": [0.0, *b], "q_den": [1.0, -2.1, 1.1], "ks_num": list(a), "ks_den": [1.0, -2.1, 1.1]}
+    for poly, coeffs in polys.items():
+        for k in range(12):
+            out[f"robust_rdob_{poly}_s_{k}"] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
+    base = {**defaults, "preset": 2}
+    cases = [
+        {"robust_K_s": 707.0},  # filters of another model: Q != G KS
+        {"robust_tau_I": 0.0035},
+        {"robust_horizon": 1},  # with beta = 1
+        {"robust_phi": 0.0},
+        {"robust_alpha1": 1.5},
+        {"robust_mismatch_pole": 1.0},
+        {"delay": -2},
+        {"robust_rdob_q_den_s_0": 0.0},
+        {"robust_rdob_ks_den_I_0": 0.0},
+        {"robust_rdob_q_num_I_0": 0.125},
+        {"divergence_bound": -1.0},
+    ]
+    for changes in cases:
+        values = {**base, **changes}
+        native = Native(lib, values)
+        py = _python_setup_error(face_module, values)
+        assert py is not None and native.rc == BLC_REFUSED, changes
+        assert native.reason == py, changes
+    assert "do not belong to the nominal model robust_K_s, robust_tau_s, dt" in Native(lib, {**base, **cases[0]}).reason
+    values = _unstable_but_matching_filters(base, base["robust_K_s"], base["robust_tau_s"], base["dt"])
+    native, py = Native(lib, values), _python_setup_error(face_module, values)
+    assert native.rc == BLC_REFUSED and py and native.reason == py
+    assert "robust_rdob_q_den_s_*: the RDOB filter is unstable (pole radius 1.1)" == native.reason
+    # the observer off: the filters are not read
+    assert Native(lib, {**values, "robust_observer": False}).rc == BLC_OK
+
+
+def test_bad_retunes_are_refused_like_python_and_change_nothing(lib, face_module, defaults, recordings):
+    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    cases = {
+        1: [("k1_s", -1.0, "k1_s = -1.0 must be > 0", "scan_mirror.k1 = -1.0 must be > 0"),
+            ("alpha1_I", 1.0, "alpha1_I = 1.0 must be in (0, 1)", "detector.alpha1 = 1.0 must be in (0, 1)"),
+            ("beta", -0.5, "beta = -0.5 must be finite and >= 0", None),
+            ("delay", 3, "delay cannot be changed while running", None),
+            ("a1_s", -1.6, "a1_s cannot be changed while running", None)],
+        2: [("robust_phi", 0.0, "robust_phi = 0.0 is out of range", None),
+            ("beta", -1.0, "beta must be >= 0", None),
+            ("robust_K_s", 710.0, "robust_K_s cannot be changed while running", None),
+            ("robust_horizon", 1, "robust_horizon cannot be changed while running", None)],
+    }
+    for preset, table in cases.items():
+        values = {**defaults, "preset": preset}
+        for name, value, reason, py_reason in table:
+            native, face = Native(lib, values), Face(face_module, values)
+            for k in range(50):
+                native.step(rows[k], k * H)
+                face.step(rows[k], k * H)
+            before = native.save()
+            assert native.retune(name, value) == BLC_REFUSED and native.reason == reason
+            assert native.save() == before  # refused: the state is unchanged
+            assert face.retune(name, value) == (py_reason or reason)
+    # the other preset's parameters: ignored (the face warns), no effect
+    native = Native(lib, {**defaults, "preset": 2})
+    before = native.save()
+    assert native.retune("k1_s", 3.0) == BLC_IGNORED and native.save() == before
+    native = Native(lib, defaults)
+    assert native.retune("robust_k1", 3.0) == BLC_IGNORED
+    # robust: horizon 1 needs beta = 0, so beta > 0 is refused with the rule's reason
+    values = {**defaults, "preset": 2, "robust_horizon": 1, "beta": 0.0}
+    native, face = Native(lib, values), Face(face_module, values)
+    assert native.retune("beta", 0.5) == BLC_REFUSED and native.reason == face.retune("beta", 0.5)
+
+
+# ---------------------------------------------------------------------- sanitizers
+DRIVER = r"""
+/* replay: driver CONFIG.bin INPUTS.csv -> one line of outputs per sample (%.17g); exercises state copy */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "bilateral_controller.h"
+int main(int argc, char **argv)
+{
+    blc_Config cfg; blc_Inputs in; blc_Outputs out; char why[1024];
+    FILE *f = fopen(argv[1], "rb"); FILE *csv = fopen(argv[2], "r");
+    size_t n; void *st, *copy; int k = 0, rc;
+    if (argc < 3 || !f || !csv || fread(&cfg, sizeof cfg, 1, f) != 1) return 2;
+    fclose(f);
+    n = blc_state_size(&cfg); st = malloc(n); copy = malloc(n);
+    if (blc_init(st, &cfg, why, sizeof why)) { printf("refused: %s\n", why); return 3; }
+    while (fscanf(csv, "%lf,%lf,%lf,%lf,%lf,%lf", &in.yr, &in.yr_next, &in.y_s, &in.y_I, &in.enc_s, &in.enc_I) == 6) {
+        if (k == 100) { memcpy(copy, st, n); blc_retune(st, "beta", 0.25, why, sizeof why); memcpy(st, copy, n); }
+        rc = blc_step(st, &in, k * 0.002, &out, why, sizeof why);
+        printf("%d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %d\n", rc, out.u_s, out.u_I, out.uf_s,
+               out.uf_I, out.d_hat_s, out.d_hat_I, out.y_hat_s, out.y_hat_I, out.s_s, out.s_I, out.status);
+        k++;
+    }
+    fclose(csv); free(st); free(copy);
+    return 0;
+}
+"""
+
+
+def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, defaults, recordings, tmp_path):
+    driver = tmp_path / "driver.c"
+    driver.write_text(DRIVER)
+    try:
+        exe = _compile(tmp_path / "driver", ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                             "-I", str(SRC)), (driver,))
+    except subprocess.CalledProcessError as exc:
+        pytest.fail(f"sanitizer build failed: {exc.stderr}")
+    for preset, key, rec in ((1, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01)),
+                             (2, ("robust", 0.01), lambda: _record_robust(0.01))):
+        rows = _recorded(recordings, key, rec)[:400]
+        values = {**defaults, "preset": preset, "encoder_delay": 2}
+        (tmp_path / "cfg.bin").write_bytes(bytes(config_from_values(values)))
+        (tmp_path / "in.csv").write_text("".join(",".join(repr(float(x)) for x in r) + "\n" for r in rows))
+        run = subprocess.run([str(exe), str(tmp_path / "cfg.bin"), str(tmp_path / "in.csv")], capture_output=True,
+                             text=True, timeout=60)
+        assert run.returncode == 0 and "runtime error" not in run.stderr and "Sanitizer" not in run.stderr, run.stderr
+        got = np.array([[float(x) for x in line.split()[1:]] for line in run.stdout.splitlines()])
+        native = Native(lib, values)
+        want = np.array([native.step(r, k * H)[1] for k, r in enumerate(rows)])
+        assert got.shape == want.shape
+        assert _bits(got).tolist() == _bits(want).tolist()
