@@ -301,6 +301,11 @@ def _recorded(recordings, key, make):
     return recordings[key]
 
 
+def _paper_rows(recordings, noise=0.003):
+    """The paper preset's closed loop (it survives noise 0.003 rad; at the paper's 0.01 it diverges)."""
+    return _recorded(recordings, ("paper", "default", noise), lambda: _record_paper({}, noise))
+
+
 @pytest.mark.parametrize("noise", [0.0, 0.003], ids=["clean", "noisy"])
 @pytest.mark.parametrize("case", list(PAPER_CASES))
 def test_paper_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
@@ -322,7 +327,7 @@ def test_robust_preset_is_bit_for_bit_the_python_controller(lib, face_module, de
 
 
 def test_retuning_while_running_is_the_python_retune(lib, face_module, defaults, recordings):
-    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    rows = _paper_rows(recordings)
     changes = {200: {"beta": 0.3, "k1_s": 2.0, "alpha_I": 0.001}, 500: {"rho_s": 0.3, "c_I": 1.5}}
     py, c = _replay(lib, face_module, defaults, rows, changes)
     _assert_bitwise(py, c)
@@ -333,7 +338,13 @@ def test_retuning_while_running_is_the_python_retune(lib, face_module, defaults,
 
 
 def test_divergence_latches_with_the_python_message(lib, face_module, defaults, recordings):
-    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    # the paper preset's own closed loop diverges at the paper's noise level (0.084 s)
+    rows = _paper_rows(recordings, 0.01)
+    py, c = _replay(lib, face_module, defaults, rows)
+    assert c[-1, -1] == 1 and len(c) == len(rows) < 100
+    _assert_bitwise(py, c)
+    # a tight bound on a loop that runs: both presets latch where Python does
+    rows = _paper_rows(recordings)
     for preset in (1, 2):
         values = {**defaults, "preset": preset, "divergence_bound": 0.05}
         py, c = _replay(lib, face_module, values, rows)
@@ -350,9 +361,9 @@ def test_divergence_latches_with_the_python_message(lib, face_module, defaults, 
 
 
 def test_state_copy_resumes_exactly(lib, defaults, recordings):
-    for preset, key in ((1, ("paper", "default", 0.01)), (2, ("robust", 0.01))):
-        rows = _recorded(recordings, key, (lambda: _record_paper({}, 0.01)) if preset == 1 else
-                         (lambda: _record_robust(0.01)))
+    for preset in (1, 2):
+        rows = _paper_rows(recordings) if preset == 1 else _recorded(recordings, ("robust", 0.01),
+                                                                      lambda: _record_robust(0.01))
         values = {**defaults, "preset": preset, "encoder_delay": 1}
         a = Native(lib, values)
         for k in range(300):
@@ -451,7 +462,7 @@ def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
 
 
 def test_bad_retunes_are_refused_like_python_and_change_nothing(lib, face_module, defaults, recordings):
-    rows = _recorded(recordings, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01))
+    rows = _paper_rows(recordings)
     cases = {
         1: [("k1_s", -1.0, "k1_s = -1.0 must be > 0", "scan_mirror.k1 = -1.0 must be > 0"),
             ("alpha1_I", 1.0, "alpha1_I = 1.0 must be in (0, 1)", "detector.alpha1 = 1.0 must be in (0, 1)"),
@@ -519,11 +530,11 @@ def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, d
     driver = tmp_path / "driver.c"
     driver.write_text(DRIVER)
     try:
-        exe = _compile(tmp_path / "driver", ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+        exe = _compile(tmp_path / "driver", ("-O0", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                                              "-I", str(SRC)), (driver,))
     except subprocess.CalledProcessError as exc:
         pytest.fail(f"sanitizer build failed: {exc.stderr}")
-    for preset, key, rec in ((1, ("paper", "default", 0.01), lambda: _record_paper({}, 0.01)),
+    for preset, key, rec in ((1, ("paper", "default", 0.003), lambda: _record_paper({}, 0.003)),
                              (2, ("robust", 0.01), lambda: _record_robust(0.01))):
         rows = _recorded(recordings, key, rec)[:400]
         values = {**defaults, "preset": preset, "encoder_delay": 2}

@@ -522,13 +522,12 @@ static int check_enum(int v, int n, const char *name, const char *items, char *w
     return BLC_REFUSED;
 }
 
-/* fmu_src BilateralController._setup_paper -> CompoundController.__init__ */
-static int paper_init(State *s, char *why, size_t why_len)
+/* fmu_src BilateralController._setup_paper -> CompoundController.__init__: the checks, in the
+ * Python order (they touch the header only: the tail may not exist for a refused config) */
+static int paper_validate(State *s, char *why, size_t why_len)
 {
     char rb[40];
     const blc_Config *c = &s->cfg;
-    double *tail = tail_of(s);
-    size_t off = 0;
     int i, d = c->delay, m = c->encoder_delay;
     if (check_enum(c->structure, 2, "structure", "1 (bilateral), 2 (unilateral)", why, why_len) ||
         check_enum(c->solve, 2, "solve", "1 (joint), 2 (decentralised)", why, why_len) ||
@@ -549,6 +548,16 @@ static int paper_init(State *s, char *why, size_t why_len)
         if (gains_validate(&g, i, why, why_len)) return BLC_REFUSED;
         if ((i ? c->b0_I : c->b0_s) == 0.0) { WHY("b0_%s must be non-zero", SFX[i]); return BLC_REFUSED; }
     }
+    return BLC_OK;
+}
+
+/* the construction part of CompoundController.__init__ (after paper_validate) */
+static void paper_init(State *s)
+{
+    const blc_Config *c = &s->cfg;
+    double *tail = tail_of(s);
+    size_t off = 0;
+    int i, d = c->delay, m = c->encoder_delay;
     s->beta = coupling(c);
     for (i = 0; i < 2; i++) {
         PaperAxis *ax = &s->pa[i];
@@ -577,7 +586,6 @@ static int paper_init(State *s, char *why, size_t why_len)
         }
         paper_set_gains(ax, &g, c);
     }
-    return BLC_OK;
 }
 
 /* reaching.fal / saturation / sgn */
@@ -890,13 +898,12 @@ static const double *robust_poly(const blc_Config *c, int axis, int poly)
     return (const double *)(const void *)((const char *)c + off[axis][poly]);
 }
 
-/* robust.design_from_fmu + RobustController.__init__ */
-static int robust_init(State *s, char *why, size_t why_len)
+/* robust.design_from_fmu + the checks of RobustController.__init__ (header only) */
+static int robust_check(State *s, char *why, size_t why_len)
 {
     char rb[40];
     const blc_Config *c = &s->cfg;
-    size_t off = 0;
-    int i, k, d = c->delay, m = c->encoder_delay, h;
+    int i, k;
     if (robust_validate(c, c->beta, why, why_len)) return BLC_REFUSED;
     for (i = 0; i < 2 && c->robust_observer; i++) {
         const char *x = SFX[i];
@@ -938,7 +945,15 @@ static int robust_init(State *s, char *why, size_t why_len)
             if (check_finite_block(p, trimmed(p, BLC_ROBUST_TAPS), nm, why, why_len)) return BLC_REFUSED;
         }
     }
-    h = c->robust_horizon;
+    return BLC_OK;
+}
+
+/* RobustController.__init__ (after robust_check) */
+static void robust_init(State *s)
+{
+    const blc_Config *c = &s->cfg;
+    size_t off = 0;
+    int i, k, d = c->delay, m = c->encoder_delay, h = c->robust_horizon;
     s->beta = c->beta;
     for (i = 0; i < 2; i++) {
         RobustAxis *ax = &s->ra[i];
@@ -972,7 +987,6 @@ static int robust_init(State *s, char *why, size_t why_len)
         ax->free = cw;
         ax->uc = 0.0;
     }
-    return BLC_OK;
 }
 
 /* RobustController._decrement */
@@ -1065,23 +1079,20 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
         WHY("preset = %d must be one of 1 (paper), 2 (robust)", cfg->preset);
         return BLC_REFUSED;
     }
+    s->cfg = *cfg;
+    rc = cfg->preset == BLC_PRESET_PAPER ? paper_validate(s, why, why_len) : robust_check(s, why, why_len);
+    if (rc != BLC_OK) return BLC_REFUSED;
     n = tail_doubles(cfg, &ok);
     if (!ok) {
-        if (cfg->delay < 0) WHY("delay = %d must be a whole number of samples >= 0", cfg->delay);
-        else if (cfg->encoder_delay < 0) WHY("encoder_delay = %d must be a whole number of samples >= 0", cfg->encoder_delay);
-        else WHY("delay = %d, encoder_delay = %d: the state would not fit in memory", cfg->delay, cfg->encoder_delay);
+        WHY("delay = %d, encoder_delay = %d: the state would not fit in memory", cfg->delay, cfg->encoder_delay);
         return BLC_REFUSED;
     }
-    s->cfg = *cfg;
     s->d = cfg->delay;
     s->m = cfg->encoder_delay;
     s->n_tail = n;
     memset(tail_of(s), 0, n * sizeof(double));
-    rc = cfg->preset == BLC_PRESET_PAPER ? paper_init(s, why, why_len) : robust_init(s, why, why_len);
-    if (rc != BLC_OK) {
-        s->magic = 0;
-        return BLC_REFUSED;
-    }
+    if (cfg->preset == BLC_PRESET_PAPER) paper_init(s);
+    else robust_init(s);
     s->magic = MAGIC;
     return BLC_OK;
 }
