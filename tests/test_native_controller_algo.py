@@ -418,13 +418,14 @@ def test_paper_refusals_name_the_fmu_variable(lib, face_module, defaults, change
     assert _python_setup_error(face_module, values) == (py_reason or reason)
 
 
-def _unstable_but_matching_filters(values, K, tau, dt):
-    """Q = z^-1 B / D, KS = A / D with D = (1 - 1.1 z^-1)(1 - z^-1): Q = G KS holds, the poles are 1.1 and 1."""
+def _unstable_but_matching_filters(values, K, tau, dt, den=(1.0, -2.1, 1.1)):
+    """Q = z^-1 B / D, KS = A / D: Q = G KS holds whatever D; the default D = (1 - 1.1 z^-1)(1 - z^-1)
+    has its poles at 1.1 and 1."""
     from bilateral.control.smith import NominalModel
 
     a, b = NominalModel(K, tau, dt).ab
     out = dict(values)
-    polys = {"q_num": [0.0, *b], "q_den": [1.0, -2.1, 1.1], "ks_num": list(a), "ks_den": [1.0, -2.1, 1.1]}
+    polys = {"q_num": [0.0, *b], "q_den": list(den), "ks_num": list(a), "ks_den": list(den)}
     for poly, coeffs in polys.items():
         for k in range(12):
             out[f"robust_rdob_{poly}_s_{k}"] = coeffs[k] if k < len(coeffs) else 0.0
@@ -457,6 +458,14 @@ def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
     native, py = Native(lib, values), _python_setup_error(face_module, values)
     assert native.rc == BLC_REFUSED and py and native.reason == py
     assert "robust_rdob_q_den_s_*: the RDOB filter is unstable (pole radius 1.1)" == native.reason
+    # the pole radius of the band-designed denominator (order 9, poles near 0.9986) pushed out by r:
+    # the C root finder (Aberth) and np.roots (companion eigenvalues) print the same 6 digits
+    q_den = [defaults[f"robust_rdob_q_den_s_{k}"] for k in range(10)]
+    for r in (1.002, 1.01, 1.3):
+        den = [c * r**k for k, c in enumerate(q_den)]
+        v = _unstable_but_matching_filters(base, base["robust_K_s"], base["robust_tau_s"], base["dt"], den)
+        native, py = Native(lib, v), _python_setup_error(face_module, v)
+        assert native.rc == BLC_REFUSED and "unstable" in native.reason and native.reason == py, r
     # the observer off: the filters are not read
     assert Native(lib, {**values, "robust_observer": False}).rc == BLC_OK
 
