@@ -78,16 +78,25 @@ class Outputs(ctypes.Structure):
 ARRAYS = {n: t._length_ for n, t in Config._fields_ if hasattr(t, "_length_")}
 
 
+SHARED = ROOT / "native" / "models" / "plants"  # bl_repr (Python's float repr), bl_strict_fp.h
+LIB_SOURCES = (SRC / "bilateral_controller.c", SHARED / "bl_repr.c")
+
+
 def _compile(out: Path, extra=(), sources=()) -> Path:
-    cmd = ["cc", *CFLAGS, *extra, str(SRC / "bilateral_controller.c"), *map(str, sources), "-o", str(out), "-lm"]
+    cmd = ["cc", *CFLAGS, "-I", str(SHARED), *extra, *map(str, LIB_SOURCES), *map(str, sources), "-o", str(out),
+           "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return out
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    path = _compile(tmp_path_factory.mktemp("blc") / "libblc.so", ("-shared", "-fPIC"))
-    so = ctypes.CDLL(str(path))
+def lib_path(tmp_path_factory):
+    return _compile(tmp_path_factory.mktemp("blc") / "libblc.so", ("-shared", "-fPIC"))
+
+
+@pytest.fixture(scope="module")
+def lib(lib_path):
+    so = ctypes.CDLL(str(lib_path))
     so.blc_state_size.restype = ctypes.c_size_t
     so.blc_state_size.argtypes = [ctypes.POINTER(Config)]
     so.blc_init.argtypes = [ctypes.c_void_p, ctypes.POINTER(Config), ctypes.c_char_p, ctypes.c_size_t]
@@ -504,6 +513,20 @@ def test_bad_retunes_are_refused_like_python_and_change_nothing(lib, face_module
     values = {**defaults, "preset": 2, "robust_horizon": 1, "beta": 0.0}
     native, face = Native(lib, values), Face(face_module, values)
     assert native.retune("beta", 0.5) == BLC_REFUSED and native.reason == face.retune("beta", 0.5)
+
+
+def test_no_mutable_global_state(tmp_path):
+    """No globals: every data object of the algorithm is read-only (.rodata / .data.rel.ro), so
+    instances are independent and thread-safe."""
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        pytest.skip("needs objdump")
+    for src in LIB_SOURCES:
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run(["cc", *CFLAGS, "-I", str(SHARED), "-c", str(src), "-o", str(obj)], check=True)
+        table = subprocess.run([objdump, "-t", str(obj)], capture_output=True, text=True, check=True).stdout
+        objects = [line.split() for line in table.splitlines() if " O " in line]
+        assert objects == [] or all(o[3].startswith((".rodata", ".data.rel.ro")) for o in objects), objects
 
 
 # ---------------------------------------------------------------------- sanitizers

@@ -3,13 +3,12 @@
  * Every function mirrors one Python function (named in its comment) with the same
  * floating-point operations in the same order, so that the results are bit for bit
  * those of the Python edition (same libm).  Keep it that way: no reassociation, no
- * "simplifications", no fused multiply-add (-ffp-contract=off; the pragma below for clang).
+ * "simplifications", no fused multiply-add (bl_strict_fp.h; -ffp-contract=off for other compilers).
  */
-#if defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
-#endif
+#include "bl_strict_fp.h" /* first: no FMA contraction (native/models/plants) */
 
 #include "bilateral_controller.h"
+#include "bl_repr.h" /* Python's repr(float) for the reasons (native/models/plants) */
 
 #include <math.h>
 #include <stdint.h>
@@ -19,65 +18,14 @@
 #define MAXN 12 /* longest filter polynomial (robust.FMU_TAPS) */
 #define NY 3    /* len(F_j) = deg A + 1 (gpc.DelayPredictor.n_y) */
 #define MAGIC 0x424c4331u /* "BLC1" */
+#define MAX_DELAY (1 << 24) /* samples; keeps every index computation inside int */
 
 #define WHY(...) ((why && why_len) ? (void)snprintf(why, why_len, __VA_ARGS__) : (void)0)
 
 /* ------------------------------------------------------------------ messages */
 
-/* Python's repr(float): the shortest digits that round-trip, fixed notation for
- * 1e-4 <= |x| < 1e16, else d.ddde+XX; "1.0" keeps its ".0". */
-static void py_repr(char *out, size_t n, double x)
-{
-    char tmp[40], digits[24];
-    int p, exp10 = 0, nd = 0, i;
-    double y = 0.0;
-    const char *s;
-    size_t k = 0;
-    if (isnan(x)) { snprintf(out, n, "nan"); return; }
-    if (isinf(x)) { snprintf(out, n, x > 0 ? "inf" : "-inf"); return; }
-    if (x == 0.0) { snprintf(out, n, signbit(x) ? "-0.0" : "0.0"); return; }
-    for (p = 1; p <= 17; p++) {
-        snprintf(tmp, sizeof tmp, "%.*e", p - 1, x);
-        if (sscanf(tmp, "%lf", &y) == 1 && y == x) break;
-    }
-    s = tmp;
-    if (*s == '-') s++;
-    for (; *s && *s != 'e'; s++)
-        if (*s >= '0' && *s <= '9' && nd < (int)sizeof digits - 1) digits[nd++] = *s;
-    digits[nd] = 0;
-    if (*s == 'e') sscanf(s + 1, "%d", &exp10);
-    while (nd > 1 && digits[nd - 1] == '0') digits[--nd] = 0;
-    char buf[64];
-    if (x < 0) buf[k++] = '-';
-    if (exp10 >= -4 && exp10 < 16) {
-        if (exp10 >= 0) {
-            for (i = 0; i <= exp10; i++) buf[k++] = i < nd ? digits[i] : '0';
-            buf[k++] = '.';
-            if (nd > exp10 + 1)
-                for (i = exp10 + 1; i < nd; i++) buf[k++] = digits[i];
-            else
-                buf[k++] = '0';
-        } else {
-            buf[k++] = '0';
-            buf[k++] = '.';
-            for (i = 0; i < -exp10 - 1; i++) buf[k++] = '0';
-            for (i = 0; i < nd; i++) buf[k++] = digits[i];
-        }
-        buf[k] = 0;
-    } else {
-        buf[k++] = digits[0];
-        if (nd > 1) {
-            buf[k++] = '.';
-            for (i = 1; i < nd; i++) buf[k++] = digits[i];
-        }
-        buf[k] = 0;
-        snprintf(buf + k, sizeof buf - k, "e%c%02d", exp10 < 0 ? '-' : '+', exp10 < 0 ? -exp10 : exp10);
-    }
-    snprintf(out, n, "%s", buf);
-}
-
 /* repr(x) into a local buffer `buf` (a char array), as an expression */
-#define REPR(buf, x) (py_repr(buf, sizeof buf, (x)), buf)
+#define REPR(buf, x) bl_repr(buf, sizeof buf, (x))
 
 /* ------------------------------------------------------------------ filters */
 
@@ -275,7 +223,7 @@ static size_t tail_doubles(const blc_Config *cfg, int *ok)
     if (!cfg || cfg->delay < 0 || cfg->encoder_delay < 0) return 0;
     d = (size_t)cfg->delay;
     m = (size_t)cfg->encoder_delay;
-    if (d > SIZE_MAX / 64 - 16 || m > SIZE_MAX / 64 - 16) return 0;
+    if (cfg->delay > MAX_DELAY || cfg->encoder_delay > MAX_DELAY) return 0;
     if (cfg->preset == BLC_PRESET_PAPER)
         per_axis = 3 * (NY + d + 1) + m;
     else if (cfg->preset == BLC_PRESET_ROBUST)
@@ -327,14 +275,14 @@ static void diophantine(const double a[3], int j, double *e, double f[NY], doubl
     for (i = 0; i < j; i++) e[i] = e[i] * scale;
 }
 
-/* polymul(e, b) for len(b) = 2 (np.convolve, at most two terms per output) */
-static void polymul_b(const double *e, int j, const double b[2], double *g /* j + 1 */)
+/* polymul(e, b) for len(b) = 2: j + 1 values (none for j = 0, an empty E).  Every output has at
+ * most two terms, so numpy's BLAS dot and this loop give the same sum (0.0 + p0 + p1, commutative). */
+static void polymul_b(const double *e, int j, const double b[2], double *g)
 {
     int k, m;
     if (j == 0) return;
     for (k = 0; k < j + 1; k++) {
         double acc = 0.0;
-        /* np.convolve swaps so that the longer array comes first: terms in ascending e index */
         for (m = 0; m < j; m++)
             if (k - m >= 0 && k - m < 2) acc += e[m] * b[k - m];
         g[k] = acc;
@@ -347,22 +295,16 @@ static void polymul_b(const double *e, int j, const double b[2], double *g /* j 
 static void gpc_init(PaperAxis *ax, double *tail, const double a[3], const double b[2], int d)
 {
     double *c_now = tail + ax->c_now, *c_next = tail + ax->c_next, *e = tail + ax->hist;
-    double f[NY], g0 = 0.0;
-    int n_h = NY + d + 1, i, k, m;
+    double f[NY];
+    int n_h = NY + d + 1, i;
     diophantine(a, d, e, f, c_next);
     for (i = 0; i < NY; i++) c_now[i] = f[i];
     for (i = 0; i < d + 1; i++) c_now[NY + i] = 0.0; /* d = 0: G empty, padded with one 0.0 */
     polymul_b(e, d, b, c_now + NY);
     diophantine(a, d + 1, e, f, c_next);
-    for (k = 0; k < d + 2; k++) { /* polymul(E_{d+1}, b): d + 2 values */
-        double acc = 0.0;
-        for (m = 0; m < d + 1; m++)
-            if (k - m >= 0 && k - m < 2) acc += e[m] * b[k - m];
-        if (k == 0) g0 = acc;
-        else c_next[NY + k - 1] = acc;
-    }
+    polymul_b(e, d + 1, b, c_next + NY - 1); /* G_{d+1}: g0 lands on c_next[NY - 1], overwritten by F below */
+    ax->g0 = c_next[NY - 1];
     for (i = 0; i < NY; i++) c_next[i] = f[i];
-    ax->g0 = g0;
     for (i = 0; i < n_h; i++) e[i] = 0.0;
 }
 
@@ -681,17 +623,14 @@ static int paper_step(State *s, const blc_Inputs *in)
     /* compound input u = u_f - d_hat (Fig. 1) */
     for (i = 0; i < 2; i++) {
         PaperAxis *ax = &s->pa[i];
-        const double *v;
+        double v[4];
         int k;
         uf[i] = ax->uf + du[i];
         dh[i] = obs_update(&ax->obs, enc[i]);
         u[i] = uf[i] - dh[i];
-        {
-            const double chk[4] = {u[i], uf[i], sv[i], y_now[i]};
-            v = chk;
-            for (k = 0; k < 4; k++)
-                if (!(-bound <= v[k] && v[k] <= bound)) ok = 0; /* also catches NaN */
-        }
+        v[0] = u[i]; v[1] = uf[i]; v[2] = sv[i]; v[3] = y_now[i];
+        for (k = 0; k < 4; k++)
+            if (!(-bound <= v[k] && v[k] <= bound)) ok = 0; /* also catches NaN */
         if (ax->gpc) { /* push_increment: h.pop(); h.insert(n_y, du) */
             double *h = tail + ax->hist;
             memmove(h + NY + 1, h + NY, (size_t)d * sizeof *h);
@@ -796,11 +735,10 @@ static double cabs_(Cx a) { return hypot(a.re, a.im); }
 static double max_root_radius(const double *c, int n)
 {
     Cx z[MAXN];
-    double p[MAXN], bound = 0.0, rad = 0.0;
+    double p[MAXN], rad = 0.0;
     int deg = n - 1, i, j, it;
     if (deg < 1) return 0.0;
     for (i = 0; i < n; i++) p[i] = c[i] / c[0];
-    for (i = 1; i < n; i++) if (fabs(p[i]) > bound) bound = fabs(p[i]);
     {
         double r0 = pow(fabs(p[deg]), 1.0 / deg); /* geometric mean of the root moduli */
         if (!(r0 > 0.0)) r0 = 0.5;
@@ -835,7 +773,6 @@ static double max_root_radius(const double *c, int n)
         }
         if (worst <= 1e-16) break;
     }
-    (void)bound;
     for (i = 0; i < deg; i++) {
         double r = cabs_(z[i]);
         if (!(r <= rad)) rad = r;
@@ -1084,7 +1021,8 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     if (rc != BLC_OK) return BLC_REFUSED;
     n = tail_doubles(cfg, &ok);
     if (!ok) {
-        WHY("delay = %d, encoder_delay = %d: the state would not fit in memory", cfg->delay, cfg->encoder_delay);
+        WHY("delay = %d, encoder_delay = %d: more than %d samples of history", cfg->delay, cfg->encoder_delay,
+            MAX_DELAY);
         return BLC_REFUSED;
     }
     s->d = cfg->delay;
@@ -1136,7 +1074,7 @@ const blc_Config *blc_config(const void *state)
 }
 
 /* the per-axis paper gain fields, by FMU name */
-static double *paper_gain_field(blc_Config *c, const char *name, int *axis, int *which)
+static double *paper_gain_field(blc_Config *c, const char *name, int *axis)
 {
     double *f[2][8] = {{&c->alpha_s, &c->c_s, &c->k1_s, &c->k2_s, &c->k3_s, &c->alpha1_s, &c->alpha2_s, &c->rho_s},
                        {&c->alpha_I, &c->c_I, &c->k1_I, &c->k2_I, &c->k3_I, &c->alpha1_I, &c->alpha2_I, &c->rho_I}};
@@ -1146,7 +1084,6 @@ static double *paper_gain_field(blc_Config *c, const char *name, int *axis, int 
             size_t n = strlen(GAIN_NAMES[g]);
             if (!strncmp(name, GAIN_NAMES[g], n) && name[n] == '_' && !strcmp(name + n + 1, SFX[a])) {
                 *axis = a;
-                *which = g;
                 return f[a][g];
             }
         }
@@ -1173,7 +1110,7 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
     if (!s || s->magic != MAGIC || !name) { WHY("the controller is not initialized"); return BLC_REFUSED; }
     c = &s->cfg;
     if (c->preset == BLC_PRESET_PAPER) {
-        int axis, which;
+        int axis;
         double *field;
         if (!strncmp(name, "robust_", 7)) {
             WHY("%s is ignored in the paper preset (a parameter of the other preset)", name);
@@ -1185,7 +1122,7 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
             s->beta = coupling(c);
             return BLC_OK;
         }
-        field = paper_gain_field(c, name, &axis, &which);
+        field = paper_gain_field(c, name, &axis);
         if (!field) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
         { /* CompoundController.set_gains */
             double old = *field;
@@ -1195,7 +1132,6 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
             if (gains_validate(&g, axis, why, why_len)) { *field = old; return BLC_REFUSED; }
             paper_set_gains(&s->pa[axis], &g, c);
         }
-        (void)which;
         return BLC_OK;
     }
     /* robust preset */
