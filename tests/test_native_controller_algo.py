@@ -90,8 +90,22 @@ def _compile(out: Path, extra=(), sources=()) -> Path:
 
 
 @pytest.fixture(scope="module")
-def lib_path(tmp_path_factory):
-    return _compile(tmp_path_factory.mktemp("blc") / "libblc.so", ("-shared", "-fPIC"))
+def objects(tmp_path_factory):
+    """The algorithm's object files (-fPIC), compiled once."""
+    out = tmp_path_factory.mktemp("blc")
+    objs = []
+    for src in LIB_SOURCES:
+        obj = out / (src.stem + ".o")
+        subprocess.run(["cc", *CFLAGS, "-fPIC", "-I", str(SHARED), "-c", str(src), "-o", str(obj)], check=True)
+        objs.append(obj)
+    return objs
+
+
+@pytest.fixture(scope="module")
+def lib_path(objects):
+    so = objects[0].parent / "libblc.so"
+    subprocess.run(["cc", "-shared", *map(str, objects), "-o", str(so), "-lm"], check=True)
+    return so
 
 
 @pytest.fixture(scope="module")
@@ -515,18 +529,16 @@ def test_bad_retunes_are_refused_like_python_and_change_nothing(lib, face_module
     assert native.retune("beta", 0.5) == BLC_REFUSED and native.reason == face.retune("beta", 0.5)
 
 
-def test_no_mutable_global_state(tmp_path):
+def test_no_mutable_global_state(objects):
     """No globals: every data object of the algorithm is read-only (.rodata / .data.rel.ro), so
     instances are independent and thread-safe."""
     objdump = shutil.which("objdump")
     if objdump is None:
         pytest.skip("needs objdump")
-    for src in LIB_SOURCES:
-        obj = tmp_path / (src.stem + ".o")
-        subprocess.run(["cc", *CFLAGS, "-I", str(SHARED), "-c", str(src), "-o", str(obj)], check=True)
+    for obj in objects:
         table = subprocess.run([objdump, "-t", str(obj)], capture_output=True, text=True, check=True).stdout
-        objects = [line.split() for line in table.splitlines() if " O " in line]
-        assert objects == [] or all(o[3].startswith((".rodata", ".data.rel.ro")) for o in objects), objects
+        data = [line.split() for line in table.splitlines() if " O " in line]
+        assert all(d[3].startswith((".rodata", ".data.rel.ro")) for d in data), data
 
 
 # ---------------------------------------------------------------------- sanitizers
