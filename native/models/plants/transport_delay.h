@@ -25,8 +25,9 @@ typedef struct {
  * ("delay 0.003 s is not a multiple of the step 0.002 s", ...). */
 int bld_samples(double D, double h, long *n, char *why, size_t why_len);
 
-/* The FMU's rule at its first doStep (check_step): D must be n >= 1 whole steps h; the reason
- * is the pythonfmu face's. Also the rule for D at initialization: D <= 0 refused. */
+/* The FMU's rules with the pythonfmu face's reasons: D <= 0 refused (check_parameters, also at
+ * initialization: pass h = 0 to check only this), then D must be n >= 1 whole steps h (check_step,
+ * at the first doStep). */
 int bld_check_fmu(double D, double h, char *why, size_t why_len);
 
 /* Bytes of the state block: a header and n doubles. 0 if cfg is invalid. */
