@@ -19,6 +19,12 @@ For each entry of ``FMUS``:
 The same sources give byte-identical .fmu files.  Adding an FMU (the
 controller) is one more entry in ``FMUS``.  Finally dist/bilateral.ssp packs
 ssp/SystemStructure.ssd, ssp/parameters/*.ssv and the FMUs (resources/).
+
+The native C edition (bilateral.fmi.native, docs/native.md) is built beside
+it from the same declarations and build-time start values into dist/native/:
+``--native-platforms linux64 win64 darwin64`` (the default; linux64 with the
+machine's cc, the others cross-compiled with the ziglang package), or
+``--native-platforms`` with nothing to skip it.
 """
 
 from __future__ import annotations
@@ -118,6 +124,26 @@ def _zip_bytes(entries: dict[str, bytes]) -> bytes:
     return buf.getvalue()
 
 
+_HOOKS: dict = {}  # script -> the build hook's products (run once per process: the H-inf design is slow)
+
+
+def build_products(script: Path) -> tuple:
+    """(face, start values, resource files) of a face script: its build_hook, checked."""
+    script = Path(script).resolve()
+    face = load_face(script)
+    name = face.model_name or face.__name__
+    if script not in _HOOKS:
+        products = face.build_hook({"root": ROOT, "script": script, "model_name": name}) or {}
+        start = dict(products.get("start", {}))
+        for key, value in start.items():  # refuse a bad build-time start value here, not at run time
+            reason = face.variables[key].check_value(value)
+            if reason:
+                raise SystemExit(f"{name}: build hook start value {key} = {value!r}: {reason}")
+        _HOOKS[script] = (start, dict(products.get("files", {})))
+    start, files = _HOOKS[script]
+    return face, dict(start), dict(files)
+
+
 def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     import bilateral
     import pythonfmu
@@ -126,15 +152,8 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     from bilateral.fmi.modeldesc import complete
 
     script = (ROOT / spec.script).resolve()
-    face = load_face(script)
+    face, start, files = build_products(script)
     name = face.model_name or face.__name__
-    products = face.build_hook({"root": ROOT, "script": script, "model_name": name}) or {}
-    start = dict(products.get("start", {}))
-    files = dict(products.get("files", {}))
-    for key, value in start.items():  # refuse a bad build-time start value here, not at run time
-        reason = face.variables[key].check_value(value)
-        if reason:
-            raise SystemExit(f"{name}: build hook start value {key} = {value!r}: {reason}")
 
     with tempfile.TemporaryDirectory(prefix="bilateral_fmu_") as tmp:
         tmp = Path(tmp)
@@ -205,7 +224,26 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     return target
 
 
-def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
+NATIVE_PLATFORMS = ("linux64", "win64", "darwin64")
+
+
+def build_native(name: str, out: Path, platforms=NATIVE_PLATFORMS, verbose: bool = True) -> Path:
+    """out/<name>.fmu, the native C edition of model ``name`` (bilateral.fmi.native)."""
+    import bilateral
+    from bilateral.fmi import native
+
+    model = native.models()[name]
+    if model.script:
+        face, start, _ = build_products(ROOT / model.script)
+    else:
+        face, start = model.declaration, {}
+    return native.build_fmu(model, face, start, Path(out), platforms=platforms, version=bilateral.__version__,
+                            verbose=verbose)
+
+
+def build_all(out: Path, only=None, verbose: bool = True, native_platforms=NATIVE_PLATFORMS) -> list[Path]:
+    from bilateral.fmi import native
+
     result = []
     for spec in FMUS:
         if only:
@@ -213,6 +251,10 @@ def build_all(out: Path, only=None, verbose: bool = True) -> list[Path]:
             if (face.model_name or face.__name__) not in only:
                 continue
         result.append(build_one(spec, out, verbose))
+    if native_platforms:
+        for name, model in native.models().items():
+            if model.script and (not only or name in only):
+                result.append(build_native(name, Path(out) / "native", native_platforms, verbose))
     if not only:
         result.append(build_ssp(out, verbose))
         from bilateral.fmi.crosscheck import write as write_cross_check
@@ -237,9 +279,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "dist"), help="output folder (default: dist/)")
     ap.add_argument("--only", nargs="*", help="model names to build (default: all)")
+    ap.add_argument("--native-platforms", nargs="*", default=list(NATIVE_PLATFORMS),
+                    help="platforms of the native C edition in <out>/native/ (default: %(default)s; none: skip)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(argv)
-    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet)
+    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet, native_platforms=args.native_platforms)
     return 0
 
 

@@ -1,0 +1,427 @@
+"""The native (C) edition of the FMUs, generated from the same single declaration.
+
+Each native FMU is the generic FMI 2.0 layer (``native/fmi2/bl_fmi2.c``), a thin
+face (``native/faces/<Model>.c``) and the model's algorithm in C
+(``native/models/...``).  This module writes what would otherwise be a second
+declaration -- and so is never written by hand:
+
+- ``<Model>_variables.h``: the value references (``VR_<name>``), the
+  enumeration items (``BL_<EnumType>_<item>``) and the variable table the
+  layer checks every access against (types, causality, variability, start,
+  min/max with exclusive bounds, the bounds as the Python edition prints them);
+- ``modelDescription.xml``: the pythonfmu edition's, completed by the same
+  :func:`bilateral.fmi.modeldesc.complete`, with ``needsExecutionTool="false"``,
+  the memory callbacks used and ``<SourceFiles>``;
+
+and builds the FMU reproducibly: ``binaries/linux64`` with the machine's C
+compiler, ``win64`` and ``darwin64`` (one universal Mach-O holding x86_64 and
+arm64) with the ``ziglang`` package's clang, and ``sources/`` (every C file
+flat, so ``fmpy compile`` builds it as it is).  See docs/native.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+from .variables import Var, Variables, declare
+
+ROOT = Path(__file__).resolve().parents[3]
+NATIVE = ROOT / "native"
+#: the generic layer and what it shares with the algorithms (bl_repr: Python's repr of a float;
+#: bl_strict_fp.h: no FMA contraction), which live with the plants' algorithms
+LAYER = (NATIVE / "fmi2" / "bl_fmi2.c", NATIVE / "include" / "bl_model.h",
+         *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_strict_fp.h")))
+
+#: the log categories of every FMU of the project (pythonfmu's, so both editions declare the same)
+LOG_CATEGORIES = (
+    ("logStatusWarning", "Log messages with fmi2Warning status."),
+    ("logStatusDiscard", "Log messages with fmi2Discard status."),
+    ("logStatusError", "Log messages with fmi2Error status."),
+    ("logStatusFatal", "Log messages with fmi2Fatal status."),
+    ("logAll", "Log all messages."),
+)
+#: warnings are errors; no contraction into FMA (the same rounding as numpy on every target)
+CFLAGS = ("-std=c99", "-O2", "-fvisibility=hidden", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror")
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+NAMESPACE = uuid.UUID("a3f0e7a2-1f4b-4d8e-9c55-0b7e61d2c9a4")
+
+_TYPES = {"Real": "BL_REAL", "Integer": "BL_INTEGER", "Boolean": "BL_BOOLEAN", "String": "BL_STRING",
+          "Enumeration": "BL_ENUMERATION"}
+_CAUSALITIES = {"parameter": "BL_PARAMETER", "input": "BL_INPUT", "output": "BL_OUTPUT"}
+_VARIABILITIES = {"constant": "BL_CONSTANT", "fixed": "BL_FIXED", "tunable": "BL_TUNABLE",
+                  "discrete": "BL_DISCRETE", "continuous": "BL_CONTINUOUS"}
+
+
+@dataclass(frozen=True)
+class Target:
+    """One binary of the FMU: FMI platform folder, file suffix, compiler targets (several = one
+    universal Mach-O)."""
+
+    platform: str
+    suffix: str
+    zig: tuple = ()  # () = the machine's cc
+
+
+TARGETS = {
+    "linux64": Target("linux64", ".so"),
+    "win64": Target("win64", ".dll", ("x86_64-windows-gnu",)),
+    "darwin64": Target("darwin64", ".dylib", ("x86_64-macos", "aarch64-macos")),
+}
+#: an old-glibc baseline of linux64 (glibc 2.17: CentOS 7 and later), checked by the tests
+LINUX_BASELINE = Target("linux64", ".so", ("x86_64-linux-gnu.2.17",))
+
+
+@dataclass(frozen=True)
+class NativeModel:
+    """A native FMU: its face (C), its algorithm's sources and where its declaration comes from."""
+
+    name: str
+    face: Path
+    algorithm: tuple = ()  # folders whose *.c / *.h belong to the algorithm
+    script: Optional[str] = None  # the pythonfmu face script with the declaration (None: ``declaration``)
+    declaration: Any = None  # a face-like object (variables, model_name, ...) when there is no script
+    extra_sources: tuple = field(default_factory=tuple)
+    #: face class -> extra generated lines of <Model>_variables.h (model facts declared in Python)
+    header_extra: Optional[Callable] = None
+
+
+# ------------------------------------------------------------------------------ C table
+def _c_double(x: float) -> str:
+    r = repr(float(x))
+    return r if any(ch in r for ch in ".en") else r + ".0"
+
+
+def _c_string(s: Optional[str]) -> str:
+    if s is None:
+        return "NULL"
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _x_macros(variables: Variables) -> list[str]:
+    """X-macros over the parameters, inputs and outputs, so a face fills a config struct whose
+    field names are the variable names without listing them again: ``SCALAR(name, vr)`` and, for
+    ``<base>_<k>`` (a coefficient block), ``ELEMENT(base, k, vr)``."""
+    import re
+
+    lines = []
+    for causality, macro in (("parameter", "BL_PARAMETERS"), ("input", "BL_INPUTS"), ("output", "BL_OUTPUTS")):
+        items = []
+        for vr, v in enumerate(variables):
+            if v.causality != causality:
+                continue
+            m = re.fullmatch(r"(.+)_(\d+)", v.name)
+            items.append(f"ELEMENT({m.group(1)}, {m.group(2)}, {vr})" if m else f"SCALAR({v.name}, {vr})")
+        lines.append(f"#define {macro}(SCALAR, ELEMENT) \\")
+        lines += [f"    {item} \\" for item in items]
+        lines.append("")
+    return lines
+
+
+def variables_header(name: str, variables: Variables, start: Mapping[str, Any], guid: str,
+                     extra: Sequence[str] = ()) -> str:
+    """``<Model>_variables.h``: value references, enumeration items, the layer's variable table,
+    the X-macros over parameters/inputs/outputs and a model's ``extra`` generated lines."""
+    lines = [
+        f"/* {name}: generated by bilateral.fmi.native from the model's declaration -- do not edit */",
+        f"#ifndef BL_{name.upper()}_VARIABLES_H",
+        f"#define BL_{name.upper()}_VARIABLES_H",
+        '#include "bl_model.h"',
+        "",
+        f'#define BL_MODEL_NAME "{name}"',
+        f'#define BL_GUID "{guid}"',
+        f"#define BL_NVARS {len(variables)}u",
+        "",
+        "enum {",
+    ]
+    lines += [f"    VR_{v.name} = {vr}," for vr, v in enumerate(variables)]
+    lines += ["};", ""]
+    enums: dict = {}
+    for v in variables:
+        if v.type == "Enumeration":
+            enums.setdefault(v.enum_type, v.items)
+    for etype, items in enums.items():
+        lines.append(f"enum {{ {', '.join(f'BL_{etype}_{item} = {i}' for i, item in enumerate(items, 1))} }};")
+    lines += ["", "static const BLVar BL_VARIABLES[BL_NVARS] = {"]
+    for v in variables:
+        value = start.get(v.name, v.start)
+        flags = []
+        if v.min is not None:
+            flags.append("BL_HAS_MIN")
+        if v.max is not None:
+            flags.append("BL_HAS_MAX")
+        if v.min_exclusive:
+            flags.append("BL_MIN_EXCLUSIVE")
+        if v.max_exclusive:
+            flags.append("BL_MAX_EXCLUSIVE")
+        x = 0.0 if value is None else float(v.coerce(value))
+        lines.append(
+            f"    {{{_c_string(v.name)}, {_TYPES[v.type]}, {_CAUSALITIES[v.causality]}, "
+            f"{_VARIABILITIES[v.variability]}, {' | '.join(flags) or '0'}, {_c_double(x)}, "
+            f"{_c_double(v.min if v.min is not None else 0.0)}, {_c_double(v.max if v.max is not None else 0.0)}, "
+            f"{_c_string(None if v.min is None else str(v.min))}, {_c_string(None if v.max is None else str(v.max))}}},"
+        )
+    lines += ["};", ""]
+    lines += _x_macros(variables)
+    lines += [*extra, "", "#endif", ""]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------- modelDescription
+def model_description(face, variables: Variables, start: Mapping[str, Any], *, guid: str,
+                      sources: Sequence[str], version: str, flags: Mapping[str, bool]) -> bytes:
+    """The native FMU's modelDescription.xml: the same skeleton pythonfmu writes, completed by
+    :func:`bilateral.fmi.modeldesc.complete` from the declaration, plus ``<SourceFiles>``."""
+    from lxml import etree
+
+    from .modeldesc import complete
+
+    name = face.model_name or face.__name__
+    root = etree.Element("fmiModelDescription", fmiVersion="2.0", modelName=name, guid="",
+                         variableNamingConvention="structured")
+    for attr in ("description", "author", "license", "version", "copyright"):
+        value = getattr(face, attr, None)
+        if value is not None:
+            root.set(attr, value)
+    cs = etree.SubElement(root, "CoSimulation", modelIdentifier=name)
+    files = etree.SubElement(cs, "SourceFiles")
+    for s in sources:
+        etree.SubElement(files, "File", name=s)
+    cats = etree.SubElement(root, "LogCategories")
+    for cname, desc in LOG_CATEGORIES:
+        etree.SubElement(cats, "Category", name=cname, description=desc)
+    de = getattr(face, "default_experiment", None)
+    if de is not None:
+        attrs = {}
+        for key, attr in (("startTime", "start_time"), ("stopTime", "stop_time"), ("stepSize", "step_size"),
+                          ("tolerance", "tolerance")):
+            if getattr(de, attr, None) is not None:
+                attrs[key] = str(getattr(de, attr))
+        etree.SubElement(root, "DefaultExperiment", attrs)
+    mv = etree.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(variables):
+        etree.SubElement(mv, "ScalarVariable", name=v.name, valueReference=str(vr), causality=v.causality,
+                         variability=v.variability)
+    skeleton = etree.tostring(root)
+    return complete(skeleton, variables, guid=guid, start=start, cosim_flags=flags,
+                    generation_tool="bilateral build_fmu.py (native C edition)", version=version)
+
+
+def cosim_flags(face) -> dict:
+    variable = not (getattr(face, "constant_step", False) or getattr(face, "fixed_step_parameter", None))
+    return {
+        "needsExecutionTool": False,
+        "canHandleVariableCommunicationStepSize": variable,
+        "canInterpolateInputs": False,
+        "canBeInstantiatedOnlyOncePerProcess": False,
+        "canGetAndSetFMUstate": True,
+        "canSerializeFMUstate": True,
+        "canNotUseMemoryManagementFunctions": False,  # the instance lives in the host's allocator
+    }
+
+
+# -------------------------------------------------------------------------- compiling
+def fmi_headers() -> list[Path]:
+    """The FMI 2.0 standard headers (shipped with fmpy)."""
+    import fmpy
+
+    code = Path(fmpy.__file__).parent / "c-code"
+    return [code / h for h in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")]
+
+
+def source_files(model: NativeModel) -> dict[str, bytes]:
+    """Every file of the FMU's sources/ (flat) except the generated header: name -> bytes."""
+    paths = list(LAYER) + [model.face] + [Path(p) for p in model.extra_sources]
+    for folder in model.algorithm:
+        paths += sorted(p for p in Path(folder).iterdir() if p.suffix in (".c", ".h"))
+    paths += fmi_headers()
+    out: dict[str, bytes] = {}
+    seen: set = set()
+    for p in paths:
+        if p.resolve() in seen:
+            continue
+        seen.add(p.resolve())
+        if p.name in out:
+            raise ValueError(f"{model.name}: two source files named {p.name}")
+        out[p.name] = p.read_bytes()
+    return out
+
+
+def zig_cc() -> list[str]:
+    return [sys.executable, "-m", "ziglang", "cc"]
+
+
+def compile_binary(src: Path, target: Target, out: Path, *, extra_flags: Sequence[str] = (),
+                   cc: Optional[str] = None) -> Path:
+    """Compile every .c in ``src`` into one shared library ``out`` for ``target``."""
+    cfiles = sorted(p.name for p in src.glob("*.c"))
+    common = [*CFLAGS, "-shared", "-I", ".", f"-ffile-prefix-map={src}=.", *extra_flags]
+    if not target.zig:
+        cmd = [cc or os.environ.get("CC", "cc"), *common, "-fPIC", "-o", str(out), *cfiles, "-lm"]
+        res = subprocess.run(cmd, cwd=src, capture_output=True, text=True)
+        if res.returncode:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
+        return out
+    slices = []
+    for i, triple in enumerate(target.zig):
+        # fixed relative names: the output name is written into the binary (PE export name, dylib id)
+        name = out.stem + target.suffix
+        work = src / f".{triple}"
+        work.mkdir(exist_ok=True)
+        cmd = [*zig_cc(), "-target", triple, *common, "-o", str(Path(f".{triple}") / name), *cfiles]
+        if "windows" in triple:
+            cmd += ["-s"]  # no CodeView record (it carries a fresh GUID per link)
+        else:
+            cmd += ["-fPIC"]
+        if "macos" in triple:
+            cmd += [f"-Wl,-install_name,@rpath/{name}"]
+        res = subprocess.run(cmd, cwd=src, capture_output=True, text=True)
+        if res.returncode:
+            raise RuntimeError(f"zig cc -target {triple} failed:\n{res.stderr}")
+        slices.append((work / name).read_bytes())
+        shutil.rmtree(work)
+    data = slices[0] if len(slices) == 1 else universal_macho(slices)
+    out.write_bytes(data)
+    return out
+
+
+def universal_macho(slices: Sequence[bytes]) -> bytes:
+    """A universal ("fat") Mach-O of thin slices (what ``lipo -create`` writes): big-endian
+    fat_header + fat_arch per slice, each slice aligned to 2^14 bytes."""
+    align = 14
+    header = struct.pack(">II", 0xCAFEBABE, len(slices))
+    offset = 1 << align
+    archs, body = b"", b""
+    for data in slices:
+        magic, cputype, cpusubtype = struct.unpack("<III", data[:12])
+        if magic != 0xFEEDFACF:
+            raise ValueError("not a thin 64-bit Mach-O slice")
+        pad = (-(offset + len(body))) % (1 << align) if body else 0
+        body += b"\0" * pad
+        archs += struct.pack(">iiIII", cputype, cpusubtype, offset + len(body), len(data), align)
+        body += data
+    head = header + archs
+    return head + b"\0" * (offset - len(head)) + body
+
+
+# ---------------------------------------------------------------------------- the FMU
+def _zip(entries: Mapping[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3
+            mode = 0o755 if name.startswith("binaries/") else 0o644
+            info.external_attr = (0o100000 | mode) << 16
+            zf.writestr(info, entries[name], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
+    return buf.getvalue()
+
+
+def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
+              platforms: Sequence[str] = ("linux64", "win64", "darwin64"), version: str = "0.1.0",
+              verbose: bool = False) -> Path:
+    """Build ``out/<Model>.fmu`` (byte-reproducible).  ``face``: the declaration's owner (a FmuFace
+    subclass or a stand-in with the same attributes); ``start``: the build-time start values."""
+    variables = face.variables
+    name = model.name
+    sources = source_files(model)
+    header_name = f"{name}_variables.h"
+    names = sorted([*sources, header_name])
+    flags = cosim_flags(face)
+
+    def md(guid: str) -> bytes:
+        return model_description(face, variables, start, guid=guid, sources=[n for n in names if n.endswith(".c")],
+                                 version=version, flags=flags)
+
+    # GUID = hash of the modelDescription and every source, GUID blanked (the binaries follow from them)
+    h = hashlib.sha256(md(""))
+    extra = model.header_extra(face) if model.header_extra else ()
+    h.update(variables_header(name, variables, start, "", extra).encode())
+    for n in sorted(sources):
+        h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
+    guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+
+    entries: dict[str, bytes] = {"modelDescription.xml": md(guid)}
+    sources[header_name] = variables_header(name, variables, start, guid, extra).encode()
+    for n, data in sources.items():
+        entries[f"sources/{n}"] = data
+    # a resources folder, so that every legal resource location names an existing folder
+    entries["resources/README.txt"] = (f"{name}: native C edition of the bilateral project; "
+                                       "this model needs no resource files.\n").encode()
+    with tempfile.TemporaryDirectory(prefix=f"bl_native_{name}_") as tmp:
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        for n, data in sources.items():
+            (src / n).write_bytes(data)
+        for platform in platforms:
+            target = TARGETS[platform]
+            binary = Path(tmp) / platform / f"{name}{target.suffix}"
+            binary.parent.mkdir()
+            compile_binary(src, target, binary)
+            entries[f"binaries/{target.platform}/{name}{target.suffix}"] = binary.read_bytes()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.fmu"
+    path.write_bytes(_zip(entries))
+    if verbose:
+        print(f"built {path}  guid {guid}  ({', '.join(platforms)})")
+    return path
+
+
+# ------------------------------------------------------------------ the project's models
+class NoopFace:
+    """The no-op model of the benchmarks: the controller's inputs and two outputs, nothing computed
+    (the FMI floor a native FMU pays per call).  A declaration like a face's, for the generator."""
+
+    model_name = "NoopController"
+    description = "No-op FMU with the BilateralController's inputs and two outputs (benchmark floor)"
+    author = "bilateral project"
+    license = "MIT"
+    version = None
+    fixed_step_parameter = "dt"
+    constant_step = False
+    default_experiment = None
+    variables = declare(
+        *(Var(n, "input", start=0.0) for n in ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I")),
+        Var("u_s", "output"),
+        Var("u_I", "output"),
+        Var("dt", "parameter", start=0.002, min=0.0, min_exclusive=True, unit="s"),
+    )
+
+
+def _controller_extra(face) -> list[str]:
+    """Which preset reads each parameter (0 both / not a parameter, 1 paper only, 2 robust only):
+    the pythonfmu face's PAPER_ONLY / ROBUST_ONLY."""
+    module = sys.modules[face.__module__]
+    of = [1 if v.name in module.PAPER_ONLY else 2 if v.name in module.ROBUST_ONLY else 0 for v in face.variables]
+    rows = [", ".join(map(str, of[i:i + 32])) for i in range(0, len(of), 32)]
+    return ["/* 1: read by the paper preset only, 2: by the robust preset only (PAPER_ONLY / ROBUST_ONLY) */",
+            "static const unsigned char BL_PRESET_OF[BL_NVARS] = {", *(f"    {r}," for r in rows), "};"]
+
+
+def models() -> dict[str, NativeModel]:
+    """The native models whose C sources exist in this checkout (name -> NativeModel)."""
+    faces = NATIVE / "faces"
+    table = [
+        NativeModel("NoopController", faces / "NoopController.c", declaration=NoopFace),
+        NativeModel("BilateralController", faces / "BilateralController.c", (NATIVE / "models" / "controller",),
+                    script="fmu_src/bilateral_controller.py", header_extra=_controller_extra),
+        NativeModel("MotorPlant", faces / "MotorPlant.c", (NATIVE / "models" / "plants",),
+                    script="plants/bilateral_motor_plant.py"),
+        NativeModel("TransportDelay", faces / "TransportDelay.c", (NATIVE / "models" / "plants",),
+                    script="plants/bilateral_transport_delay.py"),
+        NativeModel("SignalSource", faces / "SignalSource.c", (NATIVE / "models" / "plants",),
+                    script="plants/bilateral_signal_source.py"),
+    ]
+    return {m.name: m for m in table if m.face.is_file() and all(Path(a).is_dir() for a in m.algorithm)}

@@ -1,0 +1,330 @@
+/* A plain C FMI 2.0 co-simulation host: the judge of "loads in any FMI tool" (no Python in its
+ * process).  It reads a script, one call per line, and prints one line per result, so the tests
+ * (tests/test_native_*.py) write the scenario and read the answers:
+ *
+ *   load <id> <binary>                      dlopen an FMU's binary, resolve the fmi2 functions
+ *   inst <id> <name> <guid|NULL> <uri|NULL|EMPTY> <loggingOn> [nocallbacks|nologger|noalloc]
+ *   setup <id> <t0> | enter <id> | exit <id> | terminate <id> | reset <id> | free <id>
+ *   setr <id> <vr> <x> | seti <id> <vr> <n> | setb <id> <vr> <0|1>   (x: any strtod text, nan, inf)
+ *   getr <id> <vr>... | geti <id> <vr>...   -> "= <status> <values...>" (%.17g)
+ *   step <id> <t> <h>                       -> "= <status>"
+ *   debug <id> <0|1> [category]             fmi2SetDebugLogging
+ *   save <id> <slot> | restore <id> <slot> | roundtrip <id> <slot>   FMU state (roundtrip: serialize,
+ *                                           free, deserialize into the slot)
+ *   loop <id> <steps> <h> <vr: yr yr_next y_s y_I enc_s enc_I u_s u_I> <a1 a2 b0 b1 (scan)> <a1 a2 b0 b1
+ *        (detector)> <delay> <ref>          a closed loop of the host's own (see run_loop)
+ *   cycles <id> <n> <guid> <uri>            n instantiate/free cycles -> "= rss_kb_before rss_kb_after"
+ *   maps                                    -> "= python" if any libpython is mapped, else "= none"
+ *   bench <id> <n> <h>                      n doSteps with 6 setReal + 2 getReal -> "= ns_per_step"
+ *
+ * Every FMI call's status is printed as "= <status> ..." on its own line; the logger prints
+ * "log <instance> <status> <category> <message>".  At the end "allocs <live blocks>".
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+#define MAX_FMUS 8
+#define MAX_SLOTS 8
+
+typedef struct {
+    void *lib;
+    fmi2Component c;
+    fmi2FMUstate slots[MAX_SLOTS];
+#define F(name) name##TYPE *name;
+    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
+    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
+    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
+    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
+    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+#undef F
+} Fmu;
+
+static Fmu fmus[MAX_FMUS];
+static long live_blocks;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    char text[4096];
+    va_list ap;
+    (void)env;
+    va_start(ap, message);
+    vsnprintf(text, sizeof text, message, ap);
+    va_end(ap);
+    for (char *p = text; *p; p++)
+        if (*p == '\n') *p = ' ';
+    printf("log %s %d %s %s\n", name ? name : "(null)", (int)status, category ? category : "(null)", text);
+}
+
+static void *allocate(size_t n, size_t size) {
+    void *p = calloc(n, size);
+    if (p) live_blocks++;
+    return p;
+}
+
+static void release(void *p) {
+    if (p) live_blocks--;
+    free(p);
+}
+
+static const fmi2CallbackFunctions CALLBACKS = {logger, allocate, release, NULL, NULL};
+static const fmi2CallbackFunctions NO_LOGGER = {NULL, allocate, release, NULL, NULL};
+static const fmi2CallbackFunctions NO_ALLOC = {logger, NULL, release, NULL, NULL};
+
+static int load(Fmu *f, const char *path) {
+    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->lib) {
+        printf("= dlopen-failed %s\n", dlerror());
+        return 1;
+    }
+#define F(name) \
+    if (!(f->name = (name##TYPE *)(size_t)dlsym(f->lib, #name))) { printf("= missing %s\n", #name); return 1; }
+    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
+    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
+    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
+    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
+    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+#undef F
+    printf("= loaded\n");
+    return 0;
+}
+
+static const char *arg_string(const char *s) {
+    if (strcmp(s, "NULL") == 0) return NULL;
+    if (strcmp(s, "EMPTY") == 0) return "";
+    return s;
+}
+
+static long rss_kb(void) {
+    long pages = 0, resident = 0;
+    FILE *fp = fopen("/proc/self/statm", "r");
+    if (fp) {
+        if (fscanf(fp, "%ld %ld", &pages, &resident) != 2) resident = 0;
+        fclose(fp);
+    }
+    return resident * 4;
+}
+
+static int python_mapped(void) {
+    char line[4096];
+    int found = 0;
+    FILE *fp = fopen("/proc/self/maps", "r");
+    if (!fp) return -1;
+    while (fgets(line, sizeof line, fp))
+        if (strstr(line, "libpython")) found = 1;
+    fclose(fp);
+    return found;
+}
+
+/* The host's own closed loop: both axes' plants as the printed difference equation
+ * y(k) = -a1 y(k-1) - a2 y(k-2) + b0 u(k-1) + b1 u(k-2) (eq. 4), the measurement delayed by
+ * `delay` samples, a 1 rad step reference at sample 50 (ref = 0) or a 0.5 rad, 1 Hz sine (ref = 1).
+ * The controller is stepped Gauss-Seidel style after the plants, as the pythonfmu face's
+ * docstring describes: the inputs set before doStep(t, h) are the plant's values at t + h. */
+static void run_loop(Fmu *f, int steps, double h, const fmi2ValueReference vr[8], const double p[8], int delay,
+                     int ref) {
+    double y[2][3] = {{0}}, u[2][3] = {{0}}, hist[2][256] = {{0}};
+    double in[6], out[2];
+    fmi2Status st = fmi2OK;
+    if (delay > 255) delay = 255;
+    for (int k = 0; k <= steps && st == fmi2OK; k++) {
+        double t = k * h, yr, yr_next;
+        if (ref == 0) {
+            yr = k >= 50 ? 1.0 : 0.0;
+            yr_next = k + 1 >= 50 ? 1.0 : 0.0;
+        } else {
+            yr = 0.5 * sin(2.0 * 3.141592653589793 * t);
+            yr_next = 0.5 * sin(2.0 * 3.141592653589793 * (t + h));
+        }
+        for (int a = 0; a < 2; a++) {
+            const double *m = p + 4 * a;
+            if (k > 0) y[a][0] = -m[0] * y[a][1] - m[1] * y[a][2] + m[2] * u[a][1] + m[3] * u[a][2];
+            hist[a][k % 256] = y[a][0];
+        }
+        in[0] = yr;
+        in[1] = yr_next;
+        for (int a = 0; a < 2; a++) {
+            in[2 + a] = k >= delay ? hist[a][(k - delay) % 256] : 0.0;
+            in[4 + a] = y[a][0];
+        }
+        st = f->fmi2SetReal(f->c, vr, 6, in);
+        if (st != fmi2OK) break;
+        if (k == 0) {
+            st = f->fmi2ExitInitializationMode(f->c);
+        } else {
+            st = f->fmi2DoStep(f->c, (k - 1) * h, h, fmi2True);
+        }
+        if (st != fmi2OK) break;
+        st = f->fmi2GetReal(f->c, vr + 6, 2, out);
+        printf("row %d %.17g %.17g %.17g %.17g\n", k, y[0][0], y[1][0], out[0], out[1]);
+        for (int a = 0; a < 2; a++) {
+            y[a][2] = y[a][1];
+            y[a][1] = y[a][0];
+            u[a][2] = u[a][1];
+            u[a][1] = out[a];
+        }
+    }
+    printf("= %d\n", (int)st);
+}
+
+static double now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e9 + ts.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    char line[8192];
+    FILE *in = argc > 1 ? fopen(argv[1], "r") : stdin;
+    if (!in) {
+        fprintf(stderr, "cannot open %s\n", argv[1]);
+        return 2;
+    }
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    while (fgets(line, sizeof line, in)) {
+        char *tok[64];
+        int n = 0;
+        Fmu *f;
+        for (char *s = strtok(line, " \t\r\n"); s && n < 64; s = strtok(NULL, " \t\r\n")) tok[n++] = s;
+        if (n == 0 || tok[0][0] == '#') continue;
+        if (strcmp(tok[0], "maps") == 0) {
+            printf("= %s\n", python_mapped() ? "python" : "none");
+            continue;
+        }
+        if (n < 2) {
+            printf("= bad-command\n");
+            continue;
+        }
+        f = &fmus[atoi(tok[1]) % MAX_FMUS];
+        if (strcmp(tok[0], "load") == 0 && n >= 3) {
+            if (load(f, tok[2])) return 3;
+        } else if (strcmp(tok[0], "inst") == 0 && n >= 6) {
+            const fmi2CallbackFunctions *cb = &CALLBACKS;
+            if (n >= 7 && strcmp(tok[6], "nocallbacks") == 0) cb = NULL;
+            if (n >= 7 && strcmp(tok[6], "nologger") == 0) cb = &NO_LOGGER;
+            if (n >= 7 && strcmp(tok[6], "noalloc") == 0) cb = &NO_ALLOC;
+            f->c = f->fmi2Instantiate(tok[2], fmi2CoSimulation, arg_string(tok[3]), arg_string(tok[4]), cb,
+                                      fmi2False, atoi(tok[5]));
+            printf("= %s\n", f->c ? "instance" : "NULL");
+        } else if (strcmp(tok[0], "setup") == 0) {
+            printf("= %d\n", (int)f->fmi2SetupExperiment(f->c, fmi2False, 0.0, n > 2 ? strtod(tok[2], NULL) : 0.0,
+                                                          fmi2False, 0.0));
+        } else if (strcmp(tok[0], "enter") == 0) {
+            printf("= %d\n", (int)f->fmi2EnterInitializationMode(f->c));
+        } else if (strcmp(tok[0], "exit") == 0) {
+            printf("= %d\n", (int)f->fmi2ExitInitializationMode(f->c));
+        } else if (strcmp(tok[0], "terminate") == 0) {
+            printf("= %d\n", (int)f->fmi2Terminate(f->c));
+        } else if (strcmp(tok[0], "reset") == 0) {
+            printf("= %d\n", (int)f->fmi2Reset(f->c));
+        } else if (strcmp(tok[0], "free") == 0) {
+            for (int i = 0; i < MAX_SLOTS; i++)
+                if (f->slots[i]) f->fmi2FreeFMUstate(f->c, &f->slots[i]);
+            f->fmi2FreeInstance(f->c);
+            f->c = NULL;
+            printf("= freed\n");
+        } else if (strcmp(tok[0], "setr") == 0 && n >= 4) {
+            fmi2ValueReference vr = (fmi2ValueReference)strtoul(tok[2], NULL, 10);
+            fmi2Real x = strtod(tok[3], NULL);
+            printf("= %d\n", (int)f->fmi2SetReal(f->c, &vr, 1, &x));
+        } else if ((strcmp(tok[0], "seti") == 0 || strcmp(tok[0], "setb") == 0) && n >= 4) {
+            fmi2ValueReference vr = (fmi2ValueReference)strtoul(tok[2], NULL, 10);
+            fmi2Integer x = atoi(tok[3]);
+            printf("= %d\n", (int)(tok[0][3] == 'i' ? f->fmi2SetInteger(f->c, &vr, 1, &x)
+                                                     : f->fmi2SetBoolean(f->c, &vr, 1, &x)));
+        } else if (strcmp(tok[0], "getr") == 0 || strcmp(tok[0], "geti") == 0) {
+            fmi2ValueReference vr[64];
+            fmi2Real xr[64];
+            fmi2Integer xi[64];
+            int m = n - 2;
+            fmi2Status st;
+            for (int i = 0; i < m; i++) vr[i] = (fmi2ValueReference)strtoul(tok[i + 2], NULL, 10);
+            st = tok[0][3] == 'r' ? f->fmi2GetReal(f->c, vr, (size_t)m, xr) : f->fmi2GetInteger(f->c, vr, (size_t)m, xi);
+            printf("= %d", (int)st);
+            for (int i = 0; i < m && st == fmi2OK; i++) {
+                if (tok[0][3] == 'r') printf(" %.17g", xr[i]);
+                else printf(" %d", xi[i]);
+            }
+            printf("\n");
+        } else if (strcmp(tok[0], "step") == 0 && n >= 4) {
+            printf("= %d\n", (int)f->fmi2DoStep(f->c, strtod(tok[2], NULL), strtod(tok[3], NULL), fmi2True));
+        } else if (strcmp(tok[0], "debug") == 0 && n >= 3) {
+            fmi2String cats[1];
+            cats[0] = n >= 4 ? tok[3] : NULL;
+            printf("= %d\n", (int)f->fmi2SetDebugLogging(f->c, atoi(tok[2]), n >= 4 ? 1 : 0, cats));
+        } else if (strcmp(tok[0], "save") == 0 && n >= 3) {
+            printf("= %d\n", (int)f->fmi2GetFMUstate(f->c, &f->slots[atoi(tok[2]) % MAX_SLOTS]));
+        } else if (strcmp(tok[0], "restore") == 0 && n >= 3) {
+            printf("= %d\n", (int)f->fmi2SetFMUstate(f->c, f->slots[atoi(tok[2]) % MAX_SLOTS]));
+        } else if (strcmp(tok[0], "roundtrip") == 0 && n >= 3) {
+            fmi2FMUstate *slot = &f->slots[atoi(tok[2]) % MAX_SLOTS];
+            size_t size = 0;
+            fmi2Byte *bytes;
+            fmi2Status st = f->fmi2SerializedFMUstateSize(f->c, *slot, &size);
+            bytes = (fmi2Byte *)malloc(size ? size : 1);
+            if (st == fmi2OK) st = f->fmi2SerializeFMUstate(f->c, *slot, bytes, size);
+            if (st == fmi2OK) st = f->fmi2FreeFMUstate(f->c, slot);
+            if (st == fmi2OK) st = f->fmi2DeSerializeFMUstate(f->c, bytes, size, slot);
+            free(bytes);
+            printf("= %d %lu\n", (int)st, (unsigned long)size);
+        } else if (strcmp(tok[0], "loop") == 0 && n >= 2 + 2 + 8 + 8 + 2) {
+            fmi2ValueReference vr[8];
+            double p[8];
+            for (int i = 0; i < 8; i++) vr[i] = (fmi2ValueReference)strtoul(tok[4 + i], NULL, 10);
+            for (int i = 0; i < 8; i++) p[i] = strtod(tok[12 + i], NULL);
+            run_loop(f, atoi(tok[2]), strtod(tok[3], NULL), vr, p, atoi(tok[20]), atoi(tok[21]));
+        } else if (strcmp(tok[0], "cycles") == 0 && n >= 5) {
+            long before = 0;
+            int cycles = atoi(tok[2]);
+            for (int i = 0; i < cycles; i++) {
+                fmi2Component c = f->fmi2Instantiate("cycle", fmi2CoSimulation, tok[3], tok[4], &CALLBACKS,
+                                                     fmi2False, fmi2False);
+                if (!c) {
+                    printf("= NULL\n");
+                    break;
+                }
+                f->fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+                f->fmi2EnterInitializationMode(c);
+                f->fmi2ExitInitializationMode(c);
+                f->fmi2DoStep(c, 0.0, 0.002, fmi2True);
+                f->fmi2Terminate(c);
+                f->fmi2FreeInstance(c);
+                if (i == cycles / 10) before = rss_kb(); /* after the allocator has warmed up */
+            }
+            printf("= %ld %ld\n", before, rss_kb());
+        } else if (strcmp(tok[0], "bench") == 0 && n >= 4) {
+            /* the controller's six inputs at vr 0..5, the two controls u_s, u_I given as tok[4], tok[5] */
+            fmi2ValueReference in_vr[6] = {0, 1, 2, 3, 4, 5}, out_vr[2];
+            double x[6] = {0}, y[2], t0, h = strtod(tok[3], NULL);
+            long steps = atol(tok[2]);
+            out_vr[0] = n >= 6 ? (fmi2ValueReference)atoi(tok[4]) : 6;
+            out_vr[1] = n >= 6 ? (fmi2ValueReference)atoi(tok[5]) : 7;
+            t0 = now_ns();
+            for (long k = 0; k < steps; k++) {
+                x[0] = x[1] = (k % 500) < 250 ? 0.0 : 1e-3;
+                x[2] = x[3] = x[4] = x[5] = 0.5e-3;
+                for (int i = 0; i < 6; i++) f->fmi2SetReal(f->c, &in_vr[i], 1, &x[i]);
+                if (f->fmi2DoStep(f->c, k * h, h, fmi2True) != fmi2OK) {
+                    printf("= failed %ld\n", k);
+                    break;
+                }
+                f->fmi2GetReal(f->c, &out_vr[0], 1, &y[0]);
+                f->fmi2GetReal(f->c, &out_vr[1], 1, &y[1]);
+            }
+            printf("= %.1f\n", (now_ns() - t0) / (double)steps);
+        } else {
+            printf("= bad-command %s\n", tok[0]);
+        }
+    }
+    for (int i = 0; i < MAX_FMUS; i++)
+        if (fmus[i].lib) dlclose(fmus[i].lib);
+    printf("allocs %ld\n", live_blocks);
+    return 0;
+}
