@@ -230,14 +230,14 @@ class Face:
 
 
 # ---------------------------------------------------------------------- recorded inputs
-def _record_paper(spec_fields: dict, noise: float, duration: float = 2.0) -> np.ndarray:
+def _record_paper(spec_fields: dict, noise: float, duration: float = 1.0) -> np.ndarray:
     from bilateral.sim.scenarios import SINE, RunSpec, run
 
     spec = RunSpec(noise=noise, duration=duration, reference=SINE, **spec_fields)
     return _rows(run(spec), spec.reference)
 
 
-def _record_robust(noise: float, duration: float = 2.0) -> np.ndarray:
+def _record_robust(noise: float, duration: float = 1.0) -> np.ndarray:
     from bilateral.sim import bench
 
     b = bench.Bench(noise=noise, duration=duration)
@@ -301,7 +301,27 @@ PAPER_CASES = {
     "encoder-delay-1": ({"encoder_delay": 1}, {}),
     "delay-3": ({"delay": 3}, {"delay": 3}),
     "delay-0": ({"delay": 0}, {"delay": 0}),
+    "dob-encoder-delay-2": ({"observer": 2, "encoder_delay": 2}, {"observer": "dob"}),
+    "unilateral-decentralised-saturation": ({"structure": 2, "solve": 2, "switching": 2},
+                                            {"structure": "unilateral", "solve": "decentralised",
+                                             "switching": "saturation"}),
+    # RDOB with KS and Q on different denominators: two filters instead of the shared one
+    "rdob-unfused": ("unfused", {}),
+    # order-0 RDOB polynomials (static gains)
+    "rdob-static": ({**{f"rdob_{p}_{x}_{k}": 0.0 for p in ("q_num", "q_den", "ks_num", "ks_den") for x in "sI"
+                        for k in range(8)},
+                     "rdob_q_den_s_0": 1.0, "rdob_q_den_I_0": 1.0, "rdob_ks_den_s_0": 2.0, "rdob_ks_den_I_0": 1.0,
+                     "rdob_ks_num_s_0": 0.25, "rdob_ks_num_I_0": 0.5}, {}),
 }
+
+
+def _unfused(values: dict) -> dict:
+    """The build-time RDOBs with KS's denominator moved by 1e-9 (scan mirror) or one tap longer (detector)."""
+    out = dict(values)
+    out["rdob_ks_den_s_1"] = values["rdob_ks_den_s_1"] * (1 + 1e-9)
+    last = max(k for k in range(8) if values[f"rdob_ks_den_I_{k}"] != 0.0)
+    out[f"rdob_ks_den_I_{last + 1}"] = 1e-7
+    return out
 
 ROBUST_CASES = {
     "default": {},
@@ -310,6 +330,7 @@ ROBUST_CASES = {
     "no-observer": {"robust_observer": False},
     "horizon-1-beta-0": {"robust_horizon": 1, "beta": 0.0},
     "horizon-3": {"robust_horizon": 3, "beta": 2.0},
+    "rdob-unfused": "unfused",  # KS's denominator moved by 1e-13: Q = G KS still holds to 1e-9
 }
 
 
@@ -326,15 +347,16 @@ def _recorded(recordings, key, make):
 
 def _paper_rows(recordings, noise=0.003):
     """The paper preset's closed loop (it survives noise 0.003 rad; at the paper's 0.01 it diverges)."""
-    return _recorded(recordings, ("paper", "default", noise), lambda: _record_paper({}, noise))
+    return _recorded(recordings, ("paper", (), noise), lambda: _record_paper({}, noise))
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.003], ids=["clean", "noisy"])
 @pytest.mark.parametrize("case", list(PAPER_CASES))
 def test_paper_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
     params, spec = PAPER_CASES[case]
-    rows = _recorded(recordings, ("paper", case, noise), lambda: _record_paper(spec, noise))
-    py, c = _replay(lib, face_module, {**defaults, **params}, rows)
+    rows = _recorded(recordings, ("paper", tuple(sorted(spec.items())), noise), lambda: _record_paper(spec, noise))
+    values = _unfused(defaults) if params == "unfused" else {**defaults, **params}
+    py, c = _replay(lib, face_module, values, rows)
     assert len(py) == len(rows)  # up to the end, or the sample where the closed loop diverged
     print(case, noise, len(rows))
     _assert_bitwise(py, c)
@@ -344,18 +366,21 @@ def test_paper_preset_is_bit_for_bit_the_python_controller(lib, face_module, def
 @pytest.mark.parametrize("case", list(ROBUST_CASES))
 def test_robust_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
     rows = _recorded(recordings, ("robust", noise), lambda: _record_robust(noise))
-    py, c = _replay(lib, face_module, {**defaults, "preset": 2, **ROBUST_CASES[case]}, rows)
+    changes = ROBUST_CASES[case]
+    if changes == "unfused":
+        changes = {f"robust_rdob_ks_den_{x}_1": defaults[f"robust_rdob_ks_den_{x}_1"] * (1 + 1e-13) for x in "sI"}
+    py, c = _replay(lib, face_module, {**defaults, "preset": 2, **changes}, rows)
     assert len(py) == len(rows)
     _assert_bitwise(py, c)
 
 
 def test_retuning_while_running_is_the_python_retune(lib, face_module, defaults, recordings):
     rows = _paper_rows(recordings)
-    changes = {200: {"beta": 0.3, "k1_s": 2.0, "alpha_I": 0.001}, 500: {"rho_s": 0.3, "c_I": 1.5}}
+    changes = {150: {"beta": 0.3, "k1_s": 2.0, "alpha_I": 0.001}, 300: {"rho_s": 0.3, "c_I": 1.5}}
     py, c = _replay(lib, face_module, defaults, rows, changes)
     _assert_bitwise(py, c)
     rows = _recorded(recordings, ("robust", 0.01), lambda: _record_robust(0.01))
-    changes = {300: {"beta": 0.5, "robust_k1": 8.0}, 600: {"robust_phi": 0.1, "robust_alpha2": 1.2, "robust_c": 2.0}}
+    changes = {150: {"beta": 0.5, "robust_k1": 8.0}, 300: {"robust_phi": 0.1, "robust_alpha2": 1.2, "robust_c": 2.0}}
     py, c = _replay(lib, face_module, {**defaults, "preset": 2}, rows, changes)
     _assert_bitwise(py, c)
 
@@ -389,17 +414,17 @@ def test_state_copy_resumes_exactly(lib, defaults, recordings):
                                                                       lambda: _record_robust(0.01))
         values = {**defaults, "preset": preset, "encoder_delay": 1}
         a = Native(lib, values)
-        for k in range(300):
+        for k in range(200):
             a.step(rows[k], k * H)
         saved = a.save()
-        first = [a.step(rows[k], k * H)[1] for k in range(300, 600)]
+        first = [a.step(rows[k], k * H)[1] for k in range(200, 450)]
         a.retune("beta", 0.2)  # the copy holds the tunables too
         a.restore(saved)
-        again = [a.step(rows[k], k * H)[1] for k in range(300, 600)]
+        again = [a.step(rows[k], k * H)[1] for k in range(200, 450)]
         assert _bits(first).tolist() == _bits(again).tolist()
         b = Native(lib, values)  # a second instance restored from the bytes continues identically
         b.restore(saved)
-        other = [b.step(rows[k], k * H)[1] for k in range(300, 600)]
+        other = [b.step(rows[k], k * H)[1] for k in range(200, 450)]
         assert _bits(first).tolist() == _bits(other).tolist()
 
 
@@ -578,10 +603,14 @@ def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, d
                                              "-I", str(SRC)), (driver,))
     except subprocess.CalledProcessError as exc:
         pytest.fail(f"sanitizer build failed: {exc.stderr}")
-    for preset, key, rec in ((1, ("paper", "default", 0.003), lambda: _record_paper({}, 0.003)),
-                             (2, ("robust", 0.01), lambda: _record_robust(0.01))):
-        rows = _recorded(recordings, key, rec)[:400]
-        values = {**defaults, "preset": preset, "encoder_delay": 2}
+    paper = _paper_rows(recordings)[:400]
+    robust = _recorded(recordings, ("robust", 0.01), lambda: _record_robust(0.01))[:400]
+    for changes, rows in (({"encoder_delay": 2}, paper),
+                          ({"observer": 2, "predictor": 2, "switching": 3, "delay": 4}, paper),
+                          ({"observer": 3, "structure": 2, "solve": 2, "switching": 2, "delay": 0}, paper),
+                          ({"preset": 2, "encoder_delay": 2}, robust),
+                          ({"preset": 2, "robust_observer": False, "robust_mismatch_pole": 0.3}, robust)):
+        values = {**defaults, **changes}
         (tmp_path / "cfg.bin").write_bytes(bytes(config_from_values(values)))
         (tmp_path / "in.csv").write_text("".join(",".join(repr(float(x)) for x in r) + "\n" for r in rows))
         run = subprocess.run([str(exe), str(tmp_path / "cfg.bin"), str(tmp_path / "in.csv")], capture_output=True,
