@@ -566,6 +566,25 @@ def test_no_mutable_global_state(objects):
         assert all(d[3].startswith((".rodata", ".data.rel.ro")) for d in data), data
 
 
+def test_every_fmu_parameter_is_retuned_ignored_or_refused_as_the_face_does(lib, face_module, defaults):
+    """blc_retune's name tables against the declaration: the other preset's parameters are ignored
+    (fmu_src PAPER_ONLY / ROBUST_ONLY), the tunable ones applied, every other one refused."""
+    cls = face_module.BilateralController
+    names = [v.name for v in cls.variables if v.causality == "parameter"]
+    paper_tunable = {"beta", *(f"{g}_{x}" for g in GAINS for x in "sI")}
+    robust_tunable = {face_module.robust.fmu_name(f) for f in face_module.ROBUST_TUNABLE}
+    for preset, ignored, tunable in ((1, face_module.ROBUST_ONLY, paper_tunable),
+                                     (2, face_module.PAPER_ONLY, robust_tunable)):
+        native = Native(lib, {**defaults, "preset": preset})
+        for name in names:
+            rc = native.retune(name, float(defaults[name]))
+            want = BLC_IGNORED if name in ignored else BLC_OK if name in tunable else BLC_REFUSED
+            assert rc == want, (preset, name, native.reason)
+            if want == BLC_REFUSED:
+                assert native.reason == f"{name} cannot be changed while running"
+        assert native.retune("no_such_parameter", 1.0) == BLC_REFUSED
+
+
 # ---------------------------------------------------------------------- sanitizers
 DRIVER = r"""
 /* replay: driver CONFIG.bin INPUTS.csv -> one line of outputs per sample (%.17g); exercises state copy */

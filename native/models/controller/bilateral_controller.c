@@ -1090,15 +1090,57 @@ static double *paper_gain_field(blc_Config *c, const char *name, int *axis)
     return NULL;
 }
 
-/* the parameters only the paper preset reads (fmu_src PAPER_ONLY): not shared, not robust_* */
+/* "<prefix><k>" with 0 <= k < n */
+static int indexed(const char *name, const char *prefix, int n)
+{
+    size_t lp = strlen(prefix);
+    int k = 0;
+    const char *c;
+    if (strncmp(name, prefix, lp) || !name[lp]) return 0;
+    for (c = name + lp; *c; c++) {
+        if (*c < '0' || *c > '9' || k > n) return 0;
+        k = 10 * k + (*c - '0');
+    }
+    return k < n && !(name[lp] == '0' && name[lp + 1]);
+}
+
+/* an FMU parameter only the paper preset reads (fmu_src PAPER_ONLY) */
 static int paper_only(const char *name)
 {
-    static const char *const shared[] = {"dt", "delay", "encoder_delay", "beta", "divergence_bound", "preset"};
+    static const char *const scalars[] = {"structure", "solve", "predictor", "switching", "observer", "preview",
+                                          "a1_s", "a2_s", "b0_s", "b1_s", "a1_I", "a2_I", "b0_I", "b1_I"};
+    char prefix[32];
     size_t i;
-    if (!strncmp(name, "robust_", 7)) return 0;
-    for (i = 0; i < sizeof shared / sizeof *shared; i++)
-        if (!strcmp(name, shared[i])) return 0;
-    return 1;
+    int axis, x;
+    blc_Config scratch;
+    for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
+        if (!strcmp(name, scalars[i])) return 1;
+    if (paper_gain_field(&scratch, name, &axis)) return 1;
+    for (i = 0; i < 4; i++)
+        for (x = 0; x < 2; x++) {
+            snprintf(prefix, sizeof prefix, "rdob_%s_%s_", RPOLY[i], SFX[x]);
+            if (indexed(name, prefix, BLC_PAPER_TAPS)) return 1;
+        }
+    return indexed(name, "dob_q_num_", BLC_DOB_TAPS) || indexed(name, "dob_q_den_", BLC_DOB_TAPS);
+}
+
+/* an FMU parameter only the robust preset reads (fmu_src ROBUST_ONLY) */
+static int robust_only(const char *name)
+{
+    static const char *const scalars[] = {"robust_K_s", "robust_tau_s", "robust_K_I", "robust_tau_I", "robust_c",
+                                          "robust_k1", "robust_k2", "robust_k3", "robust_alpha1", "robust_alpha2",
+                                          "robust_phi", "robust_horizon", "robust_mismatch_pole", "robust_observer"};
+    char prefix[40];
+    size_t i;
+    int x;
+    for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
+        if (!strcmp(name, scalars[i])) return 1;
+    for (i = 0; i < 4; i++)
+        for (x = 0; x < 2; x++) {
+            snprintf(prefix, sizeof prefix, "robust_rdob_%s_%s_", RPOLY[i], SFX[x]);
+            if (indexed(name, prefix, BLC_ROBUST_TAPS)) return 1;
+        }
+    return 0;
 }
 
 int blc_retune(void *state, const char *name, double value, char *why, size_t why_len)
@@ -1112,7 +1154,7 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
     if (c->preset == BLC_PRESET_PAPER) {
         int axis;
         double *field;
-        if (!strncmp(name, "robust_", 7)) {
+        if (robust_only(name)) {
             WHY("%s is ignored in the paper preset (a parameter of the other preset)", name);
             return BLC_IGNORED;
         }
