@@ -118,6 +118,7 @@ def lib(lib_path):
                             ctypes.c_char_p, ctypes.c_size_t]
     so.blc_retune.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
     so.blc_outputs.argtypes = [ctypes.c_void_p, ctypes.POINTER(Outputs)]
+    so.blc_state_valid.argtypes = [ctypes.c_char_p, ctypes.c_size_t]
     return so
 
 
@@ -423,9 +424,22 @@ def test_state_copy_resumes_exactly(lib, defaults, recordings):
         again = [a.step(rows[k], k * H)[1] for k in range(200, 450)]
         assert _bits(first).tolist() == _bits(again).tolist()
         b = Native(lib, values)  # a second instance restored from the bytes continues identically
+        assert lib.blc_state_valid(saved, len(saved)) == 1
         b.restore(saved)
         other = [b.step(rows[k], k * H)[1] for k in range(200, 450)]
         assert _bits(first).tolist() == _bits(other).tolist()
+
+
+def test_state_check_refuses_foreign_or_damaged_bytes(lib, defaults):
+    paper = Native(lib, defaults).save()
+    robust = Native(lib, {**defaults, "preset": 2, "delay": 4}).save()
+    assert lib.blc_state_valid(paper, len(paper)) == 1 and lib.blc_state_valid(robust, len(robust)) == 1
+    assert lib.blc_state_valid(paper, len(paper) - 8) == 0  # truncated
+    assert lib.blc_state_valid(paper[:len(robust)], len(robust)) == 0
+    assert lib.blc_state_valid(bytes(len(paper)), len(paper)) == 0  # zeros: no magic
+    assert lib.blc_state_valid(b"\xff" * len(paper), len(paper)) == 0
+    refused = Native(lib, {**defaults, "k1_s": 0.0})
+    assert lib.blc_state_valid(refused.save(), refused.size) == 0  # a refused init leaves no valid state
 
 
 # ---------------------------------------------------------------------- refusals

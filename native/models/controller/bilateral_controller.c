@@ -1073,6 +1073,41 @@ const blc_Config *blc_config(const void *state)
     return (s && s->magic == MAGIC) ? &s->cfg : NULL;
 }
 
+static int obs_valid(const Obs *o, size_t n_tail, int m)
+{
+    if (o->kind < OBS_NONE || o->kind > OBS_DOB) return 0;
+    if (o->f1.n < 0 || o->f1.n >= MAXN || o->f2.n < 0 || o->f2.n >= MAXN || o->sh.n < 0 || o->sh.n >= MAXN) return 0;
+    return o->fifo <= n_tail && (size_t)m <= n_tail - o->fifo;
+}
+
+static int span_valid(size_t off, size_t len, size_t n_tail) { return off <= n_tail && len <= n_tail - off; }
+
+int blc_state_valid(const void *state, size_t size)
+{
+    const State *s = (const State *)state;
+    int ok, i;
+    size_t n;
+    if (!s || size < sizeof(State) || s->magic != MAGIC) return 0;
+    n = tail_doubles(&s->cfg, &ok);
+    if (!ok || n != s->n_tail || size != sizeof(State) + n * sizeof(double)) return 0;
+    if (s->d != s->cfg.delay || s->m != s->cfg.encoder_delay || (s->status != 0 && s->status != 1)) return 0;
+    for (i = 0; i < 2; i++) {
+        if (s->cfg.preset == BLC_PRESET_PAPER) {
+            const PaperAxis *ax = &s->pa[i];
+            size_t nh = (size_t)(NY + s->d + 1);
+            if (!obs_valid(&ax->obs, n, s->m) || !span_valid(ax->c_now, nh, n) || !span_valid(ax->c_next, nh, n) ||
+                !span_valid(ax->hist, nh, n))
+                return 0;
+        } else {
+            const RobustAxis *ax = &s->ra[i];
+            if (!obs_valid(&ax->obs, n, s->m) || !span_valid(ax->hist, (size_t)s->d + 1, n) ||
+                s->cfg.robust_horizon < 1)
+                return 0;
+        }
+    }
+    return 1;
+}
+
 /* the per-axis paper gain fields, by FMU name */
 static double *paper_gain_field(blc_Config *c, const char *name, int *axis)
 {

@@ -118,6 +118,11 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
 /* The config the state runs with (including retuned values). */
 const blc_Config *blc_config(const void *state);
 
+/* 1 if `size` bytes at `state` are a state block of this library that blc_step can run safely
+ * (header, sizes, offsets and filter orders consistent), else 0: check a deserialized or
+ * restored state before using it. */
+int blc_state_valid(const void *state, size_t size);
+
 #ifdef __cplusplus
 }
 #endif
