@@ -20,12 +20,21 @@ if str(ROOT) not in sys.path:
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
-    """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it."""
+    """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
+    edition in dist/native/ for linux64 only: the cross-compiled platforms have their own tests)."""
     import build_fmu
 
     out = tmp_path_factory.mktemp("dist")
-    build_fmu.build_all(out, verbose=False)
+    build_fmu.build_all(out, verbose=False, native_platforms=("linux64",))
     return out
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory) -> Path:
+    """The plain C test host (tests/native/host.c), compiled with cc -Wall -Wextra -Werror."""
+    from native_host import compile_host
+
+    return compile_host(tmp_path_factory.mktemp("host") / "host")
 
 
 # pythonfmu 0.7's library destructor reads freed memory at process exit (valgrind); a process

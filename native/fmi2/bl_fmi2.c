@@ -73,8 +73,8 @@ static const struct {
     {"exitInitializationMode", M_INIT},
     {"terminate", M_STEP_COMPLETE | M_STEP_FAILED},
     {"reset", M_ANY_INSTANCE & ~M_STEP_IN_PROGRESS},
-    {"get", M_AFTER_INIT},
-    {"set", M_INSTANTIATED | M_INIT | M_STEP_COMPLETE},
+    {"getReal", M_AFTER_INIT}, /* and the other getters, named by the caller */
+    {"setReal", M_INSTANTIATED | M_INIT | M_STEP_COMPLETE},
     {"getFMUstate", M_ANY_INSTANCE & ~M_STEP_IN_PROGRESS},
     {"setFMUstate", M_ANY_INSTANCE & ~M_STEP_IN_PROGRESS},
     {"freeFMUstate", M_ANY_INSTANCE & ~M_STEP_IN_PROGRESS},
@@ -211,8 +211,8 @@ static int mode_index(unsigned mode) {
     return 0;
 }
 
-/* 1 if `call` is allowed now; otherwise the error is logged */
-static int allowed(BLInstance *c, int call) {
+/* 1 if `call` (named `name`, or by the table) is allowed now; otherwise the error is logged */
+static int allowed_as(BLInstance *c, int call, const char *name) {
     char list[256];
     size_t j = 0;
     if (CALLS[call].allowed & c->mode) return 1;
@@ -220,10 +220,12 @@ static int allowed(BLInstance *c, int call) {
     for (int i = 0; i < N_MODES; i++)
         if (CALLS[call].allowed & (1u << i))
             j += (size_t)text_to(list + j, sizeof list - j, "%s%s", j ? ", " : "", MODE_NAMES[i]);
-    bl_log(c, BL_ERROR, "%s is not allowed in mode %s (allowed: %s)", CALLS[call].name,
+    bl_log(c, BL_ERROR, "%s is not allowed in mode %s (allowed: %s)", name ? name : CALLS[call].name,
            MODE_NAMES[mode_index(c->mode)], list);
     return 0;
 }
+
+static int allowed(BLInstance *c, int call) { return allowed_as(c, call, NULL); }
 
 static BLInstance *instance(fmi2Component comp) {
     BLInstance *c = (BLInstance *)comp;
@@ -546,7 +548,7 @@ static int check_refs(BLInstance *c, const char *call, const fmi2ValueReference 
 
 /* outputs read in initialization mode are computed from the values set so far */
 static int ready_to_get(BLInstance *c, const char *call) {
-    if (!allowed(c, C_GET)) return 0;
+    if (!allowed_as(c, C_GET, call)) return 0;
     if (c->mode == M_INIT && c->dirty && !build(c)) {
         bl_log(c, BL_ERROR, "%s: the outputs cannot be computed: model setup refused the parameters: %s", call,
                c->why);
@@ -636,7 +638,7 @@ static int set_one(BLInstance *c, fmi2ValueReference vr, double x) {
     BLInstance *c = instance(comp); \
     int ok = 1; \
     if (!c) return fmi2Error; \
-    if (!allowed(c, C_SET) || check_refs(c, CALL, vr, nvr, value, TYPE)) return fmi2Error; \
+    if (!allowed_as(c, C_SET, CALL) || check_refs(c, CALL, vr, nvr, value, TYPE)) return fmi2Error; \
     for (size_t i = 0; i < nvr; i++) ok &= set_one(c, vr[i], CONVERT); \
     return ok ? fmi2OK : fmi2Error;
 
@@ -659,7 +661,7 @@ FMI2_Export fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReferenc
                                      const fmi2String value[]) {
     BLInstance *c = instance(comp);
     if (!c) return fmi2Error;
-    if (!allowed(c, C_SET) || check_refs(c, "setString", vr, nvr, value, BL_STRING)) return fmi2Error;
+    if (!allowed_as(c, C_SET, "setString") || check_refs(c, "setString", vr, nvr, value, BL_STRING)) return fmi2Error;
     return fmi2OK;
 }
 

@@ -210,7 +210,7 @@ int main(int argc, char **argv) {
             if (n >= 7 && strcmp(tok[6], "nocallbacks") == 0) cb = NULL;
             if (n >= 7 && strcmp(tok[6], "nologger") == 0) cb = &NO_LOGGER;
             if (n >= 7 && strcmp(tok[6], "noalloc") == 0) cb = &NO_ALLOC;
-            f->c = f->fmi2Instantiate(tok[2], fmi2CoSimulation, arg_string(tok[3]), arg_string(tok[4]), cb,
+            f->c = f->fmi2Instantiate(arg_string(tok[2]), fmi2CoSimulation, arg_string(tok[3]), arg_string(tok[4]), cb,
                                       fmi2False, atoi(tok[5]));
             printf("= %s\n", f->c ? "instance" : "NULL");
         } else if (strcmp(tok[0], "setup") == 0) {
