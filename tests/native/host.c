@@ -15,7 +15,8 @@
  *        (detector)> <delay> <ref>          a closed loop of the host's own (see run_loop)
  *   cycles <id> <n> <guid> <uri>            n instantiate/free cycles -> "= rss_kb_before rss_kb_after"
  *   maps                                    -> "= python" if any libpython is mapped, else "= none"
- *   bench <id> <n> <h>                      n doSteps with 6 setReal + 2 getReal -> "= ns_per_step"
+ *   bench <id> <n> <h> <vr u_s> <vr u_I> <rows>   n samples (6 setReal + doStep + 2 getReal) on
+ *                                           recorded inputs -> "= ns_per_step"
  *
  * Every FMI call's status is printed as "= <status> ..." on its own line; the logger prints
  * "log <instance> <status> <category> <message>".  At the end "allocs <live blocks>".
@@ -299,26 +300,44 @@ int main(int argc, char **argv) {
                 if (i == cycles / 10) before = rss_kb(); /* after the allocator has warmed up */
             }
             printf("= %ld %ld\n", before, rss_kb());
-        } else if (strcmp(tok[0], "bench") == 0 && n >= 4) {
-            /* the controller's six inputs at vr 0..5, the two controls u_s, u_I given as tok[4], tok[5] */
+        } else if (strcmp(tok[0], "bench") == 0 && n >= 7) {
+            /* n steps of 6 setReal (vr 0..5) + doStep + 2 getReal (tok[4], tok[5]) on the input rows of
+             * the file tok[6] (6 values a line), started again from initialization (not timed) after
+             * the last row: the cost of one sample of a running loop */
             fmi2ValueReference in_vr[6] = {0, 1, 2, 3, 4, 5}, out_vr[2];
-            double x[6] = {0}, y[2], t0, h = strtod(tok[3], NULL);
-            long steps = atol(tok[2]);
-            out_vr[0] = n >= 6 ? (fmi2ValueReference)atoi(tok[4]) : 6;
-            out_vr[1] = n >= 6 ? (fmi2ValueReference)atoi(tok[5]) : 7;
-            t0 = now_ns();
-            for (long k = 0; k < steps; k++) {
-                x[0] = x[1] = (k % 500) < 250 ? 0.0 : 1e-3;
-                x[2] = x[3] = x[4] = x[5] = 0.5e-3;
-                for (int i = 0; i < 6; i++) f->fmi2SetReal(f->c, &in_vr[i], 1, &x[i]);
-                if (f->fmi2DoStep(f->c, k * h, h, fmi2True) != fmi2OK) {
-                    printf("= failed %ld\n", k);
-                    break;
+            static double rows[4096][6];
+            double y[2], elapsed = 0.0, h = strtod(tok[3], NULL), t = 0.0, t0;
+            long steps = atol(tok[2]), done = 0;
+            int nrows = 0, ok = 1;
+            FILE *fp = fopen(tok[6], "r");
+            out_vr[0] = (fmi2ValueReference)atoi(tok[4]);
+            out_vr[1] = (fmi2ValueReference)atoi(tok[5]);
+            while (fp && nrows < 4096 && fscanf(fp, "%lf %lf %lf %lf %lf %lf", &rows[nrows][0], &rows[nrows][1],
+                                                &rows[nrows][2], &rows[nrows][3], &rows[nrows][4], &rows[nrows][5]) == 6)
+                nrows++;
+            if (fp) fclose(fp);
+            while (ok && nrows > 1 && done < steps) {
+                f->fmi2Reset(f->c);
+                f->fmi2SetupExperiment(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+                f->fmi2EnterInitializationMode(f->c);
+                f->fmi2SetReal(f->c, in_vr, 6, rows[0]);
+                f->fmi2ExitInitializationMode(f->c);
+                t = 0.0;
+                t0 = now_ns();
+                for (int k = 1; k < nrows && done < steps; k++, done++) {
+                    for (int i = 0; i < 6; i++) f->fmi2SetReal(f->c, &in_vr[i], 1, &rows[k][i]);
+                    if (f->fmi2DoStep(f->c, t, h, fmi2True) != fmi2OK) {
+                        ok = 0;
+                        break;
+                    }
+                    t += h;
+                    f->fmi2GetReal(f->c, &out_vr[0], 1, &y[0]);
+                    f->fmi2GetReal(f->c, &out_vr[1], 1, &y[1]);
                 }
-                f->fmi2GetReal(f->c, &out_vr[0], 1, &y[0]);
-                f->fmi2GetReal(f->c, &out_vr[1], 1, &y[1]);
+                elapsed += now_ns() - t0;
             }
-            printf("= %.1f\n", (now_ns() - t0) / (double)steps);
+            if (ok && done > 0) printf("= %.1f\n", elapsed / (double)done);
+            else printf("= failed %ld\n", done);
         } else {
             printf("= bad-command %s\n", tok[0]);
         }
