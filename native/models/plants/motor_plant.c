@@ -24,6 +24,7 @@ size_t blm_state_size(const blm_Config *cfg)
     return sizeof(Motor);
 }
 
+/* The reason into why (fmt takes up to two strings; a surplus argument is ignored, C99 7.19.6.1). */
 static int refuse(char *why, size_t why_len, const char *fmt, const char *a, const char *b)
 {
     if (why && why_len)
@@ -80,16 +81,16 @@ int blm_init(void *state, const blm_Config *cfg, char *why, size_t why_len)
         return refuse(why, why_len, "model must be 1 (continuous) or 2 (printed-discrete), got %s", a, "");
     }
     if (!(isfinite(cfg->a1) && isfinite(cfg->a2) && isfinite(cfg->b0) && isfinite(cfg->b1)))
-        return refuse(why, why_len, "printed model coefficients must be finite%s%s", "", "");
+        return refuse(why, why_len, "printed model coefficients must be finite", "", "");
     if (!(isfinite(cfg->theta0) && isfinite(cfg->omega0)))
-        return refuse(why, why_len, "theta0 and omega0 must be finite%s%s", "", "");
+        return refuse(why, why_len, "theta0 and omega0 must be finite", "", "");
     for (i = 0; i < 2; ++i) { /* GaussianNoise: encoder first, as the face builds them */
         if (!isfinite(noise_std[i]) || noise_std[i] < 0.0)
-            return refuse(why, why_len, "noise std must be finite and >= 0, got %s%s", bl_repr(a, sizeof a, noise_std[i]),
+            return refuse(why, why_len, "noise std must be finite and >= 0, got %s", bl_repr(a, sizeof a, noise_std[i]),
                           "");
         if (noise_seed[i] < 0) {
             snprintf(a, sizeof a, "%lld", (long long)noise_seed[i]);
-            return refuse(why, why_len, "noise seed must be an integer in [0, 2**64), got %s%s", a, "");
+            return refuse(why, why_len, "noise seed must be an integer in [0, 2**64), got %s", a, "");
         }
     }
     memset(m, 0, sizeof *m); /* padding included: the block's bytes are its whole state */
@@ -113,7 +114,7 @@ int blm_step(void *state, const blm_Inputs *in, double h, blm_Outputs *out, char
     double th, om, y_prev = m->y_prev, v_prev = m->v_prev;
     char a[BL_REPR_LEN], b[BL_REPR_LEN];
     if (!(isfinite(h) && h > 0.0))
-        return refuse(why, why_len, "step h = %s s must be finite and > 0%s", bl_repr(a, sizeof a, h), "");
+        return refuse(why, why_len, "step h = %s s must be finite and > 0", bl_repr(a, sizeof a, h), "");
     if (c->model == BLM_PRINTED_DISCRETE) {
         if (fabs(h - c->dt) > 1e-9 * c->dt)
             return refuse(why, why_len, "printed-discrete model runs at dt = %s s only, step was %s s",
