@@ -1,0 +1,315 @@
+"""The FMI 3.0 edition of the native FMUs, from the same C model code and the same declarations.
+
+Each FMI 3.0 FMU is its FMI 2.0 twin's face, algorithm and generated variable table
+(:mod:`bilateral.fmi.native`) with the FMI 3.0 layer ``native/fmi3/bl_fmi3.c`` in place of the
+exported FMI 2.0 API: that layer compiles the FMI 2.0 layer into itself, privately, and maps
+the FMI 3.0 calls onto it, so both editions compute the same numbers and refuse the same input
+with the same statuses.  This module writes what FMI 3.0 describes differently:
+
+- ``modelDescription.xml`` (FMI 3.0): ``Float64``/``Int32``/``Boolean``/``Enumeration``
+  variables with units and unit definitions, an ``EnumerationType`` per enumeration,
+  ``ModelStructure`` (``Output`` with dependencies by value reference, ``InitialUnknown``),
+  ``canHandleVariableCommunicationStepSize`` and ``fixedInternalStepSize`` from the model's
+  sampling (a fixed sample period parameter or a latched first step);
+- ``sources/buildDescription.xml``: the C files a tool compiles (C99, no FMA contraction);
+
+and builds ``<out>/<Model>.fmu`` reproducibly with binaries for the FMI 3.0 platform tuples
+(``x86_64-linux`` with the machine's C compiler; ``aarch64-linux``, ``x86_64-windows``,
+``x86_64-darwin``, ``aarch64-darwin`` with the ``ziglang`` package's clang).  See docs/fmi3.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import uuid
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
+
+from . import native
+from .native import NativeModel, Target
+from .variables import UNITS, Var, Variables
+
+LAYER3 = native.NATIVE / "fmi3" / "bl_fmi3.c"
+#: the FMI 2.0 layer is compiled inside bl_fmi3.c (``#include "fmi2/bl_fmi2.c"``), never by itself
+ENGINE_IN_SOURCES = "fmi2/bl_fmi2.c"
+#: FMI 3.0 requires one independent variable; its value reference follows the declared ones
+TIME_NAME = "time"
+NAMESPACE = uuid.UUID("5c7e4b0a-3f0e-4c59-9d2e-6a1f0b8e2d71")
+
+TARGETS = {
+    "x86_64-linux": Target("x86_64-linux", ".so"),  # the machine's cc
+    "aarch64-linux": Target("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",)),
+    "x86_64-windows": Target("x86_64-windows", ".dll", ("x86_64-windows-gnu",)),
+    "x86_64-darwin": Target("x86_64-darwin", ".dylib", ("x86_64-macos",)),
+    "aarch64-darwin": Target("aarch64-darwin", ".dylib", ("aarch64-macos",)),
+}
+PLATFORMS = tuple(TARGETS)
+
+_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
+          "Enumeration": "Enumeration"}
+# the FMI 3.0 schema's order of the children of fmiModelDescription
+_ORDER = ("ModelExchange", "CoSimulation", "ScheduledExecution", "UnitDefinitions", "TypeDefinitions",
+          "LogCategories", "DefaultExperiment", "ModelVariables", "ModelStructure")
+
+
+def platforms_for(fmi2_platforms: Iterable[str]) -> tuple:
+    """The FMI 3.0 platform tuples of a build asked for the FMI 2.0 platforms ``fmi2_platforms``:
+    linux64 -> x86_64-linux, win64 -> x86_64-windows, darwin64 -> x86_64-darwin + aarch64-darwin;
+    aarch64-linux (no FMI 2.0 name) whenever the build cross-compiles anyway."""
+    fmi2 = set(fmi2_platforms)
+    out = []
+    if "linux64" in fmi2:
+        out.append("x86_64-linux")
+    if fmi2 & {"win64", "darwin64"}:
+        out.append("aarch64-linux")
+    if "win64" in fmi2:
+        out.append("x86_64-windows")
+    if "darwin64" in fmi2:
+        out += ["x86_64-darwin", "aarch64-darwin"]
+    return tuple(out)
+
+
+# ------------------------------------------------------------------- modelDescription
+def _number(var: Var, value) -> str:
+    return repr(float(value)) if var.type == "Real" else str(int(value))
+
+
+def _start_text(var: Var, value) -> str:
+    if var.type == "Boolean":
+        return "true" if value else "false"
+    return _number(var, value) if var.type != "String" else str(value)
+
+
+def fixed_step(face, start: Mapping[str, Any]) -> Optional[float]:
+    """The communication step a model requires, if one is fixed at build time (its sample period
+    parameter's start value), else None."""
+    name = getattr(face, "fixed_step_parameter", None)
+    if not name:
+        return None
+    var = next(v for v in face.variables if v.name == name)
+    return float(start.get(name, var.start))
+
+
+def cosim_attributes(face, start: Mapping[str, Any]) -> dict:
+    """The CoSimulation element's attributes (FMI 3.0 names), from the FMI 2.0 edition's flags."""
+    flags = native.cosim_flags(face)
+    attrs = {
+        "needsExecutionTool": flags["needsExecutionTool"],
+        "canBeInstantiatedOnlyOncePerProcess": flags["canBeInstantiatedOnlyOncePerProcess"],
+        "canGetAndSetFMUState": flags["canGetAndSetFMUstate"],
+        "canSerializeFMUState": flags["canSerializeFMUstate"],
+        "providesDirectionalDerivatives": False,
+        "providesAdjointDerivatives": False,
+        "providesPerElementDependencies": False,
+        "canHandleVariableCommunicationStepSize": flags["canHandleVariableCommunicationStepSize"],
+        "maxOutputDerivativeOrder": 0,
+        "providesIntermediateUpdate": False,
+        "mightReturnEarlyFromDoStep": False,
+        "canReturnEarlyAfterIntermediateUpdate": False,
+        "hasEventMode": False,
+        "providesEvaluateDiscreteStates": False,
+    }
+    h = fixed_step(face, start)
+    if h is not None:
+        attrs["fixedInternalStepSize"] = h
+    return attrs
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def model_description(face, variables: Variables, start: Mapping[str, Any], *, token: str, version: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of a native model (deterministic bytes)."""
+    from lxml import etree
+
+    name = face.model_name or face.__name__
+    decl = list(variables)
+    root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=name, instantiationToken=token)
+    for attr in ("description", "author", "version", "copyright", "license"):
+        value = version if attr == "version" else getattr(face, attr, None)
+        if value is not None:
+            root.set(attr, value)
+    root.set("generationTool", "bilateral build_fmu.py (native C edition, FMI 3.0)")
+    root.set("variableNamingConvention", "structured")
+
+    cs = etree.SubElement(root, "CoSimulation", modelIdentifier=name)
+    for key, value in cosim_attributes(face, start).items():
+        cs.set(key, _text(value))
+
+    units = sorted({v.unit for v in decl if v.unit} | {"s"})
+    if units:
+        ud = etree.SubElement(root, "UnitDefinitions")
+        for unit in units:
+            u = etree.SubElement(ud, "Unit", name=unit)
+            base = etree.SubElement(u, "BaseUnit")
+            for key, exp in UNITS[unit].items():
+                base.set(key, str(exp))
+    enums: dict[str, Var] = {}
+    for v in decl:
+        if v.type == "Enumeration":
+            enums.setdefault(v.enum_type, v)
+    if enums:
+        td = etree.SubElement(root, "TypeDefinitions")
+        for ename, v in enums.items():
+            et = etree.SubElement(td, "EnumerationType", name=ename)
+            for i, item in enumerate(v.items, start=1):
+                etree.SubElement(et, "Item", name=item, value=str(i))
+
+    cats = etree.SubElement(root, "LogCategories")
+    for cname, desc in native.LOG_CATEGORIES:
+        etree.SubElement(cats, "Category", name=cname, description=desc.replace("fmi2", "fmi3"))
+    de = getattr(face, "default_experiment", None)
+    if de is not None:
+        attrs = {}
+        for key, attr in (("startTime", "start_time"), ("stopTime", "stop_time"), ("tolerance", "tolerance"),
+                          ("stepSize", "step_size")):
+            if getattr(de, attr, None) is not None:
+                attrs[key] = str(getattr(de, attr))
+        etree.SubElement(root, "DefaultExperiment", attrs)
+
+    mv = etree.SubElement(root, "ModelVariables")
+    if any(v.name == TIME_NAME for v in decl):
+        raise ValueError(f"{name}: a variable is named {TIME_NAME!r}, the independent variable's name")
+    etree.SubElement(mv, "Float64", name=TIME_NAME, valueReference=str(len(decl)),
+                     description="simulation time (the communication point; read-only)",
+                     causality="independent", variability="continuous", unit="s")
+    for vr, var in enumerate(decl):
+        e = etree.SubElement(mv, _TYPES[var.type], name=var.name, valueReference=str(vr),
+                             description=var.description or var.name, causality=var.causality,
+                             variability=var.variability)
+        if var.type == "Enumeration":
+            e.set("declaredType", var.enum_type)
+        if var.initial is not None:
+            e.set("initial", var.initial)
+        if var.quantity:
+            e.set("quantity", var.quantity)
+        if var.unit:
+            e.set("unit", var.unit)
+        if var.min is not None:
+            e.set("min", _number(var, var.min))
+        if var.max is not None:
+            e.set("max", _number(var, var.max))
+        value = start.get(var.name, var.start)
+        if value is not None:
+            reason = var.check_value(value)
+            if reason:
+                raise ValueError(f"start value of {var.name}: {reason}")
+            e.set("start", _start_text(var, var.coerce(value)))
+
+    ms = etree.SubElement(root, "ModelStructure")
+    outputs = [(vr, v) for vr, v in enumerate(decl) if v.causality == "output"]
+    for vr, v in outputs:
+        u = etree.SubElement(ms, "Output", valueReference=str(vr))
+        if v.depends is not None:
+            deps = sorted(variables.index(d) for d in v.depends)
+            u.set("dependencies", " ".join(map(str, deps)))
+            u.set("dependenciesKind", " ".join("dependent" for _ in deps))
+    for vr, v in outputs:
+        if v.initial in ("approx", "calculated"):
+            etree.SubElement(ms, "InitialUnknown", valueReference=str(vr))  # depends on all knowns
+
+    children = sorted(root, key=lambda e: _ORDER.index(e.tag))
+    for c in list(root):
+        root.remove(c)
+    for c in children:
+        root.append(c)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def build_description(name: str, c_files: Sequence[str]) -> bytes:
+    """``sources/buildDescription.xml``: one C99 source set, compiled without FMA contraction (the
+    same rounding as the FMI 2.0 edition and the Python one)."""
+    from lxml import etree
+
+    root = etree.Element("fmiBuildDescription", fmiVersion="3.0")
+    bc = etree.SubElement(root, "BuildConfiguration", modelIdentifier=name)
+    fs = etree.SubElement(bc, "SourceFileSet", language="C99", compilerOptions="-ffp-contract=off")
+    for f in c_files:
+        etree.SubElement(fs, "SourceFile", name=f)
+    etree.SubElement(fs, "IncludeDirectory", name=".")
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+# -------------------------------------------------------------------------- sources
+def fmi3_headers() -> list[Path]:
+    """The FMI 3.0 standard headers (shipped with fmpy)."""
+    return [h.parent / n for h in native.fmi_headers()[:1]
+            for n in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")]
+
+
+def source_files(model: NativeModel) -> dict[str, bytes]:
+    """sources/ of the FMI 3.0 FMU: the FMI 2.0 twin's files (its layer moved to fmi2/, where the
+    FMI 3.0 layer includes it) plus bl_fmi3.c and the FMI 3.0 headers: path -> bytes."""
+    files = native.source_files(model)
+    engine = files.pop(Path(ENGINE_IN_SOURCES).name)
+    files[ENGINE_IN_SOURCES] = engine
+    for p in (LAYER3, *fmi3_headers()):
+        if p.name in files:
+            raise ValueError(f"{model.name}: two source files named {p.name}")
+        files[p.name] = p.read_bytes()
+    return files
+
+
+# ---------------------------------------------------------------------------- the FMU
+def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
+              platforms: Sequence[str] = PLATFORMS, version: str = "0.1.0", verbose: bool = False) -> Path:
+    """Build ``out/<Model>.fmu``, the FMI 3.0 edition of ``model`` (byte-reproducible)."""
+    variables = face.variables
+    name = model.name
+    sources = source_files(model)
+    header = f"{name}_variables.h"
+    extra = model.header_extra(face) if model.header_extra else ()
+    c_files = sorted(n for n in [*sources] if n.endswith(".c") and "/" not in n)
+
+    # token = hash of the modelDescription and every source, token blanked
+    h = hashlib.sha256(model_description(face, variables, start, token="", version=version))
+    h.update(native.variables_header(name, variables, start, "", extra).encode())
+    for n in sorted(sources):
+        h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
+    token = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+
+    sources[header] = native.variables_header(name, variables, start, token, extra).encode()
+    sources["buildDescription.xml"] = build_description(name, c_files)
+    entries: dict[str, bytes] = {"modelDescription.xml": model_description(face, variables, start, token=token,
+                                                                           version=version)}
+    for n, data in sources.items():
+        entries[f"sources/{n}"] = data
+    entries["resources/README.txt"] = (f"{name}: native C edition (FMI 3.0) of the bilateral project; "
+                                       "this model needs no resource files.\n").encode()
+    with tempfile.TemporaryDirectory(prefix=f"bl_fmi3_{name}_") as tmp:
+        src = Path(tmp) / "sources"
+        for n, data in sources.items():
+            (src / n).parent.mkdir(parents=True, exist_ok=True)
+            (src / n).write_bytes(data)
+        for platform in platforms:
+            target = TARGETS[platform]
+            binary = Path(tmp) / platform / f"{name}{target.suffix}"
+            binary.parent.mkdir()
+            native.compile_binary(src, target, binary)
+            entries[f"binaries/{platform}/{name}{target.suffix}"] = binary.read_bytes()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.fmu"
+    path.write_bytes(native._zip(entries))
+    if verbose:
+        print(f"built {path}  token {token}  ({', '.join(platforms)})")
+    return path
+
+
+def build_all(out: Path, products: Callable, *, fmi2_platforms: Sequence[str] = native.TARGETS,
+              only: Optional[Sequence[str]] = None, version: str = "0.1.0", verbose: bool = True) -> list[Path]:
+    """``out/<Model>.fmu`` for every native model with a face (build_fmu.py calls this after the
+    FMI 2.0 native build).  ``products(script) -> (face, start, ...)`` is build_fmu.py's
+    ``build_products``; the platforms follow the FMI 2.0 build's (:func:`platforms_for`)."""
+    platforms = platforms_for(fmi2_platforms)
+    result = []
+    for name, model in native.models().items():
+        if not model.script or (only and name not in only):
+            continue
+        face, start = products(native.ROOT / model.script)[:2]
+        result.append(build_fmu(model, face, start, Path(out), platforms=platforms, version=version,
+                                verbose=verbose))
+    return result
