@@ -255,6 +255,11 @@ def build_all(out: Path, only=None, verbose: bool = True, native_platforms=NATIV
         for name, model in native.models().items():
             if model.script and (not only or name in only):
                 result.append(build_native(name, Path(out) / "native", native_platforms, verbose))
+        # the FMI 3.0 edition of the same native models into <out>/fmi3/ (docs/fmi3.md)
+        from bilateral.fmi import native_fmi3
+
+        result += native_fmi3.build_all(Path(out) / "fmi3", build_products, fmi2_platforms=native_platforms,
+                                        only=only, verbose=verbose)
     if not only:
         result.append(build_ssp(out, verbose))
         from bilateral.fmi.crosscheck import write as write_cross_check
