@@ -211,12 +211,10 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES)
-@pytest.mark.parametrize("h", [H, 0.0007, 0.011])
+@pytest.mark.parametrize("case,h", [(c, h) for c in CASES for h in (H, 0.0007, 0.011)
+                                    if h == H or CASES[c]["model"] == "continuous"])  # printed: its dt only
 def test_motor_equals_python_motor_and_face_rule(lib, case, h):
     kw = CASES[case]
-    if kw["model"] == "printed-discrete" and h != H:
-        pytest.skip("the printed model runs at its dt only")
     py = MotorPlant(**kw)
     enc, meas = GaussianNoise(0.001, 11), GaussianNoise(0.01, 12)
     c = CMotor(lib, **motor_config(py, enc=(0.001, 11), meas=(0.01, 12)))
