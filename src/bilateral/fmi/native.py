@@ -280,10 +280,9 @@ def compile_binary(src: Path, target: Target, out: Path, *, extra_flags: Sequenc
         work = src / f".{triple}"
         work.mkdir(exist_ok=True)
         cmd = [*zig_cc(), "-target", triple, *common, "-o", str(Path(f".{triple}") / name), *cfiles]
-        if "windows" in triple:
-            cmd += ["-s"]  # no CodeView record (it carries a fresh GUID per link)
-        else:
-            cmd += ["-fPIC"]
+        # stripped: no CodeView record (PE) or debug stabs with object paths and times (Mach-O),
+        # which carry a fresh GUID / mtime per link
+        cmd += ["-s"] if "windows" in triple else ["-s", "-fPIC"]
         if "macos" in triple:
             cmd += [f"-Wl,-install_name,@rpath/{name}"]
         res = subprocess.run(cmd, cwd=src, capture_output=True, text=True)
@@ -425,3 +424,100 @@ def models() -> dict[str, NativeModel]:
                     script="plants/bilateral_signal_source.py"),
     ]
     return {m.name: m for m in table if m.face.is_file() and all(Path(a).is_dir() for a in m.algorithm)}
+
+
+# ------------------------------------------------------------------ reading the binaries
+#: the FMI 2.0 functions a co-simulation FMU exports (common + co-simulation)
+FMI2_FUNCTIONS = tuple("fmi2" + n for n in (
+    "GetTypesPlatform GetVersion SetDebugLogging Instantiate FreeInstance SetupExperiment "
+    "EnterInitializationMode ExitInitializationMode Terminate Reset GetReal GetInteger GetBoolean GetString "
+    "SetReal SetInteger SetBoolean SetString GetFMUstate SetFMUstate FreeFMUstate SerializedFMUstateSize "
+    "SerializeFMUstate DeSerializeFMUstate GetDirectionalDerivative SetRealInputDerivatives "
+    "GetRealOutputDerivatives DoStep CancelStep GetStatus GetRealStatus GetIntegerStatus GetBooleanStatus "
+    "GetStringStatus").split())
+
+
+@dataclass
+class Linkage:
+    """What a shared library exports and what it needs from outside."""
+
+    format: str  # "ELF", "PE", "Mach-O <arch>"
+    exports: set
+    libraries: set  # DT_NEEDED / imported DLLs / LC_LOAD_DYLIB
+    versions: set = field(default_factory=set)  # ELF: symbol versions needed (GLIBC_2.2.5, ...)
+
+
+def elf_linkage(path: Path) -> Linkage:
+    """Exports (defined, global, default visibility), NEEDED libraries and needed symbol versions,
+    from binutils' readelf."""
+    syms = subprocess.run(["readelf", "--dyn-syms", "-W", str(path)], capture_output=True, text=True,
+                          check=True).stdout
+    dyn = subprocess.run(["readelf", "-d", "-W", str(path)], capture_output=True, text=True, check=True).stdout
+    exports, versions = set(), set()
+    for line in syms.splitlines():
+        parts = line.split()
+        if len(parts) >= 8 and parts[0].endswith(":") and parts[4] in ("GLOBAL", "WEAK"):
+            name = parts[7]
+            if parts[6] == "UND":
+                if "@" in name:
+                    versions.add(name.split("@")[-1].split(" ")[0])
+            elif parts[5] == "DEFAULT":
+                exports.add(name.split("@")[0])
+    libs = {line.split("[", 1)[1].rstrip("]") for line in dyn.splitlines() if "(NEEDED)" in line}
+    return Linkage("ELF", exports, libs, versions)
+
+
+def pe_linkage(path: Path) -> Linkage:
+    """The export table and the imported DLLs of a PE DLL (binutils' objdump -p)."""
+    text = subprocess.run(["objdump", "-p", str(path)], capture_output=True, text=True, check=True).stdout
+    exports, libs, in_exports = set(), set(), False
+    for line in text.splitlines():
+        s = line.strip()
+        if s.startswith("DLL Name:"):
+            libs.add(s.split(":", 1)[1].strip())
+        if s.startswith("[Ordinal/Name Pointer] Table"):
+            in_exports = True
+            continue
+        if in_exports:
+            if not s.startswith("["):
+                in_exports = False
+                continue
+            exports.add(s.split()[-1])
+    return Linkage("PE", exports, libs)
+
+
+def macho_linkage(data: bytes) -> list[Linkage]:
+    """Per slice of a (universal) Mach-O: exported symbols (external, defined in a section; without
+    the leading '_') and the LC_LOAD_DYLIB libraries."""
+    import struct as st
+
+    slices = []
+    if data[:4] == b"\xca\xfe\xba\xbe":
+        n = st.unpack(">I", data[4:8])[0]
+        for i in range(n):
+            _, _, off, size, _ = st.unpack(">iiIII", data[8 + 20 * i:28 + 20 * i])
+            slices.append(data[off:off + size])
+    else:
+        slices.append(data)
+    archs = {0x01000007: "x86_64", 0x0100000C: "arm64"}
+    out = []
+    for sl in slices:
+        magic, cputype, _, _, ncmds, _, _, _ = st.unpack("<IiiIIIII", sl[:32])
+        if magic != 0xFEEDFACF:
+            raise ValueError("not a 64-bit Mach-O slice")
+        exports, libs, off = set(), set(), 32
+        for _ in range(ncmds):
+            cmd, size = st.unpack("<II", sl[off:off + 8])
+            if cmd in (0xC, 0x80000018):  # LC_LOAD_DYLIB, LC_LOAD_WEAK_DYLIB
+                name_off = st.unpack("<I", sl[off + 8:off + 12])[0]
+                libs.add(sl[off + name_off:off + size].split(b"\0")[0].decode())
+            elif cmd == 0x2:  # LC_SYMTAB
+                symoff, nsyms, stroff, _ = st.unpack("<IIII", sl[off + 8:off + 24])
+                for k in range(nsyms):
+                    strx, ntype, _, _, _ = st.unpack("<IBBHQ", sl[symoff + 16 * k:symoff + 16 * k + 16])
+                    if ntype & 0x01 and (ntype & 0x0E) == 0x0E:  # N_EXT and N_SECT
+                        name = sl[stroff + strx:].split(b"\0")[0].decode()
+                        exports.add(name[1:] if name.startswith("_") else name)
+            off += size
+        out.append(Linkage(f"Mach-O {archs.get(cputype, hex(cputype))}", exports, libs))
+    return out
