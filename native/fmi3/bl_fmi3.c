@@ -318,7 +318,6 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
                                   fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                                   fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     fmi2Status st;
-    fmi2Real t = currentCommunicationPoint;
     CALL("doStep", "doStep");
     if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime) {
         bl_log(ENGINE, BL_ERROR, "doStep: eventHandlingNeeded, terminateSimulation, earlyReturn and "
@@ -332,11 +331,7 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
     /* a refused step (Discard) ends the run: the engine is in stepFailed, where only terminate,
      * the getters, setFMUState, reset and freeInstance are allowed */
     *terminateSimulation = st == fmi2Discard ? fmi3True : fmi3False;
-    if (st == fmi2OK || st == fmi2Discard) {
-        f->engine_call = "getRealStatus";
-        fmi2GetRealStatus(f->c, fmi2LastSuccessfulTime, &t);
-    }
-    *lastSuccessfulTime = t;
+    *lastSuccessfulTime = ENGINE->time; /* a refused step is refused whole: the time stays */
     return (fmi3Status)st;
 }
 

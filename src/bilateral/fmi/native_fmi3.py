@@ -299,17 +299,27 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     return path
 
 
-def build_all(out: Path, products: Callable, *, fmi2_platforms: Sequence[str] = native.TARGETS,
-              only: Optional[Sequence[str]] = None, version: str = "0.1.0", verbose: bool = True) -> list[Path]:
-    """``out/<Model>.fmu`` for every native model with a face (build_fmu.py calls this after the
-    FMI 2.0 native build).  ``products(script) -> (face, start, ...)`` is build_fmu.py's
-    ``build_products``; the platforms follow the FMI 2.0 build's (:func:`platforms_for`)."""
+def build_all(out: Path, products: Callable, *, fmi2_platforms: Sequence[str] = tuple(native.TARGETS),
+              only: Optional[Sequence[str]] = None, version: Optional[str] = None,
+              verbose: bool = True) -> list[Path]:
+    """``out/<Model>.fmu`` for every native model with a face, and (for a full build) the cross-check
+    files next to them (bilateral.fmi.crosscheck: ``<Model>_in.csv``, ``_ref.csv``, ``_ref.opt``).
+    build_fmu.py calls this after the FMI 2.0 native build; ``products(script) -> (face, start, ...)``
+    is its ``build_products``; the platforms follow the FMI 2.0 build's (:func:`platforms_for`)."""
+    import bilateral
+
+    from .crosscheck import write as write_cross_check
+
     platforms = platforms_for(fmi2_platforms)
     result = []
     for name, model in native.models().items():
         if not model.script or (only and name not in only):
             continue
         face, start = products(native.ROOT / model.script)[:2]
-        result.append(build_fmu(model, face, start, Path(out), platforms=platforms, version=version,
-                                verbose=verbose))
+        result.append(build_fmu(model, face, start, Path(out), platforms=platforms,
+                                version=version or bilateral.__version__, verbose=verbose))
+    if result and not only:
+        written = write_cross_check(Path(out))
+        if verbose:
+            print(f"wrote {len(written)} FMI 3.0 cross-check files into {out}")
     return result
