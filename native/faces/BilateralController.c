@@ -38,8 +38,9 @@ static void put_outputs(double *v, const blc_Outputs *out) {
 #undef ELEMENT
 }
 
-static size_t state_size(const double *v) {
+static size_t state_size(const double *v, double h) {
     blc_Config cfg;
+    (void)h;
     config_of(v, &cfg);
     return blc_state_size(&cfg);
 }
@@ -122,4 +123,4 @@ static int retune(BLInstance *inst, void *state, double *v, const unsigned char 
 }
 
 const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, NULL, 0,
-                          state_size, setup, step, NULL, retune};
+                          NULL, state_size, setup, NULL, NULL, step, retune};

@@ -4,8 +4,8 @@
 
 #include "NoopController_variables.h"
 
-static size_t state_size(const double *v) {
-    (void)v;
+static size_t state_size(const double *v, double h) {
+    (void)v, (void)h;
     return 0;
 }
 
@@ -21,4 +21,4 @@ static int step(BLInstance *inst, void *state, double *v, double t, double h, ch
 }
 
 const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, NULL, 0,
-                          state_size, setup, step, NULL, NULL};
+                          NULL, state_size, setup, NULL, NULL, step, NULL};

@@ -470,8 +470,16 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 /* setup(): a fresh state block for the current parameters, the sample at the start time */
 static int build(BLInstance *c) {
     const BLModel *m = c->model;
-    size_t size = m->state_size(c->v);
+    size_t size;
     c->why[0] = '\0';
+    if (m->check && m->check(c->v, c->why, sizeof c->why) != 0) {
+        char reason[WHY_LEN];
+        memcpy(reason, c->why, sizeof reason);
+        text_to(c->why, sizeof c->why, "parameter check: %s", reason);
+        c->built = 0;
+        return 0;
+    }
+    size = m->state_size(c->v, 0.0);
     if (size != c->state_size || !c->state) {
         free_state_block(c);
         c->state = allocate(c, size);
@@ -496,7 +504,8 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     if (!c) return fmi2Error;
     if (!allowed(c, C_EXIT_INIT)) return fmi2Error;
     if (!build(c)) {
-        bl_log(c, BL_ERROR, "exitInitializationMode: model setup refused the parameters: %s", c->why);
+        bl_log(c, BL_ERROR, "exitInitializationMode: %s%s",
+               strncmp(c->why, "parameter check: ", 17) ? "model setup refused the parameters: " : "", c->why);
         c->mode = M_ERROR;
         return fmi2Error;
     }
@@ -550,8 +559,7 @@ static int check_refs(BLInstance *c, const char *call, const fmi2ValueReference 
 static int ready_to_get(BLInstance *c, const char *call) {
     if (!allowed_as(c, C_GET, call)) return 0;
     if (c->mode == M_INIT && c->dirty && !build(c)) {
-        bl_log(c, BL_ERROR, "%s: the outputs cannot be computed: model setup refused the parameters: %s", call,
-               c->why);
+        bl_log(c, BL_ERROR, "%s: the outputs cannot be computed: %s", call, c->why);
         return 0;
     }
     return 1;
@@ -923,6 +931,18 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fm
     }
     if (!c->first_step_done) {
         if (m->check_step && m->check_step(c, c->v, h, c->why, sizeof c->why) != 0) return refuse_step(c, c->why);
+        if (m->begin) {
+            size_t size = m->state_size(c->v, h);
+            if (size != c->state_size) { /* a block of the new size, the first bytes kept */
+                void *block = allocate(c, size);
+                if (!block) return refuse_step(c, "out of memory");
+                memcpy(block, c->state, size < c->state_size ? size : c->state_size);
+                free_state_block(c);
+                c->state = block;
+                c->state_size = size;
+            }
+            if (m->begin(c, c->state, c->v, h, c->why, sizeof c->why) != 0) return refuse_step(c, c->why);
+        }
         c->latched_step = h;
         c->first_step_done = 1;
     }

@@ -54,15 +54,22 @@ typedef struct {
      * 1 and the period in *h if the step is fixed */
     int (*fixed_step)(const double *v, double *h);
     int constant_step;          /* the first step is latched and every later step must equal it */
-    /* bytes of the algorithm's state block for the parameter values v */
-    size_t (*state_size)(const double *v);
-    /* build the algorithm from the parameters in v into state (state_size(v) bytes, zeroed), then
-     * take the sample at the start time t0: write the outputs into v */
+    /* rules across parameters, checked at exitInitializationMode before setup (may be NULL);
+     * the reason is logged as "parameter check: <why>", as the pythonfmu edition words it */
+    int (*check)(const double *v, char *why, size_t why_len);
+    /* bytes of the algorithm's state block for the parameter values v and the communication
+     * step h (0 before the first doStep) */
+    size_t (*state_size)(const double *v, double h);
+    /* build the algorithm from the parameters in v into state (state_size(v, 0) bytes, zeroed),
+     * then take the sample at the start time t0: write the outputs into v */
     int (*setup)(BLInstance *inst, void *state, double *v, double t0, char *why, size_t why_len);
-    /* advance from t to t + h with the inputs in v held; write the outputs at t + h into v */
-    int (*step)(BLInstance *inst, void *state, double *v, double t, double h, char *why, size_t why_len);
     /* rules that depend on the communication step h, checked at the first doStep (may be NULL) */
     int (*check_step)(BLInstance *inst, const double *v, double h, char *why, size_t why_len);
+    /* at the first doStep, after check_step, for a model whose state depends on h (may be NULL):
+     * the block is state_size(v, h) bytes (the first bytes kept from setup, the rest zero) */
+    int (*begin)(BLInstance *inst, void *state, double *v, double h, char *why, size_t why_len);
+    /* advance from t to t + h with the inputs in v held; write the outputs at t + h into v */
+    int (*step)(BLInstance *inst, void *state, double *v, double t, double h, char *why, size_t why_len);
     /* apply the tunable parameters flagged in changed[vr] (set after initialization); NULL: refused */
     int (*retune)(BLInstance *inst, void *state, double *v, const unsigned char *changed, char *why,
                   size_t why_len);

@@ -89,7 +89,7 @@ class NativeModel:
 
     name: str
     face: Path
-    algorithm: tuple = ()  # folders whose *.c / *.h belong to the algorithm
+    algorithm: tuple = ()  # the algorithm's C files (or folders of them)
     script: Optional[str] = None  # the pythonfmu face script with the declaration (None: ``declaration``)
     declaration: Any = None  # a face-like object (variables, model_name, ...) when there is no script
     extra_sources: tuple = field(default_factory=tuple)
@@ -130,7 +130,7 @@ def _x_macros(variables: Variables) -> list[str]:
 
 
 def variables_header(name: str, variables: Variables, start: Mapping[str, Any], guid: str,
-                     extra: Sequence[str] = ()) -> str:
+                     extra: Sequence[str] = (), default_step: Optional[float] = None) -> str:
     """``<Model>_variables.h``: value references, enumeration items, the layer's variable table,
     the X-macros over parameters/inputs/outputs and a model's ``extra`` generated lines."""
     lines = [
@@ -142,6 +142,8 @@ def variables_header(name: str, variables: Variables, start: Mapping[str, Any], 
         f'#define BL_MODEL_NAME "{name}"',
         f'#define BL_GUID "{guid}"',
         f"#define BL_NVARS {len(variables)}u",
+        *([f"#define BL_DEFAULT_STEP {_c_double(default_step)} /* DefaultExperiment stepSize */"]
+          if default_step else []),
         "",
         "enum {",
     ]
@@ -152,7 +154,10 @@ def variables_header(name: str, variables: Variables, start: Mapping[str, Any], 
         if v.type == "Enumeration":
             enums.setdefault(v.enum_type, v.items)
     for etype, items in enums.items():
-        lines.append(f"enum {{ {', '.join(f'BL_{etype}_{item} = {i}' for i, item in enumerate(items, 1))} }};")
+        import re
+
+        names = [re.sub(r"\W", "_", item) for item in items]
+        lines.append(f"enum {{ {', '.join(f'BL_{etype}_{n} = {i}' for i, n in enumerate(names, 1))} }};")
     lines += ["", "static const BLVar BL_VARIABLES[BL_NVARS] = {"]
     for v in variables:
         value = start.get(v.name, v.start)
@@ -243,8 +248,8 @@ def fmi_headers() -> list[Path]:
 def source_files(model: NativeModel) -> dict[str, bytes]:
     """Every file of the FMU's sources/ (flat) except the generated header: name -> bytes."""
     paths = list(LAYER) + [model.face] + [Path(p) for p in model.extra_sources]
-    for folder in model.algorithm:
-        paths += sorted(p for p in Path(folder).iterdir() if p.suffix in (".c", ".h"))
+    for item in map(Path, model.algorithm):  # a folder: all its C files; or files
+        paths += sorted(p for p in item.iterdir() if p.suffix in (".c", ".h")) if item.is_dir() else [item]
     paths += fmi_headers()
     out: dict[str, bytes] = {}
     seen: set = set()
@@ -347,13 +352,15 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     # GUID = hash of the modelDescription and every source, GUID blanked (the binaries follow from them)
     h = hashlib.sha256(md(""))
     extra = model.header_extra(face) if model.header_extra else ()
-    h.update(variables_header(name, variables, start, "", extra).encode())
+    de = getattr(face, "default_experiment", None)
+    step = getattr(de, "step_size", None)
+    h.update(variables_header(name, variables, start, "", extra, step).encode())
     for n in sorted(sources):
         h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
     guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
 
     entries: dict[str, bytes] = {"modelDescription.xml": md(guid)}
-    sources[header_name] = variables_header(name, variables, start, guid, extra).encode()
+    sources[header_name] = variables_header(name, variables, start, guid, extra, step).encode()
     for n, data in sources.items():
         entries[f"sources/{n}"] = data
     # a resources folder, so that every legal resource location names an existing folder
@@ -411,19 +418,23 @@ def _controller_extra(face) -> list[str]:
 
 def models() -> dict[str, NativeModel]:
     """The native models whose C sources exist in this checkout (name -> NativeModel)."""
-    faces = NATIVE / "faces"
+    faces, plants = NATIVE / "faces", NATIVE / "models" / "plants"
     table = [
         NativeModel("NoopController", faces / "NoopController.c", declaration=NoopFace),
         NativeModel("BilateralController", faces / "BilateralController.c", (NATIVE / "models" / "controller",),
                     script="fmu_src/bilateral_controller.py", header_extra=_controller_extra),
-        NativeModel("MotorPlant", faces / "MotorPlant.c", (NATIVE / "models" / "plants",),
+        NativeModel("MotorPlant", faces / "MotorPlant.c", _files(plants, "motor_plant", "noise"),
                     script="plants/bilateral_motor_plant.py"),
-        NativeModel("TransportDelay", faces / "TransportDelay.c", (NATIVE / "models" / "plants",),
+        NativeModel("TransportDelay", faces / "TransportDelay.c", _files(plants, "transport_delay"),
                     script="plants/bilateral_transport_delay.py"),
-        NativeModel("SignalSource", faces / "SignalSource.c", (NATIVE / "models" / "plants",),
+        NativeModel("SignalSource", faces / "SignalSource.c", _files(plants, "signal_source"),
                     script="plants/bilateral_signal_source.py"),
     ]
-    return {m.name: m for m in table if m.face.is_file() and all(Path(a).is_dir() for a in m.algorithm)}
+    return {m.name: m for m in table if m.face.is_file() and all(Path(a).exists() for a in m.algorithm)}
+
+
+def _files(folder: Path, *stems: str) -> tuple:
+    return tuple(folder / f"{s}{ext}" for s in stems for ext in (".c", ".h"))
 
 
 # ------------------------------------------------------------------ reading the binaries
