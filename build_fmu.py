@@ -262,12 +262,27 @@ def build_all(out: Path, only=None, verbose: bool = True, native_platforms=NATIV
                                         only=only, verbose=verbose)
     if not only:
         result.append(build_ssp(out, verbose))
+        if native_platforms and all((Path(out) / "native" / f"{m}.fmu").is_file()
+                                    for m in ("MotorPlant", "TransportDelay", "SignalSource", "BilateralController")):
+            result.append(build_native_ssp(out, verbose))
         from bilateral.fmi.crosscheck import write as write_cross_check
 
         written = write_cross_check(out)
         if verbose:
             print(f"wrote {len(written)} cross-check files (<Model>_in.csv, _ref.csv, _ref.opt) into {out}")
     return result
+
+
+def build_native_ssp(out: Path, verbose: bool = True) -> Path:
+    """dist/bilateral-native.ssp: the same SSD and parameter sets with the native FMUs of dist/native/."""
+    from bilateral.cosim.project import write_archive
+
+    path = write_archive(Path(out) / "native", name="bilateral-native.ssp")
+    target = Path(out) / path.name
+    path.replace(target)
+    if verbose:
+        print(f"built {target}")
+    return target
 
 
 def build_ssp(out: Path, verbose: bool = True) -> Path:
