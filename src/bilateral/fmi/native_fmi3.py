@@ -21,6 +21,7 @@ and builds ``<out>/<Model>.fmu`` reproducibly with binaries for the FMI 3.0 plat
 from __future__ import annotations
 
 import hashlib
+import re
 import tempfile
 import uuid
 from pathlib import Path
@@ -241,6 +242,12 @@ def fmi3_headers() -> list[Path]:
             for n in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")]
 
 
+def fmi3_functions() -> tuple:
+    """Every function an FMI 3.0 binary exports, as the standard header declares them."""
+    text = fmi3_headers()[0].read_text()
+    return tuple(re.findall(r"FMI3_Export\s+\w+TYPE\s+(fmi3\w+);", text))
+
+
 def source_files(model: NativeModel) -> dict[str, bytes]:
     """sources/ of the FMI 3.0 FMU: the FMI 2.0 twin's files (its layer moved to fmi2/, where the
     FMI 3.0 layer includes it) plus bl_fmi3.c and the FMI 3.0 headers: path -> bytes."""
@@ -255,6 +262,14 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------------- the FMU
+def variables_header(model: NativeModel, face, start: Mapping[str, Any], token: str) -> str:
+    """``<Model>_variables.h`` exactly as the FMI 2.0 build writes it, with the FMI 3.0 token.
+    (The same arguments as :func:`bilateral.fmi.native.build_fmu` passes; see docs/fmi3.md.)"""
+    extra = model.header_extra(face) if model.header_extra else ()
+    step = getattr(getattr(face, "default_experiment", None), "step_size", None)
+    return native.variables_header(model.name, face.variables, start, token, extra, step)
+
+
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
               platforms: Sequence[str] = PLATFORMS, version: str = "0.1.0", verbose: bool = False) -> Path:
     """Build ``out/<Model>.fmu``, the FMI 3.0 edition of ``model`` (byte-reproducible)."""
@@ -262,17 +277,16 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     name = model.name
     sources = source_files(model)
     header = f"{name}_variables.h"
-    extra = model.header_extra(face) if model.header_extra else ()
     c_files = sorted(n for n in [*sources] if n.endswith(".c") and "/" not in n)
 
     # token = hash of the modelDescription and every source, token blanked
     h = hashlib.sha256(model_description(face, variables, start, token="", version=version))
-    h.update(native.variables_header(name, variables, start, "", extra).encode())
+    h.update(variables_header(model, face, start, "").encode())
     for n in sorted(sources):
         h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
     token = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
 
-    sources[header] = native.variables_header(name, variables, start, token, extra).encode()
+    sources[header] = variables_header(model, face, start, token).encode()
     sources["buildDescription.xml"] = build_description(name, c_files)
     entries: dict[str, bytes] = {"modelDescription.xml": model_description(face, variables, start, token=token,
                                                                            version=version)}
