@@ -334,7 +334,7 @@ def test_bad_input_gives_the_fmi2_twins_statuses_and_reasons(c_host, host3, e2, 
     assert s3 == s2, (s3, s2, log3)
     assert log3 == [(s, _as_fmi3(m)) for s, m in log2]
     assert any(s != "0" for s in s3)  # the scenario does refuse something
-    assert all(s >= 2 for s, _ in log3)  # logging off: the refusals (and warnings) only
+    assert all(s >= 1 for s, _ in log3)  # logging off: no debug messages, the refusals (and warnings) only
 
 
 def test_a_refused_step_ends_the_run_with_terminate_simulation(host3, e3):
@@ -452,6 +452,11 @@ def test_fmpy_simulate_cli_with_the_fmi3_cross_check_files(built_fmus, fmi3_dir,
         assert proc.returncode == 0, proc.stderr
         res = read_csv(out)
         assert len(res) == 501 and all(np.isfinite(res[n]).all() for n in res.dtype.names)
+        # the cross-check repository's layout: fmus/3.0/cs/<platform>/<tool>/<version>/<Model>/
+        folders = sorted((fmi3_dir / "cross-check" / "fmus" / "3.0" / "cs").glob(f"*/bilateral/*/{model}"))
+        assert [f.parts[-4] for f in folders] == ["x86_64-linux"], folders
+        for suffix in (".fmu", "_ref.csv", "_ref.opt"):
+            assert (folders[0] / f"{model}{suffix}").read_bytes() == (fmi3_dir / f"{model}{suffix}").read_bytes()
 
 
 def test_fmpy_compiles_it_from_its_build_description(fmi3_dir, tmp_path):

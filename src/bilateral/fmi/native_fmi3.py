@@ -334,6 +334,28 @@ def build_all(out: Path, products: Callable, *, fmi2_platforms: Sequence[str] = 
                                 version=version or bilateral.__version__, verbose=verbose))
     if result and not only:
         written = write_cross_check(Path(out))
+        tree = cross_check_tree(Path(out), platforms, version or bilateral.__version__)
         if verbose:
-            print(f"wrote {len(written)} FMI 3.0 cross-check files into {out}")
+            print(f"wrote {len(written)} FMI 3.0 cross-check files into {out} and the cross-check tree {tree}")
     return result
+
+
+def cross_check_tree(out: Path, platforms: Sequence[str], version: str) -> Path:
+    """The FMI cross-check repository's layout (FMI-CROSS-CHECK-RULES.md, 9.1.5) of the FMUs in
+    ``out`` and the cross-check files next to them:
+    ``out/cross-check/fmus/3.0/cs/<platform tuple>/bilateral/<version>/<Model>/`` holding
+    ``<Model>.fmu``, ``<Model>_ref.csv``, ``<Model>_ref.opt`` and ``<Model>_in.csv`` (inputs only)."""
+    import shutil
+
+    root = Path(out) / "cross-check"
+    if root.exists():
+        shutil.rmtree(root)
+    for fmu in sorted(Path(out).glob("*.fmu")):
+        for platform in platforms:
+            folder = root / "fmus" / "3.0" / "cs" / platform / "bilateral" / version / fmu.stem
+            folder.mkdir(parents=True)
+            for suffix in (".fmu", "_ref.csv", "_ref.opt", "_in.csv"):
+                src = Path(out) / f"{fmu.stem}{suffix}"
+                if src.is_file():
+                    shutil.copyfile(src, folder / src.name)
+    return root
