@@ -528,3 +528,30 @@ def test_libcosim_cannot_load_fmi3_fmus_yet(fmi3_dir):
     import fmpy.ssp.simulation as ssp_sim
 
     assert "FMU3Slave" not in inspect.getsource(ssp_sim)
+
+
+AARCH64_LIBC = Path("/usr/aarch64-linux-gnu")  # Debian's libc6-arm64-cross
+
+
+@pytest.mark.skipif(shutil.which("qemu-aarch64") is None or not AARCH64_LIBC.is_dir(),
+                    reason="needs qemu-user and libc6-arm64-cross (Debian packages)")
+@pytest.mark.skipif(os.environ.get("BILATERAL_SKIP_CROSS") == "1", reason="BILATERAL_SKIP_CROSS=1")
+def test_aarch64_linux_binary_under_qemu_equals_x86_64(host3, e3, tmp_path):
+    """The aarch64-linux binary and an aarch64 build of host3, run under qemu-user: the same bits as
+    x86_64 on the noisy recorded inputs (glibc's libm on both; no FMA contraction)."""
+    from bilateral.fmi import native, native_fmi3
+
+    work = tmp_path / "sources"
+    shutil.copytree(e3.binary.parents[2] / "sources", work)
+    so = native.compile_binary(work, native_fmi3.TARGETS["aarch64-linux"], tmp_path / "arm64.so")
+    host_arm = tmp_path / "host3-arm64"
+    subprocess.run([*native.zig_cc(), "-target", "aarch64-linux-gnu.2.17", "-std=c99", "-O1", *WARNINGS, "-I",
+                    str(FMI_HEADERS), str(HOST3_SRC), "-o", str(host_arm), "-ldl"], check=True, capture_output=True)
+    wrapper = tmp_path / "host3-qemu"
+    wrapper.write_text(f"#!/bin/sh\nexec qemu-aarch64 -L {AARCH64_LIBC} {host_arm} \"$@\"\n")
+    wrapper.chmod(0o755)
+    arm = Edition("3.0", so, e3.token, e3.resources, e3.vars)
+    rows = recorded(True)
+    for case in ("paper", "robust", "dob-delay3"):
+        got = replay(arm, wrapper, CASES[case], rows)
+        assert len(got) >= 30 and got == replay(e3, host3, CASES[case], rows), case
