@@ -156,3 +156,16 @@ def python_replay(fmu_path: Path, params: dict, rows: list, outputs: Iterable[st
                 break
             out.append([float(x) for x in m.get(*outputs)])
     return out
+
+
+def sanitized_copy(fmu: Fmu, tmp: Path) -> Fmu:
+    """The FMU's own sources/ built with -fsanitize=address,undefined (the same Fmu otherwise)."""
+    so = Path(tmp) / fmu.binary.name
+    src = fmu.unzipdir / "sources"
+    subprocess.run(["cc", "-std=c99", "-O1", "-g", "-fPIC", "-shared", *WARNINGS, *SANITIZE, "-ffp-contract=off",
+                    "-I", str(src), *map(str, sorted(src.glob("*.c"))), "-o", str(so), "-lm"],
+                   check=True, capture_output=True, text=True)
+    return Fmu(fmu.path, fmu.unzipdir, so, fmu.guid, fmu.uri, fmu.vars)
+
+
+SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
