@@ -148,7 +148,11 @@ def python_replay(fmu_path: Path, params: dict, rows: list, outputs: Iterable[st
     outputs = list(outputs)
     out = []
     with Instance(fmu_path) as m:
-        m.initialize(**params, **rows[0])
+        # not m.initialize(**params): a parameter may be called start_time (SignalSource)
+        m.fmu.setupExperiment(startTime=0.0)
+        m.fmu.enterInitializationMode()
+        m.set(**params, **rows[0])
+        m.fmu.exitInitializationMode()
         out.append([float(x) for x in m.get(*outputs)])
         for row in rows[1:]:
             m.set(**row)
