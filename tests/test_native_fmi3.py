@@ -556,3 +556,46 @@ def test_aarch64_linux_binary_under_qemu_equals_x86_64(host3, e3, tmp_path):
     for case in ("paper", "robust", "dob-delay3"):
         got = replay(arm, wrapper, CASES[case], rows)
         assert len(got) >= 30 and got == replay(e3, host3, CASES[case], rows), case
+
+
+def test_state_round_trip_of_every_fmi3_fmu_through_fmpy(fmi3_dir, tmp_path):
+    """Every model (the plants' noise generators and histories too): serialize the state at step 100,
+    run 50 steps, deserialize and set it, run them again: the same outputs, bit for bit."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave, fmi3FMUState
+
+    for fmu in sorted(fmi3_dir.glob("*.fmu")):
+        md = read_model_description(str(fmu))
+        ins = [v for v in md.modelVariables if v.causality == "input" and v.type == "Float64"]
+        loop = recorded(False)  # the controller's recorded closed-loop inputs; the plants: a small sine
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
+        slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu), str(tmp_path / fmu.stem)),
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=fmu.stem)
+        slave.instantiate()
+        slave.enterInitializationMode(startTime=0.0)
+        slave.exitInitializationMode()
+
+        def run(k0, n):
+            rows = []
+            for k in range(k0, k0 + n):
+                if ins:
+                    slave.setFloat64([v.valueReference for v in ins],
+                                     [loop[k][v.name] if v.name in loop[k] else 1e-3 * np.sin(0.3 * k + i)
+                                      for i, v in enumerate(ins)])
+                assert slave.doStep(k * H, H)[1] is False  # not terminated
+                rows.append(slave.getFloat64(outs))
+            return rows
+
+        run(0, 100)
+        state = slave.getFMUState()
+        blob = slave.serializeFMUState(state)
+        slave.freeFMUState(state)
+        first = run(100, 50)
+        restored = fmi3FMUState()
+        slave.deserializeFMUState(blob, restored)
+        slave.setFMUState(restored)
+        slave.freeFMUState(restored)
+        assert run(100, 50) == first, fmu.name
+        assert not ins or len({tuple(r) for r in first}) > 1, fmu.name  # driven models: the outputs move
+        slave.terminate()
+        slave.freeInstance()
