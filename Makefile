@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test venv fmus clean
+.PHONY: demo test test-foreign venv fmus clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ demo: fmus
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# not in `make test`: run the native FMUs' cross-compiled binaries on this machine, the win64 DLL
+# under wine64 and an aarch64-linux build under qemu-user (Debian packages wine64, qemu-user)
+test-foreign: $(STAMP)
+	$(BIN)/python -m pytest -q tests/foreign_native.py
 
 clean:
 	rm -rf dist build results .pytest_cache

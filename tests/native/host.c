@@ -79,6 +79,22 @@ static const fmi2CallbackFunctions CALLBACKS = {logger, allocate, release, NULL,
 static const fmi2CallbackFunctions NO_LOGGER = {NULL, allocate, release, NULL, NULL};
 static const fmi2CallbackFunctions NO_ALLOC = {logger, NULL, release, NULL, NULL};
 
+#ifdef BL_STATIC_FMU
+/* one FMU linked into the host (a static executable for another architecture under qemu-user) */
+static int load(Fmu *f, const char *path) {
+    (void)path;
+#define F(name) f->name = name;
+    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
+    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
+    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
+    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
+    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+#undef F
+    printf("= loaded\n");
+    return 0;
+}
+#define dlclose(lib) ((void)(lib))
+#else
 static int load(Fmu *f, const char *path) {
     f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!f->lib) {
@@ -96,6 +112,7 @@ static int load(Fmu *f, const char *path) {
     printf("= loaded\n");
     return 0;
 }
+#endif
 
 static const char *arg_string(const char *s) {
     if (strcmp(s, "NULL") == 0) return NULL;
@@ -344,6 +361,7 @@ int main(int argc, char **argv) {
     }
     for (int i = 0; i < MAX_FMUS; i++)
         if (fmus[i].lib) dlclose(fmus[i].lib);
+    if (in != stdin) fclose(in);
     printf("allocs %ld\n", live_blocks);
     return 0;
 }
