@@ -20,14 +20,13 @@ import pytest
 from lxml import etree
 
 from native_host import FMI_HEADERS, H, SANITIZE, WARNINGS, run_host
+from test_native_controller import N, recorded  # the recorded closed-loop inputs of the FMI 2.0 tests
 
 fmpy = pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST3_SRC = ROOT / "tests" / "native" / "host3.c"
-INPUTS = ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I")
 REAL_OUTPUTS = ("u_s", "u_I", "uf_s", "uf_I", "d_hat_s", "d_hat_I", "y_hat_s", "y_hat_I", "s_s", "s_I")
-N = 260  # samples of the recorded run (the step at 0.1 s, the disturbances from 0.2 s)
 CASES = {
     "paper": {},
     "unilateral": {"structure": 2},
@@ -133,19 +132,6 @@ def answers(host: Path, lines: list):
     assert ans.returncode == 0, ans.stderr
     assert len(ans.results) == len([ln for ln in lines if ln and not ln.startswith("#")]), ans.stdout
     return ans
-
-
-def recorded(noise: bool) -> list:
-    """The controller's inputs in the project's closed loop (bilateral.fmi.crosscheck), optionally with
-    seeded measurement noise: one {input: value} per sample."""
-    from bilateral.fmi.crosscheck import _controller_inputs
-
-    cols = {k: np.array(v[:N], dtype=float) for k, v in _controller_inputs().items()}
-    if noise:
-        rng = np.random.default_rng(2023)
-        for k in ("y_s", "y_I", "enc_s", "enc_I"):
-            cols[k] = cols[k] + rng.normal(0.0, 2e-5, N)
-    return [{k: float(cols[k][i]) for k in INPUTS} for i in range(N)]
 
 
 def replay(edition: Edition, host: Path, params: dict, rows: list) -> list:

@@ -29,13 +29,13 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 from . import native
 from .native import NativeModel, Target
-from .variables import UNITS, Var, Variables
+from .variables import UNITS, Variables
 
 LAYER3 = native.NATIVE / "fmi3" / "bl_fmi3.c"
 #: the FMI 2.0 layer is compiled inside bl_fmi3.c (``#include "fmi2/bl_fmi2.c"``), never by itself
 ENGINE_IN_SOURCES = "fmi2/bl_fmi2.c"
 #: FMI 3.0 requires one independent variable; its value reference follows the declared ones
-TIME_NAME = "time"
+TIME_NAME, TIME_UNIT = "time", "s"
 NAMESPACE = uuid.UUID("5c7e4b0a-3f0e-4c59-9d2e-6a1f0b8e2d71")
 
 TARGETS = {
@@ -49,9 +49,6 @@ PLATFORMS = tuple(TARGETS)
 
 _TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
           "Enumeration": "Enumeration"}
-# the FMI 3.0 schema's order of the children of fmiModelDescription
-_ORDER = ("ModelExchange", "CoSimulation", "ScheduledExecution", "UnitDefinitions", "TypeDefinitions",
-          "LogCategories", "DefaultExperiment", "ModelVariables", "ModelStructure")
 
 
 def platforms_for(fmi2_platforms: Iterable[str]) -> tuple:
@@ -72,16 +69,6 @@ def platforms_for(fmi2_platforms: Iterable[str]) -> tuple:
 
 
 # ------------------------------------------------------------------- modelDescription
-def _number(var: Var, value) -> str:
-    return repr(float(value)) if var.type == "Real" else str(int(value))
-
-
-def _start_text(var: Var, value) -> str:
-    if var.type == "Boolean":
-        return "true" if value else "false"
-    return _number(var, value) if var.type != "String" else str(value)
-
-
 def fixed_step(face, start: Mapping[str, Any]) -> Optional[float]:
     """The communication step a model requires, if one is fixed at build time (its sample period
     parameter's start value), else None."""
@@ -124,100 +111,69 @@ def _text(value) -> str:
 
 
 def model_description(face, variables: Variables, start: Mapping[str, Any], *, token: str, version: str) -> bytes:
-    """The FMI 3.0 modelDescription.xml of a native model (deterministic bytes)."""
+    """The FMI 3.0 modelDescription.xml of a native model (deterministic bytes): the FMI 2.0 twin's
+    (:func:`bilateral.fmi.native.model_description`, from the same declaration) translated element
+    by element -- ScalarVariable -> Float64/Int32/Boolean/Enumeration with the same attributes,
+    SimpleType -> EnumerationType, ModelStructure indices -> value references -- with the FMI 3.0
+    CoSimulation capabilities and the independent variable ``time``."""
+    from copy import deepcopy
+
     from lxml import etree
 
-    name = face.model_name or face.__name__
-    decl = list(variables)
-    root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=name, instantiationToken=token)
+    twin = etree.fromstring(native.model_description(face, variables, start, guid="", sources=(), version=version,
+                                                     flags=native.cosim_flags(face)))
+    root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=twin.get("modelName"),
+                         instantiationToken=token)
     for attr in ("description", "author", "version", "copyright", "license"):
-        value = version if attr == "version" else getattr(face, attr, None)
-        if value is not None:
-            root.set(attr, value)
+        if twin.get(attr) is not None:
+            root.set(attr, twin.get(attr))
     root.set("generationTool", "bilateral build_fmu.py (native C edition, FMI 3.0)")
-    root.set("variableNamingConvention", "structured")
-
-    cs = etree.SubElement(root, "CoSimulation", modelIdentifier=name)
+    root.set("variableNamingConvention", twin.get("variableNamingConvention"))
+    cs = etree.SubElement(root, "CoSimulation", modelIdentifier=twin.find("CoSimulation").get("modelIdentifier"))
     for key, value in cosim_attributes(face, start).items():
         cs.set(key, _text(value))
 
-    units = sorted({v.unit for v in decl if v.unit} | {"s"})
-    if units:
-        ud = etree.SubElement(root, "UnitDefinitions")
-        for unit in units:
-            u = etree.SubElement(ud, "Unit", name=unit)
-            base = etree.SubElement(u, "BaseUnit")
-            for key, exp in UNITS[unit].items():
-                base.set(key, str(exp))
-    enums: dict[str, Var] = {}
-    for v in decl:
-        if v.type == "Enumeration":
-            enums.setdefault(v.enum_type, v)
-    if enums:
+    units = deepcopy(twin.find("UnitDefinitions"))
+    if units is None:
+        units = etree.Element("UnitDefinitions")
+    if units.find(f"Unit[@name='{TIME_UNIT}']") is None:  # the unit of the independent variable
+        unit = etree.SubElement(units, "Unit", name=TIME_UNIT)
+        etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[TIME_UNIT].items()})
+        units[:] = sorted(units, key=lambda u: u.get("name"))
+    root.append(units)
+    types = twin.findall("TypeDefinitions/SimpleType")
+    if types:
         td = etree.SubElement(root, "TypeDefinitions")
-        for ename, v in enums.items():
-            et = etree.SubElement(td, "EnumerationType", name=ename)
-            for i, item in enumerate(v.items, start=1):
-                etree.SubElement(et, "Item", name=item, value=str(i))
-
-    cats = etree.SubElement(root, "LogCategories")
-    for cname, desc in native.LOG_CATEGORIES:
-        etree.SubElement(cats, "Category", name=cname, description=desc.replace("fmi2", "fmi3"))
-    de = getattr(face, "default_experiment", None)
-    if de is not None:
-        attrs = {}
-        for key, attr in (("startTime", "start_time"), ("stopTime", "stop_time"), ("tolerance", "tolerance"),
-                          ("stepSize", "step_size")):
-            if getattr(de, attr, None) is not None:
-                attrs[key] = str(getattr(de, attr))
-        etree.SubElement(root, "DefaultExperiment", attrs)
+        for st in types:
+            et = etree.SubElement(td, "EnumerationType", name=st.get("name"))
+            et.extend(deepcopy(item) for item in st.find("Enumeration"))
+    cats = deepcopy(twin.find("LogCategories"))
+    for c in cats:
+        c.set("description", c.get("description").replace("fmi2", "fmi3"))
+    root.append(cats)
+    if twin.find("DefaultExperiment") is not None:
+        root.append(deepcopy(twin.find("DefaultExperiment")))
 
     mv = etree.SubElement(root, "ModelVariables")
-    if any(v.name == TIME_NAME for v in decl):
-        raise ValueError(f"{name}: a variable is named {TIME_NAME!r}, the independent variable's name")
-    etree.SubElement(mv, "Float64", name=TIME_NAME, valueReference=str(len(decl)),
+    svs = list(twin.iter("ScalarVariable"))
+    if any(sv.get("name") == TIME_NAME for sv in svs):
+        raise ValueError(f"{root.get('modelName')}: a variable is named {TIME_NAME!r}, the independent variable")
+    etree.SubElement(mv, "Float64", name=TIME_NAME, valueReference=str(len(svs)),
                      description="simulation time (the communication point; read-only)",
-                     causality="independent", variability="continuous", unit="s")
-    for vr, var in enumerate(decl):
-        e = etree.SubElement(mv, _TYPES[var.type], name=var.name, valueReference=str(vr),
-                             description=var.description or var.name, causality=var.causality,
-                             variability=var.variability)
-        if var.type == "Enumeration":
-            e.set("declaredType", var.enum_type)
-        if var.initial is not None:
-            e.set("initial", var.initial)
-        if var.quantity:
-            e.set("quantity", var.quantity)
-        if var.unit:
-            e.set("unit", var.unit)
-        if var.min is not None:
-            e.set("min", _number(var, var.min))
-        if var.max is not None:
-            e.set("max", _number(var, var.max))
-        value = start.get(var.name, var.start)
-        if value is not None:
-            reason = var.check_value(value)
-            if reason:
-                raise ValueError(f"start value of {var.name}: {reason}")
-            e.set("start", _start_text(var, var.coerce(value)))
+                     causality="independent", variability="continuous", unit=TIME_UNIT)
+    for sv in svs:
+        (typed,) = sv
+        etree.SubElement(mv, _TYPES[typed.tag], {**sv.attrib, **typed.attrib})
+    vr = {i: sv.get("valueReference") for i, sv in enumerate(svs, start=1)}  # FMI 2.0 indices are 1-based
 
     ms = etree.SubElement(root, "ModelStructure")
-    outputs = [(vr, v) for vr, v in enumerate(decl) if v.causality == "output"]
-    for vr, v in outputs:
-        u = etree.SubElement(ms, "Output", valueReference=str(vr))
-        if v.depends is not None:
-            deps = sorted(variables.index(d) for d in v.depends)
-            u.set("dependencies", " ".join(map(str, deps)))
-            u.set("dependenciesKind", " ".join("dependent" for _ in deps))
-    for vr, v in outputs:
-        if v.initial in ("approx", "calculated"):
-            etree.SubElement(ms, "InitialUnknown", valueReference=str(vr))  # depends on all knowns
-
-    children = sorted(root, key=lambda e: _ORDER.index(e.tag))
-    for c in list(root):
-        root.remove(c)
-    for c in children:
-        root.append(c)
+    for u in twin.iterfind("ModelStructure/Outputs/Unknown"):
+        o = etree.SubElement(ms, "Output", valueReference=vr[int(u.get("index"))])
+        if u.get("dependencies") is not None:
+            o.set("dependencies", " ".join(vr[int(i)] for i in u.get("dependencies").split()))
+            o.set("dependenciesKind", u.get("dependenciesKind"))
+    for u in twin.iterfind("ModelStructure/InitialUnknowns/Unknown"):
+        etree.SubElement(ms, "InitialUnknown", valueReference=vr[int(u.get("index"))])
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
