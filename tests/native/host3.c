@@ -28,6 +28,7 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
+#include "host_process.h"
 
 #define MAX_FMUS 8
 #define MAX_SLOTS 8
@@ -72,33 +73,6 @@ static int load(Fmu *f, const char *path) {
 #undef RESOLVE
     printf("= loaded %s\n", f->fmi3GetVersion());
     return 0;
-}
-
-static const char *arg_string(const char *s) {
-    if (strcmp(s, "NULL") == 0) return NULL;
-    if (strcmp(s, "EMPTY") == 0) return "";
-    return s;
-}
-
-static long rss_kb(void) {
-    long pages = 0, resident = 0;
-    FILE *fp = fopen("/proc/self/statm", "r");
-    if (fp) {
-        if (fscanf(fp, "%ld %ld", &pages, &resident) != 2) resident = 0;
-        fclose(fp);
-    }
-    return resident * 4;
-}
-
-static int python_mapped(void) {
-    char line[4096];
-    int found = 0;
-    FILE *fp = fopen("/proc/self/maps", "r");
-    if (!fp) return -1;
-    while (fgets(line, sizeof line, fp))
-        if (strstr(line, "libpython")) found = 1;
-    fclose(fp);
-    return found;
 }
 
 static fmi3Instance instantiate(Fmu *f, const char *name, const char *token, const char *path, int logging,
