@@ -2,8 +2,11 @@
 exports the FMI 2.0 functions and nothing else, and needs nothing beyond the platform's C library;
 the build is byte-reproducible.
 
-The first run on a machine fills zig's cache (~/.cache/zig: compiler-rt and the C libraries of
-each target), which takes minutes; later runs take seconds.  BILATERAL_SKIP_CROSS=1 skips."""
+The first build for a target fills zig's cache (~/.cache/zig: compiler-rt and the target's C
+library): measured here darwin64 53 s, the glibc-2.17 baseline 214 s, win64 52 min (MinGW's C
+runtime, on a loaded 2-core machine).  So the win64 checks run once zig has built for win64 on this
+machine (``make fmus`` / ``make demo`` do; or BILATERAL_CROSS=1 forces them); the others always.
+BILATERAL_SKIP_CROSS=1 skips them all."""
 
 from __future__ import annotations
 
@@ -67,6 +70,11 @@ def test_old_glibc_baseline(sources, tmp_path):
     assert glibc and max(glibc) <= (2, 17), link.versions
 
 
+WIN64_READY = native.zig_warm("x86_64-windows-gnu") or os.environ.get("BILATERAL_CROSS") == "1"
+
+
+@pytest.mark.skipif(not WIN64_READY, reason="zig has not built for win64 on this machine yet (about 50 min the "
+                                            "first time): run make fmus, or BILATERAL_CROSS=1")
 def test_win64_dll(sources, tmp_path):
     link = native.pe_linkage(_build(sources, native.TARGETS["win64"], tmp_path))
     _exports_only_fmi(link)
@@ -85,10 +93,10 @@ def test_darwin64_universal_dylib(sources, tmp_path):
 def test_native_fmu_build_is_byte_reproducible(tmp_path):
     import build_fmu
 
-    a = build_fmu.build_native("NoopController", tmp_path / "a", verbose=False)
-    b = build_fmu.build_native("NoopController", tmp_path / "b", verbose=False)
+    platforms = ("linux64", "darwin64", *(("win64",) if WIN64_READY else ()))
+    a = build_fmu.build_native("NoopController", tmp_path / "a", platforms, verbose=False)
+    b = build_fmu.build_native("NoopController", tmp_path / "b", platforms, verbose=False)
     with zipfile.ZipFile(a) as za:
         names = za.namelist()
-    assert {"binaries/linux64/NoopController.so", "binaries/win64/NoopController.dll",
-            "binaries/darwin64/NoopController.dylib"} <= set(names)
+    assert {f"binaries/{p}/NoopController{native.TARGETS[p].suffix}" for p in platforms} <= set(names)
     assert a.read_bytes() == b.read_bytes()

@@ -267,6 +267,18 @@ def zig_cc() -> list[str]:
     return [sys.executable, "-m", "ziglang", "cc"]
 
 
+def _zig_stamp(triple: str) -> Path:
+    cache = os.environ.get("ZIG_GLOBAL_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or
+                                                           Path.home() / ".cache") / "zig"
+    return Path(cache) / f"bilateral-built-{triple}"
+
+
+def zig_warm(triple: str) -> bool:
+    """True once this machine's zig cache holds the target's runtime (a build for it succeeded):
+    the first build for a target compiles compiler-rt and its C library (minutes; win64 the most)."""
+    return _zig_stamp(triple).is_file()
+
+
 def compile_binary(src: Path, target: Target, out: Path, *, extra_flags: Sequence[str] = (),
                    cc: Optional[str] = None) -> Path:
     """Compile every .c in ``src`` into one shared library ``out`` for ``target``."""
@@ -295,6 +307,11 @@ def compile_binary(src: Path, target: Target, out: Path, *, extra_flags: Sequenc
             raise RuntimeError(f"zig cc -target {triple} failed:\n{res.stderr}")
         slices.append((work / name).read_bytes())
         shutil.rmtree(work)
+        try:
+            _zig_stamp(triple).parent.mkdir(parents=True, exist_ok=True)
+            _zig_stamp(triple).touch()
+        except OSError:
+            pass
     data = slices[0] if len(slices) == 1 else universal_macho(slices)
     out.write_bytes(data)
     return out
