@@ -585,3 +585,14 @@ def test_state_round_trip_of_every_fmi3_fmu_through_fmpy(fmi3_dir, tmp_path):
         assert not ins or len({tuple(r) for r in first}) > 1, fmu.name  # driven models: the outputs move
         slave.terminate()
         slave.freeInstance()
+
+
+def test_the_fmi3_build_is_byte_reproducible(fmi3_dir, tmp_path):
+    import build_fmu
+
+    from bilateral.fmi import native, native_fmi3
+
+    (again,) = native_fmi3.build_all(tmp_path, build_fmu.build_products, fmi2_platforms=("linux64",),
+                                     only=["BilateralController"], verbose=False)
+    assert again.read_bytes() == (fmi3_dir / "BilateralController.fmu").read_bytes()
+    assert native.models()["BilateralController"].script  # built from the face script's declaration
