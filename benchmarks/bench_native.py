@@ -12,6 +12,9 @@ Measured side by side (best of --repeat, each a mean over the steps):
 - ``fmpy``: the same calls through fmpy's FMU2Slave (6 setReal + doStep + 2 getReal, one value
   each) on the native controller, the no-op native FMU and the pythonfmu controller.
 
+With ``--loop``: the 10 s closed loop (noise-free, Jacobi, 2 ms) through the project's master on
+dist/bilateral-native.ssp against dist/bilateral.ssp, end to end (load, run), as times real time.
+
 The FMUs are built (linux64) into a temporary folder.
 """
 
@@ -82,12 +85,35 @@ def fmpy_us(path: Path, params: dict, steps: int, rows: list) -> float:
         return elapsed / steps * 1e6
 
 
+def loop_bench(repeat: int) -> None:
+    from bilateral.cosim import load_system, simulate_system
+
+    with tempfile.TemporaryDirectory(prefix="bench_native_loop_") as tmp:
+        dist = Path(tmp)
+        build_fmu.build_all(dist, verbose=False, native_platforms=("linux64",))
+        print("| 10 s closed loop (noise-free, jacobi, 2 ms), master | s wall | x real time |")
+        print("|---|---:|---:|")
+        for label, archive in (("bilateral.ssp (pythonfmu)", dist / "bilateral.ssp"),
+                               ("bilateral-native.ssp (native)", dist / "bilateral-native.ssp")):
+            best = float("inf")
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                with load_system(archive, parameter_set="noise-free") as s:
+                    simulate_system(s, coupling="jacobi", stop=10.0, logging_on=False)
+                best = min(best, time.perf_counter() - t0)
+            print(f"| {label} | {best:.3f} | {10.0 / best:.1f} |")
+        print()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=200_000, help="steps per C-host measurement")
     ap.add_argument("--fmpy-steps", type=int, default=20_000, help="steps per fmpy measurement")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--loop", action="store_true", help="also the 10 s closed loop through the master")
     args = ap.parse_args(argv)
+    if args.loop:
+        loop_bench(args.repeat)
 
     from native_host import Fmu, compile_host
 
