@@ -30,7 +30,7 @@ from bilateral.sim import bench as B
 ROOT = Path(__file__).resolve().parents[1]
 PLANTS = ROOT / "native" / "models" / "plants"
 SOURCES = sorted(PLANTS.glob("*.c"))
-FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic"]  # as the FMU build
 H = 0.002
 D = C.c_double
 

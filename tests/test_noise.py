@@ -29,7 +29,7 @@ def lib(tmp_path_factory):
     if cc is None:
         pytest.skip("no C compiler")
     so = tmp_path_factory.mktemp("noise") / "libnoise.so"
-    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared", "-fPIC",
+    subprocess.run([cc, "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared", "-fPIC",
                     str(PLANTS / "noise.c"), "-o", str(so), "-lm"], check=True)
     L = ctypes.CDLL(str(so))
     P = ctypes.POINTER(Noise)
