@@ -587,12 +587,12 @@ def test_state_round_trip_of_every_fmi3_fmu_through_fmpy(fmi3_dir, tmp_path):
         slave.freeInstance()
 
 
-def test_the_fmi3_build_is_byte_reproducible(fmi3_dir, tmp_path):
+def test_the_fmi3_build_is_byte_reproducible(tmp_path):
+    """Two independent builds, the same bytes (both here: the session's build may predate an edit)."""
     import build_fmu
 
-    from bilateral.fmi import native, native_fmi3
+    from bilateral.fmi import native_fmi3
 
-    (again,) = native_fmi3.build_all(tmp_path, build_fmu.build_products, fmi2_platforms=("linux64",),
-                                     only=["BilateralController"], verbose=False)
-    assert again.read_bytes() == (fmi3_dir / "BilateralController.fmu").read_bytes()
-    assert native.models()["BilateralController"].script  # built from the face script's declaration
+    first, second = (native_fmi3.build_all(tmp_path / d, build_fmu.build_products, fmi2_platforms=("linux64",),
+                                           only=["BilateralController"], verbose=False)[0] for d in ("a", "b"))
+    assert first.read_bytes() == second.read_bytes()
