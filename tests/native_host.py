@@ -21,8 +21,8 @@ H = 0.002
 
 
 def compile_host(out: Path, flags: Iterable[str] = ()) -> Path:
-    cmd = ["cc", "-std=c99", "-O1", *WARNINGS, *flags, "-I", str(FMI_HEADERS), str(HOST_SRC), "-o", str(out),
-           "-ldl", "-lm"]
+    cmd = ["cc", "-std=c99", "-O1", *WARNINGS, *flags, "-pthread", "-I", str(FMI_HEADERS), str(HOST_SRC), "-o",
+           str(out), "-ldl", "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return out
 

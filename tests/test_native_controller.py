@@ -178,6 +178,23 @@ def test_host_closed_loop_of_its_own_equals_the_pythonfmu_edition(c_host, cfmu, 
     assert np.array_equal(got, ref), np.abs(got - ref).max()
 
 
+def test_instances_in_parallel_threads_are_independent(c_host, cfmu):
+    """Four instances, each in its own thread running the host's closed loop, end where one instance
+    alone ends (no shared state)."""
+    from bilateral.control.plant import DETECTOR, SCAN_MIRROR
+
+    p = [SCAN_MIRROR.a[1], SCAN_MIRROR.a[2], SCAN_MIRROR.b[0], SCAN_MIRROR.b[1],
+         DETECTOR.a[1], DETECTOR.a[2], DETECTOR.b[0], DETECTOR.b[1]]
+    vrs = " ".join(str(cfmu.vr(n)) for n in (*INPUTS, "u_s", "u_I"))
+    coeffs = " ".join(repr(float(x)) for x in p)
+    ans = run_host(c_host, [f"load 0 {cfmu.binary}", f"threads 0 1 300 {H!r} {vrs} {coeffs} 10 {cfmu.guid} {cfmu.uri}",
+                            f"threads 0 4 300 {H!r} {vrs} {coeffs} 10 {cfmu.guid} {cfmu.uri}"])
+    alone, *parallel = ans.results[1:]
+    assert alone.startswith("0 ") and float(alone.split()[1]) != 0.0, ans.results
+    assert parallel == [alone] * 4, ans.results
+    assert ans.allocs == 0
+
+
 def test_state_get_set_serialize_is_exact(c_host, cfmu):
     rows = recorded(True)
     outs = " ".join(str(cfmu.vr(n)) for n in OUTPUTS[:-1])

@@ -14,6 +14,8 @@
  *   loop <id> <steps> <h> <vr: yr yr_next y_s y_I enc_s enc_I u_s u_I> <a1 a2 b0 b1 (scan)> <a1 a2 b0 b1
  *        (detector)> <delay> <ref>          a closed loop of the host's own (see run_loop)
  *   cycles <id> <n> <guid> <uri>            n instantiate/free cycles -> "= rss_kb_before rss_kb_after"
+ *   threads <id> <n> <steps> <h> <vr...> <p...> <delay> <guid> <uri>   n instances, each its own loop
+ *                                           in its own thread -> per thread "= <status> u_s u_I" (last)
  *   maps                                    -> "= python" if any libpython is mapped, else "= none"
  *   bench <id> <n> <h> <vr u_s> <vr u_I> <rows>   n samples (6 setReal + doStep + 2 getReal) on
  *                                           recorded inputs -> "= ns_per_step"
@@ -23,6 +25,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
+#include <pthread.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -146,8 +149,8 @@ static int python_mapped(void) {
  * `delay` samples, a 1 rad step reference at sample 50 (ref = 0) or a 0.5 rad, 1 Hz sine (ref = 1).
  * The controller is stepped Gauss-Seidel style after the plants, as the pythonfmu face's
  * docstring describes: the inputs set before doStep(t, h) are the plant's values at t + h. */
-static void run_loop(Fmu *f, int steps, double h, const fmi2ValueReference vr[8], const double p[8], int delay,
-                     int ref) {
+static fmi2Status loop_core(Fmu *f, fmi2Component comp, int steps, double h, const fmi2ValueReference vr[8],
+                            const double p[8], int delay, int ref, int print, double last[2]) {
     double y[2][3] = {{0}}, u[2][3] = {{0}}, hist[2][256] = {{0}};
     double in[6], out[2];
     fmi2Status st = fmi2OK;
@@ -172,16 +175,18 @@ static void run_loop(Fmu *f, int steps, double h, const fmi2ValueReference vr[8]
             in[2 + a] = k >= delay ? hist[a][(k - delay) % 256] : 0.0;
             in[4 + a] = y[a][0];
         }
-        st = f->fmi2SetReal(f->c, vr, 6, in);
+        st = f->fmi2SetReal(comp, vr, 6, in);
         if (st != fmi2OK) break;
         if (k == 0) {
-            st = f->fmi2ExitInitializationMode(f->c);
+            st = f->fmi2ExitInitializationMode(comp);
         } else {
-            st = f->fmi2DoStep(f->c, (k - 1) * h, h, fmi2True);
+            st = f->fmi2DoStep(comp, (k - 1) * h, h, fmi2True);
         }
         if (st != fmi2OK) break;
-        st = f->fmi2GetReal(f->c, vr + 6, 2, out);
-        printf("row %d %.17g %.17g %.17g %.17g\n", k, y[0][0], y[1][0], out[0], out[1]);
+        st = f->fmi2GetReal(comp, vr + 6, 2, out);
+        if (print) printf("row %d %.17g %.17g %.17g %.17g\n", k, y[0][0], y[1][0], out[0], out[1]);
+        last[0] = out[0];
+        last[1] = out[1];
         for (int a = 0; a < 2; a++) {
             y[a][2] = y[a][1];
             y[a][1] = y[a][0];
@@ -189,7 +194,37 @@ static void run_loop(Fmu *f, int steps, double h, const fmi2ValueReference vr[8]
             u[a][1] = out[a];
         }
     }
-    printf("= %d\n", (int)st);
+    return st;
+}
+
+static void run_loop(Fmu *f, int steps, double h, const fmi2ValueReference vr[8], const double p[8], int delay,
+                     int ref) {
+    double last[2] = {0.0, 0.0};
+    printf("= %d\n", (int)loop_core(f, f->c, steps, h, vr, p, delay, ref, 1, last));
+}
+
+/* instances in parallel threads, each its own closed loop: they must not interfere */
+typedef struct {
+    Fmu *f;
+    const char *guid, *uri;
+    int steps, delay;
+    double h, p[8], last[2];
+    fmi2ValueReference vr[8];
+    fmi2Status st;
+} Job;
+
+static void *run_job(void *arg) {
+    Job *j = (Job *)arg;
+    fmi2Component c = j->f->fmi2Instantiate("thread", fmi2CoSimulation, j->guid, j->uri, &CALLBACKS, fmi2False,
+                                            fmi2False);
+    j->st = fmi2Error;
+    if (!c) return NULL;
+    j->f->fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    j->f->fmi2EnterInitializationMode(c);
+    j->st = loop_core(j->f, c, j->steps, j->h, j->vr, j->p, j->delay, 0, 0, j->last);
+    j->f->fmi2Terminate(c);
+    j->f->fmi2FreeInstance(c);
+    return NULL;
 }
 
 static double now_ns(void) {
@@ -298,6 +333,25 @@ int main(int argc, char **argv) {
             for (int i = 0; i < 8; i++) vr[i] = (fmi2ValueReference)strtoul(tok[4 + i], NULL, 10);
             for (int i = 0; i < 8; i++) p[i] = strtod(tok[12 + i], NULL);
             run_loop(f, atoi(tok[2]), strtod(tok[3], NULL), vr, p, atoi(tok[20]), atoi(tok[21]));
+        } else if (strcmp(tok[0], "threads") == 0 && n >= 2 + 3 + 8 + 8 + 3) {
+            /* threads <id> <nthreads> <steps> <h> <8 vr> <8 plant coefficients> <delay> <guid> <uri> */
+            Job jobs[8];
+            pthread_t th[8];
+            int nt = atoi(tok[2]) > 8 ? 8 : atoi(tok[2]);
+            for (int t = 0; t < nt; t++) {
+                Job *j = &jobs[t];
+                j->f = f;
+                j->steps = atoi(tok[3]);
+                j->h = strtod(tok[4], NULL);
+                for (int i = 0; i < 8; i++) j->vr[i] = (fmi2ValueReference)strtoul(tok[5 + i], NULL, 10);
+                for (int i = 0; i < 8; i++) j->p[i] = strtod(tok[13 + i], NULL);
+                j->delay = atoi(tok[21]);
+                j->guid = tok[22];
+                j->uri = tok[23];
+                pthread_create(&th[t], NULL, run_job, j);
+            }
+            for (int t = 0; t < nt; t++) pthread_join(th[t], NULL);
+            for (int t = 0; t < nt; t++) printf("= %d %.17g %.17g\n", (int)jobs[t].st, jobs[t].last[0], jobs[t].last[1]);
         } else if (strcmp(tok[0], "cycles") == 0 && n >= 5) {
             long before = 0;
             int cycles = atoi(tok[2]);
