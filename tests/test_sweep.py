@@ -100,8 +100,8 @@ distribution = "grid"
 values = [700.0, -700.0]
 [vary."detector.meas_noise_std"]
 distribution = "grid"
-values = [0.0, 0.01]
-"""
+values = [0.0, 0.05]
+"""  # 0.05 rad on the detector alone: the paper controller diverges at 0.032 s (0.01: at 0.32 s)
     c = load_campaign(write(tmp_path, text))
     rep = run_campaign(c, tmp_path / "f.csv", scheduler=cluster.scheduler_address)
     t = read_table(tmp_path / "f.csv")
