@@ -18,8 +18,18 @@ For each entry of ``FMUS``:
 
 The same sources give byte-identical .fmu files.  Adding an FMU (the
 controller) is one more entry in ``FMUS``.  Then dist/bilateral.ssp packs
-the SSDs, ssp/parameters/*.ssv and the FMUs (resources/), and dist/BilateralLoop.fmu is the whole
-loop as one FMU (bilateral.fmi.loop; from the FMUs in ``LOOP_FMUS``).
+the SSDs, ssp/parameters/*.ssv and the FMUs (resources/).
+
+The native C edition (bilateral.fmi.native, docs/native.md) is built beside
+it from the same declarations and build-time start values into dist/native/:
+``--native-platforms linux64 win64 darwin64`` (the default; linux64 with the
+machine's cc, the others cross-compiled with the ziglang package), or
+``--native-platforms`` with nothing to skip it.
+
+The FMI 3.0 edition of the same native models goes to dist/fmi3/ (bilateral.fmi.native_fmi3,
+docs/fmi3.md), dist/bilateral-native.ssp is the SSP with the native FMUs, and
+dist/BilateralLoop.fmu is the whole loop as one FMU (bilateral.fmi.loop) from the native FMUs
+(``LOOP_FMUS``).
 """
 
 from __future__ import annotations
@@ -119,6 +129,26 @@ def _zip_bytes(entries: dict[str, bytes]) -> bytes:
     return buf.getvalue()
 
 
+_HOOKS: dict = {}  # script -> the build hook's products (run once per process: the H-inf design is slow)
+
+
+def build_products(script: Path) -> tuple:
+    """(face, start values, resource files) of a face script: its build_hook, checked."""
+    script = Path(script).resolve()
+    face = load_face(script)
+    name = face.model_name or face.__name__
+    if script not in _HOOKS:
+        products = face.build_hook({"root": ROOT, "script": script, "model_name": name}) or {}
+        start = dict(products.get("start", {}))
+        for key, value in start.items():  # refuse a bad build-time start value here, not at run time
+            reason = face.variables[key].check_value(value)
+            if reason:
+                raise SystemExit(f"{name}: build hook start value {key} = {value!r}: {reason}")
+        _HOOKS[script] = (start, dict(products.get("files", {})))
+    start, files = _HOOKS[script]
+    return face, dict(start), dict(files)
+
+
 def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     import bilateral
     import pythonfmu
@@ -127,15 +157,8 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     from bilateral.fmi.modeldesc import complete
 
     script = (ROOT / spec.script).resolve()
-    face = load_face(script)
+    face, start, files = build_products(script)
     name = face.model_name or face.__name__
-    products = face.build_hook({"root": ROOT, "script": script, "model_name": name}) or {}
-    start = dict(products.get("start", {}))
-    files = dict(products.get("files", {}))
-    for key, value in start.items():  # refuse a bad build-time start value here, not at run time
-        reason = face.variables[key].check_value(value)
-        if reason:
-            raise SystemExit(f"{name}: build hook start value {key} = {value!r}: {reason}")
 
     with tempfile.TemporaryDirectory(prefix="bilateral_fmu_") as tmp:
         tmp = Path(tmp)
@@ -206,9 +229,25 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     return target
 
 
-#: the FMUs dist/BilateralLoop.fmu embeds, relative to --out.  The loop FMU is to need no Python: switch
-#: to the native edition ("native", dist/native/*.fmu) once it is built by this script.
-LOOP_FMUS = "."
+NATIVE_PLATFORMS = ("linux64", "win64", "darwin64")
+
+
+def build_native(name: str, out: Path, platforms=NATIVE_PLATFORMS, verbose: bool = True) -> Path:
+    """out/<name>.fmu, the native C edition of model ``name`` (bilateral.fmi.native)."""
+    import bilateral
+    from bilateral.fmi import native
+
+    model = native.models()[name]
+    if model.script:
+        face, start, _ = build_products(ROOT / model.script)
+    else:
+        face, start = model.declaration, {}
+    return native.build_fmu(model, face, start, Path(out), platforms=platforms, version=bilateral.__version__,
+                            verbose=verbose)
+
+
+#: the FMUs dist/BilateralLoop.fmu embeds, relative to --out: the native edition, so the loop needs no Python
+LOOP_FMUS = "native"
 
 
 def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True) -> Path:
@@ -218,7 +257,10 @@ def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True) -> Path:
     return build_loop(Path(out) / LOOP_FMUS if fmu_dir is None else Path(fmu_dir), out, verbose=verbose)
 
 
-def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True) -> list[Path]:
+def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True,
+              native_platforms=NATIVE_PLATFORMS) -> list[Path]:
+    from bilateral.fmi import native
+
     result = []
     for spec in FMUS:
         if only:
@@ -226,9 +268,23 @@ def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True) -> 
             if (face.model_name or face.__name__) not in only:
                 continue
         result.append(build_one(spec, out, verbose))
+    if native_platforms:
+        for name, model in native.models().items():
+            if model.script and (not only or name in only):
+                result.append(build_native(name, Path(out) / "native", native_platforms, verbose))
+        # the FMI 3.0 edition of the same native models into <out>/fmi3/ (docs/fmi3.md)
+        from bilateral.fmi import native_fmi3
+
+        result += native_fmi3.build_all(Path(out) / "fmi3", build_products, fmi2_platforms=native_platforms,
+                                        only=only, verbose=verbose)
     if not only:
         result.append(build_ssp(out, verbose))
-        if loop:
+        native_built = bool(native_platforms) and all(
+            (Path(out) / "native" / f"{m}.fmu").is_file()
+            for m in ("MotorPlant", "TransportDelay", "SignalSource", "BilateralController"))
+        if native_built:
+            result.append(build_native_ssp(out, verbose))
+        if loop and native_built:
             result.append(build_loop_fmu(out, verbose=verbose))
         from bilateral.fmi.crosscheck import write as write_cross_check
 
@@ -236,6 +292,18 @@ def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True) -> 
         if verbose:
             print(f"wrote {len(written)} cross-check files (<Model>_in.csv, _ref.csv, _ref.opt) into {out}")
     return result
+
+
+def build_native_ssp(out: Path, verbose: bool = True) -> Path:
+    """dist/bilateral-native.ssp: the same SSD and parameter sets with the native FMUs of dist/native/."""
+    from bilateral.cosim.project import write_archive
+
+    path = write_archive(Path(out) / "native", name="bilateral-native.ssp")
+    target = Path(out) / path.name
+    path.replace(target)
+    if verbose:
+        print(f"built {target}")
+    return target
 
 
 def build_ssp(out: Path, verbose: bool = True) -> Path:
@@ -255,6 +323,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-loop", action="store_true", help="skip dist/BilateralLoop.fmu")
     ap.add_argument("--loop-from", help=f"build only dist/BilateralLoop.fmu, from the FMUs in this folder "
                                         f"(default when building all: --out/{LOOP_FMUS})")
+    ap.add_argument("--native-platforms", nargs="*", default=list(NATIVE_PLATFORMS),
+                    help="platforms of the native C edition in <out>/native/ (default: %(default)s; none: skip; "
+                         "the loop FMU needs the native edition)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(argv)
     if args.loop_from:
@@ -263,7 +334,8 @@ def main(argv=None) -> int:
         build_loop_fmu(Path(args.out).resolve(), Path(args.loop_from).resolve(), verbose=not args.quiet)
         write_cross_check(Path(args.out).resolve(), ["BilateralLoop"])
         return 0
-    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet, loop=not args.no_loop)
+    build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet, loop=not args.no_loop,
+              native_platforms=args.native_platforms)
     return 0
 
 

@@ -72,12 +72,7 @@ class BilateralMotorPlant(FmuFace):
 
     def step(self, t, h):
         v = self.values
-        m = self.motor
-        m.step(v["u"], v["d"], h)
-        if not (math.isfinite(m.theta) and math.isfinite(m.omega)):  # e.g. u = 1e308: refused, not inf
-            raise ValueError(f"the motor state is not finite after the step to t = {t + h!r} s (theta = "
-                             f"{m.theta!r}, omega = {m.omega!r}; u = {v['u']!r}, d = {v['d']!r}): the input "
-                             "torque is out of any physical range")
+        self.motor.step_checked(v["u"], v["d"], h)  # a non-finite result is refused, the state kept
         self._outputs()
 
     def fixed_step(self):
