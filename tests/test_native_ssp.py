@@ -63,15 +63,16 @@ def test_master_runs_the_native_loop_with_the_pythonfmu_results(archives, which,
     assert worst == 0.0, worst
 
 
-def test_libcosim_runs_the_native_archive_with_the_masters_results(archives, tmp_path):
-    pytest.importorskip("libcosimpy")
-    from benchmarks.bench_cosim import libcosim_copy, libcosim_difference, run_libcosim, start_value_table
+@pytest.mark.parametrize("parameter_set", ["noise-free", "robust-bilateral"])
+def test_libcosim_runs_the_native_archive_with_the_masters_results(archives, tmp_path, parameter_set):
+    """libcosim on the native archive's ``<set>.ssd`` as shipped (nothing set from outside) = the
+    master's Jacobi run of ``--parameter-set <set>`` (tests/test_project_libcosim.py does the same for
+    the pythonfmu archive)."""
+    from benchmarks.bench_cosim import libcosim_difference, run_libcosim
 
-    copy = libcosim_copy(archives["native"], tmp_path / "ssp")
-    with load_system(archives["native"], parameter_set="noise-free") as s:
-        ours = simulate_system(s, coupling="jacobi", stop=N * H, logging_on=False)
-        starts = start_value_table(s, "jacobi")
-    theirs = run_libcosim(copy, starts, N)
+    zipfile.ZipFile(archives["native"]).extractall(tmp_path)
+    ours = _run(archives["native"], parameter_set)
+    theirs = run_libcosim(tmp_path / f"{parameter_set}.ssd", {}, len(ours) - 1)
     assert theirs["error"] is None and theirs["ok"], theirs["error"]
     diff = libcosim_difference(ours, theirs)
     assert max(diff.values()) <= 1e-9, max(diff, key=diff.get)
