@@ -182,19 +182,20 @@ def face_module():
 def defaults(face_module):
     """Every FMU parameter at its start value, the RDOB filters from the build hook (as in the FMU)."""
     cls = face_module.BilateralController
-    from bilateral.control import robust
+    from bilateral.control import presets, robust
+    from bilateral.control.plant import DETECTOR, SCAN_MIRROR
+    from bilateral.fmi import controller_presets as cp
     from bilateral.sim.scenarios import rdob_design
 
     values = {v.name: v.start for v in cls.variables if v.causality == "parameter"}
     # = cls.build_hook(None)["start"] (test_controller_fmu checks that), from the designs the
     # closed-loop recordings use too (cached: each H-infinity synthesis runs once)
-    values.update({n: v for n, v in robust.fmu_parameters(robust.design_robust()).items() if n.startswith("robust_rdob_")})
-    for sfx, _, model, _, _ in face_module.AXES:
+    values.update({n: v for n, v in cp.robust_fmu_parameters(robust.design_robust()).items()
+                   if n.startswith("robust_rdob_")})
+    for axis, (model, gains) in enumerate(((SCAN_MIRROR, presets.NSMP_SCAN_MIRROR), (DETECTOR, presets.NSMP_DETECTOR))):
         design = rdob_design(model, 0.98)
-        for poly in face_module.RDOB_POLYS:
-            coeffs = [float(x) for x in getattr(design, poly)]
-            for i in range(face_module.FILTER_TAPS):
-                values[f"rdob_{poly}_{sfx}_{i}"] = coeffs[i] if i < len(coeffs) else 0.0
+        values.update({n: v for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
+                       if n.startswith("rdob_")})
     return values
 
 
@@ -462,10 +463,10 @@ PAPER_REFUSALS = [  # changes, C reason, Python reason (where it differs: the Py
     ({"observer": 2, "dob_q_den_0": 0.0},
      "dob_q_den_0 must be non-zero (the denominator must start with a non-zero coefficient)",
      "denominator must start with a non-zero coefficient"),
-    ({"beta": -1.0}, "beta = -1.0 must be finite and >= 0", None),
+    ({"beta": -1.0}, "beta = -1.0 must be >= 0", None),
     ({"dt": 0.0}, "dt = 0.0 must be > 0", None),
-    ({"divergence_bound": 0.0}, "divergence_bound must be > 0", None),
-    ({"delay": -1}, "delay = -1 must be a whole number of samples >= 0", None),
+    ({"divergence_bound": 0.0}, "divergence_bound = 0.0 must be > 0", None),
+    ({"delay": -1}, "delay = -1 must be >= 0", None),
     ({"structure": 3}, "structure = 3 must be one of 1 (bilateral), 2 (unilateral)", "(not reachable)"),
 ]
 
@@ -537,11 +538,11 @@ def test_bad_retunes_are_refused_like_python_and_change_nothing(lib, face_module
     cases = {
         1: [("k1_s", -1.0, "k1_s = -1.0 must be > 0", "scan_mirror.k1 = -1.0 must be > 0"),
             ("alpha1_I", 1.0, "alpha1_I = 1.0 must be in (0, 1)", "detector.alpha1 = 1.0 must be in (0, 1)"),
-            ("beta", -0.5, "beta = -0.5 must be finite and >= 0", None),
+            ("beta", -0.5, "beta = -0.5 must be >= 0", None),
             ("delay", 3, "delay cannot be changed while running", None),
             ("a1_s", -1.6, "a1_s cannot be changed while running", None)],
-        2: [("robust_phi", 0.0, "robust_phi = 0.0 is out of range", None),
-            ("beta", -1.0, "beta must be >= 0", None),
+        2: [("robust_phi", 0.0, "robust_phi = 0.0 must be > 0", None),
+            ("beta", -1.0, "beta = -1.0 must be >= 0", None),
             ("robust_K_s", 710.0, "robust_K_s cannot be changed while running", None),
             ("robust_horizon", 1, "robust_horizon cannot be changed while running", None)],
     }
@@ -586,7 +587,10 @@ def test_every_fmu_parameter_is_retuned_ignored_or_refused_as_the_face_does(lib,
     cls = face_module.BilateralController
     names = [v.name for v in cls.variables if v.causality == "parameter"]
     paper_tunable = {"beta", *(f"{g}_{x}" for g in GAINS for x in "sI")}
-    robust_tunable = {face_module.robust.fmu_name(f) for f in face_module.ROBUST_TUNABLE}
+    from bilateral.control import robust
+    from bilateral.fmi import controller_presets as cp
+
+    robust_tunable = {cp.robust_name(f) for f in ("beta", *robust.TUNABLE_GAINS)}
     for preset, ignored, tunable in ((1, face_module.ROBUST_ONLY, paper_tunable),
                                      (2, face_module.PAPER_ONLY, robust_tunable)):
         native = Native(lib, {**defaults, "preset": preset})

@@ -480,11 +480,11 @@ static int paper_validate(State *s, char *why, size_t why_len)
     for (i = 0; i < 2; i++)
         if (paper_observer(s, i, why, why_len)) return BLC_REFUSED;
     /* ControllerConfig.validate */
-    if (!(isfinite(c->beta) && c->beta >= 0.0)) { WHY("beta = %s must be finite and >= 0", REPR(rb, c->beta)); return BLC_REFUSED; }
-    if (d < 0) { WHY("delay = %d must be a whole number of samples >= 0", d); return BLC_REFUSED; }
+    if (!(isfinite(c->beta) && c->beta >= 0.0)) { WHY("beta = %s must be >= 0", REPR(rb, c->beta)); return BLC_REFUSED; }
+    if (d < 0) { WHY("delay = %d must be >= 0", d); return BLC_REFUSED; }
     if (!(isfinite(c->dt) && c->dt > 0.0)) { WHY("dt = %s must be > 0", REPR(rb, c->dt)); return BLC_REFUSED; }
-    if (!(c->divergence_bound > 0.0)) { WHY("divergence_bound must be > 0"); return BLC_REFUSED; }
-    if (m < 0) { WHY("encoder_delay = %d must be a whole number of samples >= 0", m); return BLC_REFUSED; }
+    if (!(c->divergence_bound > 0.0)) { WHY("divergence_bound = %s must be > 0", REPR(rb, c->divergence_bound)); return BLC_REFUSED; }
+    if (m < 0) { WHY("encoder_delay = %d must be >= 0", m); return BLC_REFUSED; }
     for (i = 0; i < 2; i++) {
         Gains g = gains_of(c, i);
         if (gains_validate(&g, i, why, why_len)) return BLC_REFUSED;
@@ -786,35 +786,36 @@ static const char *const RPOLY[4] = {"q_num", "q_den", "ks_num", "ks_den"};
 static int robust_validate(const blc_Config *c, double beta, char *why, size_t why_len)
 {
     char rb[40];
-    struct { const char *name; int ok; double v; int is_int; } chk[19];
+    struct { const char *name, *range; int ok; double v; int is_int; } chk[19];
     int n = 0, i;
-#define CHK(nm, cond, val, isint) do { chk[n].name = nm; chk[n].ok = (cond); chk[n].v = (val); chk[n].is_int = isint; n++; } while (0)
-    CHK("robust_K_s", c->robust_K_s > 0, c->robust_K_s, 0);
-    CHK("robust_tau_s", c->robust_tau_s > 0, c->robust_tau_s, 0);
-    CHK("robust_K_I", c->robust_K_I > 0, c->robust_K_I, 0);
-    CHK("robust_tau_I", c->robust_tau_I > 0, c->robust_tau_I, 0);
-    CHK("dt", c->dt > 0, c->dt, 0);
-    CHK("delay", c->delay >= 0, c->delay, 1);
-    CHK("encoder_delay", c->encoder_delay >= 0, c->encoder_delay, 1);
-    CHK("beta", beta >= 0, beta, 0);
-    CHK("robust_c", c->robust_c > 0, c->robust_c, 0);
-    CHK("robust_k1", c->robust_k1 >= 0, c->robust_k1, 0);
-    CHK("robust_k2", c->robust_k2 >= 0, c->robust_k2, 0);
-    CHK("robust_k3", c->robust_k3 >= 0, c->robust_k3, 0);
-    CHK("robust_alpha1", 0 < c->robust_alpha1 && c->robust_alpha1 <= 1, c->robust_alpha1, 0);
-    CHK("robust_alpha2", c->robust_alpha2 >= 1, c->robust_alpha2, 0);
-    CHK("robust_phi", c->robust_phi > 0, c->robust_phi, 0);
-    CHK("robust_horizon", c->robust_horizon >= 1, c->robust_horizon, 1);
-    CHK("robust_mismatch_pole", 0 <= c->robust_mismatch_pole && c->robust_mismatch_pole < 1,
+/* range: the declaration's text (bilateral.parameters: Range.__str__), as the Python reason prints it */
+#define CHK(nm, rng, cond, val, isint) do { chk[n].name = nm; chk[n].range = rng; chk[n].ok = (cond); chk[n].v = (val); chk[n].is_int = isint; n++; } while (0)
+    CHK("robust_K_s", "> 0", c->robust_K_s > 0, c->robust_K_s, 0);
+    CHK("robust_tau_s", "> 0", c->robust_tau_s > 0, c->robust_tau_s, 0);
+    CHK("robust_K_I", "> 0", c->robust_K_I > 0, c->robust_K_I, 0);
+    CHK("robust_tau_I", "> 0", c->robust_tau_I > 0, c->robust_tau_I, 0);
+    CHK("dt", "> 0", c->dt > 0, c->dt, 0);
+    CHK("delay", ">= 0", c->delay >= 0, c->delay, 1);
+    CHK("encoder_delay", ">= 0", c->encoder_delay >= 0, c->encoder_delay, 1);
+    CHK("beta", ">= 0", beta >= 0, beta, 0);
+    CHK("robust_c", "> 0", c->robust_c > 0, c->robust_c, 0);
+    CHK("robust_k1", ">= 0", c->robust_k1 >= 0, c->robust_k1, 0);
+    CHK("robust_k2", ">= 0", c->robust_k2 >= 0, c->robust_k2, 0);
+    CHK("robust_k3", ">= 0", c->robust_k3 >= 0, c->robust_k3, 0);
+    CHK("robust_alpha1", "in (0, 1]", 0 < c->robust_alpha1 && c->robust_alpha1 <= 1, c->robust_alpha1, 0);
+    CHK("robust_alpha2", ">= 1", c->robust_alpha2 >= 1, c->robust_alpha2, 0);
+    CHK("robust_phi", "> 0", c->robust_phi > 0, c->robust_phi, 0);
+    CHK("robust_horizon", ">= 1", c->robust_horizon >= 1, c->robust_horizon, 1);
+    CHK("robust_mismatch_pole", "in [0, 1)", 0 <= c->robust_mismatch_pole && c->robust_mismatch_pole < 1,
         c->robust_mismatch_pole, 0);
     /* gamma_margin: a design-time field, always its default here */
-    CHK("robust_observer", 1, c->robust_observer ? 1 : 0, 1); /* int(bool(v)) is always 0 or 1 */
-    CHK("divergence_bound", c->divergence_bound > 0, c->divergence_bound, 0);
+    CHK("robust_observer", "", 1, c->robust_observer ? 1 : 0, 1); /* int(bool(v)) is always 0 or 1 */
+    CHK("divergence_bound", "> 0", c->divergence_bound > 0, c->divergence_bound, 0);
 #undef CHK
     for (i = 0; i < n; i++)
         if (!chk[i].ok) {
-            if (chk[i].is_int) WHY("%s = %d is out of range", chk[i].name, (int)chk[i].v);
-            else WHY("%s = %s is out of range", chk[i].name, REPR(rb, chk[i].v));
+            if (chk[i].is_int) WHY("%s = %d must be %s", chk[i].name, (int)chk[i].v, chk[i].range);
+            else WHY("%s = %s must be %s", chk[i].name, REPR(rb, chk[i].v), chk[i].range);
             return BLC_REFUSED;
         }
     if (c->robust_horizon == 1 && beta > 0) {
@@ -860,7 +861,7 @@ static int robust_check(State *s, char *why, size_t why_len)
         if (!(r <= 1e-9)) {
             WHY("robust_rdob_*_%s do not belong to the nominal model %s, %s, dt (Q != G KS, relative residual "
                 "%.3g > %g): synthesise them for that model with "
-                "bilateral.control.robust.fmu_parameters(design_robust(RobustParameters(...)))",
+                "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))",
                 x, i ? "robust_K_I" : "robust_K_s", i ? "robust_tau_I" : "robust_tau_s", r, 1e-9);
             return BLC_REFUSED;
         }
@@ -1194,7 +1195,7 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
             return BLC_IGNORED;
         }
         if (!strcmp(name, "beta")) { /* CompoundController.set_beta */
-            if (!(isfinite(value) && value >= 0.0)) { WHY("beta = %s must be finite and >= 0", REPR(rb, value)); return BLC_REFUSED; }
+            if (!(isfinite(value) && value >= 0.0)) { WHY("beta = %s must be >= 0", REPR(rb, value)); return BLC_REFUSED; }
             c->beta = value;
             s->beta = coupling(c);
             return BLC_OK;
@@ -1217,7 +1218,7 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
         return BLC_IGNORED;
     }
     if (!strcmp(name, "beta")) { /* RobustController.set_beta */
-        if (!(value >= 0.0)) { WHY("beta must be >= 0"); return BLC_REFUSED; }
+        if (!(value >= 0.0)) { WHY("beta = %s must be >= 0", REPR(rb, value)); return BLC_REFUSED; }
         if (robust_validate(c, value, why, why_len)) return BLC_REFUSED;
         c->beta = value;
         s->beta = value;
