@@ -1,0 +1,338 @@
+"""Adaptive mode: the robust mode plus an online-tracked internal model of the dominant disturbance line.
+
+The robust mode (:mod:`bilateral.control.robust`) rejects the input disturbance
+with an H-infinity RDOB whose band was designed for bench-B (2.5 / 7.5 Hz); away
+from it the residual ``(1 - Q) d`` grows and the band costs measurement noise.
+This mode keeps the robust mode's outer loop unchanged -- Smith predictor,
+2-DOF sliding-mode law with the bilateral coupling of eq. (33)/(35), reaching
+law of eq. (37) with sat -- and replaces the per-axis observer by
+:class:`AdaptiveRejection` (docs/adaptive.md, equation numbers (A1)-(A12)):
+
+- two RDOBs on the encoder (Fig. 1, eq. 12-16): the robust mode's band RDOB
+  ``Q_w`` (broadband fallback) and a low-noise RDOB ``Q_n`` (bandwidth ~3 Hz).
+  For the nominal plant both give ``d^ = Q d + Q G^-1 n`` whatever the control
+  (A1): the disturbance is *measured* through a known filter, the loop is open
+  in it;
+- a frequency tracker (:class:`FrequencyTracker`): an adaptive notch filter
+  with recursive least squares on the band-passed ``d^_w`` (A3)-(A5); it
+  estimates the dominant frequency and how much of the signal the line is;
+- a resonant observer (:class:`LineObserver`) at the tracked frequency: the
+  line's phasor from ``d^_n``, knowing ``Q_n(e^{j w T})`` (A6)-(A8); the line is
+  then cancelled in full, not only by ``Q_n``;
+- a confidence gate ``g`` in [0, 1] (A9)-(A10) that blends the compensation
+  ``d_c = (1 - g) d^_w + g (d^_n + line residual)`` (A11): g = 0 (no dominant
+  line: noise, a broadband disturbance) is exactly the robust mode.
+
+RUN TIME: plain floats (no numpy); DESIGN TIME: :func:`design_adaptive`
+(the RDOB syntheses, python-control + slycot through :mod:`bilateral.control.robust`).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import asdict, dataclass, field
+
+from bilateral.control import robust
+
+# ------------------------------------------------------------------ parameters
+
+
+@dataclass(frozen=True)
+class AdaptiveParameters:
+    """The adaptive layer's parameters (the outer loop and the broadband RDOB are ``robust``'s)."""
+
+    robust: robust.RobustParameters = field(default_factory=robust.RobustParameters)
+    # low-noise RDOB Q_n (same synthesis as the robust RDOB, weight ws_weight(order, band, lf, hf), W_KS const)
+    narrow_order: int = 2
+    narrow_band_hz: float = 3.0
+    narrow_lf: float = 1e-3
+    narrow_hf: float = 2.0
+    narrow_wks: float = 0.3
+    # frequency tracker (A3)-(A5)
+    f_min: float = 0.5  # Hz, search range of the tracker
+    f_max: float = 40.0
+    f_init: float = 10.0  # Hz, starting point only (no frequency is given)
+    bp_low_hz: float = 0.5  # band-pass in front of the tracker (DC and slow mismatch out, sensor noise out)
+    bp_high_hz: float = 30.0
+    rho: float = 0.98  # notch pole radius when locked (g = 1)
+    rho_acquire: float = 0.9  # ... when not (g = 0): a wide notch re-acquires a moved line fast (A5b)
+    forget: float = 0.98  # RLS forgetting factor (memory 1/(1-forget) samples)
+    p_max: float = 1e4  # RLS covariance cap (no wind-up without excitation)
+    power_tc: float = 0.2  # s, time constant of the power estimates of the gate
+    # resonant line observer (A6)-(A8)
+    line_tc: float = 0.02  # s, time constant of its estimation error (pole radius exp(-T/line_tc))
+    # confidence gate (A9)-(A10)
+    gate_on: float = 0.1  # notch-output / input power ratio below which g -> 1
+    gate_off: float = 0.3  # ... above which g -> 0
+    gate_tc: float = 0.1  # s, smoothing of g
+
+    def validate(self, names: dict | None = None) -> None:
+        n = (lambda f: names.get(f, f)) if names else (lambda f: f)
+        self.robust.validate(names)
+        nyq = 0.5 / self.robust.dt
+        checks = [
+            ("f_min", 0.0 < self.f_min < self.f_max), ("f_max", self.f_max < nyq),
+            ("f_init", self.f_min <= self.f_init <= self.f_max),
+            ("bp_low_hz", 0.0 < self.bp_low_hz < self.bp_high_hz), ("bp_high_hz", self.bp_high_hz < nyq),
+            ("rho", 0.0 < self.rho < 1.0), ("rho_acquire", 0.0 < self.rho_acquire <= self.rho), ("forget", 0.0 < self.forget <= 1.0), ("p_max", self.p_max > 0.0),
+            ("power_tc", self.power_tc > 0.0), ("line_tc", self.line_tc > 0.0),
+            ("gate_on", 0.0 <= self.gate_on < self.gate_off), ("gate_off", self.gate_off <= 1.0),
+            ("gate_tc", self.gate_tc > 0.0),
+        ]
+        for name, ok in checks:
+            v = getattr(self, name)
+            if not (ok and math.isfinite(v)):
+                raise ValueError(f"{n(name)} = {v} is out of range")
+
+
+@dataclass(frozen=True)
+class AdaptiveDesign:
+    """The robust design (outer loop, broadband RDOB ``Q_w``) plus the low-noise RDOB ``Q_n`` per axis."""
+
+    params: AdaptiveParameters
+    robust: robust.RobustDesign
+    n_num: tuple
+    n_den: tuple
+    nks_num: tuple
+    nks_den: tuple
+
+
+def design_adaptive(p: AdaptiveParameters = AdaptiveParameters(), n_axes: int = 2) -> AdaptiveDesign:
+    """DESIGN TIME: the robust design and the low-noise RDOBs (H-infinity S/KS, :func:`robust.design_rdob_axis`)."""
+    import warnings
+
+    p.validate()
+    rd = robust.design_robust(p.robust, n_axes)
+    r = p.robust
+    ds = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for K, tau in ((r.K_s, r.tau_s), (r.K_i, r.tau_i))[:n_axes]:
+            ds.append(robust._cached_rdob(K, tau, p.narrow_order, p.narrow_band_hz, p.narrow_lf, p.narrow_hf,
+                                          p.narrow_wks, r.dt, r.gamma_margin))
+    lst = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
+    return AdaptiveDesign(params=p, robust=rd, n_num=tuple(lst(d.q_num) for d in ds),
+                          n_den=tuple(lst(d.q_den) for d in ds), nks_num=tuple(lst(d.ks_num) for d in ds),
+                          nks_den=tuple(lst(d.ks_den) for d in ds))
+
+
+# ------------------------------------------------------------------ run time: building blocks
+
+
+def _first_order(kind: str, f_hz: float, dt: float):
+    """Tustin first-order low- or high-pass ``(num, den)`` in z^-1 (plain floats)."""
+    k = math.tan(math.pi * f_hz * dt)
+    if kind == "low":
+        return [k / (1 + k), k / (1 + k)], [1.0, (k - 1) / (1 + k)]
+    return [1 / (1 + k), -1 / (1 + k)], [1.0, (k - 1) / (1 + k)]
+
+
+class FrequencyTracker:
+    """Adaptive notch filter (constrained poles, Nehorai 1985) with recursive least squares, eq. (A3)-(A5).
+
+    Notch ``N(z) = (1 + a z^-1 + z^-2) / (1 + rho a z^-1 + rho^2 z^-2)``, ``a = -2 cos(w T)``.
+    With ``v = x / (1 + rho a z^-1 + rho^2 z^-2)`` the notch output is linear in a,
+    ``e(k) = v(k) + v(k-2) + a v(k-1)`` (A4), and a follows by RLS with forgetting
+    (pseudo-linear regression on ``v(k-1)``, A5).  ``ratio`` = power(e) / power(x)
+    (A9): near 0 when a line dominates x, near 1 for white or broadband x.
+    """
+
+    __slots__ = ("rho", "lam", "p_max", "a_lo", "a_hi", "a", "P", "v1", "v2", "px", "pe", "beta", "dt")
+
+    def __init__(self, f_init, f_min, f_max, rho, forget, p_max, power_tc, dt):
+        self.dt = dt
+        self.rho, self.lam, self.p_max = rho, forget, p_max
+        self.a_lo = -2.0 * math.cos(2 * math.pi * f_min * dt)  # a is increasing in f
+        self.a_hi = -2.0 * math.cos(2 * math.pi * f_max * dt)
+        self.a = -2.0 * math.cos(2 * math.pi * f_init * dt)
+        self.P = p_max
+        self.v1 = self.v2 = 0.0
+        self.px = self.pe = 0.0
+        self.beta = -math.expm1(-dt / power_tc)
+
+    @property
+    def theta(self) -> float:
+        """Tracked frequency as an angle per sample, w T (A3)."""
+        return math.acos(-0.5 * self.a)
+
+    @property
+    def ratio(self) -> float:
+        return self.pe / self.px if self.px > 0.0 else 1.0
+
+    def update(self, x: float) -> None:
+        rho, a = self.rho, self.a
+        v = x - rho * a * self.v1 - rho * rho * self.v2
+        e = v + self.v2 + a * self.v1  # (A4)
+        phi = self.v1
+        P = self.P
+        k = P * phi / (self.lam + phi * P * phi)
+        a -= k * e  # (A5)
+        P = (P - k * phi * P) / self.lam
+        self.P = P if P < self.p_max else self.p_max
+        self.a = self.a_lo if a < self.a_lo else self.a_hi if a > self.a_hi else a
+        self.v2, self.v1 = self.v1, v
+        b = self.beta
+        self.px += b * (x * x - self.px)
+        self.pe += b * (e * e - self.pe)
+
+    def get_state(self) -> list:
+        return [self.a, self.P, self.v1, self.v2, self.px, self.pe]
+
+    def set_state(self, st) -> None:
+        self.a, self.P, self.v1, self.v2, self.px, self.pe = (float(x) for x in st)
+
+
+class LineObserver:
+    """Resonant observer of one disturbance line ``d(k) = Re(A e^{j w k T})`` seen through a filter ``q``, (A6)-(A8).
+
+    State ``x = [Re, Im]`` of the phasor, ``x(k+1) = R(w T) x(k)``; measurement
+    ``m = Re(q (x1 + j x2)) = h x``, ``h = [Re q, -Im q]``, where ``q`` is the
+    complex gain of the measuring filter at w (here ``Q_n``).  Current-estimate
+    form ``x <- x + L (m - h x)``; L places the error poles of ``R (I - L h)`` at
+    ``r e^{+-j w T}`` (A8).
+    """
+
+    __slots__ = ("r", "x1", "x2")
+
+    def __init__(self, r: float):
+        self.r = r
+        self.x1 = self.x2 = 0.0
+
+    def update(self, m: float, theta: float, q: complex) -> tuple[float, float]:
+        """The phasor ``(x1, x2)`` after the measurement update (x1 = the line now); then advances it by theta."""
+        c, s = math.cos(theta), math.sin(theta)
+        h1, h2 = q.real, -q.imag
+        hh = h1 * h1 + h2 * h2
+        x1, x2 = self.x1, self.x2
+        if s > 1e-9 and hh > 1e-12:
+            r = self.r
+            # v = R L solves h.v = 2c(1 - r), s (h2 v1 - h1 v2) = r^2 - 1 + 2 c^2 (1 - r)   (A8)
+            b1 = 2.0 * c * (1.0 - r)
+            b2 = (r * r - 1.0 + 2.0 * c * c * (1.0 - r)) / s
+            v1 = (h1 * b1 + h2 * b2) / hh
+            v2 = (h2 * b1 - h1 * b2) / hh
+            l1, l2 = c * v1 + s * v2, -s * v1 + c * v2  # L = R^T v
+            eps = m - (h1 * x1 + h2 * x2)
+            x1 += l1 * eps
+            x2 += l2 * eps
+        self.x1, self.x2 = c * x1 - s * x2, s * x1 + c * x2  # (A6)
+        return x1, x2
+
+    def get_state(self) -> list:
+        return [self.x1, self.x2]
+
+    def set_state(self, st) -> None:
+        self.x1, self.x2 = float(st[0]), float(st[1])
+
+
+def _freq(num, den, z: complex) -> complex:
+    zi = 1.0 / z
+    n = sum(c * zi ** k for k, c in enumerate(num))
+    d = sum(c * zi ** k for k, c in enumerate(den))
+    return n / d
+
+
+class AdaptiveRejection:
+    """One axis' disturbance compensation ``d_c`` (the observer protocol: ``update(y) -> d_c``, ``apply(u)``).
+
+    Eq. (A11): ``d_c = (1 - g) d^_w + g (d^_n + line - h x)``.
+    """
+
+    def __init__(self, wide, narrow, qn, qw, p: AdaptiveParameters):
+        """``wide``/``narrow``: the RDOBs; ``qn``/``qw``: their Q filters ``(num, den)`` (z^-1 lists, including any
+        encoder delay) for the line's complex gains."""
+        from bilateral.control.filters import Filter
+
+        dt = p.robust.dt
+        self.wide, self.narrow = wide, narrow
+        self.qn = (list(qn[0]), list(qn[1]))
+        self.qw = (list(qw[0]), list(qw[1]))
+        self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt)
+        self.rho, self.rho_acquire = p.rho, p.rho_acquire
+        self.line = LineObserver(math.exp(-dt / p.line_tc))
+        self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
+        self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
+        self.gate_on, self.gate_off = p.gate_on, p.gate_off
+        self.g_beta = -math.expm1(-dt / p.gate_tc)
+        self.g = 0.0
+        self.d_c = 0.0
+
+    @property
+    def frequency(self) -> float:
+        return self.tracker.theta / (2 * math.pi * self.tracker.dt)
+
+    def update(self, y: float) -> float:
+        dw = self.wide.update(y)
+        dn = self.narrow.update(y)
+        tr = self.tracker
+        tr.rho = self.rho_acquire + (self.rho - self.rho_acquire) * self.g  # (A5b)
+        tr.update(self._lp.step(self._hp.step(dw)))
+        th = tr.theta
+        z = cmath.exp(1j * th)
+        qn = _freq(*self.qn, z)
+        # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there
+        x1, x2 = self.line.update(dw, th, _freq(*self.qw, z))
+        hx_n = qn.real * x1 - qn.imag * x2  # the part of the line d^_n already holds: Re(Q_n (x1 + j x2))
+        r = tr.ratio
+        target = (self.gate_off - r) / (self.gate_off - self.gate_on)
+        target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
+        self.g += self.g_beta * (target - self.g)  # (A10)
+        g = self.g
+        self.d_c = (1.0 - g) * dw + g * (dn + x1 - hx_n)  # (A11)
+        return self.d_c
+
+    def apply(self, u: float) -> None:
+        self.wide.apply(u)
+        self.narrow.apply(u)
+
+    def get_state(self) -> list:
+        return (self.wide.get_state() + self.narrow.get_state() + self.tracker.get_state() + self.line.get_state()
+                + self._hp.get_state() + self._lp.get_state() + [self.g, self.d_c])
+
+    def set_state(self, st) -> None:
+        st = [float(x) for x in st]
+        i = 0
+        for part in (self.wide, self.narrow, self.tracker, self.line, self._hp, self._lp):
+            n = len(part.get_state())
+            part.set_state(st[i:i + n])
+            i += n
+        self.g, self.d_c = st[i], st[i + 1]
+
+
+class AdaptiveController(robust.RobustController):
+    """The robust mode's outer loop (eq. 33, 35, 37, Smith predictor) with :class:`AdaptiveRejection` per axis."""
+
+    def __init__(self, design: AdaptiveDesign):
+        from bilateral.control.observers import RDOB, InputDelayed
+
+        design.params.validate()
+        super().__init__(design.robust)
+        p = design.params
+        rd = design.robust
+        m = p.robust.encoder_delay
+        obs = []
+        for i in range(len(rd.q_num)):
+            wide = RDOB(rd.ks_num[i], rd.ks_den[i], rd.q_num[i], rd.q_den[i])
+            narrow = RDOB(design.nks_num[i], design.nks_den[i], design.n_num[i], design.n_den[i])
+            delay = [0.0] * m  # the encoder arrives m samples late: the line is seen through z^-m Q
+            qn = (delay + list(design.n_num[i]), list(design.n_den[i]))
+            qw = (delay + list(rd.q_num[i]), list(rd.q_den[i]))
+            rej = AdaptiveRejection(wide, narrow, qn, qw, p)
+            obs.append(InputDelayed(rej, m) if m else rej)
+        self._obs = obs
+        self.adaptive = design
+
+    @property
+    def rejection(self) -> list:
+        return [o.inner if hasattr(o, "inner") else o for o in self._obs]
+
+
+def adaptive_controller(params: AdaptiveParameters = AdaptiveParameters(), n_axes: int = 2) -> AdaptiveController:
+    return AdaptiveController(design_adaptive(params, n_axes))
+
+
+def parameter_list(params: AdaptiveParameters = AdaptiveParameters()) -> dict:
+    d = asdict(params)
+    d.pop("robust")
+    return d
