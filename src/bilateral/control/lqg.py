@@ -55,6 +55,15 @@ class LQGParameters:
     q_vel: float = 0.0
     r_u: float = 1e-2
     q_sync: float = 0.0
+    # lqg-oracle: an internal model of a sine of known frequency per axis (0 = none, the plain lqg)
+    osc_hz_s: float = 0.0
+    osc_hz_i: float = 0.0
+    q_osc: float = 1e-9
+
+
+ORACLE = dict(q_dist_s=1e-16, q_dist_i=1e-16, q_osc=1e-9)
+"""The lqg-oracle's own intensities (with ``osc_hz_*`` = the true disturbance frequencies): the generic
+disturbance chain only has to carry what the oscillator does not (docs/adaptive.md)."""
 
 
 @dataclass(frozen=True)
@@ -75,12 +84,16 @@ class LQGDesign:
     poles_cl: list = field(repr=False)
 
 
-def _axis_matrices(K, tau, dt, delay, dist_order):
+def _axis_matrices(K, tau, dt, delay, dist_order, osc_hz=0.0):
+    """State [theta, omega, dist chain (nd), delay line (delay), oscillator (2, only if osc_hz > 0)]."""
+    import math
+
     import numpy as np
 
     m = NominalModel(K, tau, dt)
     nd = dist_order
-    n = 2 + nd + delay
+    no = 2 if osc_hz > 0.0 else 0
+    n = 2 + nd + delay + no
     A = np.zeros((n, n))
     B = np.zeros(n)
     A[0, 0], A[0, 1], A[1, 1] = 1.0, m.a12, m.p
@@ -96,11 +109,17 @@ def _axis_matrices(K, tau, dt, delay, dist_order):
         A[z0 + j, 0 if j == 0 else z0 + j - 1] = 1.0
     C = np.zeros((2, n))
     C[0, 0] = 1.0  # encoder
-    C[1, n - 1 if delay else 0] = 1.0  # delayed measurement
-    G = np.zeros((n, 2))
+    C[1, z0 + delay - 1 if delay else 0] = 1.0  # delayed measurement
+    G = np.zeros((n, 3 if no else 2))
     G[1, 0] = 1.0
     if nd:
         G[2 + nd - 1, 1] = 1.0
+    if no:  # d_osc(k) = o1(k): a sine of the given frequency (rotation by w T), adding to the input
+        io = n - 2
+        c, s = math.cos(2 * math.pi * osc_hz * dt), math.sin(2 * math.pi * osc_hz * dt)
+        A[io:io + 2, io:io + 2] = [[c, -s], [s, c]]
+        A[0, io], A[1, io] = m.b1, m.b2
+        G[io, 2] = G[io + 1, 2] = 1.0
     return m, A, B, C, G
 
 
@@ -113,9 +132,10 @@ def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign
 
     axes = []
     lqr_A, lqr_B = [], []
-    for K, tau, q_dist in ((p.K_s, p.tau_s, p.q_dist_s), (p.K_i, p.tau_i, p.q_dist_i))[:n_axes]:
-        m, A, B, C, G = _axis_matrices(K, tau, p.dt, p.delay, p.dist_order)
-        QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14])
+    for K, tau, q_dist, osc in ((p.K_s, p.tau_s, p.q_dist_s, p.osc_hz_s),
+                                (p.K_i, p.tau_i, p.q_dist_i, p.osc_hz_i))[:n_axes]:
+        m, A, B, C, G = _axis_matrices(K, tau, p.dt, p.delay, p.dist_order, osc)
+        QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14] + ([p.q_osc] if osc > 0 else []))
         RN = np.diag([p.r_enc, p.r_meas])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -159,6 +179,9 @@ class LQGController(AxisController):
         self._ref = [ReferenceModel(ax.K, ax.tau, dt) for ax in design.axes]
         self._x = [[0.0] * len(ax.B) for ax in design.axes]  # x^(k|k-1)
         self._nd = design.params.dist_order
+        self._osc = [len(ax.B) - 2 if f > 0.0 else None
+                     for ax, f in zip(design.axes, (design.params.osc_hz_s, design.params.osc_hz_i))]
+        self._meas = [-1 if o is None else o - 1 for o in self._osc]  # the delayed measurement's state
 
     def _step(self, yr, yr_next, y_meas, enc):
         n = self.n_axes
@@ -166,7 +189,7 @@ class LQGController(AxisController):
         for i in range(n):
             x = self._x[i]
             e_enc = enc[i] - x[0]
-            e_m = y_meas[i] - x[-1]
+            e_m = y_meas[i] - x[self._meas[i]]
             x = [xi + mi[0] * e_enc + mi[1] * e_m for xi, mi in zip(x, self._M[i])]
             th_r, om_r, u_ff = self._ref[i].step(yr_next)
             xs.append(x)
@@ -176,6 +199,8 @@ class LQGController(AxisController):
         for i in range(n):
             x = xs[i]
             d_hat = x[2] if self._nd else 0.0
+            if self._osc[i] is not None:  # lqg-oracle: plus the sine's estimate
+                d_hat += x[self._osc[i]]
             uf = ffs[i] - sum(k * e for k, e in zip(self._K[i], err))
             u = uf - d_hat
             out.append([u, uf, d_hat, x[0], err[2 * i]])
@@ -193,3 +218,8 @@ class LQGController(AxisController):
 
 def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:
     return LQGController(design_lqg(params, n_axes))
+
+
+def oracle_controller(freq_s: float, freq_i: float, **overrides) -> LQGController:
+    """The lqg-oracle: the LQG told the disturbances' true frequencies (Hz; 0 = no line on that axis)."""
+    return lqg_controller(LQGParameters(**{**ORACLE, "osc_hz_s": freq_s, "osc_hz_i": freq_i, **overrides}))

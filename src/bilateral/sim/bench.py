@@ -24,7 +24,16 @@ of ``bilateral evaluate`` is ignored); the result is keyed
 Variants: ``paper`` (faithful NSMP + RDOB, literal fal), ``paper-sat``
 (saturating fal), ``robust`` (:mod:`bilateral.control.robust`),
 ``pid-smith`` (:mod:`bilateral.control.pid_smith`), ``lqg``
-(:mod:`bilateral.control.lqg`).
+(:mod:`bilateral.control.lqg`), ``adaptive`` (:mod:`bilateral.control.adaptive`)
+and ``lqg-oracle`` (the LQG told the true disturbance frequencies, see
+:func:`oracle_frequencies`).
+
+Benchmarks of the adaptive mode (docs/adaptive.md), bench-B with other
+disturbances: ``bench-B-swapped`` (7.5 Hz scan mirror, 2.5 Hz detector),
+``bench-B-15Hz`` (15 Hz on both), ``bench-chirp`` (2 -> 10 Hz over the run on
+both, metrics over [1, 10] s), ``bench-random`` (band-limited 1-20 Hz random,
+rms of a 0.1 sine, metrics over [1, 10] s), ``bench-step`` (2.5 -> 12 Hz on the
+scan mirror and 7.5 -> 3 Hz on the detector at 5 s, metrics over [7, 10] s).
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ from bilateral.control.plant import DETECTOR, SCAN_MIRROR, identify
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
 from bilateral.plants.signals import Signal
+from bilateral.sim.disturbances import BandLimitedNoise, Chirp, FrequencyStep
 from bilateral.sim.closed_loop import AxisSetup, simulate
 from bilateral.sim.metrics import closed_loop_record
 
@@ -45,7 +55,7 @@ SINE = Signal("sine", 0.5, 1.0)
 DISTURBANCES = (Signal("sine", 0.1, 2.5), Signal("sine", 0.1, 7.5))
 NO_DISTURBANCE = (Signal("constant"), Signal("constant"))
 MODELS = (SCAN_MIRROR, DETECTOR)
-VARIANTS = ("paper", "paper-sat", "robust", "pid-smith", "lqg")
+VARIANTS = ("paper", "paper-sat", "robust", "pid-smith", "lqg", "adaptive", "lqg-oracle")
 
 
 @dataclass(frozen=True)
@@ -71,6 +81,14 @@ BENCHES = {
     "bench-C": Bench(noise=0.0),
     "bench-B-60s": Bench(duration=60.0, t_ss=55.0),
 }
+_ADAPTIVE_BENCHES = {
+    "bench-B-swapped": lambda: Bench(disturbances=DISTURBANCES[::-1]),
+    "bench-B-15Hz": lambda: Bench(disturbances=(Signal("sine", 0.1, 15.0), Signal("sine", 0.1, 15.0))),
+    "bench-chirp": lambda: Bench(disturbances=(Chirp(), Chirp(phase=1.0)), t_ss=1.0),
+    "bench-random": lambda: Bench(disturbances=(BandLimitedNoise(seed=7), BandLimitedNoise(seed=8)), t_ss=1.0),
+    "bench-step": lambda: Bench(disturbances=(FrequencyStep(0.1, 2.5, 12.0), FrequencyStep(0.1, 7.5, 3.0)), t_ss=7.0),
+}
+BENCHES.update({name: make() for name, make in _ADAPTIVE_BENCHES.items()})
 
 
 def make_setups(b: Bench) -> list[AxisSetup]:
@@ -120,11 +138,26 @@ def make_controller(variant: str, **overrides):
         from bilateral.control import lqg
 
         return lqg.lqg_controller(lqg.LQGParameters(**overrides))
+    if variant == "adaptive":
+        from bilateral.control import adaptive
+
+        return adaptive.adaptive_controller(adaptive.AdaptiveParameters(**overrides))
+    if variant == "lqg-oracle":
+        from bilateral.control import lqg
+
+        return lqg.oracle_controller(overrides.pop("freq_s", 0.0), overrides.pop("freq_i", 0.0), **overrides)
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
+
+
+def oracle_frequencies(bench: Bench) -> tuple:
+    """The frequencies (Hz) the lqg-oracle is told: each axis' sine, 0 for anything else (no fixed line)."""
+    return tuple(d.frequency if isinstance(d, Signal) and d.kind == "sine" else 0.0 for d in bench.disturbances)
 
 
 def run(variant: str, bench: Bench, controller=None, **overrides):
     """Simulate one variant on one bench; returns the :class:`~bilateral.sim.closed_loop.Trajectory`."""
+    if variant == "lqg-oracle" and controller is None:
+        overrides = {**dict(zip(("freq_s", "freq_i"), oracle_frequencies(bench))), **overrides}
     ctrl = controller if controller is not None else make_controller(variant, **overrides)
     return simulate(ctrl, make_setups(bench), bench.reference, bench.duration, bench.dt, bench.delay)
 
