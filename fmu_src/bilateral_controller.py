@@ -8,7 +8,9 @@ Enumeration parameter ``preset``:
   one disturbance observer per axis (:mod:`bilateral.control.observers`);
 - ``preset = 2`` (robust): :class:`bilateral.control.robust.RobustController`
   (docs/robust-mode.md), the class ``bilateral evaluate bench-*`` runs as the
-  ``robust`` variant.
+  ``robust`` variant;
+- ``preset = 3`` (adaptive): :class:`bilateral.control.adaptive.AdaptiveController`
+  (docs/adaptive.md): the robust preset's parameters plus ``adaptive_*``.
 
 Parameters (docs/robust-mode.md, "The robust preset in the FMU and the SSP"):
 ``dt``, ``delay``, ``encoder_delay``, ``beta`` and ``divergence_bound`` mean
@@ -59,7 +61,7 @@ except ImportError:  # running outside an FMU
 else:
     bilateral_fmu_boot.ensure_bilateral()
 
-from bilateral.control import presets, robust
+from bilateral.control import adaptive, presets, robust
 from bilateral.control.nsmp import (
     DIVERGED,
     PREDICTORS,
@@ -102,8 +104,8 @@ GAIN_RULES = (
 GAINS = tuple(r[0] for r in GAIN_RULES)
 RAD = dict(unit="rad")
 
-PRESETS = ("paper", "robust")
-PAPER, ROBUST = 1, 2
+PRESETS = ("paper", "robust", "adaptive")
+PAPER, ROBUST, ADAPTIVE = 1, 2, 3
 SHARED = robust.FMU_SHARED
 """Parameters both presets read (same meaning and default; a test checks the defaults)."""
 ROBUST_DEFAULTS = robust.RobustParameters()
@@ -167,6 +169,27 @@ def _robust_variables():
                                            f"{'numerator' if poly.endswith('num') else 'denominator'}, coefficient "
                                            f"of z^-{i} (H-inf S/KS at build time on the default robust_K_{sfx}, "
                                            f"robust_tau_{sfx}: {_robust_weights(sfx)})"))
+    return out
+
+
+def _adaptive_variables():
+    """preset = 3 (docs/adaptive.md): the robust preset's parameters plus these (appended: earlier value
+    references unchanged).  Declared from adaptive.FMU_RULES; defaults = AdaptiveParameters()."""
+    out = []
+    defaults = adaptive.AdaptiveParameters()
+    for field, (typ, lo, hi, lo_x, hi_x, unit, desc) in adaptive.FMU_RULES.items():
+        out.append(Var(adaptive.fmu_name(field), "parameter", typ, start=float(getattr(defaults, field)), min=lo,
+                       max=hi, min_exclusive=lo_x, max_exclusive=hi_x, unit=unit,
+                       description=f"adaptive preset: {desc}"))
+    for sfx, _, _, _, label in AXES:
+        for poly in RDOB_POLYS:
+            for i in range(adaptive.FMU_TAPS):
+                out.append(Var(f"adaptive_rdob_{poly}_{sfx}_{i}", "parameter",
+                               start=1.0 if poly.endswith("den") and i == 0 else 0.0,
+                               description=f"adaptive preset: {label} low-noise RDOB Q_n "
+                                           f"{'Q' if poly.startswith('q') else 'KS'} "
+                                           f"{'numerator' if poly.endswith('num') else 'denominator'}, coefficient "
+                                           f"of z^-{i} (H-inf S/KS at build time, design_adaptive)"))
     return out
 
 
@@ -261,9 +284,11 @@ class BilateralController(FmuFace):
         # appended after the paper's variables: their value references are unchanged
         Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESETS, enum_type="Preset",
             description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
-                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters); both read "
+                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters), 3 = adaptive "
+                        "(bilateral.control.adaptive: robust_* and adaptive_*); all read "
                         "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
         *_robust_variables(),
+        *_adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
     )
 
     # ------------------------------------------------------------------ model
@@ -300,7 +325,10 @@ class BilateralController(FmuFace):
 
     def _ignored(self) -> tuple:
         """Names of the parameters the active preset does not read."""
-        return ROBUST_ONLY if self.values["preset"] == PAPER else PAPER_ONLY
+        preset = self.values["preset"]
+        if preset == ADAPTIVE:
+            return PAPER_ONLY
+        return ROBUST_ONLY + ADAPTIVE_ONLY if preset == PAPER else PAPER_ONLY + ADAPTIVE_ONLY
 
     def _warn_ignored(self, names) -> None:
         """One warning naming parameters of the other preset that differ from their default (once each)."""
@@ -315,12 +343,15 @@ class BilateralController(FmuFace):
                       + ", ".join(f"{n} = {v[n]!r}" for n in odd))
 
     def setup(self):
-        if self.values["preset"] == ROBUST:
-            self._warn_ignored(PAPER_ONLY)
+        if self.values["preset"] == ADAPTIVE:
+            self._warn_ignored(self._ignored())
+            self.controller = adaptive.AdaptiveController(adaptive.design_from_fmu(self.values))
+        elif self.values["preset"] == ROBUST:
+            self._warn_ignored(self._ignored())
             # validates; ValueError names the FMU parameter
             self.controller = robust.RobustController(robust.design_from_fmu(self.values))
         else:
-            self._warn_ignored(ROBUST_ONLY)
+            self._warn_ignored(self._ignored())
             self._setup_paper()
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
@@ -371,7 +402,7 @@ class BilateralController(FmuFace):
         if ignored:
             self._warn_ignored(ignored)
         for name in sorted(set(names) - set(ignored)):
-            if self.values["preset"] == ROBUST:
+            if self.values["preset"] in (ROBUST, ADAPTIVE):
                 field = robust.FMU_FIELDS.get(name)
                 if field == "beta":
                     self.controller.set_beta(self.values[name], names=robust.FMU_NAMES)
@@ -406,6 +437,12 @@ class BilateralController(FmuFace):
             if not name.startswith("robust_rdob_") and decl[name].start != value:
                 raise ValueError(f"{name}: FMU default {decl[name].start!r} != robust-mode default {value!r}")
         start = {n: v for n, v in robust_values.items() if n.startswith("robust_rdob_")}
+        adaptive_values = adaptive.fmu_parameters(adaptive.design_adaptive())
+        for name, value in adaptive_values.items():  # every default of the adaptive preset is the adaptive mode's
+            if name.startswith(("adaptive_rdob_", "robust_rdob_")):
+                start[name] = value  # robust_rdob_*: the same synthesis as above (cached)
+            elif decl[name].start != value:
+                raise ValueError(f"{name}: FMU default {decl[name].start!r} != adaptive-mode default {value!r}")
         for sfx, _, model, _, _ in AXES:
             design = design_rdob(model.a, model.b, dt=model.dt, gamma=0.98)
             for poly in RDOB_POLYS:
@@ -419,6 +456,8 @@ class BilateralController(FmuFace):
 
 _NAMES = [v.name for v in BilateralController.variables if v.causality == "parameter" and v.name != "preset"]
 ROBUST_ONLY = tuple(n for n in _NAMES if n.startswith("robust_"))
-"""Parameters only the robust preset reads."""
-PAPER_ONLY = tuple(n for n in _NAMES if n not in SHARED and not n.startswith("robust_"))
+"""Parameters only the robust preset reads (the adaptive preset reads them too)."""
+ADAPTIVE_ONLY = tuple(n for n in _NAMES if n.startswith("adaptive_"))
+"""Parameters only the adaptive preset reads."""
+PAPER_ONLY = tuple(n for n in _NAMES if n not in SHARED and not n.startswith(("robust_", "adaptive_")))
 """Parameters only the paper preset reads."""

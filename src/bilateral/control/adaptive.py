@@ -336,3 +336,99 @@ def parameter_list(params: AdaptiveParameters = AdaptiveParameters()) -> dict:
     d = asdict(params)
     d.pop("robust")
     return d
+
+
+# -- the FMU's parameters (fmu_src/bilateral_controller.py, preset = adaptive) ---------------------
+# The adaptive preset reads everything the robust preset reads (robust.fmu_parameters: the outer loop and
+# the broadband RDOB Q_w) plus the adaptive_* parameters below.
+FMU_TAPS = 8
+"""Coefficients per low-noise RDOB polynomial parameter block (order <= 7; the default design has order 5)."""
+FMU_POLYS = robust.FMU_POLYS
+FMU_AXES = robust.FMU_AXES
+DESIGN_FIELDS = ("narrow_order", "narrow_band_hz", "narrow_lf", "narrow_hf", "narrow_wks")
+"""Fields that only shape the synthesis of Q_n (the FMU carries its result, the filter coefficients)."""
+
+# field: (type, min, max, min exclusive, max exclusive, unit, description)  -- ranges as in validate()
+FMU_RULES = {
+    "f_min": ("Real", 0.0, None, True, False, "Hz", "lower end of the frequency tracker's range (A5)"),
+    "f_max": ("Real", 0.0, None, True, False, "Hz", "upper end of the frequency tracker's range (A5), < 1/(2 dt)"),
+    "f_init": ("Real", 0.0, None, True, False, "Hz", "the tracker's starting frequency (no frequency is given)"),
+    "bp_low_hz": ("Real", 0.0, None, True, False, "Hz", "high-pass corner in front of the tracker"),
+    "bp_high_hz": ("Real", 0.0, None, True, False, "Hz", "low-pass corner in front of the tracker"),
+    "rho": ("Real", 0.0, 1.0, True, True, None, "notch pole radius when locked, g = 1 (A3)"),
+    "rho_acquire": ("Real", 0.0, 1.0, True, True, None, "notch pole radius when not locked, g = 0 (A5b)"),
+    "forget": ("Real", 0.0, 1.0, True, False, None, "RLS forgetting factor of the tracker (A5)"),
+    "p_max": ("Real", 0.0, None, True, False, None, "RLS covariance cap of the tracker (A5)"),
+    "power_tc": ("Real", 0.0, None, True, False, "s", "time constant of the gate's power estimates (A9)"),
+    "line_tc": ("Real", 0.0, None, True, False, "s", "time constant of the line observer's error (A8)"),
+    "gate_on": ("Real", 0.0, 1.0, False, False, None, "power ratio below which the gate opens fully (A10)"),
+    "gate_off": ("Real", 0.0, 1.0, False, False, None, "power ratio above which the gate closes (A10)"),
+    "gate_tc": ("Real", 0.0, None, True, False, "s", "smoothing time constant of the gate (A10)"),
+}
+RUN_TIME_FIELDS = tuple(FMU_RULES)
+
+
+def fmu_name(field: str) -> str:
+    return "adaptive_" + field
+
+
+def fmu_filter_name(poly: str, axis: int, k: int) -> str:
+    """FMU parameter name of coefficient ``k`` of one low-noise RDOB (Q_n) polynomial of one axis."""
+    return f"adaptive_rdob_{poly}_{FMU_AXES[axis]}_{k}"
+
+
+FMU_NAMES = {**robust.FMU_NAMES, **{f: fmu_name(f) for f in RUN_TIME_FIELDS}}
+_NARROW = dict(q_num="n_num", q_den="n_den", ks_num="nks_num", ks_den="nks_den")
+
+
+def fmu_parameters(design: AdaptiveDesign) -> dict:
+    """DESIGN TIME: ``{FMU parameter name: value}`` of everything the adaptive preset reads: the robust
+    preset's (:func:`bilateral.control.robust.fmu_parameters`), the adaptive_* fields and Q_n's filters."""
+    out = robust.fmu_parameters(design.robust)
+    p = design.params
+    for f in RUN_TIME_FIELDS:
+        out[fmu_name(f)] = float(getattr(p, f))
+    for axis in range(2):
+        for poly, attr in _NARROW.items():
+            coeffs = [float(x) for x in getattr(design, attr)[axis]]
+            if len(coeffs) > FMU_TAPS:
+                raise ValueError(f"low-noise RDOB {poly} of axis {FMU_AXES[axis]} has {len(coeffs)} coefficients, "
+                                 f"more than the FMU's {FMU_TAPS}")
+            for k in range(FMU_TAPS):
+                out[fmu_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+def design_from_fmu(values) -> AdaptiveDesign:
+    """RUN TIME (the FMU's setup): the inverse of :func:`fmu_parameters`, validated with the FMU's names
+    (the robust part by :func:`bilateral.control.robust.design_from_fmu`; Q_n like the robust RDOB:
+    Q = G KS on the nominal model, strictly proper Q, stable filters)."""
+    rd = robust.design_from_fmu(values)
+    kw = {f: float(values[fmu_name(f)]) for f in RUN_TIME_FIELDS}
+    p = AdaptiveParameters(robust=rd.params, **kw)
+    p.validate(names=FMU_NAMES)
+    filt = {attr: [] for attr in _NARROW.values()}
+    for axis, sfx in enumerate(FMU_AXES):
+        for poly, attr in _NARROW.items():
+            coeffs = [float(values[fmu_filter_name(poly, axis, k)]) for k in range(FMU_TAPS)]
+            while len(coeffs) > 1 and coeffs[-1] == 0.0:
+                coeffs.pop()
+            filt[attr].append(tuple(coeffs))
+        qn, qd, kn, kd = (filt[a][axis] for a in _NARROW.values())
+        for poly, c in (("q_den", qd), ("ks_den", kd)):
+            if c[0] == 0.0:
+                raise ValueError(f"{fmu_filter_name(poly, axis, 0)} must be non-zero (the RDOB filter denominator)")
+        if qn[0] != 0.0:
+            raise ValueError(f"{fmu_filter_name('q_num', axis, 0)} = {qn[0]!r} must be 0 (Q is strictly proper)")
+        r = robust.filter_residual(rd.params, axis, qn, qd, kn, kd)
+        if not r <= robust.FILTER_MATCH_RTOL:
+            raise ValueError(f"adaptive_rdob_*_{sfx} do not belong to the nominal model robust_K_{sfx}, "
+                             f"robust_tau_{sfx}, dt (Q != G KS, relative residual {r:.3g}): synthesise them with "
+                             f"bilateral.control.adaptive.fmu_parameters(design_adaptive(...))")
+        import numpy as np
+
+        for poly, c in (("q_den", qd), ("ks_den", kd)):
+            radius = float(np.max(np.abs(np.roots(c)))) if len(c) > 1 else 0.0
+            if not radius < 1.0:
+                raise ValueError(f"adaptive_rdob_{poly}_{sfx}_*: the filter is unstable (pole radius {radius:.6g})")
+    return AdaptiveDesign(params=p, robust=rd, **{a: tuple(v) for a, v in filt.items()})

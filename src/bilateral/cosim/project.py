@@ -42,7 +42,7 @@ ENUM = {
     "predictor": ("gpc", "none"),
     "switching": ("fal", "saturation", "sgn"),
     "observer": ("rdob", "dob", "none"),
-    "preset": ("paper", "robust"),
+    "preset": ("paper", "robust", "adaptive"),
 }
 MOTOR_MODEL = {"continuous": 1, "printed": 2}
 
@@ -134,6 +134,18 @@ def robust_controller(spec: sc.RunSpec, params=None) -> dict:
     return {"controller.preset": ENUM["preset"].index("robust") + 1, **{f"controller.{k}": v for k, v in values.items()}}
 
 
+def adaptive_controller(spec: sc.RunSpec, params=None) -> dict:
+    """``controller.*`` of the adaptive preset (``preset = 3``): every parameter it reads (the robust preset's
+    and adaptive_*, :func:`bilateral.control.adaptive.fmu_parameters`; DESIGN TIME, python-control)."""
+    from bilateral.control import adaptive
+
+    params = params or adaptive.AdaptiveParameters()
+    if (params.robust.delay, params.robust.dt) != (spec.delay, spec.dt):
+        raise ValueError("adaptive parameters delay/dt differ from the spec's")
+    values = adaptive.fmu_parameters(adaptive.design_adaptive(params))
+    return {"controller.preset": ENUM["preset"].index("adaptive") + 1, **{f"controller.{k}": v for k, v in values.items()}}
+
+
 PARAMETER_SETS: dict = {
     "paper-bilateral": (_scenario("bilateral-sine", "bilateral"),
                         "the paper's bilateral NSMP + RDOB (Fig. 10): sine reference, paper disturbances, noise 0.01"),
@@ -156,6 +168,10 @@ PARAMETER_SETS: dict = {
                          "the robust mode (controller.preset = 2, docs/robust-mode.md) on bench-B: sine reference, "
                          "paper disturbances, noise 0.01, printed-discrete plants",
                          robust_controller),
+    "adaptive-bilateral": (_bench("bench-B"),
+                           "the adaptive mode (controller.preset = 3, docs/adaptive.md) on bench-B: sine reference, "
+                           "paper disturbances, noise 0.01, printed-discrete plants",
+                           adaptive_controller),
 }
 """Parameter-set name -> (RunSpec, description[, controller]).  The SSD binds ``paper-bilateral`` by default.
 
