@@ -1,0 +1,203 @@
+"""The adaptive mode (docs/adaptive.md) and the lqg-oracle: building blocks, the issue-16 targets, the FMU.
+
+The targets are asserted on the benches of bilateral.sim.bench (``benchmarks/bench_adaptive.py targets``
+prints the full table, both plants, every corner); here a subset that runs in about a minute.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bilateral.control import adaptive as A
+from bilateral.control import lqg
+from bilateral.sim import adaptive_bench as AB
+from bilateral.sim import bench as B
+
+warnings.simplefilter("ignore")
+
+
+@pytest.fixture(scope="module")
+def design():
+    return A.design_adaptive()
+
+
+def _bench(name, **changes):
+    return replace(B.BENCHES[name], **changes)
+
+
+# -- building blocks -------------------------------------------------------------------------------
+def test_frequency_tracker_finds_a_line_in_noise_from_a_far_start():
+    rng = np.random.default_rng(0)
+    dt = 0.002
+    for f in (1.5, 7.0, 18.0):
+        tr = A.FrequencyTracker(10.0, 0.5, 40.0, 0.95, 0.98, 1e4, 0.2, dt)
+        for k in range(1500):
+            tr.update(0.1 * math.sin(2 * math.pi * f * k * dt) + 0.02 * rng.standard_normal())
+        assert abs(tr.theta / (2 * math.pi * dt) - f) < 0.02 * f
+        assert tr.ratio < 0.2  # the line dominates
+    tr = A.FrequencyTracker(10.0, 0.5, 40.0, 0.95, 0.98, 1e4, 0.2, dt)
+    for k in range(1500):
+        tr.update(0.1 * rng.standard_normal())
+    assert tr.ratio > 0.5  # white: no line
+
+
+def test_line_observer_error_poles_are_placed():
+    """R (I - L h) has the poles r e^{+-j theta} (A8), for any complex gain q of the measuring filter."""
+    r = 0.95
+    for theta, q in ((0.03, 0.8 - 0.3j), (0.2, 1.1 + 0.4j), (1.0, 0.2 - 0.9j)):
+        cols = []
+        for e in ((1.0, 0.0), (0.0, 1.0)):  # the error map, column by column (m = 0: pure error dynamics)
+            ob = A.LineObserver(r)
+            ob.x1, ob.x2 = e
+            ob.update(0.0, theta, q)
+            cols.append((ob.x1, ob.x2))
+        M = np.array(cols).T
+        assert sorted(np.angle(np.linalg.eigvals(M))) == pytest.approx([-theta, theta], abs=1e-9)
+        assert np.abs(np.linalg.eigvals(M)) == pytest.approx([r, r], abs=1e-9)
+
+
+def test_line_observer_recovers_a_line_seen_through_a_filter():
+    theta, q = 2 * math.pi * 7.5 * 0.002, cmath.rect(0.4, -1.1)
+    ob = A.LineObserver(math.exp(-0.002 / 0.02))
+    for k in range(2000):
+        x1, _ = ob.update((q * cmath.exp(1j * theta * k)).real * 0.1, theta, q)
+    assert x1 == pytest.approx(0.1 * math.cos(theta * 1999), abs=1e-9)
+
+
+# -- the targets (bench conventions, both plants where it is cheap) ------------------------------------
+@pytest.mark.parametrize("plant", AB.PLANTS)
+def test_bench_b_targets(plant):
+    r = B.record("adaptive", _bench("bench-B", plant=plant))
+    assert not r["diverged"]
+    assert r["sync_rms"] <= 0.008 and r["track_s_rms"] <= 0.006 and r["track_i_rms"] <= 0.009
+    robust = B.record("robust", _bench("bench-B", plant=plant))
+    assert r["sync_rms"] < 0.6 * robust["sync_rms"]
+    assert r["u_s_rms"] <= 1.01 * robust["u_s_rms"] and r["u_i_rms"] <= 1.01 * robust["u_i_rms"]
+
+
+@pytest.mark.parametrize("plant", AB.PLANTS)
+@pytest.mark.parametrize("name", ("bench-B-swapped", "bench-B-15Hz"))
+def test_other_frequencies(name, plant):
+    r = B.record("adaptive", _bench(name, plant=plant))
+    assert not r["diverged"] and r["sync_rms"] <= 0.03
+    assert B.record("robust", _bench(name, plant=plant))["sync_rms"] > 0.1  # what the robust mode does here
+
+
+def test_frequency_campaign_draws_in_plain_python():
+    """The draws of ssp/campaigns/disturbance-frequency.toml (printed plant): worst sync <= 0.03, none diverged."""
+    draws = AB.campaign_draws()
+    assert len(draws) == 10 and all(1.0 <= f <= 20.0 for fs, fi, _ in draws for f in (fs, fi))
+    recs = [B.record("adaptive", AB.campaign_bench(fs, fi, seed)) for fs, fi, seed in draws]
+    assert not any(r["diverged"] for r in recs)
+    assert max(r["sync_rms"] for r in recs) <= 0.03
+
+
+def test_chirp_is_tracked():
+    r = B.record("adaptive", B.BENCHES["bench-chirp"])  # metrics over [1, 10] s
+    assert not r["diverged"] and r["sync_rms"] <= 0.03
+
+
+def test_band_limited_random_no_worse_than_robust():
+    b = B.BENCHES["bench-random"]
+    a, r = B.record("adaptive", b), B.record("robust", b)
+    assert a["sync_rms"] <= r["sync_rms"] and a["sync_max"] <= r["sync_max"]
+
+
+def test_adaptation_settles_within_2_s_of_a_frequency_change():
+    st = AB.step_response()
+    assert st["settle_s"] <= 2.0 and st["settle_i"] <= 2.0
+    assert st["sync_rms_after_2s"] <= 0.03
+
+
+def test_no_line_falls_back_to_the_robust_mode():
+    """bench-A (noise only): the gate stays shut after the start, and the result is the robust mode's."""
+    rec = AB.Recorder(A.adaptive_controller())
+    tr = B.run("adaptive", B.BENCHES["bench-A"], controller=rec)
+    g = np.array(rec.g)
+    assert g[tr.t >= 1.0].max() < 0.05
+    a = B.record("adaptive", B.BENCHES["bench-A"])
+    r = B.record("robust", B.BENCHES["bench-A"])
+    assert a["sync_rms"] == pytest.approx(r["sync_rms"], rel=0.03)
+
+
+@pytest.mark.parametrize("ks, ts", (((1.2, 1.2), (0.8, 0.8)), ((0.8, 1.2), (1.2, 0.8))))
+def test_plant_uncertainty(ks, ts):
+    r = B.record("adaptive", _bench("bench-B", plant="continuous", K_scale=ks, tau_scale=ts))
+    assert not r["diverged"] and r["sync_rms"] <= 0.03
+
+
+def test_60_s():
+    r = B.record("adaptive", B.BENCHES["bench-B-60s"])
+    assert not r["diverged"] and r["sync_rms"] <= 0.01
+
+
+def test_state_save_restore_is_exact():
+    b = _bench("bench-B", duration=0.6)
+    c1 = A.adaptive_controller()
+    B.run("adaptive", b, controller=c1)
+    st = c1.get_state()
+    c2 = A.adaptive_controller()
+    c2.set_state(st)
+    for c in (c1, c2):
+        c.step(0.1, 0.11, [0.01, 0.02], [0.03, 0.04])
+    assert c1.u == c2.u and c1.get_state() == c2.get_state()
+
+
+# -- the lqg-oracle ----------------------------------------------------------------------------------
+def test_lqg_without_oscillator_is_unchanged():
+    """The oscillator fields default to 0: the plain lqg's design and run are bit-identical."""
+    b = _bench("bench-B", duration=1.0, t_ss=0.5)
+    t1 = B.run("lqg", b)
+    t2 = B.run("lqg", b, controller=lqg.lqg_controller(lqg.LQGParameters(osc_hz_s=0.0, osc_hz_i=0.0)))
+    assert np.array_equal(t1.u, t2.u)
+
+
+def test_lqg_oracle_uses_the_true_frequencies_and_beats_lqg():
+    assert B.oracle_frequencies(B.BENCHES["bench-B"]) == (2.5, 7.5)
+    assert B.oracle_frequencies(B.BENCHES["bench-chirp"]) == (0.0, 0.0)
+    o, q = B.record("lqg-oracle", B.BENCHES["bench-B"]), B.record("lqg", B.BENCHES["bench-B"])
+    assert o["sync_rms"] < 0.6 * q["sync_rms"]
+
+
+# -- the FMU preset and the SSP ---------------------------------------------------------------------------
+def test_fmu_parameters_round_trip_and_refuse_foreign_filters(design):
+    values = A.fmu_parameters(design)
+    back = A.design_from_fmu(values)
+    assert back.params == design.params
+    assert [list(x) + [0.0] * (len(y) - len(x)) for x, y in zip(back.n_num, design.n_num)] == [list(y) for y in design.n_num]
+    bad = dict(values, robust_K_s=values["robust_K_s"] * 1.001, **{
+        k: v for k, v in A.fmu_parameters(A.design_adaptive(replace(
+            A.AdaptiveParameters(), robust=replace(A.AdaptiveParameters().robust, K_s=700.7)))).items()
+        if k.startswith("robust_rdob_")})
+    with pytest.raises(ValueError, match="adaptive_rdob_"):
+        A.design_from_fmu(bad)
+    with pytest.raises(ValueError, match="adaptive_rho"):
+        A.design_from_fmu(dict(values, adaptive_rho=1.5))
+
+
+def test_ssp_adaptive_preset_equals_plain_python(built_fmus):
+    """dist/bilateral.ssp with adaptive-bilateral (preset 3), 2 s, Gauss-Seidel = bench-B adaptive in plain Python."""
+    from bilateral.cosim import load_system, simulate_system
+    from bilateral.cosim.records import trajectory
+
+    b = _bench("bench-B", duration=2.0, t_ss=1.0)
+    with load_system(str(built_fmus / "bilateral.ssp"), parameter_set="adaptive-bilateral") as system:
+        res = simulate_system(system, stop=b.duration, coupling="gauss-seidel")
+    fmu = trajectory(res, 2, int(round(b.duration / b.dt)))
+    core = B.run("adaptive", b)
+    assert not fmu.diverged
+    for key in ("theta", "u", "d_hat", "y_hat"):
+        assert np.max(np.abs(getattr(fmu, key) - getattr(core, key))) <= 1e-9, key
+
+
+def test_committed_parameter_set_is_generated():
+    from bilateral.cosim import project
+
+    files = project.parameter_set_files()
+    assert (project.SSP_DIR / "parameters/adaptive-bilateral.ssv").read_text() == files["parameters/adaptive-bilateral.ssv"]
