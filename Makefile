@@ -24,7 +24,9 @@ demo: fmus
 	$(BIN)/bilateral evaluate paper
 	$(BIN)/bilateral simulate dist/bilateral.ssp --parameter-set noise-free \
 		--output results/noise-free.csv --plot results/noise-free.png
-	-$(BIN)/bilateral simulate dist/bilateral.ssp --output results/paper-bilateral.csv
+	@# the paper's literal design diverges under its own noise (exit 4 = diverged): say so, fail on anything else
+	@$(BIN)/bilateral simulate dist/bilateral.ssp --output results/paper-bilateral.csv; rc=$$?; \
+	  if [ $$rc -eq 4 ]; then echo "demo: the paper's literal design diverged under its 0.01 rad noise, as expected (docs/robust-mode.md)"; else exit $$rc; fi
 	$(BIN)/bilateral report --out results
 	@echo "FMUs and dist/bilateral.ssp in dist/; results (report.md, metrics.json, figures, CSVs) in results/"
 

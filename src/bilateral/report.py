@@ -264,18 +264,24 @@ def run_comparison(ssp: str):
         res = simulate_system(system, coupling="gauss-seidel")
     fmu = closed_loop_record(trajectory(res, 2, int(round(b.duration / b.dt))), t_ss=b.t_ss)
     out["bench-B"]["robust"][f"noise-{b.noise:g}"]["printed"]["fmu"] = fmu
+    with load_system(ssp, parameter_set="adaptive-bilateral") as system:
+        res = simulate_system(system, coupling="gauss-seidel")
+    fmu = closed_loop_record(trajectory(res, 2, int(round(b.duration / b.dt))), t_ss=b.t_ss)
+    out["bench-B"]["adaptive"][f"noise-{b.noise:g}"]["printed"]["fmu"] = fmu
     return out, trajs
 
 
 def comparison_markdown(comp: dict) -> str:
     from bilateral.sim import bench as B
 
-    L = ["## Beyond the paper: five controllers on the noisy sensor", "",
+    L = [f"## Beyond the paper: {len(B.VARIANTS)} controllers on the noisy sensor", "",
          "bench-A: 1 rad step at 0.1 s, no disturbance; bench-B: 0.5 sin(2πt), the paper's disturbances; "
          "bench-C: bench-B without noise. Both axes, 20 ms delay, noise 0.01 rad on the delayed measurement and "
          "on the encoder, printed-discrete plant, rms over t ∈ [5, 10] s (docs/robust-mode.md; both plants in "
          "metrics.json). `paper` is the faithful design (literal fal), `paper-sat` the same with a saturating "
-         "boundary layer; `robust`, `pid-smith` and `lqg` are described in docs/robust-mode.md.", "",
+         "boundary layer; `robust`, `pid-smith` and `lqg` are described in docs/robust-mode.md, `adaptive` (tracks "
+         "the disturbance frequencies online) and `lqg-oracle` (an LQG told the true frequencies, an anchor, not a "
+         "bound) in docs/adaptive.md.", "",
          "| bench | variant | track_s rms | track_i rms | sync rms | u_s rms | u_I rms | diverged |",
          "|---|---|---|---|---|---|---|---|"]
     for name in BENCH_NAMES:
@@ -290,24 +296,47 @@ def comparison_markdown(comp: dict) -> str:
           f"{paper['t_diverged']:.3f} s). Through the FMUs (`--parameter-set robust-bilateral`), the robust "
           f"preset gives sync rms {_f(fmu['fmu']['sync_rms'])} rad on bench-B, the same as in plain Python "
           f"({_f(fmu['core']['sync_rms'])}); |difference| = {_f(abs(fmu['fmu']['sync_rms'] - fmu['core']['sync_rms']))}.",
+          ""] + _adaptive_sentence(comp) + [
           "", "Figures: `comparison_bench-A.png`, `comparison_bench-B.png`, `comparison_bench-C.png` "
           "(synchronisation error of every variant over time).", ""]
     return "\n".join(L) + "\n"
 
 
+def _adaptive_sentence(comp: dict) -> list:
+    """The adaptive preset through the FMUs, and robust / lqg per metric (lqg is a reference, not a bound)."""
+    level = next(iter(comp["bench-B"]["adaptive"]))
+    a = comp["bench-B"]["adaptive"][level]["printed"]
+    keys = ("track_s_rms", "track_i_rms", "sync_rms")
+    ratios = {name: {k: comp[name]["robust"][level]["printed"]["core"][k] / comp[name]["lqg"][level]["printed"]["core"][k]
+                     for k in keys} for name in ("bench-A", "bench-B")}
+    rs = "; ".join(f"{name}: " + ", ".join(f"{k.removesuffix('_rms')} {r[k]:.2f}" for k in keys) for name, r in ratios.items())
+    return [f"Robust / lqg per metric (lqg is a reference, not a bound): {rs}. Through the FMUs "
+            f"(`--parameter-set adaptive-bilateral`), the adaptive preset gives sync rms {_f(a['fmu']['sync_rms'])} rad "
+            f"on bench-B (plain Python {_f(a['core']['sync_rms'])}; |difference| = "
+            f"{_f(abs(a['fmu']['sync_rms'] - a['core']['sync_rms']))})."]
+
+
 def comparison_figures(trajs: dict, out: Path) -> list[Path]:
+    """Sync error of every variant per bench.  A diverged run is drawn up to its divergence only and marked
+    there (x, clipped into the axis); the y-axis is scaled on the runs that did not diverge."""
     from bilateral.sim import bench as B
 
     paths = []
     for name in BENCH_NAMES:
-        curves = []
+        curves, marks, peak = [], [], 0.0
         for v in B.VARIANTS:
             tr = trajs[(name, v)]
-            label = v + (f" (diverged at {tr.t_diverged:.3f} s)" if tr.diverged else "")
-            curves.append((tr.t, tr.theta[:, 0] - tr.theta[:, 1], label))
+            sync = tr.theta[:, 0] - tr.theta[:, 1]
+            if tr.diverged:
+                curves.append((tr.t, sync, f"{v} (diverged at {tr.t_diverged:.3f} s)"))
+                marks.append((tr.t_diverged, float(sync[-1]), f"{v} diverged"))
+            else:
+                curves.append((tr.t, sync, v))
+                peak = max(peak, float(np.max(np.abs(sync))))
+        lim = 1.15 * peak if peak > 0 else None
         p = out / f"comparison_{name}.png"
-        _figure(p, f"{name}: synchronisation error θ_s − θ_I of the five controllers (printed plant)",
-                [("θ_s − θ_I (rad)", curves)])
+        _figure(p, f"{name}: synchronisation error θ_s − θ_I of the {len(B.VARIANTS)} controllers (printed plant)",
+                [("θ_s − θ_I (rad)", curves, {"ylim": lim, "marks": marks})])
         paths.append(p)
     return paths
 
@@ -320,9 +349,17 @@ def _figure(path: Path, title: str, panels: list) -> None:
     fig = Figure(figsize=(9, 2.6 * len(panels)))
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    for ax, (ylabel, curves) in zip(axes, panels):
+    for ax, (ylabel, curves, *opts) in zip(axes, panels):
+        opts = opts[0] if opts else {}
+        lim = opts.get("ylim")
         for t, y, label in curves:
-            ax.plot(t, y, label=label, lw=0.9)
+            ax.plot(t, y if lim is None else np.clip(y, -lim, lim), label=label, lw=0.9)
+        for t, y, label in opts.get("marks", ()):  # a run that diverged: where it stopped
+            y = y if lim is None else float(np.clip(y, -0.97 * lim, 0.97 * lim))
+            ax.plot([t], [y], "x", color="k", ms=8)
+            ax.annotate(label, (t, y), textcoords="offset points", xytext=(6, -10), fontsize=8)
+        if lim is not None:
+            ax.set_ylim(-lim, lim)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)

@@ -221,5 +221,10 @@ def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> 
 
 
 def oracle_controller(freq_s: float, freq_i: float, **overrides) -> LQGController:
-    """The lqg-oracle: the LQG told the disturbances' true frequencies (Hz; 0 = no line on that axis)."""
-    return lqg_controller(LQGParameters(**{**ORACLE, "osc_hz_s": freq_s, "osc_hz_i": freq_i, **overrides}))
+    """The lqg-oracle: the LQG told the disturbances' true frequencies (Hz; 0 = no line on that axis: that
+    axis keeps the plain lqg's generic disturbance model)."""
+    kw = {**ORACLE, "osc_hz_s": freq_s, "osc_hz_i": freq_i}
+    for f, key in ((freq_s, "q_dist_s"), (freq_i, "q_dist_i")):
+        if not f > 0.0:
+            kw[key] = getattr(LQGParameters(), key)
+    return lqg_controller(LQGParameters(**{**kw, **overrides}))
