@@ -6,6 +6,7 @@
     python benchmarks/bench_adaptive.py campaign   # the frequency campaign's draws in plain Python, adaptive + robust
     python benchmarks/bench_adaptive.py ratios     # robust / lqg per metric on bench-A/B (the README's sentence)
     python benchmarks/bench_adaptive.py timing     # run-time cost per controller step, adaptive vs robust
+    python benchmarks/bench_adaptive.py fmu [SSP]  # robust-/adaptive-bilateral through the SSP vs plain Python
 
 Deterministic (seeded noise, see bilateral.sim.bench).
 """
@@ -120,10 +121,33 @@ def cmd_timing(_args) -> None:
         print(f"{v}: {dt / 1000 * 1e6:.0f} us per closed-loop step (controller + plants, 1000 steps)")
 
 
+def cmd_fmu(args) -> None:
+    import numpy as np
+
+    from bilateral.cosim import load_system, simulate_system
+    from bilateral.cosim.records import trajectory
+    from bilateral.sim.metrics import closed_loop_record
+
+    b = B.BENCHES["bench-B"]
+    keys = ("track_s_rms", "track_i_rms", "sync_rms", "track_s_max", "sync_max", "u_s_rms", "u_i_rms")
+    print("| parameter set | metric | co-simulation | plain Python | difference |\n|---|---|---|---|---|")
+    for pset, v in (("robust-bilateral", "robust"), ("adaptive-bilateral", "adaptive")):
+        with load_system(args.ssp, parameter_set=pset) as system:
+            res = simulate_system(system, coupling="gauss-seidel")
+        fmu = trajectory(res, 2, int(round(b.duration / b.dt)))
+        core = B.run(v, b)
+        rf, rc = closed_loop_record(fmu, t_ss=b.t_ss), closed_loop_record(core, t_ss=b.t_ss)
+        for k in keys:
+            print(f"| {pset} | {k} | {rf[k]:.11g} | {rc[k]:.11g} | {rf[k] - rc[k]:.2g} |")
+        print(f"| {pset} | max over the run of \\|theta\\|, \\|u\\| differences | | | "
+              f"{np.max(np.abs(fmu.theta - core.theta)):.2g}, {np.max(np.abs(fmu.u - core.u)):.2g} |")
+
+
 def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing"))
+    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing", "fmu"))
+    ap.add_argument("ssp", nargs="?", default=str(ROOT / "dist" / "bilateral.ssp"), help="for fmu: the SSP archive")
     args = ap.parse_args(argv)
     globals()["cmd_" + args.what](args)
     return 0
