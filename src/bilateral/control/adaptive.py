@@ -407,28 +407,18 @@ def design_from_fmu(values) -> AdaptiveDesign:
     kw = {f: float(values[fmu_name(f)]) for f in RUN_TIME_FIELDS}
     p = AdaptiveParameters(robust=rd.params, **kw)
     p.validate(names=FMU_NAMES)
-    filt = {attr: [] for attr in _NARROW.values()}
-    for axis, sfx in enumerate(FMU_AXES):
-        for poly, attr in _NARROW.items():
-            coeffs = [float(values[fmu_filter_name(poly, axis, k)]) for k in range(FMU_TAPS)]
-            while len(coeffs) > 1 and coeffs[-1] == 0.0:
-                coeffs.pop()
-            filt[attr].append(tuple(coeffs))
-        qn, qd, kn, kd = (filt[a][axis] for a in _NARROW.values())
-        for poly, c in (("q_den", qd), ("ks_den", kd)):
-            if c[0] == 0.0:
-                raise ValueError(f"{fmu_filter_name(poly, axis, 0)} must be non-zero (the RDOB filter denominator)")
-        if qn[0] != 0.0:
-            raise ValueError(f"{fmu_filter_name('q_num', axis, 0)} = {qn[0]!r} must be 0 (Q is strictly proper)")
-        r = robust.filter_residual(rd.params, axis, qn, qd, kn, kd)
-        if not r <= robust.FILTER_MATCH_RTOL:
-            raise ValueError(f"adaptive_rdob_*_{sfx} do not belong to the nominal model robust_K_{sfx}, "
-                             f"robust_tau_{sfx}, dt (Q != G KS, relative residual {r:.3g}): synthesise them with "
-                             f"bilateral.control.adaptive.fmu_parameters(design_adaptive(...))")
-        import numpy as np
-
-        for poly, c in (("q_den", qd), ("ks_den", kd)):
-            radius = float(np.max(np.abs(np.roots(c)))) if len(c) > 1 else 0.0
-            if not radius < 1.0:
-                raise ValueError(f"adaptive_rdob_{poly}_{sfx}_*: the filter is unstable (pole radius {radius:.6g})")
+    # Q_n passes the very checks of the robust RDOB: robust.design_from_fmu on a copy with Q_n in its place
+    as_robust = dict(values)
+    for axis in range(2):
+        for poly in FMU_POLYS:
+            for k in range(robust.FMU_TAPS):
+                as_robust[robust.fmu_filter_name(poly, axis, k)] = (
+                    float(values[fmu_filter_name(poly, axis, k)]) if k < FMU_TAPS else 0.0)
+    try:
+        nd = robust.design_from_fmu(as_robust)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("robust_rdob_", "adaptive_rdob_").replace(
+            "robust.fmu_parameters(design_robust(RobustParameters(...)))", "adaptive.fmu_parameters(design_adaptive(...))")
+        ) from None
+    filt = {attr: getattr(nd, poly) for poly, attr in _NARROW.items()}
     return AdaptiveDesign(params=p, robust=rd, **{a: tuple(v) for a, v in filt.items()})
