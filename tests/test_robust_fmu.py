@@ -87,7 +87,7 @@ def test_validates_and_declares_the_preset(fmu):
     preset = v["preset"]
     assert (preset.type, preset.causality, preset.variability, preset.start) == ("Enumeration", "parameter",
                                                                                   "fixed", "1")
-    assert [i.name for i in preset.declaredType.items] == ["paper", "robust"]
+    assert [i.name for i in preset.declaredType.items] == ["paper", "robust", "adaptive"]
     for f in R.TUNABLE_GAINS:
         assert v[R.fmu_name(f)].variability == "tunable"
     for f in ("K_s", "tau_i", "horizon", "mismatch_pole", "observer"):
@@ -202,7 +202,7 @@ def test_state_save_restore_is_bitwise(fmu, design):
     (dict(dt=0.001), "robust_rdob_*_s do not belong"),
     (dict(robust_rdob_q_den_I_0=0.0), "robust_rdob_q_den_I_0 must be non-zero"),
     (dict(robust_rdob_q_num_s_0=0.1), "robust_rdob_q_num_s_0 = 0.1 must be 0"),
-    (dict(preset=3), "preset = 3"),
+    (dict(preset=4), "preset = 4"),
 ])
 def test_bad_robust_parameter_is_refused_with_its_name(fmu, params, reason):
     with Instance(fmu) as m:
