@@ -55,11 +55,13 @@ class AdaptiveParameters:
     f_init: float = 10.0  # Hz, starting point only (no frequency is given)
     bp_low_hz: float = 0.5  # band-pass in front of the tracker (DC and slow mismatch out, sensor noise out)
     bp_high_hz: float = 30.0
-    rho: float = 0.98  # notch pole radius when locked (g = 1)
-    rho_acquire: float = 0.9  # ... when not (g = 0): a wide notch re-acquires a moved line fast (A5b)
+    rho: float = 0.9  # notch pole radius when locked (g = 1)
+    rho_acquire: float = 0.9  # ... when not (g = 0) (A5b; equal by default: see docs/adaptive.md, tuning)
+    rho_gate: float = 0.98  # radius of the gate's fixed narrow notch (A9)
     forget: float = 0.98  # RLS forgetting factor (memory 1/(1-forget) samples)
     p_max: float = 1e4  # RLS covariance cap (no wind-up without excitation)
     power_tc: float = 0.2  # s, time constant of the power estimates of the gate
+    freq_tc: float = 0.05  # s, smoothing of the tracked frequency the line observer uses (A5c)
     # resonant line observer (A6)-(A8)
     line_tc: float = 0.02  # s, time constant of its estimation error (pole radius exp(-T/line_tc))
     # confidence gate (A9)-(A10)
@@ -75,8 +77,9 @@ class AdaptiveParameters:
             ("f_min", 0.0 < self.f_min < self.f_max), ("f_max", self.f_max < nyq),
             ("f_init", self.f_min <= self.f_init <= self.f_max),
             ("bp_low_hz", 0.0 < self.bp_low_hz < self.bp_high_hz), ("bp_high_hz", self.bp_high_hz < nyq),
-            ("rho", 0.0 < self.rho < 1.0), ("rho_acquire", 0.0 < self.rho_acquire <= self.rho), ("forget", 0.0 < self.forget <= 1.0), ("p_max", self.p_max > 0.0),
-            ("power_tc", self.power_tc > 0.0), ("line_tc", self.line_tc > 0.0),
+            ("rho", 0.0 < self.rho < 1.0), ("rho_acquire", 0.0 < self.rho_acquire <= self.rho),
+            ("rho_gate", 0.0 < self.rho_gate < 1.0), ("forget", 0.0 < self.forget <= 1.0), ("p_max", self.p_max > 0.0),
+            ("power_tc", self.power_tc > 0.0), ("freq_tc", self.freq_tc > 0.0), ("line_tc", self.line_tc > 0.0),
             ("gate_on", 0.0 <= self.gate_on < self.gate_off), ("gate_off", self.gate_off <= 1.0),
             ("gate_tc", self.gate_tc > 0.0),
         ]
@@ -134,15 +137,21 @@ class FrequencyTracker:
     Notch ``N(z) = (1 + a z^-1 + z^-2) / (1 + rho a z^-1 + rho^2 z^-2)``, ``a = -2 cos(w T)``.
     With ``v = x / (1 + rho a z^-1 + rho^2 z^-2)`` the notch output is linear in a,
     ``e(k) = v(k) + v(k-2) + a v(k-1)`` (A4), and a follows by RLS with forgetting
-    (pseudo-linear regression on ``v(k-1)``, A5).  ``ratio`` = power(e) / power(x)
-    (A9): near 0 when a line dominates x, near 1 for white or broadband x.
+    (pseudo-linear regression on ``v(k-1)``, A5).  ``ratio`` = power(e') / power(x)
+    (A9), e' the output of a second notch at the tracked frequency with the fixed
+    narrow radius ``rho_gate``: near 0 only when a line dominates x *and* the tracked
+    frequency is on it (the adapting notch may be wide while it acquires), near 1 for
+    white or broadband x or a frequency not yet found.
     """
 
-    __slots__ = ("rho", "lam", "p_max", "a_lo", "a_hi", "a", "P", "v1", "v2", "px", "pe", "beta", "dt")
+    __slots__ = ("rho", "rho_gate", "lam", "p_max", "a_lo", "a_hi", "a", "P", "v1", "v2", "u1", "u2", "px", "pe",
+                 "beta", "dt")
 
-    def __init__(self, f_init, f_min, f_max, rho, forget, p_max, power_tc, dt):
+    def __init__(self, f_init, f_min, f_max, rho, forget, p_max, power_tc, dt, rho_gate=None):
         self.dt = dt
         self.rho, self.lam, self.p_max = rho, forget, p_max
+        self.rho_gate = rho if rho_gate is None else rho_gate
+        self.u1 = self.u2 = 0.0
         self.a_lo = -2.0 * math.cos(2 * math.pi * f_min * dt)  # a is increasing in f
         self.a_hi = -2.0 * math.cos(2 * math.pi * f_max * dt)
         self.a = -2.0 * math.cos(2 * math.pi * f_init * dt)
@@ -172,15 +181,19 @@ class FrequencyTracker:
         self.P = P if P < self.p_max else self.p_max
         self.a = self.a_lo if a < self.a_lo else self.a_hi if a > self.a_hi else a
         self.v2, self.v1 = self.v1, v
+        rg, a = self.rho_gate, self.a  # the gate's notch (A9): narrow, at the updated frequency
+        w = x - rg * a * self.u1 - rg * rg * self.u2
+        e_gate = w + self.u2 + a * self.u1
+        self.u2, self.u1 = self.u1, w
         b = self.beta
         self.px += b * (x * x - self.px)
-        self.pe += b * (e * e - self.pe)
+        self.pe += b * (e_gate * e_gate - self.pe)
 
     def get_state(self) -> list:
-        return [self.a, self.P, self.v1, self.v2, self.px, self.pe]
+        return [self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe]
 
     def set_state(self, st) -> None:
-        self.a, self.P, self.v1, self.v2, self.px, self.pe = (float(x) for x in st)
+        self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe = (float(x) for x in st)
 
 
 class LineObserver:
@@ -248,19 +261,23 @@ class AdaptiveRejection:
         self.wide, self.narrow = wide, narrow
         self.qn = (list(qn[0]), list(qn[1]))
         self.qw = (list(qw[0]), list(qw[1]))
-        self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt)
+        self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt,
+                                        rho_gate=p.rho_gate)
         self.rho, self.rho_acquire = p.rho, p.rho_acquire
         self.line = LineObserver(math.exp(-dt / p.line_tc))
         self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
         self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
         self.gate_on, self.gate_off = p.gate_on, p.gate_off
         self.g_beta = -math.expm1(-dt / p.gate_tc)
+        self.f_beta = -math.expm1(-dt / p.freq_tc)
+        self.theta = self.tracker.theta
         self.g = 0.0
         self.d_c = 0.0
 
     @property
     def frequency(self) -> float:
-        return self.tracker.theta / (2 * math.pi * self.tracker.dt)
+        """The tracked frequency (Hz) the line observer uses (A5c)."""
+        return self.theta / (2 * math.pi * self.tracker.dt)
 
     def update(self, y: float) -> float:
         dw = self.wide.update(y)
@@ -268,7 +285,8 @@ class AdaptiveRejection:
         tr = self.tracker
         tr.rho = self.rho_acquire + (self.rho - self.rho_acquire) * self.g  # (A5b)
         tr.update(self._lp.step(self._hp.step(dw)))
-        th = tr.theta
+        self.theta += self.f_beta * (tr.theta - self.theta)  # (A5c)
+        th = self.theta
         z = cmath.exp(1j * th)
         qn = _freq(*self.qn, z)
         # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there
@@ -288,7 +306,7 @@ class AdaptiveRejection:
 
     def get_state(self) -> list:
         return (self.wide.get_state() + self.narrow.get_state() + self.tracker.get_state() + self.line.get_state()
-                + self._hp.get_state() + self._lp.get_state() + [self.g, self.d_c])
+                + self._hp.get_state() + self._lp.get_state() + [self.theta, self.g, self.d_c])
 
     def set_state(self, st) -> None:
         st = [float(x) for x in st]
@@ -297,7 +315,7 @@ class AdaptiveRejection:
             n = len(part.get_state())
             part.set_state(st[i:i + n])
             i += n
-        self.g, self.d_c = st[i], st[i + 1]
+        self.theta, self.g, self.d_c = st[i], st[i + 1], st[i + 2]
 
 
 class AdaptiveController(robust.RobustController):
@@ -357,9 +375,11 @@ FMU_RULES = {
     "bp_high_hz": ("Real", 0.0, None, True, False, "Hz", "low-pass corner in front of the tracker"),
     "rho": ("Real", 0.0, 1.0, True, True, None, "notch pole radius when locked, g = 1 (A3)"),
     "rho_acquire": ("Real", 0.0, 1.0, True, True, None, "notch pole radius when not locked, g = 0 (A5b)"),
+    "rho_gate": ("Real", 0.0, 1.0, True, True, None, "pole radius of the gate's fixed narrow notch (A9)"),
     "forget": ("Real", 0.0, 1.0, True, False, None, "RLS forgetting factor of the tracker (A5)"),
     "p_max": ("Real", 0.0, None, True, False, None, "RLS covariance cap of the tracker (A5)"),
     "power_tc": ("Real", 0.0, None, True, False, "s", "time constant of the gate's power estimates (A9)"),
+    "freq_tc": ("Real", 0.0, None, True, False, "s", "smoothing of the frequency the line observer uses (A5c)"),
     "line_tc": ("Real", 0.0, None, True, False, "s", "time constant of the line observer's error (A8)"),
     "gate_on": ("Real", 0.0, 1.0, False, False, None, "power ratio below which the gate opens fully (A10)"),
     "gate_off": ("Real", 0.0, 1.0, False, False, None, "power ratio above which the gate closes (A10)"),
