@@ -21,9 +21,10 @@ def test_report_writes_everything_and_fmu_equals_core(report_dir):
     comparison = metrics.pop("controller-comparison")
     assert set(metrics) == {"dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step", "bilateral-sine"}
     assert set(comparison) == {"bench-A", "bench-B", "bench-C"}
-    assert set(comparison["bench-B"]) == {"paper", "paper-sat", "robust", "pid-smith", "lqg"}
-    robust = comparison["bench-B"]["robust"]["noise-0.01"]["printed"]
-    assert abs(robust["fmu"]["sync_rms"] - robust["core"]["sync_rms"]) <= 1e-9
+    assert set(comparison["bench-B"]) == {"paper", "paper-sat", "robust", "pid-smith", "lqg", "adaptive", "lqg-oracle"}
+    for preset in ("robust", "adaptive"):  # through the FMUs: robust-bilateral, adaptive-bilateral
+        rec = comparison["bench-B"][preset]["noise-0.01"]["printed"]
+        assert abs(rec["fmu"]["sync_rms"] - rec["core"]["sync_rms"]) <= 1e-9
     assert comparison["bench-B"]["paper"]["noise-0.01"]["printed"]["core"]["diverged"]
     rec = metrics["bilateral-sine"]["bilateral"]["noise-0"]
     assert set(rec) == {"printed", "continuous"} and set(rec["printed"]) == {"fmu", "core"}
