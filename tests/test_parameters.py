@@ -11,9 +11,10 @@ import pytest
 
 from bilateral.control import presets
 from bilateral.control.nsmp import AxisGains, ControllerConfig
+from bilateral.control.adaptive import AdaptiveParameters
 from bilateral.control.robust import RobustParameters
 from bilateral.fmi import controller_presets as cp
-from bilateral.parameters import Param, Range, paper, robust
+from bilateral.parameters import Param, Range, adaptive, paper, robust
 from bilateral.parameters.delay import DELAY
 from bilateral.parameters.motor import MOTOR, NOISE, noise_seeds
 from bilateral.parameters.signal import SIGNAL
@@ -28,13 +29,14 @@ def _imported(code: str, names) -> str:
 
 
 def test_declarations_import_neither_numpy_nor_fmi():
-    mods = "bilateral.parameters.paper, bilateral.parameters.robust, bilateral.parameters.motor, " \
-           "bilateral.parameters.delay, bilateral.parameters.signal"
+    mods = "bilateral.parameters.paper, bilateral.parameters.robust, bilateral.parameters.adaptive, " \
+           "bilateral.parameters.motor, bilateral.parameters.delay, bilateral.parameters.signal"
     assert _imported(mods, ("numpy", "pythonfmu", "fmpy", "bilateral.fmi", "bilateral.control")) == ""
 
 
 def test_control_knows_no_fmi():
-    mods = "bilateral.control.nsmp, bilateral.control.robust, bilateral.control.observers, bilateral.control.presets"
+    mods = "bilateral.control.nsmp, bilateral.control.robust, bilateral.control.adaptive, " \
+           "bilateral.control.observers, bilateral.control.presets"
     assert _imported(mods, ("pythonfmu", "fmpy", "bilateral.fmi", "control", "slycot", "scipy")) == ""
 
 
@@ -46,6 +48,9 @@ def test_core_dataclasses_are_the_declarations():
     for p in paper.CONTROLLER:
         assert getattr(cfg, p.name) == p.default
     assert dataclasses.asdict(RobustParameters()) == robust.ROBUST.defaults()
+    assert tuple(f.name for f in dataclasses.fields(AdaptiveParameters)) == ("robust",) + adaptive.ADAPTIVE.names
+    assert {f: v for f, v in dataclasses.asdict(AdaptiveParameters()).items() if f != "robust"} == \
+           adaptive.ADAPTIVE.defaults()
 
 
 def test_range_text_and_bounds():
@@ -93,6 +98,10 @@ def test_robust_and_plants_refuse_what_the_declarations_refuse():
         for bad in _outside(MOTOR[name]):
             with pytest.raises(ValueError, match=name):
                 MotorPlant(**{name: bad})
+    for p in adaptive.ADAPTIVE:
+        for bad in _outside(p):
+            with pytest.raises(ValueError, match=p.name):
+                AdaptiveParameters(**{p.name: bad}).validate()
     with pytest.raises(ValueError, match="signal frequency"):
         Signal("sine", frequency=_outside(SIGNAL["frequency"])[0])
 
@@ -130,12 +139,27 @@ def test_fmu_variables_are_the_declarations():
         p = robust.ROBUST[f]
         _same(controller[cp.robust_name(f)], p, f)
         assert controller[cp.robust_name(f)].start == p.default
+    for f in adaptive.RUN_TIME:
+        p = adaptive.ADAPTIVE[f]
+        _same(controller[cp.adaptive_name(f)], p, f)
+        assert controller[cp.adaptive_name(f)].start == p.default
     for path, decl in (("plants/bilateral_motor_plant.py", MOTOR + NOISE),
                        ("plants/bilateral_transport_delay.py", DELAY),
                        ("plants/bilateral_signal_source.py", SIGNAL)):
         variables = _face(path).variables
         for p in decl:
             _same(variables[p.name], p, f"{path}: {p.name}")
+
+
+def test_adaptive_relations_name_the_fmu_parameters():
+    """What one range cannot say (f_min < f_max < 1/(2 dt), rho_acquire <= rho, ...), with the FMU's names."""
+    for change, name in ((dict(f_min=50.0), "adaptive_f_min"), (dict(f_max=300.0), "adaptive_f_max"),
+                         (dict(f_init=45.0), "adaptive_f_init"), (dict(bp_low_hz=40.0), "adaptive_bp_low_hz"),
+                         (dict(rho_acquire=0.95), "adaptive_rho_acquire"), (dict(gate_on=0.3), "adaptive_gate_on")):
+        with pytest.raises(ValueError, match=rf"^{name} = "):
+            AdaptiveParameters(**change).validate(names=cp.ADAPTIVE_NAMES)
+    with pytest.raises(ValueError, match="robust_k1"):
+        AdaptiveParameters(robust=RobustParameters(k1=-1.0)).validate(names=cp.ADAPTIVE_NAMES)
 
 
 def test_noise_seed_rule():

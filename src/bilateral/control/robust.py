@@ -509,11 +509,13 @@ def filter_residual(params: RobustParameters, axis: int, q_num, q_den, ks_num, k
     return max(abs(x - y) for x, y in zip(lhs, rhs)) / scale if scale > 0 else 0.0
 
 
-def check_filters(params: RobustParameters, axis: int, q_num, q_den, ks_num, ks_den, coefficient, model) -> None:
+def check_filters(params: RobustParameters, axis: int, q_num, q_den, ks_num, ks_den, coefficient, model,
+                  synthesise: str = "design_robust(RobustParameters(...))") -> None:
     """RUN TIME: ValueError unless one axis' RDOB filters (no synthesis, python-control not needed) have a
     non-zero leading denominator coefficient, a strictly proper Q, Q = G KS on the axis' nominal model
-    (:data:`FILTER_MATCH_RTOL`) and stable poles.  ``coefficient(poly, k)`` names a coefficient and
-    ``model`` the nominal model's parameters in the messages (e.g. the FMU's names)."""
+    (:data:`FILTER_MATCH_RTOL`) and stable poles.  ``coefficient(poly, k)`` names a coefficient,
+    ``model`` the nominal model's parameters and ``synthesise`` how to make matching filters in the
+    messages (e.g. the FMU's names and mapping)."""
     for poly, c in (("q_den", q_den), ("ks_den", ks_den)):
         if c[0] == 0.0:
             raise ValueError(f"{coefficient(poly, 0)} must be non-zero (the RDOB filter denominator)")
@@ -523,8 +525,7 @@ def check_filters(params: RobustParameters, axis: int, q_num, q_den, ks_num, ks_
     if not r <= FILTER_MATCH_RTOL:
         raise ValueError(
             f"{coefficient('*', None)} do not belong to the nominal model {model} (Q != G KS, relative "
-            f"residual {r:.3g} > {FILTER_MATCH_RTOL:g}): synthesise them for that model with "
-            f"bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))")
+            f"residual {r:.3g} > {FILTER_MATCH_RTOL:g}): synthesise them for that model with {synthesise}")
     import numpy as np
 
     for poly, c in (("q_den", q_den), ("ks_den", ks_den)):

@@ -129,6 +129,18 @@ def robust_controller(spec: sc.RunSpec, params=None) -> dict:
     return {"controller.preset": cp.ROBUST, **{f"controller.{k}": v for k, v in values.items()}}
 
 
+def adaptive_controller(spec: sc.RunSpec, params=None) -> dict:
+    """``controller.*`` of the adaptive preset (``preset = 3``): every parameter it reads (the robust preset's
+    and adaptive_*, :func:`bilateral.fmi.controller_presets.adaptive_fmu_parameters`; DESIGN TIME, python-control)."""
+    from bilateral.control import adaptive
+
+    params = params or adaptive.AdaptiveParameters()
+    if (params.robust.delay, params.robust.dt) != (spec.delay, spec.dt):
+        raise ValueError("adaptive parameters delay/dt differ from the spec's")
+    values = cp.adaptive_fmu_parameters(adaptive.design_adaptive(params))
+    return {"controller.preset": cp.ADAPTIVE, **{f"controller.{k}": v for k, v in values.items()}}
+
+
 PARAMETER_SETS: dict = {
     "paper-bilateral": (_scenario("bilateral-sine", "bilateral"),
                         "the paper's bilateral NSMP + RDOB (Fig. 10): sine reference, paper disturbances, noise 0.01"),
@@ -151,6 +163,10 @@ PARAMETER_SETS: dict = {
                          "the robust mode (controller.preset = 2, docs/robust-mode.md) on bench-B: sine reference, "
                          "paper disturbances, noise 0.01, printed-discrete plants",
                          robust_controller),
+    "adaptive-bilateral": (_bench("bench-B"),
+                           "the adaptive mode (controller.preset = 3, docs/adaptive.md) on bench-B: sine reference, "
+                           "paper disturbances, noise 0.01, printed-discrete plants",
+                           adaptive_controller),
 }
 """Parameter-set name -> (RunSpec, description[, controller]).  The SSD binds ``paper-bilateral`` by default.
 

@@ -6,6 +6,7 @@ Modules (plain Python data: no numpy, no FMI):
 - :mod:`~bilateral.parameters.sampled`      what every sampled controller reads (dt, delay, beta, ...)
 - :mod:`~bilateral.parameters.paper`        the paper's NSMP + RDOB controller: per-axis gains, options, printed Q_S
 - :mod:`~bilateral.parameters.robust`       the robust mode (docs/robust-mode.md)
+- :mod:`~bilateral.parameters.adaptive`     the adaptive mode's own parameters (docs/adaptive.md)
 - :mod:`~bilateral.parameters.motor`        the servo motor, its printed models (eq. 57, 62) and noise
 - :mod:`~bilateral.parameters.delay`        the transport delay
 - :mod:`~bilateral.parameters.signal`       the reference / disturbance signal source
