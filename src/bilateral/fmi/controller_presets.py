@@ -216,14 +216,23 @@ def robust_fmu_parameters(design) -> dict:
     if len(design.q_num) != 2:
         raise ValueError("the FMU runs both axes: design with n_axes = 2")
     out = {ROBUST_NAMES[f]: _fmu_value(R.ROBUST[f], getattr(p, f)) for f in R.RUN_TIME}
+    out.update(_filters_to_fmu({poly: getattr(design, poly) for poly in RDOB_POLYS}, robust_filter_name,
+                               ROBUST_TAPS, "RDOB"))
+    return out
+
+
+def _filters_to_fmu(filters: dict, name, taps: int, label: str) -> dict:
+    """``{name(poly, axis, k): coefficient}`` of ``filters`` (``{poly: per-axis coefficient lists}``), padded
+    with zeros to ``taps``; a ValueError when a polynomial has more coefficients than that."""
+    out = {}
     for axis in range(2):
-        for poly in RDOB_POLYS:
-            coeffs = [float(x) for x in getattr(design, poly)[axis]]
-            if len(coeffs) > ROBUST_TAPS:
-                raise ValueError(f"RDOB {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
-                                 f"more than the FMU's {ROBUST_TAPS}")
-            for k in range(ROBUST_TAPS):
-                out[robust_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+        for poly, per_axis in filters.items():
+            coeffs = [float(x) for x in per_axis[axis]]
+            if len(coeffs) > taps:
+                raise ValueError(f"{label} {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
+                                 f"more than the FMU's {taps}")
+            for k in range(taps):
+                out[name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
     return out
 
 
@@ -304,14 +313,8 @@ def adaptive_fmu_parameters(design) -> dict:
     out = robust_fmu_parameters(design.robust)
     p = design.params
     out.update((adaptive_name(f), _fmu_value(A.ADAPTIVE[f], getattr(p, f))) for f in A.RUN_TIME)
-    for axis in range(2):
-        for poly, attr in _NARROW.items():
-            coeffs = [float(x) for x in getattr(design, attr)[axis]]
-            if len(coeffs) > ADAPTIVE_TAPS:
-                raise ValueError(f"low-noise RDOB {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
-                                 f"more than the FMU's {ADAPTIVE_TAPS}")
-            for k in range(ADAPTIVE_TAPS):
-                out[adaptive_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    out.update(_filters_to_fmu({poly: getattr(design, attr) for poly, attr in _NARROW.items()},
+                               adaptive_filter_name, ADAPTIVE_TAPS, "low-noise RDOB"))
     return out
 
 
