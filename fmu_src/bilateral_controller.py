@@ -8,7 +8,9 @@ Enumeration parameter ``preset``:
   one disturbance observer per axis (:mod:`bilateral.control.observers`);
 - ``preset = 2`` (robust): :class:`bilateral.control.robust.RobustController`
   (docs/robust-mode.md), the class ``bilateral evaluate bench-*`` runs as the
-  ``robust`` variant.
+  ``robust`` variant;
+- ``preset = 3`` (adaptive): :class:`bilateral.control.adaptive.AdaptiveController`
+  (docs/adaptive.md): the robust preset's parameters plus ``adaptive_*``.
 
 Parameters (docs/robust-mode.md, "The robust preset in the FMU and the SSP"):
 ``dt``, ``delay``, ``encoder_delay``, ``beta`` and ``divergence_bound`` mean
@@ -59,10 +61,10 @@ except ImportError:  # running outside an FMU
 else:
     bilateral_fmu_boot.ensure_bilateral()
 
-from bilateral.control import presets, robust
+from bilateral.control import adaptive, presets, robust
 from bilateral.control.nsmp import DIVERGED, CompoundController
 from bilateral.fmi import controller_presets as cp
-from bilateral.fmi.controller_presets import PAPER, PRESET, ROBUST
+from bilateral.fmi.controller_presets import ADAPTIVE, PAPER, PRESET, ROBUST
 from bilateral.parameters.paper import AXIS_GAINS
 
 from pythonfmu.enums import Fmi2Status
@@ -108,9 +110,11 @@ class BilateralController(FmuFace):
         # appended after the paper's variables: their value references are unchanged
         Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESET, enum_type="Preset",
             description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
-                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters); both read "
+                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters), 3 = adaptive "
+                        "(bilateral.control.adaptive: robust_* and adaptive_*); all read "
                         "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
         *cp.robust_variables(),
+        *cp.adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
     )
 
     # ------------------------------------------------------------------ preset
@@ -120,7 +124,10 @@ class BilateralController(FmuFace):
 
     def _ignored(self) -> tuple:
         """Names of the parameters the active preset does not read."""
-        return ROBUST_ONLY if self.values["preset"] == PAPER else PAPER_ONLY
+        preset = self.values["preset"]
+        if preset == ADAPTIVE:
+            return PAPER_ONLY
+        return ROBUST_ONLY + ADAPTIVE_ONLY if preset == PAPER else PAPER_ONLY + ADAPTIVE_ONLY
 
     def _warn_ignored(self, names) -> None:
         """One warning naming parameters of the other preset that differ from their default (once each)."""
@@ -136,11 +143,13 @@ class BilateralController(FmuFace):
 
     def setup(self):
         # validates; a ValueError names the FMU parameter
-        if self.values["preset"] == ROBUST:
-            self._warn_ignored(PAPER_ONLY)
+        self._warn_ignored(self._ignored())
+        preset = self.values["preset"]
+        if preset == ADAPTIVE:
+            self.controller = adaptive.AdaptiveController(cp.adaptive_from_fmu(self.values))
+        elif preset == ROBUST:
             self.controller = robust.RobustController(cp.robust_from_fmu(self.values))
         else:
-            self._warn_ignored(ROBUST_ONLY)
             self.controller = CompoundController(*cp.paper_from_fmu(self.values))
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
@@ -169,7 +178,7 @@ class BilateralController(FmuFace):
         if ignored:
             self._warn_ignored(ignored)
         for name in sorted(set(names) - set(ignored)):
-            if self.values["preset"] == ROBUST:
+            if self.values["preset"] in (ROBUST, ADAPTIVE):  # the adaptive preset's tunables are the robust ones
                 field = cp.ROBUST_FIELDS.get(name)
                 if field == "beta":
                     self.controller.set_beta(self.values[name], names=cp.ROBUST_NAMES)
@@ -195,7 +204,8 @@ class BilateralController(FmuFace):
     @classmethod
     def build_hook(cls, ctx):
         """Synthesise the RDOB filters for the default axis models: the paper's (H-infinity S/KS at
-        gamma = 0.98) and the robust preset's (band-designed, :func:`bilateral.control.robust.design_robust`)."""
+        gamma = 0.98), the robust preset's (band-designed, :func:`bilateral.control.robust.design_robust`)
+        and the adaptive preset's low-noise Q_n (:func:`bilateral.control.adaptive.design_adaptive`)."""
         from bilateral.control.hinf import design_rdob
         from bilateral.control.plant import DETECTOR, SCAN_MIRROR
 
@@ -205,6 +215,12 @@ class BilateralController(FmuFace):
             if not name.startswith("robust_rdob_") and decl[name].start != value:
                 raise ValueError(f"{name}: FMU default {decl[name].start!r} != robust-mode default {value!r}")
         start = {n: v for n, v in robust_values.items() if n.startswith("robust_rdob_")}
+        adaptive_values = cp.adaptive_fmu_parameters(adaptive.design_adaptive())
+        for name, value in adaptive_values.items():  # every default of the adaptive preset is the adaptive mode's
+            if name.startswith(("adaptive_rdob_", "robust_rdob_")):
+                start[name] = value  # robust_rdob_*: the same synthesis as above (cached)
+            elif decl[name].start != value:
+                raise ValueError(f"{name}: FMU default {decl[name].start!r} != adaptive-mode default {value!r}")
         for axis, gains in enumerate((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)):
             model = (SCAN_MIRROR, DETECTOR)[axis]
             design = design_rdob(model.a, model.b, dt=model.dt, gamma=0.98)
@@ -214,6 +230,8 @@ class BilateralController(FmuFace):
 
 
 ROBUST_ONLY = cp.robust_only(BilateralController.variables)
-"""Parameters only the robust preset reads."""
+"""The robust preset's own parameters (the adaptive preset reads them too)."""
+ADAPTIVE_ONLY = cp.adaptive_only(BilateralController.variables)
+"""Parameters only the adaptive preset reads."""
 PAPER_ONLY = cp.paper_only(BilateralController.variables)
 """Parameters only the paper preset reads."""

@@ -1,22 +1,26 @@
-"""The BilateralController FMU's two presets: their FMU parameters and the mapping to the controllers.
+"""The BilateralController FMU's three presets: their FMU parameters and the mapping to the controllers.
 
-One way for both presets (``fmu_src/bilateral_controller.py`` is the face):
+One way for every preset (``fmu_src/bilateral_controller.py`` is the face):
 
-- ``paper_variables()`` / ``robust_variables()``: the presets' parameters as FMU variables, built from
-  the declarations (:mod:`bilateral.parameters.paper`, :mod:`bilateral.parameters.robust`);
-- ``paper_from_fmu(values)`` / ``robust_from_fmu(values)``: RUN TIME, the controller's configuration
-  from the FMU's values, validated (a ValueError names the FMU parameter);
-- ``paper_axis_fmu_parameters(...)`` / ``robust_fmu_parameters(design)``: DESIGN TIME, ``{FMU
-  parameter name: value}`` for a configuration (the build's start values, the ``.ssv`` sets).
+- ``paper_variables()`` / ``robust_variables()`` / ``adaptive_variables()``: the presets' parameters
+  as FMU variables, built from the declarations (:mod:`bilateral.parameters.paper`,
+  :mod:`bilateral.parameters.robust`, :mod:`bilateral.parameters.adaptive`);
+- ``paper_from_fmu(values)`` / ``robust_from_fmu(values)`` / ``adaptive_from_fmu(values)``: RUN TIME,
+  the controller's configuration from the FMU's values, validated (a ValueError names the FMU parameter);
+- ``paper_axis_fmu_parameters(...)`` / ``robust_fmu_parameters(design)`` /
+  ``adaptive_fmu_parameters(design)``: DESIGN TIME, ``{FMU parameter name: value}`` for a
+  configuration (the build's start values, the ``.ssv`` sets).
 
 FMU naming: an axis' own parameters carry the suffix ``_s`` (scan mirror) or ``_I`` (imaging
-detector); the robust preset's are ``robust_<field>``; the parameters both presets read
+detector); the robust preset's are ``robust_<field>``; the adaptive preset reads every robust
+parameter plus its own ``adaptive_<field>``; the parameters all presets read
 (:data:`bilateral.parameters.sampled.SAMPLED`) keep their plain names.
 """
 
 from __future__ import annotations
 
 from bilateral.fmi.variables import Var, from_param
+from bilateral.parameters import adaptive as A
 from bilateral.parameters import paper as P
 from bilateral.parameters import robust as R
 from bilateral.parameters.motor import PRINTED_MODELS
@@ -25,15 +29,18 @@ from bilateral.parameters.sampled import SAMPLED
 AXES = (("s", "scan_mirror", "scan mirror", 57), ("I", "detector", "imaging detector", 62))
 """FMU suffix, axis name, label, equation of the printed model, per axis (0 = scan mirror)."""
 SUFFIXES = tuple(a[0] for a in AXES)
-PRESET = ("paper", "robust")
-PAPER, ROBUST = 1, 2
+PRESET = ("paper", "robust", "adaptive")
+PAPER, ROBUST, ADAPTIVE = 1, 2, 3
 SHARED = SAMPLED.names
-"""Parameters both presets read (same name, meaning and default)."""
+"""Parameters every preset reads (same name, meaning and default)."""
 RDOB_POLYS = ("q_num", "q_den", "ks_num", "ks_den")
 PAPER_TAPS = 8
 """Coefficients per RDOB polynomial parameter block of the paper preset (order <= 7; unused taps are 0)."""
 ROBUST_TAPS = 12
 """Coefficients per RDOB polynomial block of the robust preset (order <= 11; the default design has order 9)."""
+ADAPTIVE_TAPS = 8
+"""Coefficients per low-noise RDOB (Q_n) polynomial block of the adaptive preset (order <= 7; the default design
+has order 5)."""
 DOB_TAPS = len(P.PRINTED_QS_NUM)
 
 _PAPER_ORDER = ("structure", "beta", "solve", "predictor", "switching", "observer", "delay", "encoder_delay",
@@ -209,15 +216,42 @@ def robust_fmu_parameters(design) -> dict:
     if len(design.q_num) != 2:
         raise ValueError("the FMU runs both axes: design with n_axes = 2")
     out = {ROBUST_NAMES[f]: _fmu_value(R.ROBUST[f], getattr(p, f)) for f in R.RUN_TIME}
-    for axis in range(2):
-        for poly in RDOB_POLYS:
-            coeffs = [float(x) for x in getattr(design, poly)[axis]]
-            if len(coeffs) > ROBUST_TAPS:
-                raise ValueError(f"RDOB {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
-                                 f"more than the FMU's {ROBUST_TAPS}")
-            for k in range(ROBUST_TAPS):
-                out[robust_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    out.update(_filters_to_fmu({poly: getattr(design, poly) for poly in RDOB_POLYS}, robust_filter_name,
+                               ROBUST_TAPS, "RDOB"))
     return out
+
+
+def _filters_to_fmu(filters: dict, name, taps: int, label: str) -> dict:
+    """``{name(poly, axis, k): coefficient}`` of ``filters`` (``{poly: per-axis coefficient lists}``), padded
+    with zeros to ``taps``; a ValueError when a polynomial has more coefficients than that."""
+    out = {}
+    for axis in range(2):
+        for poly, per_axis in filters.items():
+            coeffs = [float(x) for x in per_axis[axis]]
+            if len(coeffs) > taps:
+                raise ValueError(f"{label} {poly} of axis {SUFFIXES[axis]} has {len(coeffs)} coefficients, "
+                                 f"more than the FMU's {taps}")
+            for k in range(taps):
+                out[name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+    return out
+
+
+def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: str) -> dict:
+    """``{poly: (axis 0 coefficients, axis 1 coefficients)}`` of one RDOB parameter block, trailing zeros
+    dropped; ``check``: per axis :func:`bilateral.control.robust.check_filters` (the filters belong to
+    ``robust_K_*``, ``robust_tau_*`` and ``dt``), ``name(poly, axis, k)`` naming the coefficients."""
+    from bilateral.control.robust import check_filters
+
+    filt = {poly: [] for poly in RDOB_POLYS}
+    for axis in range(len(SUFFIXES)):
+        for poly in RDOB_POLYS:
+            filt[poly].append(tuple(_trimmed(float(values[name(poly, axis, k)]) for k in range(taps))))
+        if check:
+            K, tau = ("K_s", "tau_s") if axis == 0 else ("K_i", "tau_i")
+            check_filters(params, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
+                          coefficient=lambda poly, k, _a=axis: name(poly, _a, k),
+                          model=f"{ROBUST_NAMES[K]}, {ROBUST_NAMES[tau]}, dt", synthesise=synthesise)
+    return {poly: tuple(c) for poly, c in filt.items()}
 
 
 def robust_from_fmu(values):
@@ -228,30 +262,93 @@ def robust_from_fmu(values):
     :func:`bilateral.control.robust.check_filters` (the filters belong to ``robust_K_*``,
     ``robust_tau_*`` and ``dt``).  No synthesis; the design-time fields keep their defaults.
     """
-    from bilateral.control.robust import RobustDesign, RobustParameters, check_filters
+    from bilateral.control.robust import RobustDesign, RobustParameters
 
     p = RobustParameters(**{f: _fmu_value(R.ROBUST[f], values[ROBUST_NAMES[f]]) for f in R.RUN_TIME})
     p.validate(names=ROBUST_NAMES)
-    filt = {poly: [] for poly in RDOB_POLYS}
-    for axis, sfx in enumerate(SUFFIXES):
+    filt = _filters_from_fmu(values, p, robust_filter_name, ROBUST_TAPS, p.observer,
+                             "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))")
+    return RobustDesign(params=p, **filt)
+
+
+# -- adaptive preset ------------------------------------------------------------------------------
+def adaptive_name(field: str) -> str:
+    """FMU parameter name of one of the adaptive mode's own run-time fields."""
+    return "adaptive_" + field
+
+
+def adaptive_filter_name(poly: str, axis: int, k) -> str:
+    """FMU parameter name of coefficient ``k`` (of z^-k) of one low-noise RDOB (Q_n) polynomial of one axis;
+    ``k`` None: the block."""
+    return f"adaptive_rdob_{poly}_{SUFFIXES[axis]}" + ("" if k is None else f"_{k}")
+
+
+ADAPTIVE_NAMES = {**ROBUST_NAMES, **{f: adaptive_name(f) for f in A.RUN_TIME}}
+"""Every run-time field the adaptive preset reads (the robust ones and its own) -> its FMU name."""
+ADAPTIVE_FIELDS = {v: k for k, v in ADAPTIVE_NAMES.items()}
+_NARROW = dict(q_num="n_num", q_den="n_den", ks_num="nks_num", ks_den="nks_den")
+"""RDOB polynomial -> the :class:`bilateral.control.adaptive.AdaptiveDesign` field of Q_n's."""
+
+
+def adaptive_variables() -> list:
+    """The adaptive preset's own parameters (it also reads every robust preset's and the shared ones)."""
+    out = [from_param(A.ADAPTIVE[f], name=adaptive_name(f), description=f"adaptive preset: {A.ADAPTIVE[f].text()}")
+           for f in A.RUN_TIME]
+    for axis, (sfx, _, label, _) in enumerate(AXES):
         for poly in RDOB_POLYS:
-            filt[poly].append(tuple(_trimmed(float(values[robust_filter_name(poly, axis, k)])
-                                             for k in range(ROBUST_TAPS))))
-        if p.observer:
-            K, tau = ("K_s", "tau_s") if axis == 0 else ("K_i", "tau_i")
-            check_filters(p, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
-                          coefficient=lambda poly, k, _a=axis: robust_filter_name(poly, _a, k),
-                          model=f"{ROBUST_NAMES[K]}, {ROBUST_NAMES[tau]}, dt")
-    return RobustDesign(params=p, **{poly: tuple(filt[poly]) for poly in RDOB_POLYS})
+            for k in range(ADAPTIVE_TAPS):
+                out.append(Var(adaptive_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
+                               description=f"adaptive preset: {label} low-noise RDOB Q_n "
+                                           f"{'Q' if poly.startswith('q') else 'KS'} "
+                                           f"{'numerator' if poly.endswith('num') else 'denominator'}, coefficient "
+                                           f"of z^-{k} (H-inf S/KS at build time, design_adaptive)"))
+    return out
+
+
+def adaptive_fmu_parameters(design) -> dict:
+    """DESIGN TIME: ``{FMU parameter name: value}`` of everything the adaptive preset reads (``design``: a
+    :class:`bilateral.control.adaptive.AdaptiveDesign`): the robust preset's (:func:`robust_fmu_parameters`,
+    the outer loop and the broadband RDOB Q_w), the adaptive_* fields and Q_n's filters, padded with zeros
+    to :data:`ADAPTIVE_TAPS`."""
+    out = robust_fmu_parameters(design.robust)
+    p = design.params
+    out.update((adaptive_name(f), _fmu_value(A.ADAPTIVE[f], getattr(p, f))) for f in A.RUN_TIME)
+    out.update(_filters_to_fmu({poly: getattr(design, attr) for poly, attr in _NARROW.items()},
+                               adaptive_filter_name, ADAPTIVE_TAPS, "low-noise RDOB"))
+    return out
+
+
+def adaptive_from_fmu(values):
+    """RUN TIME (the FMU's setup): the inverse of :func:`adaptive_fmu_parameters`, a
+    :class:`bilateral.control.adaptive.AdaptiveDesign`.
+
+    The robust part as :func:`robust_from_fmu` does it; the adaptive_* fields validated with the FMU's
+    names; with the observer on, Q_n passes the very checks of the robust RDOB (Q = G KS on the nominal
+    model, strictly proper Q, stable filters).  No synthesis; the design-time fields keep their defaults.
+    """
+    from bilateral.control.adaptive import AdaptiveDesign, AdaptiveParameters
+
+    rd = robust_from_fmu(values)
+    p = AdaptiveParameters(robust=rd.params,
+                           **{f: _fmu_value(A.ADAPTIVE[f], values[adaptive_name(f)]) for f in A.RUN_TIME})
+    p.validate(names=ADAPTIVE_NAMES)
+    filt = _filters_from_fmu(values, rd.params, adaptive_filter_name, ADAPTIVE_TAPS, rd.params.observer,
+                             "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))")
+    return AdaptiveDesign(params=p, robust=rd, **{attr: filt[poly] for poly, attr in _NARROW.items()})
 
 
 def paper_only(variables) -> tuple:
     """Names of the parameters only the paper preset reads."""
     return tuple(v.name for v in variables if v.causality == "parameter" and v.name != "preset"
-                 and v.name not in SHARED and not v.name.startswith("robust_"))
+                 and v.name not in SHARED and not v.name.startswith(("robust_", "adaptive_")))
 
 
 def robust_only(variables) -> tuple:
-    """Names of the parameters only the robust preset reads."""
+    """Names of the robust preset's own parameters (the adaptive preset reads them too)."""
     return tuple(v.name for v in variables if v.causality == "parameter" and v.name.startswith("robust_"))
+
+
+def adaptive_only(variables) -> tuple:
+    """Names of the parameters only the adaptive preset reads."""
+    return tuple(v.name for v in variables if v.causality == "parameter" and v.name.startswith("adaptive_"))
 
