@@ -34,6 +34,8 @@ CASES = {
     "robust": {"preset": 2},
     "robust-enc1-pole": {"preset": 2, "encoder_delay": 1, "robust_mismatch_pole": 0.5},
     "robust-noobs-h3": {"preset": 2, "robust_observer": False, "robust_horizon": 3, "beta": 2.0},
+    "adaptive": {"preset": 3},
+    "adaptive-enc1-beta": {"preset": 3, "encoder_delay": 1, "beta": 0.5},
 }
 
 
@@ -304,7 +306,7 @@ BAD = [  # (lines after a first step, or at initialization), status, message (th
     (dict(lines=["step 0 0.5 0.002"]), 3, "communication point 0.5 does not match the FMU time 0.002"),
     (dict(at_init=["setr 0 {k1_s} 0.0"]), 3, "k1_s = 0.0 refused: must be > 0.0"),
     (dict(at_init=["setr 0 {rho_I} 1.0"]), 3, "rho_I = 1.0 refused: must be < 1.0"),
-    (dict(at_init=["seti 0 {preset} 3"]), 3, "preset = 3 refused: must be <= 2"),
+    (dict(at_init=["seti 0 {preset} 4"]), 3, "preset = 4 refused: must be <= 3"),
     (dict(at_init=["seti 0 {delay} -1"]), 3, "delay = -1 refused: must be >= 0"),
     (dict(lines=["seti 0 {delay} 5"]), 3,
      "delay = 5 refused: delay is a fixed parameter; it cannot be changed after initialization (it stays 10)"),
@@ -335,7 +337,7 @@ def test_refusals_read_as_the_pythonfmu_editions(pyfmu):
     with Instance(pyfmu) as m:
         m.fmu.setupExperiment(startTime=0.0)
         m.fmu.enterInitializationMode()
-        m.set(k1_s=0.0, rho_I=1.0, preset=3, delay=-1, dt=-0.002)
+        m.set(k1_s=0.0, rho_I=1.0, preset=4, delay=-1, dt=-0.002)
         text = m.text()
     for _, _, msg in BAD[5:9] + BAD[14:15]:
         assert msg in text, (msg, text)
@@ -375,6 +377,37 @@ def test_parameter_combination_is_refused_at_initialization(c_host, cfmu, pyfmu)
     assert reason in text, (reason, text)
 
 
+def test_host_runs_the_adaptive_bench_as_the_pythonfmu_edition(c_host, cfmu, pyfmu):
+    """preset = 3 on 2 s of the adaptive bench's recorded inputs (noise 0.01: the tracker locks, the
+    gate opens), through the plain C host and through fmpy on the pythonfmu FMU: every output equal."""
+    from bilateral.sim import bench
+
+    b = bench.Bench(noise=0.01, duration=2.0)
+    tr = bench.run("adaptive", b)
+    rows = [{"yr": float(tr.yr[k]), "yr_next": float(b.reference.value((k + 1) * H)),
+             "y_s": float(tr.y_meas[k, 0]), "y_I": float(tr.y_meas[k, 1]),
+             "enc_s": float(tr.enc[k, 0]), "enc_I": float(tr.enc[k, 1])} for k in range(len(tr.t))]
+    ans = run_host(c_host, replay_lines(cfmu, {"preset": 3}, rows, OUTPUTS))
+    assert ans.returncode == 0 and ans.allocs == 0, ans.stderr
+    got = np.array(replay_results(ans, OUTPUTS, cfmu))
+    ref = np.array(python_replay(pyfmu, {"preset": 3}, rows, OUTPUTS))
+    assert got.shape == ref.shape == (len(rows), len(OUTPUTS))
+    assert np.array_equal(got, ref), np.abs(got - ref).max()
+
+
+def test_adaptive_preset_ignores_the_paper_presets_parameters(c_host, cfmu, pyfmu):
+    from bilateral.fmi.host import Instance
+
+    params = {"preset": 3, "k1_s": 3.5}
+    ans = run_host(c_host, init_lines(cfmu, params, {}) + ["exit 0", "step 0 0.0 0.002"])
+    assert ans.results[-2:] == ["0", "0"], (ans.results, ans.logs)
+    warn = [m for s, _, m in ans.logs if s == 1]
+    assert warn == ["ignored in the adaptive preset (parameters of the other preset): k1_s = 3.5"], ans.logs
+    with Instance(pyfmu) as m:
+        m.initialize(**params)
+        assert warn[0] in m.text()
+
+
 def test_divergence_sets_status_and_discards(c_host, cfmu):
     vr = {n: v.valueReference for n, v in cfmu.vars.items()}
     lines = init_lines(cfmu, {"divergence_bound": 1e-6}, {}) + ["exit 0", "step 0 0.0 0.002"]
@@ -392,6 +425,10 @@ def test_ignored_parameters_warn_as_the_pythonfmu_edition(c_host, cfmu, pyfmu):
     ans = run_host(c_host, init_lines(cfmu, params, {}) + ["exit 0"])
     warn = [m for s, _, m in ans.logs if s == 1]
     assert warn == ["ignored in the robust preset (parameters of the other preset): observer = 2, k1_s = 3.5"]
+    # the adaptive preset's own parameters are ignored by the robust preset too
+    ans = run_host(c_host, init_lines(cfmu, {"preset": 2, "adaptive_rho": 0.8}, {}) + ["exit 0"])
+    assert [m for s, _, m in ans.logs if s == 1] == [
+        "ignored in the robust preset (parameters of the other preset): adaptive_rho = 0.8"], ans.logs
     with Instance(pyfmu) as m:
         m.initialize(**params)
         assert warn[0] in m.text()
@@ -467,7 +504,7 @@ def test_host_runs_clean_under_address_and_undefined_sanitizers(cfmu, tmp_path):
 # ------------------------------------------------------------------------------- fmpy
 def test_fmpy_runs_it_bit_for_bit_with_the_pythonfmu_edition(cfmu_path, pyfmu):
     rows = recorded(True)[:150]
-    for params in ({}, {"preset": 2}):
+    for params in ({}, {"preset": 2}, {"preset": 3}):
         a = python_replay(cfmu_path, params, rows, OUTPUTS)
         b = python_replay(pyfmu, params, rows, OUTPUTS)
         assert a == b

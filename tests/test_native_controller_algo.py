@@ -182,7 +182,7 @@ def face_module():
 def defaults(face_module):
     """Every FMU parameter at its start value, the RDOB filters from the build hook (as in the FMU)."""
     cls = face_module.BilateralController
-    from bilateral.control import presets, robust
+    from bilateral.control import adaptive, presets, robust
     from bilateral.control.plant import DETECTOR, SCAN_MIRROR
     from bilateral.fmi import controller_presets as cp
     from bilateral.sim.scenarios import rdob_design
@@ -192,6 +192,8 @@ def defaults(face_module):
     # closed-loop recordings use too (cached: each H-infinity synthesis runs once)
     values.update({n: v for n, v in cp.robust_fmu_parameters(robust.design_robust()).items()
                    if n.startswith("robust_rdob_")})
+    values.update({n: v for n, v in cp.adaptive_fmu_parameters(adaptive.design_adaptive()).items()
+                   if n.startswith("adaptive_rdob_")})
     for axis, (model, gains) in enumerate(((SCAN_MIRROR, presets.NSMP_SCAN_MIRROR), (DETECTOR, presets.NSMP_DETECTOR))):
         design = rdob_design(model, 0.98)
         values.update({n: v for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
@@ -239,11 +241,20 @@ def _record_paper(spec_fields: dict, noise: float, duration: float = 1.0) -> np.
     return _rows(run(spec), spec.reference)
 
 
-def _record_robust(noise: float, duration: float = 1.0) -> np.ndarray:
+def _record_bench(variant: str, noise: float, duration: float = 1.0) -> np.ndarray:
     from bilateral.sim import bench
 
     b = bench.Bench(noise=noise, duration=duration)
-    return _rows(bench.run("robust", b), b.reference)
+    return _rows(bench.run(variant, b), b.reference)
+
+
+def _record_robust(noise: float, duration: float = 1.0) -> np.ndarray:
+    return _record_bench("robust", noise, duration)
+
+
+def _record_adaptive(noise: float, duration: float = 2.0) -> np.ndarray:
+    """2 s of the adaptive bench: the tracker locks and the gate opens within it."""
+    return _record_bench("adaptive", noise, duration)
 
 
 def _rows(traj, reference) -> np.ndarray:
@@ -411,9 +422,10 @@ def test_divergence_latches_with_the_python_message(lib, face_module, defaults, 
 
 
 def test_state_copy_resumes_exactly(lib, defaults, recordings):
-    for preset in (1, 2):
-        rows = _paper_rows(recordings) if preset == 1 else _recorded(recordings, ("robust", 0.01),
-                                                                      lambda: _record_robust(0.01))
+    for preset in (1, 2, 3):
+        rows = (_paper_rows(recordings) if preset == 1 else
+                _recorded(recordings, ("robust", 0.01), lambda: _record_robust(0.01)) if preset == 2 else
+                _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0)))
         values = {**defaults, "preset": preset, "encoder_delay": 1}
         a = Native(lib, values)
         for k in range(200):
@@ -591,8 +603,8 @@ def test_every_fmu_parameter_is_retuned_ignored_or_refused_as_the_face_does(lib,
     from bilateral.fmi import controller_presets as cp
 
     robust_tunable = {cp.robust_name(f) for f in ("beta", *robust.TUNABLE_GAINS)}
-    for preset, ignored, tunable in ((1, face_module.ROBUST_ONLY, paper_tunable),
-                                     (2, face_module.PAPER_ONLY, robust_tunable)):
+    for preset, ignored, tunable in ((1, face_module.ROBUST_ONLY + face_module.ADAPTIVE_ONLY, paper_tunable),
+                                     (2, face_module.PAPER_ONLY + face_module.ADAPTIVE_ONLY, robust_tunable)):
         native = Native(lib, {**defaults, "preset": preset})
         for name in names:
             rc = native.retune(name, float(defaults[name]))
@@ -601,6 +613,58 @@ def test_every_fmu_parameter_is_retuned_ignored_or_refused_as_the_face_does(lib,
             if want == BLC_REFUSED:
                 assert native.reason == f"{name} cannot be changed while running"
         assert native.retune("no_such_parameter", 1.0) == BLC_REFUSED
+
+
+ADAPTIVE_CASES = {
+    "default": {},
+    "encoder-delay-1": {"encoder_delay": 1},
+    "no-robust-observer": {"robust_observer": False},
+    "fast-gate": {"adaptive_gate_tc": 0.01, "adaptive_rho_acquire": 0.8, "adaptive_power_tc": 0.05},
+}
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01], ids=["clean", "noisy"])
+@pytest.mark.parametrize("case", list(ADAPTIVE_CASES))
+def test_adaptive_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
+    """preset = 3 on the adaptive bench's recorded closed-loop inputs (2 s: the tracker locks and the gate
+    opens within it): every output of every sample equal to the pythonfmu face's AdaptiveController."""
+    rows = _recorded(recordings, ("adaptive", noise), lambda: _record_adaptive(noise, 2.0))
+    py, c = _replay(lib, face_module, {**defaults, "preset": 3, **ADAPTIVE_CASES[case]}, rows)
+    assert len(py) == len(rows)
+    _assert_bitwise(py, c)
+
+
+def test_adaptive_gate_opens_on_the_recording(lib, face_module, defaults, recordings):
+    """The comparison above exercises the adaptive path, not only its g = 0 fallback (= the robust mode)."""
+    rows = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))
+    face = Face(face_module, {**defaults, "preset": 3})
+    for k, row in enumerate(rows.tolist()):
+        face.step(row, k * H)
+    assert max(r.g for r in face.f.controller.rejection) > 0.5
+    adaptive, robust = Native(lib, {**defaults, "preset": 3}), Native(lib, {**defaults, "preset": 2})
+    d_hat = OUTPUTS.index("d_hat_s")
+    diff = [abs(adaptive.step(r, k * H)[1][d_hat] - robust.step(r, k * H)[1][d_hat]) for k, r in enumerate(rows.tolist())]
+    assert max(diff) > 1e-3  # the C adaptive preset is not the robust one on this run
+
+
+def test_adaptive_retune_and_refusals_are_the_python_ones(lib, face_module, defaults, recordings):
+    rows = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))[:600]
+    changes = {150: {"beta": 0.5, "robust_k1": 8.0}, 300: {"robust_phi": 0.1, "robust_c": 2.0}}
+    py, c = _replay(lib, face_module, {**defaults, "preset": 3}, rows, changes)
+    _assert_bitwise(py, c)
+    native = Native(lib, {**defaults, "preset": 3})
+    assert native.retune("adaptive_rho", 0.8) == BLC_REFUSED
+    assert native.reason == "adaptive_rho cannot be changed while running"
+    assert native.retune("k1_s", 2.0) == BLC_IGNORED
+    bad = [{"adaptive_f_max": 300.0}, {"adaptive_rho_acquire": 0.95}, {"adaptive_gate_on": 0.5},
+           {"adaptive_forget": 0.0}, {"adaptive_rdob_q_den_s_0": 0.0}, {"adaptive_rdob_q_num_I_0": 0.1},
+           {"adaptive_rdob_ks_num_s_1": defaults["adaptive_rdob_ks_num_s_1"] * 1.01}]
+    for change in bad:
+        values = {**defaults, "preset": 3, **change}
+        face, native = Face(face_module, values), Native(lib, values)
+        assert face.error is not None and native.rc == BLC_REFUSED, change
+        assert native.reason == face.error, change
+    assert Native(lib, {**defaults, "preset": 4}).reason == "preset = 4 must be one of 1 (paper), 2 (robust), 3 (adaptive)"
 
 
 # ---------------------------------------------------------------------- sanitizers
@@ -642,11 +706,13 @@ def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, d
         pytest.fail(f"sanitizer build failed: {exc.stderr}")
     paper = _paper_rows(recordings)[:400]
     robust = _recorded(recordings, ("robust", 0.01), lambda: _record_robust(0.01))[:400]
+    adaptive = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))[:600]
     for changes, rows in (({"encoder_delay": 2}, paper),
                           ({"observer": 2, "predictor": 2, "switching": 3, "delay": 4}, paper),
                           ({"observer": 3, "structure": 2, "solve": 2, "switching": 2, "delay": 0}, paper),
                           ({"preset": 2, "encoder_delay": 2}, robust),
-                          ({"preset": 2, "robust_observer": False, "robust_mismatch_pole": 0.3}, robust)):
+                          ({"preset": 2, "robust_observer": False, "robust_mismatch_pole": 0.3}, robust),
+                          ({"preset": 3, "encoder_delay": 2}, adaptive)):
         values = {**defaults, **changes}
         (tmp_path / "cfg.bin").write_bytes(bytes(config_from_values(values)))
         (tmp_path / "in.csv").write_text("".join(",".join(repr(float(x)) for x in r) + "\n" for r in rows))

@@ -45,16 +45,25 @@ static size_t state_size(const double *v, double h) {
     return blc_state_size(&cfg);
 }
 
+static const char *const PRESET_NAME[] = {"", "paper", "robust", "adaptive"};
+
+/* 1 if the preset does not read a parameter of BL_PRESET_OF class `of` (fmu_src _ignored) */
+static int ignored_in(int preset, unsigned of) {
+    if (preset == BL_Preset_paper) return of == 2 || of == 3;
+    if (preset == BL_Preset_adaptive) return of == 1;
+    return of == 1 || of == 3;
+}
+
 /* One warning naming the parameters (flagged in `names`, or all if NULL) of the other preset
  * that differ from their default and were not named before (FmuFace._warn_ignored). */
 static void warn_ignored(BLInstance *inst, const double *v, const unsigned char *names) {
     char msg[4096], value[48];
     size_t j = 0;
-    int preset = (int)v[VR_preset], other = preset == BL_Preset_paper ? 2 : 1, any = 0;
+    int preset = (int)v[VR_preset], any = 0;
     j += (size_t)snprintf(msg, sizeof msg, "ignored in the %s preset (parameters of the other preset): ",
-                          preset == BL_Preset_paper ? "paper" : "robust");
+                          PRESET_NAME[preset >= 1 && preset <= 3 ? preset : 0]);
     for (unsigned vr = 0; vr < BL_NVARS; vr++) {
-        if (BL_PRESET_OF[vr] != other || (names && !names[vr])) continue;
+        if (!ignored_in(preset, BL_PRESET_OF[vr]) || (names && !names[vr])) continue;
         if (v[vr] == BL_VARIABLES[vr].start || !bl_first_warning(inst, vr)) continue;
         if (j < sizeof msg)
             j += (size_t)snprintf(msg + j, sizeof msg - j, "%s%s = %s", any ? ", " : "", BL_VARIABLES[vr].name,
@@ -101,11 +110,11 @@ static int retune(BLInstance *inst, void *state, double *v, const unsigned char 
                   size_t why_len) {
     unsigned order[BL_NVARS], n = 0;
     unsigned char ignored[BL_NVARS];
-    int preset = (int)v[VR_preset], other = preset == BL_Preset_paper ? 2 : 1;
+    int preset = (int)v[VR_preset];
     memset(ignored, 0, sizeof ignored);
     for (unsigned vr = 0; vr < BL_NVARS; vr++) {
         if (!changed[vr]) continue;
-        if (BL_PRESET_OF[vr] == other) ignored[vr] = 1;
+        if (ignored_in(preset, BL_PRESET_OF[vr])) ignored[vr] = 1;
         else order[n++] = vr;
     }
     warn_ignored(inst, v, ignored);

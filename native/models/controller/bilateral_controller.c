@@ -128,15 +128,21 @@ static double obs_update(Obs *o, double y)
     }
 }
 
+/* InputDelayed.apply: fifo.append(u); return fifo.pop(0) */
+static double fifo_shift(double *q, int m, double u)
+{
+    double out;
+    if (!m) return u;
+    out = q[0];
+    memmove(q, q + 1, (size_t)(m - 1) * sizeof *q);
+    q[m - 1] = u;
+    return out;
+}
+
 /* InputDelayed.apply + Observer.apply */
 static void obs_apply(Obs *o, double *tail, int m, double u)
 {
-    if (m) { /* fifo.append(u); u = fifo.pop(0) */
-        double *q = tail + o->fifo, out = q[0];
-        memmove(q, q + 1, (size_t)(m - 1) * sizeof *q);
-        q[m - 1] = u;
-        u = out;
-    }
+    if (m) u = fifo_shift(tail + o->fifo, m, u);
     switch (o->kind) {
     case OBS_RDOB:
         if (o->fused) shared_advance(&o->sh, u);
@@ -191,6 +197,20 @@ typedef struct {
     double K, tau, dt, p, q, a12, b1, b2, theta, omega;
 } Nominal;
 
+/* Adaptive preset, one axis: adaptive.AdaptiveRejection (its wide RDOB is RobustAxis.obs). */
+typedef struct {
+    Obs narrow;   /* the low-noise RDOB Q_n */
+    Filt hp, lp;  /* band-pass in front of the tracker */
+    /* FrequencyTracker */
+    double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, tbeta;
+    double rho_lock, rho_acquire;
+    double line_r, x1, x2; /* LineObserver */
+    double gate_on, gate_off, g_beta, f_beta, theta, g, d_c;
+    /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
+    double qn_num[MAXN], qn_den[MAXN], qw_num[MAXN], qw_den[MAXN];
+    int nqn_num, nqn_den, nqw_num, nqw_den;
+} Adapt;
+
 /* Robust preset, one axis: SmithPredictor, ReferenceModel, observer, h-step constants. */
 typedef struct {
     Nominal smith, ref;
@@ -199,6 +219,7 @@ typedef struct {
     double gh, free;
     double uc;
     Obs obs;
+    Adapt ad; /* adaptive preset only */
 } RobustAxis;
 
 typedef struct {
@@ -226,7 +247,7 @@ static size_t tail_doubles(const blc_Config *cfg, int *ok)
     if (cfg->delay > MAX_DELAY || cfg->encoder_delay > MAX_DELAY) return 0;
     if (cfg->preset == BLC_PRESET_PAPER)
         per_axis = 3 * (NY + d + 1) + m;
-    else if (cfg->preset == BLC_PRESET_ROBUST)
+    else if (cfg->preset == BLC_PRESET_ROBUST || cfg->preset == BLC_PRESET_ADAPTIVE)
         per_axis = (d + 1) + m;
     else
         return 0;
@@ -836,33 +857,46 @@ static const double *robust_poly(const blc_Config *c, int axis, int poly)
     return (const double *)(const void *)((const char *)c + off[axis][poly]);
 }
 
-/* robust.design_from_fmu + the checks of RobustController.__init__ (header only) */
-static int robust_check(State *s, char *why, size_t why_len)
+/* coefficient block `poly` (RPOLY order) of one axis' RDOB: the robust preset's (Q_w) or the adaptive Q_n */
+static const double *rdob_poly(const blc_Config *c, int narrow, int axis, int poly)
+{
+    static const size_t off[2][4] = {
+        {offsetof(blc_Config, adaptive_rdob_q_num_s), offsetof(blc_Config, adaptive_rdob_q_den_s),
+         offsetof(blc_Config, adaptive_rdob_ks_num_s), offsetof(blc_Config, adaptive_rdob_ks_den_s)},
+        {offsetof(blc_Config, adaptive_rdob_q_num_I), offsetof(blc_Config, adaptive_rdob_q_den_I),
+         offsetof(blc_Config, adaptive_rdob_ks_num_I), offsetof(blc_Config, adaptive_rdob_ks_den_I)}};
+    if (!narrow) return robust_poly(c, axis, poly);
+    return (const double *)(const void *)((const char *)c + off[axis][poly]);
+}
+
+/* the filter checks of robust.design_from_fmu, on the robust_rdob_* blocks or (narrow) on the adaptive_rdob_*
+ * ones, worded as adaptive.design_from_fmu rewords them */
+static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len)
 {
     char rb[40];
-    const blc_Config *c = &s->cfg;
-    int i, k;
-    if (robust_validate(c, c->beta, why, why_len)) return BLC_REFUSED;
+    const char *pre = narrow ? "adaptive_rdob_" : "robust_rdob_";
+    const char *hint = narrow ? "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))"
+                              : "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))";
+    int taps = narrow ? BLC_ADAPTIVE_TAPS : BLC_ROBUST_TAPS, i, k;
     for (i = 0; i < 2 && c->robust_observer; i++) {
         const char *x = SFX[i];
-        const double *qn = robust_poly(c, i, 0), *qd = robust_poly(c, i, 1);
-        const double *kn = robust_poly(c, i, 2), *kd = robust_poly(c, i, 3);
-        int nqn = trimmed(qn, BLC_ROBUST_TAPS), nqd = trimmed(qd, BLC_ROBUST_TAPS);
-        int nkn = trimmed(kn, BLC_ROBUST_TAPS), nkd = trimmed(kd, BLC_ROBUST_TAPS);
+        const double *qn = rdob_poly(c, narrow, i, 0), *qd = rdob_poly(c, narrow, i, 1);
+        const double *kn = rdob_poly(c, narrow, i, 2), *kd = rdob_poly(c, narrow, i, 3);
+        int nqn = trimmed(qn, taps), nqd = trimmed(qd, taps);
+        int nkn = trimmed(kn, taps), nkd = trimmed(kd, taps);
         double r;
-        if (qd[0] == 0.0) { WHY("robust_rdob_q_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
-        if (kd[0] == 0.0) { WHY("robust_rdob_ks_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        if (qd[0] == 0.0) { WHY("%sq_den_%s_0 must be non-zero (the RDOB filter denominator)", pre, x); return BLC_REFUSED; }
+        if (kd[0] == 0.0) { WHY("%sks_den_%s_0 must be non-zero (the RDOB filter denominator)", pre, x); return BLC_REFUSED; }
         if (qn[0] != 0.0) {
-            WHY("robust_rdob_q_num_%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", x, REPR(rb, qn[0]));
+            WHY("%sq_num_%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", pre, x, REPR(rb, qn[0]));
             return BLC_REFUSED;
         }
         r = filter_residual(i ? c->robust_K_I : c->robust_K_s, i ? c->robust_tau_I : c->robust_tau_s, c->dt,
                             qn, nqn, qd, nqd, kn, nkn, kd, nkd);
         if (!(r <= 1e-9)) {
-            WHY("robust_rdob_*_%s do not belong to the nominal model %s, %s, dt (Q != G KS, relative residual "
-                "%.3g > %g): synthesise them for that model with "
-                "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))",
-                x, i ? "robust_K_I" : "robust_K_s", i ? "robust_tau_I" : "robust_tau_s", r, 1e-9);
+            WHY("%s*_%s do not belong to the nominal model %s, %s, dt (Q != G KS, relative residual "
+                "%.3g > %g): synthesise them for that model with %s",
+                pre, x, i ? "robust_K_I" : "robust_K_s", i ? "robust_tau_I" : "robust_tau_s", r, 1e-9, hint);
             return BLC_REFUSED;
         }
         for (k = 0; k < 2; k++) {
@@ -870,7 +904,7 @@ static int robust_check(State *s, char *why, size_t why_len)
             int np = k ? nkd : nqd;
             double radius = np > 1 ? max_root_radius(p, np) : 0.0;
             if (!(radius < 1.0)) {
-                WHY("robust_rdob_%s_%s_*: the RDOB filter is unstable (pole radius %.6g)", k ? "ks_den" : "q_den", x,
+                WHY("%s%s_%s_*: the RDOB filter is unstable (pole radius %.6g)", pre, k ? "ks_den" : "q_den", x,
                     radius);
                 return BLC_REFUSED;
             }
@@ -878,12 +912,71 @@ static int robust_check(State *s, char *why, size_t why_len)
         /* RDOB._floats: the face refuses non-finite values; an inf that slipped through is refused here */
         for (k = 0; k < 4; k++) {
             char nm[40];
-            const double *p = robust_poly(c, i, k);
-            snprintf(nm, sizeof nm, "robust_rdob_%s_%s", RPOLY[k], x);
-            if (check_finite_block(p, trimmed(p, BLC_ROBUST_TAPS), nm, why, why_len)) return BLC_REFUSED;
+            const double *p = rdob_poly(c, narrow, i, k);
+            snprintf(nm, sizeof nm, "%s%s_%s", pre, RPOLY[k], x);
+            if (check_finite_block(p, trimmed(p, taps), nm, why, why_len)) return BLC_REFUSED;
         }
     }
     return BLC_OK;
+}
+
+/* adaptive.AdaptiveParameters.validate(names=FMU_NAMES), the adaptive fields (after the robust ones):
+ * first each declared range in declaration order (bilateral.parameters.adaptive, printed as
+ * Range.__str__ prints it), then the relations between the fields, as the Python edition does */
+static int adaptive_validate(const blc_Config *c, char *why, size_t why_len)
+{
+    char rb[40];
+    double nyq = 0.5 / c->dt;
+    struct { const char *name, *rule; int ok; double v; } chk[23];
+    int n = 0, i;
+#define CHK(nm, text, cond, val) do { chk[n].name = nm; chk[n].rule = text; chk[n].ok = (cond); chk[n].v = (val); n++; } while (0)
+#define POS(nm, x) CHK(nm, "> 0", (x) > 0.0, x)
+    POS("adaptive_f_min", c->adaptive_f_min);
+    POS("adaptive_f_max", c->adaptive_f_max);
+    POS("adaptive_f_init", c->adaptive_f_init);
+    POS("adaptive_bp_low_hz", c->adaptive_bp_low_hz);
+    POS("adaptive_bp_high_hz", c->adaptive_bp_high_hz);
+    CHK("adaptive_rho", "in (0, 1)", 0.0 < c->adaptive_rho && c->adaptive_rho < 1.0, c->adaptive_rho);
+    CHK("adaptive_rho_acquire", "in (0, 1)", 0.0 < c->adaptive_rho_acquire && c->adaptive_rho_acquire < 1.0,
+        c->adaptive_rho_acquire);
+    CHK("adaptive_rho_gate", "in (0, 1)", 0.0 < c->adaptive_rho_gate && c->adaptive_rho_gate < 1.0, c->adaptive_rho_gate);
+    CHK("adaptive_forget", "in (0, 1]", 0.0 < c->adaptive_forget && c->adaptive_forget <= 1.0, c->adaptive_forget);
+    POS("adaptive_p_max", c->adaptive_p_max);
+    POS("adaptive_power_tc", c->adaptive_power_tc);
+    POS("adaptive_freq_tc", c->adaptive_freq_tc);
+    POS("adaptive_line_tc", c->adaptive_line_tc);
+    CHK("adaptive_gate_on", "in [0, 1]", 0.0 <= c->adaptive_gate_on && c->adaptive_gate_on <= 1.0, c->adaptive_gate_on);
+    CHK("adaptive_gate_off", "in [0, 1]", 0.0 <= c->adaptive_gate_off && c->adaptive_gate_off <= 1.0, c->adaptive_gate_off);
+    POS("adaptive_gate_tc", c->adaptive_gate_tc);
+    /* the relations */
+    CHK("adaptive_f_min", "< adaptive_f_max", c->adaptive_f_min < c->adaptive_f_max, c->adaptive_f_min);
+    CHK("adaptive_f_max", "< 1/(2 dt)", c->adaptive_f_max < nyq, c->adaptive_f_max);
+    CHK("adaptive_f_init", "in [adaptive_f_min, adaptive_f_max]",
+        c->adaptive_f_min <= c->adaptive_f_init && c->adaptive_f_init <= c->adaptive_f_max, c->adaptive_f_init);
+    CHK("adaptive_bp_low_hz", "< adaptive_bp_high_hz", c->adaptive_bp_low_hz < c->adaptive_bp_high_hz,
+        c->adaptive_bp_low_hz);
+    CHK("adaptive_bp_high_hz", "< 1/(2 dt)", c->adaptive_bp_high_hz < nyq, c->adaptive_bp_high_hz);
+    CHK("adaptive_rho_acquire", "<= adaptive_rho", c->adaptive_rho_acquire <= c->adaptive_rho, c->adaptive_rho_acquire);
+    CHK("adaptive_gate_on", "< adaptive_gate_off", c->adaptive_gate_on < c->adaptive_gate_off, c->adaptive_gate_on);
+#undef POS
+#undef CHK
+    for (i = 0; i < n; i++)
+        if (!chk[i].ok) {
+            WHY("%s = %s must be %s", chk[i].name, REPR(rb, chk[i].v), chk[i].rule);
+            return BLC_REFUSED;
+        }
+    return BLC_OK;
+}
+
+/* robust.design_from_fmu (+ adaptive.design_from_fmu) and the checks of RobustController.__init__ (header only) */
+static int robust_check(State *s, char *why, size_t why_len)
+{
+    const blc_Config *c = &s->cfg;
+    if (robust_validate(c, c->beta, why, why_len)) return BLC_REFUSED;
+    if (rdob_check(c, 0, why, why_len)) return BLC_REFUSED;
+    if (c->preset != BLC_PRESET_ADAPTIVE) return BLC_OK;
+    if (adaptive_validate(c, why, why_len)) return BLC_REFUSED;
+    return rdob_check(c, 1, why, why_len);
 }
 
 /* RobustController.__init__ (after robust_check) */
@@ -925,6 +1018,201 @@ static void robust_init(State *s)
         ax->free = cw;
         ax->uc = 0.0;
     }
+}
+
+/* ---------------------------------------------------------- adaptive preset */
+
+/* CPython 3.11's complex arithmetic (Objects/complexobject.c), so _freq gives Python's bits */
+static Cx py_prod(Cx a, Cx b) { return cx(a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re); }
+
+static Cx py_quot(Cx a, Cx b) /* _Py_c_quot */
+{
+    double abr = b.re < 0 ? -b.re : b.re, abi = b.im < 0 ? -b.im : b.im;
+    if (abr >= abi) {
+        double ratio, denom;
+        if (abr == 0.0) return cx(0.0, 0.0);
+        ratio = b.im / b.re;
+        denom = b.re + b.im * ratio;
+        return cx((a.re + a.im * ratio) / denom, (a.im - a.re * ratio) / denom);
+    }
+    if (abi >= abr) {
+        double ratio = b.re / b.im, denom = b.re * ratio + b.im;
+        return cx((a.re * ratio + a.im) / denom, (a.im * ratio - a.re) / denom);
+    }
+    return cx(NAN, NAN);
+}
+
+static Cx py_powi(Cx x, long n) /* complex ** int, n >= 0: c_powu for n <= 100, else _Py_c_pow */
+{
+    if (n <= 100) {
+        Cx r = cx(1.0, 0.0), p = x;
+        long mask = 1;
+        while (mask > 0 && n >= mask) {
+            if (n & mask) r = py_prod(r, p);
+            mask <<= 1;
+            p = py_prod(p, p);
+        }
+        return r;
+    }
+    if (x.re == 0.0 && x.im == 0.0) return cx(0.0, 0.0);
+    {
+        double vabs = hypot(x.re, x.im), len = pow(vabs, (double)n), phase = atan2(x.im, x.re) * (double)n;
+        return cx(len * cos(phase), len * sin(phase));
+    }
+}
+
+/* sum(c * zi ** k for k, c in enumerate([0.0] * m + coeffs)) (the m leading zeros add +-0: skipped) */
+static Cx py_polyval(const double *c, int n, int m, Cx zi)
+{
+    Cx sum = cx(0.0, 0.0);
+    int k;
+    for (k = 0; k < n; k++) {
+        Cx p = py_powi(zi, (long)m + k);
+        Cx t = cx(c[k] * p.re - 0.0 * p.im, c[k] * p.im + 0.0 * p.re); /* float * complex */
+        sum = cx(sum.re + t.re, sum.im + t.im);
+    }
+    return sum;
+}
+
+/* adaptive._freq(num, den, z) */
+static Cx freq_at(const double *num, int nn, const double *den, int nd, int m_num, Cx z)
+{
+    Cx zi = py_quot(cx(1.0, 0.0), z);
+    return py_quot(py_polyval(num, nn, m_num, zi), py_polyval(den, nd, 0, zi));
+}
+
+/* adaptive._first_order */
+static void first_order(Filt *f, int low, double f_hz, double dt)
+{
+    double k = tan(3.141592653589793 * f_hz * dt), num[2], den[2];
+    if (low) { num[0] = k / (1 + k); num[1] = k / (1 + k); }
+    else { num[0] = 1 / (1 + k); num[1] = -1 / (1 + k); }
+    den[0] = 1.0;
+    den[1] = (k - 1) / (1 + k);
+    filt_init(f, num, 2, den, 2);
+}
+
+/* AdaptiveRejection.__init__ (+ FrequencyTracker, LineObserver), after robust_init built the wide RDOB */
+static void adaptive_init(State *s)
+{
+    const blc_Config *c = &s->cfg;
+    double dt = c->dt;
+    int i;
+    for (i = 0; i < 2; i++) {
+        RobustAxis *ax = &s->ra[i];
+        Adapt *ad = &ax->ad;
+        const double *nqn = rdob_poly(c, 1, i, 0), *nqd = rdob_poly(c, 1, i, 1);
+        const double *nkn = rdob_poly(c, 1, i, 2), *nkd = rdob_poly(c, 1, i, 3);
+        const double *wqn = robust_poly(c, i, 0), *wqd = robust_poly(c, i, 1);
+        int k;
+        memset(ad, 0, sizeof *ad);
+        if (ax->obs.kind != OBS_RDOB) { /* AdaptiveController builds the wide RDOB whatever robust_observer */
+            const double *kn = robust_poly(c, i, 2), *kd = robust_poly(c, i, 3);
+            rdob_init(&ax->obs, kn, trimmed(kn, BLC_ROBUST_TAPS), kd, trimmed(kd, BLC_ROBUST_TAPS),
+                      wqn, trimmed(wqn, BLC_ROBUST_TAPS), wqd, trimmed(wqd, BLC_ROBUST_TAPS));
+        }
+        rdob_init(&ad->narrow, nkn, trimmed(nkn, BLC_ADAPTIVE_TAPS), nkd, trimmed(nkd, BLC_ADAPTIVE_TAPS),
+                  nqn, trimmed(nqn, BLC_ADAPTIVE_TAPS), nqd, trimmed(nqd, BLC_ADAPTIVE_TAPS));
+        ad->nqn_num = trimmed(nqn, BLC_ADAPTIVE_TAPS);
+        ad->nqn_den = trimmed(nqd, BLC_ADAPTIVE_TAPS);
+        ad->nqw_num = trimmed(wqn, BLC_ROBUST_TAPS);
+        ad->nqw_den = trimmed(wqd, BLC_ROBUST_TAPS);
+        for (k = 0; k < ad->nqn_num; k++) ad->qn_num[k] = nqn[k];
+        for (k = 0; k < ad->nqn_den; k++) ad->qn_den[k] = nqd[k];
+        for (k = 0; k < ad->nqw_num; k++) ad->qw_num[k] = wqn[k];
+        for (k = 0; k < ad->nqw_den; k++) ad->qw_den[k] = wqd[k];
+        /* FrequencyTracker(f_init, f_min, f_max, rho_acquire, forget, p_max, power_tc, dt, rho_gate) */
+        ad->rho = c->adaptive_rho_acquire;
+        ad->lam = c->adaptive_forget;
+        ad->p_max = c->adaptive_p_max;
+        ad->rho_gate = c->adaptive_rho_gate;
+        ad->a_lo = -2.0 * cos(2 * 3.141592653589793 * c->adaptive_f_min * dt);
+        ad->a_hi = -2.0 * cos(2 * 3.141592653589793 * c->adaptive_f_max * dt);
+        ad->a = -2.0 * cos(2 * 3.141592653589793 * c->adaptive_f_init * dt);
+        ad->P = c->adaptive_p_max;
+        ad->tbeta = -expm1(-dt / c->adaptive_power_tc);
+        ad->rho_lock = c->adaptive_rho;
+        ad->rho_acquire = c->adaptive_rho_acquire;
+        ad->line_r = exp(-dt / c->adaptive_line_tc);
+        first_order(&ad->hp, 0, c->adaptive_bp_low_hz, dt);
+        first_order(&ad->lp, 1, c->adaptive_bp_high_hz, dt);
+        ad->gate_on = c->adaptive_gate_on;
+        ad->gate_off = c->adaptive_gate_off;
+        ad->g_beta = -expm1(-dt / c->adaptive_gate_tc);
+        ad->f_beta = -expm1(-dt / c->adaptive_freq_tc);
+        ad->theta = acos(-0.5 * ad->a);
+    }
+}
+
+/* FrequencyTracker.update */
+static void tracker_update(Adapt *t, double x)
+{
+    double rho = t->rho, a = t->a, v, e, phi, P, k, rg, w, e_gate, b;
+    v = x - rho * a * t->v1 - rho * rho * t->v2;
+    e = v + t->v2 + a * t->v1; /* (A4) */
+    phi = t->v1;
+    P = t->P;
+    k = P * phi / (t->lam + phi * P * phi);
+    a -= k * e; /* (A5) */
+    P = (P - k * phi * P) / t->lam;
+    t->P = P < t->p_max ? P : t->p_max;
+    t->a = a < t->a_lo ? t->a_lo : a > t->a_hi ? t->a_hi : a;
+    t->v2 = t->v1;
+    t->v1 = v;
+    rg = t->rho_gate;
+    a = t->a; /* the gate's notch (A9) */
+    w = x - rg * a * t->u1 - rg * rg * t->u2;
+    e_gate = w + t->u2 + a * t->u1;
+    t->u2 = t->u1;
+    t->u1 = w;
+    b = t->tbeta;
+    t->px += b * (x * x - t->px);
+    t->pe += b * (e_gate * e_gate - t->pe);
+}
+
+/* LineObserver.update: the phasor after the measurement update into x1, x2; advances the state */
+static void line_update(Adapt *o, double m, double theta, Cx q, double *x1o, double *x2o)
+{
+    double c = cos(theta), s = sin(theta), h1 = q.re, h2 = -q.im, hh = h1 * h1 + h2 * h2;
+    double x1 = o->x1, x2 = o->x2;
+    if (s > 1e-9 && hh > 1e-12) {
+        double r = o->line_r;
+        double b1 = 2.0 * c * (1.0 - r); /* (A8) */
+        double b2 = (r * r - 1.0 + 2.0 * c * c * (1.0 - r)) / s;
+        double v1 = (h1 * b1 + h2 * b2) / hh;
+        double v2 = (h2 * b1 - h1 * b2) / hh;
+        double l1 = c * v1 + s * v2, l2 = -s * v1 + c * v2;
+        double eps = m - (h1 * x1 + h2 * x2);
+        x1 += l1 * eps;
+        x2 += l2 * eps;
+    }
+    o->x1 = c * x1 - s * x2; /* (A6) */
+    o->x2 = s * x1 + c * x2;
+    *x1o = x1;
+    *x2o = x2;
+}
+
+/* AdaptiveRejection.update -> d_c (eq. A11) */
+static double adaptive_update(RobustAxis *ax, double y, int m)
+{
+    Adapt *ad = &ax->ad;
+    double dw = obs_update(&ax->obs, y), dn = obs_update(&ad->narrow, y), th, x1, x2, hx_n, r, target, g;
+    Cx z, qn;
+    ad->rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * ad->g; /* (A5b) */
+    tracker_update(ad, filt_step(&ad->lp, filt_step(&ad->hp, dw)));
+    ad->theta += ad->f_beta * (acos(-0.5 * ad->a) - ad->theta); /* (A5c) */
+    th = ad->theta;
+    z = cx(cos(th), sin(th)); /* cmath.exp(1j * th) */
+    qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
+    line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), &x1, &x2);
+    hx_n = qn.re * x1 - qn.im * x2;
+    r = ad->px > 0.0 ? ad->pe / ad->px : 1.0;
+    target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
+    target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
+    ad->g += ad->g_beta * (target - ad->g); /* (A10) */
+    g = ad->g;
+    ad->d_c = (1.0 - g) * dw + g * (dn + x1 - hx_n); /* (A11) */
+    return ad->d_c;
 }
 
 /* RobustController._decrement */
@@ -979,8 +1267,16 @@ static int robust_step(State *st, const blc_Inputs *in)
     for (i = 0; i < 2; i++) {
         RobustAxis *ax = &st->ra[i];
         double *hist = tail + ax->hist;
-        double uf = u_ff[i] + uc[i], dh = obs_update(&ax->obs, enc[i]), u = uf - dh;
-        obs_apply(&ax->obs, tail, st->m, u);
+        int adaptive = c->preset == BLC_PRESET_ADAPTIVE;
+        double uf = u_ff[i] + uc[i], dh = adaptive ? adaptive_update(ax, enc[i], st->m) : obs_update(&ax->obs, enc[i]);
+        double u = uf - dh;
+        if (adaptive) { /* InputDelayed(AdaptiveRejection).apply: both RDOBs get u(k - m) */
+            double ud = fifo_shift(tail + ax->obs.fifo, st->m, u);
+            obs_apply(&ax->obs, tail, 0, ud);
+            obs_apply(&ax->ad.narrow, tail, 0, ud);
+        } else {
+            obs_apply(&ax->obs, tail, st->m, u);
+        }
         /* SmithPredictor.advance: model.advance(v); hist.pop(); hist.insert(0, theta) */
         nominal_advance(&ax->smith, uf);
         memmove(hist + 1, hist, (size_t)d * sizeof *hist);
@@ -1013,8 +1309,8 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     if (why && why_len) why[0] = 0;
     if (!state || !cfg) { WHY("no state or config"); return BLC_REFUSED; }
     memset(s, 0, sizeof *s);
-    if (cfg->preset != BLC_PRESET_PAPER && cfg->preset != BLC_PRESET_ROBUST) {
-        WHY("preset = %d must be one of 1 (paper), 2 (robust)", cfg->preset);
+    if (cfg->preset != BLC_PRESET_PAPER && cfg->preset != BLC_PRESET_ROBUST && cfg->preset != BLC_PRESET_ADAPTIVE) {
+        WHY("preset = %d must be one of 1 (paper), 2 (robust), 3 (adaptive)", cfg->preset);
         return BLC_REFUSED;
     }
     s->cfg = *cfg;
@@ -1032,6 +1328,7 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     memset(tail_of(s), 0, n * sizeof(double));
     if (cfg->preset == BLC_PRESET_PAPER) paper_init(s);
     else robust_init(s);
+    if (cfg->preset == BLC_PRESET_ADAPTIVE) adaptive_init(s);
     s->magic = MAGIC;
     return BLC_OK;
 }
@@ -1103,6 +1400,11 @@ int blc_state_valid(const void *state, size_t size)
             const RobustAxis *ax = &s->ra[i];
             if (!obs_valid(&ax->obs, n, s->m) || !span_valid(ax->hist, (size_t)s->d + 1, n) ||
                 s->cfg.robust_horizon < 1)
+                return 0;
+            if (s->cfg.preset == BLC_PRESET_ADAPTIVE &&
+                (!obs_valid(&ax->ad.narrow, n, 0) || ax->ad.hp.n != 1 || ax->ad.lp.n != 1 || ax->ad.nqn_num < 1 ||
+                 ax->ad.nqn_num > MAXN || ax->ad.nqn_den < 1 || ax->ad.nqn_den > MAXN || ax->ad.nqw_num < 1 ||
+                 ax->ad.nqw_num > MAXN || ax->ad.nqw_den < 1 || ax->ad.nqw_den > MAXN))
                 return 0;
         }
     }
@@ -1187,6 +1489,12 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
     if (why && why_len) why[0] = 0;
     if (!s || s->magic != MAGIC || !name) { WHY("the controller is not initialized"); return BLC_REFUSED; }
     c = &s->cfg;
+    if (!strncmp(name, "adaptive_", 9)) { /* fmu_src ADAPTIVE_ONLY: read by preset 3 only, fixed there */
+        if (c->preset == BLC_PRESET_ADAPTIVE) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
+        WHY("%s is ignored in the %s preset (a parameter of the other preset)", name,
+            c->preset == BLC_PRESET_PAPER ? "paper" : "robust");
+        return BLC_IGNORED;
+    }
     if (c->preset == BLC_PRESET_PAPER) {
         int axis;
         double *field;
@@ -1212,9 +1520,10 @@ int blc_retune(void *state, const char *name, double value, char *why, size_t wh
         }
         return BLC_OK;
     }
-    /* robust preset */
+    /* robust and adaptive presets (the adaptive one retunes as the robust one) */
     if (paper_only(name)) {
-        WHY("%s is ignored in the robust preset (a parameter of the other preset)", name);
+        WHY("%s is ignored in the %s preset (a parameter of the other preset)", name,
+            c->preset == BLC_PRESET_ADAPTIVE ? "adaptive" : "robust");
         return BLC_IGNORED;
     }
     if (!strcmp(name, "beta")) { /* RobustController.set_beta */

@@ -3,6 +3,8 @@
  * Two presets, the same numbers as the Python edition:
  *   preset 1 "paper":  bilateral.control.nsmp.CompoundController (NSMP + RDOB / DOB / none)
  *   preset 2 "robust": bilateral.control.robust.RobustController (Smith predictor + band RDOB)
+ *   preset 3 "adaptive": bilateral.control.adaptive.AdaptiveController (robust outer loop +
+ *                      AdaptiveRejection: two RDOBs, frequency tracker, line observer, gate)
  * configured exactly as fmu_src/bilateral_controller.py configures them from its parameters.
  *
  * Config field names are the FMU variable names (coefficient k of a filter parameter block
@@ -36,9 +38,10 @@ extern "C" {
 #define BLC_PAPER_TAPS 8   /* coefficients per paper RDOB polynomial (FILTER_TAPS) */
 #define BLC_DOB_TAPS 4     /* coefficients of the printed Q_S numerator / denominator */
 #define BLC_ROBUST_TAPS 12 /* coefficients per robust RDOB polynomial (robust.FMU_TAPS) */
+#define BLC_ADAPTIVE_TAPS 8 /* coefficients per low-noise RDOB polynomial (adaptive.FMU_TAPS) */
 
 /* Enumerations: the FMU's values (1-based, as declared). */
-enum { BLC_PRESET_PAPER = 1, BLC_PRESET_ROBUST = 2 };
+enum { BLC_PRESET_PAPER = 1, BLC_PRESET_ROBUST = 2, BLC_PRESET_ADAPTIVE = 3 };
 enum { BLC_STRUCTURE_BILATERAL = 1, BLC_STRUCTURE_UNILATERAL = 2 };
 enum { BLC_SOLVE_JOINT = 1, BLC_SOLVE_DECENTRALISED = 2 };
 enum { BLC_PREDICTOR_GPC = 1, BLC_PREDICTOR_NONE = 2 };
@@ -79,6 +82,14 @@ typedef struct {
     double robust_rdob_ks_num_s[BLC_ROBUST_TAPS], robust_rdob_ks_den_s[BLC_ROBUST_TAPS];
     double robust_rdob_q_num_I[BLC_ROBUST_TAPS], robust_rdob_q_den_I[BLC_ROBUST_TAPS];
     double robust_rdob_ks_num_I[BLC_ROBUST_TAPS], robust_rdob_ks_den_I[BLC_ROBUST_TAPS];
+    /* adaptive preset (bilateral.control.adaptive.FMU_RULES; fixed while running); it reads robust_* too */
+    double adaptive_f_min, adaptive_f_max, adaptive_f_init, adaptive_bp_low_hz, adaptive_bp_high_hz;
+    double adaptive_rho, adaptive_rho_acquire, adaptive_rho_gate, adaptive_forget, adaptive_p_max;
+    double adaptive_power_tc, adaptive_freq_tc, adaptive_line_tc, adaptive_gate_on, adaptive_gate_off, adaptive_gate_tc;
+    double adaptive_rdob_q_num_s[BLC_ADAPTIVE_TAPS], adaptive_rdob_q_den_s[BLC_ADAPTIVE_TAPS];
+    double adaptive_rdob_ks_num_s[BLC_ADAPTIVE_TAPS], adaptive_rdob_ks_den_s[BLC_ADAPTIVE_TAPS];
+    double adaptive_rdob_q_num_I[BLC_ADAPTIVE_TAPS], adaptive_rdob_q_den_I[BLC_ADAPTIVE_TAPS];
+    double adaptive_rdob_ks_num_I[BLC_ADAPTIVE_TAPS], adaptive_rdob_ks_den_I[BLC_ADAPTIVE_TAPS];
 } blc_Config;
 
 /* The sampled inputs of one step (FMU inputs). */

@@ -424,12 +424,15 @@ class NoopFace:
 
 
 def _controller_extra(face) -> list[str]:
-    """Which preset reads each parameter (0 both / not a parameter, 1 paper only, 2 robust only):
-    the pythonfmu face's PAPER_ONLY / ROBUST_ONLY."""
+    """Which preset reads each parameter (0 all / not a parameter, 1 paper only, 2 robust (and adaptive),
+    3 adaptive only): the pythonfmu face's PAPER_ONLY / ROBUST_ONLY / ADAPTIVE_ONLY."""
     module = sys.modules[face.__module__]
-    of = [1 if v.name in module.PAPER_ONLY else 2 if v.name in module.ROBUST_ONLY else 0 for v in face.variables]
+    adaptive_only = getattr(module, "ADAPTIVE_ONLY", ())
+    of = [1 if v.name in module.PAPER_ONLY else 2 if v.name in module.ROBUST_ONLY else 3 if v.name in adaptive_only
+          else 0 for v in face.variables]
     rows = [", ".join(map(str, of[i:i + 32])) for i in range(0, len(of), 32)]
-    return ["/* 1: read by the paper preset only, 2: by the robust preset only (PAPER_ONLY / ROBUST_ONLY) */",
+    return ["/* 1: read by the paper preset only, 2: by the robust and adaptive presets (ROBUST_ONLY), 3: by the",
+            "   adaptive preset only (PAPER_ONLY / ROBUST_ONLY / ADAPTIVE_ONLY) */",
             "static const unsigned char BL_PRESET_OF[BL_NVARS] = {", *(f"    {r}," for r in rows), "};"]
 
 
