@@ -526,4 +526,4 @@ def test_motor_plant_refuses_a_non_finite_state(built_fmus):
         assert m.step(0.002) == 2  # fmi2Discard
         assert m.get("theta") == theta  # the outputs are not inf
         errors = [t for s, c, t in m.messages if s == 3]
-        assert any("not finite" in t and "u = 1e+308" in t for t in errors), m.text()
+        assert any("would not be finite" in t and "u = 1e+308" in t for t in errors), m.text()

@@ -515,7 +515,7 @@ def test_fmpy_simulate_cli_with_the_cross_check_inputs(cfmu_path, built_fmus, tm
     gives its reference result."""
     from bilateral.fmi import crosscheck
 
-    ins, outs, _ = crosscheck.cases()["BilateralController"]
+    ins, outs = crosscheck.cases()["BilateralController"]
     inputs = crosscheck._sampled_inputs(ins)
     from fmpy.util import read_csv, write_csv
 

@@ -41,7 +41,7 @@ def pair(model, built_fmus, tmp_path_factory):
 def _rows(model):
     from bilateral.fmi.crosscheck import cases
 
-    ins, outs, _ = cases()[model]
+    ins, outs = cases()[model]
     n = 300
     rows = [{k: float(v[i]) for k, v in (ins or {}).items()} for i in range(n)]
     return rows, outs
@@ -102,7 +102,7 @@ BAD = {
         (["seti 0 {meas_noise_seed} -1"], "3", "meas_noise_seed = -1 refused: must be >= 0"),
     ],
     "TransportDelay": [
-        (["setr 0 {D} 0.0", "exit 0"], "3", "parameter check: D = 0.0 s: the delay must be at least one"),
+        (["setr 0 {D} 0.0"], "3", "D = 0.0 refused: must be > 0.0"),  # the declaration: D > 0
         (["setr 0 {D} 0.003", "step 0 0.0 0.002"], "2", "is not a whole number of communication steps"),
         (["step 0 0.0 0.002", "step 0 0.002 0.001"], "2", "differs from the first step 0.002 s"),
         (["setr 0 {u} inf"], "3", "u = inf refused: inf is not finite"),

@@ -339,7 +339,10 @@ def test_delay_fmu_rule_reasons_are_the_pythonfmu_reasons(lib, plant_fmus):
             m.initialize(D=D_)
             assert m.step(H) == 2
             assert lib.bld_check_fmu(D_, H, why, 512) == 1
-            assert any(why.value.decode() in t for s, _, t in m.messages if s == 3), (why.value, m.text())
+            if D_ == 0.0:  # refused where it is set: the declaration says D > 0 (bilateral.parameters.delay)
+                assert any("D = 0.0 refused: must be > 0.0" in t for s, _, t in m.messages if s == 3), m.text()
+            else:
+                assert any(why.value.decode() in t for s, _, t in m.messages if s == 3), (why.value, m.text())
     assert lib.bld_check_fmu(0.02, H, why, 512) == 0 and lib.bld_check_fmu(0.02, 0.0, why, 512) == 0
 
 
@@ -396,7 +399,7 @@ def test_refusals_give_the_python_reasons(lib):
         assert lib.bls_validate(C.byref(cfg), why, 256) == 1 and why.value.decode() == str(exc.value)
     src = CSource(lib, kind="sine", amplitude=1.0, frequency=2.0)
     before = bytes(src.state)
-    assert lib.bls_retune(src.state, 2, -1.0, why, 256) == 1 and why.value == b"signal frequency must be >= 0"
+    assert lib.bls_retune(src.state, 2, -1.0, why, 256) == 1 and why.value == b"signal frequency = -1.0 must be >= 0"
     assert lib.bls_retune(src.state, 0, 5.0, why, 256) == 1 and b"got 5.0" in why.value
     assert bytes(src.state) == before
 

@@ -65,6 +65,8 @@ static void draw_outputs(Motor *m)
 int blm_init(void *state, const blm_Config *cfg, char *why, size_t why_len)
 {
     static const char *const names[] = {"K", "tau", "dt", "coulomb", "imbalance", "max_substep"};
+    static const char *const rules[] = {"must be > 0", "must be > 0", "must be > 0", "must be >= 0", "must be >= 0",
+                                        "must be > 0"};
     const double values[] = {cfg->K, cfg->tau, cfg->dt, cfg->coulomb, cfg->imbalance, cfg->max_substep};
     const int ok[] = {cfg->K > 0.0, cfg->tau > 0.0, cfg->dt > 0.0, cfg->coulomb >= 0.0, cfg->imbalance >= 0.0,
                       cfg->max_substep > 0.0};
@@ -73,9 +75,13 @@ int blm_init(void *state, const blm_Config *cfg, char *why, size_t why_len)
     char a[BL_REPR_LEN];
     Motor *m = (Motor *)state;
     int i;
-    for (i = 0; i < 6; ++i) /* MotorPlant.validate, in its order */
-        if (!isfinite(values[i]) || !ok[i])
-            return refuse(why, why_len, "%s = %s is out of range", names[i], bl_repr(a, sizeof a, values[i]));
+    for (i = 0; i < 6; ++i) /* MotorPlant.validate, in its order, worded as bilateral.parameters.motor */
+        if (!isfinite(values[i]) || !ok[i]) {
+            if (why && why_len)
+                snprintf(why, why_len, "%s = %s %s", names[i], bl_repr(a, sizeof a, values[i]),
+                         isfinite(values[i]) ? rules[i] : "must be finite");
+            return 1;
+        }
     if (cfg->model != BLM_CONTINUOUS && cfg->model != BLM_PRINTED_DISCRETE) {
         snprintf(a, sizeof a, "%d", cfg->model);
         return refuse(why, why_len, "model must be 1 (continuous) or 2 (printed-discrete), got %s", a, "");

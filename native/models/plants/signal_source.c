@@ -29,17 +29,14 @@ int bls_validate(const bls_Config *c, char *why, size_t why_len)
                      c->kind);
         return 1;
     }
-    for (i = 0; i < 5; ++i)
-        if (!isfinite(values[i])) {
+    for (i = 0; i < 5; ++i) /* each field in declaration order, worded as bilateral.parameters.signal */
+        if (!isfinite(values[i]) || (i == 1 && values[i] < 0.0)) { /* 1: frequency >= 0 */
+            char a[BL_REPR_LEN];
             if (why && why_len)
-                snprintf(why, why_len, "signal %s must be finite", names[i]);
+                snprintf(why, why_len, "signal %s = %s %s", names[i], bl_repr(a, sizeof a, values[i]),
+                         isfinite(values[i]) ? "must be >= 0" : "must be finite");
             return 1;
         }
-    if (c->frequency < 0.0) {
-        if (why && why_len)
-            snprintf(why, why_len, "signal frequency must be >= 0");
-        return 1;
-    }
     return 0;
 }
 

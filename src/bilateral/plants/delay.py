@@ -14,12 +14,12 @@ def delay_samples(delay: float, step: float, tol: float = 1e-9) -> int:
     interpolated; rounding silently changes the loop delay the predictor must
     match, so it is refused instead.
     """
-    # 0 passes straight through here; the TransportDelay FMU's D (DELAY) must be > 0 because it
-    # declares no direct feedthrough
-    if not (math.isfinite(delay) and delay >= 0.0):
-        raise ValueError(f"delay = {delay!r} must be >= 0")
-    if not math.isfinite(step):
-        raise ValueError("step must be finite")
+    # 0 passes straight through here; the TransportDelay FMU's D (bilateral.parameters.delay) must
+    # be > 0 because the FMU declares no direct feedthrough
+    if not (math.isfinite(delay) and math.isfinite(step)):
+        raise ValueError("delay and step must be finite")
+    if delay < 0.0:
+        raise ValueError(f"delay must be >= 0, got {delay}")
     if step <= 0.0:
         raise ValueError(f"step must be > 0, got {step}")
     n = round(delay / step)
