@@ -364,14 +364,15 @@ def test_fmi3_only_refusals(host3, e3):
                           "stepmode 0", "sete 0 {structure} 1", "seti 0 {preset} 1", "exit 0", "step 0 0.0 0.002",
                           "getr 0 {time} {u_s}"]
     ans = answers(host3, [e3.expand(s) for s in lines])
-    assert [r.split()[0] for r in ans.results[4:]] == ["3", "3", "0", "3", "3", "3", "0", "3", "0", "0", "0"]
+    # the structural options are Int32 with min/max, as in the FMI 2.0 twin: an Int64 access is refused
+    assert [r.split()[0] for r in ans.results[4:]] == ["3", "3", "0", "3", "3", "3", "3", "0", "0", "0", "0"]
     assert ans.results[6] == "0 0"  # time at the start
     assert ans.results[-1].split()[1] == "0.002"  # time after the step
     msgs = [m for _, _, m in ans.logs]
     for text in ("getFloat64: nValues = 2 but nValueReferences = 1", "getFloat32: value reference 0 is not a "
                  "Float32 variable", "setFloat64: time (value reference", "enterEventMode: BilateralController has "
                  "no Event Mode", "enterStepMode: BilateralController has no Event Mode",
-                 "setInt32: value reference"):
+                 "setInt64: value reference"):
         assert any(m.startswith(text) for m in msgs), (text, msgs)
 
 

@@ -12,7 +12,7 @@
  *   - instantiation: instantiationToken (the engine's GUID), a resource *path* (converted to the
  *     file: URI the engine reads; NULL is accepted: no model needs resources), no memory
  *     callbacks (the host's C library allocates), a logger without printf formatting;
- *   - types: Float64 <-> Real, Int32 <-> Integer, Int64 <-> Enumeration, Boolean (bool) <->
+ *   - types: Float64 <-> Real, Int32 <-> Integer and Enumeration (declared Int32), Boolean (bool) <->
  *     Boolean (int); every value reference is checked against its FMI 3.0 type here;
  *   - enterInitializationMode carries setupExperiment's times; exitInitializationMode enters
  *     Step Mode (no Event Mode: hasEventMode = false);
@@ -360,8 +360,10 @@ static int fmi3_type(unsigned vr) {
     if (vr >= bl_model.nvars) return -1;
     switch (bl_model.vars[vr].type) {
         case BL_REAL: return T_FLOAT64;
-        case BL_INTEGER: return T_INT32;
-        case BL_ENUMERATION: return T_INT64;
+        /* an Enumeration is declared as an Int32 with min/max, as the FMI 2.0 twin declares it as an
+         * Integer (bilateral.fmi.modeldesc.xml_type: libcosim drops Enumeration variables) */
+        case BL_INTEGER:
+        case BL_ENUMERATION: return T_INT32;
         case BL_BOOLEAN: return T_BOOLEAN;
         default: return T_STRING;
     }
