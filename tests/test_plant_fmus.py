@@ -366,7 +366,11 @@ CRASH_SCRIPT = textwrap.dedent("""
     assert ok.step(H) == 0
     ok.free()
     gc.collect()
-    print("done", case)
+    print("done", case, flush=True)
+    # end as the project's hosts end (bilateral.cli, the test session): pythonfmu 0.7's library
+    # destructor reads freed memory at process exit (fmi-facts), after all of the work checked here
+    import os
+    os._exit(0)
 """)
 
 CRASH_CASES = ("nan_input", "inf_input", "bad_parameter", "bad_delay", "fixed_after_init", "wrong_step", "bad_state")
