@@ -250,11 +250,14 @@ def build_native(name: str, out: Path, platforms=NATIVE_PLATFORMS, verbose: bool
 LOOP_FMUS = "native"
 
 
-def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True) -> Path:
-    """dist/BilateralLoop.fmu and dist/BilateralLoop/<set>.txt (bilateral.fmi.loop) from the FMUs in ``fmu_dir``."""
+def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True, platforms=NATIVE_PLATFORMS) -> Path:
+    """dist/BilateralLoop.fmu and dist/BilateralLoop/<set>.txt (bilateral.fmi.loop): the native models of
+    the FMUs in ``fmu_dir`` (their sources, checked) in the generic system engine, for ``platforms``."""
+    import bilateral
     from bilateral.fmi.loop import build_loop
 
-    return build_loop(Path(out) / LOOP_FMUS if fmu_dir is None else Path(fmu_dir), out, verbose=verbose)
+    return build_loop(Path(out) / LOOP_FMUS if fmu_dir is None else Path(fmu_dir), out, build_products,
+                      platforms=tuple(platforms), version=bilateral.__version__, verbose=verbose)
 
 
 def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True,
@@ -285,7 +288,7 @@ def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True,
         if native_built:
             result.append(build_native_ssp(out, verbose))
         if loop and native_built:
-            result.append(build_loop_fmu(out, verbose=verbose))
+            result.append(build_loop_fmu(out, verbose=verbose, platforms=native_platforms))
         from bilateral.fmi.crosscheck import write as write_cross_check
 
         written = write_cross_check(out)
@@ -331,7 +334,8 @@ def main(argv=None) -> int:
     if args.loop_from:
         from bilateral.fmi.crosscheck import write as write_cross_check
 
-        build_loop_fmu(Path(args.out).resolve(), Path(args.loop_from).resolve(), verbose=not args.quiet)
+        build_loop_fmu(Path(args.out).resolve(), Path(args.loop_from).resolve(), verbose=not args.quiet,
+                       platforms=args.native_platforms or ("linux64",))
         write_cross_check(Path(args.out).resolve(), ["BilateralLoop"])
         return 0
     build_all(Path(args.out).resolve(), args.only, verbose=not args.quiet, loop=not args.no_loop,

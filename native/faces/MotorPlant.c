@@ -60,5 +60,5 @@ static int fixed_step(const double *v, double *h) {
     return 1;
 }
 
-const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, fixed_step, 0,
+const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, fixed_step, 0,
                           NULL, state_size, setup, NULL, NULL, step, NULL};

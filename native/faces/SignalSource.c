@@ -61,5 +61,5 @@ static int retune(BLInstance *inst, void *state, double *v, const unsigned char 
     return 0;
 }
 
-const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 0,
+const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 0,
                           NULL, state_size, setup, NULL, NULL, step, retune};

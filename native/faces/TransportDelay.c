@@ -51,5 +51,5 @@ static int step(BLInstance *inst, void *state, double *v, double t, double h, ch
     return 0;
 }
 
-const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 1,
+const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 1,
                           check, state_size, setup, check_step, begin, step, NULL};

@@ -117,6 +117,9 @@ struct BLInstance {
     unsigned char *warned;  /* bl_first_warning */
     void *state;
     size_t state_size;
+    BLInstance *parent;   /* a sub-instance (bl_sub_instance): the instance whose logger it uses */
+    BLInstance **subs;    /* the sub-instances made so far, by index */
+    unsigned nsubs;
     char why[WHY_LEN];
 };
 
@@ -168,9 +171,14 @@ static const char *status_category(int status) {
 
 static void vlog(BLInstance *c, int status, const char *fmt, va_list ap) {
     char text[2048];
+    size_t j = 0;
+    if (c && c->parent) { /* a sub-instance: "<its name>: " under the instance's name */
+        j = (size_t)text_to(text, sizeof text, "%s: ", c->name);
+        c = c->parent;
+    }
     if (!c || !c->logger) return;
     if (status == BL_OK && !(c->logging_on && (c->categories & (1u << CAT_ALL)))) return;
-    vsnprintf(text, sizeof text, fmt, ap);
+    vsnprintf(text + j, sizeof text - j, fmt, ap);
     send(c->logger, c->env, c->name, status, status_category(status), text);
 }
 
@@ -229,7 +237,7 @@ static int allowed(BLInstance *c, int call) { return allowed_as(c, call, NULL); 
 
 static BLInstance *instance(fmi2Component comp) {
     BLInstance *c = (BLInstance *)comp;
-    return (c && c->magic == INSTANCE_MAGIC) ? c : NULL;
+    return (c && c->magic == INSTANCE_MAGIC && !c->parent) ? c : NULL;
 }
 
 static int close_to(double a, double b) {
@@ -430,10 +438,54 @@ static void free_state_block(BLInstance *c) {
     c->state_size = 0;
 }
 
+BLInstance *bl_sub_instance(BLInstance *c, unsigned index, const BLModel *model, const char *name) {
+    BLInstance *sub;
+    size_t head = (sizeof(BLInstance) + 7u) & ~(size_t)7u;
+    if (!c || c->parent) return NULL;
+    if (index < c->nsubs && c->subs[index]) return c->subs[index];
+    if (index >= c->nsubs) { /* a longer table, the made ones kept */
+        BLInstance **subs = (BLInstance **)allocate(c, (index + 1) * sizeof *subs);
+        if (!subs) return NULL;
+        for (unsigned i = 0; i < index + 1; i++) subs[i] = i < c->nsubs ? c->subs[i] : NULL;
+        if (c->subs) c->release(c->subs);
+        c->subs = subs;
+        c->nsubs = index + 1;
+    }
+    /* one block: the sub-instance and its warned flags; it has no values or state of its own */
+    sub = (BLInstance *)allocate(c, head + model->nvars + 1);
+    if (!sub) return NULL;
+    memset(sub, 0, sizeof *sub);
+    sub->magic = INSTANCE_MAGIC;
+    sub->model = model;
+    sub->parent = c;
+    sub->name = copy_string(c->allocate, name);
+    if (!sub->name) {
+        c->release(sub);
+        return NULL;
+    }
+    sub->warned = (unsigned char *)sub + head;
+    memset(sub->warned, 0, model->nvars);
+    c->subs[index] = sub;
+    return sub;
+}
+
+static void free_sub_instances(BLInstance *c) {
+    for (unsigned i = 0; i < c->nsubs; i++)
+        if (c->subs[i]) {
+            c->release(c->subs[i]->name);
+            c->subs[i]->magic = 0;
+            c->release(c->subs[i]);
+        }
+    if (c->subs) c->release(c->subs);
+    c->subs = NULL;
+    c->nsubs = 0;
+}
+
 FMI2_Export void fmi2FreeInstance(fmi2Component comp) {
     BLInstance *c = instance(comp);
     if (!c || !allowed(c, C_FREE_INSTANCE)) return;
     free_state_block(c);
+    free_sub_instances(c);
     c->release(c->name);
     c->release(c->resources);
     c->magic = 0;
@@ -617,6 +669,8 @@ static const char *check_value(const BLVar *var, double x, char *buf, size_t len
     }
     return NULL;
 }
+
+const char *bl_check_value(const BLVar *var, double x, char *buf, size_t len) { return check_value(var, x, buf, len); }
 
 /* store one value after the pythonfmu edition's checks; 0 if refused (logged, value kept) */
 static int set_one(BLInstance *c, fmi2ValueReference vr, double x) {

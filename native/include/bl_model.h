@@ -42,6 +42,13 @@ typedef struct {
 
 typedef struct BLInstance BLInstance;
 
+/* The name of a face's model table: `bl_model`, the one the FMI layer runs, unless the face is
+ * linked with others into one binary (a system of models, native/system): its generated
+ * <Model>_variables.h then names it (bl_model_<Model>) before including this header. */
+#ifndef BL_MODEL_SYMBOL
+#define BL_MODEL_SYMBOL bl_model
+#endif
+
 /* A model's hooks.  Each returns 0 on success; otherwise it writes a reason that names the FMU
  * variable into why[why_len] (the pythonfmu edition's reason where it gives one). */
 typedef struct {
@@ -85,6 +92,16 @@ void bl_log(BLInstance *inst, int status, const char *fmt, ...)
 
 /* 1 the first time it is called for vr on this instance (then 0): warnings said once */
 int bl_first_warning(BLInstance *inst, unsigned vr);
+
+/* Why x is not a valid value of var (finite, min/max as declared), written into buf; NULL if it is. */
+const char *bl_check_value(const BLVar *var, double x, char *buf, size_t len);
+
+/* For a model that runs other models through their hooks (native/system/bl_system.c): the
+ * instance to pass to the hooks of its component `index` (of `model`, called `name`), made at the
+ * first call and freed with inst.  Its messages reach the host's logger as "<name>: <message>"
+ * under inst's name and logging settings; bl_first_warning keeps its own flags.  NULL if out of
+ * memory. */
+BLInstance *bl_sub_instance(BLInstance *inst, unsigned index, const BLModel *model, const char *name);
 
 /* A value of variable var as the Python edition prints it (repr of a float, an int, True/False). */
 char *bl_value_text(const BLVar *var, double x, char *buf, size_t len);

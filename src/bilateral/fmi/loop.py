@@ -1,31 +1,32 @@
 """The closed loop as ONE FMI 2.0 co-simulation FMU: ``dist/BilateralLoop.fmu``.
 
-    python build_fmu.py --loop-from dist/native     # or: build_loop(fmu_dir, out) below
+    python build_fmu.py --loop-from dist/native     # or: build_loop(fmu_dir, out, products) below
 
-The container is built by fmu-manipulation-toolbox (``fmucontainer``, PyPI) from a JSON
-description that is generated here from the project's SSP, read by the master
-(:func:`bilateral.cosim.load_system`), so the SSP and the loop FMU never drift:
+The FMU is the native edition's generic system engine (``native/system/bl_system.c``: component
+instances of native models called through their hooks, a connection table, the Gauss-Seidel
+order, the master's initialization and steps) over the generic FMI 2.0 layer
+(``native/fmi2/bl_fmi2.c``), with a C table generated here from the project's SSP, read by the
+master (:func:`bilateral.cosim.load_system`), so the SSP and the loop FMU never drift:
 
-- the eight components of the SSD, each an instance of one of the four FMUs in ``fmu_dir``
-  (``reference.fmu`` -> ``SignalSource.fmu``, ...), in the SSD's Gauss-Seidel order;
-- its twelve connections as links;
-- ``sequential`` scheduling: the container steps the FMUs one after the other in that order, each
-  on the outputs just computed -- the master's default ``gauss-seidel`` coupling, so
-  ``fmpy simulate BilateralLoop.fmu`` equals ``bilateral simulate`` on the SSP;
+- the eight components of the SSD, each an instance of one of the four native models (their
+  faces and algorithms, compiled in: the very sources of the FMUs in ``fmu_dir``, checked byte
+  for byte at build time);
+- per component the connections into it, and the SSD's Gauss-Seidel order: the master's
+  default coupling, so ``fmpy simulate BilateralLoop.fmu`` equals ``bilateral simulate`` on the
+  SSP, noisy sets included (the controller's sample at the end of initialization sees the loop's
+  values at t0, as in the master);
 - every resolved start value of :data:`DEFAULT_SET` (the master's, for Gauss-Seidel) as the
-  container's start values; the :func:`scenario_parameters` as the container's parameters, named
-  as in the SSP (``reference.amplitude``, ``controller.preset``, ...); every output of every
-  component as an output (``scan_mirror.theta``, ``controller.u_s``, ``controller.status``, ...).
+  components' start values; the :func:`scenario_parameters` as the FMU's parameters, named as in
+  the SSP (``reference.amplitude``, ``controller.preset``, ...), declared as the component
+  declares them (type, range, unit, variability, description); every output of every component
+  as an output (``scan_mirror.theta``, ``controller.u_s``, ``controller.status``, ...).
 
-**Initialization.**  The toolbox initializes the embedded FMUs one by one in the topological order
-of the links and cuts a loop before its first FMU in the configuration order: that FMU is
-initialized before the loop's values reach it (the toolbox warns).  The controller takes its
-first sample from its inputs at the end of initialization, so it must not be cut; the delays
-(output ``initial``) and the plants (``theta0`` plus noise) compute their outputs at t0 without
-their inputs.  In the SSD's Gauss-Seidel order (controller last) the cuts fall before the delays
-and the plants only (:func:`initialization_cuts`, printed at build time), so the controller starts
-on the loop's values at t0, as in the master: the results are the master's bit for bit, noisy sets
-included (tests/test_loop_fmu.py).  An order with the controller first would cut before it.
+A communication step is a whole multiple of the SSD's step (2 ms): that many steps of the loop.
+A diverging controller refuses its step: the loop's doStep returns fmi2Discard with the reason
+logged ("controller: ..."), ``fmi2GetBooleanStatus(fmi2Terminated)`` is true and the outputs
+keep their values at the last successful communication point, so ``fmpy simulate`` keeps the
+rows computed so far.  The FMU state (getFMUstate, serialization) is a byte copy, as for every
+native FMU.
 
 **Every other shipped set** is one start-values file away: ``BilateralLoop/<set>.txt`` holds
 ``name value`` lines (the set's ``controller.preset``, then the scenario parameters that differ
@@ -34,27 +35,27 @@ from the default set) for
 dist/BilateralLoop/<set>.txt)``.  The scenario parameters include every parameter that differs
 between two shipped sets, so no set needs anything else (checked at build time).
 
-The modelDescription is completed for reproducibility and truth: a GUID derived from the
-content, no timestamp, the SSD's DefaultExperiment, and
-``canHandleVariableCommunicationStepSize`` as the embedded FMUs allow.
+Why not a container builder (fmu-manipulation-toolbox's ``fmucontainer``, used before): its
+runtime costs about 1.3 us of CPU per step around the FMUs, more than the whole budget of the
+2000x-real-time target, it reports a Discard as fmi2Error (so ``fmpy simulate`` wrote no rows)
+and offers no FMU state.  See docs/loop.md.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
-import logging
+import dataclasses
 import shutil
 import tempfile
-import uuid
-import zipfile
 from pathlib import Path
+from typing import Callable, Optional, Sequence
 
 NAME = "BilateralLoop"
 DEFAULT_SET = "robust-bilateral"
-COUPLING = "gauss-seidel"  # the toolbox's sequential mode
-NAMESPACE = uuid.UUID("0b6f5c8e-3a51-4c7b-9d2e-7f3a1c9e5b42")
+COUPLING = "gauss-seidel"
+DESCRIPTION = ("The bilateral closed loop of Ren & Wang (2023), Fig. 1: two motors, their measurement delays and the "
+               "compound controller (the project's SSP as one FMU; defaults: the robust-bilateral experiment)")
+#: the generic system engine of the native edition
+ENGINE = tuple(Path(__file__).resolve().parents[3] / "native" / "system" / n for n in ("bl_system.c", "bl_system.h"))
 
 #: per model, the parameters a user chooses a scenario with (besides every parameter that differs
 #: between shipped sets and every controller parameter but the loop's timing)
@@ -118,111 +119,12 @@ def outputs(system) -> list:
             if v.causality == "output"]
 
 
-def initialization_cuts(system, order) -> list:
-    """The FMUs before which the toolbox cuts a loop at initialization (its rule: topological order
-    of the links, a loop cut before its first FMU in ``order``); raises if one of them has an
-    output that depends on an input at a communication point (direct feedthrough: it cannot start
-    from values the loop has not computed)."""
-    succ = {n: set() for n in order}
-    for conn in system.connections:
-        if conn.src.name != conn.dst.name:
-            succ[conn.src.name].add(conn.dst.name)
-    preds = {n: sum(n in s for s in succ.values()) for n in order}
-    remaining, cuts = list(order), []
-    while remaining:
-        ready = [n for n in remaining if preds[n] == 0]
-        n = ready[0] if ready else remaining[0]
-        if not ready:
-            cuts.append(n)
-            feedthrough = [c.name for c in system.connections if c.dst.name == n and c.feedthrough]
-            if feedthrough:
-                raise ValueError(f"the container would initialize {n} before the loop's values reach its "
-                                 f"direct-feedthrough inputs ({', '.join(feedthrough)}): change the order")
-        remaining.remove(n)
-        for m in succ[n]:
-            preds[m] -= 1
-    return cuts
-
-
 def _text(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
         return str(value)
     return repr(float(value))
-
-
-def description(system, exposed) -> dict:
-    """The fmucontainer JSON description of the loop (instances named ``<component>.fmu``)."""
-    order = [c.name for c in system.order(COUPLING)]
-    from bilateral.fmi.crosscheck import SAMPLED  # the FMUs that sample their inputs at the end of initialization
-
-    for name in initialization_cuts(system, order):
-        if system.component(name).model_description.modelName in SAMPLED:
-            raise ValueError(f"the container would initialize {name} before the loop's values reach it")
-    model_of = {c.name: c.model_description.modelName for c in system.components}
-    starts = resolved(system)
-    return {
-        "name": f"{NAME}.fmu",
-        "step_size": system.step_size,
-        "sequential": True, "mt": False,
-        "auto_link": False, "auto_input": False, "auto_output": False, "auto_parameter": False,
-        "auto_local": False,
-        "fmu": [f"{n}.fmu" for n in order],
-        "path": {f"{n}.fmu": f"{model_of[n]}.fmu" for n in order},
-        "link": [[f"{c.src.name}.fmu", c.src_var, f"{c.dst.name}.fmu", c.dst_var] for c in system.connections],
-        "input": [[name, f"{name.split('.')[0]}.fmu", name.split(".", 1)[1]] for name in exposed],
-        "output": [[f"{name.split('.')[0]}.fmu", name.split(".", 1)[1], name] for name in outputs(system)],
-        "start": [[f"{k.split('.')[0]}.fmu", k.split(".", 1)[1], _text(v)] for k, v in starts.items()],
-    }
-
-
-def _complete(xml: bytes, system, guid: str) -> bytes:
-    """Reproducible, truthful modelDescription: content GUID, no timestamp, the SSD's experiment."""
-    from lxml import etree
-
-    root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
-    svs = root.find("ModelVariables").findall("ScalarVariable")
-    names_by_index = {sec.tag: {u.get("index"): svs[int(u.get("index")) - 1].get("name") for u in sec}
-                       for sec in root.find("ModelStructure")}
-    root.set("guid", guid)
-    root.attrib.pop("generationDateAndTime", None)
-    root.attrib.pop("author", None)
-    root.set("description", "The bilateral closed loop of Ren & Wang (2023), Fig. 1: two motors, their measurement "
-                            "delays and the compound controller (the project's SSP as one FMU; defaults: the "
-                            f"{DEFAULT_SET} experiment)")
-    # the toolbox also lists each link's buffer as a local named like the output it carries (two
-    # variables of one name: fmpy validate refuses it); the outputs hold the same values
-    mv = root.find("ModelVariables")
-    for sv in mv.findall("ScalarVariable"):
-        if sv.get("causality") == "local":
-            mv.remove(sv)
-    position = {sv.get("name"): i for i, sv in enumerate(mv.findall("ScalarVariable"), start=1)}
-    ms = root.find("ModelStructure")
-    for section in ms:
-        for u in section:
-            u.set("index", str(position[names_by_index[section.tag][u.get("index")]]))
-    cs = root.find("CoSimulation")
-    variable = all(c.model_description.coSimulation.canHandleVariableCommunicationStepSize
-                   for c in system.components)
-    cs.set("canHandleVariableCommunicationStepSize", "true" if variable else "false")
-    de = root.find("DefaultExperiment")
-    exp = system.info.experiment
-    de.set("startTime", repr(float(exp.start or 0.0)))
-    de.set("stopTime", repr(float(exp.stop)))
-    de.set("stepSize", repr(float(system.step_size)))
-    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-
-
-def _zip(entries: dict) -> bytes:
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        for name in sorted(entries):
-            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            info.create_system = 3
-            info.external_attr = (0o100755 if name.startswith("binaries/") else 0o100644) << 16
-            zf.writestr(info, entries[name], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
-    return buf.getvalue()
 
 
 #: listed in every start-values file, so that none is empty (``--start-values`` needs a pair)
@@ -245,14 +147,179 @@ def start_values_files(systems: dict, exposed) -> dict:
     return out
 
 
-def build_loop(fmu_dir: Path, out: Path, verbose: bool = True) -> Path:
-    """Build ``out/BilateralLoop.fmu`` from the four FMUs in ``fmu_dir`` and write
-    ``out/BilateralLoop/<set>.txt`` for every shipped set."""
-    from fmu_manipulation_toolbox.assembly import Assembly
+
+# ------------------------------------------------------------------------- the C table
+def _c_double(x) -> str:
+    from .native import _c_double as c_double
+
+    return c_double(float(x))
+
+
+def table(system, exposed: Sequence[str]) -> dict:
+    """What the loop FMU runs, from the master's System: ``components`` (name, model, start values
+    ``{vr: value}``, inputs ``[(source index, source vr, vr, factor, offset, transformed)]``), the
+    Gauss-Seidel ``order`` (indices), ``ports`` (per loop variable: component index, vr) and
+    ``step``.  The loop's variables are ``exposed`` (parameters), then :func:`outputs`."""
+    idx = {c.name: i for i, c in enumerate(system.components)}
+    starts = system.start_values(COUPLING)
+    comps = []
+    for c in system.components:
+        inputs = []
+        for conn in system.connections:
+            if conn.dst is not c:
+                continue
+            if conn.transformed and conn.type != "Real":
+                raise ValueError(f"{conn.name}: a LinearTransformation on a {conn.type} connection")
+            inputs.append((idx[conn.src.name], c_vr(conn.src, conn.src_var), c_vr(c, conn.dst_var),
+                           float(conn.factor), float(conn.offset), bool(conn.transformed)))
+        comps.append({"name": c.name, "model": c.model_description.modelName,
+                      "start": {c_vr(c, k): float(v) for k, (v, _) in starts[c.name].items()},
+                      "inputs": inputs})
+    ports = [(idx[n.split(".", 1)[0]], c_vr(system.component(n.split(".", 1)[0]), n.split(".", 1)[1]))
+             for n in [*exposed, *outputs(system)]]
+    return {"components": comps, "order": [idx[c.name] for c in system.order(COUPLING)], "ports": ports,
+            "n_parameters": len(exposed), "step": float(system.step_size)}
+
+
+def c_vr(comp, var: str) -> int:
+    return comp.variables[var].valueReference
+
+
+def system_source(tab: dict, names: Sequence[str], nvars: dict) -> str:
+    """``BilateralLoop.c``: the loop's table for the generic engine and its BLModel (the hooks
+    with the table); ``names``: the loop's variable names (comments), ``nvars``: model -> count."""
+    comps = tab["components"]
+    models = sorted({c["model"] for c in comps})
+    max_nvars = max(nvars[m] for m in models)
+    out = [f"/* {NAME}: generated by bilateral.fmi.loop from the project's SSP -- do not edit */",
+           f'#include "{NAME}_variables.h"', '#include "bl_system.h"', "",
+           f"extern const BLModel {', '.join(f'bl_model_{m}' for m in models)};", ""]
+    for i, c in enumerate(comps):
+        out.append(f"/* {c['name']} ({c['model']}) */")
+        if c["start"]:
+            vrs = sorted(c["start"])
+            out.append(f"static const unsigned START_VR_{i}[] = {{{', '.join(map(str, vrs))}}};")
+            out.append(f"static const double START_{i}[] = {{{', '.join(_c_double(c['start'][k]) for k in vrs)}}};")
+        if c["inputs"]:
+            out.append(f"static const BLConnection INPUTS_{i}[] = {{")
+            for src, svr, dvr, factor, offset, transformed in c["inputs"]:
+                out.append(f"    {{{{{src}, {svr}}}, {dvr}, {int(transformed)}, {_c_double(factor)}, {_c_double(offset)}}},"
+                           f" /* {comps[src]['name']} -> {c['name']} */")
+            out.append("};")
+    out.append("static const BLComponent COMPONENTS[] = {")
+    for i, c in enumerate(comps):
+        st = f"START_VR_{i}, START_{i}, {len(c['start'])}u" if c["start"] else "NULL, NULL, 0u"
+        ins = f"INPUTS_{i}, {len(c['inputs'])}u" if c["inputs"] else "NULL, 0u"
+        out.append(f'    {{"{c["name"]}", &bl_model_{c["model"]}, {st}, {ins}}},')
+    out.append("};")
+    out.append(f"static const unsigned ORDER[] = {{{', '.join(map(str, tab['order']))}}};")
+    out.append("static const BLPort PORTS[BL_NVARS] = {")
+    out += [f"    {{{ci}, {vr}}}, /* {names[k]} */" for k, (ci, vr) in enumerate(tab["ports"])]
+    out.append("};")
+    outs = list(range(tab["n_parameters"], len(tab["ports"])))
+    out.append(f"static const unsigned OUTPUTS[] = {{{', '.join(map(str, outs))}}};")
+    out += [f"#define MAX_NVARS {max_nvars}u",
+            f"static const BLSystem SYSTEM = {{COMPONENTS, {len(comps)}u, ORDER, PORTS, BL_NVARS, OUTPUTS, "
+            f"{len(outs)}u, MAX_NVARS, {_c_double(tab['step'])}}};",
+            "",
+            "/* the loop as a model of the FMI layer: the engine's hooks with this table */",
+            "static int check(const double *v, char *why, size_t why_len) {",
+            "    double scratch[MAX_NVARS];",
+            "    return bl_system_check(&SYSTEM, v, scratch, why, why_len);",
+            "}",
+            "static size_t state_size(const double *v, double h) {",
+            "    double scratch[MAX_NVARS];",
+            "    return bl_system_state_size(&SYSTEM, v, h, scratch);",
+            "}",
+            "static int setup(BLInstance *inst, void *state, double *v, double t0, char *why, size_t why_len) {",
+            "    return bl_system_setup(&SYSTEM, inst, state, v, t0, why, why_len);",
+            "}",
+            "static int check_step(BLInstance *inst, const double *v, double h, char *why, size_t why_len) {",
+            "    double scratch[MAX_NVARS];",
+            "    return bl_system_check_step(&SYSTEM, inst, v, h, scratch, why, why_len);",
+            "}",
+            "static int begin(BLInstance *inst, void *state, double *v, double h, char *why, size_t why_len) {",
+            "    double scratch[MAX_NVARS];",
+            "    return bl_system_begin(&SYSTEM, inst, state, v, h, scratch, why, why_len);",
+            "}",
+            "static int step(BLInstance *inst, void *state, double *v, double t, double h, char *why, size_t why_len) {",
+            "    return bl_system_step(&SYSTEM, inst, state, v, t, h, why, why_len);",
+            "}",
+            "static int retune(BLInstance *inst, void *state, double *v, const unsigned char *changed, char *why,",
+            "                  size_t why_len) {",
+            "    return bl_system_retune(&SYSTEM, inst, state, v, changed, why, why_len);",
+            "}",
+            "",
+            "/* a constant communication step (a whole multiple of the system's) */",
+            "const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 1,",
+            "                          check, state_size, setup, check_step, begin, step, retune};", ""]
+    return "\n".join(out)
+
+
+@dataclasses.dataclass
+class LoopDeclaration:
+    """The loop FMU's declaration, for the native generator (like a face's): its variables are the
+    components' declared variables, renamed ``component.variable``, starting at the default set."""
+
+    variables: object
+    default_experiment: object
+    model_name: str = NAME
+    description: str = DESCRIPTION
+    author: Optional[str] = None
+    license: Optional[str] = None
+    version: Optional[str] = None
+    constant_step: bool = True  # a whole multiple of the system's step, the same at every step
+    fixed_step_parameter: Optional[str] = None
+
+
+def declaration(system, exposed: Sequence[str], faces: dict) -> LoopDeclaration:
+    """``faces``: model name -> its face (declaration owner)."""
+    from pythonfmu.default_experiment import DefaultExperiment
+
+    from .variables import Variables
+
+    starts = resolved(system)
+    out = []
+    for name in [*exposed, *outputs(system)]:
+        comp, var = name.split(".", 1)
+        v = faces[system.component(comp).model_description.modelName].variables[var]
+        if v.causality == "output":
+            out.append(dataclasses.replace(v, name=name, depends=()))  # the loop has no inputs
+        else:
+            out.append(dataclasses.replace(v, name=name, start=v.coerce(starts[name])))
+    exp = system.info.experiment
+    some = next(iter(faces.values()))
+    return LoopDeclaration(Variables(tuple(out), {v.name: v for v in out}),
+                           DefaultExperiment(start_time=float(exp.start or 0.0), stop_time=float(exp.stop),
+                                             step_size=float(system.step_size)),
+                           author=getattr(some, "author", None), license=getattr(some, "license", None))
+
+
+def _same_sources(fmu: Path, ours: dict) -> None:
+    """Refuse to build the loop from FMUs whose sources are not the ones compiled into it."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as zf:
+        theirs = {n[len("sources/"):]: zf.read(n) for n in zf.namelist() if n.startswith("sources/")}
+    if theirs != ours:
+        diff = sorted(n for n in set(theirs) | set(ours) if theirs.get(n) != ours.get(n))
+        raise ValueError(f"{fmu} was built from other sources than this checkout's ({', '.join(diff[:4])}): "
+                         "rebuild it (python build_fmu.py)")
+
+
+def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64",), version: str = "0.1.0",
+               verbose: bool = True) -> Path:
+    """Build ``out/BilateralLoop.fmu`` from the native models of the four FMUs in ``fmu_dir`` and
+    write ``out/BilateralLoop/<set>.txt`` for every shipped set.  ``products(script)`` gives a
+    model's (face, build-time start values, files), as build_fmu.build_products does."""
+    import fmpy
 
     from bilateral.cosim import project
 
+    from . import native
+
     out = Path(out)
+    models = native.models()
     with tempfile.TemporaryDirectory(prefix="bilateral_loop_") as tmp:
         tmp = Path(tmp)
         systems = {name: _system(fmu_dir, name, tmp) for name in project.PARAMETER_SETS}
@@ -261,43 +328,38 @@ def build_loop(fmu_dir: Path, out: Path, verbose: bool = True) -> Path:
             values = [resolved(s) for s in systems.values()]
             varying = {k for k in values[0] if len({_text(v[k]) for v in values}) > 1}
             exposed = scenario_parameters(base, varying)
-            desc = description(base, exposed)
             starts = start_values_files(systems, set(exposed))
-            work = tmp / "container"
-            work.mkdir()
-            for model in project.FMUS:
-                shutil.copyfile(Path(fmu_dir) / f"{model}.fmu", work / f"{model}.fmu")
-            (work / f"{NAME}.json").write_text(json.dumps(desc, indent=1))
-            quiet = logging.getLogger("fmu_manipulation_toolbox")
-            level = quiet.level
-            if not verbose:
-                quiet.setLevel(logging.ERROR)
-            try:
-                Assembly(f"{NAME}.json", fmu_directory=work).make_fmu()
-            finally:
-                quiet.setLevel(level)
-            with zipfile.ZipFile(work / f"{NAME}.fmu") as zf:
-                entries = {i.filename: zf.read(i) for i in zf.infolist() if not i.is_dir()}
-            # the JSON the container was made from, as written here (the toolbox embeds a copy)
-            entries = {k: v for k, v in entries.items() if not k.endswith(f"{NAME}.json")}
-            entries["documentation/BilateralLoop.json"] = json.dumps(desc, indent=1).encode()
-            entries["modelDescription.xml"] = _complete(entries["modelDescription.xml"], base, "")
-            h = hashlib.sha256()
-            for name in sorted(entries):
-                h.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
-            guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
-            entries["modelDescription.xml"] = _complete(entries["modelDescription.xml"], base, guid)
+            used = sorted({c.model_description.modelName for c in base.components})
+            faces, gen = {}, tmp / "generated"
+            gen.mkdir()
+            algorithm = []
+            for m in used:
+                model = models[m]
+                face, start, _ = products(native.ROOT / model.script)
+                faces[m] = face
+                guid = fmpy.read_model_description(str(Path(fmu_dir) / f"{m}.fmu")).guid
+                _same_sources(Path(fmu_dir) / f"{m}.fmu",
+                              {**native.source_files(model), f"{m}_variables.h": native.model_header(
+                                  model, face, start, guid).encode()})
+                (gen / f"{m}_variables.h").write_text(native.model_header(model, face, start, guid,
+                                                                          symbol=f"bl_model_{m}"))
+                algorithm += [model.face, *model.algorithm]
+            decl = declaration(base, exposed, faces)
+            tab = table(base, exposed)
+            (gen / f"{NAME}.c").write_text(system_source(tab, [v.name for v in decl.variables],
+                                                         {m: len(faces[m].variables) for m in used}))
+            loop_model = native.NativeModel(NAME, gen / f"{NAME}.c", tuple(algorithm),
+                                            declaration=decl,
+                                            extra_sources=(*ENGINE, *(gen / f"{m}_variables.h" for m in used)))
+            target = native.build_fmu(loop_model, decl, {}, out, platforms=platforms, version=version)
         finally:
             for s in systems.values():
                 s.close()
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / f"{NAME}.fmu"
-    target.write_bytes(_zip(entries))
     sets = out / NAME
     sets.mkdir(exist_ok=True)
     for name, text in starts.items():
         (sets / f"{name}.txt").write_text(text)
     if verbose:
-        print(f"built {target} ({len(exposed)} parameters, {len(desc['output'])} outputs) and "
-              f"{len(starts)} start-values files in {sets}")
+        print(f"built {target} ({len(exposed)} parameters, {len(outputs(base))} outputs; {', '.join(platforms)}) "
+              f"and {len(starts)} start-values files in {sets}")
     return target

@@ -221,9 +221,7 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
 def variables_header(model: NativeModel, face, start: Mapping[str, Any], token: str) -> str:
     """``<Model>_variables.h`` exactly as the FMI 2.0 build writes it, with the FMI 3.0 token.
     (The same arguments as :func:`bilateral.fmi.native.build_fmu` passes; see docs/fmi3.md.)"""
-    extra = model.header_extra(face) if model.header_extra else ()
-    step = getattr(getattr(face, "default_experiment", None), "step_size", None)
-    return native.variables_header(model.name, face.variables, start, token, extra, step)
+    return native.model_header(model, face, start, token)
 
 
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
