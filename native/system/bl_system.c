@@ -9,6 +9,7 @@
 
 #define ALIGN 16u
 #define STEP_TOLERANCE 1e-9 /* relative, as the FMI layer's time checks */
+enum { KNOWN = 1, STALE = 2 }; /* a component's initialization flags */
 
 /* The state block: this header, then per component its values offset, state offset and state size
  * (uint64 each), the values, the connected values of the last initialization round, scratch flags
@@ -142,7 +143,7 @@ int bl_system_setup(const BLSystem *s, BLInstance *inst, void *state, double *v,
     uint64_t last_at, flags_at;
     size_t off = fixed_part(s, value_off(state), &last_at, &flags_at);
     double *last;
-    unsigned char *known;
+    unsigned char *flags;
     hd->steps = 0;
     hd->t0 = t0;
     hd->begun = 0;
@@ -155,20 +156,29 @@ int bl_system_setup(const BLSystem *s, BLInstance *inst, void *state, double *v,
         off += aligned((size_t)state_len(s, state)[i]);
     }
     last = (double *)((unsigned char *)state + hd->last);
-    known = (unsigned char *)state + hd->flags;
-    memset(known, 0, s->ncomponents);
-    /* N rounds at most, until no connected value changes (the master's initialization) */
+    flags = (unsigned char *)state + hd->flags; /* per component: KNOWN (built once), STALE (an input changed) */
+    memset(flags, STALE, s->ncomponents);
+    /* N rounds at most, until no connected value changes (the master's initialization).  A component
+     * is built again only if one of its inputs changed: its setup is a function of its values, so
+     * building it again from the same values (as the master does at each round and at
+     * exitInitializationMode) gives the same bytes. */
     for (unsigned round = 0; round < s->ncomponents; round++) {
         int changed = 0;
         unsigned n = 0;
         for (unsigned k = 0; k < s->ncomponents; k++) {
             unsigned i = s->order[k];
             const BLComponent *c = &s->components[i];
+            double *vi = values_of(state, i);
             for (unsigned j = 0; j < c->ninputs; j++)
-                if (known[c->inputs[j].src.component])
-                    values_of(state, i)[c->inputs[j].dst_vr] = source_value(state, &c->inputs[j]);
-            if (build(s, inst, state, i, t0, why, why_len) != 0) return 1;
-            known[i] = 1;
+                if (flags[c->inputs[j].src.component] & KNOWN) {
+                    double x = source_value(state, &c->inputs[j]);
+                    if (!(x == vi[c->inputs[j].dst_vr])) flags[i] |= STALE;
+                    vi[c->inputs[j].dst_vr] = x;
+                }
+            if (flags[i] & STALE) {
+                if (build(s, inst, state, i, t0, why, why_len) != 0) return 1;
+                flags[i] = KNOWN;
+            }
         }
         for (unsigned i = 0; i < s->ncomponents; i++)
             for (unsigned j = 0; j < s->components[i].ninputs; j++, n++) {
@@ -179,9 +189,6 @@ int bl_system_setup(const BLSystem *s, BLInstance *inst, void *state, double *v,
             }
         if (!changed) break;
     }
-    /* and once more each from its final inputs, as at exitInitializationMode */
-    for (unsigned i = 0; i < s->ncomponents; i++)
-        if (build(s, inst, state, i, t0, why, why_len) != 0) return 1;
     put_outputs(s, state, v);
     return 0;
 }

@@ -8,9 +8,9 @@
  * - initialization: every component's values are its declared starts, then the system's start
  *   values, then the system's own parameters (the variables it exposes); then up to N rounds over
  *   the order (N components): each component takes the connected values computed so far and is
- *   built (setup: its sample at t0), until no connected value changes; then each component is
- *   built once more from its final inputs, as at exitInitializationMode.  So a component that
- *   samples its inputs at the end of initialization sees the loop's values at t0;
+ *   built (setup: its sample at t0), until no connected value changes (a component whose inputs
+ *   did not change is not built again: the same values give the same build).  So a component
+ *   that samples its inputs at the end of initialization sees the loop's values at t0;
  * - a step from t_k = t0 + k h: each component in the order takes its connected inputs (the values
  *   at t_{k+1} of the components before it, at t_k of those after it) and steps by h.
  *
