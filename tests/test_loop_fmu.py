@@ -1,8 +1,8 @@
-"""dist/BilateralLoop.fmu: the closed loop as one FMU (bilateral.fmi.loop, built by build_fmu.py with
-fmu-manipulation-toolbox), run by ``fmpy simulate`` as a user runs it, against the master on the SSP.
+"""dist/BilateralLoop.fmu: the closed loop as one FMU (bilateral.fmi.loop, built by build_fmu.py: the
+native models of ``built_fmus/native`` in the generic system engine, native/system), run by ``fmpy
+simulate`` as a user runs it and by the plain C test host, against the master on the SSP.
 
-The embedded FMUs are the ones of ``built_fmus`` (build_fmu.LOOP_FMUS: the pythonfmu edition until
-the native one is built there).  Runs are 1 s (500 steps): the machine is shared.
+Runs are 1 s (500 steps) or shorter: the machine is shared.
 """
 
 from __future__ import annotations
@@ -19,16 +19,16 @@ import pytest
 from benchmarks.bench_loop import embeds_python
 from bilateral.cosim import Diverged, load_system, project, simulate_system
 
-pytest.importorskip("fmu_manipulation_toolbox")
-
 STOP = 1.0
+#: the outputs the C host compares (Real)
+HOST_OUTPUTS = ("scan_mirror.theta", "detector.theta", "controller.u_s", "controller.u_I", "controller.d_hat_s")
 
 
 @pytest.fixture(scope="module")
 def loop(built_fmus):
     import build_fmu
 
-    return build_fmu.build_loop_fmu(built_fmus, verbose=False)
+    return build_fmu.build_loop_fmu(built_fmus, verbose=False, platforms=("linux64",))
 
 
 def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
@@ -76,7 +76,7 @@ def test_fmpy_validates_the_loop_fmu(loop):
     assert validate_fmu(str(loop)) == []
 
 
-def test_the_interface(loop):
+def test_the_interface(loop, built_fmus, reference_ssp):
     """Parameters and outputs named as in the SSP; defaults = the robust-bilateral experiment; the
     description it was built from is the project's SSP (same connections)."""
     import fmpy
@@ -84,6 +84,8 @@ def test_the_interface(loop):
 
     md = fmpy.read_model_description(str(loop))
     v = {x.name: x for x in md.modelVariables}
+    with load_system(reference_ssp) as s:
+        s_models = {c.name: c.model_description.modelName for c in s.components}
     for name in ("scan_mirror.theta", "detector.theta", "controller.u_s", "controller.u_I", "controller.status",
                  "controller.d_hat_s", "reference.y"):
         assert v[name].causality == "output", name
@@ -94,12 +96,29 @@ def test_the_interface(loop):
     assert v["controller.preset"].start == "2"  # robust
     assert "controller.delay" not in v  # fixed by the loop's delays and its coupling
     assert (md.defaultExperiment.stopTime, md.defaultExperiment.stepSize) == ("10.0", "0.002")
-    with zipfile.ZipFile(loop) as zf:
-        desc = json.loads(zf.read("documentation/BilateralLoop.json"))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert not md.coSimulation.canHandleVariableCommunicationStepSize
+    # every variable declared as its component declares it (type, range, unit, variability, description)
+    for name, x in v.items():
+        comp, var = name.split(".", 1)
+        model = s_models[comp]
+        theirs = {y.name: y for y in fmpy.read_model_description(str(built_fmus / "native" / f"{model}.fmu")).modelVariables}[var]
+        assert (x.type, x.min, x.max, x.unit, x.variability, x.description, x.causality) == \
+            (theirs.type, theirs.min, theirs.max, theirs.unit, theirs.variability, theirs.description, theirs.causality), name
     ssd = read_ssd(str(loop.parent / "bilateral.ssp"))
     ssp_links = sorted([c.startElement, c.startConnector, c.endElement, c.endConnector] for c in ssd.system.connections)
-    assert sorted([a[:-4], b, c[:-4], d] for a, b, c, d in desc["link"]) == ssp_links
-    assert desc["sequential"] is True
+    from bilateral.fmi import loop as loop_mod
+
+    with load_system(reference_ssp) as s:  # the table compiled in: the SSP's connections and order
+        tab = loop_mod.table(s, [])
+        comps = [c["name"] for c in tab["components"]]
+        names = {(i, x.valueReference): n for i, c in enumerate(s.components) for n, x in c.variables.items()}
+        links = sorted([comps[src], names[(src, svr)], c["name"], names[(i, dvr)]]
+                       for i, c in enumerate(tab["components"]) for src, svr, dvr, *_ in c["inputs"])
+        assert [comps[i] for i in tab["order"]] == [c.name for c in s.order("gauss-seidel")]
+    assert links == ssp_links
+    with zipfile.ZipFile(loop) as zf:  # the table compiled in is the one generated from the SSP
+        assert "bl_system.c" in {n.split("/")[-1] for n in zf.namelist() if n.startswith("sources/")}
 
 
 @pytest.mark.parametrize("name,stop", [("robust-bilateral", STOP), ("noise-free", STOP), ("paper-bilateral", 0.05)])
@@ -118,16 +137,55 @@ def test_fmpy_simulate_equals_the_master_bit_for_bit(loop, reference_ssp, tmp_pa
     assert len(theirs.dtype.names) == 28 and float(np.ptp(ours["scan_mirror.theta"])) > 0.0
 
 
-def test_a_diverging_set_stops_the_loop_fmu(loop):
-    """paper-bilateral diverges at 0.052 s: the controller returns fmi2Discard, which the toolbox's
-    container reports as fmi2Error (its runtime; fmpy then raises instead of returning the rows)."""
+def test_a_diverging_set_is_a_discard_and_fmpy_keeps_the_rows(loop, reference_ssp, tmp_path):
+    """paper-bilateral diverges: the loop's doStep returns fmi2Discard with the controller's reason logged,
+    fmi2Terminated is true, the outputs keep their values at the last successful time; ``fmpy simulate``
+    (the process) then keeps every row computed so far (and samples that time once more), equal to the
+    master's rows bit for bit."""
     import fmpy
     from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave, fmi2LastSuccessfulTime, fmi2Terminated
 
+    from bilateral.fmi import host
+
+    theirs = _fmpy_simulate(loop, tmp_path, "paper-bilateral", 0.2)
+    ours, stopped = _master(reference_ssp, "paper-bilateral", 0.2)
+    assert stopped is not None and 0.0 < stopped.time < 0.2
+    n = len(ours)
+    assert len(theirs) == n + 1 and theirs["time"][-1] == theirs["time"][-2] == ours["time"][-1]
+    for k in ours.dtype.names:
+        assert np.array_equal(theirs[k][:n], ours[k]), k
+        assert theirs[k][-1] == theirs[k][-2], k  # the last successful point, sampled again
+    # the calls themselves: Discard with the reason logged, terminated, the outputs at the last successful time
+    md = fmpy.read_model_description(str(loop))
+    vr = {v.name: v for v in md.modelVariables}
+    messages = []
+    host.add_listener(lambda inst, status, cat, msg: messages.append((inst, status, msg)) if inst == "diverging" else None)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(loop), unzipdir=str(tmp_path / "x")),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="diverging")
+    fmu.instantiate(loggingOn=False, callbacks=host.callbacks())
     values = (loop.parent / "BilateralLoop" / "paper-bilateral.txt").read_text().split()
-    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
-        fmpy.simulate_fmu(str(loop), stop_time=0.1, output_interval=0.002,
-                          start_values=dict(zip(values[::2], values[1::2])))
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for name, text in zip(values[::2], values[1::2]):
+        x = vr[name]
+        if x.type == "Real":
+            fmu.setReal([x.valueReference], [float(text)])
+        else:
+            fmu.setInteger([x.valueReference], [int(text)])
+    fmu.exitInitializationMode()
+    t = 0.0
+    with pytest.raises(FMICallException) as refused:
+        while t < 0.2:
+            fmu.doStep(t, 0.002)
+            t = t + 0.002
+    assert refused.value.status == 2  # fmi2Discard
+    assert fmu.getBooleanStatus(fmi2Terminated) and fmu.getRealStatus(fmi2LastSuccessfulTime) == t
+    assert fmu.getReal([vr["scan_mirror.theta"].valueReference]) == [float(ours["scan_mirror.theta"][-1])]
+    assert fmu.getInteger([vr["controller.status"].valueReference]) == [0]  # as at the last successful time
+    fmu.terminate()
+    fmu.freeInstance()
+    assert [m for m in messages if m[1] == 2 and "refused: controller: controller diverged at t = " in m[2]], messages
 
 
 def test_every_shipped_set_is_one_start_values_file_away(loop, built_fmus):
@@ -151,19 +209,6 @@ def test_every_shipped_set_is_one_start_values_file_away(loop, built_fmus):
                 assert expected == given[k], (name, k)
 
 
-def test_the_initialization_order_is_checked(built_fmus):
-    """The toolbox cuts a loop before its first FMU in the configuration: the SSD's order cuts it before
-    the delays and the plants only (their outputs at t0 do not read their inputs), so the controller
-    starts on the loop's values; with the controller first, the cut would fall before it."""
-    from bilateral.fmi.loop import initialization_cuts
-
-    with load_system(built_fmus / "bilateral.ssp") as s:
-        order = [c.name for c in s.order("gauss-seidel")]
-        assert order[-1] == "controller"
-        assert initialization_cuts(s, order) == ["delay_s", "delay_I", "scan_mirror", "detector"]
-        assert initialization_cuts(s, ["controller"] + order[:-1])[0] == "controller"
-
-
 def test_cross_check_material_reproduces(loop):
     """BilateralLoop_ref.csv from the FMU as shipped (its defaults): fmpy's validate_result passes on a re-run."""
     from fmpy.util import read_csv
@@ -174,3 +219,127 @@ def test_cross_check_material_reproduces(loop):
     ref = read_csv(loop.parent / "BilateralLoop_ref.csv")
     assert 1 <= len(ref.dtype.names) - 1 <= 10 and not (loop.parent / "BilateralLoop_in.csv").exists()
     assert check(loop.parent, "BilateralLoop") == 0.0
+
+
+# ------------------------------------------------------------------ the plain C host (no Python)
+def _host_run(fmu, ident, steps, name="c", sets=()):
+    """host lines: instantiate ``ident``, the ``sets`` (host lines), initialize, read, ``steps`` x (step, read)."""
+    outs = " ".join(str(fmu.vr(n)) for n in HOST_OUTPUTS)
+    lines = [f"inst {ident} {name} {fmu.guid} {fmu.uri} 0", f"setup {ident} 0.0", f"enter {ident}", *sets,
+             f"exit {ident}", f"getr {ident} {outs}"]
+    for k in range(steps):
+        lines += [f"step {ident} {k * 0.002!r} 0.002", f"getr {ident} {outs}"]
+    return lines
+
+
+def _rows(answer, lines, ident):
+    """The values of every ``getr <ident>`` (each command answers one "= ..." line)."""
+    cmds = [line for line in lines if line and not line.startswith("#")]
+    assert len(answer.results) == len(cmds), answer.stdout[-2000:]
+    return [[float(x) for x in r.split()[1:]] for c, r in zip(cmds, answer.results) if c.startswith(f"getr {ident} ")]
+
+
+@pytest.fixture(scope="module")
+def cloop(loop, tmp_path_factory):
+    from native_host import Fmu
+
+    return Fmu.open(loop, tmp_path_factory.mktemp("loop_c"))
+
+
+def test_the_c_host_runs_it_as_the_master_with_no_python(c_host, cloop, reference_ssp):
+    """The loop FMU in the plain C host (no Python in its process): the master's rows bit for bit; two
+    instances stepped in turn stay independent; a saved state (and its serialized copy) restored gives
+    the same steps again, bit for bit."""
+    from native_host import run_host
+
+    steps = 100
+    other = [cloop.set_line(2, "reference.amplitude", 0.25), cloop.set_line(2, "scan_mirror.meas_noise_seed", 7)]
+    lines = [*(f"load {i} {cloop.binary}" for i in range(5)), "maps", *_host_run(cloop, 0, steps)]
+    # two instances in turn, then the second one alone
+    a, b = _host_run(cloop, 1, steps, "one"), _host_run(cloop, 2, steps, "two", other)
+    head = 5 + len(other)  # inst .. first getr of the second
+    lines += a[:6] + b[:head]
+    for k in range(steps):
+        lines += a[6 + 2 * k:8 + 2 * k] + b[head + 2 * k:head + 2 + 2 * k]
+    lines += _host_run(cloop, 3, steps, "alone", [x.replace("seti 2", "seti 3").replace("setr 2", "setr 3")
+                                                 for x in other])
+    # FMU state: save at 50 steps, 30 steps, restore, the same 30 steps; then through serialization
+    outs = " ".join(str(cloop.vr(n)) for n in HOST_OUTPUTS)
+    lines += [*_host_run(cloop, 4, 50, "state"), "save 4 0"]
+    for rnd in range(3):
+        lines += [f"# round {rnd}"] + [x for k in range(50, 80) for x in (f"step 4 {k * 0.002!r} 0.002", f"getr 4 {outs}")]
+        lines += ["restore 4 0"] if rnd == 0 else ["roundtrip 4 0", "restore 4 0"] if rnd == 1 else []
+    lines += [f"free {i}" for i in range(5)]
+    ans = run_host(c_host, lines, timeout=300)
+    assert ans.returncode == 0 and ans.allocs == 0, ans.stderr[-2000:]
+    assert ans.results[5] == "none"  # no libpython in the host's process
+    assert not [s for s, _, _ in ans.logs if s >= 2], ans.logs[:5]
+    ours, _ = _master(reference_ssp, "robust-bilateral", steps * 0.002)
+    master = [[float(ours[n][k]) for n in HOST_OUTPUTS] for k in range(steps + 1)]
+    rows = {i: _rows(ans, lines, i) for i in range(5)}
+    assert rows[0] == master
+    assert rows[1] == master  # stepped in turn with another instance of other values
+    assert rows[2] == rows[3] != master
+    saved = rows[4][51:]
+    assert len(saved) == 90 and saved[:30] == saved[30:60] == saved[60:] and rows[4][:51] == master[:51]
+
+
+def test_the_c_host_runs_it_clean_under_address_and_undefined_sanitizers(cloop, tmp_path):
+    """The loop FMU's own sources/ and the host, both built with -fsanitize=address,undefined: a run, a
+    refused value, a step that is no multiple of 2 ms, a state round trip, a diverging set (Discard) and
+    free; no report, no block left."""
+    from native_host import SANITIZE, SANITIZER_ENV, compile_host, run_host, sanitized_copy
+
+    asan = sanitized_copy(cloop, tmp_path)
+    host = compile_host(tmp_path / "host-asan", SANITIZE)
+    paper = (cloop.path.parent / "BilateralLoop" / "paper-bilateral.txt").read_text().split()
+    diverging = [asan.set_line(1, k, float(x) if asan.vars[k].type == "Real" else int(x))
+                 for k, x in zip(paper[::2], paper[1::2])]
+    lines = [f"load 0 {asan.binary}", f"load 1 {asan.binary}", *_host_run(asan, 0, 30),
+             asan.set_line(0, "reference.amplitude", float("nan")), asan.set_line(0, "scan_mirror.K", 1.0),
+             "save 0 0", "roundtrip 0 0", "restore 0 0", "step 0 0.06 0.002", "free 0",
+             *_host_run(asan, 0, 0, "odd"), "step 0 0.0 0.003", "free 0",
+             *_host_run(asan, 1, 60, "paper", diverging), "free 1"]
+    ans = run_host(host, lines, env=SANITIZER_ENV, timeout=300)
+    assert ans.returncode == 0, ans.stderr[-3000:]
+    assert "runtime error" not in ans.stderr and "AddressSanitizer" not in ans.stderr, ans.stderr[-3000:]
+    assert ans.allocs == 0
+    msgs = [m for _, _, m in ans.logs]
+    assert any("reference.amplitude = nan refused" in m for m in msgs), msgs
+    assert any("scan_mirror.K is a fixed parameter" in m for m in msgs), msgs
+    assert any("not a whole multiple of the system's step" in m for m in msgs), msgs
+    assert any("refused: controller: controller diverged" in m for m in msgs), msgs
+    assert "2" in ans.results  # the Discard of the diverging step
+
+
+def test_the_engine_knows_nothing_of_the_application(built_fmus):
+    """native/system is generic: no model, component or variable name of the project in it."""
+    from bilateral.cosim import project
+    from bilateral.fmi.loop import ENGINE
+
+    import re
+
+    with load_system(built_fmus / "bilateral-native.ssp") as s:
+        names = [c.name for c in s.components]  # and the models' own identifiers (meas_noise_std, ...)
+        names += [v for c in s.components for v in c.variables if "_" in v or any(ch.isdigit() for ch in v)]
+    # a name as the application's code would write it ("value reference" is FMI, not the component)
+    words = [rf"\b{re.escape(w)}\b" for w in (*project.FMUS, *names, "bilateral", "motor", "servo", "theta", "omega")
+             if w != "reference"]
+    words += [r'"reference"', r"\breference\."]
+    for path in ENGINE:
+        text = path.read_text()
+        assert not [w for w in words if re.search(w, text, re.IGNORECASE)], path
+
+
+def test_the_loop_is_built_only_from_the_native_fmus_own_sources(built_fmus):
+    """The builder compiles the models' sources into the loop only if they are the very sources of the
+    FMUs it reads (the SSP's components): a stale FMU is refused."""
+    from bilateral.fmi.loop import _same_sources
+
+    fmu = built_fmus / "native" / "TransportDelay.fmu"
+    with zipfile.ZipFile(fmu) as zf:
+        ours = {n[len("sources/"):]: zf.read(n) for n in zf.namelist() if n.startswith("sources/")}
+    _same_sources(fmu, ours)
+    ours["transport_delay.c"] += b"\n"
+    with pytest.raises(ValueError, match="transport_delay.c"):
+        _same_sources(fmu, ours)
