@@ -34,6 +34,7 @@
 #include <time.h>
 
 #include "fmi2Functions.h"
+#include "host_process.h"
 
 #define MAX_FMUS 8
 #define MAX_SLOTS 8
@@ -116,33 +117,6 @@ static int load(Fmu *f, const char *path) {
     return 0;
 }
 #endif
-
-static const char *arg_string(const char *s) {
-    if (strcmp(s, "NULL") == 0) return NULL;
-    if (strcmp(s, "EMPTY") == 0) return "";
-    return s;
-}
-
-static long rss_kb(void) {
-    long pages = 0, resident = 0;
-    FILE *fp = fopen("/proc/self/statm", "r");
-    if (fp) {
-        if (fscanf(fp, "%ld %ld", &pages, &resident) != 2) resident = 0;
-        fclose(fp);
-    }
-    return resident * 4;
-}
-
-static int python_mapped(void) {
-    char line[4096];
-    int found = 0;
-    FILE *fp = fopen("/proc/self/maps", "r");
-    if (!fp) return -1;
-    while (fgets(line, sizeof line, fp))
-        if (strstr(line, "libpython")) found = 1;
-    fclose(fp);
-    return found;
-}
 
 /* The host's own closed loop: both axes' plants as the printed difference equation
  * y(k) = -a1 y(k-1) - a2 y(k-2) + b0 u(k-1) + b1 u(k-2) (eq. 4), the measurement delayed by
