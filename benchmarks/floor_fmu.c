@@ -1,16 +1,19 @@
-/* A no-op FMI 2.0 co-simulation FMU in C (benchmarks/bench_loop.py): the floor of a container of eight
- * FMUs wired like the project's loop.  Real inputs vr 0..7, Real outputs vr 8..23; doStep sets
- * y[i] = u[i % 8] + h (something the compiler cannot drop).  No globals: every instance is independent. */
+/* A no-op FMI 2.0 co-simulation FMU in C (benchmarks/bench_loop.py): what a host pays per call before
+ * any model runs.  NVARS values (compile with -DNVARS=n, value references 0..n-1, Real, Integer or
+ * Boolean alike, so one binary serves any modelDescription with that many variables: the bench pairs
+ * it with a minimal one and with the loop FMU's own); set stores, get reads, doStep advances its time.
+ * No globals: every instance is independent. */
 #include <stddef.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
 
-#define NU 8
-#define NY 16
+#ifndef NVARS
+#define NVARS 1
+#endif
 
 typedef struct {
-    double u[NU], y[NY];
+    double v[NVARS], t, last_h;
     fmi2CallbackFunctions cb;
 } Floor;
 
@@ -40,7 +43,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stop_defined, fmi2Real stop) {
-    (void)c; (void)tol_defined; (void)tol; (void)t0; (void)stop_defined; (void)stop;
+    Floor *f = c;
+    (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
+    f->t = t0;
     return fmi2OK;
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
@@ -48,46 +53,61 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) { (void)c; return fmi2OK;
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) {
     Floor *f = c;
-    memset(f->u, 0, sizeof f->u);
-    memset(f->y, 0, sizeof f->y);
+    memset(f->v, 0, sizeof f->v);
+    f->t = 0.0;
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
-    Floor *f = c;
-    for (size_t i = 0; i < n; i++) {
-        if (vr[i] < NU) v[i] = f->u[vr[i]];
-        else if (vr[i] < NU + NY) v[i] = f->y[vr[i] - NU];
-        else return fmi2Error;
+#define GET(TYPE, NAME, CONVERT) \
+    fmi2Status NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, TYPE v[]) { \
+        Floor *f = c; \
+        for (size_t i = 0; i < n; i++) { \
+            if (vr[i] >= NVARS) return fmi2Error; \
+            v[i] = CONVERT(f->v[vr[i]]); \
+        } \
+        return fmi2OK; \
     }
-    return fmi2OK;
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
-    Floor *f = c;
-    for (size_t i = 0; i < n; i++) {
-        if (vr[i] >= NU) return fmi2Error;
-        f->u[vr[i]] = v[i];
+#define SET(TYPE, NAME) \
+    fmi2Status NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, const TYPE v[]) { \
+        Floor *f = c; \
+        for (size_t i = 0; i < n; i++) { \
+            if (vr[i] >= NVARS) return fmi2Error; \
+            f->v[vr[i]] = (double)v[i]; \
+        } \
+        return fmi2OK; \
     }
-    return fmi2OK;
-}
+#define AS_REAL(x) (x)
+#define AS_INT(x) ((fmi2Integer)(x))
+GET(fmi2Real, fmi2GetReal, AS_REAL)
+GET(fmi2Integer, fmi2GetInteger, AS_INT)
+GET(fmi2Boolean, fmi2GetBoolean, AS_INT)
+SET(fmi2Real, fmi2SetReal)
+SET(fmi2Integer, fmi2SetInteger)
+SET(fmi2Boolean, fmi2SetBoolean)
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
     Floor *f = c;
-    (void)t; (void)no_prior;
-    for (int i = 0; i < NY; i++) f->y[i] = f->u[i % NU] + h;
+    (void)no_prior;
+    f->t = t + h;
+    f->last_h = h;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    Floor *f = c;
+    (void)k;
+    *v = f->t;
+    return fmi2OK;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    (void)c; (void)k;
+    *v = fmi2False;
     return fmi2OK;
 }
 
 /* the rest of the FMI 2.0 CS interface: nothing of it is used */
 #define REFUSE(...) { (void)c; return fmi2Error; }
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
-    { (void)vr; (void)n; (void)v; REFUSE() }
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
-    { (void)vr; (void)n; (void)v; REFUSE() }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-    { (void)vr; (void)n; (void)v; REFUSE() }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-    { (void)vr; (void)n; (void)v; REFUSE() }
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
     { (void)vr; (void)n; (void)v; REFUSE() }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
     { (void)vr; (void)n; (void)v; REFUSE() }
@@ -110,7 +130,5 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     { (void)vr; (void)n; (void)order; (void)v; REFUSE() }
 fmi2Status fmi2CancelStep(fmi2Component c) { REFUSE() }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { (void)k; (void)v; REFUSE() }
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { (void)k; (void)v; REFUSE() }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) { (void)k; (void)v; REFUSE() }
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) { (void)k; (void)v; REFUSE() }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) { (void)k; (void)v; REFUSE() }

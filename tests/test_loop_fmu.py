@@ -343,3 +343,15 @@ def test_the_loop_is_built_only_from_the_native_fmus_own_sources(built_fmus):
     ours["transport_delay.c"] += b"\n"
     with pytest.raises(ValueError, match="transport_delay.c"):
         _same_sources(fmu, ours)
+
+
+def test_a_communication_step_of_several_loop_steps(loop, reference_ssp):
+    """doStep(t, 5 h) is five steps of the loop: fmpy with --output-interval 0.01 (or its default, 20 ms
+    for the 10 s experiment) gets every fifth row of the master; a step that is no multiple is refused."""
+    import fmpy
+
+    ours, _ = _master(reference_ssp, "robust-bilateral", 0.2)
+    theirs = fmpy.simulate_fmu(str(loop), stop_time=0.2, output_interval=0.01)
+    assert len(theirs) == 21
+    for k in theirs.dtype.names:
+        assert np.array_equal(theirs[k], ours[k][::5]), k
