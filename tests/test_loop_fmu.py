@@ -7,11 +7,10 @@ Runs are 1 s (500 steps) or shorter: the machine is shared.
 
 from __future__ import annotations
 
-import io
-import json
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,10 +69,14 @@ def _master(ssp, name, stop=STOP):
             return exc.result, exc
 
 
-def test_fmpy_validates_the_loop_fmu(loop):
+def test_fmpy_validates_the_loop_fmu_and_fmutool_checks_it(loop):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(loop)) == []
+    fmutool = Path(sys.executable).parent / "fmutool"
+    if fmutool.is_file():
+        p = subprocess.run([str(fmutool), "-input", str(loop), "-check"], capture_output=True, text=True, timeout=300)
+        assert "No semantic error" in p.stdout + p.stderr and "compliant with FMI-2.0" in p.stdout + p.stderr
 
 
 def test_the_interface(loop, built_fmus, reference_ssp):
