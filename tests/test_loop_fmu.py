@@ -358,3 +358,27 @@ def test_a_communication_step_of_several_loop_steps(loop, reference_ssp):
     assert len(theirs) == 21
     for k in theirs.dtype.names:
         assert np.array_equal(theirs[k], ours[k][::5]), k
+
+
+def test_tunable_parameters_reach_their_component_at_the_next_step(loop):
+    """A tunable parameter of the loop set while running is applied by its component at the next doStep
+    (the reference's amplitude: the sine at the new amplitude; the controller's beta: its retune, the
+    run goes on); a fixed one is refused where it is set."""
+    import math
+
+    from fmpy.fmi1 import FMICallException
+
+    from bilateral.fmi.host import Instance
+
+    with Instance(loop) as m:
+        m.fmu.setupExperiment(startTime=0.0)
+        m.fmu.enterInitializationMode()
+        m.fmu.exitInitializationMode()
+        for _ in range(10):
+            assert m.step(0.002) == 0
+        m.set(**{"reference.amplitude": 0.25, "controller.beta": 0.5})
+        assert m.step(0.002) == 0
+        assert m.get("reference.y") == [0.25 * math.sin(2 * math.pi * 0.022)]
+        with pytest.raises(FMICallException):
+            m.set(**{"scan_mirror.K": 1.0})
+        assert m.step(0.002) == 0
