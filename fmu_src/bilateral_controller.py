@@ -62,7 +62,8 @@ else:
     bilateral_fmu_boot.ensure_bilateral()
 
 from bilateral.control import adaptive, presets, robust
-from bilateral.control.nsmp import DIVERGED, CompoundController
+from bilateral.control.interface import DIVERGED
+from bilateral.control.nsmp import CompoundController
 from bilateral.fmi import controller_presets as cp
 from bilateral.fmi.controller_presets import ADAPTIVE, PAPER, PRESET, ROBUST
 from bilateral.parameters.paper import AXIS_GAINS
@@ -77,7 +78,7 @@ RAD = dict(unit="rad")
 
 def _outputs():
     out = []
-    for sfx, _, label, _ in cp.AXES:
+    for sfx, label in ((ax.suffix, ax.label) for ax in cp.AXES):
         out += [
             Var(f"u_{sfx}", "output", description=f"{label}: compound control input u = u_f - d_hat (held over the step)"),
             Var(f"uf_{sfx}", "output", description=f"{label}: NSMP output u_f"),

@@ -158,7 +158,7 @@ def test_lqg_without_oscillator_is_unchanged():
     """The oscillator fields default to 0: the plain lqg's design and run are bit-identical."""
     b = _bench("bench-B", duration=1.0, t_ss=0.5)
     t1 = B.run("lqg", b)
-    t2 = B.run("lqg", b, controller=lqg.lqg_controller(lqg.LQGParameters(osc_hz_s=0.0, osc_hz_i=0.0)))
+    t2 = B.run("lqg", b, controller=lqg.lqg_controller(lqg.LQGParameters(osc_hz_s=0.0, osc_hz_I=0.0)))
     assert np.array_equal(t1.u, t2.u)
 
 

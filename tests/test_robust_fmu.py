@@ -92,7 +92,7 @@ def test_validates_and_declares_the_preset(fmu):
     assert all(s in preset.description for s in ("1 = paper", "2 = robust", "3 = adaptive"))
     for f in R.TUNABLE_GAINS:
         assert v[CP.robust_name(f)].variability == "tunable"
-    for f in ("K_s", "tau_i", "horizon", "mismatch_pole", "observer"):
+    for f in ("K_s", "tau_I", "horizon", "mismatch_pole", "observer"):
         assert v[CP.robust_name(f)].variability == "fixed"
     assert v["robust_phi"].min == "0.0" and v["robust_mismatch_pole"].max == "1.0"
     assert v["robust_tau_I"].unit == "s" and v["robust_horizon"].type == "Integer"

@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field, make_dataclass
 
 from bilateral.control import robust
 from bilateral.parameters import dataclass_fields
+from bilateral.parameters.axes import nominal_motors
 from bilateral.parameters.adaptive import ADAPTIVE
 
 # ------------------------------------------------------------------ parameters
@@ -93,7 +94,7 @@ def design_adaptive(p: AdaptiveParameters = AdaptiveParameters(), n_axes: int = 
     ds = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for K, tau in ((r.K_s, r.tau_s), (r.K_i, r.tau_i))[:n_axes]:
+        for K, tau in nominal_motors(r, n_axes):
             ds.append(robust._cached_rdob(K=K, tau=tau, order=p.narrow_order, band_hz=p.narrow_band_hz,
                                           lf=p.narrow_lf, hf=p.narrow_hf, wks=p.narrow_wks, dt=r.dt,
                                           gamma_margin=r.gamma_margin))

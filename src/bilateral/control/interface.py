@@ -1,9 +1,11 @@
-"""The controller interface the closed-loop simulator and the controller FMUs drive.
+"""The one controller interface the closed-loop simulator and the controller FMUs drive.
 
 RUN TIME, plain Python floats (no numpy), so the same classes can run inside
-an FMU.  Every controller of the benchmark (:mod:`bilateral.control.robust`,
-:mod:`bilateral.control.pid_smith`, :mod:`bilateral.control.lqg`) derives
-from :class:`AxisController` and is stepped once per sample::
+an FMU.  Every controller of the project -- the paper's compound controller
+(:class:`bilateral.control.nsmp.CompoundController`), the robust and adaptive
+modes (:mod:`bilateral.control.robust`, :mod:`bilateral.control.adaptive`) and
+the baselines (:mod:`bilateral.control.pid_smith`, :mod:`bilateral.control.lqg`)
+-- derives from :class:`AxisController` and is stepped once per sample::
 
     status = ctrl.step(yr, yr_next, y_meas, enc)   # 0 = OK, 1 = DIVERGED (latched)
     ctrl.u, ctrl.uf, ctrl.d_hat, ctrl.y_hat, ctrl.s  # one float per axis
@@ -16,9 +18,16 @@ controller's estimate of the present output, ``s`` its error/sliding
 variable.  ``get_state()`` returns a JSON-able dict of lists of floats,
 ``set_state()`` restores it exactly (FMI get/setFMUstate).
 
-Divergence, as in :class:`bilateral.control.nsmp.CompoundController`: when
-any output becomes non-finite or exceeds ``divergence_bound`` the status
-latches to :data:`DIVERGED` and the outputs are held.
+Divergence (:data:`bilateral.parameters.sampled.SAMPLED` ``divergence_bound``):
+when ``u``, ``uf``, ``y_hat`` or ``s`` of an axis becomes non-finite or exceeds
+the bound, the status latches to :data:`DIVERGED`; the outputs of that sample
+are kept where they are within the bound and set to 0 where not (a host never
+reads a NaN), and later steps change nothing.
+
+Retuning while running: :meth:`AxisController.set_gains` (``axis`` the index,
+or None for gains that both axes share) and :meth:`AxisController.set_beta`
+(the coupling gain); a controller without tunables refuses with ValueError.
+``names`` maps a parameter to the name an error should use (e.g. the FMU's).
 """
 
 from __future__ import annotations
@@ -26,13 +35,19 @@ from __future__ import annotations
 OK = 0
 DIVERGED = 1
 
+OUTPUTS = ("u", "uf", "d_hat", "y_hat", "s")
+"""The per-axis outputs, in the order of a row of :meth:`AxisController._step`."""
+CHECKED = (0, 1, 3, 4)
+"""The outputs the divergence check reads (u, uf, y_hat, s: the declaration of ``divergence_bound``)."""
+
 
 class AxisController:
-    """Base class: per-axis output lists, divergence latch, state save/restore.
+    """Base class: per-axis output lists, divergence latch, state save/restore, retuning.
 
-    Subclasses implement :meth:`_step` (which fills ``self._out`` -- a list of
-    ``[u, uf, d_hat, y_hat, s]`` per axis) and :meth:`_get_state` /
-    :meth:`_set_state` for their own memory.
+    Subclasses implement :meth:`_step` (which returns a list of
+    ``[u, uf, d_hat, y_hat, s]`` per axis, :data:`OUTPUTS`), :meth:`_get_state` /
+    :meth:`_set_state` for their own memory, and, where they have tunables,
+    :meth:`set_gains` / :meth:`set_beta`.
     """
 
     n_axes = 2
@@ -75,17 +90,27 @@ class AxisController:
         out = self._step(float(yr), float(yr_next), [float(v) for v in y_meas], [float(v) for v in enc])
         bound = self.divergence_bound
         for row in out:
-            for v in row:
-                if not (-bound <= v <= bound):  # also catches NaN
+            for k in CHECKED:
+                if not (-bound <= row[k] <= bound):  # also catches NaN
                     self.status = DIVERGED
         if self.status == OK:
             self._out = out
-        else:  # hold the last finite outputs
+        else:  # keep the outputs within the bound, 0 for the others
             self._out = [[v if -bound <= v <= bound else 0.0 for v in row] for row in out]
         return self.status
 
     def _step(self, yr: float, yr_next: float, y_meas: list[float], enc: list[float]) -> list[list[float]]:
         raise NotImplementedError
+
+    # -- tunables --------------------------------------------------------------
+    def set_gains(self, axis: int | None = None, names: dict | None = None, **changes) -> None:
+        """Change gains from the next sample on: those of axis ``axis`` (0 = scan mirror), or with
+        ``axis`` None those both axes share."""
+        raise ValueError(f"{type(self).__name__} has no gains to change while running")
+
+    def set_beta(self, beta: float, names: dict | None = None) -> None:
+        """Change the bilateral coupling gain from the next sample on."""
+        raise ValueError(f"{type(self).__name__} has no coupling gain to change while running")
 
     # -- state -------------------------------------------------------------------
     def get_state(self) -> dict:

@@ -29,39 +29,28 @@ DESIGN TIME (:func:`design_lqg`) needs python-control; the run-time class
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 
 from bilateral.control.interface import AxisController, matvec
 from bilateral.control.smith import NominalModel, ReferenceModel
+from bilateral.parameters import dataclass_fields
+from bilateral.parameters.axes import axis_name, axis_value, nominal_motors
+from bilateral.parameters.baselines import LQG
 
 
-@dataclass(frozen=True)
-class LQGParameters:
-    """Flat design parameters (the defaults are the benchmark's ``lqg`` variant)."""
-
-    K_s: float = 700.0
-    tau_s: float = 0.0039996
-    K_i: float = 599.887
-    tau_i: float = 0.0034282
-    dt: float = 0.002
-    delay: int = 10
-    dist_order: int = 4
-    q_dist_s: float = 1e-13
-    q_dist_i: float = 3e-10
-    q_omega: float = 0.0
-    r_meas: float = 1e-4
-    r_enc: float = 1e-4
-    q_pos: float = 1.0
-    q_vel: float = 0.0
-    r_u: float = 1e-2
-    q_sync: float = 0.0
-    # lqg-oracle: an internal model of a sine of known frequency per axis (0 = none, the plain lqg)
-    osc_hz_s: float = 0.0
-    osc_hz_i: float = 0.0
-    q_osc: float = 1e-9
+def _validate(self) -> None:
+    """ValueError naming the first field outside its declared range."""
+    LQG.check(self)
 
 
-ORACLE = dict(q_dist_s=1e-16, q_dist_i=1e-16, q_osc=1e-9)
+LQGParameters = make_dataclass(
+    "LQGParameters", dataclass_fields(LQG), frozen=True,
+    namespace={"validate": _validate, "__module__": __name__,
+               "__doc__": "Flat design parameters, one field per :data:`bilateral.parameters.baselines.LQG` "
+                          "(the defaults are the benchmark's ``lqg`` variant)."})
+
+
+ORACLE = dict(q_dist_s=1e-16, q_dist_I=1e-16, q_osc=1e-9)
 """The lqg-oracle's own intensities (with ``osc_hz_*`` = the true disturbance frequencies): the generic
 disturbance chain only has to carry what the oscillator does not (docs/adaptive.md)."""
 
@@ -130,10 +119,11 @@ def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign
     import control
     import numpy as np
 
+    p.validate()
     axes = []
     lqr_A, lqr_B = [], []
-    for K, tau, q_dist, osc in ((p.K_s, p.tau_s, p.q_dist_s, p.osc_hz_s),
-                                (p.K_i, p.tau_i, p.q_dist_i, p.osc_hz_i))[:n_axes]:
+    for i, (K, tau) in enumerate(nominal_motors(p, n_axes)):
+        q_dist, osc = axis_value(p, "q_dist", i), axis_value(p, "osc_hz", i)
         m, A, B, C, G = _axis_matrices(K, tau, p.dt, p.delay, p.dist_order, osc)
         QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14] + ([p.q_osc] if osc > 0 else []))
         RN = np.diag([p.r_enc, p.r_meas])
@@ -179,8 +169,8 @@ class LQGController(AxisController):
         self._ref = [ReferenceModel(ax.K, ax.tau, dt) for ax in design.axes]
         self._x = [[0.0] * len(ax.B) for ax in design.axes]  # x^(k|k-1)
         self._nd = design.params.dist_order
-        self._osc = [len(ax.B) - 2 if f > 0.0 else None
-                     for ax, f in zip(design.axes, (design.params.osc_hz_s, design.params.osc_hz_i))]
+        self._osc = [len(ax.B) - 2 if axis_value(design.params, "osc_hz", i) > 0.0 else None
+                     for i, ax in enumerate(design.axes)]
         self._meas = [-1 if o is None else o - 1 for o in self._osc]  # the delayed measurement's state
 
     def _step(self, yr, yr_next, y_meas, enc):
@@ -220,11 +210,12 @@ def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> 
     return LQGController(design_lqg(params, n_axes))
 
 
-def oracle_controller(freq_s: float, freq_i: float, **overrides) -> LQGController:
+def oracle_controller(freq_s: float, freq_I: float, **overrides) -> LQGController:
     """The lqg-oracle: the LQG told the disturbances' true frequencies (Hz; 0 = no line on that axis: that
     axis keeps the plain lqg's generic disturbance model)."""
-    kw = {**ORACLE, "osc_hz_s": freq_s, "osc_hz_i": freq_i}
-    for f, key in ((freq_s, "q_dist_s"), (freq_i, "q_dist_i")):
+    kw = dict(ORACLE)
+    for i, f in enumerate((freq_s, freq_I)):
+        kw[axis_name("osc_hz", i)] = f
         if not f > 0.0:
-            kw[key] = getattr(LQGParameters(), key)
+            kw[axis_name("q_dist", i)] = LQG[axis_name("q_dist", i)].default
     return lqg_controller(LQGParameters(**{**kw, **overrides}))

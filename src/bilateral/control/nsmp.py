@@ -60,10 +60,9 @@ the encoder with their input history delayed by as much (see
 :class:`bilateral.control.observers.InputDelayed`).  The measurement path's
 total delay is ``delay``.
 
-Divergence: when any output or the sliding variable becomes non-finite or
-exceeds ``divergence_bound`` the controller latches ``status = 1``
-(:data:`DIVERGED`) and holds its last outputs; simulators turn this into a
-``diverged`` result with the time.
+Divergence: as every controller of :mod:`bilateral.control.interface` (the
+latch, the status ``DIVERGED``); simulators turn it into a ``diverged``
+result with the time.
 """
 
 from __future__ import annotations
@@ -72,13 +71,12 @@ from dataclasses import asdict, dataclass, make_dataclass, replace
 from typing import Sequence
 
 from bilateral.control.gpc import DelayPredictor, OneStepModel
+from bilateral.control.interface import AxisController
+from bilateral.control.observers import InputDelayed, NoObserver
 from bilateral.control.plant import DiscreteModel
 from bilateral.control.reaching import ReachingLaw
 from bilateral.parameters import dataclass_fields
 from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER, PREDICTOR, SOLVE, STRUCTURE
-
-OK = 0
-DIVERGED = 1
 
 PREDICTORS = PREDICTOR.items
 STRUCTURES = STRUCTURE.items
@@ -107,46 +105,34 @@ class AxisConfig:
     gains: AxisGains
 
 
-_D = CONTROLLER.defaults()
+def _coupling(self) -> float:
+    """The effective beta: 0 for the unilateral structure or a single axis."""
+    return self.beta if self.structure == "bilateral" and len(self.axes) == 2 else 0.0
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Everything that defines the NSMP part of the compound controller.
+def _validate_config(self) -> None:
+    if len(self.axes) not in (1, 2):
+        raise ValueError("the controller has one or two axes")
+    CONTROLLER.check(self)
+    for ax in self.axes:
+        ax.gains.validate(ax.name)
+        if ax.model.b[0] == 0.0:
+            raise ValueError(f"{ax.name}: b0 must be non-zero")
 
-    The fields besides ``axes`` are :data:`bilateral.parameters.paper.CONTROLLER` (ranges,
-    defaults, items, descriptions)."""
 
-    axes: tuple[AxisConfig, ...]
-    structure: str = _D["structure"]
-    beta: float = _D["beta"]
-    solve: str = _D["solve"]
-    predictor: str = _D["predictor"]
-    switching: str = _D["switching"]
-    delay: int = _D["delay"]
-    dt: float = _D["dt"]
-    preview: bool = _D["preview"]
-    divergence_bound: float = _D["divergence_bound"]
-    encoder_delay: int = _D["encoder_delay"]
+def _with_gains(self, index: int, **changes) -> "ControllerConfig":
+    axes = list(self.axes)
+    axes[index] = replace(axes[index], gains=replace(axes[index].gains, **changes))
+    return replace(self, axes=tuple(axes))
 
-    @property
-    def coupling(self) -> float:
-        """The effective beta: 0 for the unilateral structure or a single axis."""
-        return self.beta if self.structure == "bilateral" and len(self.axes) == 2 else 0.0
 
-    def validate(self) -> None:
-        if len(self.axes) not in (1, 2):
-            raise ValueError("the controller has one or two axes")
-        CONTROLLER.check(self)
-        for ax in self.axes:
-            ax.gains.validate(ax.name)
-            if ax.model.b[0] == 0.0:
-                raise ValueError(f"{ax.name}: b0 must be non-zero")
-
-    def with_gains(self, index: int, **changes) -> "ControllerConfig":
-        axes = list(self.axes)
-        axes[index] = replace(axes[index], gains=replace(axes[index].gains, **changes))
-        return replace(self, axes=tuple(axes))
+ControllerConfig = make_dataclass(
+    "ControllerConfig", [("axes", tuple[AxisConfig, ...]), *dataclass_fields(CONTROLLER)], frozen=True,
+    namespace={"coupling": property(_coupling), "validate": _validate_config, "with_gains": _with_gains,
+               "__module__": __name__,
+               "__doc__": "Everything that defines the NSMP part of the compound controller: its axes "
+                          "(:class:`AxisConfig`) and one field per :data:`bilateral.parameters.paper.CONTROLLER` "
+                          "(ranges, defaults, items, descriptions there)."})
 
 
 class _Axis:
@@ -178,78 +164,55 @@ class _Axis:
             self.w_next_pow = g.alpha
 
 
-class NoObserver:
-    """No disturbance compensation: d^ = 0.  Same interface as the observers."""
-
-    def update(self, y_enc: float) -> float:
-        return 0.0
-
-    def apply(self, u: float) -> None:
-        pass
-
-    def reset(self) -> None:
-        pass
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state) -> None:
-        pass
-
-
-class CompoundController:
+class CompoundController(AxisController):
     """NSMP (or the NMRL baseline) plus a disturbance observer per axis, bilateral coupling.
 
+    The interface of :class:`bilateral.control.interface.AxisController`:
     ``step(yr, yr_next, y_meas, enc)`` with ``y_meas``/``enc`` one value per
     axis (the delayed position measurement and the undelayed encoder) returns
-    the status (:data:`OK` or :data:`DIVERGED`); the outputs are in
+    the status (``OK`` or ``DIVERGED`` of :mod:`bilateral.control.interface`); the outputs are in
     :attr:`u`, :attr:`uf`, :attr:`d_hat`, :attr:`y_hat`, :attr:`s`.
+    ``observers``: one per axis with the protocol of
+    :class:`bilateral.control.observers.Observer` (default: none).
     """
 
     def __init__(self, config: ControllerConfig, observers: Sequence | None = None):
         config.validate()
+        super().__init__(len(config.axes), config.divergence_bound)
         self.config = config
         if observers is None:
             observers = [NoObserver() for _ in config.axes]
         if len(observers) != len(config.axes):
             raise ValueError("one observer per axis")
         if config.encoder_delay:
-            from bilateral.control.observers import InputDelayed
-
             observers = [InputDelayed(ob, config.encoder_delay) for ob in observers]
         self._axes = [_Axis(ax, config, ob) for ax, ob in zip(config.axes, observers)]
-        self.status = OK
-        n = len(self._axes)
-        self._two = n == 2
+        self._two = self.n_axes == 2
         self._beta = config.coupling
         self._joint = config.solve == "joint"
         self._preview = config.preview
-        self._bound = config.divergence_bound
-        #: outputs of the last step, one value per axis
-        self.u = [0.0] * n
-        self.uf = [0.0] * n
-        self.d_hat = [0.0] * n
-        self.y_hat = [0.0] * n
-        self.s = [0.0] * n
 
     # -- tunable gains -------------------------------------------------
-    def set_gains(self, index: int, **changes) -> None:
-        """Change an axis' gains; they take effect at the next step."""
-        ax = self._axes[index]
+    def set_gains(self, axis: int | None = None, names: dict | None = None, **changes) -> None:
+        """Change the gains of axis ``axis`` (each axis has its own); they take effect at the next step.
+        ``names`` maps a gain to the name an error uses (default ``<axis name>.<gain>``)."""
+        if axis is None:
+            raise ValueError("the paper controller's gains are per axis: give the axis")
+        ax = self._axes[axis]
         g = replace(ax.cfg.gains, **changes)
+        if names:
+            AXIS_GAINS.check(g, names)
         g.validate(ax.cfg.name)
         ax.set_gains(g, self.config)
-        self.config = self.config.with_gains(index, **changes)
+        self.config = self.config.with_gains(axis, **changes)
 
-    def set_beta(self, beta: float) -> None:
-        CONTROLLER["beta"].check(beta)
+    def set_beta(self, beta: float, names: dict | None = None) -> None:
+        CONTROLLER["beta"].check(beta, (names or {}).get("beta"))
         self.config = replace(self.config, beta=beta)
         self._beta = self.config.coupling
 
     # -- the control law ---------------------------------------------------
-    def step(self, yr: float, yr_next: float, y_meas: Sequence[float], enc: Sequence[float]) -> int:
-        if self.status != OK:
-            return self.status
+    def _step(self, yr: float, yr_next: float, y_meas: list[float], enc: list[float]) -> list[list[float]]:
         if not self._preview:
             yr_next = yr
         beta = self._beta
@@ -288,31 +251,20 @@ class CompoundController:
         else:
             du = [r / (bp1 * ax.predictor.g0) for r, ax in zip(rhs, axes)]
         # compound input u = u_f - d_hat (Fig. 1)
-        uf, d_hat, u = [], [], []
-        bound = self._bound
-        ok = True
+        out = []
         for i, ax in enumerate(axes):
             ufi = ax.uf + du[i]
             di = ax.observer.update(enc[i])
             ui = ufi - di
-            uf.append(ufi)
-            d_hat.append(di)
-            u.append(ui)
-            for v in (ui, ufi, s[i], y_now[i]):
-                if not (-bound <= v <= bound):  # also catches NaN
-                    ok = False
+            out.append([ui, ufi, di, y_now[i], s[i]])
             ax.predictor.push_increment(du[i])
             ax.observer.apply(ui)
             ax.uf = ufi
-        self.u, self.uf, self.d_hat, self.y_hat, self.s = u, uf, d_hat, y_now, s
-        if not ok:
-            self.status = DIVERGED
-        return self.status
+        return out
 
     # -- state save / restore (FMI get/setFMUstate) --------------------------
-    def get_state(self) -> dict:
+    def _get_state(self) -> dict:
         return {
-            "status": self.status,
             "beta": self.config.beta,
             "gains": [asdict(a.cfg.gains) for a in self._axes],
             "axes": [
@@ -323,10 +275,9 @@ class CompoundController:
                 }
                 for a in self._axes
             ],
-            "out": [self.u, self.uf, self.d_hat, self.y_hat, self.s],
         }
 
-    def set_state(self, state: dict) -> None:
+    def _set_state(self, state: dict) -> None:
         self.set_beta(state["beta"])
         for i, (a, st) in enumerate(zip(self._axes, state["axes"])):
             a.set_gains(AxisGains(**state["gains"][i]), self.config)
@@ -334,5 +285,3 @@ class CompoundController:
             a.observer.set_state(st["observer"])
             a.uf, a.ym_prev = st["mem"]
         self.config = replace(self.config, axes=tuple(a.cfg for a in self._axes))
-        self.u, self.uf, self.d_hat, self.y_hat, self.s = (list(x) for x in state["out"])
-        self.status = state["status"]

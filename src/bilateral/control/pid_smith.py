@@ -31,40 +31,26 @@ time (:class:`PIDSmithController`) is plain floats.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 
 from bilateral.control.interface import AxisController
 from bilateral.control.smith import ReferenceModel, SmithPredictor
+from bilateral.parameters import dataclass_fields
+from bilateral.parameters.axes import nominal_motors
+from bilateral.parameters.baselines import PID_SMITH
 
 
-@dataclass(frozen=True)
-class PIDSmithParameters:
-    """Flat parameter list of the PID + Smith baseline (defaults = the benchmark's ``pid-smith``)."""
+def _validate(self) -> None:
+    """ValueError naming the first field outside its declared range."""
+    PID_SMITH.check(self)
 
-    K_s: float = 700.0
-    tau_s: float = 0.0039996
-    K_i: float = 599.887
-    tau_i: float = 0.0034282
-    dt: float = 0.002
-    delay: int = 10
-    kp: float = 0.01
-    ki: float = 0.0
-    kd: float = 2e-4
-    d_filter_hz: float = 20.0
-    kc: float = 1.0
-    # the observer: same weights as the robust mode (bilateral.control.robust.RobustParameters)
-    ws_order_s: int = 6
-    ws_band_hz_s: float = 8.0
-    ws_lf_s: float = 1e-5
-    ws_hf_s: float = 4.0
-    wks_s: float = 0.3
-    ws_order_i: int = 6
-    ws_band_hz_i: float = 20.0
-    ws_lf_i: float = 1e-5
-    ws_hf_i: float = 2.0
-    wks_i: float = 0.3
-    gamma_margin: float = 1.05
-    divergence_bound: float = 1e6
+
+PIDSmithParameters = make_dataclass(
+    "PIDSmithParameters", dataclass_fields(PID_SMITH), frozen=True,
+    namespace={"validate": _validate, "__module__": __name__,
+               "__doc__": "Flat parameter list of the PID + Smith baseline, one field per "
+                          ":data:`bilateral.parameters.baselines.PID_SMITH` (defaults = the benchmark's "
+                          "``pid-smith``); the observer's weights are the robust mode's."})
 
 
 @dataclass(frozen=True)
@@ -79,6 +65,7 @@ class PIDSmithDesign:
 def design_pid_smith(p: PIDSmithParameters = PIDSmithParameters(), n_axes: int = 2) -> PIDSmithDesign:
     from bilateral.control.robust import axis_rdob
 
+    p.validate()
     ds = [axis_rdob(p, axis) for axis in range(n_axes)]
     return PIDSmithDesign(params=p, q_num=tuple(d.q_num for d in ds), q_den=tuple(d.q_den for d in ds),
                           ks_num=tuple(d.ks_num for d in ds), ks_den=tuple(d.ks_den for d in ds))
@@ -94,7 +81,7 @@ class PIDSmithController(AxisController):
         n = len(design.q_num)
         super().__init__(n, p.divergence_bound)
         self.p = p
-        models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n]
+        models = nominal_motors(p, n)
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
         self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i]) for i in range(n)]

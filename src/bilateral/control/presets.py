@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 from bilateral.control.nsmp import AxisConfig, AxisGains, ControllerConfig
+from bilateral.parameters.axes import NAMES
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR
 from bilateral.control.reaching import theorem1_check
 
@@ -34,8 +35,8 @@ def paper_bilateral(**overrides) -> ControllerConfig:
     """The paper's bilateral NSMP: both axes, GPC prediction over the 10-sample delay, literal fal."""
     cfg = ControllerConfig(
         axes=(
-            AxisConfig("scan_mirror", SCAN_MIRROR, NSMP_SCAN_MIRROR),
-            AxisConfig("detector", DETECTOR, NSMP_DETECTOR),
+            AxisConfig(NAMES[0], SCAN_MIRROR, NSMP_SCAN_MIRROR),
+            AxisConfig(NAMES[1], DETECTOR, NSMP_DETECTOR),
         ),
         structure="bilateral",
         beta=1.0,
@@ -52,8 +53,8 @@ def paper_traditional(**overrides) -> ControllerConfig:
     """The paper's "traditional" unilateral comparison with its own printed gains."""
     return paper_bilateral(
         axes=(
-            AxisConfig("scan_mirror", SCAN_MIRROR, TRADITIONAL_SCAN_MIRROR),
-            AxisConfig("detector", DETECTOR, TRADITIONAL_DETECTOR),
+            AxisConfig(NAMES[0], SCAN_MIRROR, TRADITIONAL_SCAN_MIRROR),
+            AxisConfig(NAMES[1], DETECTOR, TRADITIONAL_DETECTOR),
         ),
         structure="unilateral",
         **overrides,

@@ -60,6 +60,7 @@ from dataclasses import asdict, dataclass, field, make_dataclass
 from bilateral.control.interface import AxisController
 from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
 from bilateral.parameters import dataclass_fields
+from bilateral.parameters.axes import axis_value, nominal_motors
 from bilateral.parameters.robust import ROBUST, RUN_TIME
 
 
@@ -258,9 +259,8 @@ _RDOB_CACHE: dict = {}
 
 def axis_rdob(p, axis: int) -> AxisRDOB:
     """The band-designed RDOB of one axis (0 = scan mirror) for any parameters carrying the robust mode's
-    per-axis model and weight fields (``K_s, tau_s, ws_order_s, ...``, ``dt``, ``gamma_margin``); cached."""
-    sfx = ("s", "i")[axis]
-    f = lambda name: getattr(p, f"{name}_{sfx}")  # noqa: E731  (this axis' field)
+    per-axis model and weight fields (``K_s, tau_s, ws_order_s, ..., K_I, ...``, ``dt``, ``gamma_margin``); cached."""
+    f = lambda name: axis_value(p, name, axis)  # noqa: E731  (this axis' field)
     return _cached_rdob(K=f("K"), tau=f("tau"), order=f("ws_order"), band_hz=f("ws_band_hz"), lf=f("ws_lf"),
                         hf=f("ws_hf"), wks=f("wks"), dt=p.dt, gamma_margin=p.gamma_margin)
 
@@ -292,7 +292,7 @@ class RobustController(AxisController):
         super().__init__(n_axes, p.divergence_bound)
         self.design = design
         self.p = p
-        models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n_axes]
+        models = nominal_motors(p, n_axes)
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt, p.mismatch_pole) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
         if p.observer:
@@ -329,8 +329,11 @@ class RobustController(AxisController):
         self._replace_params(names, beta=float(beta))
         self.beta = float(beta) if self.n_axes == 2 else 0.0
 
-    def set_gains(self, names: dict | None = None, **changes) -> None:
-        """Change reaching-law gains (any of :data:`TUNABLE_GAINS`) from the next sample on."""
+    def set_gains(self, axis: int | None = None, names: dict | None = None, **changes) -> None:
+        """Change reaching-law gains (any of :data:`TUNABLE_GAINS`, shared by both axes: ``axis`` None)
+        from the next sample on."""
+        if axis is not None:
+            raise ValueError("the robust mode's gains are shared by both axes: give no axis")
         bad = set(changes) - set(TUNABLE_GAINS)
         if bad:
             raise ValueError(f"{', '.join(sorted(bad))} cannot be changed while running")
@@ -444,7 +447,7 @@ def correction_loop_poles(p: RobustParameters = RobustParameters()):
 
     from bilateral.control.smith import NominalModel
 
-    ms = [NominalModel(p.K_s, p.tau_s, p.dt), NominalModel(p.K_i, p.tau_i, p.dt)]
+    ms = [NominalModel(K, tau, p.dt) for K, tau in nominal_motors(p)]
     h, beta = int(p.horizon), float(p.beta)
     cw, g = [], []
     for m in ms:
@@ -498,7 +501,7 @@ def filter_residual(params: RobustParameters, axis: int, q_num, q_den, ks_num, k
     """Relative residual of the RDOB identity Q = G KS on the nominal model of ``axis`` (0 = scan mirror):
     ``max |q_num a ks_den - z^-1 b ks_num q_den| / max |coefficient|``.  ~1e-16 for filters synthesised
     for this model; large when K, tau or dt changed without new filters."""
-    K, tau = ((params.K_s, params.tau_s), (params.K_i, params.tau_i))[axis]
+    K, tau = nominal_motors(params)[axis]
     a, b = NominalModel(K, tau, params.dt).ab
     lhs = _conv(_conv(list(q_num), list(a)), list(ks_den))
     rhs = _conv(_conv([0.0, *b], list(ks_num)), list(q_den))

@@ -23,12 +23,10 @@ from bilateral.fmi.variables import Var, from_param
 from bilateral.parameters import adaptive as A
 from bilateral.parameters import paper as P
 from bilateral.parameters import robust as R
+from bilateral.parameters.axes import AXES, SUFFIXES, axis_name
 from bilateral.parameters.motor import PRINTED_MODELS
 from bilateral.parameters.sampled import SAMPLED
 
-AXES = (("s", "scan_mirror", "scan mirror", 57), ("I", "detector", "imaging detector", 62))
-"""FMU suffix, axis name, label, equation of the printed model, per axis (0 = scan mirror)."""
-SUFFIXES = tuple(a[0] for a in AXES)
 PRESET = ("paper", "robust", "adaptive")
 PAPER, ROBUST, ADAPTIVE = 1, 2, 3
 SHARED = SAMPLED.names
@@ -67,7 +65,7 @@ def _unit_start(poly: str, k: int) -> float:
 
 # -- paper preset ---------------------------------------------------------------------------------
 def paper_name(param: str, axis: int) -> str:
-    return f"{param}_{SUFFIXES[axis]}"
+    return axis_name(param, axis)
 
 
 def paper_filter_name(poly: str, axis: int, k: int) -> str:
@@ -84,7 +82,7 @@ def _paper_option(name: str) -> Var:
 def paper_variables(axis_gains) -> list:
     """The paper preset's parameters; ``axis_gains`` the default gains per axis (the printed presets)."""
     out = [_paper_option(n) for n in _PAPER_ORDER]
-    for axis, (sfx, name, label, eq) in enumerate(AXES):
+    for axis, name, label, eq in ((ax.index, ax.name, ax.label, ax.equation) for ax in AXES):
         for p in P.AXIS_GAINS:
             out.append(from_param(p, name=paper_name(p.name, axis), start=getattr(axis_gains[axis], p.name),
                                   description=f"paper preset: {label}: {p.text()}"))
@@ -116,14 +114,14 @@ def _trimmed(coeffs) -> list:
 
 def paper_from_fmu(values):
     """RUN TIME: ``(ControllerConfig, observers)`` of the paper preset from the FMU's values."""
-    from bilateral.control.nsmp import AxisConfig, AxisGains, ControllerConfig, NoObserver
-    from bilateral.control.observers import DOB, RDOB
+    from bilateral.control.nsmp import AxisConfig, AxisGains, ControllerConfig
+    from bilateral.control.observers import DOB, RDOB, NoObserver
     from bilateral.control.plant import DiscreteModel
 
     v = values
     kind = P.OBSERVER.items[v["observer"] - 1]
     axes, observers = [], []
-    for axis, (sfx, name, _, _) in enumerate(AXES):
+    for axis, name in enumerate(ax.name for ax in AXES):
         model = DiscreteModel(a=(1.0, v[paper_name("a1", axis)], v[paper_name("a2", axis)]),
                               b=(v[paper_name("b0", axis)], v[paper_name("b1", axis)]), dt=v["dt"])
         axes.append(AxisConfig(name, model, AxisGains(**{g: v[paper_name(g, axis)] for g in P.AXIS_GAINS.names})))
@@ -162,13 +160,8 @@ def paper_axis_fmu_parameters(axis: int, gains, model, rdob=None) -> dict:
 
 # -- robust preset --------------------------------------------------------------------------------
 def robust_name(field: str) -> str:
-    """FMU parameter name of a run-time field: shared ones as they are, the others ``robust_<field>``
-    (detector suffix ``_I`` as in the rest of the FMU)."""
-    if field in SHARED:
-        return field
-    if field.endswith("_i"):
-        field = field[:-2] + "_I"
-    return "robust_" + field
+    """FMU parameter name of a run-time field: shared ones as they are, the others ``robust_<field>``."""
+    return field if field in SHARED else "robust_" + field
 
 
 def robust_filter_name(poly: str, axis: int, k) -> str:
@@ -181,8 +174,7 @@ ROBUST_NAMES = {f: robust_name(f) for f in R.RUN_TIME}
 ROBUST_FIELDS = {v: k for k, v in ROBUST_NAMES.items()}
 
 
-def _robust_weights(defaults, sfx: str) -> str:
-    a = sfx.lower()
+def _robust_weights(defaults, a: str) -> str:
     d = defaults
     return (f"W_S order {d['ws_order_' + a]}, corner {d['ws_band_hz_' + a]:g} Hz, low-frequency gain "
             f"1/{d['ws_lf_' + a]:g}, high-frequency 1/{d['ws_hf_' + a]:g}, W_KS {d['wks_' + a]:g}, gamma "
@@ -194,7 +186,7 @@ def robust_variables() -> list:
     out = [from_param(R.ROBUST[f], name=robust_name(f), description=f"robust preset: {R.ROBUST[f].text()}")
            for f in R.RUN_TIME if f not in SHARED]
     defaults = R.ROBUST.defaults()
-    for axis, (sfx, _, label, _) in enumerate(AXES):
+    for axis, sfx, label in ((ax.index, ax.suffix, ax.label) for ax in AXES):
         for poly in RDOB_POLYS:
             for k in range(ROBUST_TAPS):
                 out.append(Var(robust_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
@@ -294,7 +286,7 @@ def adaptive_variables() -> list:
     """The adaptive preset's own parameters (it also reads every robust preset's and the shared ones)."""
     out = [from_param(A.ADAPTIVE[f], name=adaptive_name(f), description=f"adaptive preset: {A.ADAPTIVE[f].text()}")
            for f in A.RUN_TIME]
-    for axis, (sfx, _, label, _) in enumerate(AXES):
+    for axis, label in ((ax.index, ax.label) for ax in AXES):
         for poly in RDOB_POLYS:
             for k in range(ADAPTIVE_TAPS):
                 out.append(Var(adaptive_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),

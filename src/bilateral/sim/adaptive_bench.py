@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from bilateral.parameters.axes import METRIC_KEYS
 from bilateral.plants.signals import Signal
 from bilateral.sim import bench as B
 from bilateral.sim.metrics import closed_loop_record
@@ -83,7 +84,7 @@ def step_response(plant: str = "printed") -> dict:
     f = np.array(rec.f)
     ts = b.disturbances[0].t_step
     out = {"diverged": tr.diverged}
-    for i, key in enumerate(("s", "i")):
+    for i, key in enumerate(METRIC_KEYS):
         truth = [b.disturbances[i].frequency(t) for t in tr.t]
         out[f"settle_{key}"] = settle_time(tr.t, f[:, i], truth, ts)
     sync = tr.theta[:, 0] - tr.theta[:, 1]

@@ -146,7 +146,7 @@ def make_controller(variant: str, **overrides):
     if variant == "lqg-oracle":
         from bilateral.control import lqg
 
-        return lqg.oracle_controller(overrides.pop("freq_s", 0.0), overrides.pop("freq_i", 0.0), **overrides)
+        return lqg.oracle_controller(overrides.pop("freq_s", 0.0), overrides.pop("freq_I", 0.0), **overrides)
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
 
 
@@ -158,7 +158,7 @@ def oracle_frequencies(bench: Bench) -> tuple:
 def run(variant: str, bench: Bench, controller=None, **overrides):
     """Simulate one variant on one bench; returns the :class:`~bilateral.sim.closed_loop.Trajectory`."""
     if variant == "lqg-oracle" and controller is None:
-        overrides = {**dict(zip(("freq_s", "freq_i"), oracle_frequencies(bench))), **overrides}
+        overrides = {**dict(zip(("freq_s", "freq_I"), oracle_frequencies(bench))), **overrides}
     ctrl = controller if controller is not None else make_controller(variant, **overrides)
     return simulate(ctrl, make_setups(bench), bench.reference, bench.duration, bench.dt, bench.delay)
 

@@ -12,7 +12,9 @@ number:
 3. each plant advances over [kT, (k+1)T] with u(k) and its input
    disturbance d(k) held.
 
-The controller is :class:`bilateral.control.nsmp.CompoundController`, the
+The controller is any :class:`bilateral.control.interface.AxisController`
+(the paper's :class:`bilateral.control.nsmp.CompoundController`, the robust
+mode, the baselines), the
 plants :class:`bilateral.plants.motor.MotorPlant`, the delay
 :class:`bilateral.plants.delay.TransportDelay` -- the same classes the FMUs
 wrap.
@@ -24,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bilateral.control.nsmp import DIVERGED, CompoundController
+from bilateral.control.interface import DIVERGED, AxisController
 from bilateral.plants.delay import TransportDelay
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
@@ -71,7 +73,7 @@ class Trajectory:
 
 
 def simulate(
-    controller: CompoundController,
+    controller: AxisController,
     axes: list[AxisSetup],
     reference: Signal,
     duration: float = 10.0,

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
+from bilateral.parameters.axes import METRIC_KEYS as AXIS_KEYS  # the published key letters
 from bilateral.sim.closed_loop import Trajectory
 
-AXIS_KEYS = ("s", "i")  # scan mirror, imaging detector
 
 
 def _rms(x) -> float:

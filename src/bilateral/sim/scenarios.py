@@ -8,12 +8,15 @@ evaluate`` to its compared variants.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, make_dataclass, replace
 from functools import lru_cache
 
 from bilateral.control import presets
-from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig, NoObserver
+from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig
+from bilateral.control.observers import NoObserver
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel, identify
+from bilateral.parameters import dataclass_fields
+from bilateral.parameters.axes import NAMES
 from bilateral.parameters.motor import noise_seeds
 from bilateral.parameters.paper import CONTROLLER, OBSERVER
 from bilateral.plants.motor import MotorPlant
@@ -28,43 +31,31 @@ DEFAULT_NOISE = 0.01
 PAPER_DISTURBANCES = (Signal("sine", 0.1, 2.5), Signal("sine", 0.1, 7.5))
 """0.1 sin(5 pi t) on the scan mirror, 0.1 sin(15 pi t) on the detector."""
 
-MODELS = {"scan_mirror": SCAN_MIRROR, "detector": DETECTOR}
-NSMP_GAINS = {"scan_mirror": presets.NSMP_SCAN_MIRROR, "detector": presets.NSMP_DETECTOR}
+MODELS = dict(zip(NAMES, (SCAN_MIRROR, DETECTOR)))
+NSMP_GAINS = dict(zip(NAMES, (presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)))
 
 
-_C = CONTROLLER.defaults()
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One closed-loop run.
-
-    ``structure`` ... ``dt``: the :class:`~bilateral.control.nsmp.ControllerConfig` fields of the same
-    names (declared in :data:`bilateral.parameters.paper.CONTROLLER`, defaults from there);
-    :func:`controller_config` passes them on by name."""
-
-    axes: tuple[str, ...] = ("scan_mirror", "detector")
-    gains: tuple[AxisGains, ...] | None = None  # None: the NSMP presets of each axis
-    plant: str = "printed"  # printed | continuous
-    noise: float = DEFAULT_NOISE  # std of the position measurement and of the encoder
-    seed: int = 0
-    observer: str = OBSERVER.default  # rdob | dob | none (bilateral.parameters.paper.OBSERVER)
-    gamma: float = 0.98
-    structure: str = _C["structure"]
-    beta: float = _C["beta"]
-    solve: str = _C["solve"]
-    predictor: str = _C["predictor"]
-    switching: str = _C["switching"]
-    delay: int = _C["delay"]
-    preview: bool = _C["preview"]
-    reference: Signal = field(default_factory=lambda: Signal("step", 1.0, start_time=0.1))
-    disturbances: tuple[Signal, ...] | None = None  # None: the paper's, per axis
-    duration: float = 10.0
-    dt: float = _C["dt"]
-
-
-CONTROLLER_FIELDS = tuple(n for n in CONTROLLER.names if n in RunSpec.__dataclass_fields__)
-"""The controller options a RunSpec carries (the others keep their ControllerConfig defaults)."""
+RunSpec = make_dataclass(
+    "RunSpec",
+    [
+        ("axes", tuple[str, ...], field(default=NAMES)),
+        ("gains", tuple[AxisGains, ...] | None, field(default=None)),  # None: the NSMP presets of each axis
+        ("plant", str, field(default="printed")),  # printed | continuous
+        ("noise", float, field(default=DEFAULT_NOISE)),  # std of the position measurement and of the encoder
+        ("seed", int, field(default=0)),
+        ("observer", str, field(default=OBSERVER.default)),  # rdob | dob | none (bilateral.parameters.paper.OBSERVER)
+        ("gamma", float, field(default=0.98)),
+        ("reference", Signal, field(default_factory=lambda: Signal("step", 1.0, start_time=0.1))),
+        ("disturbances", tuple[Signal, ...] | None, field(default=None)),  # None: the paper's, per axis
+        ("duration", float, field(default=10.0)),
+        *dataclass_fields(CONTROLLER),
+    ],
+    frozen=True,
+    namespace={"__module__": __name__,
+               "__doc__": "One closed-loop run: axes, plant, noise, observer, signals, and the controller "
+                          "options, one field per :data:`bilateral.parameters.paper.CONTROLLER` (the "
+                          ":class:`~bilateral.control.nsmp.ControllerConfig` fields of the same names, "
+                          "defaults from the declaration); :func:`controller_config` passes them on by name."})
 
 
 @lru_cache(maxsize=None)
@@ -92,7 +83,7 @@ def controller_config(spec: RunSpec) -> ControllerConfig:
     gains = spec.gains or tuple(NSMP_GAINS[a] for a in spec.axes)
     return ControllerConfig(
         axes=tuple(AxisConfig(a, MODELS[a], g) for a, g in zip(spec.axes, gains)),
-        **{n: getattr(spec, n) for n in CONTROLLER_FIELDS},
+        **{n: getattr(spec, n) for n in CONTROLLER.names},
     )
 
 
@@ -113,7 +104,7 @@ def build(spec: RunSpec):
     controller = CompoundController(cfg, observers)
     dist = spec.disturbances
     if dist is None:
-        dist = tuple(PAPER_DISTURBANCES[0 if a == "scan_mirror" else 1] for a in spec.axes)
+        dist = tuple(PAPER_DISTURBANCES[NAMES.index(a)] for a in spec.axes)
     setups = []
     for i, a in enumerate(spec.axes):
         meas_seed, enc_seed = noise_seeds(spec.seed, i)
@@ -136,7 +127,7 @@ def run(spec: RunSpec) -> Trajectory:
 # -- named scenarios ---------------------------------------------------------
 STEP = Signal("step", 1.0, start_time=0.1)
 SINE = Signal("sine", 0.5, 1.0)
-SCAN_ONLY = ("scan_mirror",)
+SCAN_ONLY = NAMES[:1]
 ZERO = Signal("constant")
 TRADITIONAL = (presets.TRADITIONAL_SCAN_MIRROR, presets.TRADITIONAL_DETECTOR)
 
