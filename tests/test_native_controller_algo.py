@@ -82,21 +82,30 @@ SHARED = ROOT / "native" / "models" / "plants"  # bl_repr (Python's float repr),
 LIB_SOURCES = (SRC / "bilateral_controller.c", SHARED / "bl_repr.c")
 
 
-def _compile(out: Path, extra=(), sources=()) -> Path:
-    cmd = ["cc", *CFLAGS, "-I", str(SHARED), *extra, *map(str, LIB_SOURCES), *map(str, sources), "-o", str(out),
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> Path:
+    """The generated headers the algorithm includes (``<Model>_ranges.h``), as the build writes them."""
+    from bilateral.fmi import native
+
+    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+
+
+def _compile(out: Path, generated: Path, extra=(), sources=()) -> Path:
+    cmd = ["cc", *CFLAGS, "-I", str(SHARED), "-I", str(generated), *extra, *map(str, LIB_SOURCES), *map(str, sources), "-o", str(out),
            "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return out
 
 
 @pytest.fixture(scope="module")
-def objects(tmp_path_factory):
+def objects(tmp_path_factory, generated):
     """The algorithm's object files (-fPIC), compiled once."""
     out = tmp_path_factory.mktemp("blc")
     objs = []
     for src in LIB_SOURCES:
         obj = out / (src.stem + ".o")
-        subprocess.run(["cc", *CFLAGS, "-fPIC", "-I", str(SHARED), "-c", str(src), "-o", str(obj)], check=True)
+        subprocess.run(["cc", *CFLAGS, "-fPIC", "-I", str(SHARED), "-I", str(generated), "-c", str(src), "-o",
+                        str(obj)], check=True)
         objs.append(obj)
     return objs
 
@@ -696,11 +705,12 @@ int main(int argc, char **argv)
 """
 
 
-def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, defaults, recordings, tmp_path):
+def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, defaults, recordings, tmp_path,
+                                                                         generated):
     driver = tmp_path / "driver.c"
     driver.write_text(DRIVER)
     try:
-        exe = _compile(tmp_path / "driver", ("-O0", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+        exe = _compile(tmp_path / "driver", generated, ("-O0", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                                              "-I", str(SRC)), (driver,))
     except subprocess.CalledProcessError as exc:
         pytest.fail(f"sanitizer build failed: {exc.stderr}")

@@ -75,9 +75,18 @@ def _cc():
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
+def generated(tmp_path_factory) -> Path:
+    """The generated headers the algorithms include (``<Model>_ranges.h``), as the build writes them."""
+    from bilateral.fmi import native
+
+    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory, generated):
     so = tmp_path_factory.mktemp("plants") / "libplants.so"
-    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", *map(str, SOURCES), "-o", str(so), "-lm"], check=True)
+    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", "-I", str(generated), *map(str, SOURCES), "-o", str(so),
+                    "-lm"], check=True)
     L = C.CDLL(str(so))
     P, S = C.c_void_p, C.c_size_t
     sig = {
@@ -504,12 +513,12 @@ int main(void) {
 """
 
 
-def test_sanitizers_replay_every_model(tmp_path):
+def test_sanitizers_replay_every_model(tmp_path, generated):
     src = tmp_path / "driver.c"
     src.write_text(SAN_DRIVER)
     exe = tmp_path / "driver"
     subprocess.run([_cc(), *FLAGS, "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-I", str(PLANTS), str(src), *map(str, SOURCES), "-o", str(exe), "-lm"], check=True)
+                    "-I", str(PLANTS), "-I", str(generated), str(src), *map(str, SOURCES), "-o", str(exe), "-lm"], check=True)
     res = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and res.stderr == "", res.stderr
     lines = res.stdout.splitlines()

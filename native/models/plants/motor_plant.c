@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "bl_repr.h"
+#include "MotorPlant_ranges.h"
 #include "motor_plant.h"
 
 typedef struct {
@@ -64,24 +65,14 @@ static void draw_outputs(Motor *m)
 
 int blm_init(void *state, const blm_Config *cfg, char *why, size_t why_len)
 {
-    static const char *const names[] = {"K", "tau", "dt", "coulomb", "imbalance", "max_substep"};
-    static const char *const rules[] = {"must be > 0", "must be > 0", "must be > 0", "must be >= 0", "must be >= 0",
-                                        "must be > 0"};
-    const double values[] = {cfg->K, cfg->tau, cfg->dt, cfg->coulomb, cfg->imbalance, cfg->max_substep};
-    const int ok[] = {cfg->K > 0.0, cfg->tau > 0.0, cfg->dt > 0.0, cfg->coulomb >= 0.0, cfg->imbalance >= 0.0,
-                      cfg->max_substep > 0.0};
     const double noise_std[] = {cfg->enc_noise_std, cfg->meas_noise_std};
     const int64_t noise_seed[] = {cfg->enc_noise_seed, cfg->meas_noise_seed};
     char a[BL_REPR_LEN];
     Motor *m = (Motor *)state;
     int i;
-    for (i = 0; i < 6; ++i) /* MotorPlant.validate, in its order, worded as bilateral.parameters.motor */
-        if (!isfinite(values[i]) || !ok[i]) {
-            if (why && why_len)
-                snprintf(why, why_len, "%s = %s %s", names[i], bl_repr(a, sizeof a, values[i]),
-                         isfinite(values[i]) ? rules[i] : "must be finite");
-            return 1;
-        }
+    /* MotorPlant.validate: the declared ranges in its order (MotorPlant_ranges.h, generated from
+     * bilateral.parameters.motor.MOTOR) */
+    BLR_MOTOR(BLR_CHECK, cfg)
     if (cfg->model != BLM_CONTINUOUS && cfg->model != BLM_PRINTED_DISCRETE) {
         snprintf(a, sizeof a, "%d", cfg->model);
         return refuse(why, why_len, "model must be 1 (continuous) or 2 (printed-discrete), got %s", a, "");

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "bl_repr.h"
+#include "SignalSource_ranges.h"
 #include "signal_source.h"
 
 static const double PI = 3.141592653589793; /* math.pi */
@@ -20,23 +21,14 @@ typedef struct {
 
 int bls_validate(const bls_Config *c, char *why, size_t why_len)
 {
-    static const char *const names[] = {"amplitude", "frequency", "phase", "offset", "start_time"};
-    const double values[] = {c->amplitude, c->frequency, c->phase, c->offset, c->start_time};
-    int i;
     if (c->kind < BLS_CONSTANT || c->kind > BLS_RAMP) {
         if (why && why_len)
             snprintf(why, why_len, "signal kind must be one of 1 (constant), 2 (step), 3 (sine), 4 (ramp), got %d",
                      c->kind);
         return 1;
     }
-    for (i = 0; i < 5; ++i) /* each field in declaration order, worded as bilateral.parameters.signal */
-        if (!isfinite(values[i]) || (i == 1 && values[i] < 0.0)) { /* 1: frequency >= 0 */
-            char a[BL_REPR_LEN];
-            if (why && why_len)
-                snprintf(why, why_len, "signal %s = %s %s", names[i], bl_repr(a, sizeof a, values[i]),
-                         isfinite(values[i]) ? "must be >= 0" : "must be finite");
-            return 1;
-        }
+    /* each field in declaration order (SignalSource_ranges.h, generated from bilateral.parameters.signal) */
+    BLR_SIGNAL(BLR_CHECK, c)
     return 0;
 }
 

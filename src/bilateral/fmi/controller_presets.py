@@ -344,3 +344,18 @@ def adaptive_only(variables) -> tuple:
     """Names of the parameters only the adaptive preset reads."""
     return tuple(v.name for v in variables if v.causality == "parameter" and v.name.startswith("adaptive_"))
 
+
+
+# -- the declared ranges the native algorithm checks ----------------------------------------------
+def range_groups() -> dict:
+    """DESIGN TIME: ``{group: [(FMU name, FMU name, Param)]}``, each group in the order the Python edition
+    checks it (the native edition's ``BilateralController_ranges.h``, :func:`bilateral.fmi.native.ranges_header`):
+    ``PAPER`` (ControllerConfig.validate), ``GAINS_<suffix>`` per axis (AxisGains.validate), ``ROBUST``
+    (RobustParameters.validate, run-time fields), ``ADAPTIVE`` (AdaptiveParameters.validate, own fields)."""
+    groups = {"PAPER": [(n, n, P.CONTROLLER[n]) for n in P.CONTROLLER.names]}
+    for axis, sfx in enumerate(SUFFIXES):
+        groups[f"GAINS_{sfx}"] = [(paper_name(g, axis), paper_name(g, axis), P.AXIS_GAINS[g])
+                                  for g in P.AXIS_GAINS.names]
+    groups["ROBUST"] = [(ROBUST_NAMES[f], ROBUST_NAMES[f], R.ROBUST[f]) for f in R.RUN_TIME]
+    groups["ADAPTIVE"] = [(adaptive_name(f), adaptive_name(f), A.ADAPTIVE[f]) for f in A.RUN_TIME]
+    return groups

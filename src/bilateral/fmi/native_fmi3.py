@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import re
-import tempfile
 import uuid
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
@@ -250,17 +249,7 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
         entries[f"sources/{n}"] = data
     entries["resources/README.txt"] = (f"{name}: native C edition (FMI 3.0) of the bilateral project; "
                                        "this model needs no resource files.\n").encode()
-    with tempfile.TemporaryDirectory(prefix=f"bl_fmi3_{name}_") as tmp:
-        src = Path(tmp) / "sources"
-        for n, data in sources.items():
-            (src / n).parent.mkdir(parents=True, exist_ok=True)
-            (src / n).write_bytes(data)
-        for platform in platforms:
-            target = TARGETS[platform]
-            binary = Path(tmp) / platform / f"{name}{target.suffix}"
-            binary.parent.mkdir()
-            native.compile_binary(src, target, binary)
-            entries[f"binaries/{platform}/{name}{target.suffix}"] = binary.read_bytes()
+    entries.update(native.compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.fmu"
     path.write_bytes(native._zip(entries))

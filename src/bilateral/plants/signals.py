@@ -7,6 +7,9 @@ from dataclasses import dataclass
 
 from bilateral.parameters.signal import SIGNAL
 
+CHECK_NAMES = {n: f"signal {n}" for n in SIGNAL.names}
+"""How a refusal names a field (``signal frequency = -1.0 must be >= 0``)."""
+
 KINDS = SIGNAL["kind"].items
 
 
@@ -32,7 +35,7 @@ class Signal:
 
     def validate(self) -> None:
         """ValueError naming the first field outside its declared range (:data:`bilateral.parameters.signal.SIGNAL`)."""
-        SIGNAL.check(self, {n: f"signal {n}" for n in SIGNAL.names})
+        SIGNAL.check(self, CHECK_NAMES)
 
     def value(self, t: float) -> float:
         k = self.kind
