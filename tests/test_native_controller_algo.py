@@ -734,3 +734,36 @@ def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, d
         want = np.array([native.step(r, k * H)[1] for k, r in enumerate(rows)])
         assert got.shape == want.shape
         assert _bits(got).tolist() == _bits(want).tolist()
+
+
+def _probes(param) -> list:
+    """Values at and around each declared bound (and the non-finite ones for a Real)."""
+    r = param.range
+    bounds = [b for b in (r.min, r.max) if b is not None]
+    if param.type == "Integer":
+        return sorted({int(b) + d for b in bounds for d in (-1, 0, 1)})
+    return [math.inf, -math.inf, math.nan,
+            *(x for b in bounds for x in (float(b), math.nextafter(b, -math.inf), math.nextafter(b, math.inf)))]
+
+
+def test_the_c_checks_refuse_what_the_declarations_refuse(lib, defaults):
+    """Walked over every declared range the native controller checks (BilateralController_ranges.h, generated
+    from bilateral.parameters): a value the declaration refuses is refused with the declaration's words."""
+    from bilateral.fmi.controller_presets import range_groups
+
+    preset_of = {"PAPER": 1, "ROBUST": 2, "ADAPTIVE": 3}
+    walked = 0
+    for group, rows in range_groups().items():
+        preset = preset_of.get(group, 1)  # GAINS_<suffix>: the paper preset's
+        for name, shown, param in rows:
+            if param.type not in ("Real", "Integer"):
+                continue
+            for x in _probes(param):
+                native = Native(lib, {**defaults, "preset": preset, name: x})
+                why = param.reason(x)
+                if why:
+                    assert native.rc == BLC_REFUSED and native.reason == f"{shown} = {x!r} {why}", (name, x)
+                else:  # accepted by the range (a relation or a filter check may still refuse it)
+                    assert native.reason != f"{shown} = {x!r} must be {param.range}", (name, x)
+                walked += 1
+    assert walked > 200

@@ -85,7 +85,7 @@ def generated(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory, generated):
     so = tmp_path_factory.mktemp("plants") / "libplants.so"
-    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", "-I", str(generated), *map(str, SOURCES), "-o", str(so),
+    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", "-I", str(PLANTS), "-I", str(generated), *map(str, SOURCES), "-o", str(so),
                     "-lm"], check=True)
     L = C.CDLL(str(so))
     P, S = C.c_void_p, C.c_size_t
@@ -531,3 +531,39 @@ def test_sanitizers_replay_every_model(tmp_path, generated):
     for k in range(200):
         py.step(0.01 * (k % 17) - 0.08, 0.0, H)
     assert float.fromhex(lines[1].split()[1]) == py.theta + meas.sample()
+
+
+def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
+    """Walked over every declared range the native motor and signal source check (<Model>_ranges.h, generated
+    from bilateral.parameters): the C refuses exactly what the Python edition refuses, in its words."""
+    from bilateral.fmi import native
+
+    motor = motor_config(MotorPlant())
+    walked = 0
+    for field, shown, param in native._motor_ranges()["MOTOR"]:
+        r = param.range
+        bounds = [b for b in (r.min, r.max) if b is not None]
+        for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
+            c = CMotor(lib, **{**motor, field: x})
+            try:
+                MotorPlant(**{field: x})
+                py = None
+            except ValueError as exc:
+                py = str(exc)
+            assert (c.rc != 0) == (py is not None) and (py is None or c.why.value.decode() == py), (field, x)
+            walked += 1
+    why = C.create_string_buffer(256)
+    for field, shown, param in native._signal_ranges()["SIGNAL"]:
+        r = param.range
+        bounds = [b for b in (r.min, r.max) if b is not None]
+        for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
+            cfg = SourceConfig(**{"kind": 3, "preview_h": H, field: x})
+            try:
+                Signal("sine", **{field: x})
+                py = None
+            except ValueError as exc:
+                py = str(exc)
+            rc = lib.bls_validate(C.byref(cfg), why, 256)
+            assert (rc != 0) == (py is not None) and (py is None or why.value.decode() == py), (field, x)
+            walked += 1
+    assert walked > 20

@@ -165,3 +165,55 @@ def test_adaptive_relations_name_the_fmu_parameters():
 def test_noise_seed_rule():
     assert noise_seeds(0, 0) == (1, 2) and noise_seeds(3, 1) == (3011, 3012)
     assert (NOISE["enc_noise_seed"].default, NOISE["meas_noise_seed"].default) == (1, 2)
+
+
+def test_one_controller_interface():
+    import inspect
+
+    from bilateral.control import adaptive as ad, interface, lqg, nsmp, observers, pid_smith
+    from bilateral.control import robust as rb
+
+    classes = (nsmp.CompoundController, rb.RobustController, ad.AdaptiveController, pid_smith.PIDSmithController,
+               lqg.LQGController)
+    for cls in classes:
+        assert issubclass(cls, interface.AxisController), cls
+        for method in ("set_gains", "set_beta", "step", "get_state", "set_state"):
+            assert inspect.signature(getattr(cls, method)) == inspect.signature(
+                getattr(interface.AxisController, method)), (cls, method)
+    assert not any(hasattr(nsmp, n) for n in ("OK", "DIVERGED"))  # one definition: bilateral.control.interface
+    assert nsmp.NoObserver is observers.NoObserver
+
+
+def test_the_paper_controller_latches_as_every_controller():
+    from bilateral.control.interface import DIVERGED
+    from bilateral.sim.scenarios import RunSpec, build
+
+    ctl, _ = build(RunSpec(noise=0.0, observer="none"))
+    assert ctl.step(0.0, 0.0, [float("nan"), 0.0], [0.0, 0.0]) == DIVERGED
+    assert all(math.isfinite(v) for v in ctl.u + ctl.uf + ctl.y_hat + ctl.s)  # a host never reads a NaN
+    assert ctl.step(0.0, 0.0, [0.0, 0.0], [0.0, 0.0]) == DIVERGED
+
+
+def test_run_spec_and_controller_config_are_the_declaration():
+    from bilateral.sim.scenarios import RunSpec, controller_config
+
+    assert {f.name for f in dataclasses.fields(RunSpec)} >= set(paper.CONTROLLER.names)
+    changed = {"encoder_delay": 1, "divergence_bound": 5.0, "beta": 0.5, "solve": "decentralised"}
+    cfg = controller_config(RunSpec(**changed))
+    assert {n: getattr(cfg, n) for n in changed} == changed
+
+
+def test_one_axis_table():
+    from bilateral.control import lqg, pid_smith
+    from bilateral.fmi import controller_presets as cp
+    from bilateral.parameters import axes, baselines
+
+    assert cp.AXES is axes.AXES and cp.SUFFIXES == ("s", "I")
+    for decl in (robust.ROBUST, baselines.PID_SMITH, baselines.LQG):  # per-axis names end in _s / _I only
+        assert not [n for n in decl.names if n.endswith("_i")], decl.names
+    # the nominal motors and the RDOB weights: one declaration shared by the robust mode and the baselines
+    for decl in (baselines.PID_SMITH, baselines.LQG):
+        assert all(decl[n] is robust.NOMINAL_MOTORS[n] for n in robust.NOMINAL_MOTORS.names)
+    assert all(baselines.PID_SMITH[n] is robust.RDOB_WEIGHTS[n] for n in robust.RDOB_WEIGHTS.names)
+    assert dataclasses.asdict(pid_smith.PIDSmithParameters()) == baselines.PID_SMITH.defaults()
+    assert dataclasses.asdict(lqg.LQGParameters()) == baselines.LQG.defaults()

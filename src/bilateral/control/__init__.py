@@ -18,11 +18,12 @@ Modules:
 - :mod:`~bilateral.control.reaching`     switching functions and the NMRL reaching law (eq. 37, 56)
 - :mod:`~bilateral.control.nsmp`         NSMP control law, bilateral structure, NMRL baseline (eq. 26-39, 61)
 - :mod:`~bilateral.control.presets`      the printed parameter sets of the simulation section
-- :mod:`~bilateral.control.interface`    the controller interface of the benchmark controllers (AxisController)
+- :mod:`~bilateral.control.interface`    the one controller interface (AxisController) every controller implements
 - :mod:`~bilateral.control.smith`        integrator-exact nominal model, Smith predictor, reference model
 - :mod:`~bilateral.control.robust`       the robust mode: Smith predictor, 2-step sliding-mode law, band-designed RDOB
 - :mod:`~bilateral.control.pid_smith`    the industry baseline: PID + Smith predictor, cross-coupling
 - :mod:`~bilateral.control.lqg`          the linear-optimal reference: Kalman filter + LQR per axis
+- :mod:`~bilateral.control.adaptive`     the adaptive mode: the robust mode + a tracked internal model of the dominant line
 
 The parameters' names, ranges, defaults and descriptions are declared once in
 :mod:`bilateral.parameters`; the classes here validate by those declarations.

@@ -239,7 +239,7 @@ def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: 
         for poly in RDOB_POLYS:
             filt[poly].append(tuple(_trimmed(float(values[name(poly, axis, k)]) for k in range(taps))))
         if check:
-            K, tau = ("K_s", "tau_s") if axis == 0 else ("K_i", "tau_i")
+            K, tau = axis_name("K", axis), axis_name("tau", axis)
             check_filters(params, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
                           coefficient=lambda poly, k, _a=axis: name(poly, _a, k),
                           model=f"{ROBUST_NAMES[K]}, {ROBUST_NAMES[tau]}, dt", synthesise=synthesise)
