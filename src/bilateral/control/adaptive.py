@@ -31,10 +31,10 @@ from __future__ import annotations
 
 import cmath
 import math
-from dataclasses import asdict, dataclass, field, make_dataclass
+from dataclasses import asdict, dataclass, field
 
 from bilateral.control import robust
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import nominal_motors
 from bilateral.parameters.adaptive import ADAPTIVE
 
@@ -61,15 +61,12 @@ def _validate(self, names: dict | None = None) -> None:
             raise ValueError(f"{n(name)} = {getattr(self, name)!r} must be {rule}")
 
 
-AdaptiveParameters = make_dataclass(
-    "AdaptiveParameters",
-    [("robust", robust.RobustParameters, field(default_factory=robust.RobustParameters)), *dataclass_fields(ADAPTIVE)],
-    frozen=True,
-    namespace={"validate": _validate, "__module__": __name__,
-               "__doc__": "The adaptive layer's parameters, one field per "
-                          ":data:`bilateral.parameters.adaptive.ADAPTIVE` (defaults = the benchmark's ``adaptive`` "
-                          "variant); the outer loop and the broadband RDOB are ``robust``'s: the low-noise RDOB "
-                          "Q_n, the frequency tracker (A3)-(A5), the line observer (A6)-(A8), the gate (A9)-(A10)."})
+AdaptiveParameters = declared_dataclass(
+    "AdaptiveParameters", ADAPTIVE, __name__,
+    "The adaptive layer's parameters, one field per :data:`bilateral.parameters.adaptive.ADAPTIVE` (defaults = "
+    "the benchmark's ``adaptive`` variant); the outer loop and the broadband RDOB are ``robust``'s: the low-noise "
+    "RDOB Q_n, the frequency tracker (A3)-(A5), the line observer (A6)-(A8), the gate (A9)-(A10).",
+    fields=[("robust", robust.RobustParameters, field(default_factory=robust.RobustParameters))], validate=_validate)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,10 @@ CHECKED = (0, 1, 3, 4)
 """The outputs the divergence check reads (u, uf, y_hat, s: the declaration of ``divergence_bound``)."""
 
 
+def _output(k: int, name: str) -> property:
+    return property(lambda self: [o[k] for o in self._out], doc=f"``{name}`` of the last step, one value per axis")
+
+
 class AxisController:
     """Base class: per-axis output lists, divergence latch, state save/restore, retuning.
 
@@ -62,26 +66,8 @@ class AxisController:
         self.status = OK
         self._out = [[0.0] * 5 for _ in range(n_axes)]
 
-    # -- outputs -------------------------------------------------------------
-    @property
-    def u(self) -> list[float]:
-        return [o[0] for o in self._out]
-
-    @property
-    def uf(self) -> list[float]:
-        return [o[1] for o in self._out]
-
-    @property
-    def d_hat(self) -> list[float]:
-        return [o[2] for o in self._out]
-
-    @property
-    def y_hat(self) -> list[float]:
-        return [o[3] for o in self._out]
-
-    @property
-    def s(self) -> list[float]:
-        return [o[4] for o in self._out]
+    # -- outputs: one list per name of OUTPUTS, one value per axis ------------------------
+    u, uf, d_hat, y_hat, s = (_output(k, name) for k, name in enumerate(OUTPUTS))
 
     # -- stepping --------------------------------------------------------------
     def step(self, yr: float, yr_next: float, y_meas, enc) -> int:
@@ -126,6 +112,19 @@ class AxisController:
 
     def _set_state(self, state) -> None:
         raise NotImplementedError
+
+
+def parts_state(**parts) -> dict:
+    """``{key: [part.get_state(), ...]}`` for lists of parts with ``get_state``/``set_state`` (predictors,
+    reference models, observers), as a controller's :meth:`AxisController._get_state` stores them."""
+    return {key: [p.get_state() for p in ps] for key, ps in parts.items()}
+
+
+def set_parts_state(state: dict, **parts) -> None:
+    """Restore what :func:`parts_state` stored, part by part."""
+    for key, ps in parts.items():
+        for p, st in zip(ps, state[key]):
+            p.set_state(st)
 
 
 def matvec(m: list[list[float]], x: list[float]) -> list[float]:

@@ -29,25 +29,19 @@ DESIGN TIME (:func:`design_lqg`) needs python-control; the run-time class
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, make_dataclass
+from dataclasses import dataclass, field
 
-from bilateral.control.interface import AxisController, matvec
+from bilateral.control.interface import AxisController, matvec, parts_state, set_parts_state
 from bilateral.control.smith import NominalModel, ReferenceModel
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import axis_name, axis_value, nominal_motors
 from bilateral.parameters.baselines import LQG
 
 
-def _validate(self) -> None:
-    """ValueError naming the first field outside its declared range."""
-    LQG.check(self)
-
-
-LQGParameters = make_dataclass(
-    "LQGParameters", dataclass_fields(LQG), frozen=True,
-    namespace={"validate": _validate, "__module__": __name__,
-               "__doc__": "Flat design parameters, one field per :data:`bilateral.parameters.baselines.LQG` "
-                          "(the defaults are the benchmark's ``lqg`` variant)."})
+LQGParameters = declared_dataclass(
+    "LQGParameters", LQG, __name__,
+    "Flat design parameters, one field per :data:`bilateral.parameters.baselines.LQG` (the defaults are the "
+    "benchmark's ``lqg`` variant).")
 
 
 ORACLE = dict(q_dist_s=1e-16, q_dist_I=1e-16, q_osc=1e-9)
@@ -198,12 +192,11 @@ class LQGController(AxisController):
         return out
 
     def _get_state(self):
-        return {"x": [list(x) for x in self._x], "ref": [r.get_state() for r in self._ref]}
+        return {"x": [list(x) for x in self._x], **parts_state(ref=self._ref)}
 
     def _set_state(self, st) -> None:
         self._x = [[float(v) for v in x] for x in st["x"]]
-        for r, s in zip(self._ref, st["ref"]):
-            r.set_state(s)
+        set_parts_state(st, ref=self._ref)
 
 
 def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:

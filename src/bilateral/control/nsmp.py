@@ -67,7 +67,7 @@ result with the time.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, make_dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Sequence
 
 from bilateral.control.gpc import DelayPredictor, OneStepModel
@@ -75,7 +75,7 @@ from bilateral.control.interface import AxisController
 from bilateral.control.observers import InputDelayed, NoObserver
 from bilateral.control.plant import DiscreteModel
 from bilateral.control.reaching import ReachingLaw
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER, PREDICTOR, SOLVE, STRUCTURE
 
 PREDICTORS = PREDICTOR.items
@@ -88,12 +88,11 @@ def _validate_gains(self, name: str = "") -> None:
     AXIS_GAINS.check(self, {g: f"{name}.{g}" for g in AXIS_GAINS.names} if name else None)
 
 
-AxisGains = make_dataclass(
-    "AxisGains", dataclass_fields(AXIS_GAINS), frozen=True,
-    namespace={"validate": _validate_gains, "__module__": __name__,
-               "__doc__": "Per-axis NSMP parameters, one field per :data:`bilateral.parameters.paper.AXIS_GAINS`: "
-                          "softening alpha (eq. 26), surface gain c (eq. 35), reaching-law gains k1, k2, k3, "
-                          "powers alpha1, alpha2 (eq. 37), boundary layer rho (eq. 56)."})
+AxisGains = declared_dataclass(
+    "AxisGains", AXIS_GAINS, __name__,
+    "Per-axis NSMP parameters, one field per :data:`bilateral.parameters.paper.AXIS_GAINS`: softening alpha "
+    "(eq. 26), surface gain c (eq. 35), reaching-law gains k1, k2, k3, powers alpha1, alpha2 (eq. 37), boundary "
+    "layer rho (eq. 56).", validate=_validate_gains)
 
 
 @dataclass(frozen=True)
@@ -126,13 +125,12 @@ def _with_gains(self, index: int, **changes) -> "ControllerConfig":
     return replace(self, axes=tuple(axes))
 
 
-ControllerConfig = make_dataclass(
-    "ControllerConfig", [("axes", tuple[AxisConfig, ...]), *dataclass_fields(CONTROLLER)], frozen=True,
-    namespace={"coupling": property(_coupling), "validate": _validate_config, "with_gains": _with_gains,
-               "__module__": __name__,
-               "__doc__": "Everything that defines the NSMP part of the compound controller: its axes "
-                          "(:class:`AxisConfig`) and one field per :data:`bilateral.parameters.paper.CONTROLLER` "
-                          "(ranges, defaults, items, descriptions there)."})
+ControllerConfig = declared_dataclass(
+    "ControllerConfig", CONTROLLER, __name__,
+    "Everything that defines the NSMP part of the compound controller: its axes (:class:`AxisConfig`) and one "
+    "field per :data:`bilateral.parameters.paper.CONTROLLER` (ranges, defaults, items, descriptions there).",
+    fields=[("axes", tuple[AxisConfig, ...])], coupling=property(_coupling), validate=_validate_config,
+    with_gains=_with_gains)
 
 
 class _Axis:

@@ -31,26 +31,19 @@ time (:class:`PIDSmithController`) is plain floats.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, make_dataclass
+from dataclasses import dataclass
 
-from bilateral.control.interface import AxisController
+from bilateral.control.interface import AxisController, parts_state, set_parts_state
 from bilateral.control.smith import ReferenceModel, SmithPredictor
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import nominal_motors
 from bilateral.parameters.baselines import PID_SMITH
 
 
-def _validate(self) -> None:
-    """ValueError naming the first field outside its declared range."""
-    PID_SMITH.check(self)
-
-
-PIDSmithParameters = make_dataclass(
-    "PIDSmithParameters", dataclass_fields(PID_SMITH), frozen=True,
-    namespace={"validate": _validate, "__module__": __name__,
-               "__doc__": "Flat parameter list of the PID + Smith baseline, one field per "
-                          ":data:`bilateral.parameters.baselines.PID_SMITH` (defaults = the benchmark's "
-                          "``pid-smith``); the observer's weights are the robust mode's."})
+PIDSmithParameters = declared_dataclass(
+    "PIDSmithParameters", PID_SMITH, __name__,
+    "Flat parameter list of the PID + Smith baseline, one field per :data:`bilateral.parameters.baselines.PID_SMITH` "
+    "(defaults = the benchmark's ``pid-smith``); the observer's weights are the robust mode's.")
 
 
 @dataclass(frozen=True)
@@ -118,21 +111,11 @@ class PIDSmithController(AxisController):
         return out
 
     def _get_state(self):
-        return {
-            "smith": [sp.get_state() for sp in self._smith],
-            "ref": [r.get_state() for r in self._ref],
-            "obs": [o.get_state() for o in self._obs],
-            "pid": [list(self._int), list(self._e_prev), list(self._D)],
-            "kc": self.kc,
-        }
+        return {**parts_state(smith=self._smith, ref=self._ref, obs=self._obs),
+                "pid": [list(self._int), list(self._e_prev), list(self._D)], "kc": self.kc}
 
     def _set_state(self, st) -> None:
-        for sp, s in zip(self._smith, st["smith"]):
-            sp.set_state(s)
-        for r, s in zip(self._ref, st["ref"]):
-            r.set_state(s)
-        for o, s in zip(self._obs, st["obs"]):
-            o.set_state(s)
+        set_parts_state(st, smith=self._smith, ref=self._ref, obs=self._obs)
         self._int, self._e_prev, self._D = ([float(x) for x in v] for v in st["pid"])
         self.kc = float(st["kc"])
 

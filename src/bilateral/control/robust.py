@@ -55,11 +55,11 @@ an int), i.e. what becomes the FMU's parameters.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, make_dataclass
+from dataclasses import asdict, dataclass, field
 
-from bilateral.control.interface import AxisController
+from bilateral.control.interface import AxisController, parts_state, set_parts_state
 from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import axis_value, nominal_motors
 from bilateral.parameters.robust import ROBUST, RUN_TIME
 
@@ -73,14 +73,12 @@ def _validate(self, names: dict | None = None) -> None:
                          f"is unstable (see correction_loop_radius); use {n('horizon')} >= 2 or {n('beta')} = 0")
 
 
-RobustParameters = make_dataclass(
-    "RobustParameters", dataclass_fields(ROBUST), frozen=True,
-    namespace={"validate": _validate, "__module__": __name__,
-               "__doc__": "Every parameter of the robust mode, one field per "
-                          ":data:`bilateral.parameters.robust.ROBUST` (defaults = the benchmark's ``robust`` "
-                          "variant): nominal models (identify(eq. 57), identify(eq. 62)), bilateral coupling "
-                          "(eq. 33), sliding surface and reaching law (eq. 35, 37 with sat), Smith predictor, "
-                          "RDOB weights per axis."})
+RobustParameters = declared_dataclass(
+    "RobustParameters", ROBUST, __name__,
+    "Every parameter of the robust mode, one field per :data:`bilateral.parameters.robust.ROBUST` (defaults = the "
+    "benchmark's ``robust`` variant): nominal models (identify(eq. 57), identify(eq. 62)), bilateral coupling "
+    "(eq. 33), sliding surface and reaching law (eq. 35, 37 with sat), Smith predictor, RDOB weights per axis.",
+    validate=_validate)
 
 
 @dataclass(frozen=True)
@@ -404,21 +402,11 @@ class RobustController(AxisController):
         return out
 
     def _get_state(self):
-        return {
-            "smith": [sp.get_state() for sp in self._smith],
-            "ref": [r.get_state() for r in self._ref],
-            "obs": [o.get_state() for o in self._obs],
-            "uc": list(self._uc),
-            "beta": self.beta,
-        }
+        return {**parts_state(smith=self._smith, ref=self._ref, obs=self._obs), "uc": list(self._uc),
+                "beta": self.beta}
 
     def _set_state(self, st) -> None:
-        for sp, s in zip(self._smith, st["smith"]):
-            sp.set_state(s)
-        for r, s in zip(self._ref, st["ref"]):
-            r.set_state(s)
-        for o, s in zip(self._obs, st["obs"]):
-            o.set_state(s)
+        set_parts_state(st, smith=self._smith, ref=self._ref, obs=self._obs)
         self._uc = [float(x) for x in st["uc"]]
         self.beta = float(st["beta"])
 

@@ -20,5 +20,5 @@ hence the ``.ssv`` sets and the README variable tables, and the native edition's
 """
 
 from bilateral.parameters.declaration import (  # noqa: F401
-    BOOLEAN, ENUMERATION, INTEGER, REAL, Param, Parameters, Range, dataclass_fields,
+    BOOLEAN, ENUMERATION, INTEGER, REAL, Param, Parameters, Range, dataclass_fields, declared_dataclass,
 )

@@ -176,3 +176,17 @@ def dataclass_fields(params: Parameters) -> list:
         typ = PYTHON_TYPES[p.type]
         out.append((p.name, typ) if p.default is None else (p.name, typ, field(default=p.default)))
     return out
+
+
+def declared_dataclass(name: str, params: Parameters, module: str, doc: str, *, fields=(), **methods):
+    """A frozen dataclass carrying a declaration's values: the ``fields`` given (``(name, type[, field])``)
+    first, then one field per declared parameter (:func:`dataclass_fields`).  Its ``validate(names=None)``
+    checks the declared ranges (:meth:`Parameters.check`) unless ``methods`` gives another."""
+    from dataclasses import make_dataclass
+
+    def validate(self, names=None) -> None:
+        """ValueError naming the first field outside its declared range."""
+        params.check(self, names)
+
+    namespace = {"validate": validate, "__module__": module, "__doc__": doc, **methods}
+    return make_dataclass(name, [*fields, *dataclass_fields(params)], frozen=True, namespace=namespace)

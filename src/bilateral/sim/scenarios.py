@@ -8,14 +8,14 @@ evaluate`` to its compared variants.
 
 from __future__ import annotations
 
-from dataclasses import field, make_dataclass, replace
+from dataclasses import field, replace
 from functools import lru_cache
 
 from bilateral.control import presets
 from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig
 from bilateral.control.observers import NoObserver
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR, DiscreteModel, identify
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import NAMES
 from bilateral.parameters.motor import noise_seeds
 from bilateral.parameters.paper import CONTROLLER, OBSERVER
@@ -35,9 +35,12 @@ MODELS = dict(zip(NAMES, (SCAN_MIRROR, DETECTOR)))
 NSMP_GAINS = dict(zip(NAMES, (presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)))
 
 
-RunSpec = make_dataclass(
-    "RunSpec",
-    [
+RunSpec = declared_dataclass(
+    "RunSpec", CONTROLLER, __name__,
+    "One closed-loop run: axes, plant, noise, observer, signals, and the controller options, one field per "
+    ":data:`bilateral.parameters.paper.CONTROLLER` (the :class:`~bilateral.control.nsmp.ControllerConfig` fields "
+    "of the same names, defaults from the declaration); :func:`controller_config` passes them on by name.",
+    fields=[
         ("axes", tuple[str, ...], field(default=NAMES)),
         ("gains", tuple[AxisGains, ...] | None, field(default=None)),  # None: the NSMP presets of each axis
         ("plant", str, field(default="printed")),  # printed | continuous
@@ -48,14 +51,7 @@ RunSpec = make_dataclass(
         ("reference", Signal, field(default_factory=lambda: Signal("step", 1.0, start_time=0.1))),
         ("disturbances", tuple[Signal, ...] | None, field(default=None)),  # None: the paper's, per axis
         ("duration", float, field(default=10.0)),
-        *dataclass_fields(CONTROLLER),
-    ],
-    frozen=True,
-    namespace={"__module__": __name__,
-               "__doc__": "One closed-loop run: axes, plant, noise, observer, signals, and the controller "
-                          "options, one field per :data:`bilateral.parameters.paper.CONTROLLER` (the "
-                          ":class:`~bilateral.control.nsmp.ControllerConfig` fields of the same names, "
-                          "defaults from the declaration); :func:`controller_config` passes them on by name."})
+    ])
 
 
 @lru_cache(maxsize=None)
