@@ -541,6 +541,8 @@ def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
     motor = motor_config(MotorPlant())
     walked = 0
     for field, shown, param in native._motor_ranges()["MOTOR"]:
+        if param.type not in ("Real", "Integer"):  # the model Enumeration: the algorithm's own check
+            continue
         r = param.range
         bounds = [b for b in (r.min, r.max) if b is not None]
         for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
@@ -554,6 +556,8 @@ def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
             walked += 1
     why = C.create_string_buffer(256)
     for field, shown, param in native._signal_ranges()["SIGNAL"]:
+        if param.type not in ("Real", "Integer"):
+            continue
         r = param.range
         bounds = [b for b in (r.min, r.max) if b is not None]
         for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
