@@ -172,7 +172,8 @@ class BilateralController(FmuFace):
         (v["d_hat_s"], v["d_hat_I"]), (v["y_hat_s"], v["y_hat_I"]), (v["s_s"], v["s_I"]) = c.d_hat, c.y_hat, c.s
         if status == DIVERGED:
             v["status"] = 1
-            raise ValueError(f"controller diverged at t = {t:.6g} s (u = {c.u}, s = {c.s}); status = 1")
+            u, s = ([row[k] for row in c.tripped] for k in (0, 4))  # as computed, not as held
+            raise ValueError(f"controller diverged at t = {t:.6g} s (u = {u}, s = {s}); status = 1")
 
     def retune(self, names):
         ignored = [n for n in names if n in self._ignored()]

@@ -231,6 +231,7 @@ typedef struct {
     size_t n_tail;  /* doubles after the header */
     double beta;    /* paper: ControllerConfig.coupling; robust: RobustController.beta */
     blc_Outputs out;
+    double tripped[2][2]; /* u and s per axis of the sample that diverged, as computed (the message) */
     PaperAxis pa[2];
     RobustAxis ra[2];
 } State;
@@ -568,14 +569,15 @@ static void list2(char *out, size_t n, double a, double b)
 static void diverged_why(const State *s, double t, char *why, size_t why_len)
 {
     char u[96], sv[96];
-    list2(u, sizeof u, s->out.u_s, s->out.u_I);
-    list2(sv, sizeof sv, s->out.s_s, s->out.s_I);
+    list2(u, sizeof u, s->tripped[0][0], s->tripped[1][0]);
+    list2(sv, sizeof sv, s->tripped[0][1], s->tripped[1][1]);
     WHY("controller diverged at t = %.6g s (u = %s, s = %s); status = 1", t, u, sv);
 }
 
 /* AxisController.step (bilateral.control.interface), after a preset's _step: the rows [u, uf, d_hat,
  * y_hat, s] per axis; diverged when u, uf, y_hat or s (CHECKED) is non-finite or beyond the bound,
- * then the outputs beyond the bound are 0.  Returns 1 (ok) or 0 (diverged). */
+ * then u and s as computed are kept for the message (tripped) and the outputs beyond the bound are 0.
+ * Returns 1 (ok) or 0 (diverged). */
 static int latch(State *s, double out[2][5], double bound)
 {
     static const int checked[4] = {0, 1, 3, 4};
@@ -584,9 +586,12 @@ static int latch(State *s, double out[2][5], double bound)
         for (k = 0; k < 4; k++)
             if (!(-bound <= out[i][checked[k]] && out[i][checked[k]] <= bound)) ok = 0; /* also catches NaN */
     if (!ok)
-        for (i = 0; i < 2; i++)
+        for (i = 0; i < 2; i++) {
+            s->tripped[i][0] = out[i][0];
+            s->tripped[i][1] = out[i][4];
             for (k = 0; k < 5; k++)
                 if (!(-bound <= out[i][k] && out[i][k] <= bound)) out[i][k] = 0.0;
+        }
     s->out.u_s = out[0][0]; s->out.u_I = out[1][0];
     s->out.uf_s = out[0][1]; s->out.uf_I = out[1][1];
     s->out.d_hat_s = out[0][2]; s->out.d_hat_I = out[1][2];

@@ -22,7 +22,8 @@ Divergence (:data:`bilateral.parameters.sampled.SAMPLED` ``divergence_bound``):
 when ``u``, ``uf``, ``y_hat`` or ``s`` of an axis becomes non-finite or exceeds
 the bound, the status latches to :data:`DIVERGED`; the outputs of that sample
 are kept where they are within the bound and set to 0 where not (a host never
-reads a NaN), and later steps change nothing.
+reads a NaN), ``tripped`` keeps them as computed (for the message), and later
+steps change nothing.
 
 Retuning while running: :meth:`AxisController.set_gains` (``axis`` the index,
 or None for gains that both axes share) and :meth:`AxisController.set_beta`
@@ -65,6 +66,8 @@ class AxisController:
         self.divergence_bound = float(divergence_bound)
         self.status = OK
         self._out = [[0.0] * 5 for _ in range(n_axes)]
+        #: the rows of the sample that diverged, as computed (None while running): what a message names
+        self.tripped = None
 
     # -- outputs: one list per name of OUTPUTS, one value per axis ------------------------
     u, uf, d_hat, y_hat, s = (_output(k, name) for k, name in enumerate(OUTPUTS))
@@ -82,6 +85,7 @@ class AxisController:
         if self.status == OK:
             self._out = out
         else:  # keep the outputs within the bound, 0 for the others
+            self.tripped = out
             self._out = [[v if -bound <= v <= bound else 0.0 for v in row] for row in out]
         return self.status
 
@@ -100,12 +104,15 @@ class AxisController:
 
     # -- state -------------------------------------------------------------------
     def get_state(self) -> dict:
-        return {"status": self.status, "out": [list(o) for o in self._out], "own": self._get_state()}
+        return {"status": self.status, "out": [list(o) for o in self._out], "own": self._get_state(),
+                "tripped": None if self.tripped is None else [list(o) for o in self.tripped]}
 
     def set_state(self, state: dict) -> None:
         self._set_state(state["own"])
         self._out = [[float(v) for v in o] for o in state["out"]]
         self.status = int(state["status"])
+        tripped = state.get("tripped")
+        self.tripped = None if tripped is None else [[float(v) for v in o] for o in tripped]
 
     def _get_state(self):
         raise NotImplementedError
