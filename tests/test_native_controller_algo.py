@@ -82,21 +82,30 @@ SHARED = ROOT / "native" / "models" / "plants"  # bl_repr (Python's float repr),
 LIB_SOURCES = (SRC / "bilateral_controller.c", SHARED / "bl_repr.c")
 
 
-def _compile(out: Path, extra=(), sources=()) -> Path:
-    cmd = ["cc", *CFLAGS, "-I", str(SHARED), *extra, *map(str, LIB_SOURCES), *map(str, sources), "-o", str(out),
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> Path:
+    """The generated headers the algorithm includes (``<Model>_ranges.h``), as the build writes them."""
+    from bilateral.fmi import native
+
+    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+
+
+def _compile(out: Path, generated: Path, extra=(), sources=()) -> Path:
+    cmd = ["cc", *CFLAGS, "-I", str(SHARED), "-I", str(generated), *extra, *map(str, LIB_SOURCES), *map(str, sources), "-o", str(out),
            "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return out
 
 
 @pytest.fixture(scope="module")
-def objects(tmp_path_factory):
+def objects(tmp_path_factory, generated):
     """The algorithm's object files (-fPIC), compiled once."""
     out = tmp_path_factory.mktemp("blc")
     objs = []
     for src in LIB_SOURCES:
         obj = out / (src.stem + ".o")
-        subprocess.run(["cc", *CFLAGS, "-fPIC", "-I", str(SHARED), "-c", str(src), "-o", str(obj)], check=True)
+        subprocess.run(["cc", *CFLAGS, "-fPIC", "-I", str(SHARED), "-I", str(generated), "-c", str(src), "-o",
+                        str(obj)], check=True)
         objs.append(obj)
     return objs
 
@@ -696,11 +705,12 @@ int main(int argc, char **argv)
 """
 
 
-def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, defaults, recordings, tmp_path):
+def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, defaults, recordings, tmp_path,
+                                                                         generated):
     driver = tmp_path / "driver.c"
     driver.write_text(DRIVER)
     try:
-        exe = _compile(tmp_path / "driver", ("-O0", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+        exe = _compile(tmp_path / "driver", generated, ("-O0", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                                              "-I", str(SRC)), (driver,))
     except subprocess.CalledProcessError as exc:
         pytest.fail(f"sanitizer build failed: {exc.stderr}")
@@ -724,3 +734,36 @@ def test_replay_is_clean_under_address_and_undefined_behaviour_sanitizers(lib, d
         want = np.array([native.step(r, k * H)[1] for k, r in enumerate(rows)])
         assert got.shape == want.shape
         assert _bits(got).tolist() == _bits(want).tolist()
+
+
+def _probes(param) -> list:
+    """Values at and around each declared bound (and the non-finite ones for a Real)."""
+    r = param.range
+    bounds = [b for b in (r.min, r.max) if b is not None]
+    if param.type == "Integer":
+        return sorted({int(b) + d for b in bounds for d in (-1, 0, 1)})
+    return [math.inf, -math.inf, math.nan,
+            *(x for b in bounds for x in (float(b), math.nextafter(b, -math.inf), math.nextafter(b, math.inf)))]
+
+
+def test_the_c_checks_refuse_what_the_declarations_refuse(lib, defaults):
+    """Walked over every declared range the native controller checks (BilateralController_ranges.h, generated
+    from bilateral.parameters): a value the declaration refuses is refused with the declaration's words."""
+    from bilateral.fmi.controller_presets import range_groups
+
+    preset_of = {"PAPER": 1, "ROBUST": 2, "ADAPTIVE": 3}
+    walked = 0
+    for group, rows in range_groups().items():
+        preset = preset_of.get(group, 1)  # GAINS_<suffix>: the paper preset's
+        for name, shown, param in rows:
+            if param.type not in ("Real", "Integer"):
+                continue
+            for x in _probes(param):
+                native = Native(lib, {**defaults, "preset": preset, name: x})
+                why = param.reason(x)
+                if why:
+                    assert native.rc == BLC_REFUSED and native.reason == f"{shown} = {x!r} {why}", (name, x)
+                else:  # accepted by the range (a relation or a filter check may still refuse it)
+                    assert native.reason != f"{shown} = {x!r} must be {param.range}", (name, x)
+                walked += 1
+    assert walked > 200

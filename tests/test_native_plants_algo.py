@@ -75,9 +75,18 @@ def _cc():
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
+def generated(tmp_path_factory) -> Path:
+    """The generated headers the algorithms include (``<Model>_ranges.h``), as the build writes them."""
+    from bilateral.fmi import native
+
+    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory, generated):
     so = tmp_path_factory.mktemp("plants") / "libplants.so"
-    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", *map(str, SOURCES), "-o", str(so), "-lm"], check=True)
+    subprocess.run([_cc(), *FLAGS, "-O2", "-shared", "-fPIC", "-I", str(PLANTS), "-I", str(generated), *map(str, SOURCES), "-o", str(so),
+                    "-lm"], check=True)
     L = C.CDLL(str(so))
     P, S = C.c_void_p, C.c_size_t
     sig = {
@@ -504,12 +513,12 @@ int main(void) {
 """
 
 
-def test_sanitizers_replay_every_model(tmp_path):
+def test_sanitizers_replay_every_model(tmp_path, generated):
     src = tmp_path / "driver.c"
     src.write_text(SAN_DRIVER)
     exe = tmp_path / "driver"
     subprocess.run([_cc(), *FLAGS, "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-I", str(PLANTS), str(src), *map(str, SOURCES), "-o", str(exe), "-lm"], check=True)
+                    "-I", str(PLANTS), "-I", str(generated), str(src), *map(str, SOURCES), "-o", str(exe), "-lm"], check=True)
     res = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and res.stderr == "", res.stderr
     lines = res.stdout.splitlines()
@@ -522,3 +531,43 @@ def test_sanitizers_replay_every_model(tmp_path):
     for k in range(200):
         py.step(0.01 * (k % 17) - 0.08, 0.0, H)
     assert float.fromhex(lines[1].split()[1]) == py.theta + meas.sample()
+
+
+def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
+    """Walked over every declared range the native motor and signal source check (<Model>_ranges.h, generated
+    from bilateral.parameters): the C refuses exactly what the Python edition refuses, in its words."""
+    from bilateral.fmi import native
+
+    motor = motor_config(MotorPlant())
+    walked = 0
+    for field, shown, param in native._motor_ranges()["MOTOR"]:
+        if param.type not in ("Real", "Integer"):  # the model Enumeration: the algorithm's own check
+            continue
+        r = param.range
+        bounds = [b for b in (r.min, r.max) if b is not None]
+        for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
+            c = CMotor(lib, **{**motor, field: x})
+            try:
+                MotorPlant(**{field: x})
+                py = None
+            except ValueError as exc:
+                py = str(exc)
+            assert (c.rc != 0) == (py is not None) and (py is None or c.why.value.decode() == py), (field, x)
+            walked += 1
+    why = C.create_string_buffer(256)
+    for field, shown, param in native._signal_ranges()["SIGNAL"]:
+        if param.type not in ("Real", "Integer"):
+            continue
+        r = param.range
+        bounds = [b for b in (r.min, r.max) if b is not None]
+        for x in [math.inf, math.nan, *(v for b in bounds for v in (b, math.nextafter(b, -math.inf)))]:
+            cfg = SourceConfig(**{"kind": 3, "preview_h": H, field: x})
+            try:
+                Signal("sine", **{field: x})
+                py = None
+            except ValueError as exc:
+                py = str(exc)
+            rc = lib.bls_validate(C.byref(cfg), why, 256)
+            assert (rc != 0) == (py is not None) and (py is None or why.value.decode() == py), (field, x)
+            walked += 1
+    assert walked > 20

@@ -33,38 +33,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bilateral.control.interface import AxisController
+from bilateral.control.interface import AxisController, parts_state, set_parts_state
 from bilateral.control.smith import ReferenceModel, SmithPredictor
+from bilateral.parameters import declared_dataclass
+from bilateral.parameters.axes import nominal_motors
+from bilateral.parameters.baselines import PID_SMITH
 
 
-@dataclass(frozen=True)
-class PIDSmithParameters:
-    """Flat parameter list of the PID + Smith baseline (defaults = the benchmark's ``pid-smith``)."""
-
-    K_s: float = 700.0
-    tau_s: float = 0.0039996
-    K_i: float = 599.887
-    tau_i: float = 0.0034282
-    dt: float = 0.002
-    delay: int = 10
-    kp: float = 0.01
-    ki: float = 0.0
-    kd: float = 2e-4
-    d_filter_hz: float = 20.0
-    kc: float = 1.0
-    # the observer: same weights as the robust mode (bilateral.control.robust.RobustParameters)
-    ws_order_s: int = 6
-    ws_band_hz_s: float = 8.0
-    ws_lf_s: float = 1e-5
-    ws_hf_s: float = 4.0
-    wks_s: float = 0.3
-    ws_order_i: int = 6
-    ws_band_hz_i: float = 20.0
-    ws_lf_i: float = 1e-5
-    ws_hf_i: float = 2.0
-    wks_i: float = 0.3
-    gamma_margin: float = 1.05
-    divergence_bound: float = 1e6
+PIDSmithParameters = declared_dataclass(
+    "PIDSmithParameters", PID_SMITH, __name__,
+    "Flat parameter list of the PID + Smith baseline, one field per :data:`bilateral.parameters.baselines.PID_SMITH` "
+    "(defaults = the benchmark's ``pid-smith``); the observer's weights are the robust mode's.")
 
 
 @dataclass(frozen=True)
@@ -79,6 +58,7 @@ class PIDSmithDesign:
 def design_pid_smith(p: PIDSmithParameters = PIDSmithParameters(), n_axes: int = 2) -> PIDSmithDesign:
     from bilateral.control.robust import axis_rdob
 
+    p.validate()
     ds = [axis_rdob(p, axis) for axis in range(n_axes)]
     return PIDSmithDesign(params=p, q_num=tuple(d.q_num for d in ds), q_den=tuple(d.q_den for d in ds),
                           ks_num=tuple(d.ks_num for d in ds), ks_den=tuple(d.ks_den for d in ds))
@@ -94,7 +74,7 @@ class PIDSmithController(AxisController):
         n = len(design.q_num)
         super().__init__(n, p.divergence_bound)
         self.p = p
-        models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n]
+        models = nominal_motors(p, n)
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
         self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i]) for i in range(n)]
@@ -131,21 +111,11 @@ class PIDSmithController(AxisController):
         return out
 
     def _get_state(self):
-        return {
-            "smith": [sp.get_state() for sp in self._smith],
-            "ref": [r.get_state() for r in self._ref],
-            "obs": [o.get_state() for o in self._obs],
-            "pid": [list(self._int), list(self._e_prev), list(self._D)],
-            "kc": self.kc,
-        }
+        return {**parts_state(smith=self._smith, ref=self._ref, obs=self._obs),
+                "pid": [list(self._int), list(self._e_prev), list(self._D)], "kc": self.kc}
 
     def _set_state(self, st) -> None:
-        for sp, s in zip(self._smith, st["smith"]):
-            sp.set_state(s)
-        for r, s in zip(self._ref, st["ref"]):
-            r.set_state(s)
-        for o, s in zip(self._obs, st["obs"]):
-            o.set_state(s)
+        set_parts_state(st, smith=self._smith, ref=self._ref, obs=self._obs)
         self._int, self._e_prev, self._D = ([float(x) for x in v] for v in st["pid"])
         self.kc = float(st["kc"])
 

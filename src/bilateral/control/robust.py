@@ -55,11 +55,12 @@ an int), i.e. what becomes the FMU's parameters.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, make_dataclass
+from dataclasses import asdict, dataclass, field
 
-from bilateral.control.interface import AxisController
+from bilateral.control.interface import AxisController, parts_state, set_parts_state
 from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
-from bilateral.parameters import dataclass_fields
+from bilateral.parameters import declared_dataclass
+from bilateral.parameters.axes import axis_value, nominal_motors
 from bilateral.parameters.robust import ROBUST, RUN_TIME
 
 
@@ -72,14 +73,12 @@ def _validate(self, names: dict | None = None) -> None:
                          f"is unstable (see correction_loop_radius); use {n('horizon')} >= 2 or {n('beta')} = 0")
 
 
-RobustParameters = make_dataclass(
-    "RobustParameters", dataclass_fields(ROBUST), frozen=True,
-    namespace={"validate": _validate, "__module__": __name__,
-               "__doc__": "Every parameter of the robust mode, one field per "
-                          ":data:`bilateral.parameters.robust.ROBUST` (defaults = the benchmark's ``robust`` "
-                          "variant): nominal models (identify(eq. 57), identify(eq. 62)), bilateral coupling "
-                          "(eq. 33), sliding surface and reaching law (eq. 35, 37 with sat), Smith predictor, "
-                          "RDOB weights per axis."})
+RobustParameters = declared_dataclass(
+    "RobustParameters", ROBUST, __name__,
+    "Every parameter of the robust mode, one field per :data:`bilateral.parameters.robust.ROBUST` (defaults = the "
+    "benchmark's ``robust`` variant): nominal models (identify(eq. 57), identify(eq. 62)), bilateral coupling "
+    "(eq. 33), sliding surface and reaching law (eq. 35, 37 with sat), Smith predictor, RDOB weights per axis.",
+    validate=_validate)
 
 
 @dataclass(frozen=True)
@@ -258,9 +257,8 @@ _RDOB_CACHE: dict = {}
 
 def axis_rdob(p, axis: int) -> AxisRDOB:
     """The band-designed RDOB of one axis (0 = scan mirror) for any parameters carrying the robust mode's
-    per-axis model and weight fields (``K_s, tau_s, ws_order_s, ...``, ``dt``, ``gamma_margin``); cached."""
-    sfx = ("s", "i")[axis]
-    f = lambda name: getattr(p, f"{name}_{sfx}")  # noqa: E731  (this axis' field)
+    per-axis model and weight fields (``K_s, tau_s, ws_order_s, ..., K_I, ...``, ``dt``, ``gamma_margin``); cached."""
+    f = lambda name: axis_value(p, name, axis)  # noqa: E731  (this axis' field)
     return _cached_rdob(K=f("K"), tau=f("tau"), order=f("ws_order"), band_hz=f("ws_band_hz"), lf=f("ws_lf"),
                         hf=f("ws_hf"), wks=f("wks"), dt=p.dt, gamma_margin=p.gamma_margin)
 
@@ -292,7 +290,7 @@ class RobustController(AxisController):
         super().__init__(n_axes, p.divergence_bound)
         self.design = design
         self.p = p
-        models = [(p.K_s, p.tau_s), (p.K_i, p.tau_i)][:n_axes]
+        models = nominal_motors(p, n_axes)
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt, p.mismatch_pole) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
         if p.observer:
@@ -329,8 +327,11 @@ class RobustController(AxisController):
         self._replace_params(names, beta=float(beta))
         self.beta = float(beta) if self.n_axes == 2 else 0.0
 
-    def set_gains(self, names: dict | None = None, **changes) -> None:
-        """Change reaching-law gains (any of :data:`TUNABLE_GAINS`) from the next sample on."""
+    def set_gains(self, axis: int | None = None, names: dict | None = None, **changes) -> None:
+        """Change reaching-law gains (any of :data:`TUNABLE_GAINS`, shared by both axes: ``axis`` None)
+        from the next sample on."""
+        if axis is not None:
+            raise ValueError("the robust mode's gains are shared by both axes: give no axis")
         bad = set(changes) - set(TUNABLE_GAINS)
         if bad:
             raise ValueError(f"{', '.join(sorted(bad))} cannot be changed while running")
@@ -401,21 +402,11 @@ class RobustController(AxisController):
         return out
 
     def _get_state(self):
-        return {
-            "smith": [sp.get_state() for sp in self._smith],
-            "ref": [r.get_state() for r in self._ref],
-            "obs": [o.get_state() for o in self._obs],
-            "uc": list(self._uc),
-            "beta": self.beta,
-        }
+        return {**parts_state(smith=self._smith, ref=self._ref, obs=self._obs), "uc": list(self._uc),
+                "beta": self.beta}
 
     def _set_state(self, st) -> None:
-        for sp, s in zip(self._smith, st["smith"]):
-            sp.set_state(s)
-        for r, s in zip(self._ref, st["ref"]):
-            r.set_state(s)
-        for o, s in zip(self._obs, st["obs"]):
-            o.set_state(s)
+        set_parts_state(st, smith=self._smith, ref=self._ref, obs=self._obs)
         self._uc = [float(x) for x in st["uc"]]
         self.beta = float(st["beta"])
 
@@ -444,7 +435,7 @@ def correction_loop_poles(p: RobustParameters = RobustParameters()):
 
     from bilateral.control.smith import NominalModel
 
-    ms = [NominalModel(p.K_s, p.tau_s, p.dt), NominalModel(p.K_i, p.tau_i, p.dt)]
+    ms = [NominalModel(K, tau, p.dt) for K, tau in nominal_motors(p)]
     h, beta = int(p.horizon), float(p.beta)
     cw, g = [], []
     for m in ms:
@@ -498,7 +489,7 @@ def filter_residual(params: RobustParameters, axis: int, q_num, q_den, ks_num, k
     """Relative residual of the RDOB identity Q = G KS on the nominal model of ``axis`` (0 = scan mirror):
     ``max |q_num a ks_den - z^-1 b ks_num q_den| / max |coefficient|``.  ~1e-16 for filters synthesised
     for this model; large when K, tau or dt changed without new filters."""
-    K, tau = ((params.K_s, params.tau_s), (params.K_i, params.tau_i))[axis]
+    K, tau = nominal_motors(params)[axis]
     a, b = NominalModel(K, tau, params.dt).ab
     lhs = _conv(_conv(list(q_num), list(a)), list(ks_den))
     rhs = _conv(_conv([0.0, *b], list(ks_num)), list(q_den))

@@ -344,13 +344,16 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
                 (gen / f"{m}_variables.h").write_text(native.model_header(model, face, start, guid,
                                                                           symbol=f"bl_model_{m}"))
                 algorithm += [model.face, *model.algorithm]
+                if model.ranges:  # the declared range checks its algorithm includes
+                    (gen / f"{m}_ranges.h").write_text(native.ranges_header(m, model.ranges()))
             decl = declaration(base, exposed, faces)
             tab = table(base, exposed)
             (gen / f"{NAME}.c").write_text(system_source(tab, [v.name for v in decl.variables],
                                                          {m: len(faces[m].variables) for m in used}))
             loop_model = native.NativeModel(NAME, gen / f"{NAME}.c", tuple(algorithm),
                                             declaration=decl,
-                                            extra_sources=(*ENGINE, *(gen / f"{m}_variables.h" for m in used)))
+                                            extra_sources=(*ENGINE, *(gen / f"{m}_variables.h" for m in used),
+                                                           *sorted(gen.glob("*_ranges.h"))))
             target = native.build_fmu(loop_model, decl, {}, out, platforms=platforms, version=version)
         finally:
             for s in systems.values():
