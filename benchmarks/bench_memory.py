@@ -5,8 +5,8 @@
                                           [--output /tmp/x.csv|.parquet] [--json]
     python benchmarks/bench_memory.py cycles [--dist dist] [--cycles 300] [--json]
     python benchmarks/bench_memory.py sweep [--campaign ssp/campaigns/plant-uncertainty.toml]
-                                            [--ssp dist/bilateral.ssp] [--samples 1000]
-                                            [--stop-time 1] [--json]
+                                            [--dist dist] [--samples 1000] [--stop-time 0.2]
+                                            [--archives native pythonfmu pythonfmu-no-restart] [--json]
 
 ``run``: ``bilateral simulate SSP --parameter-set noise-free --stop-time T --output OUT`` in a
 subprocess; its RSS is read from /proc every 0.2 s.  Printed: the peak RSS (VmHWM), the RSS at
@@ -19,9 +19,13 @@ instantiate, setupExperiment, initialize, one doStep, terminate, freeInstance on
 library (what the master's pool does run after run); RSS growth after ``--warmup`` (50) cycles
 that take the first-use costs (imports, caches, allocator arenas).
 
-``sweep``: one local dask worker runs ``--samples`` samples of the campaign; the worker's RSS
-after each tenth of the samples (read by the worker itself, so the figure is the worker's, not
-the client's) and the growth from the first tenth to the end.
+``sweep``: one local dask worker runs ``--samples`` samples of the campaign through
+``run_campaign`` (what ``bilateral sweep`` does), three times in one command: on the native
+archive (no restarts), on the pythonfmu archive with the runner's periodic worker restarts
+(every 200 samples by default), and on the pythonfmu archive without restarts (the baseline:
+pythonfmu's per-instance leak).  Printed per run: the worker's largest RSS in each tenth of the
+samples (read by the worker after each sample), the growth from the first tenth to the end and
+per sample, the number of worker processes (restarts + 1) and the wall time.
 """
 
 from __future__ import annotations
@@ -174,35 +178,52 @@ def _worker_rss() -> float:
     return 0.0
 
 
-def cmd_sweep(args) -> dict:
-    import logging
+SWEEP_RUNS = {  # label: (archive in dist/, restart_every: None = the runner's default)
+    "native": ("bilateral-native.ssp", None),
+    "pythonfmu": ("bilateral.ssp", None),
+    "pythonfmu-no-restart": ("bilateral.ssp", 0),
+}
 
-    from distributed import Client, LocalCluster
 
-    from bilateral.sweep import load_campaign
-    from bilateral.sweep.runner import prepare
-    from bilateral.sweep.worker import run_sample
+def sweep_memory(campaign_file: str, ssp: str, samples: int, stop_time: float, restart_every) -> dict:
+    """One local dask worker runs ``samples`` samples through :func:`bilateral.sweep.run_campaign`
+    (the CLI's path, restarts included); every record carries the worker's RSS after it."""
+    from bilateral.sweep import load_campaign, run_campaign
 
-    campaign = load_campaign(args.campaign)
-    campaign.stop_time = args.stop_time
+    campaign = load_campaign(campaign_file)
+    campaign.stop_time = stop_time
     campaign.steady_state = None
-    campaign.samples = args.samples
-    campaign, spec, ssp_path = prepare(campaign, args.ssp)
-    values = campaign.sample_values()[: args.samples]
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cl, Client(cl) as client:
-        [blob] = client.scatter([Path(ssp_path).read_bytes()], broadcast=True, hash=False)
-        marks, statuses = [], {}
-        tenth = max(1, len(values) // 10)
-        for start in range(0, len(values), tenth):
-            futs = [client.submit(run_sample, spec, blob, i, v, pure=False)
-                    for i, v in enumerate(values[start:start + tenth], start)]
-            for rec in client.gather(futs):
-                statuses[rec.get("status")] = statuses.get(rec.get("status"), 0) + 1
-            marks.append(round(next(iter(client.run(_worker_rss).values())), 1))
-    return {"samples": len(values), "statuses": statuses, "worker_rss_mb_per_tenth": marks,
+    campaign.samples = samples
+    tic = time.perf_counter()
+    rep = run_campaign(campaign, None, workers=1, ssp=ssp, indices=range(samples), restart_every=restart_every)
+    wall = time.perf_counter() - tic
+    recs = sorted(rep.records, key=lambda r: r["index"])
+    tenth = max(1, len(recs) // 10)
+    marks = [round(max(r["rss_mb"] for r in recs[i:i + tenth]), 1) for i in range(0, len(recs), tenth)]
+    statuses: dict = {}
+    for r in recs:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return {"ssp": Path(ssp).name, "samples": len(recs), "statuses": statuses, "wall_s": round(wall, 1),
+            "worker_processes": len({r["pid"] for r in recs}),
+            "worker_rss_max_mb_per_tenth": marks,
             "growth_first_tenth_to_end_mb": round(marks[-1] - marks[0], 1),
-            "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(values) - tenth), 2)}
+            "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(recs) - tenth), 2)}
+
+
+def cmd_sweep(args) -> dict:
+    dist = Path(args.dist)
+    out = {"samples": args.samples, "stop_time": args.stop_time, "runs": {}}
+    for label in args.archives:
+        archive, every = SWEEP_RUNS[label]
+        if label == "pythonfmu":
+            every = args.restart_every
+            archive = args.ssp or archive
+        elif label == "pythonfmu-no-restart":
+            archive = args.ssp or archive
+        run = sweep_memory(args.campaign, str(dist / archive), args.samples, args.stop_time, every)
+        run["restart_every"] = "default" if every is None else every
+        out["runs"][label] = run
+    return out
 
 
 def main(argv=None) -> int:
@@ -219,9 +240,14 @@ def main(argv=None) -> int:
                    help="cycles before the first reading (first-use costs: imports, caches, allocator arenas)")
     s = sub.add_parser("sweep")
     s.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
-    s.add_argument("--ssp", default=str(ROOT / "dist" / "bilateral.ssp"))
+    s.add_argument("--dist", default=str(ROOT / "dist"))
+    s.add_argument("--ssp", help="the pythonfmu archive (default: DIST/bilateral.ssp)")
     s.add_argument("--samples", type=int, default=1000)
-    s.add_argument("--stop-time", type=float, default=1.0)
+    s.add_argument("--stop-time", type=float, default=0.2)
+    s.add_argument("--archives", nargs="+", choices=list(SWEEP_RUNS), default=list(SWEEP_RUNS),
+                   help="which runs, in this order (default: all three)")
+    s.add_argument("--restart-every", type=int, default=None,
+                   help="samples between worker restarts for the pythonfmu run (default: the runner's)")
     for p in (r, c, s):
         p.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

@@ -62,7 +62,12 @@ from typing import Any, Optional
 
 import numpy as np
 
-DEFAULT_SSP = "dist/bilateral.ssp"
+#: the SSP a campaign runs when its file names none: the native edition's archive when it is there
+#: (the same SSD and parameter sets, every output equal to the pythonfmu edition's -- campaign
+#: tables bit for bit, tests/test_sweep_native.py -- several times faster a sample and with flat
+#: worker memory), else the pythonfmu edition's (docs/sweep.md, "Which archive")
+DEFAULT_SSPS = ("dist/bilateral-native.ssp", "dist/bilateral.ssp")
+DEFAULT_SSP = DEFAULT_SSPS[-1]
 DISTRIBUTIONS = ("normal", "uniform", "choice", "sequence", "grid")
 RANDOM = ("normal", "uniform", "choice")
 #: the fields of the evaluate record (bilateral.sim.metrics.closed_loop_record)
@@ -319,6 +324,15 @@ def _file_digest(ps: Optional[str]) -> Optional[str]:
     return None
 
 
+def default_ssp(campaign_path: Optional[Path]) -> str:
+    """The first of :data:`DEFAULT_SSPS` that exists (from the cwd, else the campaign's folder);
+    the last one if none does (the error then says how to build it)."""
+    for ssp in DEFAULT_SSPS:
+        if resolve_ssp(ssp, campaign_path).exists():
+            return ssp
+    return DEFAULT_SSP
+
+
 def resolve_ssp(ssp: str, campaign_path: Optional[Path]) -> Path:
     p = Path(ssp).expanduser()
     if p.is_absolute() or p.exists() or campaign_path is None:
@@ -486,7 +500,7 @@ def parse_campaign(data: dict, path: Optional[Path] = None) -> Campaign:
         raise CampaignError(f"{where}: {', '.join(both)} both in [set] and in [vary]")
     name = c.get("name") or (Path(path).stem if path else "campaign")
     return Campaign(path=Path(path) if path else None, name=name, description=c.get("description", ""),
-                    ssp=c.get("ssp", DEFAULT_SSP), parameter_set=c.get("parameter_set"), samples=samples,
+                    ssp=c["ssp"] if "ssp" in c else default_ssp(path), parameter_set=c.get("parameter_set"), samples=samples,
                     seed=seed, stop_time=c.get("stop_time"), step=c.get("step"), coupling=coupling,
                     steady_state=c.get("steady_state"), metrics=metrics, summary_metric=summary_metric,
                     fixed=dict(fixed), variables=variables)

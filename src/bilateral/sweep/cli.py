@@ -2,8 +2,11 @@
 
 Exit status: 0 the campaign finished (diverged or failed samples are rows of
 the table, not errors); 2 bad input (campaign file, SSP, names, options),
-one line ``bilateral: error: ...``; 130 interrupted (the journal keeps every
-finished sample: run the same command again to resume).
+one line ``bilateral: error: ...``; 128 + the signal's number when a stop signal
+arrived (SIGINT 130, SIGTERM 143, SIGHUP 129; 130 for a KeyboardInterrupt raised by
+a hook), as ``bilateral simulate``: the journal keeps every finished sample (run the
+same command again to resume), the table, summary and plot of a previous run stay as
+they were, and no temporary file or folder is left.
 """
 
 from __future__ import annotations
@@ -43,6 +46,10 @@ def add_parser(sub) -> None:
     p.add_argument("--fresh", action="store_true",
                    help="discard an existing journal at --out instead of resuming from it")
     p.add_argument("--no-plot", action="store_true", help="do not draw the summary plot")
+    p.add_argument("--restart-every", type=int, metavar="N",
+                   help="restart each dask worker process after N samples (default: 200 when the SSP "
+                   "holds pythonfmu FMUs, whose memory grows with every instance; never for native "
+                   "ones); 0: never")
     pg = p.add_mutually_exclusive_group()
     pg.add_argument("--progress", dest="progress", action="store_true", default=None,
                     help="always show the progress bar (default: on a terminal)")
@@ -57,22 +64,15 @@ def _say(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import signal
+    from bilateral.cosim.master import StopSignals
 
-    # SIGTERM and SIGHUP stop a campaign like Ctrl-C (the journal keeps every finished sample);
-    # during a serial sample the master's own handler defers them to between FMU calls
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-
-    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
-    try:
-        return _run(args)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    # every stop signal, from the start, as ``bilateral simulate`` handles them: a signal only
+    # sets a flag, checked between samples (dask) or between chunks of steps (serial: the master)
+    with StopSignals() as stop:
+        return _run(args, stop)
 
 
-def _run(args: argparse.Namespace) -> int:
+def _run(args: argparse.Namespace, stop) -> int:
     from .campaign import CampaignError, load_campaign
     from .runner import lock_out
 
@@ -96,13 +96,26 @@ def _run(args: argparse.Namespace) -> int:
     except CampaignError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
+    if stop.hit:
+        held.release()
+        return _interrupted(stop, campaign, out)
     try:
-        return _sweep(args, campaign, out, workers)
+        return _sweep(args, campaign, out, workers, stop)
     finally:
         held.release()
 
 
-def _sweep(args, campaign, out, workers) -> int:
+def _interrupted(stop, campaign, out, report=None) -> int:
+    from .runner import journal_path
+
+    done = f" after {report} of {campaign.n_samples} samples" if report is not None else ""
+    sig = f" ({stop.name})" if stop.hit else ""
+    _say(f"interrupted{done}{sig}; finished samples are in {journal_path(out)}: run the same command "
+         "again to resume")
+    return 128 + stop.signum if stop.hit else EXIT_INTERRUPTED
+
+
+def _sweep(args, campaign, out, workers, stop) -> int:
     from .campaign import CampaignError
     from .runner import SweepProgress, rows, run_campaign, status_counts
     from .summary import format_summary, plot_summary, summarize, summary_paths
@@ -110,18 +123,17 @@ def _sweep(args, campaign, out, workers) -> int:
     bar = SweepProgress(force=bool(args.progress)) if args.progress is not False else None
     try:
         report = run_campaign(campaign, out, workers=workers, scheduler=args.scheduler, ssp=args.ssp,
-                              fresh=args.fresh, progress=bar, lock=False)
+                              fresh=args.fresh, progress=bar, lock=False,
+                              restart_every=args.restart_every)
     except CampaignError as exc:
         if bar is not None:
             bar.close()
         _say(f"error: {exc}")
         return EXIT_INPUT
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         if bar is not None:
             bar.close()
-        _say(f"interrupted; finished samples are in {str(out) + '.journal.jsonl'}: run the same command "
-             "again to resume")
-        return EXIT_INTERRUPTED
+        return _interrupted(stop, campaign, out, getattr(exc, "finished", None))
     if bar is not None:
         bar.close()
     table = rows(campaign, report.records)
@@ -148,5 +160,6 @@ def _sweep(args, campaign, out, workers) -> int:
     rate = f", {report.computed / report.wall_s:.2f} samples/s" if report.computed and report.wall_s > 0 else ""
     _say(f"sweep {campaign.name!r}: {len(report.records)} samples ({report.computed} run {how}, "
          f"{report.reused} from the journal) in {report.wall_s:.1f} s{rate}; "
-         + ", ".join(f"{k} {v}" for k, v in counts.items() if v) + f"; wrote {', '.join(files)}")
-    return 0
+         + ", ".join(f"{k} {v}" for k, v in counts.items() if v) + f"; wrote {', '.join(files)}"
+         + (f" (complete; {stop.name} arrived after the last sample)" if stop.hit else ""))
+    return 128 + stop.signum if stop.hit else 0

@@ -5,7 +5,8 @@ run).  Otherwise the samples go to a dask.distributed cluster, one task per
 sample: an embedded ``LocalCluster`` of ``workers`` processes with one thread
 each (pythonfmu FMUs run their Python code holding the GIL, so threads would
 not run in parallel), or an existing cluster at ``scheduler``.  The SSP's
-bytes are scattered to every worker once (no shared file system needed);
+bytes go to every worker once, in a worker plugin (no shared file system needed;
+a restarted worker gets them again);
 each worker thread unpacks and loads the system once
 (:func:`bilateral.sweep.worker.cached_system`) and runs sample after sample
 on it.
@@ -36,11 +37,11 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from bilateral.cosim.errors import CosimError
-from bilateral.cosim.master import ProgressBar
+from bilateral.cosim.master import ProgressBar, StopSignals
 from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
-from .worker import SystemSpec, run_sample
+from .worker import Shipped, ShipSSP, SystemSpec, run_sample
 
 STATUSES = ("ok", "diverged", "fmu-error", "error", "crashed")
 JOURNAL_SUFFIX = ".journal.jsonl"
@@ -62,9 +63,15 @@ class RunReport:
 
 
 # ------------------------------------------------------------------ prepare
+#: samples after which a dask worker restarts when the SSP holds pythonfmu FMUs (``restart_every=None``)
+RESTART_EVERY_PYTHONFMU = 200
+
+
 def prepare(campaign: Campaign, ssp: Optional[str] = None) -> tuple:
     """Load the base system once here (checks every name, gives nominal values); return
     (campaign resolved, SystemSpec, ssp path)."""
+    from .worker import has_pythonfmu
+
     from bilateral.cosim import load_system
     from bilateral.cosim.errors import CosimError
 
@@ -81,13 +88,14 @@ def prepare(campaign: Campaign, ssp: Optional[str] = None) -> tuple:
         raise CampaignError(f"{campaign._where}: {exc}")
     with system:
         campaign.resolve(system)
+        pythonfmu = has_pythonfmu(system)
     ps_bytes = None
     if ps is not None and Path(ps).is_file():
         ps_bytes = Path(ps).read_bytes()
     spec = SystemSpec(ssp_name=path.name if path.is_file() else str(path), ssp_digest=campaign.ssp_digest,
                       parameter_set=ps, ps_bytes=ps_bytes, fixed=tuple(sorted(campaign.fixed.items())),
                       start=None, stop=campaign.stop_time, step=campaign.step, coupling=campaign.coupling,
-                      t_ss=campaign.t_ss)
+                      t_ss=campaign.t_ss, pythonfmu=pythonfmu)
     return campaign, spec, path
 
 
@@ -249,27 +257,43 @@ def _error_record(index: int, values: dict, status: str, message: str) -> dict:
     return {"index": index, "values": values, "status": status, "message": message, "metrics": None}
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """A stop signal (or a KeyboardInterrupt from a hook) stopped the campaign; ``finished``:
+    the samples in the journal then."""
+
+    finished: Optional[int] = None
+
+
+def _check_stop() -> None:
+    """Raise KeyboardInterrupt when a stop signal arrived: the command's
+    :class:`bilateral.cosim.master.StopSignals` (installed by ``bilateral sweep``, as by
+    ``bilateral simulate``) only sets a flag, so the campaign looks at it between samples."""
+    stop = StopSignals.active
+    if stop is not None and stop.hit:
+        raise SweepInterrupted(f"interrupted ({stop.name})")
+
+
 def _run_serial(spec, ssp_path, todo, on_result):
     from . import worker
 
     try:
         for index, values in todo:
+            _check_stop()
             on_result(run_sample(spec, str(ssp_path), index, values))
     finally:
         worker.release()
     return 0
 
 
-def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign):
+def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign, restart_every=0):
+    """Run ``todo`` on dask; return the number of workers.  ``restart_every`` > 0 (an embedded
+    cluster only): the samples go in waves of ``restart_every`` per worker, and between two
+    waves ``Client.restart`` gives every worker a fresh process (its nanny starts it; the SSP
+    comes back with the :class:`ShipSSP` plugin): the memory pythonfmu FMUs leak per instance
+    is freed with the process."""
     import logging
 
-    from distributed import Client, LocalCluster, as_completed
-    from distributed.client import FutureCancelledError
-
-    try:
-        from distributed.scheduler import KilledWorker
-    except ImportError:  # pragma: no cover
-        from distributed import KilledWorker
+    from distributed import Client, LocalCluster
 
     cluster = None
     try:
@@ -286,17 +310,48 @@ def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign):
         if cluster is not None:
             cluster.close()
         raise
-    futures = []
     try:
         n_workers = len(client.scheduler_info(n_workers=-1)["workers"]) if scheduler else workers
-        ssp_bytes = Path(ssp_path).read_bytes() if Path(ssp_path).is_file() else str(ssp_path)
-        [blob] = client.scatter([ssp_bytes], broadcast=True, hash=False)
-        values_of = {}
+        if Path(ssp_path).is_file():  # every worker gets the bytes, also one restarted later
+            client.register_plugin(ShipSSP(spec.ssp_digest, Path(ssp_path).read_bytes()))
+            blob = Shipped(spec.ssp_digest)
+        else:  # an SSP folder: by path (the workers share this file system)
+            blob = str(ssp_path)
+        wave = restart_every * max(1, n_workers) if restart_every and cluster is not None else len(todo)
+        for start in range(0, len(todo), max(1, wave)):
+            if start:
+                _check_stop()
+                client.restart()  # no task in flight: the previous wave is done
+            _run_wave(client, spec, blob, todo[start:start + wave], on_result, campaign)
+        return n_workers
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _run_wave(client, spec, blob, todo, on_result, campaign) -> None:
+    from distributed import as_completed
+    from distributed.client import FutureCancelledError
+
+    try:
+        from distributed.scheduler import KilledWorker
+    except ImportError:  # pragma: no cover
+        from distributed import KilledWorker
+
+    futures, values_of = [], {}
+    try:
         for index, values in todo:
             key = f"bilateral-sweep-{campaign.digest}-{index}"
             values_of[key] = (index, values)
             futures.append(client.submit(run_sample, spec, blob, index, values, key=key, pure=False))
-        for fut in as_completed(futures):
+        done = as_completed(futures)
+        while not done.is_empty() or done.has_ready():
+            _check_stop()
+            if not done.has_ready():  # a signal only sets a flag: wait in short slices
+                time.sleep(0.05)
+                continue
+            fut = next(done)
             index, values = values_of[fut.key]
             try:
                 rec = fut.result()
@@ -309,20 +364,17 @@ def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign):
                 rec = _error_record(index, values, "error", f"{type(exc).__name__}: {exc}")
             on_result(rec)
             fut.release()
-        return n_workers
     finally:
         for f in futures:
             if not f.done():
                 f.cancel()
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 # ---------------------------------------------------------------------- run
 def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: Optional[str] = None,
                  ssp: Optional[str] = None, fresh: bool = False, progress: Optional[Callable] = None,
-                 on_result: Optional[Callable] = None, indices=None, lock: bool = True) -> RunReport:
+                 on_result: Optional[Callable] = None, indices=None, lock: bool = True,
+                 restart_every: Optional[int] = None) -> RunReport:
     """Run (or resume) a campaign.  ``out``: the table path (None: no files, nothing resumed).
 
     ``workers = 0``: serial, in this process.  ``scheduler``: an existing dask
@@ -331,10 +383,14 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
     raise KeyboardInterrupt to stop: the journal keeps what finished).
     ``indices``: run only these sample indices (default all).
     ``lock``: hold ``out``'s lock (see :func:`lock_out`) while the journal and the table are written
-    (False: the caller holds it).
+    (False: the caller holds it).  ``restart_every``: see :func:`prepare` (dask only).
     """
     tic = time.perf_counter()
     campaign, spec, ssp_path = prepare(campaign, ssp)
+    if restart_every is None:
+        restart_every = RESTART_EVERY_PYTHONFMU if spec.pythonfmu else 0
+    if restart_every < 0:
+        raise CampaignError(f"--restart-every {restart_every}: must be >= 0 (0: never)")
     values = campaign.sample_values()
     wanted = range(len(values)) if indices is None else sorted(set(int(i) for i in indices))
     for i in wanted:
@@ -346,7 +402,7 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
     held = lock_out(out, campaign) if out is not None and lock else None
     try:
         return _run_campaign(campaign, out, spec, ssp_path, values, wanted, tic, workers, scheduler, fresh,
-                             progress, on_result)
+                             progress, on_result, restart_every)
     finally:
         if held is not None:
             held.release()
@@ -373,7 +429,7 @@ def lock_out(out: Path, campaign: Campaign) -> OutputLock:
 
 
 def _run_campaign(campaign, out, spec, ssp_path, values, wanted, tic, workers, scheduler, fresh, progress,
-                  on_result) -> RunReport:
+                  on_result, restart_every=0) -> RunReport:
     jpath = journal_path(out) if out is not None else None
     done = read_journal(jpath, campaign.digest, fresh) if jpath is not None else {}
     # a sample whose worker died ("crashed") is run again: the crash may not be the sample's fault
@@ -406,7 +462,12 @@ def _run_campaign(campaign, out, spec, ssp_path, values, wanted, tic, workers, s
             else:
                 if not scheduler and workers < 1:
                     raise CampaignError(f"--workers {workers}: give 0 (serial) or more")
-                n_workers = _run_dask(spec, ssp_path, todo, got, workers, scheduler, campaign)
+                n_workers = _run_dask(spec, ssp_path, todo, got, workers, scheduler, campaign, restart_every)
+    except KeyboardInterrupt as exc:
+        if not isinstance(exc, SweepInterrupted):
+            exc = SweepInterrupted(str(exc) or "interrupted")
+        exc.finished = len(records)
+        raise exc from None
     finally:
         if journal is not None:
             journal.close()

@@ -43,6 +43,7 @@ class SystemSpec:
     step: Optional[float]
     coupling: Optional[str]
     t_ss: float
+    pythonfmu: bool = False  # a pythonfmu FMU in the SSP (its memory grows with every instance)
 
 
 # ------------------------------------------------------------------ metrics
@@ -88,8 +89,40 @@ def _process_dir() -> str:
         return _PROCESS_DIR
 
 
+#: SSP archives shipped to this process by :class:`ShipSSP`, by digest
+_SHIPPED: dict = {}
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """A task's SSP argument: the archive :class:`ShipSSP` gave every worker (by digest)."""
+
+    digest: str
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - serial runs only
+    _WorkerPlugin = object
+
+
+class ShipSSP(_WorkerPlugin):
+    """A dask worker plugin carrying the SSP's bytes: set up on every worker, also on one that
+    joins or restarts later (data scattered to the workers would be lost with the restarted
+    process), so no shared file system is needed."""
+
+    def __init__(self, digest: str, data: bytes):
+        self.digest, self.data = digest, data
+        self.name = f"bilateral-sweep-ssp-{digest[:16]}"
+
+    def setup(self, worker=None) -> None:
+        _SHIPPED[self.digest] = self.data
+
+
 def _materialize(spec: SystemSpec, ssp: Any) -> tuple:
     """(ssp path, parameter set) usable in this process: shipped bytes are written once."""
+    if isinstance(ssp, Shipped):
+        ssp = _SHIPPED[ssp.digest]
     if isinstance(ssp, (bytes, bytearray, memoryview)):
         target = Path(_process_dir(), f"{spec.ssp_digest[:16]}-{Path(spec.ssp_name).name}")
         with _LOCK:
@@ -174,6 +207,21 @@ class _Applied:
         self.saved = {}
 
 
+def rss_mb() -> float:
+    """This process's resident set size in MB (0.0 where /proc is not there)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        return 0.0
+
+
+def has_pythonfmu(system) -> bool:
+    """Whether any FMU of ``system`` is a pythonfmu one (their memory grows with every instance)."""
+    return any("pythonfmu" in (getattr(c.model_description, "generationTool", None) or "").lower()
+               for c in system.components)
+
+
 def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     """Run one sample; return its record (never raises, except KeyboardInterrupt in-process)."""
     from bilateral.cosim import CosimError, Diverged, FMUError, Interrupted, simulate_system
@@ -207,4 +255,5 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     rec["loads"] = STATS["loads"]
     rec["wall_s"] = time.perf_counter() - tic
     rec["cpu_s"] = time.thread_time() - cpu0  # this thread's CPU: wall >> cpu means a busy machine
+    rec["rss_mb"] = round(rss_mb(), 2)  # the worker's memory after the sample (benchmarks/bench_memory.py)
     return rec
