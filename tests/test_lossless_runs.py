@@ -451,6 +451,20 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
+def test_plot_of_a_run_longer_than_the_budget(ssp_archive, tmp_path, capsys, monkeypatch):
+    """A run of more rows than the plot keeps: the image is drawn, the CSV has every row."""
+    import bilateral.cosim.results as results
+
+    monkeypatch.setattr(results, "PLOT_ROWS", 64)
+    out, png = tmp_path / "o.csv", tmp_path / "o.png"
+    code = main(["simulate", str(ssp_archive), "--stop-time", "1", "-o", str(out), "--plot", str(png),
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert png.stat().st_size > 1000 and f"plot {png}" in err
+    assert out.read_text().count("\n") > 64 + 1
+
+
 @pytest.mark.slow
 def test_memory_is_flat_over_a_streamed_run(fmus, tmp_path):
     """RSS after a tenth of a 300 000-step run and at its end differ by little (the old master held

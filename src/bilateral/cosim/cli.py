@@ -48,7 +48,8 @@ def add_parser(sub) -> None:
     p.add_argument("--record", action="append", default=[], metavar="C.V",
                    help="also record this variable (repeatable; glob patterns like 'controller.*')")
     p.add_argument("--plot", metavar="OUT.png",
-                   help="draw the recorded signals into an image (keeps the rows in memory)")
+                   help="draw the recorded signals into an image (from at most 20 000 evenly spaced "
+                   "rows: memory stays flat)")
     p.add_argument("--plot-layout", metavar="L",
                    help="registered layout name, module:function, or a .json list of panels")
     p.add_argument("--info", action="store_true",
@@ -79,7 +80,7 @@ class _Count:
 
 
 class _Tee:
-    """Rows to the file writer and into memory (for --plot)."""
+    """Rows to the file writer and to the plot's decimated rows (--plot)."""
 
     def __init__(self, *sinks):
         self.sinks = sinks
@@ -168,10 +169,10 @@ def _run(args: argparse.Namespace, stop) -> int:
 
 
 def _simulate(args, stop, system, coupling, writer) -> int:
-    from .master import ProgressBar, _Collect, ft, simulate_system
-    from .results import plot_result
+    from .master import ProgressBar, ft, simulate_system
+    from .results import Decimated, plot_result
 
-    memory = _Collect() if args.plot else None
+    memory = Decimated() if args.plot else None  # flat memory: every k-th row, k doubling
     counter = _Count()
     sinks = [s for s in (writer, memory) if s is not None] or [counter]
     sink = sinks[0] if len(sinks) == 1 else _Tee(*sinks)

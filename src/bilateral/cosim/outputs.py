@@ -10,7 +10,9 @@ Rules (docs/cosim.md, "Output files"):
 - :class:`OutputLock` is an exclusive ``fcntl.flock`` on ``.NAME.lock`` next to the output,
   taken without waiting: a second run on the same output is refused at once (the message names
   the holder's pid).  The lock file is removed on release; a run killed with SIGKILL leaves it,
-  unlocked (the kernel drops the lock), and the next run takes it over.
+  unlocked (the kernel drops the lock), and the next run takes it over: the pid in it names the
+  dead owner, and the new holder removes the temporary files the dead run left next to the
+  output (:func:`leftovers`: only a holder of the lock writes them, so none is a live run's).
 - :func:`temporary` makes a unique hidden name in the target's folder (``.NAME.XXXXXXXX.part``),
   so that the final :func:`os.replace` is atomic and two runs never share a temporary file.
 """
@@ -86,6 +88,27 @@ def temporary(target: Path, suffix: str = ".part") -> Path:
     return Path(name)
 
 
+#: the suffixes of :func:`temporary` files (results.ResultWriter, the sweep's table and summary)
+TEMPORARY_SUFFIXES = (".part", ".arrows", ".json", ".tmp", ".parquet")
+
+
+def leftovers(target: Path) -> list:
+    """The :func:`temporary` files of ``target`` in its folder (``.NAME.XXXXXXXX.part`` ...)."""
+    target = Path(target)
+    prefix = f".{target.name}."
+    out = []
+    try:
+        names = os.listdir(target.parent)
+    except OSError:
+        return out
+    for n in names:
+        if n.startswith(prefix) and any(n.endswith(s) for s in TEMPORARY_SUFFIXES):
+            middle = n[len(prefix):].split(".", 1)[0]
+            if len(middle) == 8:  # tempfile's random part
+                out.append(target.parent / n)
+    return sorted(out)
+
+
 def remove(path: Optional[Path]) -> None:
     """Remove a file if it is there (no error)."""
     if path is None:
@@ -101,12 +124,17 @@ def remove(path: Optional[Path]) -> None:
 class OutputLock:
     """An exclusive lock on an output, held from before the run until its files are in place.
 
-    ``OutputLock(target)`` raises CosimError at once when another process holds it.
+    ``OutputLock(target)`` raises CosimError at once when another process holds it.  Once held,
+    a lock file left by a run that died (SIGKILL, power cut) is taken over: ``dead_pid`` is the
+    pid it named, and the temporary files of ``target`` and of ``related`` outputs (the dead
+    run's, :func:`leftovers`) are removed: ``removed`` lists them.
     """
 
-    def __init__(self, target: Path, what: str = "output"):
+    def __init__(self, target: Path, what: str = "output", related: Iterable = ()):
         self.path = target.with_name(f".{target.name}.lock")
         self.fd: Optional[int] = None
+        self.dead_pid: Optional[int] = None
+        self.removed: list = []
         if fcntl is None:  # pragma: no cover
             return
         while True:
@@ -137,8 +165,18 @@ class OutputLock:
                 break
             os.close(fd)
         self.fd = fd
+        try:
+            before = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+        except OSError:  # pragma: no cover
+            before = ""
+        if before.isdigit() and int(before) != os.getpid():  # its owner died holding it
+            self.dead_pid = int(before)
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        for t in [target, *related]:  # held: every temporary file of these is a dead run's
+            for p in leftovers(Path(t)):
+                remove(p)
+                self.removed.append(p)
 
     def release(self) -> None:
         if self.fd is None:

@@ -429,6 +429,53 @@ def read_result(path) -> np.ndarray:
 
 
 # -------------------------------------------------------------------- plots
+PLOT_ROWS = 20000
+
+
+class Decimated:
+    """A run's sink for a plot: at most ``max_rows`` evenly spaced rows (every k-th row, k
+    doubling as the run grows) and the last row, so memory stays flat whatever the run's length
+    (``bilateral simulate --plot``).  Up to ``max_rows`` rows every row is kept.  ``result()``
+    gives them as one array."""
+
+    def __init__(self, max_rows: Optional[int] = None):
+        self.max_rows = max(2, int(PLOT_ROWS if max_rows is None else max_rows))
+        self.dtype = None
+        self.k, self.n = 1, 0
+        self._rows: list = []  # (global row indices, rows), every index a multiple of k
+        self._count = 0
+        self._last = None
+
+    def start(self, dtype) -> None:
+        self.dtype = np.dtype(dtype)
+
+    def write(self, chunk: np.ndarray) -> None:
+        if not len(chunk):
+            return
+        idx = np.arange(self.n, self.n + len(chunk), dtype=np.int64)
+        keep = idx % self.k == 0
+        self._rows.append((idx[keep], chunk[keep].copy()))
+        self._count += int(keep.sum())
+        self._last = (idx[-1], chunk[-1:].copy())
+        self.n += len(chunk)
+        while self._count > self.max_rows:  # every other kept row goes: k doubles
+            self.k *= 2
+            idx_all = np.concatenate([i for i, _ in self._rows])
+            rows_all = np.concatenate([r for _, r in self._rows])
+            keep = idx_all % self.k == 0
+            self._rows = [(idx_all[keep], rows_all[keep])]
+            self._count = int(keep.sum())
+
+    def result(self) -> np.ndarray:
+        if not self._rows:
+            return np.zeros(0, dtype=self.dtype)
+        idx = np.concatenate([i for i, _ in self._rows])
+        rows = np.concatenate([r for _, r in self._rows])
+        if self._last is not None and (not len(idx) or idx[-1] != self._last[0]):
+            rows = np.concatenate([rows, self._last[1]])
+        return rows
+
+
 def register_layout(name: str, layout: Union[Callable, list]) -> None:
     """Register a plot layout (a callable ``f(fig, result, units)`` or a list of panels)."""
     _LAYOUTS[name] = layout

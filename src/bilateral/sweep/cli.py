@@ -96,6 +96,10 @@ def _run(args: argparse.Namespace, stop) -> int:
     except CampaignError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
+    if held.dead_pid is not None or held.removed:
+        who = f" (pid {held.dead_pid})" if held.dead_pid is not None else ""
+        gone = f", {len(held.removed)} temporary file(s) of it removed" if held.removed else ""
+        _say(f"note: the last sweep on {out} was killed{who}: its journal is kept{gone}")
     if stop.hit:
         held.release()
         return _interrupted(stop, campaign, out)

@@ -386,6 +386,9 @@ def run_campaign(campaign: Campaign, out=None, *, workers: int = 2, scheduler: O
     (False: the caller holds it).  ``restart_every``: see :func:`prepare` (dask only).
     """
     tic = time.perf_counter()
+    from .worker import remove_dead_process_dirs
+
+    remove_dead_process_dirs()  # what serial runs killed with SIGKILL left in the temporary directory
     campaign, spec, ssp_path = prepare(campaign, ssp)
     if restart_every is None:
         restart_every = RESTART_EVERY_PYTHONFMU if spec.pythonfmu else 0
@@ -423,7 +426,10 @@ def lock_out(out: Path, campaign: Campaign) -> OutputLock:
         target = output_target(out, inputs, what="--out")
         for p in [journal_path(out)]:
             output_target(p, inputs, what="journal")
-        return OutputLock(target, what="--out")
+        from .summary import summary_paths
+
+        # a dead sweep's temporary files next to out, its summary and plot go (docs/sweep.md)
+        return OutputLock(target, what="--out", related=summary_paths(target))
     except CosimError as exc:
         raise CampaignError(str(exc))
 

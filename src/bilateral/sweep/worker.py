@@ -72,21 +72,62 @@ def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = N
 # ------------------------------------------------------------- system cache
 _LOCAL = threading.local()
 _PROCESS_DIR: Optional[str] = None
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
 #: per-process counters (read by tests and the benchmark): loads and samples
 STATS = {"loads": 0, "samples": 0}
 
 
 def _process_dir() -> str:
+    """This process's folder for the shipped SSP and the extracted FMUs.  In a dask worker it is
+    inside the worker's ``local_directory``, which dask removes when the worker closes or
+    restarts and purges at the next start when its owner died (dask's own lock on the folder);
+    elsewhere a ``bilateral-sweep-PID-*`` folder in the temporary directory, removed at exit."""
     global _PROCESS_DIR
     with _LOCK:
         if _PROCESS_DIR is None:
-            _PROCESS_DIR = tempfile.mkdtemp(prefix=f"bilateral-sweep-{os.getpid()}-")
+            try:
+                from distributed import get_worker
+
+                _PROCESS_DIR = tempfile.mkdtemp(prefix="bilateral-sweep-", dir=get_worker().local_directory)
+            except (ImportError, ValueError, OSError):  # not in a dask worker
+                _PROCESS_DIR = tempfile.mkdtemp(prefix=f"bilateral-sweep-{os.getpid()}-")
             import atexit
             import shutil
 
             atexit.register(shutil.rmtree, _PROCESS_DIR, True)
         return _PROCESS_DIR
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (on this machine)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):  # someone else's: alive
+        return True
+    return True
+
+
+def remove_dead_process_dirs(folder: Optional[str] = None) -> list:
+    """Remove the ``bilateral-sweep-PID-*`` folders (shipped SSP, extracted FMUs) that a process
+    killed with SIGKILL left in ``folder`` (default: the temporary directory): the PID in the
+    name is its owner, and a folder whose owner is gone is nobody's.  Returns what was removed."""
+    import re
+    import shutil
+
+    gone = []
+    root = Path(folder or tempfile.gettempdir())
+    try:
+        entries = list(root.glob("bilateral-sweep-*-*"))
+    except OSError:  # pragma: no cover
+        return gone
+    for d in entries:
+        m = re.fullmatch(r"bilateral-sweep-(\d+)-\w+", d.name)
+        if m and d.is_dir() and not pid_alive(int(m.group(1))):
+            shutil.rmtree(d, ignore_errors=True)
+            gone.append(d)
+    return gone
 
 
 #: SSP archives shipped to this process by :class:`ShipSSP`, by digest
@@ -155,18 +196,33 @@ def cached_system(spec: SystemSpec, ssp: Any):
         _LOCAL.entry = None
         cur[1].close()
     path, ps = _materialize(spec, ssp)
-    system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
+    with _LOCK:  # load_system extracts the FMUs into a new folder of tempfile's directory: ours
+        saved, tempfile.tempdir = tempfile.tempdir, _process_dir()
+        try:
+            system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
+        finally:
+            tempfile.tempdir = saved
     _LOCAL.entry = (key, system)
     STATS["loads"] += 1
     return system
 
 
-def release() -> None:
-    """Close this thread's cached System (its extracted FMUs are deleted)."""
+def release(process_dir: bool = True) -> None:
+    """Close this thread's cached System (its extracted FMUs are deleted) and, with
+    ``process_dir``, this process's folder (the serial run's end: the command exits with
+    ``os._exit``, so no atexit hook would)."""
+    global _PROCESS_DIR
     cur = getattr(_LOCAL, "entry", None)
     _LOCAL.entry = None
     if cur is not None:
         cur[1].close()
+    if process_dir:
+        import shutil
+
+        with _LOCK:
+            if _PROCESS_DIR is not None:
+                shutil.rmtree(_PROCESS_DIR, ignore_errors=True)
+                _PROCESS_DIR = None
 
 
 class _Applied:

@@ -1,0 +1,210 @@
+"""Campaigns on the native archive and campaigns that lose nothing (issues 12 and 15).
+
+- the native archive (dist/bilateral-native.ssp) gives the pythonfmu archive's table, and is the
+  default of a campaign that names no SSP when it is built;
+- every stop signal (SIGINT, SIGTERM, SIGHUP; a second one while stopping) ends ``bilateral
+  sweep`` as it ends ``bilateral simulate``: exit 128 + signum, one line, a valid journal, no
+  table of a part of the campaign, no temporary file, lock or folder left; resuming runs the rest;
+- SIGKILL: the next sweep on the same --out takes the dead run's lock over, removes its temporary
+  files and its folder, and resumes from the journal;
+- periodic worker restarts (pythonfmu archives) lose and repeat no sample.
+
+The races run in subprocesses, several times each.  Small campaigns, short stop times.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bilateral.sweep import load_campaign, read_table, rows, run_campaign
+from bilateral.sweep.campaign import DEFAULT_SSPS
+
+pytestmark = pytest.mark.slow  # campaigns in subprocesses and on dask: seconds each
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CAMPAIGN = """
+[campaign]
+name = "lossless"
+{ssp}parameter_set = "robust-bilateral"
+samples = {samples}
+seed = 5
+stop_time = {stop}
+metrics = ["sync_rms", "sync_max", "track_s_rms", "u_s_rms", "diverged", "t_diverged"]
+
+[set]
+"scan_mirror.model" = 1
+"detector.model" = 1
+
+[vary."scan_mirror.K"]
+distribution = "uniform"
+relative = 0.2
+[vary."detector.meas_noise_seed"]
+distribution = "sequence"
+start = 3
+[vary."detector.meas_noise_std"]
+distribution = "grid"
+values = [0.0, 0.005]
+"""
+
+
+def campaign_file(folder: Path, ssp, samples=3, stop=0.2, name="c.toml") -> Path:
+    p = folder / name
+    line = f'ssp = "{ssp}"\n' if ssp is not None else ""
+    p.write_text(CAMPAIGN.format(ssp=line, samples=samples, stop=stop))
+    return p
+
+
+# ------------------------------------------------------------ native archive
+def test_native_archive_gives_the_pythonfmu_archive_s_table(built_fmus, tmp_path):
+    """Same campaign, both archives, serially: equal tables, bit for bit (noise included)."""
+    tables = {}
+    for ssp in ("bilateral.ssp", "bilateral-native.ssp"):
+        c = load_campaign(campaign_file(tmp_path, built_fmus / ssp, name=f"{ssp}.toml"))
+        rep = run_campaign(c, tmp_path / f"{ssp}.csv", workers=0)
+        assert [r["status"] for r in rep.records] == ["ok"] * 6
+        tables[ssp] = rows(c, rep.records)
+    assert tables["bilateral.ssp"] == tables["bilateral-native.ssp"]
+    assert len({r["sync_rms"] for r in tables["bilateral.ssp"]}) == 6  # the samples differ
+    a, b = (read_table(tmp_path / f"{s}.csv") for s in tables)
+    assert a == b
+
+
+def test_native_archive_on_dask_equals_serial(built_fmus, tmp_path):
+    c = load_campaign(campaign_file(tmp_path, built_fmus / "bilateral-native.ssp", samples=2))
+    par = run_campaign(c, None, workers=2)
+    ser = run_campaign(load_campaign(c.path), None, workers=0)
+    assert rows(c, par.records) == rows(c, ser.records)
+    assert {r["loads"] for r in par.records} == {1}
+
+
+def test_a_campaign_without_ssp_runs_the_native_archive_when_built(built_fmus, tmp_path, monkeypatch):
+    native, pythonfmu = DEFAULT_SSPS
+    (tmp_path / "dist").mkdir()
+    monkeypatch.chdir(tmp_path)
+    f = campaign_file(tmp_path, None)
+    assert load_campaign(f).ssp == pythonfmu  # nothing built: the error will say how to build it
+    os.symlink(built_fmus / "bilateral.ssp", tmp_path / pythonfmu)
+    assert load_campaign(f).ssp == pythonfmu
+    os.symlink(built_fmus / "bilateral-native.ssp", tmp_path / native)
+    assert load_campaign(f).ssp == native
+    assert load_campaign(campaign_file(tmp_path, "dist/bilateral.ssp", name="named.toml")).ssp == pythonfmu
+
+
+def test_worker_restarts_lose_and_repeat_no_sample(built_fmus, tmp_path):
+    """restart_every = 2 on one worker: 3 worker processes for 6 samples, every sample once, the
+    table equal to a run without restarts (the SSP comes back with the worker plugin)."""
+    c = load_campaign(campaign_file(tmp_path, built_fmus / "bilateral.ssp", stop=0.05))
+    rep = run_campaign(c, None, workers=1, restart_every=2)
+    assert sorted(r["index"] for r in rep.records) == list(range(6))
+    assert len({r["pid"] for r in rep.records}) == 3
+    assert all(r["rss_mb"] > 0 for r in rep.records)
+    ref = run_campaign(load_campaign(c.path), None, workers=0)
+    assert rows(c, rep.records) == rows(c, ref.records)
+
+
+# ------------------------------------------------------------------ signals
+def _env(tmp: Path) -> dict:
+    tmpdir = tmp / "tmpdir"
+    tmpdir.mkdir(exist_ok=True)
+    return dict(os.environ, PYTHONUNBUFFERED="1", TMPDIR=str(tmpdir),
+                PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+
+
+def _sweep(tmp: Path, campaign: Path, out: Path, *argv) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "bilateral", "sweep", str(campaign), "--out", str(out),
+                             "--no-progress", "--no-plot", *map(str, argv)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp))
+
+
+def _journal_lines(out: Path) -> list:
+    j = Path(str(out) + ".journal.jsonl")
+    return j.read_text().splitlines() if j.exists() else []
+
+
+def _wait_for_samples(out: Path, n: int, p: subprocess.Popen, timeout: float = 120.0) -> None:
+    t_end = time.time() + timeout
+    while time.time() < t_end:
+        if len(_journal_lines(out)) >= 1 + n:
+            return
+        if p.poll() is not None:
+            raise AssertionError(f"the sweep ended early: {p.communicate()[1][-2000:]}")
+        time.sleep(0.05)
+    raise AssertionError(f"fewer than {n} samples in the journal after {timeout} s")
+
+
+def _leftovers(folder: Path) -> list:
+    """Hidden files next to the outputs (temporaries, locks) and folders in the run's TMPDIR."""
+    hidden = [p.name for p in folder.iterdir() if p.name.startswith(".")]
+    tmp = [p.name for p in (folder / "tmpdir").iterdir() if p.name != "dask-scratch-space"]
+    scratch = folder / "tmpdir" / "dask-scratch-space"  # dask's own: its lock files stay, no worker folder
+    workers = [p.name for p in scratch.glob("worker-*")] if scratch.is_dir() else []
+    return hidden + tmp + workers
+
+
+CASES = [("SIGINT", 1, 0), ("SIGTERM", 1, 0), ("SIGHUP", 1, 0), ("SIGTERM", 2, 0), ("SIGHUP", 2, 0),
+         ("SIGINT", 2, 0), ("SIGTERM", 1, 2), ("SIGINT", 2, 2)]
+
+
+@pytest.mark.parametrize("sig,count,workers", CASES)
+def test_every_stop_signal_ends_a_sweep_like_simulate(built_fmus, tmp_path, sig, count, workers):
+    """Exit 128 + signum with one line; the journal holds whole lines of finished samples; no
+    table, temporary, lock or folder left; the same command then runs exactly the rest."""
+    c = campaign_file(tmp_path, built_fmus / "bilateral-native.ssp", samples=40, stop=0.1)
+    out = tmp_path / "o.parquet"
+    p = _sweep(tmp_path, c, out, "--workers", workers)
+    _wait_for_samples(out, 2, p)
+    signum = getattr(signal, sig)
+    p.send_signal(signum)
+    if count == 2:
+        time.sleep(0.010 + 0.010 * np.random.default_rng().random())
+        p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signum, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("bilateral: interrupted after ") and f"({sig})" in lines[0], err
+    journal = _journal_lines(out)
+    done = [json.loads(ln) for ln in journal[1:]]  # every line whole
+    assert json.loads(journal[0])["journal"] and 2 <= len(done) < 80
+    assert f"after {len(done)} of 80 samples" in lines[0]
+    assert not out.exists() and _leftovers(tmp_path) == []
+    q = _sweep(tmp_path, c, out, "--workers", 0)
+    _, err = q.communicate(timeout=300)
+    assert q.returncode == 0, err
+    assert f"({80 - len(done)} run serially, {len(done)} from the journal)" in err
+    assert [r["sample"] for r in read_table(out)] == list(range(80)) and _leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("workers", [0, 0, 2])
+def test_the_run_after_a_sigkill_cleans_up_and_resumes(built_fmus, tmp_path, workers):
+    """SIGKILL cannot be handled: it leaves the lock file (unlocked, naming the dead pid), a
+    temporary table file if it hit during the write, and (serial) its bilateral-sweep-PID-*
+    folder with the extracted FMUs.  The next sweep on the same --out takes the lock over, says so
+    in one line, removes them, and resumes from the journal."""
+    c = campaign_file(tmp_path, built_fmus / "bilateral-native.ssp", samples=40, stop=0.1)
+    out = tmp_path / "o.csv"
+    p = _sweep(tmp_path, c, out, "--workers", workers)
+    _wait_for_samples(out, 3, p)
+    p.kill()
+    p.communicate(timeout=60)
+    (tmp_path / ".o.csv.abcd1234.tmp").write_text("sample,K\n1,")  # as if killed while writing
+    left = _leftovers(tmp_path)
+    assert ".o.csv.lock" in left
+    if workers == 0:
+        assert any(n.startswith(f"bilateral-sweep-{p.pid}-") for n in left), left
+    done = len(_journal_lines(out)) - 1
+    q = _sweep(tmp_path, c, out, "--workers", 0)
+    _, err = q.communicate(timeout=300)
+    assert q.returncode == 0, err
+    assert f"note: the last sweep on {out} was killed (pid {p.pid}): its journal is kept, 1 temporary" in err
+    assert f"{done} from the journal" in err
+    assert len(read_table(out)) == 80 and _leftovers(tmp_path) == []
