@@ -2,6 +2,7 @@
 """The native (C) BilateralController FMU against its floors and the pythonfmu edition, one run.
 
     python benchmarks/bench_native.py [--steps 200000] [--fmpy-steps 20000] [--repeat 3]
+    python benchmarks/bench_native.py --libcosim [--dist dist] [--seconds 10] [--repeat 3]
 
 Measured side by side (best of --repeat, each a mean over the steps):
 
@@ -11,6 +12,11 @@ Measured side by side (best of --repeat, each a mean over the steps):
   with the same inputs and outputs (the FMI call floor);
 - ``fmpy``: the same calls through fmpy's FMU2Slave (6 setReal + doStep + 2 getReal, one value
   each) on the native controller, the no-op native FMU and the pythonfmu controller.
+
+With ``--libcosim`` (only that): libcosim on dist/bilateral-native.ssp (its noise-free set) against libcosim's own
+floor in the same run -- the same SSD with each of its 8 components a no-op native FMU (the
+NoopController, connectors mapped in order, so the same slaves and the same 12 connections) --
+and dist/bilateral.ssp (pythonfmu) for reference (issue 12: native within 1.5x of the floor).
 
 With ``--loop``: the 10 s closed loop (noise-free, Jacobi, 2 ms) through the project's master on
 dist/bilateral-native.ssp against dist/bilateral.ssp, end to end (load, run), as times real time.
@@ -105,13 +111,102 @@ def loop_bench(repeat: int) -> None:
         print()
 
 
+# ---------------------------------------------------- libcosim and its floor
+NOOP_INPUTS, NOOP_OUTPUTS = INPUTS, ("u_s", "u_I")
+
+
+def noop_floor_ssp(archive: Path, noop_fmu: Path, into: Path) -> Path:
+    """The libcosim floor of ``archive``: the same SSD (its 8 components, 12 connections, step
+    annotation, experiment) with every component a NoopController instance (native, nothing
+    computed): component k's i-th connected input becomes the no-op's i-th input, its j-th
+    connected output the no-op's j-th output; the other connectors and the parameter bindings go
+    (the no-op has none of them).  So
+    libcosim steps the same number of slaves and moves the same number of values per step; only
+    the models' own work is gone.  Written as an SSP folder; returns its SystemStructure.ssd."""
+    import shutil
+    import zipfile
+
+    from lxml import etree
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    with zipfile.ZipFile(archive) as z:
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+    used = {(c.get(e), c.get(k)) for c in root.iterfind(".//ssd:Connection", ns)
+            for e, k in (("startElement", "startConnector"), ("endElement", "endConnector"))}
+    rename = {}
+    for comp in root.iterfind(".//ssd:Component", ns):
+        comp.set("source", "resources/NoopController.fmu")
+        ins = outs = 0
+        conns = comp.find("ssd:Connectors", ns)
+        for c in list(conns):
+            kind = c.get("kind") if (comp.get("name"), c.get("name")) in used else None
+            if kind == "input" and ins < len(NOOP_INPUTS):
+                rename[(comp.get("name"), c.get("name"))] = NOOP_INPUTS[ins]
+                c.set("name", NOOP_INPUTS[ins])
+                ins += 1
+            elif kind == "output" and outs < len(NOOP_OUTPUTS):
+                rename[(comp.get("name"), c.get("name"))] = NOOP_OUTPUTS[outs]
+                c.set("name", NOOP_OUTPUTS[outs])
+                outs += 1
+            else:  # parameters and the rest: the no-op has none
+                conns.remove(c)
+        for pb in comp.findall("ssd:ParameterBindings", ns):
+            comp.remove(pb)
+    for conn in root.iterfind(".//ssd:Connection", ns):
+        for el, co in (("startElement", "startConnector"), ("endElement", "endConnector")):
+            conn.set(co, rename[(conn.get(el), conn.get(co))])
+    folder = into / "noop-floor"
+    (folder / "resources").mkdir(parents=True, exist_ok=True)
+    shutil.copy(noop_fmu, folder / "resources" / "NoopController.fmu")
+    ssd = folder / "SystemStructure.ssd"
+    ssd.write_bytes(etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+    return ssd
+
+
+def libcosim_bench(dist: Path, repeat: int, seconds: float) -> None:
+    """libcosim on bilateral-native.ssp (as shipped: its noise-free set) against the no-op floor of
+    the same system, and bilateral.ssp (pythonfmu) for reference; best of ``repeat``, same run."""
+    from bench_cosim import libcosim_ssd_of, run_libcosim
+
+    with tempfile.TemporaryDirectory(prefix="bench_native_libcosim_") as tmp:
+        tmp = Path(tmp)
+        noop = build_fmu.build_native("NoopController", tmp / "native", ("linux64",), verbose=False)
+        floor = noop_floor_ssp(dist / "bilateral-native.ssp", noop, tmp)
+        n = int(round(seconds / H))
+        # the noise-free set as shipped for libcosim (<set>.ssd: the default set diverges at 0.084 s)
+        runs = {"no-op floor (8 no-op native FMUs, same SSD)": floor,
+                "bilateral-native.ssp": libcosim_ssd_of(dist / "bilateral-native.ssp", "noise-free", tmp / "n"),
+                "bilateral.ssp (pythonfmu)": libcosim_ssd_of(dist / "bilateral.ssp", "noise-free", tmp / "p")}
+        best = {k: float("inf") for k in runs}
+        for _ in range(repeat):  # interleaved: outside load hits each alike
+            for label, ssp in runs.items():
+                r = run_libcosim(ssp, {}, n, series=False)
+                if r.get("error") or not r.get("ok"):
+                    raise SystemExit(f"libcosim on {label}: {r.get('error')}")
+                best[label] = min(best[label], r["run_s"])
+    floor_s = best["no-op floor (8 no-op native FMUs, same SSD)"]
+    print(f"| libcosim, {seconds:g} s at {H * 1000:g} ms ({n} steps), best of {repeat} | s wall | us per step "
+          "| x real time | x the floor |")
+    print("|---|---:|---:|---:|---:|")
+    for label, t in best.items():
+        print(f"| {label} | {t:.3f} | {t / n * 1e6:.1f} | {seconds / t:.1f} | {t / floor_s:.2f} |")
+    print()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=200_000, help="steps per C-host measurement")
     ap.add_argument("--fmpy-steps", type=int, default=20_000, help="steps per fmpy measurement")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--loop", action="store_true", help="also the 10 s closed loop through the master")
+    ap.add_argument("--libcosim", action="store_true",
+                    help="only libcosim: bilateral-native.ssp against its no-op floor (and bilateral.ssp)")
+    ap.add_argument("--dist", default=str(ROOT / "dist"), help="the built archives (--libcosim)")
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated time per libcosim run")
     args = ap.parse_args(argv)
+    if args.libcosim:
+        libcosim_bench(Path(args.dist), args.repeat, args.seconds)
+        return 0
     if args.loop:
         loop_bench(args.repeat)
 

@@ -1,9 +1,14 @@
 #!/usr/bin/env python3
-"""Campaign throughput: samples per second with 1 and 2 local dask workers, in one run.
+"""Campaign throughput: samples per second with 1 and 2 local dask workers, pythonfmu against
+native archive, in one run.
 
     python benchmarks/bench_sweep.py [--campaign ssp/campaigns/plant-uncertainty.toml]
-                                     [--ssp dist/bilateral.ssp] [--samples 24] [--repeat 3]
-                                     [--stop-time T] [--workers 1 2] [--json]
+                                     [--ssp dist/bilateral.ssp dist/bilateral-native.ssp]
+                                     [--samples 24] [--repeat 3] [--stop-time T] [--workers 1 2] [--json]
+
+Each SSP (default: the pythonfmu archive and the native one) is measured on the same clusters,
+the SSPs interleaved batch by batch; the last lines give samples/s per worker of the second
+against the first (issue 12: native >= 2x).
 
 For each worker count: start a LocalCluster (processes, one thread each, on
 127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
@@ -66,7 +71,9 @@ def _proc_stat():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--campaign", default=str(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml"))
-    ap.add_argument("--ssp", default=None, help="SSP to use (default: the campaign's, dist/bilateral.ssp)")
+    ap.add_argument("--ssp", nargs="+", default=None,
+                    help="SSPs to compare, in this order (default: dist/bilateral.ssp and "
+                    "dist/bilateral-native.ssp)")
     ap.add_argument("--samples", type=int, default=24, help="timed samples per batch")
     ap.add_argument("--repeat", type=int, default=3, help="timed batches per worker count (interleaved)")
     ap.add_argument("--stop-time", type=float, default=None, help="override the campaign's stop time")
@@ -77,6 +84,52 @@ def main(argv=None) -> int:
 
     from distributed import LocalCluster
 
+    ssps = args.ssp or [str(ROOT / "dist" / "bilateral.ssp"), str(ROOT / "dist" / "bilateral-native.ssp")]
+    clusters, t_start = {}, {}
+    try:
+        for w in args.workers:  # the same clusters for every SSP; idle workers cost nothing
+            t0 = time.perf_counter()
+            clusters[w] = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+            t_start[w] = time.perf_counter() - t0
+        results = {}
+        for _ in range(args.repeat):  # SSPs interleaved too: outside load hits both alike
+            for ssp in ssps:
+                one = measure(args, ssp, clusters, t_start, repeat=1)
+                if ssp not in results:
+                    results[ssp] = one
+                else:
+                    for w in args.workers:
+                        results[ssp]["info"][w]["batches"] += one["info"][w]["batches"]
+                    if "serial" in one and one["serial"]["wall_s"] < results[ssp]["serial"]["wall_s"]:
+                        results[ssp]["serial"] = one["serial"]
+    finally:
+        for c in clusters.values():
+            c.close()
+    outs = {ssp: summarize(args, r) for ssp, r in results.items()}
+    if args.json:
+        print(json.dumps(outs, indent=1))
+        return 0
+    for ssp, out in outs.items():
+        print(f"{Path(ssp).name}:")
+        report(args, out)
+    if len(ssps) == 2:
+        a, b = (outs[s] for s in ssps)
+        print(f"samples/s per dask worker, {Path(ssps[1]).name} against {Path(ssps[0]).name} (same run, "
+              "best batch):")
+        for ra, rb in zip(a["runs"], b["runs"]):
+            w = ra["workers"]
+            print(f"  {w} worker{'s' if w > 1 else ''}: {rb['samples_per_s'] / w:.2f} against "
+                  f"{ra['samples_per_s'] / w:.2f} per worker = {rb['samples_per_s'] / ra['samples_per_s']:.2f}x "
+                  f"(median {rb['median_samples_per_s'] / ra['median_samples_per_s']:.2f}x; CPU per sample "
+                  f"{ra['sample_cpu_s'] / rb['sample_cpu_s']:.2f}x)")
+        if "serial" in a and "serial" in b:
+            print(f"  serial: {b['serial']['samples_per_s']:.2f} against {a['serial']['samples_per_s']:.2f} = "
+                  f"{b['serial']['samples_per_s'] / a['serial']['samples_per_s']:.2f}x")
+    return 0
+
+
+def measure(args, ssp, clusters, t_start, repeat) -> dict:
     from bilateral.sweep import load_campaign, run_campaign
 
     def campaign():
@@ -99,45 +152,41 @@ def main(argv=None) -> int:
         c.samples = c0.samples
         return c
 
-    out = {"campaign": c0.name, "stop_time": args.stop_time or c0.stop_time, "samples": args.samples,
-           "cpus": os.cpu_count(), "load_before": os.getloadavg(), "runs": []}
+    out = {"campaign": c0.name, "ssp": ssp, "stop_time": args.stop_time or c0.stop_time, "samples": args.samples,
+           "cpus": os.cpu_count(), "load_before": os.getloadavg(), "runs": [], "timed": timed}
     if not args.no_serial:
-        run_campaign(fresh(), None, workers=0, ssp=args.ssp, indices=[total - 1])  # warm the process
+        run_campaign(fresh(), None, workers=0, ssp=ssp, indices=[total - 1])  # warm the process
         tic = time.perf_counter()
-        rep = run_campaign(fresh(), None, workers=0, ssp=args.ssp, indices=timed)
+        rep = run_campaign(fresh(), None, workers=0, ssp=ssp, indices=timed)
         wall = time.perf_counter() - tic
         out["serial"] = {"wall_s": wall, "samples_per_s": len(timed) / wall,
                          "sample_s": statistics.mean(r["wall_s"] for r in rep.records)}
-    clusters, info = {}, {}
-    try:
-        for w in args.workers:  # all clusters up and warm first; idle workers cost nothing
-            t0 = time.perf_counter()
-            clusters[w] = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-            t_start = time.perf_counter() - t0
-            t1 = time.perf_counter()
-            warm = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=args.ssp,
-                                indices=warm_n(w))
-            info[w] = {"cluster_start_s": t_start, "warmup_s": time.perf_counter() - t1,
-                       "loads_before": {r["pid"]: r["loads"] for r in warm.records}, "batches": []}
-        for _ in range(args.repeat):  # interleaved: 1, 2, 1, 2, ... so that outside load hits both alike
-            for w in args.workers:
-                stamp, main_cpu = _proc_stat(), time.process_time()
-                tic = time.perf_counter()
-                rep = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=args.ssp,
-                                   indices=timed)
-                wall = time.perf_counter() - tic
-                info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp),
-                                           time.process_time() - main_cpu))
-    finally:
-        for c in clusters.values():
-            c.close()
+    info = {}
+    for w in args.workers:
+        t1 = time.perf_counter()
+        warm = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=ssp, indices=warm_n(w))
+        info[w] = {"cluster_start_s": t_start[w], "warmup_s": time.perf_counter() - t1,
+                   "loads_before": {r["pid"]: r["loads"] for r in warm.records}, "batches": []}
+    for _ in range(repeat):  # interleaved: 1, 2, 1, 2, ... so that outside load hits both alike
+        for w in args.workers:
+            stamp, main_cpu = _proc_stat(), time.process_time()
+            tic = time.perf_counter()
+            rep = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=ssp, indices=timed)
+            wall = time.perf_counter() - tic
+            info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp), time.process_time() - main_cpu))
+    out["info"] = info
+    return out
+
+
+def summarize(args, out) -> dict:
+    info, timed = out.pop("info"), out.pop("timed")
     base = base_cpu = None
     for w in args.workers:
         d = info[w]
         walls = sorted(b[0] for b in d["batches"])
         wall, records, busy, main_cpu = min(d["batches"], key=lambda b: b[0])  # the best batch
         lb = d["loads_before"]
+        # loads after the warm-up: a worker's count went up, or a worker not seen in the warm-up
         reloads = sum(max(0, r["loads"] - lb.get(r["pid"], 0)) for b in d["batches"] for r in b[1]
                       if r["pid"] in lb) + len({r["pid"] for b in d["batches"] for r in b[1]} - set(lb))
         per_worker = {}
@@ -163,9 +212,10 @@ def main(argv=None) -> int:
         row["cpu_bound_speedup"] = w * base_cpu / row["sample_cpu_s"]
         out["runs"].append(row)
     out["load_after"] = os.getloadavg()
-    if args.json:
-        print(json.dumps(out, indent=1))
-        return 0
+    return out
+
+
+def report(args, out) -> None:
     print(f"campaign {out['campaign']!r}: batches of {args.samples} samples of {out['stop_time']:g} s, "
           f"best of {args.repeat} (interleaved), {out['cpus']} CPUs, load average before "
           f"{out['load_before'][0]:.2f}, after {out['load_after'][0]:.2f}")
@@ -181,7 +231,6 @@ def main(argv=None) -> int:
               f"{r['sample_s'] * 1000:11.0f} / {r['sample_cpu_s'] * 1000:<6.0f}  {r['loads_during_timed']:5d}  "
               f"{'/'.join(map(str, r['samples_per_worker'])):5s}  {r['client_scheduler_cores']:7.2f} cores  "
               f"{other:>11s}  {r['cpu_bound_speedup']:17.2f}x")
-    return 0
 
 
 if __name__ == "__main__":
