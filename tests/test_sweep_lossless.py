@@ -169,9 +169,13 @@ def test_every_stop_signal_ends_a_sweep_like_simulate(built_fmus, tmp_path, sig,
         time.sleep(0.010 + 0.010 * np.random.default_rng().random())
         p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
     _, err = p.communicate(timeout=120)
-    assert p.returncode == 128 + signum, err
+    # the first signal's number -- or, when the process got no CPU between the two (a loaded
+    # machine), the lower one: CPython runs pending handlers in signal-number order
+    names = {sig} if count == 1 else {sig, "SIGINT" if sig != "SIGINT" else "SIGTERM"}
+    assert p.returncode in {128 + getattr(signal, n) for n in names}, err
+    first = signal.Signals(p.returncode - 128).name
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("bilateral: interrupted after ") and f"({sig})" in lines[0], err
+    assert len(lines) == 1 and lines[0].startswith("bilateral: interrupted after ") and f"({first})" in lines[0], err
     journal = _journal_lines(out)
     done = [json.loads(ln) for ln in journal[1:]]  # every line whole
     assert json.loads(journal[0])["journal"] and 2 <= len(done) < 80
@@ -202,7 +206,8 @@ def test_the_run_after_a_sigkill_cleans_up_and_resumes(built_fmus, tmp_path, wor
     if workers == 0:
         assert any(n.startswith(f"bilateral-sweep-{p.pid}-") for n in left), left
     done = len(_journal_lines(out)) - 1
-    q = _sweep(tmp_path, c, out, "--workers", 0)
+    # (dask purges the dead workers' folders in its scratch space when the next workers start)
+    q = _sweep(tmp_path, c, out, "--workers", min(workers, 1))
     _, err = q.communicate(timeout=300)
     assert q.returncode == 0, err
     assert f"note: the last sweep on {out} was killed (pid {p.pid}): its journal is kept, 1 temporary" in err

@@ -106,11 +106,22 @@ def run_inputs(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .master import StopSignals
+    import shutil
 
-    # every stop signal, from the start: loading, the run and the writing finish cleanly
-    with StopSignals() as stop:
-        return _run(args, stop)
+    from .master import StopSignals
+    from .outputs import TemporariesIn, pid_folder, remove_dead_pid_folders
+
+    # every stop signal, from the start: loading, the run and the writing finish cleanly.  The
+    # extracted FMUs go into a bilateral-run-PID-* folder: what a run killed with SIGKILL left is
+    # removed by the next one (its pid is gone)
+    with StopSignals() as stop:  # (the cleanup too: a second signal must not cut it)
+        remove_dead_pid_folders("bilateral-run")
+        folder = pid_folder("bilateral-run")
+        try:
+            with TemporariesIn(folder):
+                return _run(args, stop)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def _interrupted(stop, what: str) -> int:

@@ -109,6 +109,61 @@ def leftovers(target: Path) -> list:
     return sorted(out)
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this machine."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # someone else's (EPERM): alive
+        return True
+    return True
+
+
+def pid_folder(prefix: str) -> Path:
+    """A new folder ``PREFIX-PID-XXXXXXXX`` in the temporary directory: the pid names its owner,
+    so a later run can tell that a process killed with SIGKILL left it
+    (:func:`remove_dead_pid_folders`)."""
+    return Path(tempfile.mkdtemp(prefix=f"{prefix}-{os.getpid()}-"))
+
+
+def remove_dead_pid_folders(prefix: str, folder=None) -> list:
+    """Remove the :func:`pid_folder` folders of ``prefix`` whose owner is gone (in ``folder``,
+    default the temporary directory); returns what was removed."""
+    import re
+    import shutil
+
+    root = Path(folder or tempfile.gettempdir())
+    pat = re.compile(re.escape(prefix) + r"-(\d+)-\w+")
+    gone = []
+    try:
+        entries = list(root.glob(f"{prefix}-*-*"))
+    except OSError:  # pragma: no cover
+        return gone
+    for d in entries:
+        m = pat.fullmatch(d.name)
+        if m and d.is_dir() and not pid_alive(int(m.group(1))):
+            shutil.rmtree(d, ignore_errors=True)
+            gone.append(d)
+    return gone
+
+
+class TemporariesIn:
+    """``with TemporariesIn(folder):`` new temporary files and folders (``tempfile``'s) go into
+    ``folder`` -- e.g. the FMUs :func:`bilateral.cosim.load_system` extracts -- so that one
+    :func:`pid_folder` holds everything a run unpacks."""
+
+    def __init__(self, folder):
+        self.folder = str(folder)
+
+    def __enter__(self):
+        self.saved, tempfile.tempdir = tempfile.tempdir, self.folder
+        return self
+
+    def __exit__(self, *exc):
+        tempfile.tempdir = self.saved
+
+
 def remove(path: Optional[Path]) -> None:
     """Remove a file if it is there (no error)."""
     if path is None:

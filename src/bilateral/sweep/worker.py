@@ -90,7 +90,9 @@ def _process_dir() -> str:
 
                 _PROCESS_DIR = tempfile.mkdtemp(prefix="bilateral-sweep-", dir=get_worker().local_directory)
             except (ImportError, ValueError, OSError):  # not in a dask worker
-                _PROCESS_DIR = tempfile.mkdtemp(prefix=f"bilateral-sweep-{os.getpid()}-")
+                from bilateral.cosim.outputs import pid_folder
+
+                _PROCESS_DIR = str(pid_folder("bilateral-sweep"))
             import atexit
             import shutil
 
@@ -98,36 +100,12 @@ def _process_dir() -> str:
         return _PROCESS_DIR
 
 
-def pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists (on this machine)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):  # someone else's: alive
-        return True
-    return True
-
-
 def remove_dead_process_dirs(folder: Optional[str] = None) -> list:
-    """Remove the ``bilateral-sweep-PID-*`` folders (shipped SSP, extracted FMUs) that a process
-    killed with SIGKILL left in ``folder`` (default: the temporary directory): the PID in the
-    name is its owner, and a folder whose owner is gone is nobody's.  Returns what was removed."""
-    import re
-    import shutil
+    """Remove the ``bilateral-sweep-PID-*`` folders (extracted FMUs) that a serial run killed with
+    SIGKILL left in ``folder`` (default: the temporary directory); returns what was removed."""
+    from bilateral.cosim.outputs import remove_dead_pid_folders
 
-    gone = []
-    root = Path(folder or tempfile.gettempdir())
-    try:
-        entries = list(root.glob("bilateral-sweep-*-*"))
-    except OSError:  # pragma: no cover
-        return gone
-    for d in entries:
-        m = re.fullmatch(r"bilateral-sweep-(\d+)-\w+", d.name)
-        if m and d.is_dir() and not pid_alive(int(m.group(1))):
-            shutil.rmtree(d, ignore_errors=True)
-            gone.append(d)
-    return gone
+    return remove_dead_pid_folders("bilateral-sweep", folder)
 
 
 #: SSP archives shipped to this process by :class:`ShipSSP`, by digest
@@ -196,12 +174,10 @@ def cached_system(spec: SystemSpec, ssp: Any):
         _LOCAL.entry = None
         cur[1].close()
     path, ps = _materialize(spec, ssp)
-    with _LOCK:  # load_system extracts the FMUs into a new folder of tempfile's directory: ours
-        saved, tempfile.tempdir = tempfile.tempdir, _process_dir()
-        try:
-            system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
-        finally:
-            tempfile.tempdir = saved
+    from bilateral.cosim.outputs import TemporariesIn
+
+    with _LOCK, TemporariesIn(_process_dir()):  # load_system's extracted FMUs: in our folder
+        system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
     _LOCAL.entry = (key, system)
     STATS["loads"] += 1
     return system
