@@ -173,7 +173,8 @@ def measure(args, ssp, clusters, t_start, repeat) -> dict:
             tic = time.perf_counter()
             rep = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=ssp, indices=timed)
             wall = time.perf_counter() - tic
-            info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp), time.process_time() - main_cpu))
+            info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp), time.process_time() - main_cpu,
+                                       info[w]["loads_before"]))
     out["info"] = info
     return out
 
@@ -184,11 +185,10 @@ def summarize(args, out) -> dict:
     for w in args.workers:
         d = info[w]
         walls = sorted(b[0] for b in d["batches"])
-        wall, records, busy, main_cpu = min(d["batches"], key=lambda b: b[0])  # the best batch
-        lb = d["loads_before"]
-        # loads after the warm-up: a worker's count went up, or a worker not seen in the warm-up
-        reloads = sum(max(0, r["loads"] - lb.get(r["pid"], 0)) for b in d["batches"] for r in b[1]
-                      if r["pid"] in lb) + len({r["pid"] for b in d["batches"] for r in b[1]} - set(lb))
+        wall, records, busy, main_cpu, _ = min(d["batches"], key=lambda b: b[0])  # the best batch
+        # loads after each batch's warm-up: a worker's count went up, or a worker not seen in it
+        reloads = sum(sum(max(0, r["loads"] - b[4].get(r["pid"], 0)) for r in b[1] if r["pid"] in b[4])
+                      + len({r["pid"] for r in b[1]} - set(b[4])) for b in d["batches"])
         per_worker = {}
         for r in records:
             per_worker[r["pid"]] = per_worker.get(r["pid"], 0) + 1
