@@ -43,6 +43,7 @@ class SystemSpec:
     step: Optional[float]
     coupling: Optional[str]
     t_ss: float
+    pythonfmu: bool = False  # a pythonfmu FMU in the SSP (its memory grows with every instance)
 
 
 # ------------------------------------------------------------------ metrics
@@ -71,16 +72,27 @@ def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = N
 # ------------------------------------------------------------- system cache
 _LOCAL = threading.local()
 _PROCESS_DIR: Optional[str] = None
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
 #: per-process counters (read by tests and the benchmark): loads and samples
 STATS = {"loads": 0, "samples": 0}
 
 
 def _process_dir() -> str:
+    """This process's folder for the shipped SSP and the extracted FMUs.  In a dask worker it is
+    inside the worker's ``local_directory``, which dask removes when the worker closes or
+    restarts and purges at the next start when its owner died (dask's own lock on the folder);
+    elsewhere a ``bilateral-sweep-PID-*`` folder in the temporary directory, removed at exit."""
     global _PROCESS_DIR
     with _LOCK:
         if _PROCESS_DIR is None:
-            _PROCESS_DIR = tempfile.mkdtemp(prefix=f"bilateral-sweep-{os.getpid()}-")
+            try:
+                from distributed import get_worker
+
+                _PROCESS_DIR = tempfile.mkdtemp(prefix="bilateral-sweep-", dir=get_worker().local_directory)
+            except (ImportError, ValueError, OSError):  # not in a dask worker
+                from bilateral.cosim.outputs import pid_folder
+
+                _PROCESS_DIR = str(pid_folder("bilateral-sweep"))
             import atexit
             import shutil
 
@@ -88,8 +100,48 @@ def _process_dir() -> str:
         return _PROCESS_DIR
 
 
+def remove_dead_process_dirs(folder: Optional[str] = None) -> list:
+    """Remove the ``bilateral-sweep-PID-*`` folders (extracted FMUs) that a serial run killed with
+    SIGKILL left in ``folder`` (default: the temporary directory); returns what was removed."""
+    from bilateral.cosim.outputs import remove_dead_pid_folders
+
+    return remove_dead_pid_folders("bilateral-sweep", folder)
+
+
+#: SSP archives shipped to this process by :class:`ShipSSP`, by digest
+_SHIPPED: dict = {}
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """A task's SSP argument: the archive :class:`ShipSSP` gave every worker (by digest)."""
+
+    digest: str
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - serial runs only
+    _WorkerPlugin = object
+
+
+class ShipSSP(_WorkerPlugin):
+    """A dask worker plugin carrying the SSP's bytes: set up on every worker, also on one that
+    joins or restarts later (data scattered to the workers would be lost with the restarted
+    process), so no shared file system is needed."""
+
+    def __init__(self, digest: str, data: bytes):
+        self.digest, self.data = digest, data
+        self.name = f"bilateral-sweep-ssp-{digest[:16]}"
+
+    def setup(self, worker=None) -> None:
+        _SHIPPED[self.digest] = self.data
+
+
 def _materialize(spec: SystemSpec, ssp: Any) -> tuple:
     """(ssp path, parameter set) usable in this process: shipped bytes are written once."""
+    if isinstance(ssp, Shipped):
+        ssp = _SHIPPED[ssp.digest]
     if isinstance(ssp, (bytes, bytearray, memoryview)):
         target = Path(_process_dir(), f"{spec.ssp_digest[:16]}-{Path(spec.ssp_name).name}")
         with _LOCK:
@@ -122,18 +174,31 @@ def cached_system(spec: SystemSpec, ssp: Any):
         _LOCAL.entry = None
         cur[1].close()
     path, ps = _materialize(spec, ssp)
-    system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
+    from bilateral.cosim.outputs import TemporariesIn
+
+    with _LOCK, TemporariesIn(_process_dir()):  # load_system's extracted FMUs: in our folder
+        system = load_system(path, parameter_set=ps, overrides=dict(spec.fixed))
     _LOCAL.entry = (key, system)
     STATS["loads"] += 1
     return system
 
 
-def release() -> None:
-    """Close this thread's cached System (its extracted FMUs are deleted)."""
+def release(process_dir: bool = True) -> None:
+    """Close this thread's cached System (its extracted FMUs are deleted) and, with
+    ``process_dir``, this process's folder (the serial run's end: the command exits with
+    ``os._exit``, so no atexit hook would)."""
+    global _PROCESS_DIR
     cur = getattr(_LOCAL, "entry", None)
     _LOCAL.entry = None
     if cur is not None:
         cur[1].close()
+    if process_dir:
+        import shutil
+
+        with _LOCK:
+            if _PROCESS_DIR is not None:
+                shutil.rmtree(_PROCESS_DIR, ignore_errors=True)
+                _PROCESS_DIR = None
 
 
 class _Applied:
@@ -174,6 +239,21 @@ class _Applied:
         self.saved = {}
 
 
+def rss_mb() -> float:
+    """This process's resident set size in MB (0.0 where /proc is not there)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        return 0.0
+
+
+def has_pythonfmu(system) -> bool:
+    """Whether any FMU of ``system`` is a pythonfmu one (their memory grows with every instance)."""
+    return any("pythonfmu" in (getattr(c.model_description, "generationTool", None) or "").lower()
+               for c in system.components)
+
+
 def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     """Run one sample; return its record (never raises, except KeyboardInterrupt in-process)."""
     from bilateral.cosim import CosimError, Diverged, FMUError, Interrupted, simulate_system
@@ -207,4 +287,5 @@ def run_sample(spec: SystemSpec, ssp: Any, index: int, values: dict) -> dict:
     rec["loads"] = STATS["loads"]
     rec["wall_s"] = time.perf_counter() - tic
     rec["cpu_s"] = time.thread_time() - cpu0  # this thread's CPU: wall >> cpu means a busy machine
+    rec["rss_mb"] = round(rss_mb(), 2)  # the worker's memory after the sample (benchmarks/bench_memory.py)
     return rec
