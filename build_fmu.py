@@ -296,7 +296,7 @@ def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True,
 
 def build_native_ssp(out: Path, verbose: bool = True) -> Path:
     """dist/bilateral-native.ssp: the same SSD and parameter sets with the native FMUs of dist/native/."""
-    from bilateral.cosim.project import write_archive
+    from bilateral.project import write_archive
 
     path = write_archive(Path(out) / "native", name="bilateral-native.ssp")
     target = Path(out) / path.name
@@ -308,7 +308,7 @@ def build_native_ssp(out: Path, verbose: bool = True) -> Path:
 
 def build_ssp(out: Path, verbose: bool = True) -> Path:
     """dist/bilateral.ssp: ssp/SystemStructure.ssd, ssp/parameters/*.ssv and the FMUs (reproducible)."""
-    from bilateral.cosim.project import write_archive
+    from bilateral.project import write_archive
 
     path = write_archive(out)
     if verbose:

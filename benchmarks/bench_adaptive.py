@@ -125,7 +125,7 @@ def cmd_fmu(args) -> None:
     import numpy as np
 
     from bilateral.cosim import load_system, simulate_system
-    from bilateral.cosim.records import trajectory
+    from bilateral.project.records import trajectory
     from bilateral.sim.metrics import closed_loop_record
 
     b = B.BENCHES["bench-B"]

@@ -24,7 +24,7 @@ printed.  Then the agreement of libcosim and simulate_ssp
 with the master's ``jacobi`` run, and where the master's time goes: microseconds per FMU per step
 (set, doStep, get; ``simulate_system(profile=...)``) next to the floor of pythonfmu + ctypes,
 measured in the same run on a chain of 8 trivial pythonfmu FMUs (one setReal, doStep, getReal
-each; ``bilateral.cosim.testing``).
+each; ``tests/cosim_fixtures.py``).
 
 The helpers are used by tests/test_project_libcosim.py, so the benchmark compares what the tests
 check.
@@ -206,7 +206,8 @@ def floor_system(tmp: Path, steps: int = 5000) -> Path:
     """
     from pythonfmu.builder import FmuBuilder
 
-    from bilateral.cosim.testing import SSDBuilder
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the test fixtures
+    from cosim_fixtures import SSDBuilder
 
     src = tmp / "floor_src"
     src.mkdir(parents=True, exist_ok=True)
@@ -265,7 +266,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from bilateral.cosim import load_system, simulate_system
-    from bilateral.cosim.project import PARAMETER_SETS
+    from bilateral.project import PARAMETER_SETS
     from bilateral.sim import scenarios as sc
 
     archive = ensure_archive(Path(args.dist))

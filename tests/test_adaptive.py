@@ -188,7 +188,7 @@ def test_fmu_parameters_round_trip_and_refuse_foreign_filters(design):
 def test_ssp_adaptive_preset_equals_plain_python(built_fmus):
     """dist/bilateral.ssp with adaptive-bilateral (preset 3), 2 s, Gauss-Seidel = bench-B adaptive in plain Python."""
     from bilateral.cosim import load_system, simulate_system
-    from bilateral.cosim.records import trajectory
+    from bilateral.project.records import trajectory
 
     b = _bench("bench-B", duration=2.0, t_ss=1.0)
     with load_system(str(built_fmus / "bilateral.ssp"), parameter_set="adaptive-bilateral") as system:
@@ -201,7 +201,7 @@ def test_ssp_adaptive_preset_equals_plain_python(built_fmus):
 
 
 def test_committed_parameter_set_is_generated():
-    from bilateral.cosim import project
+    from bilateral import project
 
     files = project.parameter_set_files()
     assert (project.SSP_DIR / "parameters/adaptive-bilateral.ssv").read_text() == files["parameters/adaptive-bilateral.ssv"]

@@ -18,7 +18,7 @@ from bilateral.cli import main
 from bilateral.cosim import (Diverged, FMUError, Interrupted, load_system, read_csv, register_layout,
                              simulate_system)
 from bilateral.cosim import master as _master
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
 R = "Real"
 

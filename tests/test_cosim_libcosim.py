@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from bilateral.cosim import load_system, simulate_system
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus
+from cosim_fixtures import SSDBuilder, build_test_fmus
 
 R = "Real"
 

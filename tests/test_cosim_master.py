@@ -8,7 +8,7 @@ import pytest
 
 from bilateral.cosim import (AlgebraicLoopError, CosimError, load_system, loop_delay_samples,
                              simulate_system)
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
 R = "Real"
 
@@ -322,3 +322,25 @@ def test_order_from_annotation_and_feedthrough_check(tmp_path, fmus):
     with load_system(loop2(tmp_path, fmus)) as s:
         with pytest.raises(CosimError, match="A.y -> G.u enters a direct-feedthrough input"):
             s.set_order(["G", "A"])
+
+
+def test_the_engine_imports_nothing_of_the_application():
+    """bilateral.cosim is a generic SSP engine: no module of it imports bilateral.* outside cosim
+    (at the top or inside a function), nor reaches out with a relative import."""
+    import ast
+    from pathlib import Path
+
+    import bilateral.cosim
+
+    outside = []
+    for path in sorted(Path(bilateral.cosim.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = ["bilateral.?" if node.level > 1 else "bilateral.cosim" if node.level else node.module]
+            else:
+                continue
+            outside += [f"{path.name}:{node.lineno} {n}" for n in names
+                        if (n == "bilateral" or n.startswith("bilateral.")) and not n.startswith("bilateral.cosim")]
+    assert outside == []

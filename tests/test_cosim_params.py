@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bilateral.cosim import CosimError, load_system, simulate_system
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
 R = "Real"
 

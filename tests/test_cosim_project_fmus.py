@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bilateral.cosim import CosimError, load_system, loop_delay_samples, simulate_system
-from bilateral.cosim.testing import SSDBuilder
+from cosim_fixtures import SSDBuilder
 
 H, D = 0.002, 0.02
 N = int(round(D / H))  # 10 samples

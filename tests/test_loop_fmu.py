@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from benchmarks.bench_loop import embeds_python
-from bilateral.cosim import Diverged, load_system, project, simulate_system
+from bilateral import project
+from bilateral.cosim import Diverged, load_system, simulate_system
 
 pytest.importorskip("fmu_manipulation_toolbox")
 

@@ -30,7 +30,7 @@ from bilateral.cosim import CosimError, load_system, read_csv, simulate_system, 
 from bilateral.cosim import master as _master
 from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
 R = "Real"
 ROOT = Path(__file__).resolve().parents[1]

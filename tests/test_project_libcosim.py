@@ -24,8 +24,8 @@ import pytest
 
 from benchmarks.bench_cosim import libcosim_difference, run_libcosim, start_value_table
 from bilateral.cosim import Diverged, load_system, read_csv, simulate_system
-from bilateral.cosim import project
-from bilateral.cosim.testing import SSDBuilder
+from bilateral import project
+from cosim_fixtures import SSDBuilder
 
 pytestmark = pytest.mark.slow  # libcosim over the 10 s project runs
 
@@ -141,7 +141,7 @@ def test_the_command_runs_a_named_set(archive, tmp_path):
 @pytest.fixture(scope="module")
 def time_source(built_fmus, tmp_path_factory):
     # (built_fmus first: pythonfmu must be imported from site-packages before any FMU runs)
-    from bilateral.cosim.testing import build_test_fmus
+    from cosim_fixtures import build_test_fmus
 
     return build_test_fmus(tmp_path_factory.mktemp("source"), ["Source"])["Source"]
 

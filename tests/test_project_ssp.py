@@ -18,8 +18,8 @@ import pytest
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from bilateral.cosim import Diverged, load_system, loop_delay_samples, simulate_system
-from bilateral.cosim import project
-from bilateral.cosim.records import divergence_time, trajectory
+from bilateral import project
+from bilateral.project.records import divergence_time, trajectory
 from bilateral.sim import scenarios as sc
 from bilateral.sim.closed_loop import Trajectory
 from bilateral.sim.metrics import closed_loop_record
@@ -39,9 +39,9 @@ def test_committed_parameter_sets_are_the_generated_ones():
     """No drift between ssp/parameters/*.ssv and the evaluate RunSpecs they come from."""
     generated = project.parameter_set_files()
     committed = {f"parameters/{p.name}": p.read_text() for p in (project.SSP_DIR / "parameters").glob("*.ssv")}
-    assert sorted(committed) == sorted(generated), "regenerate with: python -m bilateral.cosim.project"
+    assert sorted(committed) == sorted(generated), "regenerate with: python -m bilateral.project"
     for rel, text in generated.items():
-        assert committed[rel] == text, f"{rel} differs from the generated set (python -m bilateral.cosim.project)"
+        assert committed[rel] == text, f"{rel} differs from the generated set (python -m bilateral.project)"
 
 
 def test_every_parameter_set_is_well_formed():

@@ -18,7 +18,7 @@ import pytest
 
 from bilateral.control import robust as R
 from bilateral.fmi import controller_presets as CP
-from bilateral.cosim.records import trajectory
+from bilateral.project.records import trajectory
 from bilateral.fmi.host import Instance
 from bilateral.sim import bench as B
 from bilateral.sim.closed_loop import Trajectory, simulate
@@ -278,7 +278,7 @@ def test_bad_robust_input_never_crashes_the_host(fmu):
 
 # -- the SSP: robust-bilateral on bench-B --------------------------------------------------------------
 def test_parameter_set_file_is_generated(design):
-    from bilateral.cosim import project
+    from bilateral import project
 
     name = "robust-bilateral"
     text = project.parameter_set_files()[f"parameters/{name}.ssv"]

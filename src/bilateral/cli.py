@@ -7,6 +7,13 @@ import os
 import sys
 
 
+def _paper_layout(result):
+    """The project's SSP gets the paper's figure layout (``bilateral simulate --plot``)."""
+    from bilateral.project.layout import default_layout
+
+    return default_layout(result)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bilateral",
@@ -14,10 +21,11 @@ def build_parser() -> argparse.ArgumentParser:
         "paper scenarios, FMUs and co-simulation.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    import bilateral.fmi.preload  # noqa: F401  (slycot before the first FMU library: the master's load hook)
     from bilateral.sim import evaluate as _evaluate
 
     _evaluate.add_parser(sub)
-    from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub)  # noqa: E702
+    from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub, default_layout=_paper_layout)  # noqa: E702
     from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
     from bilateral import report as _report; _report.add_parser(sub)  # noqa: E702
     return parser

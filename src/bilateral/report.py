@@ -5,7 +5,7 @@ analysis" -- disturbance estimation (Fig. 4), gamma (Fig. 5), prediction
 under the 20 ms delay (Figs 6, 8), unilateral vs bilateral structure (Figs 9,
 10) -- for noise 0 and the paper's 0.01, on the printed-discrete and on the
 continuous plant, is co-simulated with ``dist/bilateral.ssp``
-(:func:`bilateral.cosim.records.run_spec`) and run in plain Python
+(:func:`bilateral.project.records.run_spec`) and run in plain Python
 (:func:`bilateral.sim.scenarios.run`) from the same
 :class:`~bilateral.sim.scenarios.RunSpec`.
 
@@ -49,12 +49,12 @@ def add_parser(sub) -> None:
 def run_all(ssp: str, progress: bool = True):
     """``(metrics, trajectories)``: metrics as in metrics.json, trajectories[(scenario, variant, noise, plant)]
     = (fmu Trajectory, core Trajectory)."""
-    from bilateral.cosim.records import run_spec
+    from bilateral.project.records import run_spec
 
     jobs = [(name, variant, kind, spec, noise, plant)
             for name in PAPER_SCENARIOS for variant, (kind, spec) in sc.SCENARIOS[name].items()
             for noise in NOISES for plant in PLANTS]
-    from bilateral.cosim.master import ProgressBar
+    from bilateral.cosim.progress import ProgressBar
 
     bar = ProgressBar(delay=0.0, force=progress) if progress else None
     metrics: dict = {}
@@ -256,7 +256,7 @@ def run_comparison(ssp: str):
                 rec = closed_loop_record(traj, t_ss=b.t_ss)
                 out.setdefault(name, {}).setdefault(v, {}).setdefault(f"noise-{b.noise:g}", {})[plant] = {"core": rec}
     from bilateral.cosim import load_system, simulate_system
-    from bilateral.cosim.records import trajectory
+    from bilateral.project.records import trajectory
     from bilateral.sim.metrics import closed_loop_record
 
     b = B.BENCHES["bench-B"]

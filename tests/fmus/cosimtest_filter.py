@@ -1,4 +1,4 @@
-"""Test FMU Filter (built by bilateral.cosim.testing.build_test_fmus): ``y <- a * y + b * u`` in each
+"""Test FMU Filter (built by tests/cosim_fixtures.build_test_fmus): ``y <- a * y + b * u`` in each
 doStep (no feedthrough); y = y0 from initialization mode on.
 """
 

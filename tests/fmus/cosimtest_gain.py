@@ -1,4 +1,4 @@
-"""Test FMU Gain (built by bilateral.cosim.testing.build_test_fmus): ``y = k * u``, *direct
+"""Test FMU Gain (built by tests/cosim_fixtures.build_test_fmus): ``y = k * u``, *direct
 feedthrough* (y follows u without a step).
 """
 

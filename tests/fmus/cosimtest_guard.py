@@ -1,4 +1,4 @@
-"""Test FMU Guard (built by bilateral.cosim.testing.build_test_fmus): ``y = u`` after each step;
+"""Test FMU Guard (built by tests/cosim_fixtures.build_test_fmus): ``y = u`` after each step;
 ``status`` (Integer) becomes 1 at the end of the step that reaches ``diverge_at``; doStep returns
 fmi2Discard (after logging an error) when ``t >= fail_at``, and also sets ``status = 2`` when ``t >=
 refuse_at`` (a controller that refuses a diverged step).

@@ -1,4 +1,4 @@
-"""Test FMU Source (built by bilateral.cosim.testing.build_test_fmus): no inputs; ``y = offset + slope
+"""Test FMU Source (built by tests/cosim_fixtures.build_test_fmus): no inputs; ``y = offset + slope
 * t`` at every communication point (and in initialization mode).
 """
 

@@ -1,4 +1,4 @@
-"""Test FMU Types (built by bilateral.cosim.testing.build_test_fmus): Integer/Boolean/String: ``count``
+"""Test FMU Types (built by tests/cosim_fixtures.build_test_fmus): Integer/Boolean/String: ``count``
 (steps done), ``flag`` (count odd), ``text`` ("n<count>"), and ``oi = ni + inc``, ``ob = not nb``,
 ``os = ns + "!"`` from the inputs held in the step.
 """

@@ -10,13 +10,20 @@ fmpy-style flat API::
         write_csv("out.csv", result, system)          # + out.csv.json (units)
         d = loop_delay_samples(system, "jacobi", ["controller", "plant", "controller"])
 
-See docs/cosim.md for the sample semantics of the two coupling schemes, the
+The engine is generic: it imports nothing of the application (tests/test_cosim_master.py checks
+it); the project's SSP, scenarios and records are :mod:`bilateral.project`.  See docs/cosim.md for
+the sample semantics of the two coupling schemes, the
 step-size annotation and how parameter sets are resolved.
 """
 
 from .errors import (AlgebraicLoopError, CosimError, Diverged, FMUError, Interrupted,
                      SimulationStopped)
-from .master import ProgressBar, result_units, simulate_system, steps_between
+from .instances import before_load
+from .master import LOOPS, simulate_system
+from .plan import RunPlan, plan_run, steps_between
+from .progress import ProgressBar
+from .rows import result_units
+from .signals import StopSignals
 from .results import plot_result, read_csv, register_layout, write_csv
 from .ssp import ANNOTATION_NS, ANNOTATION_TYPE
 from .system import Component, Connection, System, load_system, loop_delay_samples
@@ -24,6 +31,6 @@ from .system import Component, Connection, System, load_system, loop_delay_sampl
 __all__ = [
     "load_system", "simulate_system", "write_csv", "read_csv", "plot_result", "register_layout",
     "loop_delay_samples", "result_units", "steps_between", "System", "Component", "Connection",
-    "ProgressBar", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
+    "ProgressBar", "StopSignals", "plan_run", "RunPlan", "LOOPS", "before_load", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
     "Interrupted", "ANNOTATION_TYPE", "ANNOTATION_NS",
 ]

@@ -16,11 +16,14 @@ import sys
 import time
 
 from .errors import CosimError, Diverged, FMUError, Interrupted, SimulationStopped, one_line
+from .master import LOOPS
 
 EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 4, 130
 
 
-def add_parser(sub) -> None:
+def add_parser(sub, default_layout=None) -> None:
+    """The ``simulate`` command.  ``default_layout(result)``: the plot layout when no
+    ``--plot-layout`` is given (None: one panel per component), e.g. an application's own figure."""
     p = sub.add_parser(
         "simulate",
         help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs",
@@ -58,7 +61,10 @@ def add_parser(sub) -> None:
                    help="always show the progress bar (default: on a terminal, after 1 s)")
     g.add_argument("--no-progress", dest="progress", action="store_false")
     p.add_argument("--fmu-log", action="store_true", help="echo the FMUs' log messages to stderr")
-    p.set_defaults(func=run)
+    p.add_argument("--loop", choices=LOOPS, default="generated",
+                   help="the step loop: generated for the run (default), or the plain reference loop "
+                   "through fmpy (the same results, slower)")
+    p.set_defaults(func=run, default_layout=default_layout)
 
 
 def _say(msg: str) -> None:
@@ -105,7 +111,7 @@ def run_inputs(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .master import StopSignals
+    from .signals import StopSignals
 
     # every stop signal, from the start: loading, the run and the writing finish cleanly
     with StopSignals() as stop:
@@ -118,9 +124,8 @@ def _interrupted(stop, what: str) -> int:
 
 
 def _run(args: argparse.Namespace, stop) -> int:
-    from .master import _Collect, ft, simulate_system
     from .outputs import output_target
-    from .results import ResultWriter, plot_result
+    from .results import ResultWriter
     from .system import load_system
 
     try:
@@ -168,10 +173,12 @@ def _run(args: argparse.Namespace, stop) -> int:
 
 
 def _simulate(args, stop, system, coupling, writer) -> int:
-    from .master import ProgressBar, _Collect, ft, simulate_system
+    from .master import ft, simulate_system
+    from .progress import ProgressBar
     from .results import plot_result
+    from .rows import Collect, result_units
 
-    memory = _Collect() if args.plot else None
+    memory = Collect() if args.plot else None
     counter = _Count()
     sinks = [s for s in (writer, memory) if s is not None] or [counter]
     sink = sinks[0] if len(sinks) == 1 else _Tee(*sinks)
@@ -183,7 +190,7 @@ def _simulate(args, stop, system, coupling, writer) -> int:
     try:
         rows = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
                                coupling=coupling, record=args.record, progress=bar, fmu_log=echo,
-                               sink=sink)
+                               sink=sink, loop=args.loop)
     except CosimError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
@@ -214,14 +221,10 @@ def _simulate(args, stop, system, coupling, writer) -> int:
             trunc = " (truncated)" if stopped else ""
             wrote = f"wrote {rows} rows{trunc} to {args.output}"
         if args.plot and memory is not None and rows and not stop.hit:
-            from .master import result_units
-
             result = memory.result()
             layout = args.plot_layout
-            if layout is None:  # the project's SSP gets the paper's figure layout
-                from .records import default_layout
-
-                layout = default_layout(result)
+            if layout is None and getattr(args, "default_layout", None) is not None:
+                layout = args.default_layout(result)
             plot_result(result, args.plot, layout=layout, units=result_units(system, result),
                         title=f"{system.name} ({coupling}, h = {h} s)")
             wrote += (", " if wrote else "") + f"plot {args.plot}"

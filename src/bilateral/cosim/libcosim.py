@@ -4,10 +4,10 @@
                                        [--output OUT.csv]
 
 libcosim loads one SSD per execution: from an ``.ssp`` archive always ``SystemStructure.ssd``
-(the default set, :func:`bilateral.cosim.project.default_set`), or any ``.ssd`` file of an
+(the default set, :func:`bilateral.project.default_set`), or any ``.ssd`` file of an
 extracted archive.  It applies component-level bindings only (and, through its C API, the first
 one of each component), so the archive carries every parameter set as an SSP variant
-``<set>.ssd`` with the set bound inline (:func:`bilateral.cosim.project.variant_ssd`).  This
+``<set>.ssd`` with the set bound inline (:func:`bilateral.project.variant_ssd`).  This
 module only picks that file: the values, the step (the SSD's OSP annotation) and the stop time
 (``DefaultExperiment``) are libcosim's reading of the shipped files.  libcosim steps Jacobi; the
 shipped sets count ``controller.delay`` for it, so the run equals

@@ -26,35 +26,17 @@ import tempfile
 from pathlib import Path
 from typing import Any, Optional
 
+from bilateral.cosim.fmulog import add_listener, callbacks  # the one process-wide callbacks struct
+
 _counter = itertools.count(1)
 _MESSAGES: list[tuple[str, int, str, str]] = []  # (instance, status, category, message)
-_CALLBACKS = None
 _EXTRACTED: dict[str, str] = {}
 _TMP: list[str] = []
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
-_LISTENERS: list = []  # callables (instance, status, category, message)
 _HOST_INSTANCES: set = set()  # names of the instances made by Instance (their messages are kept)
-
-
-def add_listener(fn) -> None:
-    """Receive every FMU message that reaches :func:`callbacks`' logger: ``fn(instance, status, category, msg)``."""
-    if fn not in _LISTENERS:
-        _LISTENERS.append(fn)
-
-
-def _log(env, instance, status, category, message):
-    # the message is a printf format (FMI): the faces double '%', undone here
-    try:
-        inst = (instance or b"").decode("utf-8", "replace")
-        cat = (category or b"").decode("utf-8", "replace")
-        msg = (message or b"").decode("utf-8", "replace").replace("%%", "%")
-        for fn in list(_LISTENERS):
-            fn(inst, int(status), cat, msg)
-    except Exception:  # never raise into the FMU
-        pass
 
 
 def _capture(inst, status, cat, msg):
@@ -63,34 +45,6 @@ def _capture(inst, status, cat, msg):
 
 
 add_listener(_capture)
-
-
-def callbacks():
-    """The process-wide fmi2CallbackFunctions of the project's hosts (this one and the SSP master).
-
-    One struct whose logger never goes away, dispatching every message to the
-    listeners (:func:`add_listener`).  fmpy's ``addLoggerProxy`` is
-    deliberately not used: it keeps ONE global target, the last logger anybody
-    registered.  ``fmpy.simulate_fmu`` registers its own per-run logger there
-    and frees it when the run ends, so every later message through the proxy
-    calls freed memory -- measured here as rare heap corruption and segfaults
-    in test processes that mix ``simulate_fmu`` with longer-lived instances.
-    Without the proxy the message arrives unformatted, which is what pythonfmu
-    sends anyway; a C FMU's printf arguments would be missing.
-    """
-    global _CALLBACKS
-    if _CALLBACKS is None:
-        from fmpy.fmi2 import (
-            calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free,
-        )
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(_log)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        _CALLBACKS = cb
-    return _CALLBACKS
 
 
 def extract(fmu: str | Path) -> str:

@@ -70,7 +70,8 @@ LOOP_TIMING = ("dt", "delay", "encoder_delay")
 
 def _system(fmu_dir: Path, parameter_set: str, tmp: Path):
     """The master's System of the SSD variant of ``parameter_set`` with the FMUs of ``fmu_dir``."""
-    from bilateral.cosim import load_system, project
+    from bilateral import project
+    from bilateral.cosim import load_system
 
     d = tmp / parameter_set
     (d / "resources").mkdir(parents=True)
@@ -250,7 +251,7 @@ def build_loop(fmu_dir: Path, out: Path, verbose: bool = True) -> Path:
     ``out/BilateralLoop/<set>.txt`` for every shipped set."""
     from fmu_manipulation_toolbox.assembly import Assembly
 
-    from bilateral.cosim import project
+    from bilateral import project
 
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="bilateral_loop_") as tmp:

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from bilateral.cosim.errors import CosimError
-from bilateral.cosim.master import ProgressBar
+from bilateral.cosim.progress import ProgressBar
 from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest

@@ -48,12 +48,12 @@ class SystemSpec:
 # ------------------------------------------------------------------ metrics
 def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = None) -> dict:
     """The ``bilateral evaluate`` record (:func:`bilateral.sim.metrics.closed_loop_record`) of a
-    co-simulation of the project's SSP (adapter: :func:`bilateral.cosim.records.trajectory`).
+    co-simulation of the project's SSP (adapter: :func:`bilateral.project.records.trajectory`).
 
     ``diverged_at``: the time of the sample that diverged (the master's ``Diverged.time`` plus one
     step, as ``bilateral evaluate`` reports it), None if the run did not diverge.
     """
-    from bilateral.cosim.records import trajectory
+    from bilateral.project.records import trajectory
     from bilateral.sim.metrics import closed_loop_record
 
     names = set(result.dtype.names or ())

@@ -1,8 +1,9 @@
-"""Tiny pythonfmu FMUs and an SSD writer, for the master's tests and benchmarks.
+"""Tiny pythonfmu FMUs and an SSD writer, for the master's tests and benchmarks (test code: not in
+the product package; benchmarks put ``tests/`` on ``sys.path``).
 
 ``build_test_fmus(dest)`` builds (in ~0.1 s each) FMI 2.0 co-simulation FMUs
 whose behaviour is easy to compute by hand; their scripts are ordinary,
-lintable files in ``tests/fmus/`` of the source tree (:data:`SOURCES`):
+lintable files in ``tests/fmus/`` (:data:`SOURCES`):
 
 ========== ===================================================================
 Source     no inputs; ``y = offset + slope * t`` at every communication point
@@ -37,8 +38,8 @@ from xml.sax.saxutils import quoteattr
 
 from lxml import etree
 
-SOURCES = Path(__file__).resolve().parents[3] / "tests" / "fmus"
-"""The test FMUs' scripts (a source checkout's ``tests/fmus/``)."""
+SOURCES = Path(__file__).resolve().parent / "fmus"
+"""The test FMUs' scripts (``tests/fmus/``)."""
 
 TEST_FMUS = {
     # name: (script module, output dependencies, units)

@@ -64,9 +64,9 @@ def run_spec(ssp, spec, coupling: str = "gauss-seidel"):
     refused) comes back truncated with ``diverged`` set and the time of the
     sample that diverged -- the time ``bilateral evaluate`` reports.
     """
-    from bilateral.cosim import load_system, simulate_system
-    from bilateral.cosim.errors import Diverged
-    from bilateral.cosim.project import parameters_for
+    from bilateral.cosim import Diverged, load_system, simulate_system
+
+    from .ssp import parameters_for
 
     samples = int(round(spec.duration / spec.dt))
     with load_system(ssp, overrides=parameters_for(spec)) as system:
@@ -76,32 +76,3 @@ def run_spec(ssp, spec, coupling: str = "gauss-seidel"):
         except Diverged as exc:
             result, at = exc.result, divergence_time(exc.result, spec.dt)
     return trajectory(result, len(spec.axes), samples, at)
-
-
-PAPER_COLUMNS = ("reference.y", "scan_mirror.theta", "detector.theta", "controller.u_s", "controller.u_I")
-
-
-def paper_layout(fig, result, units) -> None:
-    """The paper's figure layout (Figs 9, 10): tracking, synchronisation error, control."""
-    t = result["time"]
-    axes = fig.subplots(3, 1, sharex=True)
-    axes[0].plot(t, result["reference.y"], "k--", lw=0.8, label="yr")
-    axes[0].plot(t, result["scan_mirror.theta"], lw=0.9, label="θ_s scan mirror")
-    axes[0].plot(t, result["detector.theta"], lw=0.9, label="θ_I detector")
-    axes[0].set_ylabel("angle (rad)")
-    axes[1].plot(t, result["scan_mirror.theta"] - result["detector.theta"], lw=0.9, label="θ_s − θ_I")
-    axes[1].set_ylabel("sync error (rad)")
-    axes[2].plot(t, result["controller.u_s"], lw=0.8, label="u_s")
-    axes[2].plot(t, result["controller.u_I"], lw=0.8, label="u_I")
-    axes[2].set_ylabel("control u")
-    axes[2].set_xlabel("time (s)")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-
-
-def default_layout(result):
-    """The paper layout for a result of the project's SSP, else None (one panel per component)."""
-    names = set(result.dtype.names or ())
-    return paper_layout if all(c in names for c in PAPER_COLUMNS) else None

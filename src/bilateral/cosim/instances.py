@@ -1,0 +1,87 @@
+"""Loading and freeing the FMU instances of a run, and the pool of loaded pythonfmu libraries.
+
+Idle ``FMU2Slave`` objects of pythonfmu FMUs are kept per system and component from one run to
+the next.  Creating an ``FMU2Slave`` loads the library and wraps ~40 entry points
+(``inspect.signature`` for each: milliseconds), and fmpy's ``freeInstance`` also unloads the
+library, which the next run loads again.  A pythonfmu library holds no model state (the slave is
+a Python object of this interpreter, released by ``fmi2FreeInstance``), so its loaded library is
+reused.  Other FMUs are loaded and unloaded per run (a C FMU may keep state in its library).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import weakref
+from typing import Callable
+
+from fmpy.fmi2 import FMU2Slave
+
+_BEFORE_LOAD: list = []
+_POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_POOL_LOCK = threading.Lock()
+
+
+def before_load(hook: Callable[[], None]) -> None:
+    """Call ``hook()`` before every FMU library is loaded (an application whose own native
+    libraries must be loaded first registers one; it should return at once after the first call)."""
+    if hook not in _BEFORE_LOAD:
+        _BEFORE_LOAD.append(hook)
+
+
+def runs_python(comp) -> bool:
+    """A pythonfmu FMU: its slave is Python code run by this process's interpreter."""
+    return os.path.isfile(os.path.join(comp.unzipdir, "resources", "slavemodule.txt"))
+
+
+def take_slave(system, comp) -> FMU2Slave:
+    """An ``FMU2Slave`` for ``comp`` (not instantiated): an idle pooled one, or a newly loaded library."""
+    if runs_python(comp):  # (also False once the system is closed: its folder is gone)
+        with _POOL_LOCK:
+            idle = _POOLS.get(system, {}).get(comp.name)
+            if idle:
+                return idle.pop()
+    for hook in _BEFORE_LOAD:
+        hook()
+    md = comp.model_description
+    return FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
+                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
+
+
+def _unload(pool: dict) -> None:
+    for slaves in pool.values():
+        for fmu in slaves:
+            try:
+                fmu.freeLibrary()
+            except Exception:
+                pass
+    pool.clear()
+
+
+def _release_slave(system, comp, fmu: FMU2Slave) -> None:
+    """fmi2FreeInstance and keep the loaded library for the next run (pythonfmu FMUs)."""
+    fmu.fmi2FreeInstance(fmu.component)
+    fmu.component = None
+    with _POOL_LOCK:
+        pool = _POOLS.get(system)
+        if pool is None:
+            pool = _POOLS[system] = {}
+            weakref.finalize(system, _unload, pool).atexit = False  # at exit: left to the OS
+        pool.setdefault(comp.name, []).append(fmu)
+
+
+def free_all(instances: list, fatal: set, system=None) -> None:
+    """Terminate (unless fmi2Fatal) and free every ``(component, FMU2Slave)``, last first."""
+    for comp, fmu in reversed(instances):
+        if comp.name not in fatal:
+            try:
+                fmu.terminate()
+            except Exception:
+                pass
+        try:
+            if system is not None and comp.name not in fatal and runs_python(comp):
+                _release_slave(system, comp, fmu)
+            else:
+                fmu.freeInstance()
+        except Exception:
+            pass
