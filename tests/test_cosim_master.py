@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bilateral.cosim import (AlgebraicLoopError, CosimError, load_system, loop_delay_samples,
+from bilateral.cosim import (AlgebraicLoopError, CosimError, Diverged, load_system, loop_delay_samples,
                              simulate_system)
 from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
@@ -190,6 +190,36 @@ def test_types_integer_boolean_string_and_fmu_extracted_once(tmp_path, fmus):
     np.testing.assert_array_equal(ja["t2.oi"][1:], j[:-1] + 10)
     np.testing.assert_array_equal(gs["t2.ob"][1:], ~(j[1:] % 2 == 1))
     assert list(ja["t2.os"][1:]) == [f"n{i}!" for i in j[:-1]]
+
+
+def test_reference_loop_equals_the_generated_one(tmp_path, fmus):
+    """Every type, a LinearTransformation, both couplings; and a run stopped by a status output."""
+    b = SSDBuilder("both")
+    b.component("t1", "resources/Types.fmu", [("count", "output", "Integer"), ("flag", "output", "Boolean"),
+                                              ("text", "output", "String")])
+    b.component("t2", "resources/Types.fmu", [("ni", "input", "Integer"), ("nb", "input", "Boolean"),
+                                              ("ns", "input", "String")])
+    b.component("src", "resources/Source.fmu", io("y"))
+    b.component("G", "resources/Gain.fmu", io("u", "y"))
+    b.component("g", "resources/Guard.fmu", io("u", "y"))
+    b.connect("t1", "count", "t2", "ni").connect("t1", "flag", "t2", "nb").connect("t1", "text", "t2", "ns")
+    b.connect("src", "y", "G", "u", factor=2.0, offset=0.1).connect("G", "y", "g", "u")
+    b.binding("g", [("diverge_at", R, 2.5)])
+    b.experiment(stop=4.0, step=0.5)
+    d = b.write_dir(tmp_path / "both", _fmu_files(fmus, "Types", "Source", "Gain", "Guard"))
+    with load_system(d) as s:
+        for coupling in ("gauss-seidel", "jacobi"):
+            runs = []
+            for loop in ("generated", "reference"):
+                with pytest.raises(Diverged) as exc:
+                    simulate_system(s, coupling=coupling, record=["t2.*", "G.u"], loop=loop)
+                runs.append((exc.value.result, str(exc.value), exc.value.time))
+            assert runs[0][0].dtype == runs[1][0].dtype
+            assert repr(runs[0][0].tolist()) == repr(runs[1][0].tolist())  # bit for bit (repr round-trips)
+            assert runs[0][1:] == runs[1][1:]
+            assert len(runs[0][0]) > 3
+        with pytest.raises(CosimError, match="loop 'fast'"):
+            simulate_system(s, loop="fast")
 
 
 def test_linear_transformation_and_record_patterns(tmp_path, fmus):
