@@ -19,7 +19,7 @@ step-size annotation and how parameter sets are resolved.
 from .errors import (AlgebraicLoopError, CosimError, Diverged, FMUError, Interrupted,
                      SimulationStopped)
 from .instances import before_load
-from .master import LOOPS, simulate_system
+from .master import LOOPS, run_plan, simulate_system
 from .plan import RunPlan, plan_run, steps_between
 from .progress import ProgressBar
 from .rows import result_units
@@ -31,6 +31,6 @@ from .system import Component, Connection, System, load_system, loop_delay_sampl
 __all__ = [
     "load_system", "simulate_system", "write_csv", "read_csv", "plot_result", "register_layout",
     "loop_delay_samples", "result_units", "steps_between", "System", "Component", "Connection",
-    "ProgressBar", "StopSignals", "plan_run", "RunPlan", "LOOPS", "before_load", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
+    "ProgressBar", "StopSignals", "plan_run", "run_plan", "RunPlan", "LOOPS", "before_load", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
     "Interrupted", "ANNOTATION_TYPE", "ANNOTATION_NS",
 ]

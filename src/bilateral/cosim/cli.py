@@ -173,7 +173,8 @@ def _run(args: argparse.Namespace, stop) -> int:
 
 
 def _simulate(args, stop, system, coupling, writer) -> int:
-    from .master import ft, simulate_system
+    from .master import ft, run_plan
+    from .plan import plan_run
     from .progress import ProgressBar
     from .results import plot_result
     from .rows import Collect, result_units
@@ -188,9 +189,9 @@ def _simulate(args, stop, system, coupling, writer) -> int:
     stopped: SimulationStopped | None = None
     rows = 0
     try:
-        rows = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
-                               coupling=coupling, record=args.record, progress=bar, fmu_log=echo,
-                               sink=sink, loop=args.loop)
+        plan = plan_run(system, start=args.start, stop=args.stop_time, step=args.step, coupling=coupling,
+                        record=args.record)
+        rows = run_plan(plan, progress=bar, fmu_log=echo, sink=sink, loop=args.loop)
     except CosimError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
@@ -200,12 +201,11 @@ def _simulate(args, stop, system, coupling, writer) -> int:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - tic
-    t0 = system.start_time if args.start is None else args.start
-    h = system.step_size if args.step is None else args.step
-    t1 = system.stop_time if args.stop_time is None else args.stop_time
+    t0, h = plan.t0, plan.h
+    t1 = system.stop_time if args.stop_time is None else args.stop_time  # as given
     meta = {
-        "ssp": str(system.path), "system": system.name, "coupling": coupling,
-        "order": [c.name for c in system.order(coupling)], "start": t0, "stop": t1, "step": h,
+        "ssp": str(system.path), "system": system.name, "coupling": plan.coupling,
+        "order": [c.name for c in plan.order], "start": t0, "stop": t1, "step": h,
         "parameter_set": system.parameter_set,
         "overrides": {k: v for k, v in system.overrides},
         "rows": int(rows),

@@ -92,9 +92,16 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     SIGINT, SIGTERM and SIGHUP stop the run at the next chunk of steps with
     :class:`Interrupted` (see :class:`StopSignals`).
     """
+    return run_plan(plan_run(system, start, stop, step, coupling, record), progress=progress, callback=callback,
+                    logging_on=logging_on, fmu_log=fmu_log, profile=profile, sink=sink, loop=loop)
+
+
+def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Optional[Callable] = None,
+             logging_on: bool = True, fmu_log: Optional[Callable[[str], None]] = None,
+             profile: Optional[dict] = None, sink=None, loop: str = "generated"):
+    """Run a plan (:func:`bilateral.cosim.plan.plan_run`); the rest as :func:`simulate_system`."""
     if loop not in LOOPS:
         raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
-    plan = plan_run(system, start, stop, step, coupling, record)
     dtype = result_dtype(plan.values)
     collect = None
     if sink is None:  # every row in memory: refuse what cannot fit, before allocating

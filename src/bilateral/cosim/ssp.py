@@ -138,7 +138,12 @@ class SSPInfo:
 
 # ------------------------------------------------------------------ package
 class Package:
-    """Read members of an SSP archive or directory."""
+    """Read members of an SSP archive or directory.
+
+    An archive is opened once: one ``ZipFile`` handle serves every read (the SSD, the parameter
+    sets, the FMUs, fmpy's copy of the XML files) until :meth:`close` (a later read opens it again)."""
+
+    _zip: Optional[zipfile.ZipFile] = None
 
     def __init__(self, path: Path):
         self.path = Path(path)
@@ -157,14 +162,24 @@ class Package:
             self.root = None
             self.ssd_member = SSD_NAME
             try:
-                with zipfile.ZipFile(self.path) as zf:
-                    self._names = set(zf.namelist())
+                self._names = set(self._archive().namelist())
             except (zipfile.BadZipFile, OSError) as exc:
                 raise CosimError(f"{self.path}: unreadable SSP archive: {exc}")
         else:
             raise CosimError(f"{self.path}: no such SSP archive or directory")
         if not self.exists(self.ssd_member):
             raise CosimError(f"{self.describe(self.ssd_member)}: missing (an SSP needs {SSD_NAME})")
+
+    def _archive(self) -> zipfile.ZipFile:
+        if self._zip is None:
+            self._zip = zipfile.ZipFile(self.path)
+        return self._zip
+
+    def close(self) -> None:
+        """Close the archive's handle (the reading is done)."""
+        if self._zip is not None:
+            self._zip.close()
+            self._zip = None
 
     def describe(self, member: str) -> str:
         if self.kind == "archive":
@@ -184,8 +199,7 @@ class Package:
     def read(self, member: str) -> bytes:
         try:
             if self.kind == "archive":
-                with zipfile.ZipFile(self.path) as zf:
-                    return zf.read(member)
+                return self._archive().read(member)
             return (self.root / member).read_bytes()
         except (KeyError, OSError, EOFError) as exc:
             raise CosimError(f"{self.describe(member)}: cannot read ({exc})")
@@ -202,9 +216,7 @@ class Package:
         return sorted(out)
 
     def fmpy_source(self):
-        """What fmpy's read_ssd gets: the archive path, or an in-memory zip of the XML files."""
-        if self.kind == "archive":
-            return str(self.path)
+        """What fmpy's read_ssd gets: an in-memory zip of the XML files (read through this package)."""
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as zf:
             zf.writestr(SSD_NAME, self.read(self.ssd_member))

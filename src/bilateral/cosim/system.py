@@ -23,6 +23,7 @@ unknown component or variable name is an error here, wherever it comes from.
 from __future__ import annotations
 
 import difflib
+import io
 import fnmatch
 import math
 import shutil
@@ -33,6 +34,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from fmpy import extract, read_model_description
+from fmpy import platform as fmpy_platform
 
 from . import ssp as _ssp
 from .errors import AlgebraicLoopError, CosimError, one_line
@@ -546,17 +548,20 @@ def _extract_fmus(info: _ssp.SSPInfo, tmpdir: str) -> dict:
         elif not pkg.exists(src):
             raise CosimError(f"{where}: FMU {src} not found in {pkg.path}")
         elif pkg.kind == "directory":
-            fmu_file = pkg.root / src
+            fmu_file = str(pkg.root / src)
         else:
-            fmu_file = Path(tmpdir, "archive", f"{len(out)}.fmu")
-            fmu_file.parent.mkdir(parents=True, exist_ok=True)
-            fmu_file.write_bytes(pkg.read(src))
+            fmu_file = io.BytesIO(pkg.read(src))  # from the archive's one handle, no copy on disk
         target = Path(tmpdir, "fmu", f"{len(out)}_{Path(src).stem}")
         try:
-            out[src] = str(extract(str(fmu_file), unzipdir=str(target)))
+            out[src] = str(extract(fmu_file, unzipdir=str(target), include=_this_platform))
         except Exception as exc:
             raise CosimError(f"{where}: cannot extract FMU {src}: {one_line(exc)}")
     return out
+
+
+def _this_platform(member: str) -> bool:
+    """An FMU member to extract: everything but the other platforms' binaries."""
+    return not member.startswith("binaries/") or member.startswith(f"binaries/{fmpy_platform}/")
 
 
 def _model_description(unzipdir: str, comp_name: str, source: str, warnings: list):
@@ -681,6 +686,8 @@ def load_system(path, parameter_set=None, overrides=None) -> System:
     except BaseException:
         shutil.rmtree(tmpdir, ignore_errors=True)
         raise
+    finally:
+        info.package.close()  # everything is read
 
 
 def _build(info, tmpdir, parameter_set, overrides) -> System:
