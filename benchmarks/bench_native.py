@@ -12,8 +12,11 @@ Measured side by side (best of --repeat, each a mean over the steps):
 - ``fmpy``: the same calls through fmpy's FMU2Slave (6 setReal + doStep + 2 getReal, one value
   each) on the native controller, the no-op native FMU and the pythonfmu controller.
 
-With ``--loop``: the 10 s closed loop (noise-free, Jacobi, 2 ms) through the project's master on
-dist/bilateral-native.ssp against dist/bilateral.ssp, end to end (load, run), as times real time.
+With ``--loop`` (instead): the 10 s closed loop (noise-free, Jacobi, 2 ms) end to end, CSV included,
+as times real time and by stage (load, run, write, close), side by side in one run (interleaved,
+best of --repeat): the master on dist/bilateral-native.ssp with the generated and with the
+reference loop, on dist/bilateral.ssp (pythonfmu), and the floor: 22 raw ctypes calls per step on
+8 no-op native FMUs.  ``--dist dist`` uses a built dist/ instead of building one.
 
 The FMUs are built (linux64) into a temporary folder.
 """
@@ -85,24 +88,121 @@ def fmpy_us(path: Path, params: dict, steps: int, rows: list) -> float:
         return elapsed / steps * 1e6
 
 
-def loop_bench(repeat: int) -> None:
-    from bilateral.cosim import load_system, simulate_system
+class _TimedSink:
+    """A sink that times the sink it wraps (the CSV writing)."""
 
+    def __init__(self, sink):
+        self.sink, self.seconds = sink, 0.0
+
+    def start(self, dtype) -> None:
+        self.sink.start(dtype)
+
+    def write(self, chunk) -> None:
+        t0 = time.perf_counter()
+        self.sink.write(chunk)
+        self.seconds += time.perf_counter() - t0
+
+
+def master_run(archive: Path, out: Path, loop: str) -> dict:
+    """``bilateral simulate ARCHIVE -p noise-free --coupling jacobi --output OUT.csv`` in this process, timed
+    by stage: load (read the archive, extract, resolve), run (instantiate, initialize, step: the CSV
+    writing taken out), write (the CSV and its sidecar), close (the extracted FMUs removed)."""
+    from bilateral.cosim import load_system, plan_run, run_plan
+    from bilateral.cosim.results import ResultWriter
+
+    t0 = time.perf_counter()
+    system = load_system(archive, parameter_set="noise-free")
+    t1 = time.perf_counter()
+    writer = ResultWriter(out, system, inputs=[archive])
+    sink = _TimedSink(writer)
+    prof = {"blocks": False}  # init and loop times, the loop untimed inside
+    rows = run_plan(plan_run(system, coupling="jacobi", stop=10.0), sink=sink, loop=loop, profile=prof)
+    t2 = time.perf_counter()
+    writer.finish({"rows": rows}, complete=True)
+    t3 = time.perf_counter()
+    system.close()
+    t4 = time.perf_counter()
+    # (flush_s: the rows handed to the sink during the loop; the last chunk goes after it)
+    return {"total": t4 - t0, "load": t1 - t0, "init": prof["init_s"], "loop": prof["loop_s"] - prof["flush_s"],
+            "write": sink.seconds + t3 - t2, "close": t4 - t3}
+
+
+def floor_run(noop: Path, steps: int = 5000) -> dict:
+    """22 raw ctypes calls per step (7 fmi2SetReal, 8 fmi2DoStep, 7 fmi2GetReal, one value each: the
+    master's calls on the native loop) on 8 instances of the no-op native FMU, as the generated loop
+    makes them (our own function pointers, pre-allocated arrays, a status check per call)."""
+    from ctypes import c_double, c_int, c_size_t, c_uint, c_void_p
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from bilateral.cosim.codegen import entry_point
+    from bilateral.cosim.fmulog import callbacks
+
+    unzipdir = extract(str(noop))
+    md = read_model_description(unzipdir)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    calls, slaves = [], []
+    for i in range(8):
+        f = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=f"noop{i}")
+        f.instantiate(callbacks=callbacks(), loggingOn=False)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        slaves.append(f)
+        calls.append((c_void_p(f.component), entry_point(f, "fmi2SetReal"), entry_point(f, "fmi2GetReal"),
+                      entry_point(f, "fmi2DoStep", [c_void_p, c_double, c_double, c_int]), i > 0))
+    vin, vout, one, buf = (c_uint * 1)(vr["yr"]), (c_uint * 1)(vr["u_s"]), c_size_t(1), (c_double * 1)(0.5)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        t = k * H
+        for c, set_real, get_real, do_step, has_io in calls:
+            if has_io and set_real(c, vin, one, buf) > 1:
+                raise RuntimeError("fmi2SetReal refused")
+            if do_step(c, t, H, 1) > 1:
+                raise RuntimeError("fmi2DoStep refused")
+            if has_io and get_real(c, vout, one, buf) > 1:
+                raise RuntimeError("fmi2GetReal refused")
+    total = time.perf_counter() - t0
+    for f in slaves:
+        f.terminate()
+        f.freeInstance()
+    return {"total": total, "load": 0.0, "init": 0.0, "loop": total, "write": 0.0, "close": 0.0}
+
+
+def loop_bench(repeat: int, dist: Path | None) -> None:
+    """The 10 s closed loop (noise-free, Jacobi, 2 ms, 5000 steps) end to end, CSV included, side by side."""
     with tempfile.TemporaryDirectory(prefix="bench_native_loop_") as tmp:
-        dist = Path(tmp)
-        build_fmu.build_all(dist, verbose=False, native_platforms=("linux64",))
-        print("| 10 s closed loop (noise-free, jacobi, 2 ms), master | s wall | x real time |")
-        print("|---|---:|---:|")
-        for label, archive in (("bilateral.ssp (pythonfmu)", dist / "bilateral.ssp"),
-                               ("bilateral-native.ssp (native)", dist / "bilateral-native.ssp")):
-            best = float("inf")
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                with load_system(archive, parameter_set="noise-free") as s:
-                    simulate_system(s, coupling="jacobi", stop=10.0, logging_on=False)
-                best = min(best, time.perf_counter() - t0)
-            print(f"| {label} | {best:.3f} | {10.0 / best:.1f} |")
-        print()
+        tmp = Path(tmp)
+        if dist is None:
+            dist = tmp / "dist"
+            build_fmu.build_all(dist, verbose=False, native_platforms=("linux64",))
+        noop = build_fmu.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
+        cases = (("master, native archive, generated loop", lambda: master_run(dist / "bilateral-native.ssp",
+                                                                                tmp / "n.csv", "generated")),
+                 ("master, native archive, reference loop", lambda: master_run(dist / "bilateral-native.ssp",
+                                                                                tmp / "r.csv", "reference")),
+                 ("master, pythonfmu archive, generated loop", lambda: master_run(dist / "bilateral.ssp",
+                                                                                   tmp / "p.csv", "generated")),
+                 ("floor: 22 raw ctypes calls/step, 8 no-op native FMUs", lambda: floor_run(noop)))
+        best: dict = {}
+        for _ in range(repeat):  # interleaved: the machine's load hits every case alike
+            for label, fn in cases:
+                r = fn()
+                if label not in best or r["total"] < best[label]["total"]:
+                    best[label] = r
+        print("| 10 s closed loop (noise-free, jacobi, 5000 steps of 2 ms), CSV included | x real time | "
+              "s total | load | instantiate + init | step loop | write CSV | close | us per step (loop) |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for label, _ in cases:
+            r = best[label]
+            print(f"| {label} | {10.0 / r['total']:.1f} | {r['total']:.3f} | {r['load']:.3f} | {r['init']:.3f} | "
+                  f"{r['loop']:.3f} | {r['write']:.3f} | {r['close']:.3f} | {r['loop'] / 5000 * 1e6:.1f} |")
+        gen = best[cases[0][0]]
+        print(f"\nnative, generated loop: without the CSV {10.0 / (gen['total'] - gen['write']):.1f}x real time; "
+              f"the step loop alone {10.0 / gen['loop']:.1f}x; the floor's calls are "
+              f"{100 * best[cases[3][0]]['loop'] / gen['loop']:.0f}% of the step loop\n")
 
 
 def main(argv=None) -> int:
@@ -110,10 +210,12 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200_000, help="steps per C-host measurement")
     ap.add_argument("--fmpy-steps", type=int, default=20_000, help="steps per fmpy measurement")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--loop", action="store_true", help="also the 10 s closed loop through the master")
+    ap.add_argument("--loop", action="store_true", help="only the 10 s closed loop through the master")
+    ap.add_argument("--dist", type=Path, help="--loop: the built dist/ to use (default: build one)")
     args = ap.parse_args(argv)
     if args.loop:
-        loop_bench(args.repeat)
+        loop_bench(args.repeat, args.dist)
+        return 0
 
     from native_host import Fmu, compile_host
 

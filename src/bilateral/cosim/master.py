@@ -78,7 +78,8 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     ``"reference"`` (the plain loop through fmpy, :mod:`.reference`): the same results.
 
     ``profile``: a dict to fill with where the time went (the generated loop is then made with a
-    clock read around every block; the results are the same): ``steps``, ``init_s`` (instantiate
+    clock read around every block, unless the dict holds ``blocks=False``; the results are the
+    same): ``steps``, ``init_s`` (instantiate
     to row 0), ``loop_s``, ``record_s``, ``flush_s`` (rows handed to the sink) and ``components`` =
     ``{name: {"set": s, "doStep": s, "get": s}}``, summed over the steps.
 
@@ -171,7 +172,8 @@ class _Run:
                     if loop == "reference":
                         step = reference_loop(plan, self.fmus, self.tables)
                     else:
-                        step, step_times = generated_loop(plan, self.fmus, self.tables, timed=profile is not None)
+                        timed = profile is not None and profile.get("blocks", True)
+                        step, step_times = generated_loop(plan, self.fmus, self.tables, timed=timed)
                     last_row, stop_exc = self.step_in_chunks(step, stop, progress, callback)
                 if profile is not None:
                     self.fill_profile(profile, step_times, last_row, init_s, time.perf_counter() - tic)
