@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # e.g. piped into `head`: not an error
-        sys.stderr.close()
+        # what stdout still buffers goes nowhere (else the flush at exit fails again, and reports it)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (FileNotFoundError, ValueError, KeyError) as exc:  # user errors: one plain line
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
