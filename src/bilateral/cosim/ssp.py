@@ -134,6 +134,8 @@ class SSPInfo:
     experiment: Experiment = field(default_factory=Experiment)
     unconnected_system_inputs: list = field(default_factory=list)
     package: "Package" = None
+    #: the parameter set given to read_ssp: (where it was found, its parameters), else None
+    parameter_set: Optional[tuple] = None
 
 
 # ------------------------------------------------------------------ package
@@ -451,8 +453,9 @@ def _binding_infos(pkg, fel, xel, owner: str, owner_kind: str, level: int) -> li
 
 
 # ------------------------------------------------------------------- reader
-def read_ssp(path) -> SSPInfo:
-    """Read and check an SSP; raises CosimError with a one-line message."""
+def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
+    """Read and check an SSP, and the ``parameter_set`` (see :func:`find_parameter_set`) if
+    given; raises CosimError with a one-line message."""
     pkg = Package(Path(path))
     ssd_where = pkg.describe(pkg.ssd_member)
     data = pkg.read(pkg.ssd_member)
@@ -620,6 +623,9 @@ def read_ssp(path) -> SSPInfo:
     info.unconnected_system_inputs = unconnected_sys
     # SSP precedence: within a level later bindings win; higher levels win over lower ones
     info.bindings = sorted(bindings, key=lambda b: -b.level)
+    if parameter_set is not None:
+        data, where = find_parameter_set(pkg, str(parameter_set))
+        info.parameter_set = (where, check_ssv_bytes(data, where).parameters)
     return info
 
 

@@ -679,10 +679,10 @@ def load_system(path, parameter_set=None, overrides=None) -> System:
     ``overrides``: ``{"component.variable": value}`` or ``["c.v=value", ...]``.
     Raises :class:`CosimError` (one-line message) on any problem.
     """
-    info = _ssp.read_ssp(path)
+    info = _ssp.read_ssp(path, parameter_set)  # everything read from the SSP, once
     tmpdir = tempfile.mkdtemp(prefix="bilateral-cosim-")
     try:
-        return _build(info, tmpdir, parameter_set, overrides)
+        return _build(info, tmpdir, overrides)
     except BaseException:
         shutil.rmtree(tmpdir, ignore_errors=True)
         raise
@@ -690,7 +690,7 @@ def load_system(path, parameter_set=None, overrides=None) -> System:
         info.package.close()  # everything is read
 
 
-def _build(info, tmpdir, parameter_set, overrides) -> System:
+def _build(info, tmpdir, overrides) -> System:
     warnings: list = []
     dirs = _extract_fmus(info, tmpdir)
     mds: dict = {}
@@ -731,11 +731,10 @@ def _build(info, tmpdir, parameter_set, overrides) -> System:
                                "left at its start value")
     for b in info.bindings:
         _apply_binding(system, b)
-    if parameter_set is not None:
-        data, where = _ssp.find_parameter_set(info.package, str(parameter_set))
-        ps = _ssp.check_ssv_bytes(data, where)
+    if info.parameter_set is not None:
+        where, parameters = info.parameter_set
         system.parameter_set = where
-        for p in ps.parameters:
+        for p in parameters:
             if p.type is None:
                 raise CosimError(f"{where}: parameter {p.name!r} has no value element")
             comp, var = system.resolve(p.name, f"parameter set {where}")
