@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bilateral.cosim import (AlgebraicLoopError, CosimError, load_system, loop_delay_samples,
+from bilateral.cosim import (AlgebraicLoopError, CosimError, Diverged, load_system, loop_delay_samples,
                              simulate_system)
-from bilateral.cosim.testing import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
 
 R = "Real"
 
@@ -192,6 +192,36 @@ def test_types_integer_boolean_string_and_fmu_extracted_once(tmp_path, fmus):
     assert list(ja["t2.os"][1:]) == [f"n{i}!" for i in j[:-1]]
 
 
+def test_reference_loop_equals_the_generated_one(tmp_path, fmus):
+    """Every type, a LinearTransformation, both couplings; and a run stopped by a status output."""
+    b = SSDBuilder("both")
+    b.component("t1", "resources/Types.fmu", [("count", "output", "Integer"), ("flag", "output", "Boolean"),
+                                              ("text", "output", "String")])
+    b.component("t2", "resources/Types.fmu", [("ni", "input", "Integer"), ("nb", "input", "Boolean"),
+                                              ("ns", "input", "String")])
+    b.component("src", "resources/Source.fmu", io("y"))
+    b.component("G", "resources/Gain.fmu", io("u", "y"))
+    b.component("g", "resources/Guard.fmu", io("u", "y"))
+    b.connect("t1", "count", "t2", "ni").connect("t1", "flag", "t2", "nb").connect("t1", "text", "t2", "ns")
+    b.connect("src", "y", "G", "u", factor=2.0, offset=0.1).connect("G", "y", "g", "u")
+    b.binding("g", [("diverge_at", R, 2.5)])
+    b.experiment(stop=4.0, step=0.5)
+    d = b.write_dir(tmp_path / "both", _fmu_files(fmus, "Types", "Source", "Gain", "Guard"))
+    with load_system(d) as s:
+        for coupling in ("gauss-seidel", "jacobi"):
+            runs = []
+            for loop in ("generated", "reference"):
+                with pytest.raises(Diverged) as exc:
+                    simulate_system(s, coupling=coupling, record=["t2.*", "G.u"], loop=loop)
+                runs.append((exc.value.result, str(exc.value), exc.value.time))
+            assert runs[0][0].dtype == runs[1][0].dtype
+            assert repr(runs[0][0].tolist()) == repr(runs[1][0].tolist())  # bit for bit (repr round-trips)
+            assert runs[0][1:] == runs[1][1:]
+            assert len(runs[0][0]) > 3
+        with pytest.raises(CosimError, match="loop 'fast'"):
+            simulate_system(s, loop="fast")
+
+
 def test_linear_transformation_and_record_patterns(tmp_path, fmus):
     b = SSDBuilder("lt")
     b.component("src", "resources/Source.fmu", io("y"))
@@ -322,3 +352,25 @@ def test_order_from_annotation_and_feedthrough_check(tmp_path, fmus):
     with load_system(loop2(tmp_path, fmus)) as s:
         with pytest.raises(CosimError, match="A.y -> G.u enters a direct-feedthrough input"):
             s.set_order(["G", "A"])
+
+
+def test_the_engine_imports_nothing_of_the_application():
+    """bilateral.cosim is a generic SSP engine: no module of it imports bilateral.* outside cosim
+    (at the top or inside a function), nor reaches out with a relative import."""
+    import ast
+    from pathlib import Path
+
+    import bilateral.cosim
+
+    outside = []
+    for path in sorted(Path(bilateral.cosim.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = ["bilateral.?" if node.level > 1 else "bilateral.cosim" if node.level else node.module]
+            else:
+                continue
+            outside += [f"{path.name}:{node.lineno} {n}" for n in names
+                        if (n == "bilateral" or n.startswith("bilateral.")) and not n.startswith("bilateral.cosim")]
+    assert outside == []

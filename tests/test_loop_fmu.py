@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from benchmarks.bench_loop import embeds_python
-from bilateral.cosim import Diverged, load_system, project, simulate_system
+from bilateral import project
+from bilateral.cosim import Diverged, load_system, simulate_system
 
 STOP = 1.0
 #: the outputs the C host compares (Real)

@@ -18,8 +18,8 @@ import pytest
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from bilateral.cosim import Diverged, load_system, loop_delay_samples, simulate_system
-from bilateral.cosim import project
-from bilateral.cosim.records import divergence_time, trajectory
+from bilateral import project
+from bilateral.project.records import divergence_time, trajectory
 from bilateral.sim import scenarios as sc
 from bilateral.sim.closed_loop import Trajectory
 from bilateral.sim.metrics import closed_loop_record
@@ -39,9 +39,9 @@ def test_committed_parameter_sets_are_the_generated_ones():
     """No drift between ssp/parameters/*.ssv and the evaluate RunSpecs they come from."""
     generated = project.parameter_set_files()
     committed = {f"parameters/{p.name}": p.read_text() for p in (project.SSP_DIR / "parameters").glob("*.ssv")}
-    assert sorted(committed) == sorted(generated), "regenerate with: python -m bilateral.cosim.project"
+    assert sorted(committed) == sorted(generated), "regenerate with: python -m bilateral.project"
     for rel, text in generated.items():
-        assert committed[rel] == text, f"{rel} differs from the generated set (python -m bilateral.cosim.project)"
+        assert committed[rel] == text, f"{rel} differs from the generated set (python -m bilateral.project)"
 
 
 def test_every_parameter_set_is_well_formed():
@@ -123,6 +123,24 @@ def test_loop_delays_of_the_project_ssd(archive):
             starts = s.start_values(coupling)["controller"]
             assert starts["delay"][0] == meas + (n - 1) - 1
             assert starts["encoder_delay"][0] == enc - 1
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_reference_loop_gives_the_generated_loops_rows_bit_for_bit(archive, coupling):
+    """The plain reference loop (bilateral.cosim.reference) against the generated one on the
+    project's SSP, 1 s: the robust mode (noise 0.01) and the paper's set (noisy, diverges at 0.082 s)."""
+    def run(s, loop):
+        try:
+            return simulate_system(s, stop=1.0, coupling=coupling, loop=loop, logging_on=False), None
+        except Diverged as exc:
+            return exc.result, str(exc)
+
+    for name, rows in (("robust-bilateral", 501), ("paper-bilateral", 42)):
+        with load_system(archive, parameter_set=name) as s:
+            (gen, why), (ref, ref_why) = run(s, "generated"), run(s, "reference")
+        assert gen.dtype == ref.dtype and len(gen) == rows and why == ref_why
+        assert gen.tobytes() == ref.tobytes(), name  # (all numeric: the bytes are the values)
+        assert np.std(gen["scan_mirror.theta_meas"] - gen["scan_mirror.theta"]) > 1e-3  # the noise is on
 
 
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])

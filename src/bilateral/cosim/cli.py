@@ -16,11 +16,14 @@ import sys
 import time
 
 from .errors import CosimError, Diverged, FMUError, Interrupted, SimulationStopped, one_line
+from .master import LOOPS
 
 EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 4, 130
 
 
-def add_parser(sub) -> None:
+def add_parser(sub, default_layout=None) -> None:
+    """The ``simulate`` command.  ``default_layout(result)``: the plot layout when no
+    ``--plot-layout`` is given (None: one panel per component), e.g. an application's own figure."""
     p = sub.add_parser(
         "simulate",
         help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs",
@@ -59,7 +62,10 @@ def add_parser(sub) -> None:
                    help="always show the progress bar (default: on a terminal, after 1 s)")
     g.add_argument("--no-progress", dest="progress", action="store_false")
     p.add_argument("--fmu-log", action="store_true", help="echo the FMUs' log messages to stderr")
-    p.set_defaults(func=run)
+    p.add_argument("--loop", choices=LOOPS, default="generated",
+                   help="the step loop: generated for the run (default), or the plain reference loop "
+                   "through fmpy (the same results, slower)")
+    p.set_defaults(func=run, default_layout=default_layout)
 
 
 def _say(msg: str) -> None:
@@ -108,8 +114,8 @@ def run_inputs(args: argparse.Namespace) -> list:
 def run(args: argparse.Namespace) -> int:
     import shutil
 
-    from .master import StopSignals
     from .outputs import TemporariesIn, pid_folder, remove_dead_pid_folders
+    from .signals import StopSignals
 
     # every stop signal, from the start: loading, the run and the writing finish cleanly.  The
     # extracted FMUs go into a bilateral-run-PID-* folder: what a run killed with SIGKILL left is
@@ -130,9 +136,8 @@ def _interrupted(stop, what: str) -> int:
 
 
 def _run(args: argparse.Namespace, stop) -> int:
-    from .master import _Collect, ft, simulate_system
     from .outputs import output_target
-    from .results import ResultWriter, plot_result
+    from .results import ResultWriter
     from .system import load_system
 
     try:
@@ -180,8 +185,11 @@ def _run(args: argparse.Namespace, stop) -> int:
 
 
 def _simulate(args, stop, system, coupling, writer) -> int:
-    from .master import ProgressBar, ft, simulate_system
+    from .master import ft, run_plan
+    from .plan import plan_run
+    from .progress import ProgressBar
     from .results import Decimated, plot_result
+    from .rows import result_units
 
     memory = Decimated() if args.plot else None  # flat memory: every k-th row, k doubling
     counter = _Count()
@@ -193,9 +201,9 @@ def _simulate(args, stop, system, coupling, writer) -> int:
     stopped: SimulationStopped | None = None
     rows = 0
     try:
-        rows = simulate_system(system, start=args.start, stop=args.stop_time, step=args.step,
-                               coupling=coupling, record=args.record, progress=bar, fmu_log=echo,
-                               sink=sink)
+        plan = plan_run(system, start=args.start, stop=args.stop_time, step=args.step, coupling=coupling,
+                        record=args.record)
+        rows = run_plan(plan, progress=bar, fmu_log=echo, sink=sink, loop=args.loop)
     except CosimError as exc:
         _say(f"error: {exc}")
         return EXIT_INPUT
@@ -205,12 +213,11 @@ def _simulate(args, stop, system, coupling, writer) -> int:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - tic
-    t0 = system.start_time if args.start is None else args.start
-    h = system.step_size if args.step is None else args.step
-    t1 = system.stop_time if args.stop_time is None else args.stop_time
+    t0, h = plan.t0, plan.h
+    t1 = system.stop_time if args.stop_time is None else args.stop_time  # as given
     meta = {
-        "ssp": str(system.path), "system": system.name, "coupling": coupling,
-        "order": [c.name for c in system.order(coupling)], "start": t0, "stop": t1, "step": h,
+        "ssp": str(system.path), "system": system.name, "coupling": plan.coupling,
+        "order": [c.name for c in plan.order], "start": t0, "stop": t1, "step": h,
         "parameter_set": system.parameter_set,
         "overrides": {k: v for k, v in system.overrides},
         "rows": int(rows),
@@ -226,14 +233,10 @@ def _simulate(args, stop, system, coupling, writer) -> int:
             trunc = " (truncated)" if stopped else ""
             wrote = f"wrote {rows} rows{trunc} to {args.output}"
         if args.plot and memory is not None and rows and not stop.hit:
-            from .master import result_units
-
             result = memory.result()
             layout = args.plot_layout
-            if layout is None:  # the project's SSP gets the paper's figure layout
-                from .records import default_layout
-
-                layout = default_layout(result)
+            if layout is None and getattr(args, "default_layout", None) is not None:
+                layout = args.default_layout(result)
             plot_result(result, args.plot, layout=layout, units=result_units(system, result),
                         title=f"{system.name} ({coupling}, h = {h} s)")
             wrote += (", " if wrote else "") + f"plot {args.plot}"

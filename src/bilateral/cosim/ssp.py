@@ -134,11 +134,18 @@ class SSPInfo:
     experiment: Experiment = field(default_factory=Experiment)
     unconnected_system_inputs: list = field(default_factory=list)
     package: "Package" = None
+    #: the parameter set given to read_ssp: (where it was found, its parameters), else None
+    parameter_set: Optional[tuple] = None
 
 
 # ------------------------------------------------------------------ package
 class Package:
-    """Read members of an SSP archive or directory."""
+    """Read members of an SSP archive or directory.
+
+    An archive is opened once: one ``ZipFile`` handle serves every read (the SSD, the parameter
+    sets, the FMUs, fmpy's copy of the XML files) until :meth:`close` (a later read opens it again)."""
+
+    _zip: Optional[zipfile.ZipFile] = None
 
     def __init__(self, path: Path):
         self.path = Path(path)
@@ -157,14 +164,24 @@ class Package:
             self.root = None
             self.ssd_member = SSD_NAME
             try:
-                with zipfile.ZipFile(self.path) as zf:
-                    self._names = set(zf.namelist())
+                self._names = set(self._archive().namelist())
             except (zipfile.BadZipFile, OSError) as exc:
                 raise CosimError(f"{self.path}: unreadable SSP archive: {exc}")
         else:
             raise CosimError(f"{self.path}: no such SSP archive or directory")
         if not self.exists(self.ssd_member):
             raise CosimError(f"{self.describe(self.ssd_member)}: missing (an SSP needs {SSD_NAME})")
+
+    def _archive(self) -> zipfile.ZipFile:
+        if self._zip is None:
+            self._zip = zipfile.ZipFile(self.path)
+        return self._zip
+
+    def close(self) -> None:
+        """Close the archive's handle (the reading is done)."""
+        if self._zip is not None:
+            self._zip.close()
+            self._zip = None
 
     def describe(self, member: str) -> str:
         if self.kind == "archive":
@@ -184,8 +201,7 @@ class Package:
     def read(self, member: str) -> bytes:
         try:
             if self.kind == "archive":
-                with zipfile.ZipFile(self.path) as zf:
-                    return zf.read(member)
+                return self._archive().read(member)
             return (self.root / member).read_bytes()
         except (KeyError, OSError, EOFError) as exc:
             raise CosimError(f"{self.describe(member)}: cannot read ({exc})")
@@ -202,9 +218,7 @@ class Package:
         return sorted(out)
 
     def fmpy_source(self):
-        """What fmpy's read_ssd gets: the archive path, or an in-memory zip of the XML files."""
-        if self.kind == "archive":
-            return str(self.path)
+        """What fmpy's read_ssd gets: an in-memory zip of the XML files (read through this package)."""
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as zf:
             zf.writestr(SSD_NAME, self.read(self.ssd_member))
@@ -439,8 +453,9 @@ def _binding_infos(pkg, fel, xel, owner: str, owner_kind: str, level: int) -> li
 
 
 # ------------------------------------------------------------------- reader
-def read_ssp(path) -> SSPInfo:
-    """Read and check an SSP; raises CosimError with a one-line message."""
+def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
+    """Read and check an SSP, and the ``parameter_set`` (see :func:`find_parameter_set`) if
+    given; raises CosimError with a one-line message."""
     pkg = Package(Path(path))
     ssd_where = pkg.describe(pkg.ssd_member)
     data = pkg.read(pkg.ssd_member)
@@ -608,6 +623,9 @@ def read_ssp(path) -> SSPInfo:
     info.unconnected_system_inputs = unconnected_sys
     # SSP precedence: within a level later bindings win; higher levels win over lower ones
     info.bindings = sorted(bindings, key=lambda b: -b.level)
+    if parameter_set is not None:
+        data, where = find_parameter_set(pkg, str(parameter_set))
+        info.parameter_set = (where, check_ssv_bytes(data, where).parameters)
     return info
 
 

@@ -71,7 +71,8 @@ LOOP_TIMING = ("dt", "delay", "encoder_delay")
 
 def _system(fmu_dir: Path, parameter_set: str, tmp: Path):
     """The master's System of the SSD variant of ``parameter_set`` with the FMUs of ``fmu_dir``."""
-    from bilateral.cosim import load_system, project
+    from bilateral import project
+    from bilateral.cosim import load_system
 
     d = tmp / parameter_set
     (d / "resources").mkdir(parents=True)
@@ -314,7 +315,7 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
     model's (face, build-time start values, files), as build_fmu.build_products does."""
     import fmpy
 
-    from bilateral.cosim import project
+    from bilateral import project
 
     from . import native
 

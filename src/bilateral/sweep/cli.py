@@ -64,7 +64,7 @@ def _say(msg: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bilateral.cosim.master import StopSignals
+    from bilateral.cosim.signals import StopSignals
 
     # every stop signal, from the start, as ``bilateral simulate`` handles them: a signal only
     # sets a flag, checked between samples (dask) or between chunks of steps (serial: the master)
