@@ -169,10 +169,9 @@ def test_every_stop_signal_ends_a_sweep_like_simulate(built_fmus, tmp_path, sig,
         time.sleep(0.010 + 0.010 * np.random.default_rng().random())
         p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
     _, err = p.communicate(timeout=120)
-    # the first signal's number -- or, when the process got no CPU between the two (a loaded
-    # machine), the lower one: CPython runs pending handlers in signal-number order
-    names = {sig} if count == 1 else {sig, "SIGINT" if sig != "SIGINT" else "SIGTERM"}
-    assert p.returncode in {128 + getattr(signal, n) for n in names}, err
+    # the first signal's number, also when both were pending at once (StopSignals reads the order
+    # of arrival from the wakeup pipe; CPython would run the handlers in signal-number order)
+    assert p.returncode == 128 + signum, err
     first = signal.Signals(p.returncode - 128).name
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("bilateral: interrupted after ") and f"({first})" in lines[0], err

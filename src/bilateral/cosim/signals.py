@@ -17,7 +17,11 @@ class StopSignals:
     alike: the first one asks the run to stop at the next chunk boundary
     (<= ~0.1 s), the signals after it are counted and change nothing (the stop
     is under way).  ``signum`` is the first signal's number (exit status
-    128 + signum, the shell's convention).
+    128 + signum, the shell's convention): the first to ARRIVE, read from the
+    interpreter's wakeup pipe (``signal.set_wakeup_fd``), where the C-level
+    handler writes each signal's number as it comes -- two signals pending
+    at once are otherwise handled in signal-number order, so a SIGINT 10 ms
+    after a SIGTERM would be taken for the first.
 
     Installed by the CLI for the whole command; :func:`simulate_system` uses
     the one installed (or installs its own for the run).  Only in the main
@@ -31,6 +35,7 @@ class StopSignals:
         self.signum: Optional[int] = None
         self.count = 0
         self._old: dict = {}
+        self._wakeup: Optional[tuple] = None  # (read fd, write fd, the previous wakeup fd)
 
     @property
     def hit(self) -> bool:
@@ -42,10 +47,22 @@ class StopSignals:
 
         return signal.Signals(self.signum).name if self.signum is not None else ""
 
+    def _arrived_first(self, signum: int) -> int:
+        import os
+
+        if self._wakeup is not None:
+            try:
+                arrived = os.read(self._wakeup[0], 64)
+            except OSError:  # (empty: nothing but this signal)
+                arrived = b""
+            if arrived:
+                return arrived[0]
+        return signum
+
     def _handler(self, signum, frame):
         self.count += 1
         if self.signum is None:
-            self.signum = signum
+            self.signum = self._arrived_first(signum)
 
     def install(self) -> "StopSignals":
         import signal
@@ -62,7 +79,23 @@ class StopSignals:
                 pass
         if self._old:
             StopSignals.active = self
+            self._open_wakeup()
         return self
+
+    def _open_wakeup(self) -> None:
+        import os
+        import signal
+
+        r, w = os.pipe()
+        os.set_blocking(r, False)
+        os.set_blocking(w, False)
+        try:
+            old = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        except (ValueError, OSError):  # pragma: no cover - not the main thread
+            os.close(r)
+            os.close(w)
+            return
+        self._wakeup = (r, w, old)
 
     def restore(self) -> None:
         import signal
@@ -73,6 +106,17 @@ class StopSignals:
             except (ValueError, OSError, TypeError):  # pragma: no cover
                 pass
         self._old = {}
+        if self._wakeup is not None:
+            import os
+
+            r, w, old = self._wakeup
+            self._wakeup = None
+            try:
+                signal.set_wakeup_fd(old)
+            except (ValueError, OSError):  # pragma: no cover
+                pass
+            os.close(r)
+            os.close(w)
         if StopSignals.active is self:
             StopSignals.active = None
 
