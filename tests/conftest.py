@@ -1,8 +1,10 @@
-"""Shared fixtures: the FMUs are built once per test session."""
+"""Shared fixtures: the FMUs are built once per test run (once in all, under pytest-xdist too)."""
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -18,15 +20,35 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
+def built_once(tmp_path_factory, name: str, build) -> Path:
+    """The folder ``name`` filled by ``build(folder)`` once per test run.  Under pytest-xdist
+    (`make test`) the workers of one run share the parent of their base temporary directories: the
+    first worker builds under a file lock, the others wait and use its folder."""
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        out = tmp_path_factory.mktemp(name)
+        build(out)
+        return out
+    root = tmp_path_factory.getbasetemp().parent
+    out, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not done.exists():
+            shutil.rmtree(out, ignore_errors=True)  # what a failed build left
+            out.mkdir()
+            build(out)
+            done.touch()
+    return out
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
     edition in dist/native/ for linux64 only: the cross-compiled platforms have their own tests)."""
     import build_fmu
 
-    out = tmp_path_factory.mktemp("dist")
-    build_fmu.build_all(out, verbose=False, loop=False, native_platforms=("linux64",))  # the loop FMU: tests/test_loop_fmu.py
-    return out
+    # the loop FMU: tests/test_loop_fmu.py
+    return built_once(tmp_path_factory, "dist", lambda out: build_fmu.build_all(
+        out, verbose=False, loop=False, native_platforms=("linux64",)))
 
 
 @pytest.fixture(scope="session")
@@ -34,7 +56,7 @@ def c_host(tmp_path_factory) -> Path:
     """The plain C test host (tests/native/host.c), compiled with cc -Wall -Wextra -Werror."""
     from native_host import compile_host
 
-    return compile_host(tmp_path_factory.mktemp("host") / "host")
+    return built_once(tmp_path_factory, "host", lambda out: compile_host(out / "host")) / "host"
 
 
 # pythonfmu 0.7's library destructor reads freed memory at process exit (valgrind); a process
