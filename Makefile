@@ -31,11 +31,12 @@ demo: fmus
 	@echo "FMUs and dist/bilateral.ssp in dist/; results (report.md, metrics.json, figures, CSVs) in results/"
 
 # the whole suite on every core (pytest-xdist), one test file per worker: a file's module fixtures
-# (its FMUs, libraries, simulations) are built once; conftest builds the session's FMUs once in all
+# (its FMUs, libraries, simulations) are built once; conftest builds the session's FMUs once in all and
+# hands out the files with a slow test first (in collection order: --no-loadscope-reorder)
 TEST_WORKERS ?= auto
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 # not in `make test`: run the native FMUs' cross-compiled binaries on this machine, the win64 DLL
 # under wine64 and an aarch64-linux build under qemu-user (Debian packages wine64, qemu-user)

@@ -59,6 +59,24 @@ def c_host(tmp_path_factory) -> Path:
     return built_once(tmp_path_factory, "host", lambda out: compile_host(out / "host")) / "host"
 
 
+@pytest.fixture(scope="session")
+def asan_host(tmp_path_factory) -> Path:
+    """The same host built with -fsanitize=address,undefined (native_host.SANITIZE), once for every
+    sanitizer test."""
+    from native_host import SANITIZE, compile_host
+
+    return built_once(tmp_path_factory, "host-asan", lambda out: compile_host(out / "host-asan", SANITIZE)) / "host-asan"
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Under pytest-xdist (`make test`, one file per worker): the files with a slow test first, so
+    that no long file starts last while the other workers have run out of work.  Stable: the
+    order inside a file is kept."""
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        slow = {item.path for item in items if item.get_closest_marker("slow")}
+        items.sort(key=lambda item: item.path not in slow)
+
+
 # pythonfmu 0.7's library destructor reads freed memory at process exit (valgrind); a process
 # that loaded FMUs aborts after all its work in about 1 run in 30.  The tests are over and
 # reported by then: end the test process with its own exit status instead of that teardown.

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from native_host import H, SANITIZE, WARNINGS, Fmu, compile_host, init_lines, python_replay, replay_lines, \
+from native_host import H, SANITIZE, WARNINGS, Fmu, init_lines, python_replay, replay_lines, \
     replay_results, run_host
 
 fmpy = pytest.importorskip("fmpy")
@@ -475,7 +475,7 @@ def test_twenty_host_processes_exit_normally(c_host, cfmu):
     assert all("allocs 0" in out for _, (out, _) in results)
 
 
-def test_host_runs_clean_under_address_and_undefined_sanitizers(cfmu, tmp_path):
+def test_host_runs_clean_under_address_and_undefined_sanitizers(cfmu, asan_host, tmp_path):
     """The FMU's own sources/ and the host, both built with -fsanitize=address,undefined: the
     bad-input table, a state round trip and a replay, no report."""
     so = tmp_path / "BilateralController.so"
@@ -483,7 +483,7 @@ def test_host_runs_clean_under_address_and_undefined_sanitizers(cfmu, tmp_path):
     subprocess.run(["cc", "-std=c99", "-O1", "-g", "-fPIC", "-shared", *WARNINGS, *SANITIZE, "-ffp-contract=off",
                     "-I", str(src), *map(str, sorted(src.glob("*.c"))), "-o", str(so), "-lm"],
                    check=True, capture_output=True, text=True)
-    host = compile_host(tmp_path / "host-asan", SANITIZE)
+    host = asan_host
     fmu = Fmu(cfmu.path, cfmu.unzipdir, so, cfmu.guid, cfmu.uri, cfmu.vars)
     vr = {n: v.valueReference for n, v in fmu.vars.items()}
     lines = replay_lines(fmu, {"preset": 2}, recorded(True)[:80], ("u_s", "u_I", "status"))

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from native_host import SANITIZER_ENV, SANITIZE, Fmu, compile_host, init_lines, python_replay, replay_lines, \
+from native_host import SANITIZER_ENV, Fmu, init_lines, python_replay, replay_lines, \
     replay_results, run_host, sanitized_copy
 from test_native_controller import _canonical
 
@@ -132,13 +132,13 @@ def test_bad_input_is_refused_with_the_reason(c_host, pair, model):
         assert any(text in m for _, _, m in ans.logs), (text, ans.logs)
 
 
-def test_thousand_cycles_and_sanitizers(c_host, pair, model, tmp_path):
+def test_thousand_cycles_and_sanitizers(c_host, asan_host, pair, model, tmp_path):
     _, _, fmu = pair
     ans = run_host(c_host, [f"load 0 {fmu.binary}", f"cycles 0 1000 {fmu.guid} {fmu.uri}"])
     before, after = map(int, ans.results[-1].split())
     assert after - before < 256 and ans.allocs == 0, (before, after)
     asan = sanitized_copy(fmu, tmp_path)
-    host = compile_host(tmp_path / "host-asan", SANITIZE)
+    host = asan_host
     rows, outs = _rows(model)
     vr = {n: v.valueReference for n, v in fmu.vars.items()}
     lines = replay_lines(asan, CASES[model][-1], rows[:100], outs)
