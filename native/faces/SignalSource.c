@@ -43,9 +43,11 @@ static int setup(BLInstance *inst, void *state, double *v, double t0, char *why,
 }
 
 static int step(BLInstance *inst, void *state, double *v, double t, double h, char *why, size_t why_len) {
+    bls_Outputs out;
     (void)inst;
-    if (bls_step(state, t, h, NULL, why, why_len) != 0) return 1;
-    put_outputs(state, v);
+    if (bls_step(state, t, h, &out, why, why_len) != 0) return 1; /* (its y is the last step's y_next) */
+    v[VR_y] = out.y;
+    v[VR_y_next] = out.y_next;
     return 0;
 }
 

@@ -17,6 +17,10 @@ typedef struct {
     bls_Config cfg;
     double t0, h; /* start and step of the current run of equal steps */
     long n;       /* steps taken in this run */
+    /* y_next of the last step, which is this step's y: the same expression, value(t0 + (n + 1) h),
+     * with the same t0, h and n, so the same bits -- one sin a step instead of two */
+    double next_y;
+    long next_n;  /* the n it is y for; -1: none (a new run of steps, a retune) */
 } Source;
 
 int bls_validate(const bls_Config *c, char *why, size_t why_len)
@@ -75,6 +79,7 @@ int bls_init(void *state, const bls_Config *cfg, double t_start, char *why, size
     s->t0 = t_start;
     s->h = cfg->preview_h;
     s->n = 0;
+    s->next_n = -1;
     return 0;
 }
 
@@ -98,10 +103,15 @@ int bls_step(void *state, double t, double h, bls_Outputs *out, char *why, size_
         s->t0 = t;
         s->n = 0;
         s->h = h;
+        s->next_n = -1;
     }
     s->n += 1;
-    if (out)
-        bls_outputs(state, out);
+    if (out) {
+        out->y = s->next_n == s->n ? s->next_y : bls_value(&s->cfg, s->t0 + (double)s->n * s->h);
+        out->y_next = bls_value(&s->cfg, s->t0 + (double)(s->n + 1) * s->h);
+        s->next_y = out->y_next;
+        s->next_n = s->n + 1;
+    }
     return 0;
 }
 
@@ -134,5 +144,6 @@ int bls_retune(void *state, bls_Param which, double value, char *why, size_t why
     if (bls_validate(&c, why, why_len))
         return 1;
     memcpy(&s->cfg, &c, sizeof c); /* the signal is a pure function of t: the clock is kept */
+    s->next_n = -1;                 /* (but not the value computed with the old parameters) */
     return 0;
 }
