@@ -12,7 +12,9 @@ import numpy as np
 
 from bilateral.sim.closed_loop import Trajectory
 
-AXES = (("scan_mirror", "s", "disturbance_s", "delay_s"), ("detector", "I", "disturbance_I", "delay_I"))
+from .ssp import DELAY, DISTURBANCE, SUFFIX
+
+AXES = tuple((name, SUFFIX[name], DISTURBANCE[name], DELAY[name]) for name in SUFFIX)  # (motor, suffix, ...)
 
 
 def trajectory(result: np.ndarray, n_axes: int = 2, samples: int | None = None,

@@ -34,6 +34,7 @@ from xml.sax.saxutils import quoteattr
 from bilateral.control.plant import identify
 from bilateral.fmi import controller_presets as cp
 from bilateral.parameters import paper
+from bilateral.parameters.axes import AXES, NAMES
 from bilateral.parameters.motor import MOTOR, noise_seeds
 from bilateral.parameters.signal import SIGNAL
 from bilateral.plants.signals import Signal
@@ -44,9 +45,11 @@ SSP_DIR = ROOT / "ssp"
 SSD_NAME = "SystemStructure.ssd"
 FMUS = ("SignalSource", "MotorPlant", "TransportDelay", "BilateralController")
 
-SUFFIX = {"scan_mirror": "s", "detector": "I"}
-DISTURBANCE = {"scan_mirror": "disturbance_s", "detector": "disturbance_I"}
-DELAY = {"scan_mirror": "delay_s", "detector": "delay_I"}
+# the SSP's components per axis (bilateral.parameters.axes): the motor is named as the axis, its
+# disturbance source and its measurement delay carry the axis' suffix
+SUFFIX = {a.name: a.suffix for a in AXES}
+DISTURBANCE = {a.name: f"disturbance_{a.suffix}" for a in AXES}
+DELAY = {a.name: f"delay_{a.suffix}" for a in AXES}
 MOTOR_MODEL = {"continuous": cp.enum_value(MOTOR["model"], "continuous"),
                "printed": cp.enum_value(MOTOR["model"], "printed-discrete")}
 
@@ -68,7 +71,7 @@ def parameters_for(spec: sc.RunSpec) -> dict:
     p.update(_signal("reference", spec.reference))
     dist = spec.disturbances
     if dist is None:
-        dist = tuple(sc.PAPER_DISTURBANCES[0 if a == "scan_mirror" else 1] for a in spec.axes)
+        dist = tuple(sc.PAPER_DISTURBANCES[NAMES.index(a)] for a in spec.axes)
     given = dict(zip(spec.axes, dist))
     single = len(spec.axes) == 1
     cfg = sc.controller_config(spec)
