@@ -6,7 +6,7 @@
     python benchmarks/bench_memory.py cycles [--dist dist] [--cycles 300] [--json]
     python benchmarks/bench_memory.py sweep [--campaign ssp/campaigns/plant-uncertainty.toml]
                                             [--dist dist] [--samples 1000] [--stop-time 0.2]
-                                            [--archives native pythonfmu pythonfmu-no-restart] [--json]
+                                            [--archives native pythonfmu pythonfmu-no-restart dask-floor] [--json]
 
 ``run``: ``bilateral simulate SSP --parameter-set noise-free --stop-time T --output OUT`` in a
 subprocess; its RSS is read from /proc every 0.2 s.  Printed: the peak RSS (VmHWM), the RSS at
@@ -182,7 +182,45 @@ SWEEP_RUNS = {  # label: (archive in dist/, restart_every: None = the runner's d
     "native": ("bilateral-native.ssp", None),
     "pythonfmu": ("bilateral.ssp", None),
     "pythonfmu-no-restart": ("bilateral.ssp", 0),
+    "dask-floor": (None, None),  # no FMU: what the dask worker itself grows by per task
 }
+
+
+def _floor_task(index: int, values: dict) -> dict:
+    """A sample's record without a sample: the same keys and about the same size."""
+    return {"index": index, "values": dict(values), "status": "ok", "message": "", "pid": os.getpid(),
+            "metrics": {f"metric_{k}": float(k) for k in range(20)}, "rss_mb": round(_worker_rss(), 2)}
+
+
+def dask_floor(samples: int) -> dict:
+    """The floor of the sweep figure: one local dask worker (1 thread) runs ``samples`` tasks that
+    return a sample-shaped record and compute nothing, submitted and released as the runner does."""
+    from distributed import Client, LocalCluster, as_completed
+
+    tic = time.perf_counter()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        futures = [client.submit(_floor_task, i, {"controller.beta": 0.1 * i}, key=f"floor-{i}", pure=False)
+                   for i in range(samples)]
+        recs = []
+        for fut in as_completed(futures):
+            recs.append(fut.result())
+            fut.release()
+    return _summary(recs, "(no archive)", time.perf_counter() - tic)
+
+
+def _summary(recs: list, ssp: str, wall: float) -> dict:
+    recs = sorted(recs, key=lambda r: r["index"])
+    tenth = max(1, len(recs) // 10)
+    marks = [round(max(r["rss_mb"] for r in recs[i:i + tenth]), 1) for i in range(0, len(recs), tenth)]
+    statuses: dict = {}
+    for r in recs:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return {"ssp": ssp, "samples": len(recs), "statuses": statuses, "wall_s": round(wall, 1),
+            "worker_processes": len({r["pid"] for r in recs}),
+            "worker_rss_max_mb_per_tenth": marks,
+            "growth_first_tenth_to_end_mb": round(marks[-1] - marks[0], 1),
+            "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(recs) - tenth), 2)}
 
 
 def sweep_memory(campaign_file: str, ssp: str, samples: int, stop_time: float, restart_every) -> dict:
@@ -196,18 +234,7 @@ def sweep_memory(campaign_file: str, ssp: str, samples: int, stop_time: float, r
     campaign.samples = samples
     tic = time.perf_counter()
     rep = run_campaign(campaign, None, workers=1, ssp=ssp, indices=range(samples), restart_every=restart_every)
-    wall = time.perf_counter() - tic
-    recs = sorted(rep.records, key=lambda r: r["index"])
-    tenth = max(1, len(recs) // 10)
-    marks = [round(max(r["rss_mb"] for r in recs[i:i + tenth]), 1) for i in range(0, len(recs), tenth)]
-    statuses: dict = {}
-    for r in recs:
-        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-    return {"ssp": Path(ssp).name, "samples": len(recs), "statuses": statuses, "wall_s": round(wall, 1),
-            "worker_processes": len({r["pid"] for r in recs}),
-            "worker_rss_max_mb_per_tenth": marks,
-            "growth_first_tenth_to_end_mb": round(marks[-1] - marks[0], 1),
-            "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(recs) - tenth), 2)}
+    return _summary(rep.records, Path(ssp).name, time.perf_counter() - tic)
 
 
 def cmd_sweep(args) -> dict:
@@ -215,6 +242,9 @@ def cmd_sweep(args) -> dict:
     out = {"samples": args.samples, "stop_time": args.stop_time, "runs": {}}
     for label in args.archives:
         archive, every = SWEEP_RUNS[label]
+        if archive is None:
+            out["runs"][label] = dask_floor(args.samples)
+            continue
         if label == "pythonfmu":
             every = args.restart_every
             archive = args.ssp or archive
@@ -245,7 +275,7 @@ def main(argv=None) -> int:
     s.add_argument("--samples", type=int, default=1000)
     s.add_argument("--stop-time", type=float, default=0.2)
     s.add_argument("--archives", nargs="+", choices=list(SWEEP_RUNS), default=list(SWEEP_RUNS),
-                   help="which runs, in this order (default: all three)")
+                   help="which runs, in this order (default: all four)")
     s.add_argument("--restart-every", type=int, default=None,
                    help="samples between worker restarts for the pythonfmu run (default: the runner's)")
     for p in (r, c, s):
