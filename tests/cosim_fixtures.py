@@ -281,3 +281,21 @@ class SSDBuilder:
             for member, text in (files or {}).items():
                 zf.writestr(member, text)
         return p
+
+
+# ------------------------------------------------------------------ the CLI on test archives
+def run_simulate(capsys, *argv):
+    """``bilateral simulate ARGV`` in this process: (exit code, stdout, stderr)."""
+    from bilateral.cli import main
+
+    code = main(["simulate", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(err: str) -> str:
+    """The one ``bilateral: ...`` line a refused run prints (asserted to be the only line)."""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("bilateral: "), err
+    return lines[0]

@@ -14,11 +14,11 @@ import zipfile
 import numpy as np
 import pytest
 
-from bilateral.cli import main
 from bilateral.cosim import (Diverged, FMUError, Interrupted, load_system, read_csv, register_layout,
                              simulate_system)
 from bilateral.cosim import master as _master
-from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error, ssv_xml
+from cosim_fixtures import run_simulate as run
 
 R = "Real"
 
@@ -43,19 +43,6 @@ def builder(stop=1.0, step=0.1, guard=True):
 
 def files(fmus):
     return {f"resources/{n}.fmu": p for n, p in fmus.items()}
-
-
-def run(capsys, *argv):
-    code = main(["simulate", *map(str, argv)])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("bilateral: "), err
-    return lines[0]
 
 
 def test_csv_and_units_sidecar(tmp_path, fmus, capsys):

@@ -30,7 +30,9 @@ from bilateral.cosim import CosimError, load_system, read_csv, simulate_system, 
 from bilateral.cosim import master as _master
 from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
-from cosim_fixtures import SSDBuilder, build_test_fmus, ssv_xml
+from bilateral.cosim.rows import Collect
+from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error as one_line, ssv_xml
+from cosim_fixtures import run_simulate as run
 
 R = "Real"
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,19 +65,6 @@ def ssp_dir(fmus, tmp_path_factory):
 @pytest.fixture(scope="module")
 def ssp_archive(fmus, tmp_path_factory):
     return builder().write_ssp(tmp_path_factory.mktemp("ssp") / "s.ssp", files(fmus))
-
-
-def run(capsys, *argv):
-    code = main(["simulate", *map(str, argv)])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("bilateral: "), err
-    return lines[0]
 
 
 def leftovers(folder: Path) -> list:
@@ -171,7 +160,7 @@ def test_an_in_memory_run_that_cannot_fit_is_refused(ssp_dir, monkeypatch):
     with load_system(ssp_dir) as s:
         with pytest.raises(CosimError, match="stream them to a file"):
             simulate_system(s, stop=100.0)
-        assert simulate_system(s, stop=100.0, sink=_master._Collect()) == 10001  # a sink: fine
+        assert simulate_system(s, stop=100.0, sink=Collect()) == 10001  # a sink: fine
 
 
 def _damage(src: Path, dst: Path, member: str, how: str) -> None:

@@ -292,7 +292,8 @@ int bl_system_step(const BLSystem *s, BLInstance *inst, void *state, double *v, 
                 vi[x->dst_vr] = x->transformed ? y * x->factor + x->offset : y;
             }
             if (c->model->step(sub(s, inst, i), base + soff[i], vi, tk, s->step, why, why_len) != 0) {
-                /* the component's reason, after its name */
+                /* the component's reason, after its name: prefixed only on failure, so the step loop
+                 * formats nothing (prefixed() would write the name before every step) */
                 char text[512];
                 snprintf(text, sizeof text, "%s", why);
                 snprintf(why, why_len, "%s: %s", c->name, text);

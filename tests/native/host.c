@@ -39,16 +39,20 @@
 #define MAX_FMUS 8
 #define MAX_SLOTS 8
 
+/* the FMI functions the host calls, once: the Fmu struct's pointers and both loaders */
+#define HOST_FMI2_FUNCTIONS(F) \
+    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode) \
+    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger) \
+    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging) \
+    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize) \
+    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+
 typedef struct {
     void *lib;
     fmi2Component c;
     fmi2FMUstate slots[MAX_SLOTS];
 #define F(name) name##TYPE *name;
-    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
-    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
-    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
-    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
-    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+    HOST_FMI2_FUNCTIONS(F)
 #undef F
 } Fmu;
 
@@ -88,11 +92,7 @@ static const fmi2CallbackFunctions NO_ALLOC = {logger, NULL, release, NULL, NULL
 static int load(Fmu *f, const char *path) {
     (void)path;
 #define F(name) f->name = name;
-    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
-    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
-    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
-    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
-    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+    HOST_FMI2_FUNCTIONS(F)
 #undef F
     printf("= loaded\n");
     return 0;
@@ -107,11 +107,7 @@ static int load(Fmu *f, const char *path) {
     }
 #define F(name) \
     if (!(f->name = (name##TYPE *)(size_t)dlsym(f->lib, #name))) { printf("= missing %s\n", #name); return 1; }
-    F(fmi2Instantiate) F(fmi2FreeInstance) F(fmi2SetupExperiment) F(fmi2EnterInitializationMode)
-    F(fmi2ExitInitializationMode) F(fmi2Terminate) F(fmi2Reset) F(fmi2SetReal) F(fmi2SetInteger)
-    F(fmi2SetBoolean) F(fmi2GetReal) F(fmi2GetInteger) F(fmi2DoStep) F(fmi2SetDebugLogging)
-    F(fmi2GetFMUstate) F(fmi2SetFMUstate) F(fmi2FreeFMUstate) F(fmi2SerializedFMUstateSize)
-    F(fmi2SerializeFMUstate) F(fmi2DeSerializeFMUstate) F(fmi2GetBooleanStatus)
+    HOST_FMI2_FUNCTIONS(F)
 #undef F
     printf("= loaded\n");
     return 0;

@@ -43,7 +43,6 @@ CHUNK_ROWS = 4096
 FLUSH_S = 2.0
 #: the step loops (``simulate_system(..., loop=...)``, ``bilateral simulate --loop``)
 LOOPS = ("generated", "reference")
-_Collect = Collect  # (older name)
 _available_memory = available_memory  # (a test replaces it)
 
 

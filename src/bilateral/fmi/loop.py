@@ -49,6 +49,8 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+from .native import _c_double
+
 NAME = "BilateralLoop"
 DEFAULT_SET = "robust-bilateral"
 COUPLING = "gauss-seidel"
@@ -150,12 +152,6 @@ def start_values_files(systems: dict, exposed) -> dict:
 
 
 # ------------------------------------------------------------------------- the C table
-def _c_double(x) -> str:
-    from .native import _c_double as c_double
-
-    return c_double(float(x))
-
-
 def table(system, exposed: Sequence[str]) -> dict:
     """What the loop FMU runs, from the master's System: ``components`` (name, model, start values
     ``{vr: value}``, inputs ``[(source index, source vr, vr, factor, offset, transformed)]``), the
