@@ -288,6 +288,47 @@ def test_an_output_held_by_another_run_is_refused_with_one_line(ssp_dir, tmp_pat
     assert leftovers(tmp_path) == []
 
 
+_HOLD_A_FOLDER = """
+import sys, time
+from bilateral.cosim.outputs import OwnedFolder
+f = OwnedFolder("bilateral-run")
+print(f.path, flush=True)
+time.sleep(600)
+"""
+
+
+def test_a_dead_run_s_folder_goes_and_a_live_one_stays_whatever_its_pid(tmp_path):
+    """remove_dead_pid_folders asks the folder's owner lock, not the pid in its name: a folder
+    whose pid is alive but whose lock is free (the pid was reused) goes; a live owner's stays
+    until it is killed with SIGKILL; a folder without an owner file falls back to the pid."""
+    from bilateral.cosim.outputs import OWNER_FILE, OwnedFolder, TemporariesIn, remove_dead_pid_folders
+
+    env = dict(os.environ, TMPDIR=str(tmp_path), PYTHONPATH=str(ROOT / "src"))
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD_A_FOLDER], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        live = Path(holder.stdout.readline().strip())
+        reused = tmp_path / f"bilateral-run-{os.getpid()}-abcd1234"  # a live pid, nobody's lock
+        reused.mkdir()
+        (reused / OWNER_FILE).write_text("")
+        (reused / "x.fmu").write_text("left by a dead run")
+        old_dead = tmp_path / "bilateral-run-999999999-abcd1234"  # no owner file, no such pid
+        old_dead.mkdir()
+        old_live = tmp_path / f"bilateral-run-{os.getpid()}-efgh5678"  # no owner file, a live pid
+        old_live.mkdir()
+        with TemporariesIn(tmp_path), OwnedFolder("bilateral-run") as mine:
+            assert mine.path.parent == tmp_path
+            gone = remove_dead_pid_folders("bilateral-run", tmp_path)
+            assert sorted(gone) == sorted([reused, old_dead])
+            assert live.is_dir() and old_live.is_dir() and mine.path.is_dir()
+        assert not mine.path.exists()
+        holder.kill()
+        holder.wait(timeout=30)
+        assert remove_dead_pid_folders("bilateral-run", tmp_path) == [live] and not live.exists()
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+
+
 def test_a_second_sweep_on_the_same_out_is_refused(tmp_path, capsys):
     camp = tmp_path / "c.toml"
     camp.write_text('[campaign]\nname = "c"\nssp = "x.ssp"\nsamples = 1\nseed = 1\nstop_time = 1.0\n\n'

@@ -5,6 +5,8 @@
 - every stop signal (SIGINT, SIGTERM, SIGHUP; a second one while stopping) ends ``bilateral
   sweep`` as it ends ``bilateral simulate``: exit 128 + signum, one line, a valid journal, no
   table of a part of the campaign, no temporary file, lock or folder left; resuming runs the rest;
+  also when the signal goes to the whole process group (Ctrl-C on a terminal reaches the dask
+  workers too);
 - SIGKILL: the next sweep on the same --out takes the dead run's lock over, removes its temporary
   files and its folder, and resumes from the journal;
 - periodic worker restarts (pythonfmu archives) lose and repeat no sample.
@@ -120,10 +122,12 @@ def _env(tmp: Path) -> dict:
                 PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
 
 
-def _sweep(tmp: Path, campaign: Path, out: Path, *argv) -> subprocess.Popen:
+def _sweep(tmp: Path, campaign: Path, out: Path, *argv, session: bool = False) -> subprocess.Popen:
+    """``session``: in a process group of its own (its pid the group's id), as a terminal's job."""
     return subprocess.Popen([sys.executable, "-m", "bilateral", "sweep", str(campaign), "--out", str(out),
                              "--no-progress", "--no-plot", *map(str, argv)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp))
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp),
+                            start_new_session=session)
 
 
 def _journal_lines(out: Path) -> list:
@@ -185,6 +189,44 @@ def test_every_stop_signal_ends_a_sweep_like_simulate(built_fmus, tmp_path, sig,
     assert q.returncode == 0, err
     assert f"({80 - len(done)} run serially, {len(done)} from the journal)" in err
     assert [r["sample"] for r in read_table(out)] == list(range(80)) and _leftovers(tmp_path) == []
+
+
+def _group(pgid: int) -> list:
+    """The processes still in process group ``pgid``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and os.getpgid(int(d.name)) == pgid:
+                out.append(int(d.name))
+        except OSError:  # gone meanwhile
+            pass
+    return out
+
+
+@pytest.mark.parametrize("sig,argv", [("SIGINT", ()), ("SIGHUP", ()), ("SIGTERM", ()),
+                                      ("SIGINT", ("--restart-every", 1))])
+def test_a_signal_to_the_whole_process_group_is_one_stop(built_fmus, tmp_path, sig, argv):
+    """Ctrl-C and a closed terminal reach every process of the terminal's foreground group (a
+    batch scheduler's SIGTERM too): the dask workers the sweep started leave SIGINT and SIGHUP to
+    it -- no worker traceback, no sample reported crashed -- and it ends as for a signal to it
+    alone; then no process of the group is left.  ``--restart-every 1``: the workers restarted
+    between waves (started by the cluster, not by the sweep's thread) keep that too."""
+    c = campaign_file(tmp_path, built_fmus / "bilateral-native.ssp", samples=40, stop=0.1)
+    out = tmp_path / "o.parquet"
+    p = _sweep(tmp_path, c, out, "--workers", 2, *argv, session=True)
+    _wait_for_samples(out, 3, p)
+    signum = getattr(signal, sig)
+    os.killpg(p.pid, signum)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signum, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("bilateral: interrupted after ") and f"({sig})" in lines[0], err
+    done = [json.loads(ln) for ln in _journal_lines(out)[1:]]
+    assert len(done) >= 3 and {r["status"] for r in done} == {"ok"}
+    t_end = time.time() + 30
+    while _group(p.pid) and time.time() < t_end:
+        time.sleep(0.1)
+    assert _group(p.pid) == [] and not out.exists() and _leftovers(tmp_path) == []
 
 
 @pytest.mark.parametrize("workers", [0, 0, 2])

@@ -112,22 +112,16 @@ def run_inputs(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    import shutil
-
-    from .outputs import TemporariesIn, pid_folder, remove_dead_pid_folders
+    from .outputs import OwnedFolder, TemporariesIn, remove_dead_pid_folders
     from .signals import StopSignals
 
     # every stop signal, from the start: loading, the run and the writing finish cleanly.  The
     # extracted FMUs go into a bilateral-run-PID-* folder: what a run killed with SIGKILL left is
-    # removed by the next one (its pid is gone)
+    # removed by the next one (its owner lock is free)
     with StopSignals() as stop:  # (the cleanup too: a second signal must not cut it)
         remove_dead_pid_folders("bilateral-run")
-        folder = pid_folder("bilateral-run")
-        try:
-            with TemporariesIn(folder):
-                return _run(args, stop)
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
+        with OwnedFolder("bilateral-run") as folder, TemporariesIn(folder.path):
+            return _run(args, stop)
 
 
 def _interrupted(stop, what: str) -> int:

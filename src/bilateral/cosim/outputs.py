@@ -120,15 +120,63 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
-def pid_folder(prefix: str) -> Path:
-    """A new folder ``PREFIX-PID-XXXXXXXX`` in the temporary directory: the pid names its owner,
-    so a later run can tell that a process killed with SIGKILL left it
-    (:func:`remove_dead_pid_folders`)."""
-    return Path(tempfile.mkdtemp(prefix=f"{prefix}-{os.getpid()}-"))
+OWNER_FILE = ".owner"  # in an OwnedFolder: locked by the owning process while it lives
+
+
+class OwnedFolder:
+    """A new folder ``PREFIX-PID-XXXXXXXX`` in the temporary directory for what one process
+    unpacks, with a file ``.owner`` in it that the process holds an exclusive ``fcntl.flock`` on
+    until :meth:`remove` or its end.  The kernel drops the lock when the process dies, also by
+    SIGKILL, so a later run can tell a dead owner's folder from a live one's
+    (:func:`remove_dead_pid_folders`) even when the pid in the name has been reused."""
+
+    def __init__(self, prefix: str):
+        self.path = Path(tempfile.mkdtemp(prefix=f"{prefix}-{os.getpid()}-"))
+        self._fd: Optional[int] = None
+        if fcntl is not None:
+            fd, name = tempfile.mkstemp(prefix=OWNER_FILE + "-", dir=self.path)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            os.rename(name, self.path / OWNER_FILE)  # locked before it has the name a cleaner opens
+            self._fd = fd
+
+    def remove(self) -> None:
+        """Remove the folder and everything in it; then release the lock."""
+        import shutil
+
+        shutil.rmtree(self.path, ignore_errors=True)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "OwnedFolder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.remove()
+
+
+def _owner_gone(folder: Path, pid: int) -> bool:
+    """Whether the process that made ``folder`` (an :class:`OwnedFolder`) has ended."""
+    try:
+        fd = os.open(folder / OWNER_FILE, os.O_RDONLY)
+    except FileNotFoundError:  # the owner is between mkdtemp and the rename, or it is an old folder
+        return not pid_alive(pid)
+    except OSError:
+        return False
+    try:
+        if fcntl is None:  # pragma: no cover
+            return not pid_alive(pid)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # held: its owner lives
+            return False
+        return True
+    finally:
+        os.close(fd)
 
 
 def remove_dead_pid_folders(prefix: str, folder=None) -> list:
-    """Remove the :func:`pid_folder` folders of ``prefix`` whose owner is gone (in ``folder``,
+    """Remove the :class:`OwnedFolder` folders of ``prefix`` whose owner is gone (in ``folder``,
     default the temporary directory); returns what was removed."""
     import re
     import shutil
@@ -142,7 +190,7 @@ def remove_dead_pid_folders(prefix: str, folder=None) -> list:
         return gone
     for d in entries:
         m = pat.fullmatch(d.name)
-        if m and d.is_dir() and not pid_alive(int(m.group(1))):
+        if m and d.is_dir() and _owner_gone(d, int(m.group(1))):
             shutil.rmtree(d, ignore_errors=True)
             gone.append(d)
     return gone
@@ -151,7 +199,7 @@ def remove_dead_pid_folders(prefix: str, folder=None) -> list:
 class TemporariesIn:
     """``with TemporariesIn(folder):`` new temporary files and folders (``tempfile``'s) go into
     ``folder`` -- e.g. the FMUs :func:`bilateral.cosim.load_system` extracts -- so that one
-    :func:`pid_folder` holds everything a run unpacks."""
+    :class:`OwnedFolder` holds everything a run unpacks."""
 
     def __init__(self, folder):
         self.folder = str(folder)

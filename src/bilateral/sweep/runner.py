@@ -38,7 +38,7 @@ from typing import Callable, Optional
 
 from bilateral.cosim.errors import CosimError
 from bilateral.cosim.progress import ProgressBar
-from bilateral.cosim.signals import StopSignals
+from bilateral.cosim.signals import StopSignals, terminal_signals_kept_from_children
 from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
@@ -303,10 +303,11 @@ def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign, res
                 client = Client(scheduler, timeout="10s")
             except (OSError, TimeoutError) as exc:
                 raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})")
-        else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-            client = Client(cluster)
+        else:  # its workers (also restarted ones) leave a Ctrl-C on the terminal to this process
+            with terminal_signals_kept_from_children():
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                client = Client(cluster)
     except BaseException:
         if cluster is not None:
             cluster.close()

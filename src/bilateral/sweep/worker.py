@@ -72,6 +72,7 @@ def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = N
 # ------------------------------------------------------------- system cache
 _LOCAL = threading.local()
 _PROCESS_DIR: Optional[str] = None
+_OWNED = None  # outside dask: the OwnedFolder that _PROCESS_DIR is
 _LOCK = threading.RLock()
 #: per-process counters (read by tests and the benchmark): loads and samples
 STATS = {"loads": 0, "samples": 0}
@@ -81,8 +82,9 @@ def _process_dir() -> str:
     """This process's folder for the shipped SSP and the extracted FMUs.  In a dask worker it is
     inside the worker's ``local_directory``, which dask removes when the worker closes or
     restarts and purges at the next start when its owner died (dask's own lock on the folder);
-    elsewhere a ``bilateral-sweep-PID-*`` folder in the temporary directory, removed at exit."""
-    global _PROCESS_DIR
+    elsewhere a ``bilateral-sweep-PID-*`` :class:`~bilateral.cosim.outputs.OwnedFolder` in the
+    temporary directory, removed at exit."""
+    global _PROCESS_DIR, _OWNED
     with _LOCK:
         if _PROCESS_DIR is None:
             try:
@@ -90,14 +92,26 @@ def _process_dir() -> str:
 
                 _PROCESS_DIR = tempfile.mkdtemp(prefix="bilateral-sweep-", dir=get_worker().local_directory)
             except (ImportError, ValueError, OSError):  # not in a dask worker
-                from bilateral.cosim.outputs import pid_folder
+                from bilateral.cosim.outputs import OwnedFolder
 
-                _PROCESS_DIR = str(pid_folder("bilateral-sweep"))
+                _OWNED = OwnedFolder("bilateral-sweep")
+                _PROCESS_DIR = str(_OWNED.path)
             import atexit
-            import shutil
 
-            atexit.register(shutil.rmtree, _PROCESS_DIR, True)
+            atexit.register(_remove_process_dir)
         return _PROCESS_DIR
+
+
+def _remove_process_dir() -> None:
+    global _PROCESS_DIR, _OWNED
+    import shutil
+
+    with _LOCK:
+        if _OWNED is not None:
+            _OWNED.remove()
+        elif _PROCESS_DIR is not None:
+            shutil.rmtree(_PROCESS_DIR, ignore_errors=True)
+        _PROCESS_DIR = _OWNED = None
 
 
 def remove_dead_process_dirs(folder: Optional[str] = None) -> list:
@@ -187,18 +201,12 @@ def release(process_dir: bool = True) -> None:
     """Close this thread's cached System (its extracted FMUs are deleted) and, with
     ``process_dir``, this process's folder (the serial run's end: the command exits with
     ``os._exit``, so no atexit hook would)."""
-    global _PROCESS_DIR
     cur = getattr(_LOCAL, "entry", None)
     _LOCAL.entry = None
     if cur is not None:
         cur[1].close()
     if process_dir:
-        import shutil
-
-        with _LOCK:
-            if _PROCESS_DIR is not None:
-                shutil.rmtree(_PROCESS_DIR, ignore_errors=True)
-                _PROCESS_DIR = None
+        _remove_process_dir()
 
 
 class _Applied:
