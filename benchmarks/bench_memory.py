@@ -25,7 +25,10 @@ archive (no restarts), on the pythonfmu archive with the runner's periodic worke
 (every 200 samples by default), and on the pythonfmu archive without restarts (the baseline:
 pythonfmu's per-instance leak).  Printed per run: the worker's largest RSS in each tenth of the
 samples (read by the worker after each sample), the growth from the first tenth to the end and
-per sample, the number of worker processes (restarts + 1) and the wall time.
+per sample, the growth over the second half (from the fifth tenth's largest RSS to the last's:
+flat once the worker is warm), the number of worker processes (restarts + 1) and the wall time.
+``dask-floor``: the same worker running tasks that compute nothing.  Every run uses the sweep's
+embedded cluster (``bilateral.sweep.runner.dask_client``).
 """
 
 from __future__ import annotations
@@ -195,11 +198,12 @@ def _floor_task(index: int, values: dict) -> dict:
 def dask_floor(samples: int) -> dict:
     """The floor of the sweep figure: one local dask worker (1 thread) runs ``samples`` tasks that
     return a sample-shaped record and compute nothing, submitted and released as the runner does."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
+
+    from bilateral.sweep.runner import dask_client
 
     tic = time.perf_counter()
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    with dask_client(1) as (client, _):  # the sweep's embedded cluster
         futures = [client.submit(_floor_task, i, {"controller.beta": 0.1 * i}, key=f"floor-{i}", pure=False)
                    for i in range(samples)]
         recs = []
@@ -220,6 +224,7 @@ def _summary(recs: list, ssp: str, wall: float) -> dict:
             "worker_processes": len({r["pid"] for r in recs}),
             "worker_rss_max_mb_per_tenth": marks,
             "growth_first_tenth_to_end_mb": round(marks[-1] - marks[0], 1),
+            "growth_over_the_second_half_mb": round(marks[-1] - marks[len(marks) // 2 - 1], 1),
             "per_sample_kb": round((marks[-1] - marks[0]) * 1024 / max(1, len(recs) - tenth), 2)}
 
 

@@ -10,8 +10,8 @@ Each SSP (default: the pythonfmu archive and the native one) is measured on the 
 the SSPs interleaved batch by batch; the last lines give samples/s per worker of the second
 against the first (issue 12: native >= 2x).
 
-For each worker count: start a LocalCluster (processes, one thread each, on
-127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
+For each worker count: start the embedded cluster of ``bilateral sweep``
+(``bilateral.sweep.runner.dask_client``: processes, one thread each, on 127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
 of 2 samples per worker on the same system).  Then time batches of
 ``--samples`` samples of the campaign through
 :func:`bilateral.sweep.run_campaign` on each cluster (``scheduler=`` its
@@ -19,7 +19,10 @@ address), ``--repeat`` times, interleaved (1 worker, 2 workers, 1, 2, ...),
 and keep the best batch of each (the median is printed too): the figure is
 the steady throughput of the co-simulations, not the cluster's start-up
 (reported separately), and a burst of outside load hits both alike.  A
-serial in-process run of the same samples gives the per-core reference.
+serial in-process run of the same samples gives the per-core reference, and
+before it the same serial run with ``cosim.instances.KEEP_LOADED_LIBRARIES``
+off (every FMU library loaded and unloaded per sample: the master before
+issue 15) is the baseline of the kept libraries.
 
 Printed per configuration: cluster start-up and warm-up time, wall time,
 samples/s, the speed-up against 1 worker, the mean wall and CPU time of one
@@ -37,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import statistics
 import sys
@@ -82,15 +84,17 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = ap.parse_args(argv)
 
-    from distributed import LocalCluster
+    from contextlib import ExitStack
+
+    from bilateral.sweep.runner import dask_client
 
     ssps = args.ssp or [str(ROOT / "dist" / "bilateral.ssp"), str(ROOT / "dist" / "bilateral-native.ssp")]
     clusters, t_start = {}, {}
-    try:
+    with ExitStack() as stack:
         for w in args.workers:  # the same clusters for every SSP; idle workers cost nothing
             t0 = time.perf_counter()
-            clusters[w] = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+            client, _ = stack.enter_context(dask_client(w))  # the embedded cluster of `bilateral sweep`
+            clusters[w] = client.scheduler.address
             t_start[w] = time.perf_counter() - t0
         results = {}
         for _ in range(args.repeat):  # SSPs interleaved too: outside load hits both alike
@@ -101,11 +105,9 @@ def main(argv=None) -> int:
                 else:
                     for w in args.workers:
                         results[ssp]["info"][w]["batches"] += one["info"][w]["batches"]
-                    if "serial" in one and one["serial"]["wall_s"] < results[ssp]["serial"]["wall_s"]:
-                        results[ssp]["serial"] = one["serial"]
-    finally:
-        for c in clusters.values():
-            c.close()
+                    for key in ("serial", "serial_reloading"):
+                        if key in one and one[key]["wall_s"] < results[ssp][key]["wall_s"]:
+                            results[ssp][key] = one[key]
     outs = {ssp: summarize(args, r) for ssp, r in results.items()}
     if args.json:
         print(json.dumps(outs, indent=1))
@@ -155,23 +157,30 @@ def measure(args, ssp, clusters, t_start, repeat) -> dict:
     out = {"campaign": c0.name, "ssp": ssp, "stop_time": args.stop_time or c0.stop_time, "samples": args.samples,
            "cpus": os.cpu_count(), "load_before": os.getloadavg(), "runs": [], "timed": timed}
     if not args.no_serial:
+        from bilateral.cosim import instances
+
         run_campaign(fresh(), None, workers=0, ssp=ssp, indices=[total - 1])  # warm the process
-        tic = time.perf_counter()
-        rep = run_campaign(fresh(), None, workers=0, ssp=ssp, indices=timed)
-        wall = time.perf_counter() - tic
-        out["serial"] = {"wall_s": wall, "samples_per_s": len(timed) / wall,
-                         "sample_s": statistics.mean(r["wall_s"] for r in rep.records)}
+        for key, keep in (("serial_reloading", False), ("serial", True)):  # the baseline first
+            instances.KEEP_LOADED_LIBRARIES = keep
+            try:
+                tic = time.perf_counter()
+                rep = run_campaign(fresh(), None, workers=0, ssp=ssp, indices=timed)
+                wall = time.perf_counter() - tic
+            finally:
+                instances.KEEP_LOADED_LIBRARIES = True
+            out[key] = {"wall_s": wall, "samples_per_s": len(timed) / wall,
+                        "sample_s": statistics.mean(r["wall_s"] for r in rep.records)}
     info = {}
     for w in args.workers:
         t1 = time.perf_counter()
-        warm = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=ssp, indices=warm_n(w))
+        warm = run_campaign(fresh(), None, scheduler=clusters[w], ssp=ssp, indices=warm_n(w))
         info[w] = {"cluster_start_s": t_start[w], "warmup_s": time.perf_counter() - t1,
                    "loads_before": {r["pid"]: r["loads"] for r in warm.records}, "batches": []}
     for _ in range(repeat):  # interleaved: 1, 2, 1, 2, ... so that outside load hits both alike
         for w in args.workers:
             stamp, main_cpu = _proc_stat(), time.process_time()
             tic = time.perf_counter()
-            rep = run_campaign(fresh(), None, scheduler=clusters[w].scheduler_address, ssp=ssp, indices=timed)
+            rep = run_campaign(fresh(), None, scheduler=clusters[w], ssp=ssp, indices=timed)
             wall = time.perf_counter() - tic
             info[w]["batches"].append((wall, rep.records, busy_cores_since(stamp), time.process_time() - main_cpu,
                                        info[w]["loads_before"]))
@@ -222,6 +231,10 @@ def report(args, out) -> None:
     if "serial" in out:
         s = out["serial"]
         print(f"  serial (in process): {s['samples_per_s']:.2f} samples/s, {s['sample_s'] * 1000:.0f} ms a sample")
+        b = out["serial_reloading"]
+        print(f"  baseline, serial with every FMU library loaded and unloaded per sample: "
+              f"{b['samples_per_s']:.2f} samples/s, {b['sample_s'] * 1000:.0f} ms a sample "
+              f"(kept libraries: {s['samples_per_s'] / b['samples_per_s']:.2f}x)")
     print("  workers  start (s)  warm-up (s)  best batch (s)  samples/s  speed-up  (median)  "
           "sample wall/CPU (ms)  loads  split  client+sched.  other procs  CPU-bound speed-up")
     for r in out["runs"]:

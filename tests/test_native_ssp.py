@@ -76,3 +76,39 @@ def test_libcosim_runs_the_native_archive_with_the_masters_results(archives, tmp
     assert theirs["error"] is None and theirs["ok"], theirs["error"]
     diff = libcosim_difference(ours, theirs)
     assert max(diff.values()) <= 1e-9, max(diff, key=diff.get)
+
+
+def test_loaded_libraries_are_kept_between_runs_of_a_system_and_change_no_bit(archives, monkeypatch):
+    """cosim.instances keeps every FMU's loaded library for the next run of its system: the second
+    run of the native archive loads no library, and its rows equal, bit for bit, the first run's
+    and a run that loads and unloads every library (KEEP_LOADED_LIBRARIES off); a run between them
+    with other start values leaves nothing behind in the libraries; close unloads the pool."""
+    from bilateral.cosim import instances
+    from bilateral.sweep.worker import _Applied
+
+    loads, load = [], instances.FMU2Slave
+
+    def counted(**kw):
+        loads.append(kw["instanceName"])
+        return load(**kw)
+
+    monkeypatch.setattr(instances, "FMU2Slave", counted)
+    stop = 200 * H
+    with load_system(archives["native"], parameter_set="robust-bilateral") as s:
+        first = simulate_system(s, stop=stop, logging_on=False)
+        n = len(loads)
+        assert n == len(s.components)
+        with _Applied(s, {"scan_mirror.model": 1, "scan_mirror.K": 0.8}):  # a campaign's sample
+            other = simulate_system(s, stop=stop, logging_on=False)
+        again = simulate_system(s, stop=stop, logging_on=False)
+        assert len(loads) == n  # no library loaded for the later runs
+        assert not np.array_equal(other["scan_mirror.theta"], first["scan_mirror.theta"])
+        monkeypatch.setattr(instances, "KEEP_LOADED_LIBRARIES", False)
+        reloaded = simulate_system(s, stop=stop, logging_on=False)
+        assert len(loads) == n  # (the pooled ones first)
+        reloaded2 = simulate_system(s, stop=stop, logging_on=False)
+        assert len(loads) == 2 * n
+        assert s in instances._POOLS
+    assert s not in instances._POOLS  # close unloaded them
+    for rows in (again, reloaded, reloaded2):
+        assert rows.tobytes() == first.tobytes()

@@ -207,10 +207,10 @@ def _group(pgid: int) -> list:
                                       ("SIGINT", ("--restart-every", 1))])
 def test_a_signal_to_the_whole_process_group_is_one_stop(built_fmus, tmp_path, sig, argv):
     """Ctrl-C and a closed terminal reach every process of the terminal's foreground group (a
-    batch scheduler's SIGTERM too): the dask workers the sweep started leave SIGINT and SIGHUP to
-    it -- no worker traceback, no sample reported crashed -- and it ends as for a signal to it
-    alone; then no process of the group is left.  ``--restart-every 1``: the workers restarted
-    between waves (started by the cluster, not by the sweep's thread) keep that too."""
+    batch scheduler's SIGTERM too): the dask workers the sweep started leave every stop signal to
+    it -- no worker traceback, no dask error, no sample reported crashed -- and it ends as for a
+    signal to it alone; then no process of the group is left.  ``--restart-every 1``: the workers
+    restarted between waves (started by the cluster, not by the sweep's thread) keep that too."""
     c = campaign_file(tmp_path, built_fmus / "bilateral-native.ssp", samples=40, stop=0.1)
     out = tmp_path / "o.parquet"
     p = _sweep(tmp_path, c, out, "--workers", 2, *argv, session=True)
@@ -227,6 +227,33 @@ def test_a_signal_to_the_whole_process_group_is_one_stop(built_fmus, tmp_path, s
     while _group(p.pid) and time.time() < t_end:
         time.sleep(0.1)
     assert _group(p.pid) == [] and not out.exists() and _leftovers(tmp_path) == []
+
+
+def _worker_facts(dask_worker) -> dict:
+    """In a dask worker: its profile history, the length of its transition log, and the signals
+    its main thread blocks (a bit per signal, /proc)."""
+    with open("/proc/thread-self/status") as fh:
+        blocked = int(fh.read().split("SigBlk:")[1].split()[0], 16)
+    return {"profiles": len(dask_worker.profile_history), "log": dask_worker.state.log.maxlen,
+            "blocked": {s for s in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM) if blocked >> (s - 1) & 1}}
+
+
+def test_the_embedded_cluster_s_workers_keep_no_profile_and_leave_stop_signals(built_fmus):
+    """The sweep's embedded cluster (docs/sweep.md, "Memory of a worker"): dask's statistical
+    profiler off (with it, a call tree a second is kept: the profile history fills while the
+    worker idles 2.5 s), 100-entry internal logs, the stop signals blocked (the sweep takes
+    them) -- also in the worker process a restart starts."""
+    from bilateral.sweep.runner import dask_client
+
+    with dask_client(1) as (client, embedded):
+        time.sleep(2.5)
+        first = list(client.run(_worker_facts).values())
+        client.restart()
+        time.sleep(2.5)
+        again = list(client.run(_worker_facts).values())
+    assert embedded
+    for facts in first + again:
+        assert facts == {"profiles": 0, "log": 100, "blocked": {signal.SIGINT, signal.SIGHUP, signal.SIGTERM}}
 
 
 @pytest.mark.parametrize("workers", [0, 0, 2])

@@ -1,11 +1,14 @@
-"""Loading and freeing the FMU instances of a run, and the pool of loaded pythonfmu libraries.
+"""Loading and freeing the FMU instances of a run, and the pool of loaded FMU libraries.
 
-Idle ``FMU2Slave`` objects of pythonfmu FMUs are kept per system and component from one run to
-the next.  Creating an ``FMU2Slave`` loads the library and wraps ~40 entry points
-(``inspect.signature`` for each: milliseconds), and fmpy's ``freeInstance`` also unloads the
-library, which the next run loads again.  A pythonfmu library holds no model state (the slave is
-a Python object of this interpreter, released by ``fmi2FreeInstance``), so its loaded library is
-reused.  Other FMUs are loaded and unloaded per run (a C FMU may keep state in its library).
+Idle ``FMU2Slave`` objects are kept per system and component from one run to the next (the
+campaign's samples run one system again and again).  Creating an ``FMU2Slave`` loads the library
+and wraps ~40 entry points (``inspect.signature`` for each: milliseconds), and fmpy's
+``freeInstance`` also unloads the library, which the next run loads again: for the native
+archive that was 70 % of a short sample (docs/cosim.md, "Loaded libraries").  Keeping the library
+is what FMI 2.0 provides for: after ``fmi2FreeInstance`` the FMU is back in its start state, where
+``fmi2Instantiate`` may be called again, and an FMU that may be instantiated more than once per
+process keeps no instance's state in its library.  :meth:`System.close` unloads the pool before
+the extracted files go.
 """
 
 from __future__ import annotations
@@ -16,6 +19,10 @@ import weakref
 from typing import Callable
 
 from fmpy.fmi2 import FMU2Slave
+
+#: keep every FMU's loaded library for the next run of its system (False: load and unload per run,
+#: the baseline of benchmarks/bench_sweep.py)
+KEEP_LOADED_LIBRARIES = True
 
 _BEFORE_LOAD: list = []
 _POOLS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -36,11 +43,10 @@ def runs_python(comp) -> bool:
 
 def take_slave(system, comp) -> FMU2Slave:
     """An ``FMU2Slave`` for ``comp`` (not instantiated): an idle pooled one, or a newly loaded library."""
-    if runs_python(comp):  # (also False once the system is closed: its folder is gone)
-        with _POOL_LOCK:
-            idle = _POOLS.get(system, {}).get(comp.name)
-            if idle:
-                return idle.pop()
+    with _POOL_LOCK:
+        idle = _POOLS.get(system, {}).get(comp.name)
+        if idle:
+            return idle.pop()
     for hook in _BEFORE_LOAD:
         hook()
     md = comp.model_description
@@ -58,8 +64,16 @@ def _unload(pool: dict) -> None:
     pool.clear()
 
 
+def unload(system) -> None:
+    """Unload the libraries kept for ``system`` (its close: before its extracted files go)."""
+    with _POOL_LOCK:
+        pool = _POOLS.pop(system, None)
+    if pool:
+        _unload(pool)
+
+
 def _release_slave(system, comp, fmu: FMU2Slave) -> None:
-    """fmi2FreeInstance and keep the loaded library for the next run (pythonfmu FMUs)."""
+    """fmi2FreeInstance and keep the loaded library for the next run of ``system``."""
     fmu.fmi2FreeInstance(fmu.component)
     fmu.component = None
     with _POOL_LOCK:
@@ -79,7 +93,7 @@ def free_all(instances: list, fatal: set, system=None) -> None:
             except Exception:
                 pass
         try:
-            if system is not None and comp.name not in fatal and runs_python(comp):
+            if KEEP_LOADED_LIBRARIES and system is not None and comp.name not in fatal and not system.closed:
                 _release_slave(system, comp, fmu)
             else:
                 fmu.freeInstance()

@@ -6,9 +6,6 @@ import threading
 from contextlib import contextmanager
 from typing import Optional
 
-#: what a terminal sends its whole foreground process group: Ctrl-C, and a hang-up when it closes
-TERMINAL_SIGNALS = ("SIGINT", "SIGHUP")
-
 
 class StopSignals:
     """SIGINT, SIGTERM and SIGHUP during a run only set a flag, checked between chunks of steps.
@@ -132,30 +129,32 @@ class StopSignals:
 
 
 @contextmanager
-def terminal_signals_kept_from_children():
-    """Threads started inside the block, and every process they start, never receive SIGINT or
-    SIGHUP.
+def stop_signals_kept_from_children():
+    """Threads started inside the block, and every process they start, never receive a stop
+    signal (:attr:`StopSignals.SIGNALS`): they leave it to this process.
 
-    A terminal sends those to its whole foreground process group: a dask worker this process
-    started would die of a Ctrl-C with a traceback while this process -- whose
+    Ctrl-C and a closing terminal send SIGINT / SIGHUP to the terminal's whole foreground process
+    group, and a batch scheduler often sends SIGTERM to every process of a job: a dask worker this
+    process started would die of it (of a Ctrl-C with a traceback) while this process -- whose
     :class:`StopSignals` takes the signal -- stops the campaign in order and closes the cluster
     itself.  The signals are blocked in this thread for the block (one arriving meanwhile stays
     pending and is delivered when the block ends: nothing lost); threads created meanwhile (the
     cluster's event loop and the threads that start its processes) keep that mask, and a child
-    process inherits it through exec.  SIGTERM is left as it is: dask stops its workers with it.
+    process inherits it through exec.  Dask's nanny still stops a worker: it asks it to close,
+    then sends SIGKILL.
     """
     import signal
 
-    sigs = {getattr(signal, n) for n in TERMINAL_SIGNALS if hasattr(signal, n)}
+    sigs = {getattr(signal, n) for n in StopSignals.SIGNALS if hasattr(signal, n)}
     if not hasattr(signal, "pthread_sigmask") or not sigs:  # pragma: no cover - not POSIX
         yield
         return
     from multiprocessing import resource_tracker
 
     old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    # multiprocessing starts its resource tracker (a child too: it must not die of a SIGHUP)
-    # with SIGINT blocked and then UNBLOCKS it instead of restoring the mask it found, which
-    # would undo ours in the thread that starts the first worker: start it here, block again
+    # multiprocessing starts its resource tracker (a child too) with SIGINT and SIGTERM blocked
+    # and then UNBLOCKS them instead of restoring the mask it found, which would undo ours in the
+    # thread that starts the first worker: start it here, then block again
     resource_tracker.ensure_running()
     signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
     try:

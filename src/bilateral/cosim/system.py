@@ -204,8 +204,15 @@ class System:
 
     # -------------------------------------------------------------- basics
     def close(self) -> None:
-        """Remove the extracted FMUs."""
+        """Unload the FMU libraries kept for this system's runs and remove the extracted FMUs."""
+        from .instances import unload
+
+        unload(self)
         self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
 
     def __enter__(self):
         return self

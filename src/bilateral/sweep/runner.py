@@ -32,13 +32,14 @@ import math
 import os
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
 from bilateral.cosim.errors import CosimError
 from bilateral.cosim.progress import ProgressBar
-from bilateral.cosim.signals import StopSignals, terminal_signals_kept_from_children
+from bilateral.cosim.signals import StopSignals, stop_signals_kept_from_children
 from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
@@ -66,6 +67,16 @@ class RunReport:
 # ------------------------------------------------------------------ prepare
 #: samples after which a dask worker restarts when the SSP holds pythonfmu FMUs (``restart_every=None``)
 RESTART_EVERY_PYTHONFMU = 200
+
+#: dask settings of an embedded cluster's workers, given to their nannies (so a worker restarted
+#: later gets them too; ``dask.config.set`` around the start would reach only the first ones).
+#: No statistical profiler: it keeps a call tree of every second of a worker's work for the last
+#: ``low-level-log-length`` seconds, for a dashboard nobody is shown (a worker grew by 30 MB over
+#: 3000 native samples with it); the internal logs (transitions, stimuli, transfers) 100 entries
+#: long instead of 1000.  Dotted keys: the worker sets each leaf, not a whole subtree.
+#: docs/sweep.md, "Memory of a worker".
+EMBEDDED_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                          "distributed.admin.low-level-log-length": 100}
 
 
 def prepare(campaign: Campaign, ssp: Optional[str] = None) -> tuple:
@@ -286,50 +297,65 @@ def _run_serial(spec, ssp_path, todo, on_result):
     return 0
 
 
+@contextmanager
+def dask_client(workers: int, scheduler: Optional[str] = None):
+    """``with dask_client(workers, scheduler) as (client, embedded):`` a client of the cluster at
+    ``scheduler``, or (``embedded`` True) of a new ``LocalCluster`` of ``workers`` processes with one
+    thread each, on this machine only, closed at the end.  The embedded cluster's workers (also
+    the ones restarted later) leave every stop signal sent to the whole process group to this
+    process
+    (:func:`~bilateral.cosim.signals.stop_signals_kept_from_children`) and run with
+    :data:`EMBEDDED_WORKER_CONFIG`."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})")
+        try:
+            yield client, False
+        finally:
+            client.close()
+        return
+    cluster = None
+    try:
+        with stop_signals_kept_from_children():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                   config=EMBEDDED_WORKER_CONFIG)
+            client = Client(cluster)
+        try:
+            yield client, True
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
 def _run_dask(spec, ssp_path, todo, on_result, workers, scheduler, campaign, restart_every=0):
     """Run ``todo`` on dask; return the number of workers.  ``restart_every`` > 0 (an embedded
     cluster only): the samples go in waves of ``restart_every`` per worker, and between two
     waves ``Client.restart`` gives every worker a fresh process (its nanny starts it; the SSP
     comes back with the :class:`ShipSSP` plugin): the memory pythonfmu FMUs leak per instance
     is freed with the process."""
-    import logging
-
-    from distributed import Client, LocalCluster
-
-    cluster = None
-    try:
-        if scheduler:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise CampaignError(f"--scheduler {scheduler}: cannot connect ({exc})")
-        else:  # its workers (also restarted ones) leave a Ctrl-C on the terminal to this process
-            with terminal_signals_kept_from_children():
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-                client = Client(cluster)
-    except BaseException:
-        if cluster is not None:
-            cluster.close()
-        raise
-    try:
-        n_workers = len(client.scheduler_info(n_workers=-1)["workers"]) if scheduler else workers
+    with dask_client(workers, scheduler) as (client, embedded):
+        n_workers = len(client.scheduler_info(n_workers=-1)["workers"]) if not embedded else workers
         if Path(ssp_path).is_file():  # every worker gets the bytes, also one restarted later
             client.register_plugin(ShipSSP(spec.ssp_digest, Path(ssp_path).read_bytes()))
             blob = Shipped(spec.ssp_digest)
         else:  # an SSP folder: by path (the workers share this file system)
             blob = str(ssp_path)
-        wave = restart_every * max(1, n_workers) if restart_every and cluster is not None else len(todo)
+        wave = restart_every * max(1, n_workers) if restart_every and embedded else len(todo)
         for start in range(0, len(todo), max(1, wave)):
             if start:
                 _check_stop()
                 client.restart()  # no task in flight: the previous wave is done
             _run_wave(client, spec, blob, todo[start:start + wave], on_result, campaign)
         return n_workers
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def _run_wave(client, spec, blob, todo, on_result, campaign) -> None:
