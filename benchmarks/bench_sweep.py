@@ -21,8 +21,9 @@ the steady throughput of the co-simulations, not the cluster's start-up
 (reported separately), and a burst of outside load hits both alike.  A
 serial in-process run of the same samples gives the per-core reference, and
 before it the same serial run with ``cosim.instances.KEEP_LOADED_LIBRARIES``
-off (every FMU library loaded and unloaded per sample: the master before
-issue 15) is the baseline of the kept libraries.
+off (every FMU library loaded and unloaded per sample; before issue 15 the
+master did so for every FMU but the pythonfmu ones) is the baseline of the
+kept libraries.
 
 Printed per configuration: cluster start-up and warm-up time, wall time,
 samples/s, the speed-up against 1 worker, the mean wall and CPU time of one
