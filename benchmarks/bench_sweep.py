@@ -11,7 +11,8 @@ the SSPs interleaved batch by batch; the last lines give samples/s per worker of
 against the first (issue 12: native >= 2x).
 
 For each worker count: start the embedded cluster of ``bilateral sweep``
-(``bilateral.sweep.runner.dask_client``: processes, one thread each, on 127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
+(``bilateral.sweep.runner.dask_client``: processes, one thread each, on
+127.0.0.1) and warm it up (every worker loads the SSP once: a short campaign
 of 2 samples per worker on the same system).  Then time batches of
 ``--samples`` samples of the campaign through
 :func:`bilateral.sweep.run_campaign` on each cluster (``scheduler=`` its

@@ -293,6 +293,22 @@ def run_simulate(capsys, *argv):
     return code, out, err
 
 
+def send_stop_signals(p, sig: str, count: int) -> int:
+    """Send stop signal ``sig`` (a name) to process ``p``; with ``count`` 2 a second one 10-20 ms
+    later (SIGTERM after a SIGINT, else SIGINT), while the stop is under way.  Returns the first
+    signal's number."""
+    import random
+    import signal
+    import time
+
+    signum = getattr(signal, sig)
+    p.send_signal(signum)
+    if count == 2:
+        time.sleep(0.010 + 0.010 * random.random())
+        p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
+    return signum
+
+
 def one_line_error(err: str) -> str:
     """The one ``bilateral: ...`` line a refused run prints (asserted to be the only line)."""
     lines = [ln for ln in err.splitlines() if ln.strip()]

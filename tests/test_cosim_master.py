@@ -166,13 +166,18 @@ def test_order_prefers_fewest_backward_connections_then_ssd_order(tmp_path, fmus
             loop_delay_samples(s, "jacobi", ["sink", "src"])
 
 
-def test_types_integer_boolean_string_and_fmu_extracted_once(tmp_path, fmus):
-    b = SSDBuilder("types")
+def _types_pair(b) -> None:
+    """Two Types FMUs, t1's Integer, Boolean and String outputs into t2's inputs."""
     b.component("t1", "resources/Types.fmu", [("count", "output", "Integer"), ("flag", "output", "Boolean"),
                                               ("text", "output", "String")])
     b.component("t2", "resources/Types.fmu", [("ni", "input", "Integer"), ("nb", "input", "Boolean"),
                                               ("ns", "input", "String")])
     b.connect("t1", "count", "t2", "ni").connect("t1", "flag", "t2", "nb").connect("t1", "text", "t2", "ns")
+
+
+def test_types_integer_boolean_string_and_fmu_extracted_once(tmp_path, fmus):
+    b = SSDBuilder("types")
+    _types_pair(b)
     b.binding("t2", [("inc", "Integer", 10)])
     b.experiment(stop=4.0, step=1.0)
     d = b.write_dir(tmp_path / "types", _fmu_files(fmus, "Types"))
@@ -195,14 +200,10 @@ def test_types_integer_boolean_string_and_fmu_extracted_once(tmp_path, fmus):
 def test_reference_loop_equals_the_generated_one(tmp_path, fmus):
     """Every type, a LinearTransformation, both couplings; and a run stopped by a status output."""
     b = SSDBuilder("both")
-    b.component("t1", "resources/Types.fmu", [("count", "output", "Integer"), ("flag", "output", "Boolean"),
-                                              ("text", "output", "String")])
-    b.component("t2", "resources/Types.fmu", [("ni", "input", "Integer"), ("nb", "input", "Boolean"),
-                                              ("ns", "input", "String")])
+    _types_pair(b)
     b.component("src", "resources/Source.fmu", io("y"))
     b.component("G", "resources/Gain.fmu", io("u", "y"))
     b.component("g", "resources/Guard.fmu", io("u", "y"))
-    b.connect("t1", "count", "t2", "ni").connect("t1", "flag", "t2", "nb").connect("t1", "text", "t2", "ns")
     b.connect("src", "y", "G", "u", factor=2.0, offset=0.1).connect("G", "y", "g", "u")
     b.binding("g", [("diverge_at", R, 2.5)])
     b.experiment(stop=4.0, step=0.5)

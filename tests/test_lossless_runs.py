@@ -32,7 +32,7 @@ from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
 from bilateral.cosim.rows import Collect
 from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error as one_line, ssv_xml
-from cosim_fixtures import run_simulate as run
+from cosim_fixtures import run_simulate as run, send_stop_signals
 
 R = "Real"
 ROOT = Path(__file__).resolve().parents[1]
@@ -289,7 +289,7 @@ def test_an_output_held_by_another_run_is_refused_with_one_line(ssp_dir, tmp_pat
 
 
 _HOLD_A_FOLDER = """
-import sys, time
+import time
 from bilateral.cosim.outputs import OwnedFolder
 f = OwnedFolder("bilateral-run")
 print(f.path, flush=True)
@@ -400,11 +400,7 @@ def test_every_stop_signal_gives_a_valid_truncated_output(long_ssp, tmp_path, si
     out = tmp_path / "o.csv"
     p = _start(tmp_path, long_ssp, "-o", out, "--no-progress")
     _wait_for_rows(tmp_path, "o.csv", rows=3)
-    signum = getattr(signal, sig)
-    p.send_signal(signum)
-    if count == 2:
-        time.sleep(0.010 + 0.010 * np.random.default_rng().random())
-        p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
+    signum = send_stop_signals(p, sig, count)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 128 + signum, err
     line = one_line(err)

@@ -24,11 +24,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from bilateral.sweep import load_campaign, read_table, rows, run_campaign
 from bilateral.sweep.campaign import DEFAULT_SSPS
+from cosim_fixtures import send_stop_signals
 
 pytestmark = pytest.mark.slow  # campaigns in subprocesses and on dask: seconds each
 
@@ -167,11 +167,7 @@ def test_every_stop_signal_ends_a_sweep_like_simulate(built_fmus, tmp_path, sig,
     out = tmp_path / "o.parquet"
     p = _sweep(tmp_path, c, out, "--workers", workers)
     _wait_for_samples(out, 2, p)
-    signum = getattr(signal, sig)
-    p.send_signal(signum)
-    if count == 2:
-        time.sleep(0.010 + 0.010 * np.random.default_rng().random())
-        p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
+    signum = send_stop_signals(p, sig, count)
     _, err = p.communicate(timeout=120)
     # the first signal's number, also when both were pending at once (StopSignals reads the order
     # of arrival from the wakeup pipe; CPython would run the handlers in signal-number order)

@@ -21,9 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_a_dask_worker_s_rss_is_flat_over_a_1000_sample_campaign(built_fmus):
     """After the first half (the worker's warm-up: allocator arenas, dask's bounded logs), the
     largest RSS of any later sample is at most 1 MB above the first half's largest.  With every
-    FMU library loaded and unloaded per sample (as before issue 15's last change) 1000 samples
-    of 0.02 s grew 1.8 MB over their second half; with dask's profiler on as well, 1000 samples
-    of 0.2 s grew about 17 kB per sample (docs/sweep.md, "Memory of a worker")."""
+    FMU library loaded and unloaded per sample and dask's profiler on (before issue 15's last
+    changes) 1000 samples of 0.2 s grew about 17 kB per sample (docs/sweep.md, "Memory of a
+    worker")."""
     c = load_campaign(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml")
     c.stop_time, c.steady_state, c.samples = 0.05, None, 1000
     rep = run_campaign(c, None, workers=1, ssp=built_fmus / "bilateral-native.ssp", indices=range(1000))

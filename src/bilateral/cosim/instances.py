@@ -4,7 +4,7 @@ Idle ``FMU2Slave`` objects are kept per system and component from one run to the
 campaign's samples run one system again and again).  Creating an ``FMU2Slave`` loads the library
 and wraps ~40 entry points (``inspect.signature`` for each: milliseconds), and fmpy's
 ``freeInstance`` also unloads the library, which the next run loads again: for the native
-archive that was 70 % of a short sample (docs/cosim.md, "Loaded libraries").  Keeping the library
+archive that was two thirds of a short sample (docs/cosim.md, "Loaded libraries").  Keeping the library
 is what FMI 2.0 provides for: after ``fmi2FreeInstance`` the FMU is back in its start state, where
 ``fmi2Instantiate`` may be called again, and an FMU that may be instantiated more than once per
 process keeps no instance's state in its library.  :meth:`System.close` unloads the pool before

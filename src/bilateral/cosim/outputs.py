@@ -124,14 +124,14 @@ OWNER_FILE = ".owner"  # in an OwnedFolder: locked by the owning process while i
 
 
 class OwnedFolder:
-    """A new folder ``PREFIX-PID-XXXXXXXX`` in the temporary directory for what one process
-    unpacks, with a file ``.owner`` in it that the process holds an exclusive ``fcntl.flock`` on
-    until :meth:`remove` or its end.  The kernel drops the lock when the process dies, also by
-    SIGKILL, so a later run can tell a dead owner's folder from a live one's
+    """A new folder ``PREFIX-PID-XXXXXXXX`` in ``dir`` (default the temporary directory) for what
+    one process unpacks, with a file ``.owner`` in it that the process holds an exclusive
+    ``fcntl.flock`` on until :meth:`remove` or its end.  The kernel drops the lock when the process
+    dies, also by SIGKILL, so a later run can tell a dead owner's folder from a live one's
     (:func:`remove_dead_pid_folders`) even when the pid in the name has been reused."""
 
-    def __init__(self, prefix: str):
-        self.path = Path(tempfile.mkdtemp(prefix=f"{prefix}-{os.getpid()}-"))
+    def __init__(self, prefix: str, dir=None):
+        self.path = Path(tempfile.mkdtemp(prefix=f"{prefix}-{os.getpid()}-", dir=dir))
         self._fd: Optional[int] = None
         if fcntl is not None:
             fd, name = tempfile.mkstemp(prefix=OWNER_FILE + "-", dir=self.path)
@@ -157,6 +157,8 @@ class OwnedFolder:
 
 def _owner_gone(folder: Path, pid: int) -> bool:
     """Whether the process that made ``folder`` (an :class:`OwnedFolder`) has ended."""
+    if fcntl is None:  # pragma: no cover - no lock to ask
+        return not pid_alive(pid)
     try:
         fd = os.open(folder / OWNER_FILE, os.O_RDONLY)
     except FileNotFoundError:  # the owner is between mkdtemp and the rename, or it is an old folder
@@ -164,15 +166,12 @@ def _owner_gone(folder: Path, pid: int) -> bool:
     except OSError:
         return False
     try:
-        if fcntl is None:  # pragma: no cover
-            return not pid_alive(pid)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:  # held: its owner lives
-            return False
-        return True
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # held: its owner lives
+        return False
     finally:
         os.close(fd)
+    return True
 
 
 def remove_dead_pid_folders(prefix: str, folder=None) -> list:

@@ -71,47 +71,47 @@ def metrics_of(result: np.ndarray, t_ss: float, diverged_at: Optional[float] = N
 
 # ------------------------------------------------------------- system cache
 _LOCAL = threading.local()
-_PROCESS_DIR: Optional[str] = None
-_OWNED = None  # outside dask: the OwnedFolder that _PROCESS_DIR is
+_PROCESS_DIR = None  # this process's OwnedFolder (_process_dir)
 _LOCK = threading.RLock()
 #: per-process counters (read by tests and the benchmark): loads and samples
 STATS = {"loads": 0, "samples": 0}
 
 
 def _process_dir() -> str:
-    """This process's folder for the shipped SSP and the extracted FMUs.  In a dask worker it is
-    inside the worker's ``local_directory``, which dask removes when the worker closes or
-    restarts and purges at the next start when its owner died (dask's own lock on the folder);
-    elsewhere a ``bilateral-sweep-PID-*`` :class:`~bilateral.cosim.outputs.OwnedFolder` in the
-    temporary directory, removed at exit."""
-    global _PROCESS_DIR, _OWNED
+    """This process's folder for the shipped SSP and the extracted FMUs, a
+    ``bilateral-sweep-PID-*`` :class:`~bilateral.cosim.outputs.OwnedFolder` removed at exit.  In
+    a dask worker it is inside the worker's ``local_directory``, which dask removes when the
+    worker closes or restarts and purges at the next start when its owner died (dask's own lock
+    on the folder); elsewhere in the temporary directory."""
+    global _PROCESS_DIR
     with _LOCK:
         if _PROCESS_DIR is None:
+            from bilateral.cosim.outputs import OwnedFolder
+
             try:
                 from distributed import get_worker
 
-                _PROCESS_DIR = tempfile.mkdtemp(prefix="bilateral-sweep-", dir=get_worker().local_directory)
-            except (ImportError, ValueError, OSError):  # not in a dask worker
-                from bilateral.cosim.outputs import OwnedFolder
-
-                _OWNED = OwnedFolder("bilateral-sweep")
-                _PROCESS_DIR = str(_OWNED.path)
+                where = get_worker().local_directory
+            except (ImportError, ValueError):  # not in a dask worker
+                where = None
+            try:
+                _PROCESS_DIR = OwnedFolder("bilateral-sweep", dir=where)
+            except OSError:  # the worker's folder refused it: the temporary directory then
+                if where is None:
+                    raise
+                _PROCESS_DIR = OwnedFolder("bilateral-sweep")
             import atexit
 
             atexit.register(_remove_process_dir)
-        return _PROCESS_DIR
+        return str(_PROCESS_DIR.path)
 
 
 def _remove_process_dir() -> None:
-    global _PROCESS_DIR, _OWNED
-    import shutil
-
+    global _PROCESS_DIR
     with _LOCK:
-        if _OWNED is not None:
-            _OWNED.remove()
-        elif _PROCESS_DIR is not None:
-            shutil.rmtree(_PROCESS_DIR, ignore_errors=True)
-        _PROCESS_DIR = _OWNED = None
+        if _PROCESS_DIR is not None:
+            _PROCESS_DIR.remove()
+        _PROCESS_DIR = None
 
 
 def remove_dead_process_dirs(folder: Optional[str] = None) -> list:
