@@ -205,10 +205,11 @@ class BilateralController(FmuFace):
 
     @classmethod
     def build_hook(cls, ctx):
-        """Synthesise the RDOB filters for the default axis models: the paper's (H-infinity S/KS at
-        gamma = 0.98), the robust preset's (band-designed, :func:`bilateral.control.robust.design_robust`)
-        and the adaptive preset's low-noise Q_n (:func:`bilateral.control.adaptive.design_adaptive`)."""
-        from bilateral.control.hinf import design_rdob
+        """The RDOB filters for the default axis models, from the committed designs (docs/designs.md; no
+        synthesis at build time): the paper's (H-infinity S/KS at gamma = 0.98), the robust preset's
+        (band-designed, :func:`bilateral.control.robust.design_robust`) and the adaptive preset's low-noise
+        Q_n (:func:`bilateral.control.adaptive.design_adaptive`)."""
+        from bilateral.control.hinf import rdob_design
         from bilateral.control.plant import DETECTOR, SCAN_MIRROR
 
         decl = cls.variables
@@ -225,7 +226,7 @@ class BilateralController(FmuFace):
                 raise ValueError(f"{name}: FMU default {decl[name].start!r} != adaptive-mode default {value!r}")
         for axis, gains in enumerate((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)):
             model = (SCAN_MIRROR, DETECTOR)[axis]
-            design = design_rdob(model.a, model.b, dt=model.dt, gamma=0.98)
+            design = rdob_design(model.a, model.b, dt=model.dt, gamma=0.98)
             start.update((n, v) for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
                          if n.startswith("rdob_"))
         return {"start": start}

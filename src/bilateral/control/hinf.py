@@ -99,7 +99,29 @@ Large enough to move the closed-loop pole of a plant integrator off z = 1
 over the pure S/KS optimum (measured on eq. 57: 0.9617 -> 0.9625).
 """
 
-Weight = Union[float, Sequence[Sequence[float]]]
+@dataclass(frozen=True)
+class Cascade:
+    """A weight ``W(z^-1) = (num/den)^n``: one section in series ``n`` times (a high-order W_S).
+
+    Kept in this form all the way into the state-space model of the generalized plant
+    (:func:`_weight_ss`): multiplied out, an n-fold pole near z = 1 has polynomial coefficients that
+    lose about half their digits for n = 6, and its companion-form realisation is so ill-conditioned
+    that SB10DD's Riccati solutions fail at gammas far above the optimum -- with a result that depends
+    on the BLAS kernel (docs/designs.md, "why the band design moved with the kernel")."""
+
+    num: tuple
+    den: tuple
+    n: int
+
+    def polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """The multiplied-out ``(num, den)`` (for evaluation and plots, not for the synthesis)."""
+        num, den = np.array([1.0]), np.array([1.0])
+        for _ in range(self.n):
+            num, den = polymul(num, self.num), polymul(den, self.den)
+        return num, den
+
+
+Weight = Union[float, Sequence[Sequence[float]], Cascade]
 
 
 class HinfInfeasible(ValueError):
@@ -116,11 +138,29 @@ def _zinv_eval(p, z):
 
 
 def _weight_pair(w) -> tuple[np.ndarray, np.ndarray]:
-    """A weight given as a scalar or as ``(num, den)`` z^-1 arrays -> ``(num, den)``."""
+    """A weight given as a scalar, as ``(num, den)`` z^-1 arrays or as a :class:`Cascade` -> ``(num, den)``."""
     if np.isscalar(w):
         return np.array([float(w)]), np.array([1.0])
+    if isinstance(w, Cascade):
+        return w.polynomials()
     num, den = w
     return np.asarray(num, float), np.asarray(den, float)
+
+
+def _weight_ss(w, dt):
+    """``(A, B, C, D)`` of a weight; a :class:`Cascade` as its sections in series (each section's own
+    realisation, block lower-bidiagonal A: as well-conditioned as one section)."""
+    if not isinstance(w, Cascade):
+        return _ss(*_weight_pair(w), dt)
+    a1, b1, c1, d1 = _ss(w.num, w.den, dt)
+    A, B, C, D = a1, b1, c1, d1
+    for _ in range(w.n - 1):  # feed the chain's output into one more section
+        n, m = A.shape[0], a1.shape[0]
+        A = np.block([[A, np.zeros((n, m))], [b1 @ C, a1]])
+        B = np.vstack([B, b1 @ D])
+        C = np.hstack([d1 @ C, c1])
+        D = d1 @ D
+    return A, B, C, D
 
 
 def _ss(num, den, dt):
@@ -190,9 +230,12 @@ def regularize_weight(num, den, eps: float = EPS_DEFAULT) -> tuple[np.ndarray, n
 def weights(ws=WS_PAPER, wks: Weight = WKS_PAPER, eps: float = EPS_DEFAULT):
     """The design weights ``(ws_num, ws_den), (wks_num, wks_den)`` (eq. 9-10, 58-59).
 
-    W_S is regularised with :func:`regularize_weight`; W_KS (scalar or
-    ``(num, den)``) is returned as is.
+    W_S is regularised with :func:`regularize_weight` (a :class:`Cascade` section by section, and kept a
+    cascade); W_KS (scalar or ``(num, den)``) is returned as is.
     """
+    if isinstance(ws, Cascade):
+        num, den = regularize_weight(ws.num, ws.den, eps=eps)
+        return Cascade(tuple(num), tuple(den), ws.n), _weight_pair(wks)
     return regularize_weight(*_weight_pair(ws), eps=eps), _weight_pair(wks)
 
 
@@ -228,7 +271,7 @@ def generalized_plant(a, b, ws, wks: Weight = WKS_PAPER, dt: float = DT, delta: 
         raise ValueError("delta must be >= 0")
     bb = np.concatenate([[0.0], np.asarray(b, float)])
     Ag, Bg, Cg, Dg = _ss(bb, a, dt)
-    Aw, Bw, Cw, Dw = _ss(*_weight_pair(ws), dt)
+    Aw, Bw, Cw, Dw = _weight_ss(ws, dt)
     Ak, Bk, Ck, Dk = _ss(*_weight_pair(wks), dt)
     if abs(Dk[0, 0]) == 0.0:
         raise ValueError("W_KS must have a non-zero feedthrough (D12 full column rank)")
@@ -308,35 +351,47 @@ def hinf_synthesis(P, gamma: float, ncon: int = 1, nmeas: int = 1):
     return control.ss(Ak, Bk, Ck, Dk, P.dt)
 
 
-def is_feasible(P, gamma: float) -> bool:
-    """True when :func:`hinf_synthesis` succeeds at ``gamma``."""
-    try:
-        hinf_synthesis(P, gamma)
-    except HinfInfeasible:
-        return False
-    return True
+def is_feasible(P, gamma: float, window: float = 0.0) -> bool:
+    """True when :func:`hinf_synthesis` succeeds at ``gamma`` or, with ``window > 0``, at one of
+    ``gamma (1 + j window / 4)``, j = 1 .. 4.
+
+    Why a window: above the optimum SB10DD also fails at scattered single gammas ("numerical
+    difficulties" in a Riccati solve, INFO 5-9), and *which* ones depends on the BLAS kernel.  A
+    bisection on bare success then stops on one of them (a band RDOB's gamma_opt came out 0.549 on one
+    kernel and 0.539 on another, docs/designs.md).  Such a failure with a success just above it is not the
+    optimum; a window of a few 1e-3 bridges them and moves the bracket by at most the window.
+    """
+    probes = [gamma] + ([gamma * (1.0 + j * window / 4.0) for j in range(1, 5)] if window > 0 else [])
+    for g in probes:
+        try:
+            hinf_synthesis(P, g)
+        except HinfInfeasible:
+            continue
+        return True
+    return False
 
 
-def gamma_bisection(P, rtol: float = 1e-4, gamma_max: float = 1e6) -> tuple[float, float]:
+def gamma_bisection(P, rtol: float = 1e-4, gamma_max: float = 1e6, window: float = 0.0) -> tuple[float, float]:
     """Bracket the optimal gamma of P by bisection on SB10DD's success (eq. 16).
 
-    Returns ``(lo, hi)``: synthesis fails at ``lo`` and succeeds at ``hi``,
-    ``hi - lo <= rtol * hi``; ``hi`` is reported as gamma_opt.  (``lo = 0`` if
+    Returns ``(lo, hi)``: synthesis fails at ``lo`` and succeeds at ``hi`` (within ``window``,
+    :func:`is_feasible`), ``hi - lo <= rtol * hi``; ``hi`` is reported as gamma_opt.  (``lo = 0`` if
     even gamma -> 0 is feasible, which cannot happen with a W_KS feedthrough.)
     """
+    feasible = lambda g: is_feasible(P, g, window)  # noqa: E731
     hi = 1.0
-    while not is_feasible(P, hi):
+    while not feasible(hi):
         hi *= 2.0
         if hi > gamma_max:
             raise HinfInfeasible(f"no feasible gamma below {gamma_max}")
     lo = hi / 2.0
-    while is_feasible(P, lo):
+    while feasible(lo):
         hi, lo = lo, lo / 2.0
         if lo < 1e-12:
             return 0.0, hi
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if is_feasible(P, mid):
+        if feasible(mid):
             hi = mid
         else:
             lo = mid
@@ -614,6 +669,36 @@ def design_rdob(a, b, dt: float = DT, gamma: float | None = GAMMA_PAPER, ws=WS_P
                       ks_num=ks_num, ks_den=ks_den, gamma=g, gamma_opt=hi,
                       gamma_infeasible=lo, eps=eps, delta=delta, ws=(wsn, wsd),
                       wks=(wkn, wkd), norm=nrm, cl_radius=cl_radius)
+
+
+def rdob_design(a, b, dt: float = DT, gamma: float = GAMMA_PAPER) -> RDOBDesign:
+    """The committed :func:`design_rdob` of ``G = z^-1 B/A`` at ``gamma`` (eq. 58-59 weights), or a fresh
+    synthesis for a plant or gamma the project does not ship (:mod:`bilateral.designs`, kind ``paper-rdob``)."""
+    from bilateral import designs
+
+    inputs = {"a": designs.floats(a), "b": designs.floats(b), "dt": float(dt), "gamma": float(gamma)}
+    return designs.design("paper-rdob", inputs, lambda: design_rdob(a, b, dt=dt, gamma=gamma),
+                          rdob_to_data, rdob_from_data)
+
+
+_ARRAYS = ("a", "b", "k_num", "k_den", "q_num", "q_den", "ks_num", "ks_den")
+_SCALARS = ("dt", "gamma", "gamma_opt", "gamma_infeasible", "eps", "delta", "norm", "cl_radius")
+
+
+def rdob_to_data(d: RDOBDesign) -> dict:
+    """An :class:`RDOBDesign` as JSON-able data (every float exact)."""
+    from bilateral.designs import floats
+
+    out = {n: floats(getattr(d, n)) for n in _ARRAYS + _SCALARS}
+    out["ws"], out["wks"] = floats(d.ws), floats(d.wks)
+    return out
+
+
+def rdob_from_data(data: dict) -> RDOBDesign:
+    """The inverse of :func:`rdob_to_data`."""
+    arrays = {n: np.array(data[n], float) for n in _ARRAYS}
+    weights = {n: tuple(np.array(p, float) for p in data[n]) for n in ("ws", "wks")}
+    return RDOBDesign(**arrays, **{n: float(data[n]) for n in _SCALARS}, **weights)
 
 
 # --------------------------------------------------------------------------- plants of the paper

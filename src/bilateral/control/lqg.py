@@ -199,8 +199,27 @@ class LQGController(AxisController):
         set_parts_state(st, ref=self._ref)
 
 
+def lqg_design(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign:
+    """:func:`design_lqg`: the committed design for the parameters the project ships (:mod:`bilateral.designs`,
+    kind ``lqg``: the Riccati solutions move with the BLAS kernel), a fresh one for any other."""
+    from dataclasses import asdict, fields
+
+    from bilateral import designs
+
+    inputs = {"params": {f.name: getattr(p, f.name) for f in fields(p)}, "n_axes": n_axes}
+
+    def encode(d: LQGDesign) -> dict:
+        return {"axes": [asdict(a) for a in d.axes], "K_lqr": d.K_lqr, "poles_cl": d.poles_cl}
+
+    def decode(data: dict) -> LQGDesign:
+        return LQGDesign(params=p, axes=tuple(LQGAxisDesign(**a) for a in data["axes"]), K_lqr=data["K_lqr"],
+                         poles_cl=data["poles_cl"])
+
+    return designs.design("lqg", inputs, lambda: design_lqg(p, n_axes), encode, decode)
+
+
 def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:
-    return LQGController(design_lqg(params, n_axes))
+    return LQGController(lqg_design(params, n_axes))
 
 
 def oracle_controller(freq_s: float, freq_I: float, **overrides) -> LQGController:

@@ -96,24 +96,24 @@ class RobustDesign:
 
 
 def ws_weight(order: int, band_hz: float, lf: float, hf: float, dt: float):
-    """The higher-order W_S of the robust RDOB as z^-1 ``(num, den)`` (Tustin of the s-domain weight).
+    """The higher-order W_S of the robust RDOB: Tustin of the s-domain weight, as a
+    :class:`bilateral.control.hinf.Cascade` of its first-order section.
 
     ``W_S(s) = ((s / hf^(1/n) + wb) / (s + wb lf^(1/n)))^n``: gain 1/lf at low
     frequency, 1/hf at high frequency, crossing 1 near ``band_hz``; n = 1 is
-    the shape of eq. (9).
+    the shape of eq. (9).  Tustin's ``s = (2/T)(1 - z^-1)/(1 + z^-1)`` maps the n-th power of a section
+    to the n-th power of its image, so the section is discretised in closed form and kept a section
+    (the multiplied-out 6th-order polynomials made SB10DD fail far above gamma_opt, docs/designs.md).
     """
     import math
 
-    import control
+    from bilateral.control.hinf import Cascade
 
-    from bilateral.control.polynomials import from_tf
-
-    s = control.tf("s")
-    wb = 2 * math.pi * band_hz
     n = int(order)
-    W = ((s / hf ** (1.0 / n) + wb) / (s + wb * lf ** (1.0 / n))) ** n
-    num, den = from_tf(control.c2d(W, dt, "tustin"))
-    return [float(x) for x in num], [float(x) for x in den]
+    wb = 2 * math.pi * band_hz
+    c, h, low = 2.0 / dt, hf ** (1.0 / n), wb * lf ** (1.0 / n)
+    num, den = (c / h + wb, wb - c / h), (c + low, low - c)
+    return Cascade((num[0] / den[0], num[1] / den[0]), (1.0, den[1] / den[0]), n)
 
 
 @dataclass(frozen=True)
@@ -166,16 +166,22 @@ def wks_weight(wks: float, corner_hz: float, ratio: float, dt: float):
     return [float(x) for x in num], [float(x) for x in den]
 
 
+BISECTION_WINDOW = 5e-3
+"""Relative window over which a band design's bisection bridges SB10DD's scattered failures above the optimum
+(:func:`bilateral.control.hinf.is_feasible`): measured, they sit single, 0.2-0.5 % apart."""
+
+
 def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float, hf: float, wks: float,
                      dt: float = 0.002, gamma_margin: float = 1.05, wks_corner_hz: float = 50.0,
-                     wks_ratio: float = 1.0) -> AxisRDOB:
+                     wks_ratio: float = 1.0, gamma: float | None = None) -> AxisRDOB:
     """The robust RDOB of one axis on the integrator-exact model.
 
     The H-infinity S/KS problem of :mod:`bilateral.control.hinf` (same
     generalized plant, same eps/delta regularisation, SB10DD) with the
     higher-order W_S of :func:`ws_weight`; gamma = ``gamma_margin`` x the
     optimum found by bisection (raised by 5 % steps if SB10DD reports
-    numerical difficulties there).  The controller is turned into the RDOB
+    numerical difficulties there); ``gamma`` given: synthesise at that gamma (how
+    ``python -m bilateral.designs verify`` repeats a committed design).  The controller is turned into the RDOB
     filters Q = GK/(1+GK), KS = K/(1+GK) with
     :func:`bilateral.control.hinf.rdob_filters`.
 
@@ -197,18 +203,23 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
     a, b = NominalModel(K, tau, dt).ab
     ws = ws_weight(order, band_hz, lf, hf, dt)
     wks = wks_weight(wks, wks_corner_hz, wks_ratio, dt)
-    (wsn, wsd), (wkn, wkd) = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
-    P = hinf.generalized_plant(a, b, (wsn, wsd), (wkn, wkd), dt, hinf.DELTA_DEFAULT)
-    _, hi = hinf.gamma_bisection(P, rtol=1e-3)
-    g = gamma_margin * hi
-    for _ in range(20):
+    ws_r, wks_r = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
+    P = hinf.generalized_plant(a, b, ws_r, wks_r, dt, hinf.DELTA_DEFAULT)
+    _, hi = hinf.gamma_bisection(P, rtol=1e-3, window=BISECTION_WINDOW)
+    g0 = gamma_margin * hi if gamma is None else float(gamma)
+    # the first success on gamma_margin x gamma_opt, then within the bisection's window (its scattered
+    # failures, hinf.is_feasible), then in 5 % steps
+    steps = [1.0] if gamma is not None else \
+        [1.0 + j * BISECTION_WINDOW / 4.0 for j in range(5)] + [1.05 ** k for k in range(1, 20)]
+    for step in steps:
+        g = g0 * step
         try:
             Kss = hinf.hinf_synthesis(P, g)
             break
         except hinf.HinfInfeasible:
-            g *= 1.05
+            continue
     else:
-        raise hinf.HinfInfeasible(f"no admissible controller between {gamma_margin * hi} and {g}")
+        raise hinf.HinfInfeasible(f"no admissible controller between {g0} and {g}")
     kn, kd = hinf.controller_coeffs(Kss)
     qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd)
     radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
@@ -252,9 +263,6 @@ def design_robust(p: RobustParameters = RobustParameters(), n_axes: int = 2) -> 
     )
 
 
-_RDOB_CACHE: dict = {}
-
-
 def axis_rdob(p, axis: int) -> AxisRDOB:
     """The band-designed RDOB of one axis (0 = scan mirror) for any parameters carrying the robust mode's
     per-axis model and weight fields (``K_s, tau_s, ws_order_s, ..., K_I, ...``, ``dt``, ``gamma_margin``); cached."""
@@ -263,11 +271,16 @@ def axis_rdob(p, axis: int) -> AxisRDOB:
                         hf=f("ws_hf"), wks=f("wks"), dt=p.dt, gamma_margin=p.gamma_margin)
 
 
-def _cached_rdob(**kw):
-    key = tuple(sorted(kw.items()))
-    if key not in _RDOB_CACHE:
-        _RDOB_CACHE[key] = design_rdob_axis(**kw)
-    return _RDOB_CACHE[key]
+def _cached_rdob(**kw) -> AxisRDOB:
+    """:func:`design_rdob_axis` for ``kw``: the committed design (:mod:`bilateral.designs`, kind ``band-rdob``,
+    docs/designs.md) or, for weights or a motor the project does not ship, a fresh synthesis (memoised)."""
+    from dataclasses import asdict
+
+    from bilateral import designs
+
+    inputs = {k: (int(v) if k == "order" else float(v)) for k, v in kw.items()}
+    return designs.design("band-rdob", inputs, lambda: design_rdob_axis(**inputs), asdict,
+                          lambda data: AxisRDOB(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}))
 
 
 TUNABLE_GAINS = tuple(n for n in ROBUST.tunable if n != "beta")

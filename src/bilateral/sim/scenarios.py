@@ -9,7 +9,6 @@ evaluate`` to its compared variants.
 from __future__ import annotations
 
 from dataclasses import field, replace
-from functools import lru_cache
 
 from bilateral.control import presets
 from bilateral.control.nsmp import AxisConfig, AxisGains, CompoundController, ControllerConfig
@@ -54,12 +53,12 @@ RunSpec = declared_dataclass(
     ])
 
 
-@lru_cache(maxsize=None)
 def rdob_design(model: DiscreteModel, gamma: float):
-    """The H-infinity S/KS design of the RDOB filter for one axis model (cached)."""
-    from bilateral.control.hinf import design_rdob
+    """The H-infinity S/KS design of the RDOB filter for one axis model: committed data for the shipped
+    models and gammas (:func:`bilateral.control.hinf.rdob_design`, docs/designs.md)."""
+    from bilateral.control.hinf import rdob_design
 
-    return design_rdob(model.a, model.b, dt=model.dt, gamma=gamma)
+    return rdob_design(model.a, model.b, dt=model.dt, gamma=gamma)
 
 
 def make_observer(kind: str, model: DiscreteModel, gamma: float = 0.98):
