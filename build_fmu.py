@@ -7,8 +7,8 @@ For each entry of ``FMUS``:
 
 1. import the face script (each has a unique module name) and take its
    FmuFace subclass: the variable declaration, model name and flags;
-2. run the face's ``build_hook`` (build-time work, e.g. computing parameter
-   start values) and write resources/bilateral_fmu_build.json (start-value
+2. run the face's ``build_hook`` (build-time work, e.g. parameter start values
+   from the committed designs, docs/designs.md: the build synthesises nothing) and write resources/bilateral_fmu_build.json (start-value
    overrides, digest of the bundled sources);
 3. build with pythonfmu's FmuBuilder, bundling src/bilateral (-> resources/bilateral);
 4. complete modelDescription.xml from the declaration
@@ -262,6 +262,16 @@ def build_loop_fmu(out: Path, fmu_dir=None, verbose: bool = True, platforms=NATI
 
 def build_all(out: Path, only=None, verbose: bool = True, loop: bool = True,
               native_platforms=NATIVE_PLATFORMS) -> list[Path]:
+    """Build into ``out``.  Every design comes from the committed data (docs/designs.md): a design that is
+    not committed stops the build (:class:`bilateral.designs.DesignMissing`) instead of being synthesised
+    with whatever BLAS kernel this machine runs."""
+    from bilateral import designs
+
+    with designs.committed_only():
+        return _build_all(out, only, verbose, loop, native_platforms)
+
+
+def _build_all(out: Path, only, verbose: bool, loop: bool, native_platforms) -> list[Path]:
     from bilateral.fmi import native
 
     result = []
@@ -331,6 +341,13 @@ def main(argv=None) -> int:
                          "the loop FMU needs the native edition)")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(argv)
+    from bilateral import designs
+
+    with designs.committed_only():  # the build synthesises nothing (docs/designs.md)
+        return _main(args)
+
+
+def _main(args) -> int:
     if args.loop_from:
         from bilateral.fmi.crosscheck import write as write_cross_check
 

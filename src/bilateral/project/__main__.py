@@ -1,6 +1,10 @@
-"""``python -m bilateral.project``: regenerate ``ssp/parameters/*.ssv`` from the scenarios."""
+"""``python -m bilateral.project``: regenerate ``ssp/parameters/*.ssv`` from the scenarios and the committed
+designs (docs/designs.md: a design that is not committed stops it; ``python -m bilateral.designs write`` first)."""
+
+from bilateral import designs
 
 from .ssp import write_parameter_sets
 
-for path in write_parameter_sets():
-    print(path)
+with designs.committed_only():
+    for path in write_parameter_sets():
+        print(path)
