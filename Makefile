@@ -4,15 +4,26 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-foreign venv fmus clean
+.PHONY: demo test test-foreign venv fmus clean constraints
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+# the exact versions the published figures were made with (constraints.txt; `make constraints` refreshes it)
+$(STAMP): $(BIN)/python pyproject.toml constraints.txt
+	$(BIN)/pip install --quiet -c constraints.txt --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
+
+# refresh constraints.txt: the newest releases pyproject.toml admits, installed into a scratch venv and frozen
+constraints:
+	rm -rf build/constraints-venv
+	$(PYTHON) -m venv build/constraints-venv
+	build/constraints-venv/bin/pip install --quiet --upgrade pip
+	build/constraints-venv/bin/pip install --quiet '.[test]'
+	{ echo "# exact versions of every dependency (make constraints); make installs with pip -c constraints.txt"; \
+	  build/constraints-venv/bin/pip freeze --all --exclude bilateral-fmu; } > constraints.txt
+	rm -rf build/constraints-venv
 
 venv: $(STAMP)
 
