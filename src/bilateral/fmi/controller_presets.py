@@ -95,7 +95,7 @@ def paper_variables(axis_gains) -> list:
             for k in range(PAPER_TAPS):
                 out.append(Var(paper_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
                                description=f"paper preset: {label} RDOB filter {_filter_text(poly)}, coefficient "
-                                           f"of z^-{k} (H-inf S/KS design at build time)"))
+                                           f"of z^-{k} (H-inf S/KS, committed design: docs/designs.md)"))
     for part, coeffs in (("num", P.PRINTED_QS_NUM), ("den", P.PRINTED_QS_DEN)):
         for k in range(DOB_TAPS):
             out.append(Var(f"dob_q_{part}_{k}", "parameter", start=coeffs[k],
@@ -177,8 +177,23 @@ ROBUST_FIELDS = {v: k for k, v in ROBUST_NAMES.items()}
 def _robust_weights(defaults, a: str) -> str:
     d = defaults
     return (f"W_S order {d['ws_order_' + a]}, corner {d['ws_band_hz_' + a]:g} Hz, low-frequency gain "
-            f"1/{d['ws_lf_' + a]:g}, high-frequency 1/{d['ws_hf_' + a]:g}, W_KS {d['wks_' + a]:g}, gamma "
-            f"{d['gamma_margin']:g} x optimum")
+            f"1/{d['ws_lf_' + a]:g}, high-frequency 1/{d['ws_hf_' + a]:g}, W_KS {d['wks_' + a]:g}, "
+            f"{_committed_gamma(a)}")
+
+
+def _committed_gamma(a: str) -> str:
+    """The gamma of the committed default design of axis ``a`` against the design rule's (docs/designs.md)."""
+    from bilateral import designs
+    from bilateral.control.robust import RobustParameters, axis_rdob
+
+    p = RobustParameters()
+    rule = f"design rule gamma {p.gamma_margin:g} x optimum"
+    try:
+        with designs.committed_only():
+            d = axis_rdob(p, SUFFIXES.index(a))
+    except designs.DesignMissing:
+        return rule
+    return f"gamma {d.gamma:.4g} = {d.gamma / d.gamma_opt:.3g} x optimum {d.gamma_opt:.4g} ({rule})"
 
 
 def robust_variables() -> list:
@@ -191,7 +206,7 @@ def robust_variables() -> list:
             for k in range(ROBUST_TAPS):
                 out.append(Var(robust_filter_name(poly, axis, k), "parameter", start=_unit_start(poly, k),
                                description=f"robust preset: {label} band-designed RDOB filter {_filter_text(poly)}, "
-                                           f"coefficient of z^-{k} (H-inf S/KS at build time on the default "
+                                           f"coefficient of z^-{k} (H-inf S/KS, committed design for the default "
                                            f"robust_K_{sfx}, robust_tau_{sfx}: {_robust_weights(defaults, sfx)})"))
     return out
 
@@ -293,7 +308,7 @@ def adaptive_variables() -> list:
                                description=f"adaptive preset: {label} low-noise RDOB Q_n "
                                            f"{'Q' if poly.startswith('q') else 'KS'} "
                                            f"{'numerator' if poly.endswith('num') else 'denominator'}, coefficient "
-                                           f"of z^-{k} (H-inf S/KS at build time, design_adaptive)"))
+                                           f"of z^-{k} (H-inf S/KS, committed design_adaptive: docs/designs.md)"))
     return out
 
 
