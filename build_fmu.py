@@ -22,8 +22,8 @@ the SSDs, ssp/parameters/*.ssv and the FMUs (resources/).
 
 The native C edition (bilateral.fmi.native, docs/native.md) is built beside
 it from the same declarations and build-time start values into dist/native/:
-``--native-platforms linux64 win64 darwin64`` (the default; linux64 with the
-machine's cc, the others cross-compiled with the ziglang package), or
+``--native-platforms linux64 aarch64-linux win64 darwin64`` (the default; all
+built with the ziglang package's clang, the Linux ones against glibc 2.17), or
 ``--native-platforms`` with nothing to skip it.
 
 The FMI 3.0 edition of the same native models goes to dist/fmi3/ (bilateral.fmi.native_fmi3,
@@ -229,7 +229,7 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
     return target
 
 
-NATIVE_PLATFORMS = ("linux64", "win64", "darwin64")
+NATIVE_PLATFORMS = ("linux64", "aarch64-linux", "win64", "darwin64")
 
 
 def build_native(name: str, out: Path, platforms=NATIVE_PLATFORMS, verbose: bool = True) -> Path:

@@ -1,10 +1,11 @@
-"""The native FMUs' binaries for other platforms (cross-compiled with the ziglang package): each
-exports the FMI 2.0 functions and nothing else, and needs nothing beyond the platform's C library;
-the build is byte-reproducible.
+"""The native FMUs' binaries (all built with the ziglang package's clang): each exports the FMI 2.0
+functions and nothing else, and needs nothing beyond the platform's C library; every shipped ELF
+(linux64 and aarch64-linux, FMI 2.0, FMI 3.0 and the loop FMU) asks for no glibc symbol version
+newer than 2.17; the build is byte-reproducible.
 
 The first build for a target fills zig's cache (~/.cache/zig: compiler-rt and the target's C
-library): measured here darwin64 53 s, the glibc-2.17 baseline 214 s, win64 52 min (MinGW's C
-runtime, on a loaded 2-core machine).  So the win64 checks run once zig has built for win64 on this
+library): measured here darwin64 53 s, the glibc-2.17 baselines 53 s (x86_64) and ~60 s (aarch64),
+win64 52 min (MinGW's C runtime, on a loaded 2-core machine).  So the win64 checks run once zig has built for win64 on this
 machine (``make fmus`` / ``make demo`` do; or BILATERAL_CROSS=1 forces them); the others always.
 BILATERAL_SKIP_CROSS=1 skips them all."""
 
@@ -55,19 +56,61 @@ def _exports_only_fmi(link):
 
 def test_linux64_binary_of_the_fmu(built_fmus, tmp_path):
     with zipfile.ZipFile(built_fmus / "native" / "BilateralController.fmu") as zf:
-        so = tmp_path / "x.so"
-        so.write_bytes(zf.read("binaries/linux64/BilateralController.so"))
-    link = native.elf_linkage(so)
+        link = native.elf_linkage(zf.read("binaries/linux64/BilateralController.so"))
     _exports_only_fmi(link)
     assert link.libraries <= LINUX_LIBC, link.libraries
+    assert native.glibc_max(link.versions) <= native.GLIBC_FLOOR, link.versions
 
 
-def test_old_glibc_baseline(sources, tmp_path):
-    link = native.elf_linkage(_build(sources, native.LINUX_BASELINE, tmp_path))
-    _exports_only_fmi(link)
-    assert link.libraries <= LINUX_LIBC, link.libraries
-    glibc = [tuple(map(int, v.split("_")[1].split("."))) for v in link.versions if v.startswith("GLIBC_")]
-    assert glibc and max(glibc) <= (2, 17), link.versions
+def shipped_elves(folder: Path):
+    """(FMU, entry, bytes) of every ELF binary in every .fmu under ``folder``."""
+    for fmu in sorted(Path(folder).rglob("*.fmu")):
+        with zipfile.ZipFile(fmu) as zf:
+            for name in zf.namelist():
+                data = zf.read(name) if name.startswith("binaries/") else b""
+                if data[:4] == b"\x7fELF":
+                    yield fmu.relative_to(folder), name, data
+
+
+@pytest.fixture(scope="module")
+def aarch64_and_loop(built_fmus, tmp_path_factory) -> Path:
+    """What the test dist/ lacks of the shipped ELF binaries: the aarch64-linux FMI 2.0 and FMI 3.0
+    FMUs and the loop FMU (linux64 + aarch64-linux), built from the same checkout."""
+    import build_fmu
+
+    from bilateral.fmi import native_fmi3
+
+    out = tmp_path_factory.mktemp("elf")
+    for name, model in native.models().items():
+        if model.script:
+            build_fmu.build_native(name, out / "native", ("aarch64-linux",), verbose=False)
+    # only=: the FMUs without the cross-check files (their references run the FMUs: not on aarch64)
+    native_fmi3.build_all(out / "fmi3", build_fmu.build_products, fmi2_platforms=("aarch64-linux",),
+                          only=[m for m, spec in native.models().items() if spec.script], verbose=False)
+    build_fmu.build_loop_fmu(out, built_fmus / "native", verbose=False, platforms=("linux64", "aarch64-linux"))
+    return out
+
+
+def test_every_shipped_elf_asks_for_glibc_2_17_at_most(built_fmus, aarch64_and_loop):
+    """The binaries the project builds: native/, fmi3/, BilateralLoop.fmu.  Not the pythonfmu edition
+    (dist/*.fmu): its binary is pythonfmu's own prebuilt one (GLIBC_2.32, libstdc++), and it needs
+    a Python 3.11 with numpy in the importing process anyway."""
+    ours = lambda fmu: fmu.parts[0] in ("native", "fmi3") or fmu.name == "BilateralLoop.fmu"  # noqa: E731
+    rows = [(str(d.name), *row) for d in (built_fmus, aarch64_and_loop) for row in shipped_elves(d) if ours(row[0])]
+    seen = {(Path(fmu).name, entry.split("/")[1]) for _, fmu, entry, _ in rows}
+    models = [m for m, spec in native.models().items() if spec.script]
+    expected = {(f"{m}.fmu", p) for m in models for p in ("linux64", "aarch64-linux", "x86_64-linux")}
+    expected |= {("BilateralLoop.fmu", "linux64"), ("BilateralLoop.fmu", "aarch64-linux")}
+    assert expected <= seen, expected - seen
+    too_new = []
+    for where, fmu, entry, data in rows:
+        link = native.elf_linkage(data)
+        newest = native.glibc_max(link.versions)
+        print(f"{fmu}:{entry}: {link.libraries} GLIBC max {'.'.join(map(str, newest or ()))}")
+        assert link.libraries <= LINUX_LIBC, (fmu, entry, link.libraries)
+        if newest is None or newest > native.GLIBC_FLOOR:
+            too_new.append((str(fmu), entry, sorted(link.versions)))
+    assert not too_new, too_new
 
 
 WIN64_READY = native.zig_warm("x86_64-windows-gnu") or os.environ.get("BILATERAL_CROSS") == "1"
@@ -93,7 +136,7 @@ def test_darwin64_universal_dylib(sources, tmp_path):
 def test_native_fmu_build_is_byte_reproducible(tmp_path):
     import build_fmu
 
-    platforms = ("linux64", "darwin64", *(("win64",) if WIN64_READY else ()))
+    platforms = ("linux64", "aarch64-linux", "darwin64", *(("win64",) if WIN64_READY else ()))
     a = build_fmu.build_native("NoopController", tmp_path / "a", platforms, verbose=False)
     b = build_fmu.build_native("NoopController", tmp_path / "b", platforms, verbose=False)
     with zipfile.ZipFile(a) as za:

@@ -383,11 +383,11 @@ def test_thousand_instantiate_free_cycles_keep_memory_flat(host3, e3):
 
 
 def test_host3_runs_clean_under_address_and_undefined_sanitizers(e3, tmp_path):
-    from bilateral.fmi import native, native_fmi3
+    from bilateral.fmi import native
 
     src = tmp_path / "sources"
     shutil.copytree(e3.binary.parents[2] / "sources", src)
-    so = native.compile_binary(src, native_fmi3.TARGETS["x86_64-linux"], tmp_path / "asan.so",
+    so = native.compile_binary(src, native.MACHINE_CC, tmp_path / "asan.so",
                                extra_flags=(*SANITIZE, "-O1"))
     host = compile_host3(tmp_path / "host3-asan", SANITIZE)
     e = Edition("3.0", so, e3.token, e3.resources, e3.vars)

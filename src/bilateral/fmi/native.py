@@ -13,10 +13,12 @@ declaration -- and so is never written by hand:
   :func:`bilateral.fmi.modeldesc.complete`, with ``needsExecutionTool="false"``,
   the memory callbacks used and ``<SourceFiles>``;
 
-and builds the FMU reproducibly: ``binaries/linux64`` with the machine's C
-compiler, ``win64`` and ``darwin64`` (one universal Mach-O holding x86_64 and
-arm64) with the ``ziglang`` package's clang, and ``sources/`` (every C file
-flat, so ``fmpy compile`` builds it as it is).  See docs/native.md.
+and builds the FMU reproducibly with the ``ziglang`` package's clang:
+``binaries/linux64`` against the glibc 2.17 baseline (loads on old systems,
+unlike the machine's cc), ``aarch64-linux`` (the FMI 3.0 tuple: FMI 2.0 names no
+ARM platform), ``win64`` and ``darwin64`` (one universal Mach-O holding x86_64
+and arm64), and ``sources/`` (every C file flat, so ``fmpy compile`` builds it
+as it is).  See docs/native.md.
 """
 
 from __future__ import annotations
@@ -71,16 +73,21 @@ class Target:
 
     platform: str
     suffix: str
-    zig: tuple = ()  # () = the machine's cc
+    zig: tuple = ()  # () = the machine's cc (:data:`MACHINE_CC`)
 
 
+#: the oldest glibc a shipped Linux binary may ask for (2.17: CentOS 7 and later); the machine's cc
+#: would ask for its own (GLIBC_2.35 for hypot, 2.33 for stat on Debian 12)
+GLIBC_FLOOR = (2, 17)
 TARGETS = {
-    "linux64": Target("linux64", ".so"),
+    "linux64": Target("linux64", ".so", ("x86_64-linux-gnu.2.17",)),
+    # FMI 2.0 has no ARM Linux platform name: the FMI 3.0 tuple, as FMI 2.0 importers on ARM look it up
+    "aarch64-linux": Target("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",)),
     "win64": Target("win64", ".dll", ("x86_64-windows-gnu",)),
     "darwin64": Target("darwin64", ".dylib", ("x86_64-macos", "aarch64-macos")),
 }
-#: an old-glibc baseline of linux64 (glibc 2.17: CentOS 7 and later), checked by the tests
-LINUX_BASELINE = Target("linux64", ".so", ("x86_64-linux-gnu.2.17",))
+#: the machine's cc (gcc): the tests' sanitizer builds (ASan/UBSan), never shipped
+MACHINE_CC = Target("linux64", ".so")
 
 
 @dataclass(frozen=True)
@@ -578,24 +585,35 @@ class Linkage:
     versions: set = field(default_factory=set)  # ELF: symbol versions needed (GLIBC_2.2.5, ...)
 
 
-def elf_linkage(path: Path) -> Linkage:
-    """Exports (defined, global, default visibility), NEEDED libraries and needed symbol versions,
-    from binutils' readelf."""
-    syms = subprocess.run(["readelf", "--dyn-syms", "-W", str(path)], capture_output=True, text=True,
-                          check=True).stdout
-    dyn = subprocess.run(["readelf", "-d", "-W", str(path)], capture_output=True, text=True, check=True).stdout
-    exports, versions = set(), set()
-    for line in syms.splitlines():
-        parts = line.split()
-        if len(parts) >= 8 and parts[0].endswith(":") and parts[4] in ("GLOBAL", "WEAK"):
-            name = parts[7]
-            if parts[6] == "UND":
-                if "@" in name:
-                    versions.add(name.split("@")[-1].split(" ")[0])
-            elif parts[5] == "DEFAULT":
-                exports.add(name.split("@")[0])
-    libs = {line.split("[", 1)[1].rstrip("]") for line in dyn.splitlines() if "(NEEDED)" in line}
+def elf_linkage(path) -> Linkage:
+    """Exports (defined, global or weak, default visibility), NEEDED libraries and the symbol
+    versions the dynamic loader will ask for (.gnu.version_r: GLIBC_2.2.5, ...), read with
+    pyelftools (a test dependency).  ``path``: a file or the binary's bytes."""
+    from elftools.elf.dynamic import DynamicSection
+    from elftools.elf.elffile import ELFFile
+    from elftools.elf.gnuversions import GNUVerNeedSection
+
+    exports, libs, versions = set(), set(), set()
+    with (io.BytesIO(path) if isinstance(path, (bytes, bytearray)) else open(path, "rb")) as fh:
+        elf = ELFFile(fh)
+        for sec in elf.iter_sections():
+            if isinstance(sec, DynamicSection):
+                libs |= {t.needed for t in sec.iter_tags() if t.entry.d_tag == "DT_NEEDED"}
+            elif isinstance(sec, GNUVerNeedSection):
+                versions |= {aux.name for _, auxes in sec.iter_versions() for aux in auxes}
+        dynsym = elf.get_section_by_name(".dynsym")
+        for sym in dynsym.iter_symbols() if dynsym else ():
+            if (sym.name and sym["st_info"]["bind"] in ("STB_GLOBAL", "STB_WEAK") and sym["st_shndx"] != "SHN_UNDEF"
+                    and sym["st_other"]["visibility"] == "STV_DEFAULT"):
+                exports.add(sym.name)
     return Linkage("ELF", exports, libs, versions)
+
+
+def glibc_max(versions: set) -> Optional[tuple]:
+    """The newest GLIBC_x.y[.z] among symbol versions, as a tuple (None: no glibc version)."""
+    glibc = [tuple(int(n) for n in v.split("_", 1)[1].split(".")) for v in versions
+             if v.startswith("GLIBC_") and v[6:7].isdigit()]
+    return max(glibc) if glibc else None
 
 
 def pe_linkage(path: Path) -> Linkage:

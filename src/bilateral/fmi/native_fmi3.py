@@ -14,8 +14,8 @@ with the same statuses.  This module writes what FMI 3.0 describes differently:
 - ``sources/buildDescription.xml``: the C files a tool compiles (C99, no FMA contraction);
 
 and builds ``<out>/<Model>.fmu`` reproducibly with binaries for the FMI 3.0 platform tuples
-(``x86_64-linux`` with the machine's C compiler; ``aarch64-linux``, ``x86_64-windows``,
-``x86_64-darwin``, ``aarch64-darwin`` with the ``ziglang`` package's clang).  See docs/fmi3.md.
+(``x86_64-linux``, ``aarch64-linux`` against the glibc 2.17 baseline, ``x86_64-windows``,
+``x86_64-darwin``, ``aarch64-darwin``, all with the ``ziglang`` package's clang).  See docs/fmi3.md.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ TIME_NAME, TIME_UNIT = "time", "s"
 NAMESPACE = uuid.UUID("5c7e4b0a-3f0e-4c59-9d2e-6a1f0b8e2d71")
 
 TARGETS = {
-    "x86_64-linux": Target("x86_64-linux", ".so"),  # the machine's cc
-    "aarch64-linux": Target("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",)),
+    "x86_64-linux": Target("x86_64-linux", ".so", native.TARGETS["linux64"].zig),
+    "aarch64-linux": Target("aarch64-linux", ".so", native.TARGETS["aarch64-linux"].zig),
     "x86_64-windows": Target("x86_64-windows", ".dll", ("x86_64-windows-gnu",)),
     "x86_64-darwin": Target("x86_64-darwin", ".dylib", ("x86_64-macos",)),
     "aarch64-darwin": Target("aarch64-darwin", ".dylib", ("aarch64-macos",)),
@@ -53,12 +53,13 @@ _TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String":
 def platforms_for(fmi2_platforms: Iterable[str]) -> tuple:
     """The FMI 3.0 platform tuples of a build asked for the FMI 2.0 platforms ``fmi2_platforms``:
     linux64 -> x86_64-linux, win64 -> x86_64-windows, darwin64 -> x86_64-darwin + aarch64-darwin;
-    aarch64-linux (no FMI 2.0 name) whenever the build cross-compiles anyway."""
+    aarch64-linux when asked for (the FMI 2.0 build's own folder of that name) or whenever the build
+    cross-compiles anyway."""
     fmi2 = set(fmi2_platforms)
     out = []
     if "linux64" in fmi2:
         out.append("x86_64-linux")
-    if fmi2 & {"win64", "darwin64"}:
+    if fmi2 & {"aarch64-linux", "win64", "darwin64"}:
         out.append("aarch64-linux")
     if "win64" in fmi2:
         out.append("x86_64-windows")
