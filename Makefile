@@ -38,9 +38,14 @@ TEST_WORKERS ?= auto
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
-# not in `make test`: run the native FMUs' cross-compiled binaries on this machine, the win64 DLL
-# under wine64 and an aarch64-linux build under qemu-user (Debian packages wine64, qemu-user)
+# not in `make test`: the shipped win64 and aarch64-linux binaries of every native FMU and the loop FMU,
+# on every parameter set, under wine64 and qemu-user against linux64, bit for bit (tests/foreign_native.py;
+# report in build/foreign-report.tsv). Installs the Debian packages it needs when missing (root, apt-get).
+FOREIGN_DEBS := wine64 qemu-user libc6-arm64-cross
+
 test-foreign: $(STAMP)
+	@if ! { [ -x /usr/lib/wine/wine64 ] && command -v qemu-aarch64 >/dev/null && [ -d /usr/aarch64-linux-gnu/lib ]; }; then \
+	  apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends $(FOREIGN_DEBS); fi
 	$(BIN)/python -m pytest -q tests/foreign_native.py
 
 clean:
