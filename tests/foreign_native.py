@@ -359,7 +359,7 @@ def test_every_native_fmu_equals_linux64_on_the_recorded_loop(platform, name, un
     for k, (comp, model, _, _) in enumerate(runs):
         res = {p: output_rows(answers[p][spans[p][k][0]:], spans[p][k][1]) for p in answers}
         n, d, m = compare(res[platform][1], res["linux64"][1])
-        report.append((platform, name, f"{comp} ({model})", n, d, m))
+        report.append((platform, name, f"{comp}:{model}", n, d, m))
         print(f"\n{platform} {name} {comp} ({model}): {len(res[platform][1])} rows, {d} of {n} values differ, "
               f"max |diff| {m:.3g}")
         if d or res[platform][0] != res["linux64"][0]:

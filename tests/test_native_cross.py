@@ -4,9 +4,10 @@ functions and nothing else, and needs nothing beyond the platform's C library; e
 newer than 2.17; the build is byte-reproducible.
 
 The first build for a target fills zig's cache (~/.cache/zig: compiler-rt and the target's C
-library): measured here darwin64 53 s, the glibc-2.17 baselines 53 s (x86_64) and ~60 s (aarch64),
-win64 52 min (MinGW's C runtime, on a loaded 2-core machine).  So the win64 checks run once zig has built for win64 on this
-machine (``make fmus`` / ``make demo`` do; or BILATERAL_CROSS=1 forces them); the others always.
+library): measured on the shared 2-core machine darwin64 53 s, the glibc-2.17 baselines 53 s
+(x86_64) and 33 s (aarch64), win64 5.6 min (MinGW's C runtime; 52 min once under load ~17).  So
+the win64 checks run once zig has built for win64 on this machine (``make fmus`` / ``make demo``
+do; or BILATERAL_CROSS=1 forces them); the others always.
 BILATERAL_SKIP_CROSS=1 skips them all."""
 
 from __future__ import annotations
@@ -116,7 +117,7 @@ def test_every_shipped_elf_asks_for_glibc_2_17_at_most(built_fmus, aarch64_and_l
 WIN64_READY = native.zig_warm("x86_64-windows-gnu") or os.environ.get("BILATERAL_CROSS") == "1"
 
 
-@pytest.mark.skipif(not WIN64_READY, reason="zig has not built for win64 on this machine yet (about 50 min the "
+@pytest.mark.skipif(not WIN64_READY, reason="zig has not built for win64 on this machine yet (minutes the "
                                             "first time): run make fmus, or BILATERAL_CROSS=1")
 def test_win64_dll(sources, tmp_path):
     link = native.pe_linkage(_build(sources, native.TARGETS["win64"], tmp_path))
