@@ -43,7 +43,8 @@ def built_once(tmp_path_factory, name: str, build) -> Path:
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
-    edition in dist/native/ for linux64 only: the cross-compiled platforms have their own tests)."""
+    edition in dist/native/ for linux64 only, the shipped kind of binary: zig against glibc 2.17;
+    the other platforms have their own tests)."""
     import build_fmu
 
     # the loop FMU: tests/test_loop_fmu.py

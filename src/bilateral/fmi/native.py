@@ -444,7 +444,7 @@ def _zip(entries: Mapping[str, bytes]) -> bytes:
 
 
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
-              platforms: Sequence[str] = ("linux64", "win64", "darwin64"), version: str = "0.1.0",
+              platforms: Sequence[str] = tuple(TARGETS), version: str = "0.1.0",
               verbose: bool = False) -> Path:
     """Build ``out/<Model>.fmu`` (byte-reproducible).  ``face``: the declaration's owner (a FmuFace
     subclass or a stand-in with the same attributes); ``start``: the build-time start values."""
