@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub, default_layout=_paper_layout)  # noqa: E702
     from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
     from bilateral import report as _report; _report.add_parser(sub)  # noqa: E702
+    from bilateral.check import cli as _check_cli; _check_cli.add_parser(sub)  # noqa: E702
     return parser
 
 

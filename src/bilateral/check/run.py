@@ -1,0 +1,168 @@
+"""Running a case and judging it: the run (the master's :func:`~bilateral.cosim.plan_run` and
+:func:`~bilateral.cosim.run_plan`, or libcosim in a subprocess), then every requirement and
+reference (:class:`Verdict`), as plain data that pickles (a case runs in another process under
+``--jobs``)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import expr as _expr
+from .checksfile import Case, ChecksFileError
+from .reference import compare_reference
+
+
+@dataclass
+class Verdict:
+    """One testcase: a requirement or a reference of a case."""
+
+    case: str
+    kind: str  # "requirement" | "reference" | "run"
+    name: str
+    passed: bool
+    message: str  # one line: measured value, bound, window (or what moved)
+    measured: Optional[float] = None
+    bound: Optional[float] = None
+    window: Optional[tuple] = None
+    unit: Optional[str] = None
+    plot: Optional[dict] = field(default=None, repr=False)  # what the report draws (failed ones)
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    verdicts: list
+    rows: int
+    stopped: Optional[str]  # None, or "diverged: ..." / "fmu-error: ..."
+    wall_s: float
+    result: Optional[np.ndarray] = field(default=None, repr=False)  # kept for --update-references
+
+
+def _fmt(x: Optional[float]) -> str:
+    return "n/a" if x is None else ("inf" if math.isinf(x) else f"{x:.6g}")
+
+
+def run_master(case: Case, loop: str = "generated") -> tuple:
+    """(result array, units, stopped reason or None) of a case run by the master."""
+    from bilateral.cosim import SimulationStopped, load_system, plan_run, run_plan
+    from bilateral.cosim.rows import result_units
+
+    with load_system(case.system, parameter_set=case.parameter_set, overrides=list(case.overrides)) as system:
+        plan = plan_run(system, start=case.start, stop=case.stop, step=case.step,
+                        coupling=case.coupling or system.coupling, record=())
+        stopped = None
+        try:
+            result = run_plan(plan, loop=loop)
+        except SimulationStopped as exc:
+            result, stopped = exc.result, f"{exc.reason}: {exc}"
+        return result, result_units(system, result), stopped
+
+
+def run_libcosim(case: Case) -> tuple:
+    """(result array, units, stopped) of a case run by libcosim (the archive's variant SSD of the
+    parameter set, as shipped; in a subprocess: pythonfmu may abort a process at exit)."""
+    from bilateral.cosim.libcosim import _experiment, result_array, ssd_in
+
+    if case.overrides:
+        raise ChecksFileError(case.source, case.line, f"case {case.name!r}: libcosim runs the archive as "
+                              "shipped: no set/overrides")
+    if case.coupling not in (None, "jacobi"):
+        raise ChecksFileError(case.source, case.line, f"case {case.name!r}: libcosim steps Jacobi only")
+    if case.start not in (None, 0.0):
+        raise ChecksFileError(case.source, case.line, f"case {case.name!r}: libcosim starts at 0")
+    with tempfile.TemporaryDirectory(prefix="bilateral-check-libcosim-") as tmp:
+        try:
+            ssd = ssd_in(case.system, case.parameter_set, Path(tmp))
+        except SystemExit as exc:
+            raise ChecksFileError(case.source, case.line, str(exc).split("error: ", 1)[-1])
+        stop, h_ns = _experiment(ssd)
+        h_ns = int(round(case.step * 1e9)) if case.step else h_ns
+        stop = case.stop if case.stop is not None else stop
+        job = {"ssp": str(ssd), "steps": int(round(stop * 1e9 / h_ns)), "step_ns": h_ns, "series": True}
+        proc = subprocess.run([sys.executable, "-c", "from bilateral.cosim.libcosim import _worker; _worker()"],
+                              input=json.dumps(job), capture_output=True, text=True)
+    if proc.returncode != 0 or not proc.stdout.strip():
+        return None, {}, f"fmu-error: libcosim failed ({proc.stderr.strip()[-300:]})"
+    out = json.loads(proc.stdout)
+    if out.get("error") and not out.get("series"):
+        return None, {}, f"fmu-error: {out['error']}"
+    result = result_array(out)
+    result = result[: max(len(s["values"]) for s in out["series"].values())]
+    units = {"time": "s"}
+    return result, units, None if out["ok"] else f"fmu-error: {out['error']}"
+
+
+def run_case(case: Case, references: bool = True) -> CaseResult:
+    """Run a case and judge every requirement and (``references``) reference (ChecksFileError on
+    bad input)."""
+    import time
+
+    from bilateral.cosim import CosimError
+
+    tic = time.perf_counter()
+    try:
+        if case.engine == "libcosim":
+            result, units, stopped = run_libcosim(case)
+        else:
+            result, units, stopped = run_master(case, "reference" if case.engine == "master-reference" else "generated")
+    except CosimError as exc:
+        raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {exc}") from None
+    wall = time.perf_counter() - tic
+    verdicts = []
+    if stopped:
+        verdicts.append(Verdict(case.name, "run", "run", False, f"the run stopped early: {stopped}"))
+    if result is None or len(result) == 0:
+        for r in case.requirements:
+            verdicts.append(Verdict(case.name, "requirement", r.name, False, "no rows recorded"))
+        return CaseResult(case, verdicts, 0, stopped, wall, None)
+    columns = {n: result[n] for n in result.dtype.names[1:]}
+    ctx = _expr.Context(result["time"], columns, units)
+    for r in case.requirements:
+        verdicts.append(judge_requirement(case, r, ctx))
+    for ref in case.references if references else ():
+        verdicts.extend(compare_reference(case, ref, result))
+    return CaseResult(case, verdicts, len(result), stopped, wall, result)
+
+
+def judge_requirement(case: Case, req, ctx) -> Verdict:
+    """The verdict of one requirement on a run (an unknown signal: ChecksFileError, with the line)."""
+    try:
+        out = _expr.check(req.tree, ctx)
+    except _expr.ExprError as exc:
+        raise ChecksFileError(case.source, req.line, f"case {case.name!r}, requirement {req.text!r}: {exc}") from None
+    unit = f" {out.unit}" if out.unit else ""
+    window = f" over [{_fmt(out.window[0])}, {_fmt(out.window[1])}] s" if out.window else ""
+    if out.measured is not None:
+        msg = (f"measured {_fmt(out.measured)}{unit}, bound {out.op} {_fmt(out.bound)}{unit}{window}: "
+               f"{'holds' if out.passed else 'violated'}")
+    else:
+        msg = f"{'holds' if out.passed else 'violated'}{window}" + (f"; {out.detail}" if out.detail else "")
+    plot = None
+    if not out.passed and out.series is not None:
+        plot = {"t": np.asarray(ctx.time), "y": np.asarray(out.series), "label": out.label, "unit": out.unit,
+                "bound": out.bound, "window": out.window, "title": req.text,
+                "bound_is_value": out.measured is not None and out.series is not None}
+    return Verdict(case.name, "requirement", req.name, out.passed, msg, out.measured, out.bound,
+                   out.window, out.unit, plot)
+
+
+def worker_init() -> None:
+    """A --jobs worker process: slycot before the first FMU library (the master's load hook)."""
+    import bilateral.fmi.preload  # noqa: F401
+
+
+def run_case_in_worker(case: Case, references: bool = True):
+    """run_case for a process pool: errors travel back as values (a ChecksFileError pickles badly)."""
+    try:
+        return run_case(case, references)
+    except ChecksFileError as exc:
+        return ("error", exc.path, exc.line, exc.reason)
