@@ -269,3 +269,18 @@ def test_vars_resolve_paths(tmp_path, native):
     with pytest.raises(ChecksFileError, match="does not exist"):
         load_checks(f)
     assert load_checks(f, {"dist": str(native.parent)})[0].system == native
+
+
+@pytest.mark.slow
+def test_the_project_checks_itself(native, tmp_path, capsys):
+    """ssp/checks.toml: the published figures and the golden results of every shipped set on the
+    native archive (benchmarks/bench_check.py times it)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code, out, err = run(capsys, root / "ssp" / "checks.toml", "--var", f"dist={native.parent}", "--jobs", "2",
+                         "--junit", tmp_path / "j.xml")
+    assert code == EXIT_PASS, out + err
+    assert re.search(r"(\d+) of \1 checks pass in 18 cases", err), err
+    for name in ("robust-bilateral", "adaptive-bilateral", "paper-bilateral", "nmrl-delay"):
+        assert f"pass  {name}  requirement:" in out

@@ -36,8 +36,9 @@ from . import expr as _expr
 
 ENGINES = ("master", "master-reference", "libcosim")
 COUPLINGS = ("gauss-seidel", "jacobi")
+EXPECTS = ("diverged", "fmu-error")  # a case may expect its run to stop (the project's diverging sets)
 CASE_KEYS = {"name", "system", "parameter_set", "set", "start", "stop", "step", "coupling", "engine",
-             "requirements", "reference", "matrix", "input"}
+             "requirements", "requirement", "reference", "matrix", "input", "expect"}
 REFERENCE_KEYS = {"file", "signals", "tube", "abs_tol", "rel_tol", "decimate", "max_outliers"}
 MATRIX_KEYS = {"parameter_set", "engine", "coupling"}  # and "component.variable" (a --set value)
 _VAR = re.compile(r"\$\{([A-Za-z_][A-Za-z_0-9]*)\}")
@@ -93,6 +94,7 @@ class Case:
     source: str  # the checks file
     index: int = 0  # position in the file's expanded order
     values: tuple = field(default=())  # the matrix values of this expansion: ((key, value), ...)
+    expect: Optional[str] = None  # the run must stop this way: "diverged" | "fmu-error"
 
 
 class _Lines:
@@ -189,7 +191,7 @@ def load_checks(path, variables: Optional[dict] = None) -> list:
     variables = {**{k: str(v) for k, v in doc.get("vars", {}).items()}, **(variables or {})}
     defaults = doc.get("defaults", {})
     for key in defaults:
-        if key not in CASE_KEYS - {"name", "matrix", "reference", "requirements"}:
+        if key not in CASE_KEYS - {"name", "matrix", "reference", "requirements", "requirement"}:
             fail(lines.key(None, key), f"unknown key {key!r} in [defaults]")
     cases = doc.get("case")
     if not isinstance(cases, list) or not cases:
@@ -226,6 +228,9 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
     if not system.exists():
         fail(lines.key(k, "system"), f"case {name!r}: the system {system_text!r} does not exist ({system})")
     engine = raw.get("engine", "master")
+    expect = raw.get("expect")
+    if expect not in (None, *EXPECTS):
+        fail(lines.key(k, "expect"), f"expect {expect!r}: one of {', '.join(EXPECTS)} (or leave it out: the run must end)")
     coupling = raw.get("coupling")
     base = dict(
         name=name, system=system, parameter_set=raw.get("parameter_set"),
@@ -233,11 +238,15 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
         start=_number(raw.get("start"), "start", err_at("start")),
         stop=_number(raw.get("stop"), "stop", err_at("stop")),
         step=_number(raw.get("step"), "step", err_at("step")),
-        coupling=coupling, engine=engine, line=line, source=str(path),
+        coupling=coupling, engine=engine, line=line, source=str(path), expect=expect,
     )
     reqs = raw.get("requirements", [])
     if not isinstance(reqs, list):
         fail(lines.key(k, "requirements"), "requirements must be a list of strings or {name, expr} tables")
+    more = raw.get("requirement", [])  # [[case.requirement]] tables: name, expr
+    if not isinstance(more, list):
+        fail(lines.key(k, "requirement"), "write [[case.requirement]] tables with name and expr")
+    reqs = reqs + more
     requirements = []
     for j, r in enumerate(reqs):
         if isinstance(r, str):

@@ -90,7 +90,7 @@ def plot_verdict(v, path: Path) -> None:
     from matplotlib.figure import Figure
 
     p = v.plot
-    fig = Figure(figsize=(8, 3.6), dpi=90)
+    fig = Figure(figsize=(8, 3.6), dpi=80)
     ax = fig.add_subplot(1, 1, 1)
     if v.kind == "reference":
         tb, lo, hi = p["band"]
@@ -115,8 +115,8 @@ def plot_verdict(v, path: Path) -> None:
     ax.set_ylabel(f"{p.get('label', '')}" + (f" ({p['unit']})" if p.get("unit") else ""))
     ax.set_title(f"{v.case}: {p.get('title', v.name)}"[:110], fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="upper right")  # ("best" and tight_layout would draw the figure twice)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.14, top=0.9)
     fig.savefig(path)
 
 

@@ -118,8 +118,15 @@ def run_case(case: Case, references: bool = True) -> CaseResult:
         raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {exc}") from None
     wall = time.perf_counter() - tic
     verdicts = []
-    if stopped:
-        verdicts.append(Verdict(case.name, "run", "run", False, f"the run stopped early: {stopped}"))
+    reason = stopped.split(":", 1)[0] if stopped else None
+    if stopped or case.expect:
+        if case.expect:
+            ok = reason == case.expect
+            msg = (f"stopped as expected ({case.expect}): {stopped}" if ok else
+                   f"expected the run to stop ({case.expect}); " + (f"it stopped: {stopped}" if stopped else "it ran to the end"))
+        else:
+            ok, msg = False, f"the run stopped early: {stopped}"
+        verdicts.append(Verdict(case.name, "run", "run", ok, msg))
     if result is None or len(result) == 0:
         for r in case.requirements:
             verdicts.append(Verdict(case.name, "requirement", r.name, False, "no rows recorded"))
@@ -127,17 +134,20 @@ def run_case(case: Case, references: bool = True) -> CaseResult:
     columns = {n: result[n] for n in result.dtype.names[1:]}
     ctx = _expr.Context(result["time"], columns, units)
     for r in case.requirements:
-        verdicts.append(judge_requirement(case, r, ctx))
+        verdicts.append(judge_requirement(case, r, ctx, stopped))
     for ref in case.references if references else ():
         verdicts.extend(compare_reference(case, ref, result))
     return CaseResult(case, verdicts, len(result), stopped, wall, result)
 
 
-def judge_requirement(case: Case, req, ctx) -> Verdict:
-    """The verdict of one requirement on a run (an unknown signal: ChecksFileError, with the line)."""
+def judge_requirement(case: Case, req, ctx, stopped: Optional[str] = None) -> Verdict:
+    """The verdict of one requirement on a run (an unknown signal: ChecksFileError, with the line;
+    a window after an early stop: a failure)."""
     try:
         out = _expr.check(req.tree, ctx)
     except _expr.ExprError as exc:
+        if stopped and "holds no sample" in str(exc):
+            return Verdict(case.name, "requirement", req.name, False, f"not evaluated: {exc} (the run stopped early)")
         raise ChecksFileError(case.source, req.line, f"case {case.name!r}, requirement {req.text!r}: {exc}") from None
     unit = f" {out.unit}" if out.unit else ""
     window = f" over [{_fmt(out.window[0])}, {_fmt(out.window[1])}] s" if out.window else ""
