@@ -284,3 +284,32 @@ def test_the_project_checks_itself(native, tmp_path, capsys):
     assert re.search(r"(\d+) of \1 checks pass in 18 cases", err), err
     for name in ("robust-bilateral", "adaptive-bilateral", "paper-bilateral", "nmrl-delay"):
         assert f"pass  {name}  requirement:" in out
+
+
+def test_libcosim_engine_equals_the_masters_jacobi(tmp_path, native, capsys):
+    f = checks(tmp_path, native, """
+    [[case]]
+    name = "lc"
+    parameter_set = "robust-bilateral"
+    coupling = "jacobi"
+    requirements = ["rms(scan_mirror.theta - detector.theta, 0.5, 1) < 1", "all(controller.status == 0)"]
+    matrix = {engine = ["master", "libcosim"]}
+    """)
+    code, out, err = run(capsys, f)
+    assert code == EXIT_PASS, out + err
+    measured = re.findall(r"lc\[engine=(\w+)\]  requirement: rms.*  measured ([-+.\deE]+)", out)
+    assert [e for e, _ in measured] == ["master", "libcosim"]
+    assert float(measured[0][1]) == pytest.approx(float(measured[1][1]), rel=1e-9)
+    bad = checks(tmp_path, native, '[[case]]\nname = "x"\nengine = "libcosim"\nset = ["controller.beta=1"]\n'
+                 'requirements = ["all(controller.status == 0)"]\n', "bad.toml")
+    code, out, err = run(capsys, bad)
+    assert code == EXIT_INPUT and re.search(r"bad.toml:6: case 'x': libcosim runs the archive as shipped", err)
+
+
+def test_the_exit_code_table_in_the_docs_is_the_commands_own():
+    from pathlib import Path
+
+    from bilateral.check.exit_codes import markdown_table
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "check.md").read_text()
+    assert markdown_table() in doc
