@@ -313,3 +313,26 @@ def test_the_exit_code_table_in_the_docs_is_the_commands_own():
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "check.md").read_text()
     assert markdown_table() in doc
+
+
+def test_dask_scheduler_equals_serial(tmp_path, native, capsys):
+    import logging
+
+    from distributed import LocalCluster
+
+    from bilateral.check.cli import run_cases
+
+    f = checks(tmp_path, native, """
+    [[case]]
+    name = "d"
+    stop = 0.2
+    requirements = ["rms(scan_mirror.theta - detector.theta) < 1"]
+    matrix = {parameter_set = ["noise-free", "robust-bilateral"]}
+    """)
+    cases = load_checks(f)
+    serial = [[v.message for v in r.verdicts] for r in run_cases(cases)]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster:
+        on_dask = [[v.message for v in r.verdicts] for r in run_cases(cases, scheduler=cluster.scheduler_address)]
+        code, out, err = run(capsys, f, "--scheduler", cluster.scheduler_address)
+    assert on_dask == serial and code == EXIT_PASS, err

@@ -42,6 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--update-references", action="store_true",
                    help="write every reference from this run and print what moved by how much")
     p.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run cases in N local processes")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="run the cases on the Dask cluster at ADDR (tcp://host:8786), as bilateral sweep "
+                   "--scheduler; its workers must see the checks file's paths")
     p.add_argument("--var", action="append", default=[], metavar="NAME=VALUE",
                    help="set ${NAME} in the checks file's paths (repeatable; overrides [vars])")
     p.add_argument("--case", action="append", default=[], metavar="GLOB",
@@ -72,20 +75,29 @@ def select(cases, patterns) -> list:
     return [c for c in cases if any(fnmatch.fnmatchcase(c.name, p) for p in patterns)]
 
 
-def run_cases(cases, jobs: int = 1, references: bool = True) -> list:
+def run_cases(cases, jobs: int = 1, references: bool = True, scheduler: str | None = None) -> list:
     """The :class:`~bilateral.check.run.CaseResult` of every case, in the cases' order whatever
-    ``jobs`` (ChecksFileError: the first bad input in that order)."""
+    ``jobs`` or ``scheduler`` (a Dask cluster's address) (ChecksFileError: the first bad input in
+    that order)."""
     from .checksfile import ChecksFileError
     from .run import run_case, run_case_in_worker, worker_init
 
-    if jobs <= 1 or len(cases) <= 1:
-        return [run_case(c, references) for c in cases]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    if scheduler:
+        from bilateral.sweep.runner import dask_client
 
-    ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(cases)), mp_context=ctx, initializer=worker_init) as pool:
-        out = list(pool.map(run_case_in_worker, cases, [references] * len(cases)))
+        with dask_client(1, scheduler) as (client, _):
+            futures = client.map(run_case_in_worker, cases, [references] * len(cases), pure=False,
+                                 key=[f"bilateral-check-{i}-{c.name}" for i, c in enumerate(cases)])
+            out = client.gather(futures)
+    elif jobs <= 1 or len(cases) <= 1:
+        return [run_case(c, references) for c in cases]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=min(jobs, len(cases)), mp_context=ctx, initializer=worker_init) as pool:
+            out = list(pool.map(run_case_in_worker, cases, [references] * len(cases)))
     for r in out:
         if isinstance(r, tuple):
             raise ChecksFileError(r[1], r[2], r[3])
@@ -103,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         cases = select(load_checks(args.checks, parse_vars(args.var)), args.case)
         if not cases:
             raise ChecksFileError(args.checks, None, f"no case matches --case {' '.join(args.case)}")
-        results = run_cases(cases, args.jobs, references=not args.update_references)
+        results = run_cases(cases, args.jobs, references=not args.update_references, scheduler=args.scheduler)
         updates = references_to_write(results) if args.update_references else []
     except (ChecksFileError, ValueError) as exc:
         _say(f"error: {exc}")

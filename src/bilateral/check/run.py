@@ -171,7 +171,9 @@ def worker_init() -> None:
 
 
 def run_case_in_worker(case: Case, references: bool = True):
-    """run_case for a process pool: errors travel back as values (a ChecksFileError pickles badly)."""
+    """run_case for a process pool or a Dask worker: errors travel back as values (a
+    ChecksFileError pickles badly)."""
+    worker_init()
     try:
         return run_case(case, references)
     except ChecksFileError as exc:
