@@ -336,3 +336,20 @@ def test_dask_scheduler_equals_serial(tmp_path, native, capsys):
         on_dask = [[v.message for v in r.verdicts] for r in run_cases(cases, scheduler=cluster.scheduler_address)]
         code, out, err = run(capsys, f, "--scheduler", cluster.scheduler_address)
     assert on_dask == serial and code == EXIT_PASS, err
+
+
+def test_one_fmu_with_an_input_file(tmp_path, native, capsys):
+    fmu = native.parent / "native" / "BilateralController.fmu"
+    inp = native.parent / "BilateralController_in.csv"
+    f = tmp_path / "fmu.toml"
+    f.write_text(f'[[case]]\nname = "c"\nsystem = "{fmu}"\ninput = "{inp}"\nstop = 1.0\nstep = 0.002\n'
+                 'set = {"BilateralController.beta" = 1.0}\n'
+                 'requirements = ["all(BilateralController.status == 0)", "max(abs(BilateralController.u_s)) < 1"]\n')
+    code, out, err = run(capsys, f)
+    assert code == EXIT_FAIL, err
+    assert "pass  c  requirement: all(BilateralController.status == 0)" in out
+    assert re.search(r"FAIL  c  requirement: max\(abs\(BilateralController.u_s\)\) < 1  measured \d", out)
+    bad = checks(tmp_path, native, f'[[case]]\nname = "x"\ninput = "{inp}"\n'
+                 'requirements = ["all(controller.status == 0)"]\n', "bad.toml")
+    code, out, err = run(capsys, bad)
+    assert code == EXIT_INPUT and "bad.toml:8: case 'x': an input file goes with one FMU" in err

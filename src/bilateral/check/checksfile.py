@@ -34,7 +34,7 @@ from typing import Optional
 
 from . import expr as _expr
 
-ENGINES = ("master", "master-reference", "libcosim")
+ENGINES = ("master", "master-reference", "libcosim", "fmpy")  # fmpy: one FMU (system = "x.fmu")
 COUPLINGS = ("gauss-seidel", "jacobi")
 EXPECTS = ("diverged", "fmu-error")  # a case may expect its run to stop (the project's diverging sets)
 CASE_KEYS = {"name", "system", "parameter_set", "set", "start", "stop", "step", "coupling", "engine",
@@ -95,6 +95,7 @@ class Case:
     index: int = 0  # position in the file's expanded order
     values: tuple = field(default=())  # the matrix values of this expansion: ((key, value), ...)
     expect: Optional[str] = None  # the run must stop this way: "diverged" | "fmu-error"
+    input: Optional[Path] = None  # one FMU's input file (fmpy's CSV: "time", then the inputs)
 
 
 class _Lines:
@@ -221,13 +222,25 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
         fail(line, "a case needs a name (name = \"...\")")
     if "system" not in raw:
         fail(line, f"case {name!r}: no system (system = \"x.ssp\", here or in [defaults])")
-    if "input" in raw:
-        fail(lines.key(k, "input"), "one FMU with an input file is not supported yet: give an SSP")
     system_text = substitute(str(raw["system"]), variables, err_at("system"))
     system = (path.parent / system_text).resolve() if not Path(system_text).is_absolute() else Path(system_text)
     if not system.exists():
         fail(lines.key(k, "system"), f"case {name!r}: the system {system_text!r} does not exist ({system})")
     engine = raw.get("engine", "master")
+    input_file = None
+    if system.suffix.lower() == ".fmu":  # one FMU, fed by an input file, run by fmpy
+        if raw.get("engine", "fmpy") != "fmpy" or raw.get("coupling") or raw.get("parameter_set"):
+            fail(lines.key(k, "system"), f"case {name!r}: one FMU runs with fmpy (engine = \"fmpy\"), "
+                 "without coupling or parameter_set")
+        engine = "fmpy"
+        if "input" in raw:
+            text = substitute(str(raw["input"]), variables, err_at("input"))
+            input_file = Path(text) if Path(text).is_absolute() else (path.parent / text).resolve()
+            if not input_file.is_file():
+                fail(lines.key(k, "input"), f"case {name!r}: the input file {text!r} does not exist ({input_file})")
+    elif "input" in raw:
+        fail(lines.key(k, "input"), f"case {name!r}: an input file goes with one FMU (system = \"x.fmu\"), "
+             "not an SSP")
     expect = raw.get("expect")
     if expect not in (None, *EXPECTS):
         fail(lines.key(k, "expect"), f"expect {expect!r}: one of {', '.join(EXPECTS)} (or leave it out: the run must end)")
@@ -238,7 +251,7 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
         start=_number(raw.get("start"), "start", err_at("start")),
         stop=_number(raw.get("stop"), "stop", err_at("stop")),
         step=_number(raw.get("step"), "step", err_at("step")),
-        coupling=coupling, engine=engine, line=line, source=str(path), expect=expect,
+        coupling=coupling, engine=engine, line=line, source=str(path), expect=expect, input=input_file,
     )
     reqs = raw.get("requirements", [])
     if not isinstance(reqs, list):

@@ -101,6 +101,50 @@ def run_libcosim(case: Case) -> tuple:
     return result, units, None if out["ok"] else f"fmu-error: {out['error']}"
 
 
+def run_fmu(case: Case) -> tuple:
+    """(result, units, stopped) of one FMU run by fmpy's ``simulate_fmu`` with the case's input
+    file and ``set`` values; the columns are ``<model name>.<variable>`` (every output)."""
+    from fmpy import read_csv, read_model_description, simulate_fmu
+
+    md = read_model_description(str(case.system))
+    comp = md.modelName
+    unit_of = {}
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        unit_of[v.name] = unit
+    starts = {}
+    for item in case.overrides:
+        key, _, value = item.partition("=")
+        var = key.split(".", 1)[1] if key.startswith(comp + ".") else key
+        if var not in unit_of:
+            raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {md.modelName} has no variable {key!r}")
+        starts[var] = {"true": True, "false": False}.get(value.strip().lower(), None)
+        if starts[var] is None:
+            starts[var] = float(value)
+    exp = md.defaultExperiment
+    t0 = case.start if case.start is not None else float((exp.startTime if exp else None) or 0.0)
+    step = case.step if case.step is not None else (exp.stepSize if exp else None)
+    stop = case.stop if case.stop is not None else (exp.stopTime if exp else None)
+    if step is None or stop is None:
+        raise ChecksFileError(case.source, case.line, f"case {case.name!r}: give step and stop (the FMU has "
+                              "no DefaultExperiment)")
+    signals = read_csv(str(case.input)) if case.input else None
+    stopped = None
+    try:
+        res = simulate_fmu(str(case.system), start_time=t0, stop_time=float(stop), output_interval=float(step),
+                           fmi_type="CoSimulation", input=signals, start_values=starts,
+                           output=[v.name for v in md.modelVariables if v.causality == "output"])
+    except Exception as exc:  # fmpy raises on a bad status
+        return None, {}, f"fmu-error: {exc}"
+    names = res.dtype.names
+    out = np.zeros(len(res), dtype=[("time", float)] + [(f"{comp}.{n}", res.dtype[n]) for n in names[1:]])
+    out["time"] = res["time"]
+    for n in names[1:]:
+        out[f"{comp}.{n}"] = res[n]
+    units = {"time": "s", **{f"{comp}.{n}": unit_of.get(n) for n in names[1:]}}
+    return out, units, stopped
+
+
 def run_case(case: Case, references: bool = True) -> CaseResult:
     """Run a case and judge every requirement and (``references``) reference (ChecksFileError on
     bad input)."""
@@ -112,6 +156,8 @@ def run_case(case: Case, references: bool = True) -> CaseResult:
     try:
         if case.engine == "libcosim":
             result, units, stopped = run_libcosim(case)
+        elif case.engine == "fmpy":
+            result, units, stopped = run_fmu(case)
         else:
             result, units, stopped = run_master(case, "reference" if case.engine == "master-reference" else "generated")
     except CosimError as exc:
