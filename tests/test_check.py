@@ -353,3 +353,16 @@ def test_one_fmu_with_an_input_file(tmp_path, native, capsys):
                  'requirements = ["all(controller.status == 0)"]\n', "bad.toml")
     code, out, err = run(capsys, bad)
     assert code == EXIT_INPUT and "bad.toml:8: case 'x': an input file goes with one FMU" in err
+
+
+def test_parquet_reference_round_trip(tmp_path, native, capsys):
+    import pyarrow.parquet as pq
+
+    f = checks(tmp_path, native, REF.format(extra="stop = 0.2").replace("references/nf.csv", "references/nf.parquet")
+               .replace("tube = {dx = 20, dy = 0.02}", "abs_tol = 1e-12"))
+    code, out, err = run(capsys, f, "--update-references")
+    assert code == EXIT_PASS and "new reference" in out, out + err
+    table = pq.read_table(tmp_path / "references" / "nf.parquet")
+    assert table.column_names == ["time", "scan_mirror.theta", "detector.theta"] and table.num_rows == 51
+    code, out, err = run(capsys, f)
+    assert code == EXIT_PASS, out + err

@@ -10,8 +10,9 @@ Two rules:
   ``|y - y_ref| <= abs_tol + rel_tol * |y_ref|`` at every sample (OMSimulator's
   ``compareSimulationResults(relTol, absTol)`` rule).
 
-A reference file is a CSV: ``time`` then the signals, ``%.12g``, every ``decimate``-th row of the
-run (the last one always).
+A reference file is a CSV (``time`` then the signals, ``%.12g``) or, when its name ends in
+``.parquet``, a Parquet file (float64, exact): every ``decimate``-th row of the run (the last one
+always).
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ from .checksfile import ChecksFileError, Reference
 
 
 def read_reference(ref: Reference, case) -> dict:
-    """{"time": array, signal: array} of a reference file (ChecksFileError if missing or bad)."""
+    """{"time": array, signal: array} of a reference file, CSV or Parquet (ChecksFileError if
+    missing or bad)."""
+    if ref.file.suffix.lower() == ".parquet":
+        return _read_parquet(ref, case)
     try:
         with open(ref.file, encoding="utf-8") as fh:
             header = fh.readline().strip().split(",")
@@ -39,6 +43,38 @@ def read_reference(ref: Reference, case) -> dict:
     if not header or header[0] != "time" or data.shape[1] != len(header):
         raise ChecksFileError(case.source, ref.line, f"reference {ref.file}: the header must be time,signal,...")
     return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _read_parquet(ref: Reference, case) -> dict:
+    import pyarrow.parquet as pq
+
+    if not ref.file.is_file():
+        raise ChecksFileError(case.source, ref.line, f"case {case.name!r}: no reference file {ref.file} "
+                              "(write it with --update-references)")
+    try:
+        table = pq.read_table(ref.file)
+    except Exception as exc:  # pyarrow's errors: ArrowInvalid, OSError, ...
+        raise ChecksFileError(case.source, ref.line, f"reference {ref.file}: not a Parquet file ({exc})") from None
+    if not table.column_names or table.column_names[0] != "time":
+        raise ChecksFileError(case.source, ref.line, f"reference {ref.file}: the first column must be time")
+    return {name: np.asarray(table.column(name).to_numpy(), dtype=float) for name in table.column_names}
+
+
+def reference_bytes(result: np.ndarray, signals, every: int, parquet: bool) -> bytes:
+    """The content of a reference file: CSV text (``%.12g``) or Parquet (float64, exact)."""
+    if not parquet:
+        return reference_text(result, signals, every).encode()
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = decimated(result, every)
+    cols = ["time", *signals]
+    table = pa.table({c: np.asarray(rows[c], dtype=float) for c in cols})
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    return buf.getvalue()
 
 
 def decimated(result: np.ndarray, every: int) -> np.ndarray:
@@ -58,13 +94,13 @@ def reference_text(result: np.ndarray, signals, every: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write a file whole or not at all (a temporary beside it, then os.replace)."""
+def write_atomic(path: Path, data) -> None:
+    """Write a file (text or bytes) whole or not at all (a temporary beside it, then os.replace)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data.encode() if isinstance(data, str) else data)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -145,7 +181,7 @@ def update_reference(case, ref: Reference, result: np.ndarray) -> list:
     """Write a reference from a run; the lines saying what moved by how much (per signal, the
     largest |change| at the reference's times), or that it is new."""
     missing_signals(ref, result, case)
-    text = reference_text(result, ref.signals, ref.decimate)
+    data = reference_bytes(result, ref.signals, ref.decimate, ref.file.suffix.lower() == ".parquet")
     lines = []
     old = None
     if ref.file.is_file():
@@ -165,20 +201,19 @@ def update_reference(case, ref: Reference, result: np.ndarray) -> list:
             k = int(np.argmax(moved))
             lines.append(f"{case.name}: {ref.file.name}: {s} moved by at most {moved[k]:.6g} (at t = "
                          f"{old['time'][k]:.6g} s)" if moved[k] > 0 else f"{case.name}: {ref.file.name}: {s} unchanged")
-    lines.extend(self_check(case, ref, result, text))
-    return [(ref.file, text, lines)]
+    lines.extend(self_check(case, ref, result))
+    return [(ref.file, data, lines)]
 
 
-def self_check(case, ref: Reference, result: np.ndarray, text: str) -> list:
+def self_check(case, ref: Reference, result: np.ndarray) -> list:
     """Warnings when a reference about to be written does not hold the run it comes from (too much
     decimation for its tube: the tube is drawn around the decimated samples)."""
-    import io
-
-    data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    rows = decimated(result, ref.decimate)
     t = np.asarray(result["time"], float)
     out = []
-    for i, s in enumerate(ref.signals):
-        c = compare_signal(ref, t, np.asarray(result[s], float), data[:, 0], data[:, i + 1])
+    for s in ref.signals:
+        c = compare_signal(ref, t, np.asarray(result[s], float), np.asarray(rows["time"], float),
+                           np.asarray(rows[s], float))
         if not c["passed"]:
             out.append(f"{case.name}: warning: {ref.file.name}: {s}: the new reference does not hold its own run "
                        f"({c['outliers']} outliers, worst {c['max_dev']:.3g} at t = {c['t_worst']:.6g} s): "
