@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-foreign venv fmus clean constraints
+.PHONY: demo test test-foreign test-browser venv fmus clean constraints
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -53,6 +53,14 @@ test: $(STAMP)
 # under wine64 and an aarch64-linux build under qemu-user (Debian packages wine64, qemu-user)
 test-foreign: $(STAMP)
 	$(BIN)/python -m pytest -q tests/foreign_native.py
+
+# not in `make test`: bilateral check's HTML report in a real browser, headless Chromium and its
+# driver from Debian's packages (chromium, chromium-driver), driven by selenium (docs/check.md)
+test-browser: $(STAMP)
+	command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	  { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; }
+	$(BIN)/pip install --quiet selenium
+	$(BIN)/python -m pytest -q tests/browser_report.py
 
 clean:
 	rm -rf dist build results .pytest_cache

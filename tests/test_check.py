@@ -366,3 +366,21 @@ def test_parquet_reference_round_trip(tmp_path, native, capsys):
     assert table.column_names == ["time", "scan_mirror.theta", "detector.theta"] and table.num_rows == 51
     code, out, err = run(capsys, f)
     assert code == EXIT_PASS, out + err
+
+
+def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, native):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = checks(tmp_path, native, '[[case]]\nname = "long"\nparameter_set = "noise-free"\nstop = 1000.0\n'
+               'requirements = ["all(controller.status == 0)"]\n')
+    proc = subprocess.Popen([sys.executable, "-m", "bilateral", "check", str(f), "--junit", str(tmp_path / "j.xml")],
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(4)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "bilateral: interrupted; nothing written"
+    assert not (tmp_path / "j.xml").exists()

@@ -53,7 +53,7 @@ def _fmt(x: Optional[float]) -> str:
 
 def run_master(case: Case, loop: str = "generated") -> tuple:
     """(result array, units, stopped reason or None) of a case run by the master."""
-    from bilateral.cosim import SimulationStopped, load_system, plan_run, run_plan
+    from bilateral.cosim import Interrupted, SimulationStopped, load_system, plan_run, run_plan
     from bilateral.cosim.rows import result_units
 
     with load_system(case.system, parameter_set=case.parameter_set, overrides=list(case.overrides)) as system:
@@ -62,6 +62,8 @@ def run_master(case: Case, loop: str = "generated") -> tuple:
         stopped = None
         try:
             result = run_plan(plan, loop=loop)
+        except Interrupted:  # Ctrl-C stops the whole check (exit 130), not one case
+            raise
         except SimulationStopped as exc:
             result, stopped = exc.result, f"{exc.reason}: {exc}"
         return result, result_units(system, result), stopped
