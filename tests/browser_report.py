@@ -44,7 +44,7 @@ def report(request, tmp_path_factory):
         file = "nf.csv"
         signals = ["scan_mirror.theta"]
         """))
-    assert main(["check", str(checks), "--update-references", "-q"]) == 0
+    assert main(["check", str(checks), "--update-references", "-q"]) == 1  # (the rms requirement fails)
     perturbed = tmp / "perturbed.toml"
     perturbed.write_text(checks.read_text().replace('name = "golden"\n', 'name = "golden"\nset = {"controller.c_s" = 3.0}\n'))
     assert main(["check", str(perturbed), "--report", str(tmp / "report"), "-q"]) == 1

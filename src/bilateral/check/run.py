@@ -99,8 +99,20 @@ def run_libcosim(case: Case) -> tuple:
         return None, {}, f"fmu-error: {out['error']}"
     result = result_array(out)
     result = result[: max(len(s["values"]) for s in out["series"].values())]
-    units = {"time": "s"}
+    units = libcosim_units(case, result)
     return result, units, None if out["ok"] else f"fmu-error: {out['error']}"
+
+
+def libcosim_units(case: Case, result: np.ndarray) -> dict:
+    """The units of a libcosim result's columns, from the same archive's modelDescriptions."""
+    from bilateral.cosim import CosimError, load_system
+    from bilateral.cosim.rows import result_units
+
+    try:
+        with load_system(case.system) as system:
+            return result_units(system, result)
+    except (CosimError, KeyError):
+        return {"time": "s"}
 
 
 def run_fmu(case: Case) -> tuple:
