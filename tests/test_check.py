@@ -255,6 +255,22 @@ def test_bad_input_exits_2_with_its_line_and_writes_nothing(tmp_path, native, ca
     assert not (tmp_path / "j.xml").exists() and not (tmp_path / "s.md").exists() and not (tmp_path / "rep").exists()
 
 
+def test_a_bad_default_names_its_line_in_defaults(tmp_path, capsys):
+    f = tmp_path / "checks.toml"
+    f.write_text('[defaults]\nstop = 1.0\nsystem = "nowhere.ssp"\n\n[[case]]\nname = "x"\n'
+                 'requirements = ["all(controller.status == 0)"]\n')
+    code, _, err = run(capsys, f)
+    assert code == EXIT_INPUT and "checks.toml:3: case 'x': the system 'nowhere.ssp' does not exist" in err
+
+
+def test_case_selection(tmp_path, native, capsys):
+    f = checks(tmp_path, native, NOISE_FREE + NOISE_FREE.replace('name = "nf"', 'name = "other"'))
+    code, out, err = run(capsys, f, "--case", "oth*", "-q")
+    assert code == EXIT_PASS and "2 of 2 checks pass in 1 cases" in err and out == ""
+    code, out, err = run(capsys, f, "--case", "none")
+    assert code == EXIT_INPUT and "no case matches --case none" in err
+
+
 def test_missing_checks_file_and_bad_options(tmp_path, capsys):
     code, _, err = run(capsys, tmp_path / "none.toml")
     assert code == EXIT_INPUT and "none.toml: cannot read the checks file" in err

@@ -120,6 +120,9 @@ class _Lines:
         for n in self._span(k):
             if pat.match(self.lines[n - 1]):
                 return n
+        for n in self._span(None):  # not in the case: from [defaults]
+            if pat.match(self.lines[n - 1]) and (not self.case_starts or n < self.case_starts[0]):
+                return n
         return self.case(k) if k is not None else None
 
     def text(self, k: Optional[int], needle: str) -> Optional[int]:
