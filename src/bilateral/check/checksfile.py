@@ -116,7 +116,8 @@ class _Lines:
         return range(start, end)
 
     def key(self, k: Optional[int], key: str) -> Optional[int]:
-        pat = re.compile(rf"\s*(\"{re.escape(key)}\"|'{re.escape(key)}'|{re.escape(key)})\s*=|.*[{{,]\s*\"?{re.escape(key)}\"?\s*=")
+        k_ = re.escape(key)  # key = ..., "key" = ..., or inside an inline table: {key = ...
+        pat = re.compile(rf"\s*(\"{k_}\"|'{k_}'|{k_})\s*=|.*[{{,]\s*\"?{k_}\"?\s*=")
         for n in self._span(k):
             if pat.match(self.lines[n - 1]):
                 return n
@@ -246,7 +247,8 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
              "not an SSP")
     expect = raw.get("expect")
     if expect not in (None, *EXPECTS):
-        fail(lines.key(k, "expect"), f"expect {expect!r}: one of {', '.join(EXPECTS)} (or leave it out: the run must end)")
+        fail(lines.key(k, "expect"), f"expect {expect!r}: one of {', '.join(EXPECTS)} "
+             "(or leave it out: the run must end)")
     coupling = raw.get("coupling")
     base = dict(
         name=name, system=system, parameter_set=raw.get("parameter_set"),

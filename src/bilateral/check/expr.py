@@ -68,7 +68,8 @@ def tokenize(text: str) -> list:
             break
         m = _TOKEN.match(text, pos)
         if not m:
-            raise ExprError(f"unexpected character {text[pos:].lstrip()[0]!r}", pos + 1 + len(text[pos:]) - len(text[pos:].lstrip()))
+            rest = text[pos:].lstrip()
+            raise ExprError(f"unexpected character {rest[0]!r}", len(text) - len(rest) + 1)
         kind = m.lastgroup
         tokens.append(Token(kind, m.group(kind), m.start(kind) + 1))
         pos = m.end()
@@ -384,7 +385,8 @@ def _call(node: Call, ctx: Context):
     target = _scalar(evaluate(node.args[1], ctx), "settling_time(): the target", node.column)
     tol = _scalar(evaluate(node.args[2], ctx), "settling_time(): the tolerance", node.column)
     t = ctx.time
-    t0 = _scalar(evaluate(node.args[3], ctx), "settling_time(): t0", node.column) if len(node.args) == 4 else float(t[0])
+    t0 = (_scalar(evaluate(node.args[3], ctx), "settling_time(): t0", node.column) if len(node.args) == 4
+          else float(t[0]))
     ctx.windows.append((t0, float(t[-1]), s))
     return settling_time(t, s.values, target, tol, t0)
 
@@ -481,5 +483,6 @@ def check(node, ctx: Context) -> Outcome:
             b = evaluate(node.args[0].right, inner)
             a = evaluate(node.args[0].left, inner)
             if isinstance(a, Series) and not isinstance(b, Series):
-                out.series, out.label, out.unit, out.bound, out.op = a.values, a.label, a.unit, float(b), node.args[0].op
+                out.series, out.label, out.unit = a.values, a.label, a.unit
+                out.bound, out.op = float(b), node.args[0].op
     return out

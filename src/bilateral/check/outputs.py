@@ -68,8 +68,8 @@ def summary_markdown(results) -> str:
     """A Markdown table of every verdict, failures first, with a one-line headline."""
     vs = verdicts_of(results)
     n_fail = sum(not v.passed for v in vs)
-    head = (f"### bilateral check: {'all ' + str(len(vs)) + ' checks pass' if not n_fail else f'{n_fail} of {len(vs)} checks fail'}"
-            f" ({len(results)} cases)\n\n")
+    tally = f"{n_fail} of {len(vs)} checks fail" if n_fail else f"all {len(vs)} checks pass"
+    head = f"### bilateral check: {tally} ({len(results)} cases)\n\n"
     rows = ["| | case | check | result |", "|---|---|---|---|"]
     for v in sorted(vs, key=lambda v: v.passed):
         rows.append(f"| {'✅' if v.passed else '❌'} | {_md(v.case)} | {_md(testcase_name(v))} | {_md(v.message)} |")

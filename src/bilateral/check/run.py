@@ -183,7 +183,8 @@ def run_case(case: Case, references: bool = True) -> CaseResult:
         if case.expect:
             ok = reason == case.expect
             msg = (f"stopped as expected ({case.expect}): {stopped}" if ok else
-                   f"expected the run to stop ({case.expect}); " + (f"it stopped: {stopped}" if stopped else "it ran to the end"))
+                   f"expected the run to stop ({case.expect}); "
+                   + (f"it stopped: {stopped}" if stopped else "it ran to the end"))
         else:
             ok, msg = False, f"the run stopped early: {stopped}"
         verdicts.append(Verdict(case.name, "run", "run", ok, msg))
