@@ -8,7 +8,9 @@ Prints, per repeat: the wall and CPU time (this process and its children) of
 published figures and golden results; target <= 20 s on the 2-core machine), then the time of
 writing the report (``--report``: index.html and one PNG per failure) of a failing check --
 the project's checks with the golden results perturbed (``controller.c_s`` = 3 in every case),
-timed from the finished runs to the last file written (target <= 2 s more).  The load average is
+timed from the finished runs to the last file written (target <= 2 s more): one failing case, and
+all eight.  matplotlib's import is timed apart: ``bilateral check --report`` imports it in a
+thread while the cases run.  The load average is
 printed beside: the figures mean something only on an unloaded machine.
 """
 
@@ -51,6 +53,9 @@ def main(argv=None) -> int:
                      if c.name.startswith("golden")]
         failing = run_cases(perturbed, args.jobs)
         one = [r for r in failing if r.case.name == "golden[parameter_set=noise-free]"]
+        tic = time.perf_counter()
+        import matplotlib.figure  # noqa: F401  (bilateral check --report imports it while the cases run)
+        print(f"[{k + 1}] importing matplotlib: {time.perf_counter() - tic:.2f} s (during the runs in bilateral check)")
         for what, res in (("one failing case", one), ("every golden case failing", failing)):
             n_fail = sum(not v.passed for r in res for v in r.verdicts)
             with tempfile.TemporaryDirectory() as tmp:
@@ -58,8 +63,7 @@ def main(argv=None) -> int:
                 write_report(res, Path(tmp) / "report")
                 rep = time.perf_counter() - tic
                 pngs = len(list((Path(tmp) / "report").glob("*.png")))
-            print(f"[{k + 1}] report of {what} ({n_fail} failures, {pngs} PNGs): {rep:.2f} s "
-                  "(target <= 2 s; the first includes importing matplotlib)")
+            print(f"[{k + 1}] report of {what} ({n_fail} failures, {pngs} PNGs): {rep:.2f} s (target <= 2 s)")
     sys.stdout.flush()
     os._exit(0)  # pythonfmu's exit-time destructor (see bilateral.cli.entry)
 

@@ -104,10 +104,22 @@ def run_cases(cases, jobs: int = 1, references: bool = True, scheduler: str | No
     return out
 
 
+def _import_matplotlib() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.figure  # noqa: F401
+    import matplotlib.backends.backend_agg  # noqa: F401
+
+
 def run(args: argparse.Namespace) -> int:
     from .checksfile import ChecksFileError, load_checks
 
     tic = time.perf_counter()
+    if args.report:  # matplotlib's import (about 1 s) overlaps the runs instead of following them
+        import threading
+
+        threading.Thread(target=_import_matplotlib, daemon=True).start()
     if args.jobs < 1:
         _say(f"error: --jobs {args.jobs}: at least 1")
         return EXIT_INPUT
