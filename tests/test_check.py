@@ -238,6 +238,9 @@ BAD = [
      r"checks.toml:8: step must be a number"),
     ("var", '[[case]]\nname = "x"\nsystem = "${nowhere}/a.ssp"\nrequirements = ["all(controller.status == 0)"]\n',
      r"checks.toml:8: unknown variable \$\{nowhere\}"),
+    ("placeholder", '[[case]]\nname = "x"\nrequirements = ["all(controller.status == 0)"]\n[[case.reference]]\n'
+                    'file = "r-{set}.csv"\nsignals = ["scan_mirror.theta"]\n',
+     r"checks.toml:9: reference file name: placeholder 'set' is none of \{name\}"),
     ("steps", '[[case]]\nname = "x"\nstep = 0.003\nrequirements = ["all(controller.status == 0)"]\n',
      r"checks.toml:6: case 'x': .*whole number of steps"),
 ]

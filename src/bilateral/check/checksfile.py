@@ -312,7 +312,11 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
         fmt = {"name": name, "case": c["name"], "parameter_set": c["parameter_set"] or "default",
                "engine": c["engine"], "coupling": c["coupling"] or "default",
                **{key.replace(".", "_"): v for key, v in values}}
-        c_refs = tuple(replace(r, file=Path(str(r.file).format(**fmt))) for r in refs)
+        try:
+            c_refs = tuple(replace(r, file=Path(str(r.file).format(**fmt))) for r in refs)
+        except (KeyError, IndexError, ValueError) as exc:
+            fail(lines.header(k, "reference", 0), f"reference file name: placeholder {exc} is none of "
+                 f"{{{'}, {'.join(fmt)}}} (write {{{{ }}}} for a brace)")
         out.append(Case(**c, requirements=tuple(requirements), references=c_refs, values=values))
     return out
 
