@@ -403,3 +403,21 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, native):
     assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1] == "bilateral: interrupted; nothing written"
     assert not (tmp_path / "j.xml").exists()
+
+
+def test_the_loop_fmu_gives_the_masters_figure(tmp_path, native, capsys):
+    """The loop FMU (one FMU, its parameter set a start-values file dist/BilateralLoop/<set>.txt,
+    its columns the SSP's names) against the master on the SSP: the same sync rms.  Needs
+    BilateralLoop.fmu in the dist (``build_fmu.py`` builds it; the session's dist has none)."""
+    loop = native.parent / "BilateralLoop.fmu"
+    if not loop.is_file():
+        pytest.skip("no BilateralLoop.fmu in the dist (build_fmu.py --loop-from dist/native)")
+    f = tmp_path / "loop.toml"
+    req = '["rms(scan_mirror.theta - detector.theta, 0.5, 1) < 0"]'
+    f.write_text(f'[defaults]\nparameter_set = "robust-bilateral"\nstop = 1.0\n'
+                 f'[[case]]\nname = "ssp"\nsystem = "{native}"\nrequirements = {req}\n'
+                 f'[[case]]\nname = "loop"\nsystem = "{loop}"\nrequirements = {req}\n')
+    code, out, err = run(capsys, f)
+    assert code == EXIT_FAIL, err
+    (a,), (b,) = (re.findall(rf"FAIL  {n}  requirement: .*  measured ([-+.\deE]+)", out) for n in ("ssp", "loop"))
+    assert float(a) == float(b) > 0

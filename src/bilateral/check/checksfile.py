@@ -233,9 +233,9 @@ def _case(path: Path, lines: _Lines, k: int, raw: dict, variables: dict, fail) -
     engine = raw.get("engine", "master")
     input_file = None
     if system.suffix.lower() == ".fmu":  # one FMU, fed by an input file, run by fmpy
-        if raw.get("engine", "fmpy") != "fmpy" or raw.get("coupling") or raw.get("parameter_set"):
+        if raw.get("engine", "fmpy") != "fmpy" or raw.get("coupling"):
             fail(lines.key(k, "system"), f"case {name!r}: one FMU runs with fmpy (engine = \"fmpy\"), "
-                 "without coupling or parameter_set")
+                 "without coupling")
         engine = "fmpy"
         if "input" in raw:
             text = substitute(str(raw["input"]), variables, err_at("input"))

@@ -115,9 +115,27 @@ def libcosim_units(case: Case, result: np.ndarray) -> dict:
         return {"time": "s"}
 
 
+def start_values_file(case: Case) -> Path:
+    """One FMU's parameter set: a ``.txt`` of ``name value`` lines (fmpy's --start-values), given
+    as a path or as NAME of ``<FMU folder>/<FMU stem>/NAME.txt`` (dist/BilateralLoop/<set>.txt)."""
+    ps = Path(str(case.parameter_set))
+    for p in (ps, Path(case.source).parent / ps, case.system.parent / case.system.stem / f"{ps.name}.txt"):
+        if p.suffix == ".txt" and p.is_file():
+            return p
+    raise ChecksFileError(case.source, case.line, f"case {case.name!r}: no start-values file {ps} (nor "
+                          f"{case.system.parent / case.system.stem / (ps.name + '.txt')})")
+
+
+def _start_value(text: str):
+    low = text.strip().lower()
+    return {"true": True, "false": False}[low] if low in ("true", "false") else float(text)
+
+
 def run_fmu(case: Case) -> tuple:
     """(result, units, stopped) of one FMU run by fmpy's ``simulate_fmu`` with the case's input
-    file and ``set`` values; the columns are ``<model name>.<variable>`` (every output)."""
+    file, parameter set (a start-values file) and ``set`` values.  The columns are every output:
+    ``<model name>.<variable>``, or the variable's own name when it already holds a dot (the loop
+    FMU's ``scan_mirror.theta``: the same names as the SSP's)."""
     from fmpy import read_csv, read_model_description, simulate_fmu
 
     md = read_model_description(str(case.system))
@@ -126,15 +144,21 @@ def run_fmu(case: Case) -> tuple:
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         unit_of[v.name] = unit
+    items = []
+    if case.parameter_set:
+        f = start_values_file(case)
+        items += [tuple(ln.split(None, 1)) for ln in f.read_text().splitlines() if ln.strip()]
+    items += [tuple(item.split("=", 1)) for item in case.overrides]
     starts = {}
-    for item in case.overrides:
-        key, _, value = item.partition("=")
-        var = key.split(".", 1)[1] if key.startswith(comp + ".") else key
+    for key, value in items:
+        key = key.strip()
+        var = key if key in unit_of else key.split(".", 1)[1] if key.startswith(comp + ".") else key
         if var not in unit_of:
             raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {md.modelName} has no variable {key!r}")
-        starts[var] = {"true": True, "false": False}.get(value.strip().lower(), None)
-        if starts[var] is None:
-            starts[var] = float(value)
+        try:
+            starts[var] = _start_value(value)
+        except ValueError:
+            raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {key} = {value!r} is not a number") from None
     exp = md.defaultExperiment
     t0 = case.start if case.start is not None else float((exp.startTime if exp else None) or 0.0)
     step = case.step if case.step is not None else (exp.stepSize if exp else None)
@@ -151,11 +175,12 @@ def run_fmu(case: Case) -> tuple:
     except Exception as exc:  # fmpy raises on a bad status
         return None, {}, f"fmu-error: {exc}"
     names = res.dtype.names
-    out = np.zeros(len(res), dtype=[("time", float)] + [(f"{comp}.{n}", res.dtype[n]) for n in names[1:]])
+    col = {n: n if "." in n else f"{comp}.{n}" for n in names[1:]}
+    out = np.zeros(len(res), dtype=[("time", float)] + [(col[n], res.dtype[n]) for n in names[1:]])
     out["time"] = res["time"]
     for n in names[1:]:
-        out[f"{comp}.{n}"] = res[n]
-    units = {"time": "s", **{f"{comp}.{n}": unit_of.get(n) for n in names[1:]}}
+        out[col[n]] = res[n]
+    units = {"time": "s", **{col[n]: unit_of.get(n) for n in names[1:]}}
     return out, units, stopped
 
 
