@@ -138,7 +138,7 @@ PARTS = (("generic system engine (native/system)", ("bl_system.c",)),
          ("generic FMI 2.0 layer (native/fmi2)", ("bl_fmi2.c", "bl_repr.c")),
          ("the models' faces (native/faces)", ("BilateralController.c", "MotorPlant.c", "SignalSource.c",
                                                "TransportDelay.c")),
-         ("the models' algorithms (native/models)", ("bilateral_controller.c", "motor_plant.c", "noise.c",
+         ("the models' algorithms (native/models)", ("bilateral_controller.c", "motor_plant.c", "noise.c", "bl_math.c",
                                                      "signal_source.c", "transport_delay.c")))
 
 

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "bl_math.h"
 #include "bl_repr.h"
 #include "MotorPlant_ranges.h"
 #include "motor_plant.h"
@@ -37,7 +38,7 @@ static int refuse(char *why, size_t why_len, const char *fmt, const char *a, con
 static void zoh_response(double theta, double omega, double v0, double ramp, double h, double K, double tau,
                          double *theta_h, double *omega_h)
 {
-    const double q = -expm1(-h / tau); /* 1 - exp(-h/tau) */
+    const double q = -bl_expm1(-h / tau); /* 1 - exp(-h/tau) */
     const double p = 1.0 - q;
     *omega_h = p * omega + K * (v0 * q + ramp * (h - tau * q));
     *theta_h = theta + tau * q * omega + K * v0 * (h - tau * q) + K * ramp * (0.5 * h * h - tau * h + tau * tau * q);
@@ -50,7 +51,7 @@ static double nonlinear_torque(const blm_Config *c, double theta, double omega)
     if (c->coulomb != 0.0)
         tq -= c->coulomb * (omega > 0.0 ? 1.0 : omega < 0.0 ? -1.0 : 0.0);
     if (c->imbalance != 0.0)
-        tq -= c->imbalance * sin(theta);
+        tq -= c->imbalance * bl_sin(theta);
     return tq;
 }
 

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "bl_math.h"
 #include "bl_repr.h"
 #include "SignalSource_ranges.h"
 #include "signal_source.h"
@@ -48,7 +49,7 @@ double bls_value(const bls_Config *c, double t)
         return c->offset + c->amplitude;
     tau = t - c->start_time;
     if (c->kind == BLS_SINE)
-        return c->offset + c->amplitude * sin(2.0 * PI * c->frequency * tau + c->phase);
+        return c->offset + c->amplitude * bl_sin(2.0 * PI * c->frequency * tau + c->phase);
     return c->offset + c->amplitude * tau;
 }
 

@@ -29,7 +29,6 @@ RUN TIME: plain floats (no numpy); DESIGN TIME: :func:`design_adaptive`
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -37,6 +36,7 @@ from bilateral.control import robust
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import nominal_motors
 from bilateral.parameters.adaptive import ADAPTIVE
+from bilateral.plants import fpmath
 
 # ------------------------------------------------------------------ parameters
 
@@ -106,7 +106,7 @@ def design_adaptive(p: AdaptiveParameters = AdaptiveParameters(), n_axes: int = 
 
 def _first_order(kind: str, f_hz: float, dt: float):
     """Tustin first-order low- or high-pass ``(num, den)`` in z^-1 (plain floats)."""
-    k = math.tan(math.pi * f_hz * dt)
+    k = fpmath.tan(math.pi * f_hz * dt)
     if kind == "low":
         return [k / (1 + k), k / (1 + k)], [1.0, (k - 1) / (1 + k)]
     return [1 / (1 + k), -1 / (1 + k)], [1.0, (k - 1) / (1 + k)]
@@ -133,18 +133,18 @@ class FrequencyTracker:
         self.rho, self.lam, self.p_max = rho, forget, p_max
         self.rho_gate = rho if rho_gate is None else rho_gate
         self.u1 = self.u2 = 0.0
-        self.a_lo = -2.0 * math.cos(2 * math.pi * f_min * dt)  # a is increasing in f
-        self.a_hi = -2.0 * math.cos(2 * math.pi * f_max * dt)
-        self.a = -2.0 * math.cos(2 * math.pi * f_init * dt)
+        self.a_lo = -2.0 * fpmath.cos(2 * math.pi * f_min * dt)  # a is increasing in f
+        self.a_hi = -2.0 * fpmath.cos(2 * math.pi * f_max * dt)
+        self.a = -2.0 * fpmath.cos(2 * math.pi * f_init * dt)
         self.P = p_max
         self.v1 = self.v2 = 0.0
         self.px = self.pe = 0.0
-        self.beta = -math.expm1(-dt / power_tc)
+        self.beta = -fpmath.expm1(-dt / power_tc)
 
     @property
     def theta(self) -> float:
         """Tracked frequency as an angle per sample, w T (A3)."""
-        return math.acos(-0.5 * self.a)
+        return fpmath.acos(-0.5 * self.a)
 
     @property
     def ratio(self) -> float:
@@ -195,7 +195,7 @@ class LineObserver:
 
     def update(self, m: float, theta: float, q: complex) -> tuple[float, float]:
         """The phasor ``(x1, x2)`` after the measurement update (x1 = the line now); then advances it by theta."""
-        c, s = math.cos(theta), math.sin(theta)
+        c, s = fpmath.cos(theta), fpmath.sin(theta)
         h1, h2 = q.real, -q.imag
         hh = h1 * h1 + h2 * h2
         x1, x2 = self.x1, self.x2
@@ -222,8 +222,9 @@ class LineObserver:
 
 def _freq(num, den, z: complex) -> complex:
     zi = 1.0 / z
-    n = sum(c * zi ** k for k, c in enumerate(num))
-    d = sum(c * zi ** k for k, c in enumerate(den))
+    # z ** k for k <= 100 is CPython's binary powering (no libm); beyond, its polar form, with fpmath's functions
+    n = sum(c * (zi ** k if k <= 100 else fpmath.cpow_int(zi, k)) for k, c in enumerate(num))
+    d = sum(c * (zi ** k if k <= 100 else fpmath.cpow_int(zi, k)) for k, c in enumerate(den))
     return n / d
 
 
@@ -245,12 +246,12 @@ class AdaptiveRejection:
         self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt,
                                         rho_gate=p.rho_gate)
         self.rho, self.rho_acquire = p.rho, p.rho_acquire
-        self.line = LineObserver(math.exp(-dt / p.line_tc))
+        self.line = LineObserver(fpmath.exp(-dt / p.line_tc))
         self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
         self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
         self.gate_on, self.gate_off = p.gate_on, p.gate_off
-        self.g_beta = -math.expm1(-dt / p.gate_tc)
-        self.f_beta = -math.expm1(-dt / p.freq_tc)
+        self.g_beta = -fpmath.expm1(-dt / p.gate_tc)
+        self.f_beta = -fpmath.expm1(-dt / p.freq_tc)
         self.theta = self.tracker.theta
         self.g = 0.0
         self.d_c = 0.0
@@ -268,7 +269,7 @@ class AdaptiveRejection:
         tr.update(self._lp.step(self._hp.step(dw)))
         self.theta += self.f_beta * (tr.theta - self.theta)  # (A5c)
         th = self.theta
-        z = cmath.exp(1j * th)
+        z = fpmath.cexpi(th)  # cmath.exp(1j * th), the same bits everywhere
         qn = _freq(*self.qn, z)
         # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there
         x1, x2 = self.line.update(dw, th, _freq(*self.qw, z))

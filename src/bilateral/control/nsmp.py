@@ -77,6 +77,7 @@ from bilateral.control.plant import DiscreteModel
 from bilateral.control.reaching import ReachingLaw
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER, PREDICTOR, SOLVE, STRUCTURE
+from bilateral.plants import fpmath
 
 PREDICTORS = PREDICTOR.items
 STRUCTURES = STRUCTURE.items
@@ -155,8 +156,8 @@ class _Axis:
         self.law = ReachingLaw(k1=g.k1, k2=g.k2, k3=g.k3, alpha1=g.alpha1, alpha2=g.alpha2, rho=g.rho,
                                dt=config.dt, switching=config.switching)
         if config.predictor == "gpc" and config.delay > 0:
-            self.w_now_pow = g.alpha ** config.delay
-            self.w_next_pow = g.alpha ** (config.delay + 1)
+            self.w_now_pow = fpmath.pow(g.alpha, float(config.delay))
+            self.w_next_pow = fpmath.pow(g.alpha, float(config.delay + 1))
         else:  # no prediction, or nothing to predict: eq. (26) at j = 0 would give w(now) = y_m
             self.w_now_pow = None  # w(now) = alpha y_m(now-1) + (1 - alpha) yr(now)
             self.w_next_pow = g.alpha

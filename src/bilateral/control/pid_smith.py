@@ -38,6 +38,7 @@ from bilateral.control.smith import ReferenceModel, SmithPredictor
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import nominal_motors
 from bilateral.parameters.baselines import PID_SMITH
+from bilateral.plants import fpmath
 
 
 PIDSmithParameters = declared_dataclass(
@@ -78,7 +79,7 @@ class PIDSmithController(AxisController):
         self._smith = [SmithPredictor(K, tau, p.delay, p.dt) for K, tau in models]
         self._ref = [ReferenceModel(K, tau, p.dt) for K, tau in models]
         self._obs = [RDOB(design.ks_num[i], design.ks_den[i], design.q_num[i], design.q_den[i]) for i in range(n)]
-        self._a = math.exp(-2.0 * math.pi * p.d_filter_hz * p.dt) if p.d_filter_hz > 0 else 0.0
+        self._a = fpmath.exp(-2.0 * math.pi * p.d_filter_hz * p.dt) if p.d_filter_hz > 0 else 0.0
         self.kc = float(p.kc) if n == 2 else 0.0
         self._int = [0.0] * n
         self._e_prev = [0.0] * n

@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 from bilateral.parameters.motor import PRINTED_MODELS
+from bilateral.plants import fpmath
 
 SAMPLE_PERIOD = 0.002
 """T of the simulation section (s)."""
@@ -83,7 +84,7 @@ def zoh_model(K: float, tau: float, dt: float = SAMPLE_PERIOD, name: str = "") -
     """Exact ZOH discretisation of K/(s(tau s + 1)) at period ``dt`` (eq. 3 -> eq. 4)."""
     if K <= 0 or tau <= 0 or dt <= 0:
         raise ValueError("K, tau and dt must be > 0")
-    q = -math.expm1(-dt / tau)  # 1 - p
+    q = -fpmath.expm1(-dt / tau)  # 1 - p
     p = 1.0 - q
     b0 = K * (dt - tau * q)
     b1 = K * (tau * q - p * dt)

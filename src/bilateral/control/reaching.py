@@ -12,10 +12,11 @@ term dominates for |s| > 1 to speed up reaching).  "+" is used.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from bilateral.parameters.paper import SWITCHING as _SWITCHING
+from bilateral.plants import fpmath
+from bilateral.plants.fpmath import pow as _pow
 
 SWITCHING = _SWITCHING.items
 
@@ -28,7 +29,7 @@ def fal(s: float, rho: float) -> float:
     away from the surface.  Kept literal; see :func:`saturation` for the
     usual boundary layer.
     """
-    return math.atan(s) if abs(s) <= rho else s / rho
+    return fpmath.atan(s) if abs(s) <= rho else s / rho
 
 
 def saturation(s: float, rho: float) -> float:
@@ -69,7 +70,7 @@ class ReachingLaw:
     def decrement(self, s: float) -> float:
         """``s(k) - s(k+1)`` demanded by the law: T k1 s + T (k2|s|^a1 + k3|s|^a2) sw(s)."""
         a = abs(s)
-        return self._tk1 * s + (self._tk2 * a**self.alpha1 + self._tk3 * a**self.alpha2) * self._sw(s, self.rho)
+        return self._tk1 * s + (self._tk2 * _pow(a, self.alpha1) + self._tk3 * _pow(a, self.alpha2)) * self._sw(s, self.rho)
 
     def next_surface(self, s: float) -> float:
         """The target ``s(k+1)`` of eq. (37)."""

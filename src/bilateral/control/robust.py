@@ -62,6 +62,7 @@ from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import axis_value, nominal_motors
 from bilateral.parameters.robust import ROBUST, RUN_TIME
+from bilateral.plants.fpmath import pow as _pow
 
 
 def _validate(self, names: dict | None = None) -> None:
@@ -354,7 +355,7 @@ class RobustController(AxisController):
         """(1+beta) T (k1 s + (k2 |s|^a1 + k3 |s|^a2) sat(s/phi)), clamped to |h dec| <= |s|."""
         p = self.p
         a = abs(s)
-        dec = self._gain * p.dt * (p.k1 * s + (p.k2 * a ** p.alpha1 + p.k3 * a ** p.alpha2) * _sat(s / p.phi))
+        dec = self._gain * p.dt * (p.k1 * s + (p.k2 * _pow(a, p.alpha1) + p.k3 * _pow(a, p.alpha2)) * _sat(s / p.phi))
         lim = a / self._h
         return lim if dec > lim else -lim if dec < -lim else dec
 

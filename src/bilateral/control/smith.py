@@ -28,7 +28,7 @@ GPC predictor of eq. (22) multiplies the measurement by F_d (coefficients
 
 from __future__ import annotations
 
-import math
+from bilateral.plants import fpmath
 
 
 class NominalModel:
@@ -40,7 +40,7 @@ class NominalModel:
         if not (K > 0.0 and tau > 0.0 and dt > 0.0):
             raise ValueError("K, tau and dt must be > 0")
         self.K, self.tau, self.dt = float(K), float(tau), float(dt)
-        q = -math.expm1(-dt / tau)
+        q = -fpmath.expm1(-dt / tau)
         self.q, self.p = q, 1.0 - q
         self.a12 = tau * q
         self.b1 = K * (dt - tau * q)  # = b0 of eq. (4): the first Markov parameter

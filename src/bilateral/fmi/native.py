@@ -40,9 +40,11 @@ from .variables import Var, Variables, declare
 ROOT = Path(__file__).resolve().parents[3]
 NATIVE = ROOT / "native"
 #: the generic layer and what it shares with the algorithms (bl_repr: Python's repr of a float;
-#: bl_strict_fp.h: no FMA contraction), which live with the plants' algorithms
+#: bl_strict_fp.h: no FMA contraction; bl_math: the elementary functions, the same bits on every
+#: platform, docs/fpmath.md), which live with the plants' algorithms
 LAYER = (NATIVE / "fmi2" / "bl_fmi2.c", NATIVE / "include" / "bl_model.h",
-         *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_range.h", "bl_strict_fp.h")))
+         *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_range.h", "bl_strict_fp.h",
+                                                      "bl_math.c", "bl_math.h")))
 
 #: the log categories of every FMU of the project (pythonfmu's, so both editions declare the same)
 LOG_CATEGORIES = (

@@ -22,6 +22,7 @@ import math
 from typing import Sequence
 
 from bilateral.parameters.motor import MOTOR
+from bilateral.plants import fpmath
 
 MODELS = MOTOR["model"].items
 _D = MOTOR.defaults()
@@ -33,7 +34,7 @@ def zoh_response(theta: float, omega: float, v0: float, ramp: float, h: float, K
     Returns ``(theta(h), omega(h))``.  With ``ramp = 0`` this is the ZOH step.
     Uses expm1 so that h << tau loses no precision.
     """
-    q = -math.expm1(-h / tau)  # 1 - exp(-h/tau)
+    q = -fpmath.expm1(-h / tau)  # 1 - exp(-h/tau)
     p = 1.0 - q
     omega_h = p * omega + K * (v0 * q + ramp * (h - tau * q))
     theta_h = (
@@ -96,8 +97,8 @@ class MotorPlant:
         tq = 0.0
         if self.coulomb:
             tq -= self.coulomb * (1.0 if omega > 0.0 else -1.0 if omega < 0.0 else 0.0)
-        if self.imbalance:  # sin(+-inf) is NaN, as in C (math.sin would raise)
-            tq -= self.imbalance * (math.sin(theta) if math.isfinite(theta) else math.nan)
+        if self.imbalance:  # fpmath.sin(+-inf) is NaN, as in C
+            tq -= self.imbalance * fpmath.sin(theta)
         return tq
 
     def step(self, u: float, d: float, h: float) -> None:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from bilateral.parameters.signal import SIGNAL
+from bilateral.plants import fpmath
 
 CHECK_NAMES = {n: f"signal {n}" for n in SIGNAL.names}
 """How a refusal names a field (``signal frequency = -1.0 must be >= 0``)."""
@@ -48,5 +49,5 @@ class Signal:
             return self.offset + self.amplitude
         tau = t - self.start_time
         if k == "sine":
-            return self.offset + self.amplitude * math.sin(2.0 * math.pi * self.frequency * tau + self.phase)
+            return self.offset + self.amplitude * fpmath.sin(2.0 * math.pi * self.frequency * tau + self.phase)
         return self.offset + self.amplitude * tau

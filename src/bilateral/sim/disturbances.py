@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from bilateral.plants import fpmath
+
 
 @dataclass(frozen=True)
 class Chirp:
@@ -29,7 +31,7 @@ class Chirp:
             ph = self.f0 * t + (self.f1 - self.f0) * t * t / (2 * T)
         else:
             ph = self.f0 * T + (self.f1 - self.f0) * T / 2 + self.f1 * (t - T)
-        return self.amplitude * math.sin(2 * math.pi * ph + self.phase)
+        return self.amplitude * fpmath.sin(2 * math.pi * ph + self.phase)
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ class FrequencyStep:
             ph = self.f_before * t
         else:
             ph = self.f_before * self.t_step + self.f_after * (t - self.t_step)
-        return self.amplitude * math.sin(2 * math.pi * ph)
+        return self.amplitude * fpmath.sin(2 * math.pi * ph)
 
 
 @dataclass(frozen=True)
