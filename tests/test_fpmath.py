@@ -280,11 +280,13 @@ def test_complex_power_and_exp_match_cpython():
 
 
 def test_constants_are_declared_alike():
-    """Every hexadecimal constant of bl_math.c is in fpmath.py and the other way round (one list per language)."""
+    """Every hexadecimal constant of bl_math.c is in fpmath.py and the other way round (one list per language),
+    but for the thresholds and powers of two of Python's bit-free path of pow (the C tests the bits instead)."""
     hexfloat = r"-?0x[0-9a-fA-F]\.?[0-9a-fA-F]*p[-+]?\d+"
     c = {float.fromhex(h) for h in re.findall(hexfloat, (PLANTS / "bl_math.c").read_text())}
     py = {float.fromhex(h) for h in re.findall(hexfloat, Path(F.__file__).read_text())}
-    assert c - py == set() and py - c == set(), (sorted(c - py), sorted(py - c))
+    python_only = {float.fromhex(h) for h in ("0x1.00001p31", "0x1.00001p-1", "0x1p-19", "0x1p-20")}
+    assert c - py == set() and py - c == python_only, (sorted(c - py), sorted(py - c))
 
 
 def _c_sources(*folders: str):

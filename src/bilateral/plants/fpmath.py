@@ -519,7 +519,104 @@ _TINYP = 1.0e-300
 _TWO53 = _h("0x1p53")
 
 
+_Y_FAST = _h("0x1.00001p31")  # |y| below: no |y| > 2^31 branch (fdlibm: iy <= 0x41e00000)
+_HALF_UP = _h("0x1.00001p-1")  # |z| from here: n = nearest integer (fdlibm: i > 0x3fe00000)
+_TWO_M19 = _h("0x1p-19")
+_TWO_M20 = _h("0x1p-20")
+_Z_MAX = 1024.0
+_Z_MIN = -1075.0
+_fmod = math.fmod
+_POW2_21 = [_ldexp(1.0, e - 21) for e in range(-1100, 1045)]  # 2^(e-21) at e + 1100
+
+
+def _tr(v: float) -> float:
+    """:func:`_trunc32` without the bit round trip: v less v mod 2^(e-21) (exact) for 2^(e-1) <= |v| < 2^e."""
+    if v == 0.0:
+        return v
+    e = _frexp(v)[1]
+    if e > -1000:
+        return v - _fmod(v, _POW2_21[e + 1100])
+    return _trunc32(v)
+
+
+def _pow_fast(x: float, y: float) -> float:
+    """:func:`pow` for finite x > 0, x != 1 and finite |y| < 2^31 off the special exponents: the same values as
+    the bit operations of the general path (and of bl_pow), from exact float operations."""
+    m, e = _frexp(x)  # x = 2^n f, f in [1, 2), subnormals included (C: x 2^53 first)
+    f = 2.0 * m
+    n = e - 1
+    j = int((f - 1.0) * 1048576.0)  # the high word's 20 mantissa bits
+    if j <= 0x3988E:
+        k = 0
+        t_h = 2.0 + (j >> 1) * _TWO_M19  # SET_HIGH_WORD(t_h, ((ix >> 1) | 0x20000000) + 0x00080000 + (k << 18))
+    elif j < 0xBB67A:
+        k = 1
+        t_h = 2.5 + (j >> 1) * _TWO_M19
+    else:
+        k = 0
+        n += 1
+        f *= 0.5
+        t_h = 1.5 + (j >> 1) * _TWO_M20
+    bp = _BP[k]
+    u = f - bp
+    v = 1.0 / (f + bp)
+    ss = u * v
+    s_h = ss - _fmod(ss, _POW2_21[_frexp(ss)[1] + 1100])  # _tr inline: ss is +0 or normal
+    t_l = f - (t_h - bp)
+    s_l = v * ((u - s_h * t_h) - s_h * t_l)
+    s2 = ss * ss
+    r = s2 * s2 * (_L1 + s2 * (_L2 + s2 * (_L3 + s2 * (_L4 + s2 * (_L5 + s2 * _L6)))))
+    r += s_l * (s_h + ss)
+    s2 = s_h * s_h
+    t_h = 3.0 + s2 + r
+    t_h -= _fmod(t_h, _TWO_M19)  # in [2, 4)
+    t_l = r - ((t_h - 3.0) - s2)
+    u = s_h * t_h
+    v = s_l * t_h + t_l * ss
+    p_h = u + v
+    p_h -= _fmod(p_h, _POW2_21[_frexp(p_h)[1] + 1100])  # +0 or normal
+    p_l = v - (p_h - u)
+    z_h = _CP_H * p_h
+    z_l = _CP_L * p_h + p_l * _CP + _DP_L[k]
+    t = float(n)
+    t1 = ((z_h + z_l) + _DP_H[k]) + t
+    t1 -= _fmod(t1, _POW2_21[_frexp(t1)[1] + 1100])  # normal: x != 1
+    t2 = z_l - (((t1 - t) - _DP_H[k]) - z_h)
+    y1 = _tr(y)
+    p_l = (y - y1) * t1 + y * t2
+    p_h = y1 * t1
+    z = p_l + p_h
+    if z >= _Z_MAX:
+        if z != _Z_MAX or p_l + _OVT > z - p_h:
+            return INF
+    elif z <= _Z_MIN:
+        if z != _Z_MIN or p_l <= z - p_h:
+            return 0.0
+    n = 0
+    az = _fabs(z)
+    if az >= _HALF_UP:  # n = floor(|z| + 1/2) with the sign of z (exact: |z| < 2048)
+        n = int(az + 0.5)
+        if z < 0.0:
+            n = -n
+        p_h -= n
+    t = _tr(p_l + p_h)
+    u = t * _LG2_H
+    v = (p_l - (t - p_h)) * _LG2 + t * _LG2_L
+    z = u + v
+    w = v - (z - u)
+    t = z * z
+    t1 = z - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
+    r = (z * t1) / (t1 - 2.0) - (w + z * w)
+    z = 1.0 - (r - z)
+    if _frexp(z)[1] + 1022 + n <= 0:
+        return _scale2(z, n)
+    return _ldexp(z, n)
+
+
 def pow(x: float, y: float) -> float:  # noqa: A001 - the C name
+    if 0.0 < x < INF and x != 1.0 and -_Y_FAST < y < _Y_FAST and y != 0.0 and y != 1.0 and y != -1.0 \
+            and y != 2.0 and y != 0.5:
+        return _pow_fast(x, y)
     ux, uy = _bits(x), _bits(y)
     hx, hy = ux >> 32, uy >> 32
     if hx & 0x80000000:
