@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 from bilateral.parameters.motor import PRINTED_MODELS
-from bilateral.plants import fpmath
 
 SAMPLE_PERIOD = 0.002
 """T of the simulation section (s)."""
@@ -84,7 +83,9 @@ def zoh_model(K: float, tau: float, dt: float = SAMPLE_PERIOD, name: str = "") -
     """Exact ZOH discretisation of K/(s(tau s + 1)) at period ``dt`` (eq. 3 -> eq. 4)."""
     if K <= 0 or tau <= 0 or dt <= 0:
         raise ValueError("K, tau and dt must be > 0")
-    q = -fpmath.expm1(-dt / tau)  # 1 - p
+    # math's (the C library's) expm1, not fpmath's: these coefficients feed the H-infinity syntheses, whose
+    # committed results (ssp/parameters) would move with the last bit; the run time gets them as data
+    q = -math.expm1(-dt / tau)  # 1 - p
     p = 1.0 - q
     b0 = K * (dt - tau * q)
     b1 = K * (tau * q - p * dt)

@@ -858,7 +858,7 @@ def _report(n: int = 20000) -> str:  # pragma: no cover - exercised by python -m
         return [rng.choice((-1, 1)) * math.exp(rng.uniform(lo, hi)) for _ in range(n)]
 
     cases = {
-        "sin": (sin, math.sin, [spread(-30, 30)[i] for i in range(n)]),
+        "sin": (sin, math.sin, spread(-30, 30)),
         "cos": (cos, math.cos, spread(-30, 30)),
         "tan": (tan, math.tan, spread(-30, 30)),
         "atan": (atan, math.atan, spread(-30, 30)),
