@@ -151,6 +151,15 @@ def test_c_equals_python_bit_for_bit_binary(lib, name):
     assert not bad, bad[:5]
 
 
+def test_pow_pair_is_two_pows():
+    """The reaching laws' pow_pair(x, a, b) gives pow(x, a), pow(x, b) bit for bit."""
+    rng = random.Random(3)
+    args = binary_arguments("pow")
+    for x, y in args:
+        b = rng.choice((0.5, 0.8, 1.5, y, -y, 2.0, 1.0))
+        assert [_bits(v) for v in F.pow_pair(x, y, b)] == [_bits(F.pow(x, y)), _bits(F.pow(x, b))], (x, y, b)
+
+
 def test_rem_pio2_c_equals_python(lib):
     y0, y1 = ctypes.c_double(), ctypes.c_double()
     for x in unary_arguments("sin"):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from bilateral.parameters.paper import SWITCHING as _SWITCHING
 from bilateral.plants import fpmath
-from bilateral.plants.fpmath import pow as _pow
+from bilateral.plants.fpmath import pow_pair as _pow_pair
 
 SWITCHING = _SWITCHING.items
 
@@ -69,8 +69,8 @@ class ReachingLaw:
 
     def decrement(self, s: float) -> float:
         """``s(k) - s(k+1)`` demanded by the law: T k1 s + T (k2|s|^a1 + k3|s|^a2) sw(s)."""
-        a = abs(s)
-        return self._tk1 * s + (self._tk2 * _pow(a, self.alpha1) + self._tk3 * _pow(a, self.alpha2)) * self._sw(s, self.rho)
+        p1, p2 = _pow_pair(abs(s), self.alpha1, self.alpha2)  # |s|^a1, |s|^a2 (bl_pow's bits, log2 |s| once)
+        return self._tk1 * s + (self._tk2 * p1 + self._tk3 * p2) * self._sw(s, self.rho)
 
     def next_surface(self, s: float) -> float:
         """The target ``s(k+1)`` of eq. (37)."""

@@ -62,7 +62,7 @@ from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import axis_value, nominal_motors
 from bilateral.parameters.robust import ROBUST, RUN_TIME
-from bilateral.plants.fpmath import pow as _pow
+from bilateral.plants.fpmath import pow_pair as _pow_pair
 
 
 def _validate(self, names: dict | None = None) -> None:
@@ -355,7 +355,8 @@ class RobustController(AxisController):
         """(1+beta) T (k1 s + (k2 |s|^a1 + k3 |s|^a2) sat(s/phi)), clamped to |h dec| <= |s|."""
         p = self.p
         a = abs(s)
-        dec = self._gain * p.dt * (p.k1 * s + (p.k2 * _pow(a, p.alpha1) + p.k3 * _pow(a, p.alpha2)) * _sat(s / p.phi))
+        p1, p2 = _pow_pair(a, p.alpha1, p.alpha2)  # |s|^a1, |s|^a2 (bl_pow's bits, log2 |s| once)
+        dec = self._gain * p.dt * (p.k1 * s + (p.k2 * p1 + p.k3 * p2) * _sat(s / p.phi))
         lim = a / self._h
         return lim if dec > lim else -lim if dec < -lim else dec
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import struct
 
-__all__ = ["sin", "cos", "tan", "atan", "atan2", "acos", "exp", "expm1", "pow", "hypot", "rem_pio2", "cexpi",
+__all__ = ["sin", "cos", "tan", "atan", "atan2", "acos", "exp", "expm1", "pow", "pow_pair", "hypot", "rem_pio2", "cexpi",
            "cpow_int"]
 
 _D = struct.Struct("<d")
@@ -539,9 +539,9 @@ def _tr(v: float) -> float:
     return _trunc32(v)
 
 
-def _pow_fast(x: float, y: float) -> float:
-    """:func:`pow` for finite x > 0, x != 1 and finite |y| < 2^31 off the special exponents: the same values as
-    the bit operations of the general path (and of bl_pow), from exact float operations."""
+def _log2_fast(x: float) -> tuple[float, float]:
+    """log2(x) = t1 + t2 of :func:`pow` for finite x > 0, x != 1: the same values as the bit operations of the
+    general path (and of bl_pow), from exact float operations."""
     m, e = _frexp(x)  # x = 2^n f, f in [1, 2), subnormals included (C: x 2^53 first)
     f = 2.0 * m
     n = e - 1
@@ -582,6 +582,11 @@ def _pow_fast(x: float, y: float) -> float:
     t1 = ((z_h + z_l) + _DP_H[k]) + t
     t1 -= _fmod(t1, _POW2_21[_frexp(t1)[1] + 1100])  # normal: x != 1
     t2 = z_l - (((t1 - t) - _DP_H[k]) - z_h)
+    return t1, t2
+
+
+def _exp2_fast(y: float, t1: float, t2: float) -> float:
+    """2^(y (t1 + t2)) of :func:`pow` for finite |y| < 2^31 off the special exponents (bit-free, as above)."""
     y1 = _tr(y)
     p_l = (y - y1) * t1 + y * t2
     p_h = y1 * t1
@@ -611,6 +616,24 @@ def _pow_fast(x: float, y: float) -> float:
     if _frexp(z)[1] + 1022 + n <= 0:
         return _scale2(z, n)
     return _ldexp(z, n)
+
+
+def _pow_fast(x: float, y: float) -> float:
+    """:func:`pow` for finite x > 0, x != 1 and finite |y| < 2^31 off the special exponents."""
+    t1, t2 = _log2_fast(x)
+    return _exp2_fast(y, t1, t2)
+
+
+def pow_pair(x: float, a: float, b: float) -> tuple[float, float]:
+    """``(pow(x, a), pow(x, b))``, the same bits, with log2(x) computed once (the reaching laws' two powers)."""
+    if 0.0 < x < INF and x != 1.0 and _fast_y(a) and _fast_y(b):
+        t1, t2 = _log2_fast(x)
+        return _exp2_fast(a, t1, t2), _exp2_fast(b, t1, t2)
+    return pow(x, a), pow(x, b)
+
+
+def _fast_y(y: float) -> bool:
+    return -_Y_FAST < y < _Y_FAST and y != 0.0 and y != 1.0 and y != -1.0 and y != 2.0 and y != 0.5
 
 
 def pow(x: float, y: float) -> float:  # noqa: A001 - the C name
