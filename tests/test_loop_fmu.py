@@ -383,3 +383,53 @@ def test_tunable_parameters_reach_their_component_at_the_next_step(loop):
         with pytest.raises(FMICallException):
             m.set(**{"scan_mirror.K": 1.0})
         assert m.step(0.002) == 0
+
+
+def _components(fmu) -> int:
+    """The number of components of the loop (its generated table in sources/)."""
+    src = (fmu.unzipdir / "sources" / "BilateralLoop.c").read_text()
+    return src.split("static const BLComponent COMPONENTS[] = {", 1)[1].split("};", 1)[0].count("&bl_model_")
+
+
+def test_a_damaged_loop_state_is_refused_whole(c_host, cloop):
+    """Issue 28, item 1 for the system engine: one bit flipped in every byte of a serialized loop state
+    is refused by deserialize (checksum); with the checksum made right again (a consistent but altered
+    block) no crash, and every byte of the engine's header (first-step flag, offsets of the last
+    values and flags) and of its offset table (each component's values offset, state offset and
+    size) is refused by its validate hook; the instance works after."""
+    from native_host import run_host
+    from test_native_state import CHECKSUM_AT, state_block_at
+
+    lines = [f"load 0 {cloop.binary}", *_host_run(cloop, 0, 10), "save 0 0", "flip 0 0 0x40 3 0.02 0.002 -1",
+             f"flip 0 0 0x40 3 0.02 0.002 {CHECKSUM_AT}", "free 0"]
+    ans = run_host(c_host, lines, timeout=300)
+    assert ans.returncode == 0, ans.stderr[-2000:]
+    (size, refused, _, taken, final), (_, _, _, _, final2) = [list(map(int, r.split())) for r in ans.results
+                                                             if len(r.split()) == 5 and not r.startswith("0 ")]
+    assert refused == size and taken == 0 and final == 0 and final2 == 0
+    accepted = {int(line.split()[1]) for line in ans.stdout.splitlines() if line.startswith("accepted ")}
+    at = state_block_at(cloop)
+    table = set(range(at + 16, at + 40 + 24 * _components(cloop)))
+    assert not table & accepted, sorted(table & accepted)
+    assert any("offset table is out of range" in m for _, _, m in ans.logs)
+
+
+def test_a_doStep_beyond_the_inner_step_bound_is_refused(c_host, cloop):
+    """Issue 28, item 5: a first doStep of more than BL_SYSTEM_MAX_INNER_STEPS steps of 2 ms (1e10 s, and
+    1.85e16 s where (long)(h / step) overflowed) is refused with fmi2Error and the bound, the instance
+    unchanged: a step of 2 ms runs after it.  The bound is the one docs/loop.md states."""
+    import re
+
+    from native_host import run_host
+
+    root = Path(__file__).resolve().parents[1]
+    header = (root / "native" / "system" / "bl_system.h").read_text()
+    bound = int(re.search(r"#define BL_SYSTEM_MAX_INNER_STEPS (\d+)L", header).group(1))
+    assert f"{bound:,}".replace(",", " ") in (root / "docs" / "loop.md").read_text()
+    over = repr((bound + 1) * 0.002)
+    lines = [f"load 0 {cloop.binary}", *_host_run(cloop, 0, 0), "step 0 0.0 1e10", "step 0 0.0 1.85e16",
+             f"step 0 0.0 {over}", "step 0 0.0 0.002", "free 0"]
+    ans = run_host(c_host, lines)
+    assert ans.results[-5:-1] == ["3", "3", "3", "0"], ans.results
+    msgs = [m for s, _, m in ans.logs if s == 3]
+    assert len(msgs) == 3 and all(f"at most {bound} are taken in one doStep" in m for m in msgs), msgs

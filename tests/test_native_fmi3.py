@@ -334,6 +334,8 @@ INSTANTIATION = [  # (token, resourcePath, option), the reason logged
     ("NULL", "RES", "", "instantiationToken (NULL) does not match"),
     ("TOKEN", "/no/such/folder/", "", "resourcePath '/no/such/folder/' is not an existing folder"),
     ("TOKEN", "EMPTY", "", "resourcePath '' is not an existing folder"),
+    # an existing relative folder (the host runs in the repository): FMI 3.0's words, not FMI 2.0's
+    ("TOKEN", "tests", "", "resourcePath 'tests' is not an absolute path"),
     ("TOKEN", "RES", "eventmode", "eventModeUsed = true, but BilateralController has no Event Mode"),
     ("TOKEN", "RES", "intermediate", "provides no intermediate update"),
 ]
@@ -597,3 +599,17 @@ def test_the_fmi3_build_is_byte_reproducible(tmp_path):
     first, second = (native_fmi3.build_all(tmp_path / d, build_fmu.build_products, fmi2_platforms=("linux64",),
                                            only=["BilateralController"], verbose=False)[0] for d in ("a", "b"))
     assert first.read_bytes() == second.read_bytes()
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed")
+def test_a_second_free_instance_is_refused_under_valgrind(host3, e3):
+    """Issue 28, item 6: fmi3FreeInstance twice with the same pointer (a host's mistake).  The guard
+    clears the magic with a store the optimiser keeps (a volatile lvalue; `f->magic = 0; free(f)` was
+    a dead store at -O2), so the second call is refused: valgrind sees no invalid free.  (It still
+    reports the guard's read of the freed block: a use-after-free check cannot be reliable in C.)"""
+    script = "\n".join(e3.start() + ["exit 0", "freetwice 0"]) + "\n"
+    proc = subprocess.run(["valgrind", "--error-exitcode=0", str(host3), "/dev/stdin"], input=script,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "= freed" in proc.stdout
+    assert "Invalid free" not in proc.stderr and "double free" not in proc.stderr, proc.stderr[-3000:]

@@ -131,5 +131,30 @@ static int retune(BLInstance *inst, void *state, double *v, const unsigned char 
     return 0;
 }
 
+/* a restored state: a consistent block of the algorithm (sizes, offsets, filter orders: its
+ * blc_state_valid) built from the instance's fixed parameters (the tunable ones may differ: a
+ * change is applied at the next doStep, a refused one is not applied) */
+static int validate(const double *v, const void *state, size_t size, double h, char *why, size_t why_len) {
+    blc_Config cfg;
+    const blc_Config *saved;
+    (void)h;
+    if (!state || !blc_state_valid(state, size)) {
+        snprintf(why, why_len, "its sizes, offsets or filter orders are not consistent");
+        return 1;
+    }
+    config_of(v, &cfg);
+    saved = blc_config(state);
+#define SCALAR(field, vr) \
+    if (BL_VARIABLES[vr].variability != BL_TUNABLE && !(saved->field == cfg.field)) { \
+        snprintf(why, why_len, "its %s is not the instance's", BL_VARIABLES[vr].name); \
+        return 1; \
+    }
+#define ELEMENT(base, k, vr) SCALAR(base[k], vr)
+    BL_PARAMETERS(SCALAR, ELEMENT)
+#undef SCALAR
+#undef ELEMENT
+    return 0;
+}
+
 const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, NULL, 0,
-                          NULL, state_size, setup, NULL, NULL, step, retune};
+                          NULL, state_size, setup, NULL, NULL, step, retune, validate};

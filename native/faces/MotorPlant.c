@@ -60,5 +60,12 @@ static int fixed_step(const double *v, double *h) {
     return 1;
 }
 
+static int validate(const double *v, const void *state, size_t size, double h, char *why, size_t why_len) {
+    blm_Config cfg;
+    (void)h;
+    config_of(v, &cfg);
+    return blm_state_check(state, size, &cfg, why, why_len);
+}
+
 const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, fixed_step, 0,
-                          NULL, state_size, setup, NULL, NULL, step, NULL};
+                          NULL, state_size, setup, NULL, NULL, step, NULL, validate};

@@ -21,4 +21,4 @@ static int step(BLInstance *inst, void *state, double *v, double t, double h, ch
 }
 
 const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, VR_dt, NULL, 0,
-                          NULL, state_size, setup, NULL, NULL, step, NULL};
+                          NULL, state_size, setup, NULL, NULL, step, NULL, NULL};

@@ -63,5 +63,10 @@ static int retune(BLInstance *inst, void *state, double *v, const unsigned char 
     return 0;
 }
 
+static int validate(const double *v, const void *state, size_t size, double h, char *why, size_t why_len) {
+    (void)h;
+    return bls_state_check(state, size, config_of(v).preview_h, why, why_len);
+}
+
 const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 0,
-                          NULL, state_size, setup, NULL, NULL, step, retune};
+                          NULL, state_size, setup, NULL, NULL, step, retune, validate};

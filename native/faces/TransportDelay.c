@@ -3,6 +3,7 @@
  * a FIFO of n = D / h samples built at the first doStep, when h is known (the step is latched and
  * must stay constant); within doStep(t_k, h) u(t_k) enters and y(t_{k+1}) = u(t_{k+1} - D); y =
  * initial before the first D. */
+#include <stdio.h>
 #include <string.h>
 
 #include "TransportDelay_variables.h"
@@ -51,5 +52,15 @@ static int step(BLInstance *inst, void *state, double *v, double t, double h, ch
     return 0;
 }
 
+/* a restored state: nothing before the first doStep; then the FIFO of D / h samples */
+static int validate(const double *v, const void *state, size_t size, double h, char *why, size_t why_len) {
+    if (h == 0.0) {
+        if (size == 0) return 0;
+        snprintf(why, why_len, "it holds samples before the first doStep");
+        return 1;
+    }
+    return bld_state_check(state, size, v[VR_D], h, why, why_len);
+}
+
 const BLModel BL_MODEL_SYMBOL = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 1,
-                          check, state_size, setup, check_step, begin, step, NULL};
+                          check, state_size, setup, check_step, begin, step, NULL, validate};

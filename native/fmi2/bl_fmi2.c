@@ -19,6 +19,7 @@
 #include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -95,7 +96,7 @@ static const char *const CATEGORIES[N_CATEGORIES] = {
 
 #define TIME_TOLERANCE 1e-9 /* relative, as the pythonfmu edition */
 #define INSTANCE_MAGIC 0x424c4931u /* "BLI1" */
-#define STATE_MAGIC 0x424c5331u    /* "BLS1" */
+#define STATE_MAGIC 0x424c5332u    /* "BLS2": with the checksum */
 #define WHY_LEN 768
 
 struct BLInstance {
@@ -123,14 +124,26 @@ struct BLInstance {
     char why[WHY_LEN];
 };
 
-/* the FMU state: this header, the values, the pending changes, the algorithm's state block */
+/* the FMU state: this header, the values, the pending changes, the algorithm's state block.
+ * checksum: 64-bit FNV-1a over every byte of the block, these 8 bytes taken as zero (see
+ * state_checksum); reserved keeps the header a multiple of 16 bytes. */
 typedef struct {
     uint32_t magic, guid_hash;
     uint64_t total, nvars, state_size;
     uint32_t mode;
     int32_t stop_defined, first_step_done, built, dirty, retune_pending, pad;
     double time, start_time, stop_time, latched_step;
+    uint64_t checksum, reserved;
 } SavedState;
+
+/* Clear a magic number so that a later call with the freed pointer is refused (best effort).  A
+ * plain `x->magic = 0; free(x);` is a dead store the optimiser removes (the object's lifetime
+ * ends at free); a store through a volatile lvalue is a side effect it must perform (C99
+ * 5.1.2.3).  Reading the magic of a freed block is still undefined behaviour and the allocator
+ * may reuse the memory: the guard catches the common mistake (free twice, call after free before
+ * the memory is reused), it cannot be reliable without a registry of live instances, and a
+ * registry would be a global. */
+static void clear_magic(uint32_t *magic) { *(volatile uint32_t *)magic = 0; }
 
 /* --------------------------------------------------------------------------------- logging */
 /* snprintf whose truncation is intended (messages are cut, never overflow) */
@@ -473,7 +486,7 @@ static void free_sub_instances(BLInstance *c) {
     for (unsigned i = 0; i < c->nsubs; i++)
         if (c->subs[i]) {
             c->release(c->subs[i]->name);
-            c->subs[i]->magic = 0;
+            clear_magic(&c->subs[i]->magic);
             c->release(c->subs[i]);
         }
     if (c->subs) c->release(c->subs);
@@ -488,7 +501,7 @@ FMI2_Export void fmi2FreeInstance(fmi2Component comp) {
     free_sub_instances(c);
     c->release(c->name);
     c->release(c->resources);
-    c->magic = 0;
+    clear_magic(&c->magic);
     c->release(c);
 }
 
@@ -733,9 +746,23 @@ static size_t saved_size(const BLInstance *c) {
     return sizeof(SavedState) + nv * sizeof(double) + ((nv + 7u) & ~(size_t)7u) + c->state_size;
 }
 
+/* 64-bit FNV-1a over the block's `total` bytes, the checksum field taken as 8 zero bytes.  Why
+ * FNV-1a: no table, byte-wise (the same on every platform and endianness), and each step
+ * x -> (x ^ byte) * prime is a bijection of the 64-bit state, so any damage confined to one byte
+ * (every single flipped bit, every changed byte) always changes the result; other damage goes
+ * unnoticed with probability about 2^-64.  It is no defence against a block made on purpose:
+ * that is what the range checks below (and each model's validate hook) are for. */
+static uint64_t state_checksum(const unsigned char *b, size_t total) {
+    const size_t at = offsetof(SavedState, checksum);
+    uint64_t h = 14695981039346656037u;
+    for (size_t i = 0; i < total; i++) h = (h ^ (i - at < 8u ? 0u : b[i])) * 1099511628211u;
+    return h;
+}
+
 static void save_into(const BLInstance *c, SavedState *s) {
     size_t nv = c->model->nvars;
     unsigned char *p = (unsigned char *)(s + 1);
+    memset(s, 0, sizeof *s); /* the header's padding too: the checksum covers every byte */
     s->magic = STATE_MAGIC;
     s->guid_hash = fnv1a(c->model->guid);
     s->total = saved_size(c);
@@ -752,22 +779,109 @@ static void save_into(const BLInstance *c, SavedState *s) {
     s->start_time = c->start_time;
     s->stop_time = c->stop_time;
     s->latched_step = c->latched_step;
+    s->checksum = 0;
+    s->reserved = 0;
     memcpy(p, c->v, nv * sizeof(double));
     p += nv * sizeof(double);
     memset(p, 0, (nv + 7u) & ~(size_t)7u);
     memcpy(p, c->changed, nv);
     p += (nv + 7u) & ~(size_t)7u;
     if (c->state_size) memcpy(p, c->state, c->state_size);
+    s->checksum = state_checksum((const unsigned char *)s, (size_t)s->total);
 }
 
 /* 1 if s (of `size` bytes) is a state of this model */
 static int valid_state(BLInstance *c, const SavedState *s, size_t size, const char *call) {
     size_t nv = c->model->nvars;
     if (!s || size < sizeof(SavedState) || s->magic != STATE_MAGIC || s->guid_hash != fnv1a(c->model->guid)
-        || s->nvars != nv || s->total != size
+        || s->nvars != nv || s->total != size || s->state_size > size
         || s->total != sizeof(SavedState) + nv * sizeof(double) + ((nv + 7u) & ~(size_t)7u) + s->state_size
         || (s->mode & M_ANY_INSTANCE) == 0) {
         bl_log(c, BL_ERROR, "%s: not a state of this FMU (%s)", call, c->model->model_name);
+        return 0;
+    }
+    return 1;
+}
+
+#define STEP_MODES (M_STEP_COMPLETE | M_STEP_FAILED | M_STEP_CANCELED | M_TERMINATED)
+
+/* Why the whole block s (aligned, its header checked by valid_state) cannot be taken, or NULL:
+ * the checksum, then every field the layer keeps, the values, the pending changes and, where the
+ * block will be stepped (stepComplete), the model's own checks of its state block. */
+static const char *state_damage(BLInstance *c, const SavedState *s, char *why, size_t why_len) {
+    const BLModel *m = c->model;
+    size_t nv = m->nvars;
+    const double *v = (const double *)(const void *)(s + 1);
+    const unsigned char *changed = (const unsigned char *)(v + nv);
+    const unsigned char *block = changed + ((nv + 7u) & ~(size_t)7u);
+    char reason[256];
+    int flags[5];
+    if (state_checksum((const unsigned char *)s, (size_t)s->total) != s->checksum)
+        return "its checksum does not match its bytes (a damaged or altered state)";
+    if (mode_index(s->mode) == 0 && s->mode != M_START_END) return "its mode is not one mode";
+    flags[0] = s->stop_defined, flags[1] = s->first_step_done, flags[2] = s->built, flags[3] = s->dirty;
+    flags[4] = s->retune_pending;
+    for (int i = 0; i < 5; i++)
+        if (flags[i] != 0 && flags[i] != 1) return "a flag of its header is neither 0 nor 1";
+    {   /* padding and reserved fields zero, as save_into writes them: the header rebuilt from its fields */
+        SavedState h;
+        memset(&h, 0, sizeof h);
+        h.magic = s->magic, h.guid_hash = s->guid_hash, h.total = s->total, h.nvars = s->nvars;
+        h.state_size = s->state_size, h.mode = s->mode, h.stop_defined = s->stop_defined;
+        h.first_step_done = s->first_step_done, h.built = s->built, h.dirty = s->dirty;
+        h.retune_pending = s->retune_pending, h.time = s->time, h.start_time = s->start_time;
+        h.stop_time = s->stop_time, h.latched_step = s->latched_step, h.checksum = s->checksum;
+        if (memcmp(&h, s, sizeof h) != 0) return "a reserved field of its header is not zero";
+    }
+    if (!isfinite(s->time) || !isfinite(s->start_time) || (s->stop_defined && !isfinite(s->stop_time)))
+        return "its times are not finite";
+    if (!isfinite(s->latched_step) || s->latched_step < 0.0 || (s->first_step_done != 0) != (s->latched_step > 0.0))
+        return "its latched communication step is not consistent with its first-step flag";
+    if ((s->mode & STEP_MODES) && (!s->built || s->dirty)) return "it is in a step mode but not built";
+    if (s->first_step_done && !(s->mode & STEP_MODES)) return "it has stepped but is not in a step mode";
+    for (size_t i = 0; i < nv; i++) {
+        const BLVar *var = &m->vars[i];
+        const double x = v[i];
+        if (var->type == BL_INTEGER || var->type == BL_ENUMERATION || var->type == BL_BOOLEAN) {
+            if (!(x >= -2147483648.0 && x <= 2147483647.0 && x == floor(x))
+                || (var->type == BL_BOOLEAN && x != 0.0 && x != 1.0)) {
+                text_to(why, why_len, "its value of %s is not a valid %s", var->name, type_name(var->type));
+                return why;
+            }
+        }
+        if (var->causality != BL_OUTPUT) {
+            const char *bad = check_value(var, x, reason, sizeof reason);
+            if (bad) {
+                text_to(why, why_len, "its value of %s is refused: %s", var->name, bad);
+                return why;
+            }
+        }
+        if (changed[i] > 1 || (changed[i] && (!s->retune_pending || var->causality != BL_PARAMETER ||
+                                              var->variability != BL_TUNABLE)))
+            return "its pending parameter changes are not consistent";
+    }
+    for (size_t i = nv; i < ((nv + 7u) & ~(size_t)7u); i++)
+        if (changed[i]) return "a reserved byte after its pending changes is not zero";
+    if (s->mode == M_STEP_COMPLETE) { /* the block the next doStep runs */
+        if (!m->validate) {
+            if (s->state_size) return "it holds a state block, but this model keeps none";
+        } else if (m->validate(v, block, (size_t)s->state_size, s->first_step_done ? s->latched_step : 0.0, reason,
+                               sizeof reason) != 0) {
+            text_to(why, why_len, "its %s state is refused: %s", m->model_name, reason);
+            return why;
+        }
+    }
+    return NULL;
+}
+
+/* 1 if the block s (aligned) can be taken; otherwise the reason is logged */
+static int whole_state(BLInstance *c, const SavedState *s, const char *call) {
+    char why[WHY_LEN];
+    const char *damage;
+    if (!valid_state(c, s, s->magic == STATE_MAGIC ? (size_t)s->total : 0, call)) return 0;
+    damage = state_damage(c, s, why, sizeof why);
+    if (damage) {
+        bl_log(c, BL_ERROR, "%s: state refused (the instance keeps its own): %s", call, damage);
         return 0;
     }
     return 1;
@@ -790,7 +904,7 @@ FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstat
             bl_log(c, BL_ERROR, "getFMUstate: *FMUstate is not a state of this FMU");
             return fmi2Error;
         }
-        s->magic = 0;
+        clear_magic(&s->magic);
         c->release(s);
         s = NULL;
     }
@@ -812,15 +926,21 @@ FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate
     size_t nv;
     if (!c) return fmi2Error;
     if (!allowed(c, C_SET_STATE)) return fmi2Error;
-    if (!s || !valid_state(c, s, s->magic == STATE_MAGIC ? (size_t)s->total : 0, "setFMUstate")) return fmi2Error;
+    if (!s) {
+        bl_log(c, BL_ERROR, "setFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    /* the whole block checked before anything of the instance changes: refused, it keeps its state */
+    if (!whole_state(c, s, "setFMUstate")) return fmi2Error;
     nv = c->model->nvars;
     if (s->state_size != c->state_size || !c->state) {
-        free_state_block(c);
-        c->state = allocate(c, (size_t)s->state_size);
-        if (!c->state) {
+        void *block = allocate(c, (size_t)s->state_size);
+        if (!block) {
             bl_log(c, BL_ERROR, "setFMUstate: out of memory");
             return fmi2Error;
         }
+        free_state_block(c);
+        c->state = block;
         c->state_size = (size_t)s->state_size;
     }
     p = (const unsigned char *)(s + 1);
@@ -853,7 +973,7 @@ FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUsta
         bl_log(c, BL_ERROR, "freeFMUstate: not a state of this FMU");
         return fmi2Error;
     }
-    s->magic = 0;
+    clear_magic(&s->magic);
     c->release(s);
     *FMUstate = NULL;
     return fmi2OK;
@@ -878,7 +998,12 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FM
     if (!allowed(c, C_SERIALIZE)) return fmi2Error;
     if (!s || !valid_state(c, s, s->magic == STATE_MAGIC ? (size_t)s->total : 0, "serializeFMUstate"))
         return fmi2Error;
-    if (!bytes || size < s->total) {
+    if (!bytes) {
+        bl_log(c, BL_ERROR, "serializeFMUstate: serializedState is NULL (a buffer of %lu bytes is needed)",
+               (unsigned long)s->total);
+        return fmi2Error;
+    }
+    if (size < s->total) {
         bl_log(c, BL_ERROR, "serializeFMUstate: the buffer of %lu bytes is too small (%lu needed)",
                (unsigned long)size, (unsigned long)s->total);
         return fmi2Error;
@@ -905,6 +1030,11 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byt
         return fmi2Error;
     }
     memcpy(s, bytes, size);
+    if (!whole_state(c, s, "deSerializeFMUstate")) { /* refused: *FMUstate as it was */
+        clear_magic(&s->magic);
+        c->release(s);
+        return fmi2Error;
+    }
     if (*FMUstate && ((SavedState *)*FMUstate)->magic == STATE_MAGIC) fmi2FreeFMUstate(c, FMUstate);
     *FMUstate = s;
     return fmi2OK;
@@ -984,7 +1114,14 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fm
         return fmi2Error;
     }
     if (!c->first_step_done) {
-        if (m->check_step && m->check_step(c, c->v, h, c->why, sizeof c->why) != 0) return refuse_step(c, c->why);
+        if (m->check_step) {
+            int rc = m->check_step(c, c->v, h, c->why, sizeof c->why);
+            if (rc == BL_ERROR) { /* an argument it can never take: refused, the instance unchanged */
+                bl_log(c, BL_ERROR, "doStep at t = %s refused: %s", bl_repr(a, sizeof a, c->time), c->why);
+                return fmi2Error;
+            }
+            if (rc != 0) return refuse_step(c, c->why);
+        }
         if (m->begin) {
             size_t size = m->state_size(c->v, h);
             if (size != c->state_size) { /* a block of the new size, the first bytes kept */

@@ -219,6 +219,12 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
                         call, m->model_name);
         return NULL;
     }
+    if (resourcePath && *resourcePath && !(resourcePath[0] == '/' || resourcePath[0] == '\\' ||
+                                           (resourcePath[1] == ':' && (resourcePath[2] == '/' || resourcePath[2] == '\\')))) {
+        refuse_instance(logMessage, instanceEnvironment, "%s: resourcePath '%.400s' is not an absolute path (FMI 3.0 "
+                        "passes the absolute path of the FMU's resources folder)", call, resourcePath);
+        return NULL;
+    }
     if (resourcePath && !is_folder(resourcePath)) {
         refuse_instance(logMessage, instanceEnvironment, "%s: resourcePath '%.400s' is not an existing folder", call,
                         resourcePath);
@@ -247,7 +253,7 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
     f->c = fmi2Instantiate(instanceName, fmi2CoSimulation, instantiationToken, uri, &callbacks,
                            visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
     if (!f->c) {
-        f->magic = 0;
+        clear_magic(&f->magic);
         free(f);
         return NULL;
     }
@@ -281,7 +287,7 @@ FMI3_Export void fmi3FreeInstance(fmi3Instance instance) {
     if (!f) return;
     f->engine_call = f->call = "freeInstance";
     fmi2FreeInstance(f->c);
-    f->magic = 0;
+    clear_magic(&f->magic); /* a store the optimiser keeps (bl_fmi2.c): a second free is refused */
     free(f);
 }
 

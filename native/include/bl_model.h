@@ -70,7 +70,9 @@ typedef struct {
     /* build the algorithm from the parameters in v into state (state_size(v, 0) bytes, zeroed),
      * then take the sample at the start time t0: write the outputs into v */
     int (*setup)(BLInstance *inst, void *state, double *v, double t0, char *why, size_t why_len);
-    /* rules that depend on the communication step h, checked at the first doStep (may be NULL) */
+    /* rules that depend on the communication step h, checked at the first doStep (may be NULL):
+     * non-zero refuses the step (fmi2Discard, stepFailed); BL_ERROR refuses the argument instead
+     * (fmi2Error, the instance unchanged: a step it can never take, e.g. too long) */
     int (*check_step)(BLInstance *inst, const double *v, double h, char *why, size_t why_len);
     /* at the first doStep, after check_step, for a model whose state depends on h (may be NULL):
      * the block is state_size(v, h) bytes (the first bytes kept from setup, the rest zero) */
@@ -80,6 +82,13 @@ typedef struct {
     /* apply the tunable parameters flagged in changed[vr] (set after initialization); NULL: refused */
     int (*retune)(BLInstance *inst, void *state, double *v, const unsigned char *changed, char *why,
                   size_t why_len);
+    /* 0 if the `size` bytes at `state` are a state block the hooks can run with the values v and
+     * the latched communication step h (0 before the first doStep): every index, offset, length
+     * and count the algorithm keeps is in range and consistent with the fixed parameters in v.
+     * Asked of a restored or deserialized FMU state before it is taken (the layer has checked
+     * its checksum and v already); the reason names what is wrong.  NULL only for a model with no
+     * state block (state_size always 0). */
+    int (*validate)(const double *v, const void *state, size_t size, double h, char *why, size_t why_len);
 } BLModel;
 
 /* Send a message to the host's logger: status >= BL_WARNING always, BL_OK only when debug

@@ -193,16 +193,29 @@ int bl_system_setup(const BLSystem *s, BLInstance *inst, void *state, double *v,
     return 0;
 }
 
-int bl_system_check_step(const BLSystem *s, BLInstance *inst, const double *v, double h, double *scratch,
-                         char *why, size_t why_len) {
+/* the number of the components' steps in a communication step h (a double: no overflow), or 0
+ * and the reason if h is not a whole number of them, -1 if more than BL_SYSTEM_MAX_INNER_STEPS */
+static long inner_steps(const BLSystem *s, double h, char *why, size_t why_len) {
     double m = floor(h / s->step + 0.5);
-    (void)inst, (void)v, (void)scratch;
-    if (m < 1.0 || fabs(m * s->step - h) > STEP_TOLERANCE * h) {
+    if (!(m >= 1.0) || fabs(m * s->step - h) > STEP_TOLERANCE * h) {
         snprintf(why, why_len, "communication step %.17g s is not a whole multiple of the system's step %.17g s",
                  h, s->step);
-        return 1;
+        return 0;
     }
-    return 0;
+    if (!(m <= (double)BL_SYSTEM_MAX_INNER_STEPS)) {
+        snprintf(why, why_len, "communication step %.17g s is %.17g steps of the system's step %.17g s; at most %ld "
+                 "are taken in one doStep (%.17g s)", h, m, s->step, BL_SYSTEM_MAX_INNER_STEPS,
+                 (double)BL_SYSTEM_MAX_INNER_STEPS * s->step);
+        return -1;
+    }
+    return (long)m;
+}
+
+int bl_system_check_step(const BLSystem *s, BLInstance *inst, const double *v, double h, double *scratch,
+                         char *why, size_t why_len) {
+    long m = inner_steps(s, h, why, why_len);
+    (void)inst, (void)v, (void)scratch;
+    return m > 0 ? 0 : m < 0 ? BL_ERROR : 1;
 }
 
 /* the period component i must be stepped with, if it has one (the FMI layer's rule) */
@@ -277,8 +290,9 @@ int bl_system_step(const BLSystem *s, BLInstance *inst, void *state, double *v, 
     Head *hd = (Head *)state;
     unsigned char *base = (unsigned char *)state;
     const uint64_t *voff = value_off(state), *soff = state_off(s, state);
-    long m = (long)(h / s->step + 0.5);
+    long m = inner_steps(s, h, why, why_len); /* the layer keeps h the first step's (checked then) */
     (void)t;
+    if (m <= 0) return 1;
     for (long j = 0; j < m; j++) {
         /* the counted grid t0 + k h, as the master passes it */
         double tk = hd->t0 + (double)hd->steps * s->step;
@@ -305,6 +319,60 @@ int bl_system_step(const BLSystem *s, BLInstance *inst, void *state, double *v, 
     put_outputs(s, state, v);
     return 0;
 }
+
+#define REFUSE(...) do { snprintf(why, why_len, __VA_ARGS__); return 1; } while (0)
+
+int bl_system_validate(const BLSystem *s, const double *v, const void *state, size_t size, double h, double *scratch,
+                       char *why, size_t why_len) {
+    uint64_t last_at, flags_at;
+    size_t values_at = sizeof(Head) + 3u * s->ncomponents * sizeof(uint64_t); /* fixed_part's layout */
+    const unsigned char *base = (const unsigned char *)state;
+    const Head *hd = (const Head *)state;
+    const uint64_t *voff, *soff, *lens;
+    size_t off;
+    off = fixed_part(s, NULL, &last_at, &flags_at);
+    if (!state || size < off) REFUSE("its size is smaller than its fixed part");
+    voff = (const uint64_t *)(hd + 1);
+    soff = voff + s->ncomponents;
+    lens = voff + 2u * s->ncomponents;
+    if (hd->begun != (h > 0.0 ? 1u : 0u)) REFUSE("its first-step flag is not the instance's");
+    if (hd->last != last_at || hd->flags != flags_at || !isfinite(hd->t0)) REFUSE("its header is out of range");
+    for (unsigned i = 0; i < s->ncomponents; i++) {
+        const BLComponent *c = &s->components[i];
+        const double *w = (const double *)(const void *)(base + values_at);
+        char reason[200];
+        if (voff[i] != values_at) REFUSE("its offset table is out of range (values of %s)", c->name);
+        values_at += c->model->nvars * sizeof(double);
+        if (soff[i] != off || lens[i] > size - off || aligned((size_t)lens[i]) > size - off)
+            REFUSE("its offset table is out of range (state of %s)", c->name);
+        fill_values(s, i, v, scratch);
+        for (unsigned j = 0; j < c->model->nvars; j++) {
+            const BLVar *var = &c->model->vars[j];
+            const double x = w[j];
+            const char *bad;
+            if (var->type != BL_REAL && !(x >= -2147483648.0 && x <= 2147483647.0 && x == floor(x)))
+                REFUSE("%s.%s is not a valid integer", c->name, var->name);
+            if (var->causality != BL_PARAMETER) continue;
+            if ((bad = bl_check_value(var, x, reason, sizeof reason)) != NULL)
+                REFUSE("%s.%s is refused: %s", c->name, var->name, bad);
+            if (var->variability != BL_TUNABLE && !(x == scratch[j]))
+                REFUSE("%s.%s is not the instance's", c->name, var->name);
+        }
+        if (lens[i] != component_size(c, w, hd->begun ? s->step : 0.0))
+            REFUSE("the state size of %s is not that of its parameters", c->name);
+        if (c->model->validate) {
+            size_t rest;
+            char *text = prefixed(c, why, why_len, &rest);
+            if (c->model->validate(w, base + off, (size_t)lens[i], hd->begun ? s->step : 0.0, text, rest) != 0) return 1;
+        } else if (lens[i] != 0) {
+            REFUSE("%s holds a state block, but its model keeps none", c->name);
+        }
+        off += aligned((size_t)lens[i]);
+    }
+    if (off != size) REFUSE("its size is not the sum of its components'");
+    return 0;
+}
+#undef REFUSE
 
 int bl_system_retune(const BLSystem *s, BLInstance *inst, void *state, double *v, const unsigned char *changed,
                      char *why, size_t why_len) {

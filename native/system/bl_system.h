@@ -61,6 +61,11 @@ typedef struct {
     double step;                 /* the components' communication step h */
 } BLSystem;
 
+/* The most steps of the components' h one communication step of the system may take (a doStep of
+ * the system is that many Gauss-Seidel steps in one call; docs/loop.md).  A longer step is refused
+ * at the first doStep with the reason, as one that is not a whole number of them. */
+#define BL_SYSTEM_MAX_INNER_STEPS 1000000L
+
 /* The hooks of the system's BLModel, with the system's table; `scratch` holds max_nvars doubles. */
 int bl_system_check(const BLSystem *s, const double *v, double *scratch, char *why, size_t why_len);
 size_t bl_system_state_size(const BLSystem *s, const double *v, double h, double *scratch);
@@ -72,6 +77,10 @@ int bl_system_begin(const BLSystem *s, BLInstance *inst, void *state, double *v,
                     char *why, size_t why_len);
 int bl_system_step(const BLSystem *s, BLInstance *inst, void *state, double *v, double t, double h, char *why,
                    size_t why_len);
+/* the validate hook: the header, offsets and sizes of the block the layout of bl_system_setup /
+ * bl_system_begin gives, each component's values and then its own validate hook on its block */
+int bl_system_validate(const BLSystem *s, const double *v, const void *state, size_t size, double h, double *scratch,
+                       char *why, size_t why_len);
 int bl_system_retune(const BLSystem *s, BLInstance *inst, void *state, double *v, const unsigned char *changed,
                      char *why, size_t why_len);
 

@@ -11,6 +11,9 @@
  *   debug <id> <0|1> [category]             fmi2SetDebugLogging
  *   save <id> <slot> | restore <id> <slot> | roundtrip <id> <slot>   FMU state (roundtrip: serialize,
  *                                           free, deserialize into the slot)
+ *   poke <id> <slot> <byte> <mask>          XOR a byte of a saved state block in memory
+ *   flip <id> <slot> <mask> <steps> <t> <h> <checksum at|-1> [stride]   the damaged-state sweep
+ *                                           (flip_sweep) -> "accepted ..." lines, "= <counts>"
  *   loop <id> <steps> <h> <vr: yr yr_next y_s y_I enc_s enc_I u_s u_I> <a1 a2 b0 b1 (scan)> <a1 a2 b0 b1
  *        (detector)> <delay> <ref>          a closed loop of the host's own (see run_loop)
  *   cycles <id> <n> <guid> <uri>            n instantiate/free cycles -> "= rss_kb_before rss_kb_after"
@@ -197,6 +200,72 @@ static void *run_job(void *arg) {
     return NULL;
 }
 
+/* FNV-1a 64 over size bytes, the 8 bytes at `at` taken as zero: the FMU state's checksum (its
+ * layer, native/fmi2/bl_fmi2.c), so that a damaged block can be made consistent again */
+static unsigned long long checksum_of(const unsigned char *b, size_t size, size_t at) {
+    unsigned long long h = 14695981039346656037ull;
+    for (size_t i = 0; i < size; i++) h = (h ^ (i - at < 8u ? 0u : b[i])) * 1099511628211ull;
+    return h;
+}
+
+/* The damaged-state sweep: the state in `slot` serialized, then for every `stride`-th byte a copy
+ * with that byte XOR `mask` (its checksum made right again at byte `at` if at >= 0: a consistent
+ * but altered block), deserialized, set and stepped `steps` times from time t by h.  Prints
+ * "accepted <byte> <step statuses...>" for each block taken and then
+ * "= <size> <refused by deserialize> <refused by setFMUstate> <accepted> <final status>": the
+ * final status is a doStep from t by h of the instance as the refusals left it (after setting the
+ * original state again if a block was taken): it still works. */
+static void flip_sweep(Fmu *f, int slot, unsigned mask, int steps, double t, double h, long at, long stride) {
+    size_t size = 0;
+    unsigned char *orig, *copy;
+    long refused_de = 0, refused_set = 0, accepted = 0;
+    fmi2FMUstate tmp = NULL;
+    if (f->fmi2SerializedFMUstateSize(f->c, f->slots[slot], &size) != fmi2OK) {
+        printf("= no-state\n");
+        return;
+    }
+    orig = (unsigned char *)malloc(size);
+    copy = (unsigned char *)malloc(size);
+    if (!orig || !copy || f->fmi2SerializeFMUstate(f->c, f->slots[slot], (fmi2Byte *)orig, size) != fmi2OK) {
+        printf("= no-state\n");
+        free(orig), free(copy);
+        return;
+    }
+    if (stride < 1) stride = 1;
+    for (size_t i = 0; i < size; i += (size_t)stride) {
+        memcpy(copy, orig, size);
+        copy[i] ^= (unsigned char)mask;
+        if (at >= 0 && i - (size_t)at >= 8u) {
+            unsigned long long sum = checksum_of(copy, size, (size_t)at);
+            memcpy(copy + at, &sum, sizeof sum);
+        }
+        if (f->fmi2DeSerializeFMUstate(f->c, (const fmi2Byte *)copy, size, &tmp) != fmi2OK) {
+            refused_de++;
+            continue;
+        }
+        if (f->fmi2SetFMUstate(f->c, tmp) != fmi2OK) {
+            refused_set++;
+            continue;
+        }
+        accepted++;
+        {
+            char st[64] = "";
+            for (int k = 0; k < steps && k < 16; k++)
+                st[2 * k] = ' ', st[2 * k + 1] = (char)('0' + (int)f->fmi2DoStep(f->c, t + k * h, h, fmi2True));
+            printf("accepted %lu%s\n", (unsigned long)i, st); /* after the steps' log lines */
+        }
+    }
+    if (tmp) f->fmi2FreeFMUstate(f->c, &tmp);
+    { /* every refusal left the instance as it was: step it from there (the original set again first
+       * if a damaged block was taken) */
+        int st = accepted ? (int)f->fmi2SetFMUstate(f->c, f->slots[slot]) : 0;
+        if (st == 0) st = (int)f->fmi2DoStep(f->c, t, h, fmi2True);
+        printf("= %lu %ld %ld %ld %d\n", (unsigned long)size, refused_de, refused_set, accepted, st);
+    }
+    free(orig);
+    free(copy);
+}
+
 static double now_ns(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -297,6 +366,14 @@ int main(int argc, char **argv) {
             if (st == fmi2OK) st = f->fmi2DeSerializeFMUstate(f->c, bytes, size, slot);
             free(bytes);
             printf("= %d %lu\n", (int)st, (unsigned long)size);
+        } else if (strcmp(tok[0], "poke") == 0 && n >= 5) {
+            /* a host writing into an FMU state block it holds: byte tok[3] XOR tok[4] */
+            unsigned char *b = (unsigned char *)f->slots[atoi(tok[2]) % MAX_SLOTS];
+            if (b) b[strtoul(tok[3], NULL, 0)] ^= (unsigned char)strtoul(tok[4], NULL, 0);
+            printf("= %s\n", b ? "poked" : "no-state");
+        } else if (strcmp(tok[0], "flip") == 0 && n >= 8) {
+            flip_sweep(f, atoi(tok[2]) % MAX_SLOTS, (unsigned)strtoul(tok[3], NULL, 0), atoi(tok[4]),
+                       strtod(tok[5], NULL), strtod(tok[6], NULL), atol(tok[7]), n >= 9 ? atol(tok[8]) : 1);
         } else if (strcmp(tok[0], "loop") == 0 && n >= 2 + 2 + 8 + 8 + 2) {
             fmi2ValueReference vr[8];
             double p[8];

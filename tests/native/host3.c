@@ -6,7 +6,7 @@
  *   inst <id> <name> <token|NULL> <path|NULL|EMPTY> <loggingOn> [nologger|eventmode|intermediate]
  *   setup <id> <t0>                          the start time of the next `enter` (FMI 3.0 has no
  *                                            setupExperiment: enterInitializationMode takes it)
- *   enter <id> | exit <id> | terminate <id> | reset <id> | free <id>
+ *   enter <id> | exit <id> | terminate <id> | reset <id> | free <id> | freetwice <id> (a host's mistake)
  *   setr <id> <vr> <x> | seti <id> <vr> <n> | sete <id> <vr> <n> | setb <id> <vr> <0|1>
  *                                            Float64, Int32, Int64 (Enumeration), Boolean
  *   getr|geti|gete|getb <id> <vr>...         -> "= <status> <values...>" (%.17g for Float64)
@@ -168,6 +168,13 @@ int main(int argc, char **argv) {
         } else if (strcmp(tok[0], "free") == 0) {
             for (int i = 0; i < MAX_SLOTS; i++)
                 if (f->slots[i]) f->fmi3FreeFMUState(f->c, &f->slots[i]);
+            f->fmi3FreeInstance(f->c);
+            f->c = NULL;
+            printf("= freed\n");
+        } else if (strcmp(tok[0], "freetwice") == 0) {
+            /* a host's mistake: fmi3FreeInstance twice with the same pointer (the FMU's guard must
+             * refuse the second call; under valgrind: no "Invalid free") */
+            f->fmi3FreeInstance(f->c);
             f->fmi3FreeInstance(f->c);
             f->c = NULL;
             printf("= freed\n");

@@ -165,3 +165,23 @@ int blm_step(void *state, const blm_Inputs *in, double h, blm_Outputs *out, char
 void blm_outputs(const void *state, blm_Outputs *out) { *out = ((const Motor *)state)->out; }
 
 double blm_time(const void *state) { return ((const Motor *)state)->t; }
+
+static int stream_ok(const bln_Noise *g, double std)
+{
+    if (!(g->std == std) || g->has_spare > 1u || g->reserved != 0u)
+        return 0;
+    /* xoshiro256** never leaves the all-zero state: drawing from it would loop forever */
+    return std == 0.0 || (g->s[0] | g->s[1] | g->s[2] | g->s[3]) != 0u;
+}
+
+int blm_state_check(const void *state, size_t size, const blm_Config *cfg, char *why, size_t why_len)
+{
+    const Motor *m = (const Motor *)state;
+    if (!state || size != sizeof(Motor))
+        return refuse(why, why_len, "its size is not a motor's", "", "");
+    if (memcmp(&m->cfg, cfg, sizeof *cfg) != 0)
+        return refuse(why, why_len, "its parameters are not the instance's", "", "");
+    if (!stream_ok(&m->enc, cfg->enc_noise_std) || !stream_ok(&m->meas, cfg->meas_noise_std))
+        return refuse(why, why_len, "a noise stream is not a seeded stream", "", "");
+    return 0;
+}

@@ -60,4 +60,8 @@ void blm_outputs(const void *state, blm_Outputs *out);
 /* The motor time (sum of the steps), as MotorPlant.t. */
 double blm_time(const void *state);
 
+/* 0 if `size` bytes at `state` are a state block of this library built from cfg (the same config
+ * bytes, each noise stream seeded: never all-zero words while it draws); else 1 and the reason. */
+int blm_state_check(const void *state, size_t size, const blm_Config *cfg, char *why, size_t why_len);
+
 #endif

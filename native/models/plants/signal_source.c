@@ -147,3 +147,21 @@ int bls_retune(void *state, bls_Param which, double value, char *why, size_t why
     s->next_n = -1;                 /* (but not the value computed with the old parameters) */
     return 0;
 }
+
+int bls_state_check(const void *state, size_t size, double preview_h, char *why, size_t why_len)
+{
+    const Source *s = (const Source *)state;
+    if (!state || size != sizeof(Source)) {
+        if (why && why_len)
+            snprintf(why, why_len, "its size is not a signal source's");
+        return 1;
+    }
+    if (bls_validate(&s->cfg, why, why_len))
+        return 1;
+    if (!(s->cfg.preview_h == preview_h && isfinite(s->t0) && isfinite(s->h) && s->n >= 0 && s->next_n >= -1)) {
+        if (why && why_len)
+            snprintf(why, why_len, "its preview step, clock or step count is out of range");
+        return 1;
+    }
+    return 0;
+}

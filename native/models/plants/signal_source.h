@@ -51,4 +51,8 @@ int bls_retune(void *state, bls_Param which, double value, char *why, size_t why
 /* The outputs at the current point (no state change). */
 void bls_outputs(const void *state, bls_Outputs *out);
 
+/* 0 if `size` bytes at `state` are a state block of this library for the resolved preview step
+ * preview_h (the config valid, its clock finite); else 1 and the reason. For a restored state. */
+int bls_state_check(const void *state, size_t size, double preview_h, char *why, size_t why_len);
+
 #endif

@@ -152,3 +152,28 @@ double bld_peek(const void *state)
 }
 
 long bld_n(const void *state) { return ((const DelayHeader *)state)->n; }
+
+int bld_state_check(const void *state, size_t size, double D, double h, char *why, size_t why_len)
+{
+    const DelayHeader *d = (const DelayHeader *)state;
+    long n = 0;
+    if (bld_samples(D, h, &n, why, why_len))
+        return 1;
+    if (!state || size != BLD_BUF_OFFSET + (size_t)n * sizeof(double)) {
+        if (why && why_len)
+            snprintf(why, why_len, "its size is not that of %ld samples", n);
+        return 1;
+    }
+    if (d->n != n || d->head < 0 || (n > 0 && d->head >= n) || (n == 0 && d->head != 0)) {
+        if (why && why_len)
+            snprintf(why, why_len, "its sample count or ring-buffer head is out of range (n = %ld, head = %ld, "
+                     "%ld samples expected)", d->n, d->head, n);
+        return 1;
+    }
+    if (!(d->cfg.D == D && d->cfg.h == h)) {
+        if (why && why_len)
+            snprintf(why, why_len, "its delay or step is not the instance's");
+        return 1;
+    }
+    return 0;
+}

@@ -46,4 +46,9 @@ double bld_peek(const void *state);
 /* n of this instance. */
 long bld_n(const void *state);
 
+/* 0 if `size` bytes at `state` are a state block bld_step can run for the delay D and the step h
+ * (n = D / h samples, the head inside the buffer, the size n samples); else 1 and the reason. For
+ * a restored or deserialized state. */
+int bld_state_check(const void *state, size_t size, double D, double h, char *why, size_t why_len);
+
 #endif

@@ -246,10 +246,14 @@ def system_source(tab: dict, names: Sequence[str], nvars: dict) -> str:
             "                  size_t why_len) {",
             "    return bl_system_retune(&SYSTEM, inst, state, v, changed, why, why_len);",
             "}",
+            "static int validate(const double *v, const void *state, size_t size, double h, char *why, size_t why_len) {",
+            "    double scratch[MAX_NVARS];",
+            "    return bl_system_validate(&SYSTEM, v, state, size, h, scratch, why, why_len);",
+            "}",
             "",
             "/* a constant communication step (a whole multiple of the system's) */",
             "const BLModel bl_model = {BL_MODEL_NAME, BL_GUID, BL_VARIABLES, BL_NVARS, -1, NULL, 1,",
-            "                          check, state_size, setup, check_step, begin, step, retune};", ""]
+            "                          check, state_size, setup, check_step, begin, step, retune, validate};", ""]
     return "\n".join(out)
 
 
