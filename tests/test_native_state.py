@@ -132,3 +132,37 @@ def test_a_state_damaged_in_memory_is_refused_by_set(c_host, fmus):
     assert any(m.startswith("setFMUstate: state refused") and "checksum" in m for _, _, m in poked.logs), poked.logs
     assert plain.results[-2] == poked.results[-2]
 
+
+def test_delay_bounds_are_declared_once_and_set_up_fast(c_host, fmus, built_fmus):
+    """Issue 28, item 9: the paper preset's set-up is quadratic in `delay` (38.6 s at 1e5 samples)
+    and TransportDelay took D = 1e6 s (3.9 GB).  Both are bounded in their parameter declarations
+    (bilateral.parameters.sampled.MAX_DELAY_SAMPLES, bilateral.parameters.delay.MAX_D), which give the
+    modelDescription's max (both editions) and the native range check: one past the bound is refused
+    at the set with the bound, and the paper preset at the bound initializes in well under a second."""
+    import time
+    import zipfile
+
+    from bilateral.parameters.delay import MAX_D
+    from bilateral.parameters.sampled import MAX_DELAY_SAMPLES
+
+    for edition in (built_fmus, built_fmus / "native"):
+        with zipfile.ZipFile(edition / "BilateralController.fmu") as z:
+            assert f'name="delay"' in (md := z.read("modelDescription.xml").decode())
+            assert f'max="{MAX_DELAY_SAMPLES}"' in md.split('name="delay"', 1)[1].split("/>", 1)[0]
+        with zipfile.ZipFile(edition / "TransportDelay.fmu") as z:
+            md = z.read("modelDescription.xml").decode()
+            assert f'max="{MAX_D}"' in md.split('name="D"', 1)[1].split("/>", 1)[0]
+    ctl, td = fmus["BilateralController"], fmus["TransportDelay"]
+    ans = run_host(c_host, init_lines(ctl, {}, {}) + [f"seti 0 {ctl.vr('delay')} {MAX_DELAY_SAMPLES + 1}",
+                                                      f"seti 0 {ctl.vr('encoder_delay')} {MAX_DELAY_SAMPLES + 1}",
+                                                      "free 0", *init_lines(td, {}, {}, 1),
+                                                      f"setr 1 {td.vr('D')} {MAX_D * 2}", "free 1"])
+    assert [r for r in ans.results if r in ("0", "3")] == ["0", "0", "3", "3", "0", "0", "3"], ans.results
+    msgs = [m for s, _, m in ans.logs if s == 3]
+    assert msgs == [f"delay = {MAX_DELAY_SAMPLES + 1} refused: must be <= {MAX_DELAY_SAMPLES}",
+                    f"encoder_delay = {MAX_DELAY_SAMPLES + 1} refused: must be <= {MAX_DELAY_SAMPLES}",
+                    f"D = {MAX_D * 2!r} refused: must be <= {MAX_D!r}"], msgs
+    t0 = time.perf_counter()
+    ans = run_host(c_host, init_lines(ctl, {"preset": 1, "delay": MAX_DELAY_SAMPLES}, {}) + ["exit 0", "free 0"])
+    took = time.perf_counter() - t0
+    assert ans.results[-2] == "0" and took < 1.0, (ans.results, took)

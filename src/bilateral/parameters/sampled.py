@@ -7,13 +7,18 @@ BilateralController FMU's two presets share them.
 
 from bilateral.parameters.declaration import INTEGER, NON_NEGATIVE, POSITIVE, Param, Parameters, Range
 
+#: the most samples of delay (and of encoder delay) the controller takes: the paper preset's set-up
+#: (the GPC polynomials, polymul_b) is quadratic in `delay` -- 0.38 s at 1e4 samples, 38.6 s at 1e5
+#: (issue 28) -- and 4096 (8.2 s at 2 ms) sets up in well under 0.1 s (docs/native.md)
+MAX_DELAY_SAMPLES = 4096
+
 SAMPLED = Parameters(
     Param("beta", default=1.0, range=NON_NEGATIVE, tunable=True, equation="eq. 33",
           description="bilateral coupling gain: each axis' error carries beta (partner - self)"),
-    Param("delay", INTEGER, default=10, range=Range(0), equation="eq. 22",
+    Param("delay", INTEGER, default=10, range=Range(0, MAX_DELAY_SAMPLES), equation="eq. 22",
           description="total loop delay of the position measurement in samples = prediction horizon j ({eq}) "
                       "/ Smith predictor delay"),
-    Param("encoder_delay", INTEGER, default=0, range=Range(0),
+    Param("encoder_delay", INTEGER, default=0, range=Range(0, MAX_DELAY_SAMPLES),
           description="extra samples of delay on the encoder path added by the master (e.g. 1 under Jacobi "
                       "coupling); the observers delay their input history by as much"),
     Param("dt", default=0.002, range=POSITIVE, unit="s",
