@@ -567,3 +567,60 @@ def test_motor_plant_refuses_a_non_finite_state(built_fmus):
         assert m.get("theta") == theta  # the outputs are not inf
         errors = [t for s, c, t in m.messages if s == 3]
         assert any("would not be finite" in t and "u = 1e+308" in t for t in errors), m.text()
+
+
+def _catches(pid: int, signum: int) -> bool:
+    """The process has a handler for ``signum`` (Linux: the SigCgt mask of /proc/PID/status)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+def _wait_until_it_catches(p, signum: int, timeout: float = 30.0) -> None:
+    t_end = time.time() + timeout
+    while time.time() < t_end and p.poll() is None and not _catches(p.pid, signum):
+        time.sleep(0.001)
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/PID/status")
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_stop_signal_during_start_up_gives_the_one_line_of_a_run(long_ssp, tmp_path, sig):
+    """Issue 28, item 8: a stop signal during the imports (the first ~0.6 s) gave a 41-83 line
+    traceback (SIGINT) or killed silently (SIGTERM, SIGHUP).  Now the CLI's first act is to install
+    minimal handlers: the signal is sent as soon as the process catches SIGTERM (before the heavy
+    imports) and it ends with one line and 128 + N, nothing written, nothing left."""
+    out = tmp_path / "o.csv"
+    p = _start(tmp_path, long_ssp, "-o", out, "--no-progress")
+    _wait_until_it_catches(p, signal.SIGTERM)
+    signum = send_stop_signals(p, sig, 1)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signum, err
+    line = one_line(err)
+    assert f"interrupted ({sig}) while starting" in line, line
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/PID/status")
+def test_nohup_keeps_the_run_going_when_the_terminal_closes(long_ssp, tmp_path):
+    """Issue 28, item 4: under ``nohup`` (SIGHUP inherited as ignored) the SIGHUP of a closing ssh
+    session, during start-up and during the run, changes nothing (it exited 129 with a truncated
+    output); the run still stops on SIGTERM, with its one line."""
+    out = tmp_path / "o.csv"
+    p = subprocess.Popen([sys.executable, "-m", "bilateral", "simulate", str(long_ssp), "-o", str(out),
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=_env(tmp_path), preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    _wait_until_it_catches(p, signal.SIGTERM)
+    p.send_signal(signal.SIGHUP)
+    _wait_for_rows(tmp_path, "o.csv", rows=3)
+    assert not _catches(p.pid, signal.SIGHUP)
+    p.send_signal(signal.SIGHUP)
+    time.sleep(0.3)
+    assert p.poll() is None
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert "(SIGTERM)" in one_line(err)

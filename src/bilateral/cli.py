@@ -2,9 +2,55 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
+
+#: the stop signals (as bilateral.cosim.signals.StopSignals.SIGNALS, not imported: it is for before
+#: the imports)
+_STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+def _stop_while_starting(signum, frame):  # pragma: no cover - runs in a subprocess in the tests
+    """A stop signal before the command has started (imports, argument parsing): nothing is written
+    yet, so the process ends at once, with the one line and exit status (128 + N) a run gives."""
+    import signal
+
+    os.write(2, f"bilateral: interrupted ({signal.Signals(signum).name}) while starting; nothing "
+                f"written\n".encode())
+    os._exit(128 + signum)
+
+
+def _early_stop_signals() -> dict:
+    """Minimal handlers for the start-up: every stop signal that is not inherited as ignored
+    (``nohup``) ends the process with one line (:func:`_stop_while_starting`) instead of a
+    traceback of the imports (SIGINT) or a silent death (SIGTERM, SIGHUP).  Returns the handlers
+    replaced, for :func:`_restore_signals` once the command runs (which installs its own)."""
+    import signal
+    import threading
+
+    old = {}
+    if threading.current_thread() is not threading.main_thread():
+        return old
+    for name in _STOP_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is None or signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        try:
+            old[sig] = signal.signal(sig, _stop_while_starting)
+        except (ValueError, OSError):  # pragma: no cover
+            pass
+    return old
+
+
+def _restore_signals(old: dict) -> None:
+    import signal
+
+    for sig, handler in old.items():
+        try:
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        except (ValueError, OSError, TypeError):  # pragma: no cover
+            pass
+
 
 
 def _paper_layout(result):
@@ -15,6 +61,8 @@ def _paper_layout(result):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    import argparse  # here, not at the top: main's start-up signal handlers come first
+
     parser = argparse.ArgumentParser(
         prog="bilateral",
         description="Bilateral sliding-mode predictive compound control (Ren & Wang, 2023): "
@@ -32,8 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    early = _early_stop_signals()  # before the heavy imports of build_parser
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    finally:
+        _restore_signals(early)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

@@ -112,16 +112,34 @@ def run_inputs(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .outputs import OwnedFolder, TemporariesIn, remove_dead_pid_folders
+    from .outputs import OwnedFolder, TemporariesIn, plain_temp_dir, remove_dead_pid_folders
     from .signals import StopSignals
 
     # every stop signal, from the start: loading, the run and the writing finish cleanly.  The
     # extracted FMUs go into a bilateral-run-PID-* folder: what a run killed with SIGKILL left is
     # removed by the next one (its owner lock is free)
     with StopSignals() as stop:  # (the cleanup too: a second signal must not cut it)
-        remove_dead_pid_folders("bilateral-run")
-        with OwnedFolder("bilateral-run") as folder, TemporariesIn(folder.path):
+        try:  # (a TMPDIR whose path pythonfmu cannot take: /tmp instead)
+            base = plain_temp_dir()
+        except CosimError as exc:
+            _say(f"error: {exc}")
+            return EXIT_INPUT
+        remove_dead_pid_folders("bilateral-run", base)
+        with OwnedFolder("bilateral-run", dir=base) as folder, TemporariesIn(folder.path):
             return _run(args, stop)
+
+
+def _plot_format(path) -> None:
+    """CosimError before the run if matplotlib cannot write the --plot file's format."""
+    from pathlib import Path
+
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in kinds:
+        raise CosimError(f"plot {path}: {'no file type' if not suffix else f'.{suffix} is not a file type'} "
+                         f"matplotlib writes (use one of {', '.join('.' + k for k in sorted(kinds))})")
 
 
 def _interrupted(stop, what: str) -> int:
@@ -138,6 +156,7 @@ def _run(args: argparse.Namespace, stop) -> int:
         inputs = run_inputs(args)
         if args.plot:
             output_target(args.plot, inputs, what="plot")
+            _plot_format(args.plot)
         system = load_system(args.ssp, parameter_set=args.parameter_set, overrides=args.overrides)
     except CosimError as exc:
         _say(f"error: {exc}")
@@ -208,6 +227,14 @@ def _simulate(args, stop, system, coupling, writer) -> int:
             bar.close()
     wall = time.perf_counter() - tic
     t0, h = plan.t0, plan.h
+    if isinstance(stopped, Interrupted) and rows >= plan.n + 1:
+        # the signal came after the last step had been computed: every row is there, the run is
+        # complete (as the file, the sidecar and the message say); 128 + N below says it came
+        stopped = None
+    # the outcome is decided HERE, once: what the sidecar records is what the message and the exit
+    # code say.  A signal arriving after this (while the output is written, e.g. Parquet's final
+    # conversion) cuts nothing and changes none of the three (it is named in the message).
+    signum = stop.signum
     t1 = system.stop_time if args.stop_time is None else args.stop_time  # as given
     meta = {
         "ssp": str(system.path), "system": system.name, "coupling": plan.coupling,
@@ -218,7 +245,7 @@ def _simulate(args, stop, system, coupling, writer) -> int:
         "stopped": stopped.reason if stopped else None,
         "stopped_at": stopped.time if stopped else None,
         "message": str(stopped) if stopped else None, "wall_time_s": round(wall, 4),
-        "signal": stop.name or None,
+        "signal": _signal_name(signum),
     }
     wrote = ""
     try:
@@ -240,7 +267,7 @@ def _simulate(args, stop, system, coupling, writer) -> int:
     tail = f"; {wrote}" if wrote else ("; nothing written (no --output)" if not args.output else "")
     if isinstance(stopped, Interrupted):
         _say(f"{stopped}{tail}")
-        return 128 + stop.signum if stop.hit else EXIT_INTERRUPTED
+        return 128 + signum if signum is not None else EXIT_INTERRUPTED
     if isinstance(stopped, Diverged):
         _say(f"{stopped}{tail}")
         return EXIT_DIVERGED
@@ -252,8 +279,17 @@ def _simulate(args, stop, system, coupling, writer) -> int:
     rt = f", {span / wall:.0f}x real time" if wall > 0 else ""
     done = (f"simulated {system.name!r} {ft(t0)}..{ft(t0 + span)} s: {n} steps of {ft(h)} s ({coupling}, "
             f"{len(system.components)} FMUs) in {wall:.3f} s{rt}{tail}")
-    if stop.hit:  # arrived after the last step: nothing was cut
-        _say(f"{done} (complete; {stop.name} arrived after the last step)")
-        return 128 + stop.signum
-    _say(done)
+    if signum is not None:  # arrived after the last step: nothing was cut (the sidecar names it)
+        _say(f"{done} (complete; {_signal_name(signum)} arrived after the last step)")
+        return 128 + signum
+    if stop.hit:  # arrived while the output was written: nothing cut, nothing recorded
+        _say(f"{done} (complete; {stop.name} arrived after the output was written)")
+    else:
+        _say(done)
     return 0
+
+
+def _signal_name(signum):
+    import signal
+
+    return signal.Signals(signum).name if signum is not None else None

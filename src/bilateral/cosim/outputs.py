@@ -75,15 +75,44 @@ def output_target(path, inputs: Iterable = (), what: str = "output") -> Path:
         raise CosimError(f"{what} {given}: the folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise CosimError(f"{what} {given}: the folder {folder} is not writable")
+    _name_fits(target, given, what)
     return target
 
 
+#: bytes the names of an output's companions add to its name: the temporary file
+#: ".NAME.XXXXXXXX.arrows" (mkstemp, 8 random characters), the lock ".NAME.lock", the sidecar
+#: "NAME.json" -- the longest is 17
+COMPANION_BYTES = 17
+
+
+def _name_fits(target: Path, given, what: str) -> None:
+    """CosimError before the run if the file system cannot hold the output's name or its
+    companions' (it would fail after the run with ENAMETOOLONG)."""
+    try:
+        name_max = os.pathconf(target.parent, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - not POSIX
+        name_max = 255
+    n = len(os.fsencode(target.name))
+    if n + COMPANION_BYTES > name_max:
+        raise CosimError(f"{what} {str(given)[:60]}...: the file name is {n} bytes; this file system "
+                         f"takes {name_max}, and the run's temporary files need {COMPANION_BYTES} more "
+                         f"(at most {name_max - COMPANION_BYTES} bytes)")
+
+
 def temporary(target: Path, suffix: str = ".part") -> Path:
-    """A new, unique, hidden file next to ``target`` (created empty)."""
+    """A new, unique, hidden file next to ``target`` (created empty), with the mode a plain
+    ``open()`` gives (0666 less the umask: mkstemp's 0600 made the sweep's tables private while
+    simulate's outputs were 0644)."""
     try:
         fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
     except OSError as exc:
         raise CosimError(f"{target}: cannot create a temporary file in {target.parent} ({exc.strerror})")
+    try:
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.fchmod(fd, 0o666 & ~mask)
+    except (OSError, AttributeError):  # pragma: no cover - not POSIX
+        pass
     os.close(fd)
     return Path(name)
 
@@ -121,6 +150,29 @@ def pid_alive(pid: int) -> bool:
 
 
 OWNER_FILE = ".owner"  # in an OwnedFolder: locked by the owning process while it lives
+
+
+def _plain(path: str) -> bool:
+    """Only characters every FMU's URI handling takes (pythonfmu 0.7 decodes no percent-encoding:
+    a resource URI with a non-ASCII character, '%' or '#' makes its fmi2Instantiate crash)."""
+    import re
+
+    return re.fullmatch(r"[A-Za-z0-9/._+\-]*", os.path.realpath(path)) is not None
+
+
+def plain_temp_dir() -> str:
+    """The temporary folder to unpack FMUs in: ``tempfile.gettempdir()`` if its path is plain
+    (:func:`_plain`), else the first plain, writable one of /tmp, /var/tmp and the current folder;
+    CosimError if there is none."""
+    here = tempfile.gettempdir()
+    if _plain(here):
+        return here
+    for alt in ("/tmp", "/var/tmp", os.getcwd()):
+        if os.path.isdir(alt) and os.access(alt, os.W_OK | os.X_OK) and _plain(alt):
+            return alt
+    raise CosimError(f"the temporary folder {here} has characters (non-ASCII, '%', '#', spaces, ...) that "
+                     "pythonfmu FMUs cannot take in their resource URI, and /tmp is not writable: set "
+                     "TMPDIR to a folder with a plain path")
 
 
 class OwnedFolder:

@@ -26,7 +26,8 @@ class StopSignals:
 
     Installed by the CLI for the whole command; :func:`simulate_system` uses
     the one installed (or installs its own for the run).  Only in the main
-    thread (elsewhere a no-op: signals go to the main thread).
+    thread (elsewhere a no-op: signals go to the main thread).  A signal the
+    process inherited as ignored (``nohup``: SIGHUP) is left ignored.
     """
 
     SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
@@ -73,6 +74,10 @@ class StopSignals:
         for name in self.SIGNALS:
             sig = getattr(signal, name, None)
             if sig is None:  # pragma: no cover - not on this platform
+                continue
+            if signal.getsignal(sig) is signal.SIG_IGN:
+                # inherited ignored (``nohup`` ignores SIGHUP, a batch system may ignore SIGINT):
+                # it stays ignored, the run goes on when the ssh session closes
                 continue
             try:
                 self._old[sig] = signal.signal(sig, self._handler)

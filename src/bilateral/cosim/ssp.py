@@ -505,6 +505,12 @@ def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
         for name, c in _connector_infos(xsys).items():
             ports[(path, name)] = (c, "system")
         xchildren = _children_by_name(xsys)
+        if len(xchildren) != len([el for el in xsys.findall("ssd:Elements/*", NS) if isinstance(el.tag, str)]):
+            names = [el.get("name") for el in xsys.findall("ssd:Elements/*", NS) if isinstance(el.tag, str)]
+            twice = next(n for n in names if names.count(n) > 1)
+            where = f"system '{owner}'" if owner else "the SSD's system"
+            raise CosimError(f"element name '{twice}' is used twice in {where}: every component needs "
+                             "its own name")
         fel_by_name = {el.name: el for el in fsys.elements}
         # document order (fmpy lists components before subsystems)
         for name in [n for n in xchildren if n in fel_by_name]:

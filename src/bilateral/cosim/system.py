@@ -105,8 +105,41 @@ _TRUE = {"true", "1", "yes", "on"}
 _FALSE = {"false", "0", "no", "off"}
 
 
+#: an FMI 2.0 Integer (and an Enumeration) is a C int: Int32
+INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+def _integer_in_range(var, value: int, raw: Any, where: str) -> int:
+    """``value`` if it is an Int32 and within the variable's declared min/max; else CosimError (the
+    FMU would receive it wrapped to 32 bits: 4294967307 runs as 11)."""
+    if not INT32_MIN <= value <= INT32_MAX:
+        raise CosimError(f"{where}: {raw!r} is out of the range of an FMI 2.0 {var.type} "
+                         f"({INT32_MIN} .. {INT32_MAX})")
+    for bound, ok in ((getattr(var, "min", None), lambda b: value >= b), (getattr(var, "max", None),
+                                                                          lambda b: value <= b)):
+        if bound is None:
+            continue
+        try:
+            b = int(float(bound))
+        except (TypeError, ValueError, OverflowError):
+            continue
+        if not ok(b):
+            raise CosimError(f"{where}: {raw!r} is outside {var.name}'s declared range "
+                             f"[{var.min if var.min is not None else ''} .. "
+                             f"{var.max if var.max is not None else ''}]")
+    return value
+
+
 def parse_value(var, raw: Any, where: str) -> Any:
-    """A Python value of the variable's type from a string / number (CosimError if not)."""
+    """A Python value of the variable's type from a string / number (CosimError if not); an
+    Integer or Enumeration must fit an FMI 2.0 Integer (Int32) and its declared min/max."""
+    if var.type in ("Integer", "Enumeration"):
+        value = _parse_value(var, raw, where)
+        return _integer_in_range(var, value, raw, where)
+    return _parse_value(var, raw, where)
+
+
+def _parse_value(var, raw: Any, where: str) -> Any:
     t = var.type
     why = f"not a valid {t} value for {var.name}"
     try:
@@ -686,8 +719,11 @@ def load_system(path, parameter_set=None, overrides=None) -> System:
     ``overrides``: ``{"component.variable": value}`` or ``["c.v=value", ...]``.
     Raises :class:`CosimError` (one-line message) on any problem.
     """
+    from .outputs import plain_temp_dir
+
     info = _ssp.read_ssp(path, parameter_set)  # everything read from the SSP, once
-    tmpdir = tempfile.mkdtemp(prefix="bilateral-cosim-")
+    # (a folder whose path every FMU takes in its resource URI: pythonfmu crashes on '%', '#', non-ASCII)
+    tmpdir = tempfile.mkdtemp(prefix="bilateral-cosim-", dir=plain_temp_dir())
     try:
         return _build(info, tmpdir, overrides)
     except BaseException:

@@ -277,6 +277,12 @@ class Campaign:
                 bad = [x for x in (v.spec.get("start", 0), v.spec.get("step", 1)) if not float(x).is_integer()]
                 if bad:
                     raise CampaignError(f"{where}: {bad[0]!r} is not an integer ({v.name} is {mv.type})")
+                # its first and last draws (the others are between): Int32 and the declared range
+                for k in (0, self.samples - 1):
+                    try:
+                        parse_value(mv, v.draw(self.seed, k), f"{where}: draw {k}")
+                    except ValueError as exc:
+                        raise CampaignError(str(exc))
         if self.stop_time is None:
             if system.stop_time is None:
                 raise CampaignError(f"{self._where}: no stop_time and the SSD has no DefaultExperiment stopTime")
