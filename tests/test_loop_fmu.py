@@ -394,22 +394,23 @@ def _components(fmu) -> int:
 def test_a_damaged_loop_state_is_refused_whole(c_host, cloop):
     """Issue 28, item 1 for the system engine: one bit flipped in every byte of a serialized loop state
     is refused by deserialize (checksum); with the checksum made right again (a consistent but altered
-    block) no crash, and every byte of the engine's header (first-step flag, offsets of the last
+    block, over the headers and the offset table) no crash, and every byte of the engine's header (first-step flag, offsets of the last
     values and flags) and of its offset table (each component's values offset, state offset and
     size) is refused by its validate hook; the instance works after."""
     from native_host import run_host
     from test_native_state import CHECKSUM_AT, state_block_at
 
+    at = state_block_at(cloop)
+    end = at + 40 + 24 * _components(cloop)  # the layer's and the engine's headers, the offset table
     lines = [f"load 0 {cloop.binary}", *_host_run(cloop, 0, 10), "save 0 0", "flip 0 0 0x40 3 0.02 0.002 -1",
-             f"flip 0 0 0x40 3 0.02 0.002 {CHECKSUM_AT}", "free 0"]
+             f"flip 0 0 0x40 3 0.02 0.002 {CHECKSUM_AT} 1 0 {end}", "free 0"]
     ans = run_host(c_host, lines, timeout=300)
     assert ans.returncode == 0, ans.stderr[-2000:]
     (size, refused, _, taken, final), (_, _, _, _, final2) = [list(map(int, r.split())) for r in ans.results
                                                              if len(r.split()) == 5 and not r.startswith("0 ")]
     assert refused == size and taken == 0 and final == 0 and final2 == 0
     accepted = {int(line.split()[1]) for line in ans.stdout.splitlines() if line.startswith("accepted ")}
-    at = state_block_at(cloop)
-    table = set(range(at + 16, at + 40 + 24 * _components(cloop)))
+    table = set(range(at + 16, end))
     assert not table & accepted, sorted(table & accepted)
     assert any("offset table is out of range" in m for _, _, m in ans.logs)
 

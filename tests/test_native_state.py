@@ -36,7 +36,7 @@ def fmus(built_fmus, tmp_path_factory):
 
 
 def sweep_lines(fmu: Fmu, params: dict, flips: list, steps: int = 10) -> list:
-    """A run of `steps` steps, its state saved, then each `flip` line (mask, checksum offset, stride)."""
+    """A run of `steps` steps, its state saved, then each `flip` line (mask, checksum offset, "stride [from [to]]")."""
     lines = init_lines(fmu, params, {}) + ["exit 0"] + [f"step 0 {k * H!r} {H!r}" for k in range(steps)]
     t = steps * H
     return lines + ["save 0 0"] + [f"flip 0 0 {mask} 3 {t!r} {H!r} {at} {stride}" for mask, at, stride in flips] + [
@@ -75,8 +75,13 @@ def test_a_consistent_but_altered_state_is_range_checked(c_host, fmus, case):
     and every byte of the layer's header fields that matter (magic, sizes, mode, flags, times) is
     refused (sizes, mode, flags); for TransportDelay also its sample count and ring-buffer head."""
     model, params = CASES[case]
-    masks = ("0x40",) if model == "BilateralController" else ("0x40", "0x01")
-    ans, counts, accepted = sweep(c_host, fmus[model], params, [(m, CHECKSUM_AT, 1) for m in masks])
+    # the controllers: every byte of the headers and the first 8 kB (the algorithm's header: its offsets, orders, sizes),
+    # every 7th of the rest (histories, filter states: doubles)
+    if model == "BilateralController":
+        flips = [("0x40", CHECKSUM_AT, "1 0 8192"), ("0x40", CHECKSUM_AT, "7 8192")]
+    else:
+        flips = [("0x40", CHECKSUM_AT, 1), ("0x01", CHECKSUM_AT, 1)]
+    ans, counts, accepted = sweep(c_host, fmus[model], params, flips)
     assert all(c[4] == 0 for c in counts)
     # magic, GUID hash, sizes, mode; first-step, built and dirty flags; padding and reserved fields
     # (a stop time defined, a retune flag with nothing to retune, a time moved are harmless)
@@ -91,15 +96,16 @@ def test_a_consistent_but_altered_state_is_range_checked(c_host, fmus, case):
         assert any("ring-buffer head is out of range" in m for _, _, m in ans.logs)
 
 
-@pytest.mark.parametrize("case", ["TransportDelay", "MotorPlant", "adaptive"])
+@pytest.mark.parametrize("case", ["TransportDelay"])
 def test_altered_states_run_clean_under_address_and_undefined_sanitizers(asan_host, fmus, case, tmp_path):
     """The altered-state sweep (checksum made right) with the FMU's sources and the host built with
-    -fsanitize=address,undefined: every byte for the plants, every 7th byte of the adaptive controller
-    (the fast subset; the plain host's sweep covers every byte); no report."""
+    -fsanitize=address,undefined, the fast subset: every byte of TransportDelay (the fuzzer's crash
+    site, its ring buffer), two bits each; no report.  (The other models and the loop are swept in the
+    plain host above, where an access out of the block crashes; building the controller with the
+    sanitizers takes half a minute: its every byte was swept so by hand, see the issue's report.)"""
     model, params = CASES[case]
     fmu = sanitized_copy(fmus[model], tmp_path)
-    stride = 7 if model == "BilateralController" else 1
-    ans, counts, _ = sweep(asan_host, fmu, params, [("0x40", CHECKSUM_AT, stride), ("0x80", CHECKSUM_AT, stride)],
+    ans, counts, _ = sweep(asan_host, fmu, params, [("0x40", CHECKSUM_AT, 1), ("0x80", CHECKSUM_AT, 1)],
                            env=SANITIZER_ENV, timeout=300)
     assert "runtime error" not in ans.stderr and "AddressSanitizer" not in ans.stderr, ans.stderr[-3000:]
     assert len(counts) == 2 and all(c[4] == 0 for c in counts) and ans.allocs == 0

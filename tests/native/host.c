@@ -12,8 +12,9 @@
  *   save <id> <slot> | restore <id> <slot> | roundtrip <id> <slot>   FMU state (roundtrip: serialize,
  *                                           free, deserialize into the slot)
  *   poke <id> <slot> <byte> <mask>          XOR a byte of a saved state block in memory
- *   flip <id> <slot> <mask> <steps> <t> <h> <checksum at|-1> [stride]   the damaged-state sweep
- *                                           (flip_sweep) -> "accepted ..." lines, "= <counts>"
+ *   flip <id> <slot> <mask> <steps> <t> <h> <checksum at|-1> [stride [from [to]]]   the damaged-state
+ *                                           sweep over bytes [from, to) (flip_sweep) -> "accepted ..."
+ *                                           lines, "= <counts>"
  *   loop <id> <steps> <h> <vr: yr yr_next y_s y_I enc_s enc_I u_s u_I> <a1 a2 b0 b1 (scan)> <a1 a2 b0 b1
  *        (detector)> <delay> <ref>          a closed loop of the host's own (see run_loop)
  *   cycles <id> <n> <guid> <uri>            n instantiate/free cycles -> "= rss_kb_before rss_kb_after"
@@ -208,14 +209,16 @@ static unsigned long long checksum_of(const unsigned char *b, size_t size, size_
     return h;
 }
 
-/* The damaged-state sweep: the state in `slot` serialized, then for every `stride`-th byte a copy
+/* The damaged-state sweep: the state in `slot` serialized, then for every `stride`-th byte (of
+ * [from, to), default all) a copy
  * with that byte XOR `mask` (its checksum made right again at byte `at` if at >= 0: a consistent
  * but altered block), deserialized, set and stepped `steps` times from time t by h.  Prints
  * "accepted <byte> <step statuses...>" for each block taken and then
  * "= <size> <refused by deserialize> <refused by setFMUstate> <accepted> <final status>": the
  * final status is a doStep from t by h of the instance as the refusals left it (after setting the
  * original state again if a block was taken): it still works. */
-static void flip_sweep(Fmu *f, int slot, unsigned mask, int steps, double t, double h, long at, long stride) {
+static void flip_sweep(Fmu *f, int slot, unsigned mask, int steps, double t, double h, long at, long stride,
+                       long from, long to) {
     size_t size = 0;
     unsigned char *orig, *copy;
     long refused_de = 0, refused_set = 0, accepted = 0;
@@ -232,7 +235,9 @@ static void flip_sweep(Fmu *f, int slot, unsigned mask, int steps, double t, dou
         return;
     }
     if (stride < 1) stride = 1;
-    for (size_t i = 0; i < size; i += (size_t)stride) {
+    if (from < 0) from = 0;
+    if (to < 0 || (size_t)to > size) to = (long)size;
+    for (size_t i = (size_t)from; i < (size_t)to; i += (size_t)stride) {
         memcpy(copy, orig, size);
         copy[i] ^= (unsigned char)mask;
         if (at >= 0 && i - (size_t)at >= 8u) {
@@ -373,7 +378,8 @@ int main(int argc, char **argv) {
             printf("= %s\n", b ? "poked" : "no-state");
         } else if (strcmp(tok[0], "flip") == 0 && n >= 8) {
             flip_sweep(f, atoi(tok[2]) % MAX_SLOTS, (unsigned)strtoul(tok[3], NULL, 0), atoi(tok[4]),
-                       strtod(tok[5], NULL), strtod(tok[6], NULL), atol(tok[7]), n >= 9 ? atol(tok[8]) : 1);
+                       strtod(tok[5], NULL), strtod(tok[6], NULL), atol(tok[7]), n >= 9 ? atol(tok[8]) : 1,
+                       n >= 10 ? atol(tok[9]) : 0, n >= 11 ? atol(tok[10]) : -1);
         } else if (strcmp(tok[0], "loop") == 0 && n >= 2 + 2 + 8 + 8 + 2) {
             fmi2ValueReference vr[8];
             double p[8];
