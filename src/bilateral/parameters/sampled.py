@@ -9,7 +9,7 @@ from bilateral.parameters.declaration import INTEGER, NON_NEGATIVE, POSITIVE, Pa
 
 #: the most samples of delay (and of encoder delay) the controller takes: the paper preset's set-up
 #: (the GPC polynomials, polymul_b) is quadratic in `delay` -- 0.38 s at 1e4 samples, 38.6 s at 1e5
-#: (issue 28) -- and 4096 (8.2 s at 2 ms) sets up in well under 0.1 s (docs/native.md)
+#: (issue 28) -- and 4096 (8.2 s at 2 ms) sets up in 0.17 s native, 0.07 s pythonfmu (docs/native.md)
 MAX_DELAY_SAMPLES = 4096
 
 SAMPLED = Parameters(
