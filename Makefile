@@ -20,7 +20,7 @@ constraints:
 	rm -rf build/constraints-venv
 	$(PYTHON) -m venv build/constraints-venv
 	build/constraints-venv/bin/pip install --quiet --upgrade pip
-	build/constraints-venv/bin/pip install --quiet '.[test]'
+	build/constraints-venv/bin/pip install --quiet '.[test,browser]'
 	{ echo "# exact versions of every dependency (make constraints); make installs with pip -c constraints.txt"; \
 	  build/constraints-venv/bin/pip freeze --all --exclude bilateral-fmu; } > constraints.txt
 	rm -rf build/constraints-venv
@@ -64,7 +64,7 @@ test-foreign: $(STAMP)
 test-browser: $(STAMP)
 	command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
 	  { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; }
-	$(BIN)/pip install --quiet selenium
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[test,browser]'
 	$(BIN)/python -m pytest -q tests/browser_report.py
 
 clean:
