@@ -487,7 +487,7 @@ PAPER_REFUSALS = [  # changes, C reason, Python reason (where it differs: the Py
     ({"beta": -1.0}, "beta = -1.0 must be >= 0", None),
     ({"dt": 0.0}, "dt = 0.0 must be > 0", None),
     ({"divergence_bound": 0.0}, "divergence_bound = 0.0 must be > 0", None),
-    ({"delay": -1}, "delay = -1 must be >= 0", None),
+    ({"delay": -1}, "delay = -1 must be in [0, 4096]", None),
     ({"structure": 3}, "structure = 3 must be one of 1 (bilateral), 2 (unilateral)", "(not reachable)"),
 ]
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .checksfile import ChecksFileError, Reference
+from .verdict import Verdict
 
 
 def read_reference(ref: Reference, case) -> dict:
@@ -145,8 +146,7 @@ def compare_signal(ref: Reference, t, y, t_ref, y_ref) -> dict:
 
 
 def compare_reference(case, ref: Reference, result: np.ndarray) -> list:
-    """One :class:`~bilateral.check.run.Verdict` per signal of a reference."""
-    from .run import Verdict
+    """One :class:`~bilateral.check.verdict.Verdict` per signal of a reference."""
 
     missing_signals(ref, result, case)
     golden = read_reference(ref, case)

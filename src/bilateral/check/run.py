@@ -19,22 +19,7 @@ import numpy as np
 from . import expr as _expr
 from .checksfile import Case, ChecksFileError
 from .reference import compare_reference
-
-
-@dataclass
-class Verdict:
-    """One testcase: a requirement or a reference of a case."""
-
-    case: str
-    kind: str  # "requirement" | "reference" | "run"
-    name: str
-    passed: bool
-    message: str  # one line: measured value, bound, window (or what moved)
-    measured: Optional[float] = None
-    bound: Optional[float] = None
-    window: Optional[tuple] = None
-    unit: Optional[str] = None
-    plot: Optional[dict] = field(default=None, repr=False)  # what the report draws (failed ones)
+from .verdict import Verdict
 
 
 @dataclass
