@@ -202,20 +202,24 @@ class LQGController(AxisController):
 def lqg_design(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign:
     """:func:`design_lqg`: the committed design for the parameters the project ships (:mod:`bilateral.designs`,
     kind ``lqg``: the Riccati solutions move with the BLAS kernel), a fresh one for any other."""
-    from dataclasses import asdict, fields
+    from dataclasses import fields
 
     from bilateral import designs
 
     inputs = {"params": {f.name: getattr(p, f.name) for f in fields(p)}, "n_axes": n_axes}
 
-    def encode(d: LQGDesign) -> dict:
-        return {"axes": [asdict(a) for a in d.axes], "K_lqr": d.K_lqr, "poles_cl": d.poles_cl}
-
     def decode(data: dict) -> LQGDesign:
         return LQGDesign(params=p, axes=tuple(LQGAxisDesign(**a) for a in data["axes"]), K_lqr=data["K_lqr"],
                          poles_cl=data["poles_cl"])
 
-    return designs.design("lqg", inputs, lambda: design_lqg(p, n_axes), encode, decode)
+    return designs.design("lqg", inputs, lambda: design_lqg(p, n_axes), lqg_to_data, decode)
+
+
+def lqg_to_data(d: LQGDesign) -> dict:
+    """An :class:`LQGDesign` as JSON-able data, without its parameters (they are the design's inputs)."""
+    from dataclasses import asdict
+
+    return {"axes": [asdict(a) for a in d.axes], "K_lqr": d.K_lqr, "poles_cl": d.poles_cl}
 
 
 def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:

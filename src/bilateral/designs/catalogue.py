@@ -176,12 +176,9 @@ def _lqg_params(inputs: dict):
 
 
 def _lqg_synthesise(inputs: dict) -> dict:
-    from dataclasses import asdict
-
     from bilateral.control import lqg
 
-    d = lqg.design_lqg(_lqg_params(inputs), inputs["n_axes"])
-    return {"axes": [asdict(a) for a in d.axes], "K_lqr": d.K_lqr, "poles_cl": d.poles_cl}
+    return lqg.lqg_to_data(lqg.design_lqg(_lqg_params(inputs), inputs["n_axes"]))
 
 
 def _lqg_merit(inputs: dict, result: dict) -> dict:
