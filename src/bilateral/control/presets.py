@@ -49,18 +49,6 @@ def paper_bilateral(**overrides) -> ControllerConfig:
     return replace(cfg, **overrides)
 
 
-def paper_traditional(**overrides) -> ControllerConfig:
-    """The paper's "traditional" unilateral comparison with its own printed gains."""
-    return paper_bilateral(
-        axes=(
-            AxisConfig(NAMES[0], SCAN_MIRROR, TRADITIONAL_SCAN_MIRROR),
-            AxisConfig(NAMES[1], DETECTOR, TRADITIONAL_DETECTOR),
-        ),
-        structure="unilateral",
-        **overrides,
-    )
-
-
 def theorem1_table(dt: float = 0.002) -> dict:
     """Theorem 1 (eq. 40) checked for every preset, with g0 = b0 of its axis model."""
     return {name: theorem1_check(g.k1, model.b[0], dt) for name, (g, model) in GAIN_PRESETS.items()}

@@ -100,10 +100,6 @@ class SmithPredictor:
         self.mismatch = self.pole * self.mismatch + (1.0 - self.pole) * m
         return self.model.theta + self.mismatch
 
-    def next_free(self) -> float:
-        """Model output at k+1 for zero input at k (the nominal input's coefficient is ``model.b1``)."""
-        return self.model.next_theta(0.0)
-
     def advance(self, v: float) -> None:
         self.model.advance(v)
         h = self.hist

@@ -177,10 +177,6 @@ class Var:
         return None
 
     @property
-    def is_fixed_parameter(self) -> bool:
-        return self.causality == "parameter" and self.variability == "fixed"
-
-    @property
     def pythonfmu_type(self) -> str:
         """pythonfmu has no Enumeration: it is registered as Integer."""
         return "Integer" if self.type == "Enumeration" else self.type

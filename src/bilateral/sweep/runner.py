@@ -43,9 +43,8 @@ from bilateral.cosim.signals import StopSignals, stop_signals_kept_from_children
 from bilateral.cosim.outputs import OutputLock, output_target, remove, temporary
 
 from .campaign import FORMAT, Campaign, CampaignError, ssp_digest
-from .worker import Shipped, ShipSSP, SystemSpec, run_sample
+from .worker import STATUSES, Shipped, ShipSSP, SystemSpec, run_sample
 
-STATUSES = ("ok", "diverged", "fmu-error", "error", "crashed")
 JOURNAL_SUFFIX = ".journal.jsonl"
 
 

@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .campaign import Campaign
-from .runner import STATUSES
+from .worker import STATUSES
 
 PERCENTILES = (5, 50, 95)
 

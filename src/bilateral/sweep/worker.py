@@ -29,6 +29,10 @@ from typing import Any, Optional
 
 import numpy as np
 
+#: every outcome a sample can have: the four above, and ``crashed`` (its worker died; set by the runner)
+STATUSES = ("ok", "diverged", "fmu-error", "error", "crashed")
+
+
 @dataclass(frozen=True)
 class SystemSpec:
     """Everything a worker needs to load the campaign's base system (picklable, small)."""
