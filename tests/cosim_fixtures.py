@@ -293,18 +293,70 @@ def run_simulate(capsys, *argv):
     return code, out, err
 
 
-def send_stop_signals(p, sig: str, count: int) -> int:
-    """Send stop signal ``sig`` (a name) to process ``p``; with ``count`` 2 a second one 10-20 ms
-    later (SIGTERM after a SIGINT, else SIGINT), while the stop is under way.  Returns the first
-    signal's number."""
-    import random
-    import signal
+def _mask(pid: int, field: str) -> int:
+    """A signal mask of /proc/PID/status (Linux): SigCgt (caught), SigPnd/ShdPnd (pending); 0 when gone."""
+    from pathlib import Path
+
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith(field + ":"):
+                return int(line.split()[1], 16)
+    except OSError:
+        pass
+    return 0
+
+
+def catches(pid: int, signum: int) -> bool:
+    """The process has a handler for ``signum``."""
+    return bool(_mask(pid, "SigCgt") >> (signum - 1) & 1)
+
+
+def _wait(condition, what: str, timeout: float = 30.0) -> None:
+    """Poll ``condition()`` until it holds (a handshake through /proc or a file, not a fixed sleep)."""
     import time
+
+    t_end = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > t_end:
+            raise AssertionError(f"{what}: not after {timeout} s")
+        time.sleep(0.001)
+
+
+def wait_until_it_catches(p, signum: int, timeout: float = 30.0) -> None:
+    """Until process ``p`` has installed its handler for ``signum`` (or has ended)."""
+    _wait(lambda: p.poll() is not None or catches(p.pid, signum), f"a handler for signal {signum}", timeout)
+
+
+def wait_until_delivered(p, signum: int, timeout: float = 30.0) -> None:
+    """Until signal ``signum`` sent to ``p`` is no longer pending: the process has taken it."""
+    _wait(lambda: p.poll() is not None or not (_mask(p.pid, "SigPnd") | _mask(p.pid, "ShdPnd")) >> (signum - 1) & 1,
+          f"signal {signum} delivered", timeout)
+
+
+def wait_until_it_maps(p, fragment: str, timeout: float = 60.0) -> None:
+    """Until process ``p`` has a file whose path contains ``fragment`` mapped (/proc/PID/maps), e.g. an
+    FMU's shared library: it is past start-up and running the FMU."""
+    from pathlib import Path
+
+    def mapped() -> bool:
+        try:
+            return fragment in Path(f"/proc/{p.pid}/maps").read_text()
+        except OSError:
+            return False
+
+    _wait(lambda: p.poll() is not None or mapped(), f"{fragment} mapped", timeout)
+
+
+def send_stop_signals(p, sig: str, count: int) -> int:
+    """Send stop signal ``sig`` (a name) to process ``p``; with ``count`` 2 a second one (SIGTERM
+    after a SIGINT, else SIGINT) as soon as the process has taken the first, while the stop is under
+    way.  Returns the first signal's number."""
+    import signal
 
     signum = getattr(signal, sig)
     p.send_signal(signum)
     if count == 2:
-        time.sleep(0.010 + 0.010 * random.random())
+        wait_until_delivered(p, signum)
         p.send_signal(signal.SIGINT if sig != "SIGINT" else signal.SIGTERM)
     return signum
 

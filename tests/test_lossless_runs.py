@@ -32,7 +32,7 @@ from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
 from bilateral.cosim.rows import Collect
 from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error as one_line, ssv_xml
-from cosim_fixtures import run_simulate as run, send_stop_signals
+from cosim_fixtures import catches, run_simulate as run, send_stop_signals, wait_until_it_catches
 
 R = "Real"
 ROOT = Path(__file__).resolve().parents[1]
@@ -429,7 +429,6 @@ def test_a_killed_run_leaves_every_chunk_but_the_last_readable(long_ssp, tmp_pat
                                            if q.stat().st_size > 2000]:
             time.sleep(0.05)
         [part] = tmp_path.glob(".o.parquet.*.arrows")
-    time.sleep(0.3)
     p.kill()
     p.communicate(timeout=30)
     r = read_result(part)
@@ -569,23 +568,6 @@ def test_motor_plant_refuses_a_non_finite_state(built_fmus):
         assert any("would not be finite" in t and "u = 1e+308" in t for t in errors), m.text()
 
 
-def _catches(pid: int, signum: int) -> bool:
-    """The process has a handler for ``signum`` (Linux: the SigCgt mask of /proc/PID/status)."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("SigCgt:"):
-                return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
-    except OSError:
-        pass
-    return False
-
-
-def _wait_until_it_catches(p, signum: int, timeout: float = 30.0) -> None:
-    t_end = time.time() + timeout
-    while time.time() < t_end and p.poll() is None and not _catches(p.pid, signum):
-        time.sleep(0.001)
-
-
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/PID/status")
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_signal_during_start_up_gives_the_one_line_of_a_run(long_ssp, tmp_path, sig):
@@ -595,7 +577,7 @@ def test_a_stop_signal_during_start_up_gives_the_one_line_of_a_run(long_ssp, tmp
     imports) and it ends with one line and 128 + N, nothing written, nothing left."""
     out = tmp_path / "o.csv"
     p = _start(tmp_path, long_ssp, "-o", out, "--no-progress")
-    _wait_until_it_catches(p, signal.SIGTERM)
+    wait_until_it_catches(p, signal.SIGTERM)
     signum = send_stop_signals(p, sig, 1)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 128 + signum, err
@@ -613,12 +595,13 @@ def test_nohup_keeps_the_run_going_when_the_terminal_closes(long_ssp, tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "bilateral", "simulate", str(long_ssp), "-o", str(out),
                           "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=_env(tmp_path), preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
-    _wait_until_it_catches(p, signal.SIGTERM)
+    wait_until_it_catches(p, signal.SIGTERM)
     p.send_signal(signal.SIGHUP)
     _wait_for_rows(tmp_path, "o.csv", rows=3)
-    assert not _catches(p.pid, signal.SIGHUP)
+    assert not catches(p.pid, signal.SIGHUP)
     p.send_signal(signal.SIGHUP)
-    time.sleep(0.3)
+    rows = _wait_for_rows(tmp_path, "o.csv", rows=3).read_bytes().count(b"\n")
+    _wait_for_rows(tmp_path, "o.csv", rows=rows + 1)  # it outlived the SIGHUP and wrote on
     assert p.poll() is None
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
