@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-foreign test-browser venv fmus clean constraints
+.PHONY: demo check test test-foreign test-browser venv fmus clean constraints
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,11 @@ TEST_WORKERS ?= auto
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
+
+# the quick tier (tests/conftest.py --quick): the unit tests and a co-simulation of the test FMUs, no
+# FMU build and no slow test -- about a minute; `make test` still runs everything
+check: $(STAMP)
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile --quick
 
 # not in `make test`: the shipped win64 and aarch64-linux binaries of every native FMU and the loop FMU,
 # on every parameter set, under wine64 and qemu-user against linux64, bit for bit (tests/foreign_native.py;

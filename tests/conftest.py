@@ -69,10 +69,34 @@ def asan_host(tmp_path_factory) -> Path:
     return built_once(tmp_path_factory, "host-asan", lambda out: compile_host(out / "host-asan", SANITIZE)) / "host-asan"
 
 
+def pytest_addoption(parser):
+    parser.addoption("--quick", action="store_true",
+                     help="the quick tier (make check): no slow test and no test that needs a fixture "
+                          "built once per file or per run (they build FMUs or run co-simulations), "
+                          "plus the tests marked smoke")
+
+
+#: conftest's session fixtures that build something (its other fixtures and pytest's are cheap)
+_BUILDS = {"built_fmus", "c_host", "asan_host"}
+
+
+def _quick(item) -> bool:
+    if item.get_closest_marker("smoke"):
+        return True
+    if item.get_closest_marker("slow"):
+        return False
+    info = getattr(item, "_fixtureinfo", None)
+    defs = [d for ds in (info.name2fixturedefs.values() if info else ()) for d in ds]
+    return not any(d.argname in _BUILDS or (d.scope != "function" and "tests" in str(d.baseid)) for d in defs)
+
+
 def pytest_collection_modifyitems(session, config, items):
-    """Under pytest-xdist (`make test`, one file per worker): the files with a slow test first, so
-    that no long file starts last while the other workers have run out of work.  Stable: the
-    order inside a file is kept."""
+    """``--quick``: keep the quick tier.  Under pytest-xdist (`make test`, one file per worker): the
+    files with a slow test first, so that no long file starts last while the other workers have run
+    out of work.  Stable: the order inside a file is kept."""
+    if config.getoption("--quick"):
+        config.hook.pytest_deselected(items=[item for item in items if not _quick(item)])
+        items[:] = [item for item in items if _quick(item)]
     if "PYTEST_XDIST_WORKER" in os.environ:
         slow = {item.path for item in items if item.get_closest_marker("slow")}
         items.sort(key=lambda item: item.path not in slow)

@@ -33,6 +33,7 @@ def _run(args, kernel=None, **kw):
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env, cwd=ROOT, **kw)
 
 
+@pytest.mark.slow
 @x86_64_only
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_every_committed_design_verifies_under_another_kernel(kernel):
@@ -81,6 +82,7 @@ def _failures(data, kind):
     return [(n, f) for n, f in catalogue.verify(data, kinds=[kind]) if not f.ok]
 
 
+@pytest.mark.slow
 def test_verification_catches_a_design_for_another_motor(tmp_path):
     """A committed band design whose filters belong to another motor (K 30 % higher) fails: its tolerances
     are far below what a wrong design differs by."""

@@ -88,6 +88,7 @@ def test_generalized_plant_matches_augw_and_definition():
 
 # ----------------------------------------------------------------------------- synthesis
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PLANTS)
 def test_bisection_brackets_feasibility(name):
     a, b = PLANTS[name]
@@ -184,6 +185,7 @@ def test_insensitive_to_eps():
         assert d.cl_radius < 1 and d.norm <= d.gamma
 
 
+@pytest.mark.slow
 def test_regularisation_delta():
     a, b = PLANTS["scan"]
     pure = H.design_rdob(a, b, delta=0.0)

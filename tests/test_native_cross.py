@@ -134,6 +134,7 @@ def test_darwin64_universal_dylib(sources, tmp_path):
         assert link.libraries == MACOS_LIBC, link.libraries
 
 
+@pytest.mark.slow
 def test_native_fmu_build_is_byte_reproducible(tmp_path):
     import build_fmu
 

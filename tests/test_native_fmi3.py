@@ -590,6 +590,7 @@ def test_state_round_trip_of_every_fmi3_fmu_through_fmpy(fmi3_dir, tmp_path):
         slave.freeInstance()
 
 
+@pytest.mark.slow
 def test_the_fmi3_build_is_byte_reproducible(tmp_path):
     """Two independent builds, the same bytes (both here: the session's build may predate an edit)."""
     import build_fmu

@@ -47,6 +47,7 @@ def test_exact_prediction_in_closed_loop(plant):
         assert 1e-9 < err < 1e-2
 
 
+@pytest.mark.slow
 def test_bilateral_synchronises_better_than_unilateral():
     base = RunSpec(reference=SINE, noise=0.0, observer="none")
     uni = closed_loop_record(run(replace(base, structure="unilateral")))
@@ -55,6 +56,7 @@ def test_bilateral_synchronises_better_than_unilateral():
     assert bil["sync_rms"] < uni["sync_rms"]
 
 
+@pytest.mark.slow
 def test_sync_error_falls_with_beta():
     base = RunSpec(reference=SINE, noise=0.0, observer="none")
     sync = [closed_loop_record(run(replace(base, beta=b)))["sync_rms"] for b in (0.0, 0.5, 1.0, 2.0)]

@@ -68,6 +68,7 @@ def test_motor_refuses_bad_parameters():
             MotorPlant(**kw)
 
 
+@pytest.mark.slow
 def test_nonlinear_integrator_converges_to_reference_solution():
     # ETD-RK2 is second order in the sub-step: halving it cuts the error ~4x
     def run(sub):

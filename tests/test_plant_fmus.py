@@ -94,6 +94,7 @@ def test_motor_declares_units_ranges_and_enumeration(dist):
     assert "1 = continuous" in v["model"].description and "2 = printed-discrete" in v["model"].description
 
 
+@pytest.mark.slow
 def test_rebuild_is_byte_identical(tmp_path):
     # two builds back to back (the sources must not change in between)
     first = build_plants(tmp_path / "a")

@@ -115,6 +115,7 @@ def test_robust_meets_the_targets_on_bench_b(bench_b):
         assert r["u_i_rms"] <= pid["u_i_rms"] * (1 + 1e-3)
 
 
+@pytest.mark.slow
 def test_robust_meets_the_targets_on_bench_a():
     for plant in ("printed", "continuous"):
         r = rec("robust", "bench-A", plant=plant)
@@ -125,12 +126,14 @@ def test_robust_meets_the_targets_on_bench_a():
     ((0.8, 0.8), (0.8, 0.8)), ((0.8, 0.8), (1.2, 1.2)), ((1.2, 1.2), (0.8, 0.8)),
     ((1.2, 1.2), (1.2, 1.2)), ((0.8, 1.2), (1.2, 0.8)), ((1.2, 0.8), (0.8, 1.2)),
 ])
+@pytest.mark.slow
 def test_no_divergence_over_plus_minus_20_percent(K_scale, tau_scale):
     r = rec("robust", plant="continuous", K_scale=K_scale, tau_scale=tau_scale)
     assert not r["diverged"]
     assert r["sync_rms"] < 0.02 and r["sync_max_all"] < 0.1
 
 
+@pytest.mark.slow
 def test_sync_error_decreases_with_beta():
     # where the coupling has work to do: observer off, K +-20 % on the two motors (opposite),
     # sine reference without disturbances, noisy sensors
@@ -183,6 +186,7 @@ def test_parameter_list_is_flat():
     assert params["beta"] == 1.0 and params["horizon"] == 2
 
 
+@pytest.mark.slow
 def test_bench_scenarios_are_registered():
     res = scenarios.evaluate("bench-C")
     assert set(res) == set(B.VARIANTS)
