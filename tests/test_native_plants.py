@@ -150,3 +150,40 @@ def test_thousand_cycles_and_sanitizers(c_host, asan_host, pair, model, tmp_path
     assert ans.returncode == 0 and "runtime error" not in ans.stderr and "Sanitizer" not in ans.stderr, \
         ans.stderr[-3000:]
     assert ans.allocs == 0
+
+
+def test_the_status_getters(built_fmus):
+    """fmi2Get*Status (FMI 2.0 section 4.2.3), one function over a table in bl_fmi2.c: each type's
+    one status kind answered (before and after a refused step), every other kind refused by name."""
+    from ctypes import byref, c_char_p, c_double, c_int
+
+    from fmpy.fmi1 import FMICallException
+    from bilateral.fmi.host import Instance
+
+    with Instance(built_fmus / "native" / "MotorPlant.fmu") as m:
+        m.initialize()
+        assert m.step(0.002) == 0
+        f, c = m.fmu, m.fmu.component
+
+        def status(getter, kind, value):
+            try:
+                getattr(f, getter)(c, kind, byref(value))
+            except FMICallException as exc:
+                return exc.status
+            return 0
+
+        def answers():
+            s, t, b, p = c_int(-1), c_double(-1.0), c_int(-1), c_char_p(b"x")
+            assert [status("fmi2GetStatus", 0, s), status("fmi2GetRealStatus", 2, t),
+                    status("fmi2GetBooleanStatus", 3, b), status("fmi2GetStringStatus", 1, p)] == [0] * 4
+            return s.value, t.value, b.value, p.value
+
+        assert answers() == (0, 0.002, 0, b"")
+        m.set(u=1e308)
+        assert m.step(0.002) == 2  # fmi2Discard
+        assert answers() == (2, 0.002, 1, b"")  # Discard, the last successful time, terminated
+        assert status("fmi2GetIntegerStatus", 3, c_int()) == 3
+        assert status("fmi2GetRealStatus", 0, c_double()) == 3
+        errors = [t for s, _, t in m.messages if s == 3]
+        assert "getIntegerStatus: no status kind of type fmi2Integer is defined" in errors, errors
+        assert "getRealStatus: only fmi2LastSuccessfulTime is a status kind of type fmi2Real" in errors, errors

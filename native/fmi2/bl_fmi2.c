@@ -1175,65 +1175,69 @@ FMI2_Export fmi2Status fmi2CancelStep(fmi2Component comp) {
     return fmi2Error;
 }
 
-static fmi2Status status_ready(BLInstance *c, const char *call, const void *value) {
+/* The status getters, one per type of value (FMI 2.0 section 4.2.3): each type has at most one status
+ * kind, which this one function answers. */
+typedef enum { ST_STATUS, ST_REAL, ST_INTEGER, ST_BOOLEAN, ST_STRING } StatusType;
+
+static const struct {
+    const char *call, *type;
+    int kind; /* the one fmi2StatusKind of this type, or -1: none is defined */
+    const char *kind_name;
+} STATUS_GETTERS[] = {
+    [ST_STATUS] = {"getStatus", "fmi2Status", fmi2DoStepStatus, "fmi2DoStepStatus"},
+    [ST_REAL] = {"getRealStatus", "fmi2Real", fmi2LastSuccessfulTime, "fmi2LastSuccessfulTime"},
+    [ST_INTEGER] = {"getIntegerStatus", "fmi2Integer", -1, NULL},
+    [ST_BOOLEAN] = {"getBooleanStatus", "fmi2Boolean", fmi2Terminated, "fmi2Terminated"},
+    [ST_STRING] = {"getStringStatus", "fmi2String", fmi2PendingStatus, "fmi2PendingStatus"},
+};
+
+static fmi2Status get_status(fmi2Component comp, StatusType type, fmi2StatusKind s, void *value) {
+    BLInstance *c = instance(comp);
+    const char *call = STATUS_GETTERS[type].call;
+    int failed;
     if (!c) return fmi2Error;
     if (!allowed(c, C_GET_STATUS)) return fmi2Error;
     if (!value) {
         bl_log(c, BL_ERROR, "%s: value is NULL", call);
         return fmi2Error;
     }
+    if (STATUS_GETTERS[type].kind < 0) {
+        bl_log(c, BL_ERROR, "%s: no status kind of type %s is defined", call, STATUS_GETTERS[type].type);
+        return fmi2Error;
+    }
+    if ((int)s != STATUS_GETTERS[type].kind) {
+        bl_log(c, BL_ERROR, "%s: only %s is a status kind of type %s", call, STATUS_GETTERS[type].kind_name,
+               STATUS_GETTERS[type].type);
+        return fmi2Error;
+    }
+    failed = c->mode == M_STEP_FAILED;
+    switch (type) {
+    case ST_STATUS: *(fmi2Status *)value = failed ? fmi2Discard : fmi2OK; break;
+    case ST_REAL: *(fmi2Real *)value = c->time; break;
+    /* a refused step ends the run (as the pythonfmu edition says) */
+    case ST_BOOLEAN: *(fmi2Boolean *)value = failed ? fmi2True : fmi2False; break;
+    case ST_STRING: *(fmi2String *)value = ""; break;
+    case ST_INTEGER: break;
+    }
     return fmi2OK;
 }
 
 FMI2_Export fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {
-    BLInstance *c = instance(comp);
-    if (status_ready(c, "getStatus", value) != fmi2OK) return fmi2Error;
-    if (s != fmi2DoStepStatus) {
-        bl_log(c, BL_ERROR, "getStatus: only fmi2DoStepStatus is a status kind of type fmi2Status");
-        return fmi2Error;
-    }
-    *value = c->mode == M_STEP_FAILED ? fmi2Discard : fmi2OK;
-    return fmi2OK;
+    return get_status(comp, ST_STATUS, s, value);
 }
 
 FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
-    BLInstance *c = instance(comp);
-    if (status_ready(c, "getRealStatus", value) != fmi2OK) return fmi2Error;
-    if (s != fmi2LastSuccessfulTime) {
-        bl_log(c, BL_ERROR, "getRealStatus: only fmi2LastSuccessfulTime is a status kind of type fmi2Real");
-        return fmi2Error;
-    }
-    *value = c->time;
-    return fmi2OK;
+    return get_status(comp, ST_REAL, s, value);
 }
 
 FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value) {
-    BLInstance *c = instance(comp);
-    (void)s;
-    if (status_ready(c, "getIntegerStatus", value) != fmi2OK) return fmi2Error;
-    bl_log(c, BL_ERROR, "getIntegerStatus: no status kind of type fmi2Integer is defined");
-    return fmi2Error;
+    return get_status(comp, ST_INTEGER, s, value);
 }
 
 FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
-    BLInstance *c = instance(comp);
-    if (status_ready(c, "getBooleanStatus", value) != fmi2OK) return fmi2Error;
-    if (s != fmi2Terminated) {
-        bl_log(c, BL_ERROR, "getBooleanStatus: only fmi2Terminated is a status kind of type fmi2Boolean");
-        return fmi2Error;
-    }
-    /* a refused step ends the run (as the pythonfmu edition says) */
-    *value = c->mode == M_STEP_FAILED ? fmi2True : fmi2False;
-    return fmi2OK;
+    return get_status(comp, ST_BOOLEAN, s, value);
 }
 
 FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value) {
-    BLInstance *c = instance(comp);
-    if (status_ready(c, "getStringStatus", value) != fmi2OK) return fmi2Error;
-    if (s != fmi2PendingStatus) {
-        bl_log(c, BL_ERROR, "getStringStatus: only fmi2PendingStatus is a status kind of type fmi2String");
-        return fmi2Error;
-    }
-    *value = "";
-    return fmi2OK;
+    return get_status(comp, ST_STRING, s, value);
 }
