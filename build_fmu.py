@@ -27,7 +27,8 @@ built with the ziglang package's clang, the Linux ones against glibc 2.17), or
 ``--native-platforms`` with nothing to skip it.
 
 The FMI 3.0 edition of the same native models goes to dist/fmi3/ (bilateral.fmi.native_fmi3,
-docs/fmi3.md), dist/bilateral-native.ssp is the SSP with the native FMUs, and
+docs/fmi3.md), dist/bilateral-native.ssp and dist/bilateral-fmi3.ssp are the SSPs with the native FMI 2.0
+and FMI 3.0 FMUs, and
 dist/BilateralLoop.fmu is the whole loop as one FMU (bilateral.fmi.loop) from the native FMUs
 (``LOOP_FMUS``).
 """
@@ -297,6 +298,7 @@ def _build_all(out: Path, only, verbose: bool, loop: bool, native_platforms) -> 
             for m in ("MotorPlant", "TransportDelay", "SignalSource", "BilateralController"))
         if native_built:
             result.append(build_native_ssp(out, verbose))
+            result.append(build_native_ssp(out, verbose, edition="fmi3"))
         if loop and native_built:
             result.append(build_loop_fmu(out, verbose=verbose, platforms=native_platforms))
         from bilateral.fmi.crosscheck import write as write_cross_check
@@ -307,11 +309,12 @@ def _build_all(out: Path, only, verbose: bool, loop: bool, native_platforms) -> 
     return result
 
 
-def build_native_ssp(out: Path, verbose: bool = True) -> Path:
-    """dist/bilateral-native.ssp: the same SSD and parameter sets with the native FMUs of dist/native/."""
+def build_native_ssp(out: Path, verbose: bool = True, edition: str = "native") -> Path:
+    """dist/bilateral-native.ssp: the same SSD and parameter sets with the native FMUs of dist/native/;
+    ``edition="fmi3"``: dist/bilateral-fmi3.ssp with the FMI 3.0 FMUs of dist/fmi3/ (docs/fmi3.md)."""
     from bilateral.project import write_archive
 
-    path = write_archive(Path(out) / "native", name="bilateral-native.ssp")
+    path = write_archive(Path(out) / edition, name=f"bilateral-{edition}.ssp")
     target = Path(out) / path.name
     path.replace(target)
     if verbose:

@@ -34,7 +34,8 @@ def add_listener(fn: Callable[[str, int, str, str], None]) -> None:
         _LISTENERS.append(fn)
 
 
-def _dispatch(env, instance, status, category, message):
+def dispatch(env, instance, status, category, message):
+    """Hand one message (bytes, as an FMU logs it) to the listeners; never raises."""
     # the message is a printf format (FMI): '%%' is a literal '%'
     try:
         inst = (instance or b"").decode("utf-8", "replace")
@@ -56,7 +57,7 @@ def callbacks():
         )
 
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(_dispatch)
+        cb.logger = fmi2CallbackLoggerTYPE(dispatch)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         _CALLBACKS = cb

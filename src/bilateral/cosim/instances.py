@@ -20,6 +20,8 @@ from typing import Callable
 
 from fmpy.fmi2 import FMU2Slave
 
+from .fmi3 import FMI3Instance, is_fmi3
+
 #: keep every FMU's loaded library for the next run of its system (False: load and unload per run,
 #: the baseline of benchmarks/bench_sweep.py)
 KEEP_LOADED_LIBRARIES = True
@@ -50,6 +52,9 @@ def take_slave(system, comp) -> FMU2Slave:
     for hook in _BEFORE_LOAD:
         hook()
     md = comp.model_description
+    if is_fmi3(md):
+        return FMI3Instance(md, guid=md.guid, unzipDirectory=comp.unzipdir,
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
     return FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
 

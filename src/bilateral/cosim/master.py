@@ -168,7 +168,7 @@ class _Run:
                 tic = time.perf_counter()
                 step_times = None
                 if stop_exc is None:
-                    if loop == "reference":
+                    if loop == "reference" or plan.system.fmi3:  # (the generated loop calls FMI 2.0)
                         step = reference_loop(plan, self.fmus, self.tables)
                     else:
                         timed = profile is not None and profile.get("blocks", True)

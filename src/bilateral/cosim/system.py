@@ -35,9 +35,11 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from fmpy import extract, read_model_description
 from fmpy import platform as fmpy_platform
+from fmpy import platform_tuple as fmpy_platform_tuple
 
 from . import ssp as _ssp
 from .errors import AlgebraicLoopError, CosimError, one_line
+from .fmi3 import fmi2_types, is_fmi3
 
 COUPLINGS = _ssp.COUPLINGS
 DP_LIMIT = 10  # exact minimum-backward-edge ordering up to this many components
@@ -246,6 +248,11 @@ class System:
     @property
     def closed(self) -> bool:
         return not self._finalizer.alive
+
+    @property
+    def fmi3(self) -> bool:
+        """Some component is an FMI 3.0 FMU (the master steps it through :mod:`.fmi3`)."""
+        return any(is_fmi3(c.model_description) for c in self.components)
 
     def __enter__(self):
         return self
@@ -601,7 +608,8 @@ def _extract_fmus(info: _ssp.SSPInfo, tmpdir: str) -> dict:
 
 def _this_platform(member: str) -> bool:
     """An FMU member to extract: everything but the other platforms' binaries."""
-    return not member.startswith("binaries/") or member.startswith(f"binaries/{fmpy_platform}/")
+    return not member.startswith("binaries/") or member.startswith(
+        (f"binaries/{fmpy_platform}/", f"binaries/{fmpy_platform_tuple}/"))  # FMI 2.0's, FMI 3.0's folder
 
 
 def _model_description(unzipdir: str, comp_name: str, source: str, warnings: list):
@@ -614,8 +622,10 @@ def _model_description(unzipdir: str, comp_name: str, source: str, warnings: lis
         except Exception as exc2:
             raise CosimError(f"{where}: cannot read modelDescription.xml: {one_line(exc2)}")
         warnings.append(f"{where}: modelDescription.xml is not valid ({one_line(exc)[:200]}); used anyway")
-    if md.fmiVersion != "2.0":
-        raise CosimError(f"{where}: FMI {md.fmiVersion} FMU; only FMI 2.0 co-simulation FMUs are supported")
+    if is_fmi3(md):  # FMI 3.0 co-simulation: the master's FMI 2.0 calls mapped (.fmi3)
+        fmi2_types(md, where)
+    elif md.fmiVersion != "2.0":
+        raise CosimError(f"{where}: FMI {md.fmiVersion} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported")
     if md.coSimulation is None:
         raise CosimError(f"{where}: the FMU does not support co-simulation")
     return md
