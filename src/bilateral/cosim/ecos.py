@@ -192,7 +192,7 @@ def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = No
             tempfile.TemporaryDirectory(prefix="bilateral_ecos_") as tmp:
         plan = plan_run(system, stop=stop, coupling="jacobi")
         default = _default_set(archive)
-        set_name = Path(str(parameter_set)).stem if parameter_set is not None else default
+        set_name = _set_name(parameter_set) if parameter_set is not None else default
         where = ssp_for(archive, set_name, default, Path(tmp))
         sink = ResultWriter(output, system, inputs=[archive]) if output else Collect()
         try:
@@ -210,6 +210,12 @@ def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = No
         else:
             outcome.result = sink.result()
     return outcome
+
+
+def _set_name(parameter_set) -> str:
+    """A set's name from a name or a path to its .ssv (``gamma-1.065``: not a file suffix)."""
+    name = Path(str(parameter_set)).name
+    return name[: -len(".ssv")] if name.endswith(".ssv") else name
 
 
 def _default_set(archive: Path) -> Optional[str]:
@@ -280,11 +286,11 @@ def _run(ecospy, plan, where: Path, set_name: Optional[str], sink, log_level: st
                                           f"{ident.replace('::', '.')} = {value} at t = {t0 + k * h:.12g} s: "
                                           "diverged, run stopped")
                 if j == len(buf) or outcome is not None:
-                    sink.write(buf[:j])
+                    sink.write(buf[:j].copy())
                     written += j
                     j = 0
             if j:
-                sink.write(buf[:j])
+                sink.write(buf[:j].copy())
                 written += j
             try:
                 sim.terminate()
@@ -317,6 +323,20 @@ def _refused(bad: list, t: float, step: int, statuses: list) -> Outcome:
 def _tail(text: str) -> str:
     lines = [ln for ln in text.splitlines() if ln.strip()]
     return f"({' | '.join(lines[-3:])})" if lines else ""
+
+
+def _worker() -> None:  # python -c "from bilateral.cosim.ecos import _worker; _worker()" < jobs.json
+    """Several runs in one process (the tests): ``[{"ssp", "set", "stop", "out"}]`` on stdin; each
+    result saved to ``out`` (numpy .npy); prints ``[{"code", "rows", "message"}]``."""
+    import json
+
+    done = []
+    for job in json.loads(sys.stdin.read()):
+        outcome = run(job["ssp"], job.get("set"), job.get("stop"))
+        np.save(job["out"], outcome.result)
+        done.append({"code": outcome.code, "rows": outcome.rows, "message": outcome.message})
+    print(json.dumps(done))
+    _exit(0)
 
 
 def main(argv=None) -> int:

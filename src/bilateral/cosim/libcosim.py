@@ -99,7 +99,8 @@ def ssd_in(archive: Path, parameter_set, into: Path) -> Path:
         root = Path(into)
         with zipfile.ZipFile(archive) as zf:
             zf.extractall(root)
-    ssd = root / f"{Path(str(parameter_set)).stem}.ssd"
+    name = Path(str(parameter_set)).name  # a set's name or its .ssv (gamma-1.065: not a suffix)
+    ssd = root / f"{name[:-4] if name.endswith('.ssv') else name}.ssd"
     if not ssd.is_file():
         sets = sorted(p.stem for p in root.glob("*.ssd") if p.name != "SystemStructure.ssd")
         raise SystemExit(f"bilateral.cosim.libcosim: error: no variant {ssd.name} in {archive} "

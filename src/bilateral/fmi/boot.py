@@ -35,6 +35,7 @@ def ensure_bilateral(resources=None):
     """
     res = resources if resources is not None else (sys.path[0] if sys.path else "")
     _drop_repeats(res)
+    _require("numpy")
     bundled = os.path.join(res, "bilateral")
     mod = sys.modules.get("bilateral")
     if mod is None or not os.path.isdir(bundled):
@@ -54,3 +55,19 @@ def _drop_repeats(entry) -> None:
     if entry and sys.path.count(entry) > 1:
         first = sys.path.index(entry)
         sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != entry]
+
+
+def _require(name: str) -> None:
+    """Import ``name`` or say why the FMU cannot start on stderr, then fail (ImportError).
+
+    The FMU's code runs in the host's Python, which must have ``name``.  A host that instantiates with
+    logging off hears nothing from pythonfmu (its logger drops every message then), and some hosts do
+    not survive the failed instantiation (docs/fmi.md, "pythonfmu FMUs in other hosts"): the one line
+    on stderr is what the user gets to see in any host."""
+    try:
+        __import__(name)
+    except ImportError as exc:
+        sys.stderr.write(f"bilateral FMU: cannot instantiate: {exc} in the host's Python {sys.version.split()[0]} "
+                         f"({sys.executable or 'embedded'}); the FMU runs there and needs {name}\n")
+        sys.stderr.flush()
+        raise
