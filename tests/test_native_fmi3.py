@@ -503,8 +503,9 @@ def test_cross_compiled_binaries_export_fmi3_and_need_only_the_c_library(e3, tmp
 
 # ------------------------------------------------------------------------------ SSP engines
 def test_libcosim_cannot_load_fmi3_fmus_yet(fmi3_dir):
-    """Why there is no SSP of the FMI 3.0 FMUs: libcosim (libcosimpy 0.0.6) refuses FMI 3.0, and fmpy's
-    SSP master instantiates every FMU as FMI 1.0 / 2.0.  If this fails, libcosim reads FMI 3.0: add the SSP."""
+    """Why dist/bilateral-fmi3.ssp runs in the project's master and in Ecos only: libcosim (libcosimpy 0.0.6)
+    refuses FMI 3.0, and fmpy's SSP master instantiates every FMU as FMI 1.0 / 2.0.  If this fails,
+    libcosim reads FMI 3.0: run the FMI 3.0 system there too (tests/test_project_libcosim.py)."""
     pytest.importorskip("libcosimpy")
     code = ("from libcosimpy.CosimSlave import CosimLocalSlave\n"
             "from libcosimpy._internal import get_last_error_message\n"
