@@ -62,7 +62,7 @@ def _require(name: str) -> None:
 
     The FMU's code runs in the host's Python, which must have ``name``.  A host that instantiates with
     logging off hears nothing from pythonfmu (its logger drops every message then), and some hosts do
-    not survive the failed instantiation (docs/fmi.md, "pythonfmu FMUs in other hosts"): the one line
+    not survive the failed instantiation (docs/cosim.md, "Ecos"): the one line
     on stderr is what the user gets to see in any host."""
     try:
         __import__(name)
