@@ -45,7 +45,8 @@ from typing import Optional
 
 import numpy as np
 
-EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED = 2, 3, 4  # as bilateral.cosim.cli's
+from .cli import EXIT_DIVERGED, EXIT_FMU, EXIT_INPUT  # bilateral simulate's exit codes
+
 #: an FMU message in Ecos' log: "[<instance or FMU path>] <status> <message>" (fmi2/fmi3 prefix or not)
 _FMU_MESSAGE = re.compile(r"\[([^\]]+)\] (?:fmi[23])?(OK|Warning|Discard|Error|Fatal|Pending) (.*)")
 ROWS_PER_CHUNK = 4096
