@@ -24,12 +24,16 @@ SETS = sorted(project.PARAMETER_SETS)
 EDITIONS = {"FMI 2.0": "bilateral-native.ssp", "FMI 3.0": "bilateral-fmi3.ssp"}
 
 
+def _run(system, coupling="jacobi", stop=STOP):
+    try:
+        return simulate_system(system, coupling=coupling, stop=stop)
+    except Diverged as exc:
+        return exc.result
+
+
 def _master(archive, name, coupling="jacobi", stop=STOP):
     with load_system(archive, parameter_set=name) as s:
-        try:
-            return simulate_system(s, coupling=coupling, stop=stop)
-        except Diverged as exc:
-            return exc.result
+        return _run(s, coupling, stop)
 
 
 def _same_bits(a: np.ndarray, b: np.ndarray) -> list:
@@ -74,10 +78,12 @@ def test_the_fmi3_system_in_the_master_equals_the_fmi2_system(built_fmus):
     """dist/bilateral-fmi3.ssp through fmpy's FMI 3.0 co-simulation = dist/bilateral-native.ssp, bit for
     bit, in both couplings, every set (0.2 s: 100 steps)."""
     for name in SETS:
-        for coupling in ("jacobi", "gauss-seidel"):
-            a = _master(built_fmus / EDITIONS["FMI 2.0"], name, coupling, 0.2)
-            b = _master(built_fmus / EDITIONS["FMI 3.0"], name, coupling, 0.2)
-            assert len(a) > 1 and _same_bits(a, b) == [], (name, coupling)
+        with load_system(built_fmus / EDITIONS["FMI 2.0"], parameter_set=name) as s2, \
+                load_system(built_fmus / EDITIONS["FMI 3.0"], parameter_set=name) as s3:
+            assert not s2.fmi3 and s3.fmi3
+            for coupling in ("jacobi", "gauss-seidel"):
+                a, b = _run(s2, coupling, 0.2), _run(s3, coupling, 0.2)
+                assert len(a) > 1 and _same_bits(a, b) == [], (name, coupling)
 
 
 def test_the_fmi3_archive_has_the_same_ssds_and_sets_as_the_fmi2_one(built_fmus):
