@@ -137,14 +137,20 @@ def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
                                     '<Item name="d" value="4"/></EnumerationType></TypeDefinitions><LogCategories>', 1)
                 data = text.encode()
             zout.writestr(info, data)
-    code = ("from bilateral.cosim.ecos import import_ecospy\n"
+    code = ("import pathlib, tempfile\n"
+            "from bilateral.cosim.ecos import StdoutFile, import_ecospy\n"
             "e = import_ecospy()\n"
-            "s = e.EcosSimulationStructure(); s.add_model('src', %r)\n"
-            "sim = e.EcosSimulation(0.002, structure=s); sim.init(0.0)\n"
-            "for v in ('src::kind', 'src::amplitude'):\n"
-            "    try: print('GOT', v, sim.get_integer(v) if v.endswith('kind') else sim.get_real(v))\n"
-            "    except Exception as exc: print('NO', v)\n"
+            "got = []\n"
+            "with tempfile.TemporaryDirectory() as d, StdoutFile(pathlib.Path(d)) as out:\n"
+            "    s = e.EcosSimulationStructure(); s.add_model('src', %r)\n"
+            "    sim = e.EcosSimulation(0.002, structure=s); sim.init(0.0)\n"
+            "    for v in ('src::kind', 'src::amplitude'):\n"
+            "        try: got.append(('GOT', v, sim.get_integer(v) if v.endswith('kind') else sim.get_real(v)))\n"
+            "        except Exception: got.append(('NO', v))\n"
+            "    out.new()\n"
+            "print(got); print('WARNINGS', out.warnings)\n"
             "import os, sys; sys.stdout.flush(); os._exit(0)\n") % str(fmu)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert "Variable named 'kind' is of unsupported type, skipping." in p.stdout, p.stdout + p.stderr
-    assert "NO src::kind" in p.stdout and "GOT src::amplitude" in p.stdout, p.stdout + p.stderr
+    (warnings,) = [ln for ln in p.stdout.splitlines() if ln.startswith("WARNINGS")]  # the adapter's capture
+    assert "Variable named 'kind' is of unsupported type, skipping." in warnings, p.stdout + p.stderr
+    assert "('NO', 'src::kind')" in p.stdout and "('GOT', 'src::amplitude'" in p.stdout, p.stdout + p.stderr

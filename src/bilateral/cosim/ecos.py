@@ -49,6 +49,8 @@ from .cli import EXIT_DIVERGED, EXIT_FMU, EXIT_INPUT  # bilateral simulate's exi
 
 #: an FMU message in Ecos' log: "[<instance or FMU path>] <status> <message>" (fmi2/fmi3 prefix or not)
 _FMU_MESSAGE = re.compile(r"\[([^\]]+)\] (?:fmi[23])?(OK|Warning|Discard|Error|Fatal|Pending) (.*)")
+#: Ecos' own warnings and errors in its log ("[time] [ecos] [warning] text")
+_WARNING = re.compile(r"\[ecos\] \[(?:warning|error|critical)\] (.*)")
 ROWS_PER_CHUNK = 4096
 
 
@@ -126,6 +128,7 @@ class StdoutFile:
         self.path = Path(folder) / "ecos.log"
         self._saved = None
         self._pos = 0
+        self.warnings: list = []  # Ecos' own warnings and errors (e.g. a variable it leaves out)
 
     def __enter__(self) -> "StdoutFile":
         sys.stdout.flush()
@@ -142,7 +145,9 @@ class StdoutFile:
         self._fh.seek(self._pos)
         data = self._fh.read(size - self._pos)
         self._pos = size
-        return data.decode("utf-8", "replace")
+        text = data.decode("utf-8", "replace")
+        self.warnings += [m.group(1) for m in _WARNING.finditer(text)]
+        return text
 
     def __exit__(self, *exc) -> None:
         _flush_c_stdout()
@@ -174,6 +179,7 @@ class Outcome:
 
     def __init__(self, rows: int, code: int = 0, stopped: Optional[str] = None, stopped_at=None, message=""):
         self.rows, self.code, self.stopped, self.stopped_at, self.message = rows, code, stopped, stopped_at, message
+        self.warnings: list = []  # Ecos' own warnings (a variable it leaves out of its model, ...)
 
 
 def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = None, output=None,
@@ -206,7 +212,7 @@ def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = No
             meta = {"ssp": str(archive), "system": system.name, "engine": "ecos", "coupling": "jacobi",
                     "start": plan.t0, "stop": plan.t_end, "step": plan.h, "parameter_set": set_name,
                     "rows": outcome.rows, "stopped": outcome.stopped, "stopped_at": outcome.stopped_at,
-                    "message": outcome.message if outcome.stopped else None}
+                    "message": outcome.message if outcome.stopped else None, "warnings": outcome.warnings}
             sink.finish(meta, complete=outcome.stopped is None)
         else:
             outcome.result = sink.result()
@@ -305,6 +311,7 @@ def _run(ecospy, plan, where: Path, set_name: Optional[str], sink, log_level: st
                 os.environ["TMPDIR"] = saved
     outcome = outcome or Outcome(0, 0, None, None, f"{k} steps of {h:.12g} s")
     outcome.rows = written
+    outcome.warnings = sorted(set(out.warnings), key=out.warnings.index)
     return outcome
 
 
@@ -335,7 +342,8 @@ def _worker() -> None:  # python -c "from bilateral.cosim.ecos import _worker; _
     for job in json.loads(sys.stdin.read()):
         outcome = run(job["ssp"], job.get("set"), job.get("stop"))
         np.save(job["out"], outcome.result)
-        done.append({"code": outcome.code, "rows": outcome.rows, "message": outcome.message})
+        done.append({"code": outcome.code, "rows": outcome.rows, "message": outcome.message,
+                     "warnings": outcome.warnings})
     print(json.dumps(done))
     _exit(0)
 
@@ -360,6 +368,8 @@ def main(argv=None) -> int:
     except (CosimError, EcosError) as exc:
         say(f"error: {exc}")
         return _exit(EXIT_INPUT if isinstance(exc, CosimError) else EXIT_FMU)
+    for w in outcome.warnings:
+        say(f"warning: Ecos: {w}")
     tail = ""
     if args.output:
         tail = f"; wrote {outcome.rows} rows{' (truncated)' if outcome.stopped else ''} to {args.output}"
