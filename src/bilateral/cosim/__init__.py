@@ -1,4 +1,4 @@
-"""bilateral.cosim: a fixed-step co-simulation master for SSP systems of FMI 2.0 CS FMUs.
+"""bilateral.cosim: a fixed-step co-simulation master for SSP systems of FMI 2.0 and 3.0 CS FMUs.
 
 fmpy-style flat API::
 

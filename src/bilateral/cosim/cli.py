@@ -26,7 +26,7 @@ def add_parser(sub, default_layout=None) -> None:
     ``--plot-layout`` is given (None: one panel per component), e.g. an application's own figure."""
     p = sub.add_parser(
         "simulate",
-        help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs",
+        help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 / 3.0 CS FMUs",
         description="Co-simulate an SSP with a fixed step (Gauss-Seidel or Jacobi). Start/stop come "
         "from the SSD's DefaultExperiment, the step and coupling from its org.bilateral.cosim "
         "annotation (or the OSP FixedStepAlgorithm one); options override them. "
