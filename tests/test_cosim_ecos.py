@@ -117,12 +117,9 @@ def test_a_divergence_in_ecos_stops_with_the_fmus_reason(built_fmus, tmp_path):
     assert len(read_csv(out)) == 42
 
 
-def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
-    """Why the FMI 3.0 edition declares the structural options as Int32 with min/max (as its FMI 2.0 twin,
-    for libcosim): Ecos 0.7.2 leaves Enumeration variables out of its model in every FMI version (its
-    fmi3_model_description.cpp), so a set could not reach them -- silently.  If this fails, Ecos reads
-    Enumerations: declare them as FMI 3.0 Enumerations (native_fmi3.model_description, bl_fmi3.c's
-    fmi3_type: Int64 access)."""
+def _kind_as_enumeration(built_fmus, tmp_path):
+    """dist/fmi3/SignalSource.fmu with ``kind`` declared as an FMI 3.0 Enumeration (the binary unchanged:
+    it takes ``kind`` as an Int32)."""
     src = built_fmus / "fmi3" / "SignalSource.fmu"
     fmu = tmp_path / "SignalSource.fmu"
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(fmu, "w") as zout:
@@ -137,6 +134,16 @@ def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
                                     '<Item name="d" value="4"/></EnumerationType></TypeDefinitions><LogCategories>', 1)
                 data = text.encode()
             zout.writestr(info, data)
+    return fmu
+
+
+def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
+    """Why the FMI 3.0 edition declares the structural options as Int32 with min/max (as its FMI 2.0 twin,
+    for libcosim): Ecos 0.7.2 leaves Enumeration variables out of its model in every FMI version (its
+    fmi3_model_description.cpp), so a set could not reach them -- silently.  If this fails, Ecos reads
+    Enumerations: declare them as FMI 3.0 Enumerations (native_fmi3.model_description, bl_fmi3.c's
+    fmi3_type: Int64 access)."""
+    fmu = _kind_as_enumeration(built_fmus, tmp_path)
     code = ("import pathlib, tempfile\n"
             "from bilateral.cosim.ecos import StdoutFile, import_ecospy\n"
             "e = import_ecospy()\n"
@@ -154,3 +161,39 @@ def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
     (warnings,) = [ln for ln in p.stdout.splitlines() if ln.startswith("WARNINGS")]  # the adapter's capture
     assert "Variable named 'kind' is of unsupported type, skipping." in warnings, p.stdout + p.stderr
     assert "('NO', 'src::kind')" in p.stdout and "('GOT', 'src::amplitude'" in p.stdout, p.stdout + p.stderr
+
+
+def test_the_master_sets_fmi3_enumerations_as_int64(built_fmus, tmp_path):
+    """The master's FMI 3.0 instance maps an Integer to fmi3SetInt32 and an Enumeration to fmi3SetInt64:
+    on the shipped FMU ``kind`` (Int32) is set; declared as an Enumeration, the same call reaches the
+    binary as setInt64, which it refuses (its ``kind`` is an Int32), naming the call."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+
+    from bilateral.cosim.fmi3 import FMI3Instance, fmi2_types
+    from bilateral.cosim.fmulog import FMULog
+
+    results = {}
+    for label, fmu in (("Int32", built_fmus / "fmi3" / "SignalSource.fmu"),
+                       ("Enumeration", _kind_as_enumeration(built_fmus, tmp_path))):
+        d = extract(str(fmu), unzipdir=str(tmp_path / label))
+        md = read_model_description(d)
+        fmi2_types(md, label)
+        kind = next(v for v in md.modelVariables if v.name == "kind")
+        assert kind.type == ("Integer" if label == "Int32" else "Enumeration")
+        inst = FMI3Instance(md, guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                            instanceName=f"src_{label}")
+        with FMULog() as log:
+            log.instances.add(inst.instanceName)
+            inst.instantiate(loggingOn=True)
+            try:
+                inst.setInteger([kind.valueReference], [3])
+                inst.enterInitializationMode()
+                results[label] = inst.getInteger([kind.valueReference])
+            except FMICallException as exc:
+                results[label] = (exc.function, log.last(inst.instanceName))
+        inst.freeInstance()
+    assert results["Int32"] == [3]
+    function, msgs = results["Enumeration"]
+    assert function == "fmi3SetInt64" and any("setInt64: value reference" in m for m in msgs), results
+
