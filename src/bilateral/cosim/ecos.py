@@ -68,7 +68,7 @@ def load_tbb() -> str:
         from importlib.metadata import PackageNotFoundError, files
 
         try:
-            candidates += [Path(p.locate()) for p in files("tbb") or () if p.name == "libtbb.so.12"]
+            candidates += [Path(p.locate()).resolve() for p in files("tbb") or () if p.name == "libtbb.so.12"]
         except PackageNotFoundError:
             pass
     except ImportError:  # pragma: no cover
