@@ -38,9 +38,7 @@ def is_fmi3(md) -> bool:
 
 def fmi2_types(md, where: str) -> None:
     """Give the model variables of an FMI 3.0 model description the FMI 2.0 type names (in place)."""
-    for v in md.modelVariables:
-        if v.causality == "independent":
-            continue
+    for v in md.modelVariables:  # (the independent variable too: a Float64)
         t = FMI2_TYPE.get(v.type)
         if t is None:
             raise CosimError(f"{where}: variable {v.name} is an FMI 3.0 {v.type}; the master handles "
