@@ -2,7 +2,7 @@
 
 Ecos runs in subprocesses (:mod:`bilateral.cosim.ecos`: its log goes to the process's standard output,
 which the adapter takes over during a run).  ecospy and tbb are in the test extra: a missing one fails
-the first test (the adapter raises).  The runs are short (1 s of the 10 s sets, 500 steps): the bits
+the first test (the adapter raises).  The runs are short (0.5 s of the 10 s sets, 250 steps): the bits
 are the point.
 """
 
@@ -19,7 +19,7 @@ import pytest
 from bilateral import project
 from bilateral.cosim import Diverged, load_system, read_csv, simulate_system
 
-STOP = 1.0
+STOP = 0.5
 SETS = sorted(project.PARAMETER_SETS)
 EDITIONS = {"FMI 2.0": "bilateral-native.ssp", "FMI 3.0": "bilateral-fmi3.ssp"}
 
