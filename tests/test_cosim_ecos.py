@@ -197,3 +197,31 @@ def test_the_master_sets_fmi3_enumerations_as_int64(built_fmus, tmp_path):
     function, msgs = results["Enumeration"]
     assert function == "fmi3SetInt64" and any("setInt64: value reference" in m for m in msgs), results
 
+
+
+NO_NUMPY = r"""
+import os, sys, tempfile
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+d = extract(sys.argv[1], unzipdir=tempfile.mkdtemp())
+md = read_model_description(d)
+sys.modules["numpy"] = None  # the host's Python without numpy from here on (the FMU imports it)
+f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+try:
+    f.instantiate()
+    print("INSTANTIATED")
+except Exception as exc:
+    print("REFUSED", exc)
+sys.stdout.flush(); sys.stderr.flush(); os._exit(0)
+"""
+
+
+def test_a_pythonfmu_fmu_without_numpy_in_the_host_says_why(built_fmus):
+    """The pythonfmu controller in a host whose Python cannot import numpy: instantiation fails (NULL,
+    fmpy raises), and the FMU's boot says why on stderr -- the one message a host with logging off (Ecos)
+    gets.  (What Ecos then does with the NULL instance is Ecos': docs/cosim.md, "Ecos".)"""
+    p = subprocess.run([sys.executable, "-c", NO_NUMPY, str(built_fmus / "BilateralController.fmu")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "REFUSED" in p.stdout, p.stdout + p.stderr
+    assert "bilateral FMU: cannot instantiate: import of numpy halted" in p.stderr
+    assert "the FMU runs there and needs numpy" in p.stderr
