@@ -2,7 +2,7 @@
 """The project's closed loop (dist/bilateral.ssp, 10 s at 2 ms) on every engine, side by side.
 
     python benchmarks/bench_cosim.py [--dist dist/] [--repeat 7] [--parameter-set noise-free]
-                                     [--no-libcosim] [--no-simulate-ssp] [--no-profile]
+                                     [--no-libcosim] [--no-simulate-ssp] [--no-ecos] [--no-profile]
 
 One process, one run of everything (the baseline is measured in the same run):
 
@@ -14,6 +14,9 @@ One process, one run of everything (the baseline is measured in the same run):
 - ``libcosim``: libcosimpy's ``CosimExecution`` in a subprocess on the shipped archive's variant
   ``<set>.ssd`` (:mod:`bilateral.cosim.libcosim`; no value set from outside); the time is
   ``simulate_until`` (libcosim's initialization and the steps), loading is reported apart;
+- ``Ecos``: :mod:`bilateral.cosim.ecos` (ecospy) in a subprocess on the archive with the set's name;
+  the time is Ecos' initialization and the steps, one at a time with every output read after each
+  (loading is not in it);
 - ``fmpy simulate_ssp``: ``fmpy.ssp.simulate_ssp`` with the parameter set it needs
   (:func:`simulate_ssp_parameter_set`); one call extracts, instantiates and runs.
 
@@ -123,6 +126,19 @@ def libcosim_difference(ours: np.ndarray, lc: dict) -> dict:
 
 
 # ------------------------------------------------------------- fmpy simulate_ssp
+def run_ecos(archives: list, parameter_set: str, stop: float, into: Path, timeout: float = 1200) -> list:
+    """``[(result, outcome)]`` of :mod:`bilateral.cosim.ecos` runs of ``archives``, in one subprocess."""
+    into.mkdir(parents=True, exist_ok=True)
+    jobs = [{"ssp": str(a), "set": parameter_set, "stop": stop, "out": str(into / f"{i}.npy")}
+            for i, a in enumerate(archives)]
+    p = subprocess.run([sys.executable, "-c", "from bilateral.cosim.ecos import _worker; _worker()"],
+                       input=json.dumps(jobs), capture_output=True, text=True, timeout=timeout)
+    if p.returncode != 0:
+        raise RuntimeError(f"Ecos worker failed (exit {p.returncode}): {p.stderr[-2000:]}")
+    outcomes = json.loads(p.stdout.strip().splitlines()[-1])
+    return [(np.load(j["out"], allow_pickle=True), o) for j, o in zip(jobs, outcomes)]
+
+
 def simulate_ssp_parameter_set(path, resource=None, system=None, coupling: str = "jacobi"):
     """fmpy's ParameterSet for ``simulate_ssp``: an .ssv read with fmpy's ``read_ssv`` (a file,
     or ``resource`` inside the archive ``path``), plus the SSD's CouplingOffset for ``coupling``
@@ -262,6 +278,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-libcosim", action="store_true")
     ap.add_argument("--no-simulate-ssp", action="store_true")
+    ap.add_argument("--no-ecos", action="store_true")
     ap.add_argument("--no-profile", action="store_true")
     args = ap.parse_args(argv)
 
@@ -332,6 +349,12 @@ def main(argv=None) -> int:
             rows["libcosim 0.0.6"] = ([(r["run_s"], r["cpu_s"]) for r in runs],
                                       "CosimExecution.simulate_until (subprocess; CPU of all its threads)")
             lc_load = min(r["load_s"] for r in runs)
+    if not args.no_ecos:
+        ecos = run_ecos([archive] * R, args.parameter_set, STOP, tmp / "ecos")
+        agreement["Ecos vs master jacobi, every output, every row"] = max(
+            float(np.max(np.abs(ecos[0][0][k] - results["jacobi"][k]))) for k in results["jacobi"].dtype.names)
+        rows["Ecos 0.7.2"] = ([(o["run_s"], o["cpu_s"]) for _, o in ecos],
+                              "bilateral.cosim.ecos (subprocess; init + steps, one at a time)")
     if ps is not None:
         sim_runs = [run_simulate_ssp(archive, ps) for _ in range(max(1, min(R, 3)))]
         rows["fmpy simulate_ssp"] = ([t for _, t in sim_runs], "fmpy.ssp.simulate_ssp (extract + run)")

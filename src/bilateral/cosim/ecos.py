@@ -39,6 +39,7 @@ import os
 import re
 import sys
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 from typing import Optional
@@ -180,6 +181,7 @@ class Outcome:
     def __init__(self, rows: int, code: int = 0, stopped: Optional[str] = None, stopped_at=None, message=""):
         self.rows, self.code, self.stopped, self.stopped_at, self.message = rows, code, stopped, stopped_at, message
         self.warnings: list = []  # Ecos' own warnings (a variable it leaves out of its model, ...)
+        self.run_s = self.cpu_s = 0.0  # wall and CPU time of Ecos' initialization and the steps
 
 
 def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = None, output=None,
@@ -259,6 +261,7 @@ def _run(ecospy, plan, where: Path, set_name: Optional[str], sink, log_level: st
             getters = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool,
                        "String": sim.get_string}
             read = [(col, ident, getters[typ]) for col, ident, typ in columns]
+            tic, cpu = time.perf_counter(), time.process_time()  # Ecos' initialization and the steps
             if not sim.init(t0, set_name):
                 raise EcosError(f"Ecos cannot initialize {where} (set {set_name}): "
                                 f"{ecospy.EcosLib.get_last_error()} {_tail(out.new())}".strip())
@@ -299,6 +302,7 @@ def _run(ecospy, plan, where: Path, set_name: Optional[str], sink, log_level: st
             if j:
                 sink.write(buf[:j].copy())
                 written += j
+            run_s, cpu_s = time.perf_counter() - tic, time.process_time() - cpu
             try:
                 sim.terminate()
             except Exception:
@@ -312,6 +316,7 @@ def _run(ecospy, plan, where: Path, set_name: Optional[str], sink, log_level: st
     outcome = outcome or Outcome(0, 0, None, None, f"{k} steps of {h:.12g} s")
     outcome.rows = written
     outcome.warnings = sorted(set(out.warnings), key=out.warnings.index)
+    outcome.run_s, outcome.cpu_s = run_s, cpu_s
     return outcome
 
 
@@ -343,7 +348,7 @@ def _worker() -> None:  # python -c "from bilateral.cosim.ecos import _worker; _
         outcome = run(job["ssp"], job.get("set"), job.get("stop"))
         np.save(job["out"], outcome.result)
         done.append({"code": outcome.code, "rows": outcome.rows, "message": outcome.message,
-                     "warnings": outcome.warnings})
+                     "warnings": outcome.warnings, "run_s": outcome.run_s, "cpu_s": outcome.cpu_s})
     print(json.dumps(done))
     _exit(0)
 
