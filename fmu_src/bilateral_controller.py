@@ -116,6 +116,7 @@ class BilateralController(FmuFace):
                         "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
         *cp.robust_variables(),
         *cp.adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
+        *cp.design_variables(),  # what each observer was designed for, and its fingerprint (docs/designs.md)
     )
 
     # ------------------------------------------------------------------ preset

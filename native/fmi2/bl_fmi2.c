@@ -29,6 +29,7 @@
 #include "fmi2Functions.h"
 #include "bl_model.h"
 #include "bl_repr.h"
+#include "bl_fnv1a.h"
 
 #if defined(_WIN32) && !defined(S_ISDIR)
 #define S_ISDIR(m) (((m) & _S_IFMT) == _S_IFDIR)
@@ -754,8 +755,8 @@ static size_t saved_size(const BLInstance *c) {
  * that is what the range checks below (and each model's validate hook) are for. */
 static uint64_t state_checksum(const unsigned char *b, size_t total) {
     const size_t at = offsetof(SavedState, checksum);
-    uint64_t h = 14695981039346656037u;
-    for (size_t i = 0; i < total; i++) h = (h ^ (i - at < 8u ? 0u : b[i])) * 1099511628211u;
+    uint64_t h = BL_FNV1A_OFFSET;
+    for (size_t i = 0; i < total; i++) h = bl_fnv1a(h, i - at < 8u ? 0u : b[i]);
     return h;
 }
 

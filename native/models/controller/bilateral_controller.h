@@ -90,6 +90,19 @@ typedef struct {
     double adaptive_rdob_ks_num_s[BLC_ADAPTIVE_TAPS], adaptive_rdob_ks_den_s[BLC_ADAPTIVE_TAPS];
     double adaptive_rdob_q_num_I[BLC_ADAPTIVE_TAPS], adaptive_rdob_q_den_I[BLC_ADAPTIVE_TAPS];
     double adaptive_rdob_ks_num_I[BLC_ADAPTIVE_TAPS], adaptive_rdob_ks_den_I[BLC_ADAPTIVE_TAPS];
+    /* what each observer block was designed for, and its fingerprint (controller_presets.DESIGN_BLOCKS) */
+    double rdob_design_a1_s, rdob_design_a2_s, rdob_design_b0_s, rdob_design_b1_s, rdob_design_dt_s;
+    int rdob_fingerprint_s;
+    double rdob_design_a1_I, rdob_design_a2_I, rdob_design_b0_I, rdob_design_b1_I, rdob_design_dt_I;
+    int rdob_fingerprint_I;
+    double robust_rdob_design_K_s, robust_rdob_design_tau_s, robust_rdob_design_dt_s;
+    int robust_rdob_fingerprint_s;
+    double robust_rdob_design_K_I, robust_rdob_design_tau_I, robust_rdob_design_dt_I;
+    int robust_rdob_fingerprint_I;
+    double adaptive_rdob_design_K_s, adaptive_rdob_design_tau_s, adaptive_rdob_design_dt_s;
+    int adaptive_rdob_fingerprint_s;
+    double adaptive_rdob_design_K_I, adaptive_rdob_design_tau_I, adaptive_rdob_design_dt_I;
+    int adaptive_rdob_fingerprint_I;
 } blc_Config;
 
 /* The sampled inputs of one step (FMU inputs). */

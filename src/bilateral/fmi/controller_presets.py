@@ -19,6 +19,9 @@ parameter plus its own ``adaptive_<field>``; the parameters all presets read
 
 from __future__ import annotations
 
+import struct
+from dataclasses import dataclass
+
 from bilateral.fmi.variables import Var, from_param
 from bilateral.parameters import adaptive as A
 from bilateral.parameters import paper as P
@@ -131,6 +134,7 @@ def paper_from_fmu(values):
             observers.append(DOB(model.a, model.b, [v[f"dob_q_num_{k}"] for k in range(DOB_TAPS)],
                                  [v[f"dob_q_den_{k}"] for k in range(DOB_TAPS)]))
         else:
+            check_design(v, blocks_of("paper", axis)[0])
             poly = {p: _trimmed(v[paper_filter_name(p, axis, k)] for k in range(PAPER_TAPS)) for p in RDOB_POLYS}
             for p in ("q_den", "ks_den"):
                 if poly[p][0] == 0.0:
@@ -155,6 +159,7 @@ def paper_axis_fmu_parameters(axis: int, gains, model, rdob=None) -> dict:
                 raise ValueError(f"RDOB {poly} has {len(coeffs)} coefficients, more than {PAPER_TAPS}")
             for k in range(PAPER_TAPS):
                 out[paper_filter_name(poly, axis, k)] = coeffs[k] if k < len(coeffs) else 0.0
+        out.update(design_record(blocks_of("paper", axis)[0], (model.a[1], model.a[2], *model.b, model.dt), out))
     return out
 
 
@@ -225,6 +230,14 @@ def robust_fmu_parameters(design) -> dict:
     out = {ROBUST_NAMES[f]: _fmu_value(R.ROBUST[f], getattr(p, f)) for f in R.RUN_TIME}
     out.update(_filters_to_fmu({poly: getattr(design, poly) for poly in RDOB_POLYS}, robust_filter_name,
                                ROBUST_TAPS, "RDOB"))
+    return _with_designs(out, "robust", p)
+
+
+def _with_designs(out: dict, preset: str, robust_params) -> dict:
+    """``out`` with the design records of ``preset``'s blocks, designed for ``robust_params``' motors and dt."""
+    for b in blocks_of(preset):
+        K, tau = (getattr(robust_params, axis_name(n, b.axis)) for n in ("K", "tau"))
+        out.update(design_record(b, (K, tau, robust_params.dt), out))
     return out
 
 
@@ -243,7 +256,7 @@ def _filters_to_fmu(filters: dict, name, taps: int, label: str) -> dict:
     return out
 
 
-def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: str) -> dict:
+def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: str, preset: str) -> dict:
     """``{poly: (axis 0 coefficients, axis 1 coefficients)}`` of one RDOB parameter block, trailing zeros
     dropped; ``check``: per axis :func:`bilateral.control.robust.check_filters` (the filters belong to
     ``robust_K_*``, ``robust_tau_*`` and ``dt``), ``name(poly, axis, k)`` naming the coefficients."""
@@ -254,6 +267,7 @@ def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: 
         for poly in RDOB_POLYS:
             filt[poly].append(tuple(_trimmed(float(values[name(poly, axis, k)]) for k in range(taps))))
         if check:
+            check_design(values, blocks_of(preset, axis)[0])
             K, tau = axis_name("K", axis), axis_name("tau", axis)
             check_filters(params, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
                           coefficient=lambda poly, k, _a=axis: name(poly, _a, k),
@@ -274,7 +288,8 @@ def robust_from_fmu(values):
     p = RobustParameters(**{f: _fmu_value(R.ROBUST[f], values[ROBUST_NAMES[f]]) for f in R.RUN_TIME})
     p.validate(names=ROBUST_NAMES)
     filt = _filters_from_fmu(values, p, robust_filter_name, ROBUST_TAPS, p.observer,
-                             "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))")
+                             "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))",
+                             "robust")
     return RobustDesign(params=p, **filt)
 
 
@@ -322,7 +337,7 @@ def adaptive_fmu_parameters(design) -> dict:
     out.update((adaptive_name(f), _fmu_value(A.ADAPTIVE[f], getattr(p, f))) for f in A.RUN_TIME)
     out.update(_filters_to_fmu({poly: getattr(design, attr) for poly, attr in _NARROW.items()},
                                adaptive_filter_name, ADAPTIVE_TAPS, "low-noise RDOB"))
-    return out
+    return _with_designs(out, "adaptive", design.robust.params)
 
 
 def adaptive_from_fmu(values):
@@ -340,7 +355,8 @@ def adaptive_from_fmu(values):
                            **{f: _fmu_value(A.ADAPTIVE[f], values[adaptive_name(f)]) for f in A.RUN_TIME})
     p.validate(names=ADAPTIVE_NAMES)
     filt = _filters_from_fmu(values, rd.params, adaptive_filter_name, ADAPTIVE_TAPS, rd.params.observer,
-                             "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))")
+                             "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))",
+                             "adaptive")
     return AdaptiveDesign(params=p, robust=rd, **{attr: filt[poly] for poly, attr in _NARROW.items()})
 
 
@@ -374,3 +390,130 @@ def range_groups() -> dict:
     groups["ROBUST"] = [(ROBUST_NAMES[f], ROBUST_NAMES[f], R.ROBUST[f]) for f in R.RUN_TIME]
     groups["ADAPTIVE"] = [(adaptive_name(f), adaptive_name(f), A.ADAPTIVE[f]) for f in A.RUN_TIME]
     return groups
+
+
+# -- design fingerprints: no silent mismatch (docs/designs.md, "Which design a set carries") -----------
+@dataclass(frozen=True)
+class DesignBlock:
+    """One axis' observer coefficients of one preset, the design that made them and their fingerprint.
+
+    ``inputs``: ``(run-time parameter, design parameter)`` pairs -- the FMU parameter the observer is run
+    with and the one recording the value the coefficients were designed for (equal bit for bit, or the
+    controller refuses); ``coefficients`` the filter block; ``fingerprint`` the Integer parameter holding
+    :func:`fingerprint` over the design parameters and the coefficients, in that order."""
+
+    preset: str
+    axis: int
+    prefix: str  # of the coefficient names, e.g. "robust_rdob_"
+    inputs: tuple
+    coefficients: tuple
+    fingerprint: str
+
+    @property
+    def hashed(self) -> tuple:
+        """The parameters the fingerprint covers, in the order it covers them."""
+        return (*(d for _, d in self.inputs), *self.coefficients)
+
+    @property
+    def block(self) -> str:
+        """The coefficients' names as the messages give them: ``robust_rdob_*_s``."""
+        return f"{self.prefix}*_{SUFFIXES[self.axis]}"
+
+
+def _design_block(preset: str, axis: int, prefix: str, runtime: tuple, design: tuple, name, taps: int):
+    sfx = SUFFIXES[axis]
+    return DesignBlock(preset, axis, prefix,
+                       tuple((r, f"{prefix}design_{d}_{sfx}") for r, d in zip(runtime, design)),
+                       tuple(name(poly, axis, k) for poly in RDOB_POLYS for k in range(taps)),
+                       f"{prefix}fingerprint_{sfx}")
+
+
+def _motor_inputs(axis: int) -> tuple:
+    return (ROBUST_NAMES[axis_name("K", axis)], ROBUST_NAMES[axis_name("tau", axis)], "dt")
+
+
+DESIGN_BLOCKS = (
+    *(_design_block("paper", ax.index, "rdob_", (*(paper_name(n, ax.index) for n in P.NOMINAL_MODEL.names), "dt"),
+                    (*P.NOMINAL_MODEL.names, "dt"), paper_filter_name, PAPER_TAPS) for ax in AXES),
+    *(_design_block("robust", ax.index, "robust_rdob_", _motor_inputs(ax.index), ("K", "tau", "dt"),
+                    robust_filter_name, ROBUST_TAPS) for ax in AXES),
+    *(_design_block("adaptive", ax.index, "adaptive_rdob_", _motor_inputs(ax.index), ("K", "tau", "dt"),
+                    adaptive_filter_name, ADAPTIVE_TAPS) for ax in AXES),
+)
+"""Per preset and axis, what a set must carry for its observer: the paper preset's RDOB (designed for the
+nominal model ``a1 ... b1`` and ``dt``: :func:`bilateral.control.hinf.rdob_design`), the robust preset's
+band RDOB and the adaptive preset's low-noise Q_n (both designed for ``robust_K``, ``robust_tau``, ``dt``).
+The design's other inputs (weights, gamma) are not FMU parameters: the coefficients carry them."""
+DESIGN_PARAMETERS = tuple(n for b in DESIGN_BLOCKS for n in (*(d for _, d in b.inputs), b.fingerprint))
+"""Every FMU parameter that records a design (appended after the others: earlier value references stay)."""
+
+_FNV_OFFSET, _FNV_PRIME, _MASK64 = 14695981039346656037, 1099511628211, (1 << 64) - 1
+
+
+def fingerprint(values, block: DesignBlock) -> int:
+    """DESIGN TIME and RUN TIME: the fingerprint of ``block`` in ``values`` (``{FMU name: value}``): 64-bit
+    FNV-1a (the native layer's state checksum) over the IEEE-754 bits of each value of ``block.hashed``,
+    8 bytes little-endian each, folded to 31 bits (``(h ^ h >> 32) & 0x7fffffff``, an FMI Integer >= 0).
+    ``native/models/controller`` computes the same over the same generated list."""
+    h = _FNV_OFFSET
+    for name in block.hashed:
+        for byte in struct.pack("<d", float(values[name])):
+            h = ((h ^ byte) * _FNV_PRIME) & _MASK64
+    return (h ^ (h >> 32)) & 0x7FFFFFFF
+
+
+def design_record(block: DesignBlock, designed_for, values) -> dict:
+    """DESIGN TIME: ``{design parameter: value, fingerprint parameter: fingerprint}`` of ``block``, whose
+    coefficients are in ``values`` and which was designed for ``designed_for`` (the values of the run-time
+    parameters of ``block.inputs``, in order: what the design function was given)."""
+    out = {d: float(x) for (_, d), x in zip(block.inputs, designed_for)}
+    out[block.fingerprint] = fingerprint({**values, **out}, block)
+    return out
+
+
+def check_design(values, block: DesignBlock) -> None:
+    """RUN TIME: ValueError unless ``values`` carries ``block``'s observer as designed: the fingerprint
+    matches the design parameters and the coefficients (no block edited or taken from another design),
+    and every run-time input equals, bit for bit, what the coefficients were designed for."""
+    got, want = fingerprint(values, block), int(values[block.fingerprint])
+    if got != want:
+        raise ValueError(
+            f"{block.preset} preset: {block.block} and {block.prefix}design_*_{SUFFIXES[block.axis]} do not match "
+            f"{block.fingerprint} = {want} (they give {got}): the coefficients were edited or come from different "
+            f"designs; set the whole block of one design (bilateral design writes it)")
+    for runtime, design in block.inputs:
+        if struct.pack("<d", float(values[runtime])) != struct.pack("<d", float(values[design])):
+            raise ValueError(
+                f"{block.preset} preset: {runtime} = {float(values[runtime])!r} but {block.block} were designed "
+                f"for {runtime} = {float(values[design])!r} ({design}): design the observer for this motor "
+                f"(bilateral design) or set {runtime} back")
+
+
+def design_variables() -> list:
+    """The design parameters and fingerprints of :data:`DESIGN_BLOCKS` as FMU variables (start values: the
+    build's, from the default designs)."""
+    out = []
+    for b in DESIGN_BLOCKS:
+        for runtime, design in b.inputs:
+            out.append(Var(design, "parameter", start=0.0,
+                           description=f"{b.preset} preset: the {runtime} {b.block} were designed for (must "
+                                       f"equal {runtime}; docs/designs.md)"))
+        out.append(Var(b.fingerprint, "parameter", "Integer", start=0, min=0, max=0x7FFFFFFF,
+                       description=f"{b.preset} preset: fingerprint of {b.block} and their design parameters "
+                                   f"(64-bit FNV-1a over their bits, folded to 31 bits; docs/designs.md)"))
+    return out
+
+
+def blocks_of(preset: str, axis=None) -> tuple:
+    return tuple(b for b in DESIGN_BLOCKS if b.preset == preset and (axis is None or b.axis == axis))
+
+
+def signed(values) -> dict:
+    """``values`` with the fingerprint of every block whose parameters it carries computed again over its
+    design parameters and coefficients as they are: for a set whose coefficients were changed on purpose
+    (a hand-made filter, a test), taking the responsibility that they belong to the design parameters."""
+    out = dict(values)
+    for b in DESIGN_BLOCKS:
+        if all(n in out for n in b.hashed):
+            out[b.fingerprint] = fingerprint(out, b)
+    return out

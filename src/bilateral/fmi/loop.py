@@ -346,7 +346,7 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
                                                                           symbol=f"bl_model_{m}"))
                 algorithm += [model.face, *model.algorithm]
                 if model.ranges:  # the declared range checks its algorithm includes
-                    (gen / f"{m}_ranges.h").write_text(native.ranges_header(m, model.ranges()))
+                    (gen / f"{m}_ranges.h").write_text(native.model_ranges_header(model))
             decl = declaration(base, exposed, faces)
             tab = table(base, exposed)
             (gen / f"{NAME}.c").write_text(system_source(tab, [v.name for v in decl.variables],

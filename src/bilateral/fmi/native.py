@@ -46,7 +46,7 @@ NATIVE = ROOT / "native"
 #: platform, docs/fpmath.md), which live with the plants' algorithms
 LAYER = (NATIVE / "fmi2" / "bl_fmi2.c", NATIVE / "include" / "bl_model.h",
          *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_range.h", "bl_strict_fp.h",
-                                                      "bl_math.c", "bl_math.h")))
+                                                      "bl_math.c", "bl_math.h", "bl_fnv1a.h")))
 
 #: the log categories of every FMU of the project (pythonfmu's, so both editions declare the same)
 LOG_CATEGORIES = (
@@ -107,6 +107,9 @@ class NativeModel:
     #: () -> {group: [(C config field, name in the reason, Param)]}: the declared ranges the algorithm
     #: checks, generated into <Model>_ranges.h (:func:`ranges_header`)
     ranges: Optional[Callable] = None
+    #: () -> C text appended to <Model>_ranges.h: further checks declared in Python (the controller's
+    #: design fingerprints, :func:`designs_table`)
+    ranges_extra: Optional[Callable] = None
 
 
 # ------------------------------------------------------------------------------ C table
@@ -246,6 +249,55 @@ def ranges_header(name: str, groups: Mapping[str, Sequence]) -> str:
     return "\n".join(lines)
 
 
+def model_ranges_header(model: "NativeModel") -> str:
+    """``<Model>_ranges.h`` of ``model``: :func:`ranges_header` and the model's ``ranges_extra``."""
+    text = ranges_header(model.name, model.ranges())
+    if model.ranges_extra:
+        text = text.replace("\n#endif\n", "\n" + model.ranges_extra() + "\n#endif\n")
+    return text
+
+
+def designs_table(blocks) -> str:
+    """The controller's design fingerprints in C (:data:`bilateral.fmi.controller_presets.DESIGN_BLOCKS`):
+    ``BLD_BLOCKS[]``, per block the preset, the messages' names, the config offsets of the run-time inputs,
+    of the design parameters and of every value the fingerprint covers (in its order), and of the
+    fingerprint; ``BLD_<preset>_<suffix>`` its index.  The algorithm computes and compares as
+    :func:`~bilateral.fmi.controller_presets.fingerprint` and :func:`~bilateral.fmi.controller_presets.check_design`."""
+    import re
+
+    def off(name: str) -> str:
+        m = re.fullmatch(r"(.+)_(\d+)", c_name(name))
+        if m:
+            return f"offsetof(blc_Config, {m.group(1)}) + {m.group(2)} * sizeof(double)"
+        return f"offsetof(blc_Config, {c_name(name)})"
+
+    n_in, n_hash = max(len(b.inputs) for b in blocks), max(len(b.hashed) for b in blocks)
+    lines = ["/* the design fingerprints (bilateral.fmi.controller_presets.DESIGN_BLOCKS): checked at set-up */",
+             f"#define BLD_MAX_INPUTS {n_in}", f"#define BLD_MAX_HASHED {n_hash}",
+             "typedef struct {",
+             "    const char *preset, *block, *designs, *fingerprint_name; /* names in the messages */",
+             "    size_t fingerprint; /* the int field */",
+             "    int n_inputs;",
+             "    const char *input_name[BLD_MAX_INPUTS], *design_name[BLD_MAX_INPUTS];",
+             "    size_t input[BLD_MAX_INPUTS], design[BLD_MAX_INPUTS]; /* double fields */",
+             "    int n_hashed;",
+             "    size_t hashed[BLD_MAX_HASHED]; /* double fields, in the fingerprint's order */",
+             "} BLDesignBlock;",
+             f"static const BLDesignBlock BLD_BLOCKS[{len(blocks)}] = {{"]
+    for b in blocks:
+        sfx = b.block.rsplit("_", 1)[1]
+        lines += [f"    {{{_c_string(b.preset)}, {_c_string(b.block)}, {_c_string(f'{b.prefix}design_*_{sfx}')}, "
+                  f"{_c_string(b.fingerprint)}, {off(b.fingerprint)}, {len(b.inputs)},",
+                  f"     {{{', '.join(_c_string(r) for r, _ in b.inputs)}}},",
+                  f"     {{{', '.join(_c_string(d) for _, d in b.inputs)}}},",
+                  f"     {{{', '.join(off(r) for r, _ in b.inputs)}}},",
+                  f"     {{{', '.join(off(d) for _, d in b.inputs)}}},",
+                  f"     {len(b.hashed)}, {{{', '.join(off(n) for n in b.hashed)}}}}},"]
+    lines.append("};")
+    lines += [f"#define BLD_{b.preset}_{b.block.rsplit('_', 1)[1]} {i}" for i, b in enumerate(blocks)]
+    return "\n".join(lines) + "\n"
+
+
 def write_ranges_headers(folder: Path) -> Path:
     """Every native model's ``<Model>_ranges.h`` into ``folder`` (for compiling an algorithm on its own,
     e.g. in the tests); returns ``folder``."""
@@ -253,7 +305,7 @@ def write_ranges_headers(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     for m in models().values():
         if m.ranges:
-            (folder / f"{m.name}_ranges.h").write_text(ranges_header(m.name, m.ranges()))
+            (folder / f"{m.name}_ranges.h").write_text(model_ranges_header(m))
     return folder
 
 
@@ -336,7 +388,7 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
             raise ValueError(f"{model.name}: two source files named {p.name}")
         out[p.name] = p.read_bytes()
     if model.ranges:
-        out[f"{model.name}_ranges.h"] = ranges_header(model.name, model.ranges()).encode()
+        out[f"{model.name}_ranges.h"] = model_ranges_header(model).encode()
     return out
 
 
@@ -525,7 +577,7 @@ def models() -> dict[str, NativeModel]:
         NativeModel("NoopController", faces / "NoopController.c", declaration=NoopFace),
         NativeModel("BilateralController", faces / "BilateralController.c", (NATIVE / "models" / "controller",),
                     script="fmu_src/bilateral_controller.py", header_extra=_controller_extra,
-                    ranges=_controller_ranges),
+                    ranges=_controller_ranges, ranges_extra=_controller_designs),
         NativeModel("MotorPlant", faces / "MotorPlant.c", _files(plants, "motor_plant", "noise"),
                     script="plants/bilateral_motor_plant.py", ranges=_motor_ranges),
         NativeModel("TransportDelay", faces / "TransportDelay.c", _files(plants, "transport_delay"),
@@ -540,6 +592,12 @@ def _controller_ranges() -> dict:
     from .controller_presets import range_groups
 
     return range_groups()
+
+
+def _controller_designs() -> str:
+    from .controller_presets import DESIGN_BLOCKS
+
+    return designs_table(DESIGN_BLOCKS)
 
 
 def _motor_ranges() -> dict:
