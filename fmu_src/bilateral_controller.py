@@ -153,6 +153,7 @@ class BilateralController(FmuFace):
             self.controller = robust.RobustController(cp.robust_from_fmu(self.values))
         else:
             self.controller = CompoundController(*cp.paper_from_fmu(self.values))
+        cp.check_designs(self.values)  # no silent mismatch of an observer and its design (docs/designs.md)
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
 

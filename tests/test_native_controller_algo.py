@@ -343,7 +343,14 @@ def _unfused(values: dict) -> dict:
     out["rdob_ks_den_s_1"] = values["rdob_ks_den_s_1"] * (1 + 1e-9)
     last = max(k for k in range(8) if values[f"rdob_ks_den_I_{k}"] != 0.0)
     out[f"rdob_ks_den_I_{last + 1}"] = 1e-7
-    return out
+    return _signed(out)
+
+
+def _signed(values: dict) -> dict:
+    """``values`` whose edited coefficients are taken as their design's (the fingerprints computed again)."""
+    from bilateral.fmi import controller_presets as cp
+
+    return cp.signed(values)
 
 ROBUST_CASES = {
     "default": {},
@@ -377,7 +384,7 @@ def _paper_rows(recordings, noise=0.003):
 def test_paper_preset_is_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case, noise):
     params, spec = PAPER_CASES[case]
     rows = _recorded(recordings, ("paper", tuple(sorted(spec.items())), noise), lambda: _record_paper(spec, noise))
-    values = _unfused(defaults) if params == "unfused" else {**defaults, **params}
+    values = _unfused(defaults) if params == "unfused" else _signed({**defaults, **params})
     py, c = _replay(lib, face_module, values, rows)
     assert len(py) == len(rows)  # up to the end, or the sample where the closed loop diverged
     print(case, noise, len(rows))
@@ -391,7 +398,7 @@ def test_robust_preset_is_bit_for_bit_the_python_controller(lib, face_module, de
     changes = ROBUST_CASES[case]
     if changes == "unfused":
         changes = {f"robust_rdob_ks_den_{x}_1": defaults[f"robust_rdob_ks_den_{x}_1"] * (1 + 1e-13) for x in "sI"}
-    py, c = _replay(lib, face_module, {**defaults, "preset": 2, **changes}, rows)
+    py, c = _replay(lib, face_module, _signed({**defaults, "preset": 2, **changes}), rows)
     assert len(py) == len(rows)
     _assert_bitwise(py, c)
 
@@ -513,7 +520,7 @@ def _unstable_but_matching_filters(values, K, tau, dt, den=(1.0, -2.1, 1.1)):
     for poly, coeffs in polys.items():
         for k in range(12):
             out[f"robust_rdob_{poly}_s_{k}"] = coeffs[k] if k < len(coeffs) else 0.0
-    return out
+    return _signed(out)
 
 
 def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
@@ -537,7 +544,14 @@ def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
         py = _python_setup_error(face_module, values)
         assert py is not None and native.rc == BLC_REFUSED, changes
         assert native.reason == py, changes
-    assert "do not belong to the nominal model robust_K_s, robust_tau_s, dt" in Native(lib, {**base, **cases[0]}).reason
+    assert Native(lib, {**base, **cases[0]}).reason.startswith(
+        "robust preset: robust_K_s = 707.0 but robust_rdob_*_s were designed for robust_K_s = 700.0 "
+        "(robust_rdob_design_K_s)")
+    # the design parameters changed with K (fingerprint computed again), the coefficients not: Q != G KS
+    values = _signed({**base, **cases[0], "robust_rdob_design_K_s": 707.0})
+    native, py = Native(lib, values), _python_setup_error(face_module, values)
+    assert native.rc == BLC_REFUSED and native.reason == py
+    assert "do not belong to the nominal model robust_K_s, robust_tau_s, dt" in native.reason
     values = _unstable_but_matching_filters(base, base["robust_K_s"], base["robust_tau_s"], base["dt"])
     native, py = Native(lib, values), _python_setup_error(face_module, values)
     assert native.rc == BLC_REFUSED and py and native.reason == py

@@ -426,20 +426,12 @@ static long design_fingerprint(const blc_Config *c, const BLDesignBlock *b)
     return (long)((h ^ (h >> 32)) & 0x7fffffffu);
 }
 
-/* controller_presets.check_design: no silent mismatch of an observer block and its design (docs/designs.md) */
-static int design_check(const blc_Config *c, int block, char *why, size_t why_len)
+/* controller_presets.check_designed_for: the block's run-time inputs equal, bit for bit, what it was designed for */
+static int designed_for(const blc_Config *c, int block, char *why, size_t why_len)
 {
     const BLDesignBlock *b = &BLD_BLOCKS[block];
     char r1[40], r2[40];
-    long got = design_fingerprint(c, b);
-    int want, i;
-    memcpy(&want, (const char *)c + b->fingerprint, sizeof want);
-    if (got != (long)want) {
-        WHY("%s preset: %s and %s do not match %s = %d (they give %ld): the coefficients were edited or come "
-            "from different designs; set the whole block of one design (bilateral design writes it)",
-            b->preset, b->block, b->designs, b->fingerprint_name, want, got);
-        return BLC_REFUSED;
-    }
+    int i;
     for (i = 0; i < b->n_inputs; i++) {
         double r = cfg_double(c, b->input[i]), d = cfg_double(c, b->design[i]);
         if (memcmp(&r, &d, sizeof r) != 0) {
@@ -447,6 +439,33 @@ static int design_check(const blc_Config *c, int block, char *why, size_t why_le
                 "(bilateral design) or set %s back",
                 b->preset, b->input_name[i], REPR(r1, r), b->block, b->input_name[i], REPR(r2, d), b->design_name[i],
                 b->input_name[i]);
+            return BLC_REFUSED;
+        }
+    }
+    return BLC_OK;
+}
+
+/* controller_presets.check_designs: the last check of the set-up (docs/designs.md, no silent mismatch) */
+static int designs_check(const blc_Config *c, char *why, size_t why_len)
+{
+    int used[6], n = 0, i;
+    if (c->preset == BLC_PRESET_PAPER) {
+        if (c->observer == BLC_OBSERVER_RDOB) { used[n++] = BLD_paper_s; used[n++] = BLD_paper_I; }
+    } else if (c->robust_observer) {
+        used[n++] = BLD_robust_s; used[n++] = BLD_robust_I;
+        if (c->preset == BLC_PRESET_ADAPTIVE) { used[n++] = BLD_adaptive_s; used[n++] = BLD_adaptive_I; }
+    }
+    for (i = 0; i < n; i++)
+        if (c->preset == BLC_PRESET_PAPER && designed_for(c, used[i], why, why_len)) return BLC_REFUSED;
+    for (i = 0; i < n; i++) {
+        const BLDesignBlock *b = &BLD_BLOCKS[used[i]];
+        long got = design_fingerprint(c, b);
+        int want;
+        memcpy(&want, (const char *)c + b->fingerprint, sizeof want);
+        if (got != (long)want) {
+            WHY("%s preset: %s and %s do not match %s = %d (they give %ld): the coefficients were edited or come "
+                "from different designs; set the whole block of one design (bilateral design writes it)",
+                b->preset, b->block, b->designs, b->fingerprint_name, want, got);
             return BLC_REFUSED;
         }
     }
@@ -497,7 +516,6 @@ static int paper_observer(State *s, int axis, char *why, size_t why_len)
         int nqn = trimmed(qn, BLC_PAPER_TAPS), nqd = trimmed(qd, BLC_PAPER_TAPS);
         int nkn = trimmed(kn, BLC_PAPER_TAPS), nkd = trimmed(kd, BLC_PAPER_TAPS);
         char nm[32];
-        if (design_check(c, axis ? BLD_paper_I : BLD_paper_s, why, why_len)) return BLC_REFUSED;
         if (qd[0] == 0.0) { WHY("rdob_q_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
         if (kd[0] == 0.0) { WHY("rdob_ks_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
         /* RDOB._floats order: ks_num, q_num, ks_den, q_den */
@@ -913,7 +931,7 @@ static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len
         int nqn = trimmed(qn, taps), nqd = trimmed(qd, taps);
         int nkn = trimmed(kn, taps), nkd = trimmed(kd, taps);
         double r;
-        if (design_check(c, narrow ? (i ? BLD_adaptive_I : BLD_adaptive_s) : (i ? BLD_robust_I : BLD_robust_s), why,
+        if (designed_for(c, narrow ? (i ? BLD_adaptive_I : BLD_adaptive_s) : (i ? BLD_robust_I : BLD_robust_s), why,
                          why_len))
             return BLC_REFUSED;
         if (qd[0] == 0.0) { WHY("%sq_den_%s_0 must be non-zero (the RDOB filter denominator)", pre, x); return BLC_REFUSED; }
@@ -1315,6 +1333,7 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     }
     s->cfg = *cfg;
     rc = cfg->preset == BLC_PRESET_PAPER ? paper_validate(s, why, why_len) : robust_check(s, why, why_len);
+    if (rc == BLC_OK) rc = designs_check(cfg, why, why_len);
     if (rc != BLC_OK) return BLC_REFUSED;
     n = tail_doubles(cfg, &ok);
     if (!ok) {
@@ -1442,6 +1461,21 @@ static int indexed(const char *name, const char *prefix, int n)
     return k < n && !(name[lp] == '0' && name[lp + 1]);
 }
 
+/* a design parameter or fingerprint of a block of `preset` (controller_presets.DESIGN_PARAMETERS) */
+static int design_parameter_of(const char *name, const char *preset)
+{
+    size_t i;
+    int k;
+    for (i = 0; i < sizeof BLD_BLOCKS / sizeof *BLD_BLOCKS; i++) {
+        const BLDesignBlock *b = &BLD_BLOCKS[i];
+        if (strcmp(b->preset, preset)) continue;
+        if (!strcmp(name, b->fingerprint_name)) return 1;
+        for (k = 0; k < b->n_inputs; k++)
+            if (!strcmp(name, b->design_name[k])) return 1;
+    }
+    return 0;
+}
+
 /* an FMU parameter only the paper preset reads (fmu_src PAPER_ONLY) */
 static int paper_only(const char *name)
 {
@@ -1453,7 +1487,7 @@ static int paper_only(const char *name)
     blc_Config scratch;
     for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
         if (!strcmp(name, scalars[i])) return 1;
-    if (paper_gain_field(&scratch, name, &axis)) return 1;
+    if (paper_gain_field(&scratch, name, &axis) || design_parameter_of(name, "paper")) return 1;
     for (i = 0; i < 4; i++)
         for (x = 0; x < 2; x++) {
             snprintf(prefix, sizeof prefix, "rdob_%s_%s_", RPOLY[i], SFX[x]);
@@ -1473,6 +1507,7 @@ static int robust_only(const char *name)
     int x;
     for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
         if (!strcmp(name, scalars[i])) return 1;
+    if (design_parameter_of(name, "robust")) return 1;
     for (i = 0; i < 4; i++)
         for (x = 0; x < 2; x++) {
             snprintf(prefix, sizeof prefix, "robust_rdob_%s_%s_", RPOLY[i], SFX[x]);

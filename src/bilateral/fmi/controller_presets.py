@@ -134,7 +134,6 @@ def paper_from_fmu(values):
             observers.append(DOB(model.a, model.b, [v[f"dob_q_num_{k}"] for k in range(DOB_TAPS)],
                                  [v[f"dob_q_den_{k}"] for k in range(DOB_TAPS)]))
         else:
-            check_design(v, blocks_of("paper", axis)[0])
             poly = {p: _trimmed(v[paper_filter_name(p, axis, k)] for k in range(PAPER_TAPS)) for p in RDOB_POLYS}
             for p in ("q_den", "ks_den"):
                 if poly[p][0] == 0.0:
@@ -267,7 +266,7 @@ def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: 
         for poly in RDOB_POLYS:
             filt[poly].append(tuple(_trimmed(float(values[name(poly, axis, k)]) for k in range(taps))))
         if check:
-            check_design(values, blocks_of(preset, axis)[0])
+            check_designed_for(values, blocks_of(preset, axis)[0])
             K, tau = axis_name("K", axis), axis_name("tau", axis)
             check_filters(params, axis, *(filt[poly][axis] for poly in RDOB_POLYS),
                           coefficient=lambda poly, k, _a=axis: name(poly, _a, k),
@@ -471,22 +470,49 @@ def design_record(block: DesignBlock, designed_for, values) -> dict:
     return out
 
 
-def check_design(values, block: DesignBlock) -> None:
-    """RUN TIME: ValueError unless ``values`` carries ``block``'s observer as designed: the fingerprint
-    matches the design parameters and the coefficients (no block edited or taken from another design),
-    and every run-time input equals, bit for bit, what the coefficients were designed for."""
-    got, want = fingerprint(values, block), int(values[block.fingerprint])
-    if got != want:
-        raise ValueError(
-            f"{block.preset} preset: {block.block} and {block.prefix}design_*_{SUFFIXES[block.axis]} do not match "
-            f"{block.fingerprint} = {want} (they give {got}): the coefficients were edited or come from different "
-            f"designs; set the whole block of one design (bilateral design writes it)")
+def check_designed_for(values, block: DesignBlock) -> None:
+    """RUN TIME: ValueError unless every run-time input of ``block`` equals, bit for bit, the value its
+    coefficients were designed for (``K``, ``tau``, ``dt`` or the nominal model ``a1 ... b1``)."""
     for runtime, design in block.inputs:
         if struct.pack("<d", float(values[runtime])) != struct.pack("<d", float(values[design])):
             raise ValueError(
                 f"{block.preset} preset: {runtime} = {float(values[runtime])!r} but {block.block} were designed "
                 f"for {runtime} = {float(values[design])!r} ({design}): design the observer for this motor "
                 f"(bilateral design) or set {runtime} back")
+
+
+def check_fingerprint(values, block: DesignBlock) -> None:
+    """RUN TIME: ValueError unless ``block``'s fingerprint matches its design parameters and coefficients
+    (no coefficient edited, no block taken from another design)."""
+    got, want = fingerprint(values, block), int(values[block.fingerprint])
+    if got != want:
+        raise ValueError(
+            f"{block.preset} preset: {block.block} and {block.prefix}design_*_{SUFFIXES[block.axis]} do not match "
+            f"{block.fingerprint} = {want} (they give {got}): the coefficients were edited or come from different "
+            f"designs; set the whole block of one design (bilateral design writes it)")
+
+
+def used_blocks(values) -> tuple:
+    """The blocks of :data:`DESIGN_BLOCKS` the preset in ``values`` runs: the paper preset's with
+    ``observer = rdob``; the robust preset's (and the adaptive preset's Q_n) with ``robust_observer``."""
+    preset = PRESET[values["preset"] - 1]
+    if preset == "paper":
+        return blocks_of("paper") if values["observer"] == enum_value(P.OBSERVER, "rdob") else ()
+    if not values[ROBUST_NAMES["observer"]]:
+        return ()
+    return blocks_of("robust") + (blocks_of("adaptive") if preset == "adaptive" else ())
+
+
+def check_designs(values) -> None:
+    """RUN TIME, the last check of the set-up (after every check of single values and filters): the paper
+    preset's observers designed for ``a1 ... b1``, ``dt`` (the robust and adaptive ones were checked with
+    their filters, :func:`_filters_from_fmu`), then every used block's fingerprint."""
+    used = used_blocks(values)
+    for b in used:
+        if b.preset == "paper":
+            check_designed_for(values, b)
+    for b in used:
+        check_fingerprint(values, b)
 
 
 def design_variables() -> list:
