@@ -175,11 +175,12 @@ def test_fmu_parameters_round_trip_and_refuse_foreign_filters(design):
     back = CP.adaptive_from_fmu(values)
     assert back.params == design.params
     assert [list(x) + [0.0] * (len(y) - len(x)) for x, y in zip(back.n_num, design.n_num)] == [list(y) for y in design.n_num]
-    bad = dict(values, robust_K_s=values["robust_K_s"] * 1.001, **{
+    bad = dict(values, robust_K_s=700.7, **{
         k: v for k, v in CP.adaptive_fmu_parameters(A.design_adaptive(replace(
             A.AdaptiveParameters(), robust=replace(A.AdaptiveParameters().robust, K_s=700.7)))).items()
         if k.startswith("robust_rdob_")})
-    with pytest.raises(ValueError, match="adaptive_rdob_"):
+    with pytest.raises(ValueError, match=r"adaptive preset: robust_K_s = 700.7 but adaptive_rdob_\*_s were designed "
+                                         r"for robust_K_s = 700.0 \(adaptive_rdob_design_K_s\)"):
         CP.adaptive_from_fmu(bad)
     with pytest.raises(ValueError, match="adaptive_rho"):
         CP.adaptive_from_fmu(dict(values, adaptive_rho=1.5))

@@ -111,7 +111,7 @@ def test_every_robust_default_is_the_robust_mode(fmu, design):
     md = fmpy.read_model_description(fmu)
     start = {x.name: x for x in md.modelVariables}
     want = CP.robust_fmu_parameters(design)
-    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * CP.ROBUST_TAPS
+    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * CP.ROBUST_TAPS + 2 * 4  # + design, fp
     for name, value in want.items():
         s = start[name].start
         got = (s == "true") if isinstance(value, bool) else int(s) if isinstance(value, int) else float(s)
@@ -200,8 +200,9 @@ def test_state_save_restore_is_bitwise(fmu, design):
     (dict(robust_tau_I=-0.004), "robust_tau_I = -0.004"),
     (dict(robust_horizon=0), "robust_horizon = 0"),
     (dict(robust_horizon=1), "robust_horizon = 1 with beta > 0"),
-    (dict(robust_K_s=710.0), "robust_rdob_*_s do not belong to the nominal model robust_K_s, robust_tau_s, dt"),
-    (dict(dt=0.001), "robust_rdob_*_s do not belong"),
+    (dict(robust_K_s=710.0), "robust preset: robust_K_s = 710.0 but robust_rdob_*_s were designed for robust_K_s = "
+                             "700.0 (robust_rdob_design_K_s)"),
+    (dict(dt=0.001), "robust preset: dt = 0.001 but robust_rdob_*_s were designed for dt = 0.002"),
     (dict(robust_rdob_q_den_I_0=0.0), "robust_rdob_q_den_I_0 must be non-zero"),
     (dict(robust_rdob_q_num_s_0=0.1), "robust_rdob_q_num_s_0 = 0.1 must be 0"),
     (dict(preset=4), "preset = 4"),

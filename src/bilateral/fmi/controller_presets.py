@@ -522,8 +522,8 @@ def design_variables() -> list:
     for b in DESIGN_BLOCKS:
         for runtime, design in b.inputs:
             out.append(Var(design, "parameter", start=0.0,
-                           description=f"{b.preset} preset: the {runtime} {b.block} were designed for (must "
-                                       f"equal {runtime}; docs/designs.md)"))
+                           description=f"{b.preset} preset: the value of {runtime} that {b.block} were designed for "
+                                       f"(must equal {runtime}, or the set-up is refused; docs/designs.md)"))
         out.append(Var(b.fingerprint, "parameter", "Integer", start=0, min=0, max=0x7FFFFFFF,
                        description=f"{b.preset} preset: fingerprint of {b.block} and their design parameters "
                                    f"(64-bit FNV-1a over their bits, folded to 31 bits; docs/designs.md)"))
