@@ -434,3 +434,50 @@ def test_a_doStep_beyond_the_inner_step_bound_is_refused(c_host, cloop):
     assert ans.results[-5:-1] == ["3", "3", "3", "0"], ans.results
     msgs = [m for s, _, m in ans.logs if s == 3]
     assert len(msgs) == 3 and all(f"at most {bound} are taken in one doStep" in m for m in msgs), msgs
+
+
+def test_a_set_whose_observer_belongs_to_another_motor_or_design_is_refused(loop, tmp_path):
+    """No silent mismatch (docs/designs.md): the robust set with controller.robust_K_s changed, or with the
+    scan mirror's RDOB block taken from another design (the adaptive preset's Q_n, same motor), makes
+    exitInitializationMode return fmi2Error with the controller's reason; the set as shipped initialises."""
+    import fmpy
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi import host
+
+    md = fmpy.read_model_description(str(loop))
+    vr = {v.name: v for v in md.modelVariables}
+    unzipped = fmpy.extract(str(loop), unzipdir=str(tmp_path / "x"))
+    text = (loop.parent / "BilateralLoop" / "robust-bilateral.txt").read_text().split()
+    shipped = {n: (float(t) if vr[n].type == "Real" else int(t)) for n, t in zip(text[::2], text[1::2])}
+    swap = {f"controller.{cp.robust_filter_name(p, 0, k)}":
+            (float(vr[f"controller.{cp.adaptive_filter_name(p, 0, k)}"].start) if k < cp.ADAPTIVE_TAPS else 0.0)
+            for p in cp.RDOB_POLYS for k in range(cp.ROBUST_TAPS)}
+    cases = {"shipped": ({}, None),
+             "another motor": ({"controller.robust_K_s": 350.0},
+                               "controller: robust preset: robust_K_s = 350.0 but robust_rdob_*_s were designed for "
+                               "robust_K_s = 700.0 (robust_rdob_design_K_s)"),
+             "another design": (swap, "controller: robust preset: robust_rdob_*_s and robust_rdob_design_*_s do not "
+                                      "match robust_rdob_fingerprint_s = ")}
+    for case, (changes, reason) in cases.items():
+        messages = []
+        host.add_listener(lambda inst, status, cat, msg, _c=case: messages.append((status, msg)) if inst == _c else None)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=case)
+        fmu.instantiate(loggingOn=False, callbacks=host.callbacks())
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        for name, value in {**shipped, **changes}.items():
+            x = vr[name]
+            (fmu.setReal if x.type == "Real" else fmu.setInteger)([x.valueReference], [value])
+        if reason is None:
+            fmu.exitInitializationMode()
+            fmu.doStep(0.0, 0.002)
+        else:
+            with pytest.raises(FMICallException) as refused:
+                fmu.exitInitializationMode()
+            assert refused.value.status == 3  # fmi2Error
+            assert any(s == 3 and reason in m for s, m in messages), (case, messages)
+        fmu.freeInstance()
