@@ -290,6 +290,9 @@ SCENARIOS = {
                  "enter 0", "exit 0", "step 0 0.0 0.002"],
     "wrong-type": ["exit 0", "geti 0 {u_s}", "setr 0 {status} 1.0", "getr 0 99999"],
     "setup-refused": ["setv robust_horizon 1", "setv preset 2", "exit 0", "getv u_s", "free 0"],
+    # an observer of another motor, a coefficient not of the design (docs/designs.md: no silent mismatch)
+    "design-refused": ["setv preset 2", "setv robust_K_s 350.0", "exit 0", "free 0"],
+    "fingerprint-refused": ["setv rdob_q_num_s_3 0.001", "exit 0", "getv u_s", "free 0"],
     "divergence": ["setv divergence_bound 1e-9", "exit 0", "setv yr 1.0", "step 0 0.0 0.002", "getv status",
                    "step 0 0.002 0.002"],
 }
