@@ -191,9 +191,10 @@ def _random_design(rng, values, block) -> dict:
 
 def test_both_editions_compute_the_same_fingerprint(built_fmus, defaults):
     """Random filter coefficients (random bits, signed zeros in the unused taps) in a block of each preset,
-    its fingerprint off by one: the native edition's refusal gives the fingerprint Python computes."""
+    its fingerprint off by one: the native edition's refusal gives the fingerprint Python computes, in the
+    pythonfmu edition's words."""
     rng = random.Random(27)
-    fmu = built_fmus / "native" / "BilateralController.fmu"
+    fmu, py = built_fmus / "native" / "BilateralController.fmu", built_fmus / "BilateralController.fmu"
     for preset, block in ((1, cp.blocks_of("paper", 1)[0]), (2, cp.blocks_of("robust", 0)[0]),
                           (3, cp.blocks_of("adaptive", 1)[0])):
         for _ in range(3):
@@ -204,6 +205,8 @@ def test_both_editions_compute_the_same_fingerprint(built_fmus, defaults):
             got = re.search(rf"{block.fingerprint} = {values[block.fingerprint]} \(they give (\d+)\)", text)
             assert status == 3 and got, text
             assert int(got.group(1)) == want, block.fingerprint
+            reason = re.compile(r"\w+ preset: .*?\(bilateral design writes it\)")
+            assert reason.findall(_fmi2(py, values)[1])[0] == reason.findall(text)[0]
 
 
 def test_the_ssp_refuses_a_set_with_another_motor(built_fmus, tmp_path):
