@@ -9,7 +9,10 @@ One way for every preset (``fmu_src/bilateral_controller.py`` is the face):
   the controller's configuration from the FMU's values, validated (a ValueError names the FMU parameter);
 - ``paper_axis_fmu_parameters(...)`` / ``robust_fmu_parameters(design)`` /
   ``adaptive_fmu_parameters(design)``: DESIGN TIME, ``{FMU parameter name: value}`` for a
-  configuration (the build's start values, the ``.ssv`` sets).
+  configuration (the build's start values, the ``.ssv`` sets), each observer block with its design record;
+- :data:`DESIGN_BLOCKS`, :func:`check_designs`: no silent mismatch -- an observer block run with another
+  K, tau, nominal model or dt than it was designed for, or mixed with another design, is refused at set-up
+  (docs/designs.md, "Which design a set carries").
 
 FMU naming: an axis' own parameters carry the suffix ``_s`` (scan mirror) or ``_I`` (imaging
 detector); the robust preset's are ``robust_<field>``; the adaptive preset reads every robust
@@ -257,8 +260,9 @@ def _filters_to_fmu(filters: dict, name, taps: int, label: str) -> dict:
 
 def _filters_from_fmu(values, params, name, taps: int, check: bool, synthesise: str, preset: str) -> dict:
     """``{poly: (axis 0 coefficients, axis 1 coefficients)}`` of one RDOB parameter block, trailing zeros
-    dropped; ``check``: per axis :func:`bilateral.control.robust.check_filters` (the filters belong to
-    ``robust_K_*``, ``robust_tau_*`` and ``dt``), ``name(poly, axis, k)`` naming the coefficients."""
+    dropped; ``check``: per axis :func:`check_designed_for` (``preset``'s block) and
+    :func:`bilateral.control.robust.check_filters` (the filters belong to ``robust_K_*``, ``robust_tau_*``
+    and ``dt``), ``name(poly, axis, k)`` naming the coefficients."""
     from bilateral.control.robust import check_filters
 
     filt = {poly: [] for poly in RDOB_POLYS}
