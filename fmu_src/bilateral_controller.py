@@ -116,6 +116,7 @@ class BilateralController(FmuFace):
                         "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
         *cp.robust_variables(),
         *cp.adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
+        *cp.design_variables(),  # what each observer was designed for, and its fingerprint (docs/designs.md)
     )
 
     # ------------------------------------------------------------------ preset
@@ -152,6 +153,7 @@ class BilateralController(FmuFace):
             self.controller = robust.RobustController(cp.robust_from_fmu(self.values))
         else:
             self.controller = CompoundController(*cp.paper_from_fmu(self.values))
+        cp.check_designs(self.values)  # no silent mismatch of an observer and its design (docs/designs.md)
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
 
