@@ -62,9 +62,10 @@ def add_parser(sub, default_layout=None) -> None:
                    help="always show the progress bar (default: on a terminal, after 1 s)")
     g.add_argument("--no-progress", dest="progress", action="store_false")
     p.add_argument("--fmu-log", action="store_true", help="echo the FMUs' log messages to stderr")
-    p.add_argument("--loop", choices=LOOPS, default="generated",
-                   help="the step loop: generated for the run (default), or the plain reference loop "
-                   "through fmpy (the same results, slower)")
+    p.add_argument("--loop", choices=LOOPS, default=None,
+                   help="the step loop: compiled (chunks of steps in C; the default where every FMU is "
+                   "FMI 2.0 and no String is recorded), generated (Python generated for the run; the "
+                   "default otherwise), or the plain reference loop through fmpy: the same results")
     p.set_defaults(func=run, default_layout=default_layout)
 
 

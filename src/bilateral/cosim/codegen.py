@@ -153,16 +153,8 @@ def loop_source(plan: RunPlan, fmus: dict, tables: Tables, env: dict, timed: boo
 
         blocks = {i: tuple(clocked(b, 3 * i + j) for j, b in enumerate(bl)) for i, bl in blocks.items()}
     body = []
-    if plan.coupling == "gauss-seidel":
-        for comp in plan.order:
-            set_b, step_b, get_b = blocks[comp.index]
-            body += [f"# {comp.name}"] + set_b + step_b + get_b
-    else:
-        for comp in plan.order:
-            set_b, step_b, _ = blocks[comp.index]
-            body += [f"# {comp.name}"] + set_b + step_b
-        for comp in plan.order:
-            body += blocks[comp.index][2]
+    for comp, block in plan.step_sequence():
+        body += ([f"# {comp.name}"] if block == 0 else []) + blocks[comp.index][block]
     values = plan.values
     rec = []
     if values.n_real:

@@ -41,8 +41,9 @@ from .system import System
 #: rows recorded in memory before they are handed to the sink (about 2 s of wall time at most)
 CHUNK_ROWS = 4096
 FLUSH_S = 2.0
-#: the step loops (``simulate_system(..., loop=...)``, ``bilateral simulate --loop``)
-LOOPS = ("generated", "reference")
+#: the step loops (``simulate_system(..., loop=...)``, ``bilateral simulate --loop``); the default
+#: (None) is the compiled loop where it runs (:func:`choose_loop`), else the generated one
+LOOPS = ("compiled", "generated", "reference")
 _available_memory = available_memory  # (a test replaces it)
 
 
@@ -56,7 +57,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     record: Iterable[str] = (), *, progress: Optional[Callable] = None,
                     callback: Optional[Callable] = None, logging_on: bool = True,
                     fmu_log: Optional[Callable[[str], None]] = None,
-                    profile: Optional[dict] = None, sink=None, loop: str = "generated"):
+                    profile: Optional[dict] = None, sink=None, loop: Optional[str] = None):
     """Run ``system`` with a fixed step; return a numpy structured array.
 
     Fields: ``time`` then ``component.variable`` for every output of every
@@ -73,8 +74,11 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     ``status`` became non-zero) or :class:`Interrupted` -- each with
     ``.result`` holding the rows recorded up to ``.time``.
 
-    ``loop``: ``"generated"`` (the step loop generated for the run, :mod:`.codegen`) or
-    ``"reference"`` (the plain loop through fmpy, :mod:`.reference`): the same results.
+    ``loop``: ``"compiled"`` (chunks of steps in the C engine, :mod:`.compiled`), ``"generated"``
+    (the Python step loop generated for the run, :mod:`.codegen`) or ``"reference"`` (the plain
+    loop through fmpy, :mod:`.reference`): the same results.  None (the default): the compiled
+    loop where it runs (every FMU FMI 2.0, no String values, the engine built), else the generated
+    one (:func:`choose_loop`; ``profile["loop"]`` says which ran).
 
     ``profile``: a dict to fill with where the time went (the generated loop is then made with a
     clock read around every block, unless the dict holds ``blocks=False``; the results are the
@@ -98,10 +102,9 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
 
 def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Optional[Callable] = None,
              logging_on: bool = True, fmu_log: Optional[Callable[[str], None]] = None,
-             profile: Optional[dict] = None, sink=None, loop: str = "generated"):
+             profile: Optional[dict] = None, sink=None, loop: Optional[str] = None):
     """Run a plan (:func:`bilateral.cosim.plan.plan_run`); the rest as :func:`simulate_system`."""
-    if loop not in LOOPS:
-        raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    loop = choose_loop(plan, loop)
     dtype = result_dtype(plan.values)
     collect = None
     if sink is None:  # every row in memory: refuse what cannot fit, before allocating
@@ -120,6 +123,23 @@ def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Op
         stop_exc.rows = run.written
         raise stop_exc
     return collect.result() if collect is not None else run.written
+
+
+def choose_loop(plan: RunPlan, loop: Optional[str] = None) -> str:
+    """The step loop a run takes: ``loop`` if given (CosimError if ``"compiled"`` cannot run the
+    plan, naming why), else ``"compiled"`` where it can run the plan and ``"generated"`` where not."""
+    if loop is not None and loop not in LOOPS:
+        raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    if loop in ("generated", "reference"):
+        return loop
+    from . import compiled
+
+    why = compiled.unsupported(plan) or compiled.available()
+    if why is None:
+        return "compiled"
+    if loop == "compiled":
+        raise CosimError(f"--loop compiled cannot run this system: {why}")
+    return "generated"
 
 
 class _Run:
@@ -145,6 +165,7 @@ class _Run:
     def execute(self, loop: str, logging_on: bool, progress, callback, profile) -> Optional[Exception]:
         """Initialize, step, free; the rows are flushed.  Returns the exception that stopped the run."""
         plan = self.plan
+        self.loop = loop
         stop = StopSignals.active or StopSignals()
         own_signals = stop is not StopSignals.active
         last_row = -1
@@ -170,6 +191,11 @@ class _Run:
                 if stop_exc is None:
                     if loop == "reference":
                         step = reference_loop(plan, self.fmus, self.tables)
+                    elif loop == "compiled":
+                        from .compiled import compiled_loop
+
+                        timed = profile is not None and profile.get("blocks", True)
+                        step, step_times = compiled_loop(plan, self.fmus, self.tables, timed=timed)
                     else:
                         timed = profile is not None and profile.get("blocks", True)
                         step, step_times = generated_loop(plan, self.fmus, self.tables, timed=timed)
@@ -262,7 +288,7 @@ class _Run:
     def fill_profile(self, profile: dict, step_times, last_row: int, init_s: float, loop_s: float) -> None:
         comps = self.plan.system.components
         TS = step_times or [0] * (3 * len(comps) + 1)
-        profile.update(steps=max(0, last_row), init_s=init_s, loop_s=loop_s, record_s=TS[-1] * 1e-9,
+        profile.update(loop=self.loop, steps=max(0, last_row), init_s=init_s, loop_s=loop_s, record_s=TS[-1] * 1e-9,
                        flush_s=self.flush_s, components={
                            c.name: {"set": TS[3 * i] * 1e-9, "doStep": TS[3 * i + 1] * 1e-9,
                                     "get": TS[3 * i + 2] * 1e-9}

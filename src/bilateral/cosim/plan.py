@@ -130,6 +130,14 @@ class RunPlan:
     def t_end(self) -> float:
         return self.t0 + self.n * self.h
 
+    def step_sequence(self) -> list:
+        """The blocks of one step in call order, ``(component, 0 set inputs | 1 doStep | 2 get
+        slots)``: Gauss-Seidel per component in the order; Jacobi every set and doStep, then every
+        get (the generated and the compiled loop follow it)."""
+        if self.coupling == "gauss-seidel":
+            return [(c, b) for c in self.order for b in (0, 1, 2)]
+        return [(c, b) for c in self.order for b in (0, 1)] + [(c, 2) for c in self.order]
+
 
 def connection_delays(connections, coupling: str, order) -> dict:
     """Samples the master adds on each connection: 1 under Jacobi, and under Gauss-Seidel 0 if the
