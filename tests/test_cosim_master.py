@@ -221,6 +221,58 @@ def test_reference_loop_equals_the_generated_one(tmp_path, fmus):
             assert len(runs[0][0]) > 3
         with pytest.raises(CosimError, match="loop 'fast'"):
             simulate_system(s, loop="fast")
+        # Strings: the compiled loop refuses when asked for, and the default takes the generated one
+        with pytest.raises(CosimError, match="--loop compiled cannot run this system: String"):
+            simulate_system(s, loop="compiled")
+        prof = {"blocks": False}
+        with pytest.raises(Diverged):
+            simulate_system(s, profile=prof)
+        assert prof["loop"] == "generated"
+
+
+@pytest.mark.parametrize("guard", [{}, {"diverge_at": 2.5}, {"fail_at": 1.5}, {"refuse_at": 2.0}],
+                         ids=["complete", "status", "discard", "refused-diverged"])
+def test_the_three_loops_give_the_same_bits_and_the_same_stops(tmp_path, fmus, guard):
+    """The compiled loop (C engine), the generated and the reference loop: the same rows bit for
+    bit, the same exception, message and time; a LinearTransformation, an Integer output, both
+    couplings; a run to the end, a status output, an fmi2Discard, a refused step with status set."""
+    from bilateral.cosim import FMUError
+
+    b = SSDBuilder("three")
+    b.component("src", "resources/Source.fmu", io("y"))
+    b.component("G", "resources/Gain.fmu", io("u", "y"))
+    b.component("H", "resources/Filter.fmu", io("u", "y"))
+    b.component("g", "resources/Guard.fmu", io("u", "y"))
+    b.connect("src", "y", "G", "u", factor=0.3, offset=0.1).connect("G", "y", "H", "u").connect("H", "y", "g", "u")
+    b.binding("H", [("a", R, 0.7), ("b", R, 0.3)])
+    if guard:
+        b.binding("g", [(k, R, v) for k, v in guard.items()])
+    b.experiment(stop=4.0, step=0.25)
+    d = b.write_dir(tmp_path / "three", _fmu_files(fmus, "Source", "Gain", "Filter", "Guard"))
+    with load_system(d) as s:
+        for coupling in ("gauss-seidel", "jacobi"):
+            runs = {}
+            for loop in ("compiled", "generated", "reference"):
+                prof = {"blocks": loop == "compiled"}  # the compiled loop's timing changes nothing
+                try:
+                    r, stop = simulate_system(s, coupling=coupling, record=["G.u"], loop=loop, profile=prof), None
+                except (Diverged, FMUError) as exc:
+                    r, stop = exc.result, (type(exc), str(exc), exc.time)
+                assert prof["loop"] == loop
+                runs[loop] = (r.dtype, r.tobytes(), stop)
+            assert runs["compiled"] == runs["generated"] == runs["reference"], coupling
+            rows = len(np.frombuffer(runs["compiled"][1], dtype=runs["compiled"][0]))
+            assert rows == {(): 17, ("diverge_at",): 11, ("fail_at",): 7, ("refuse_at",): 9}[tuple(guard)]
+            assert (runs["compiled"][2] is None) == (not guard)
+            if guard.get("fail_at"):
+                assert runs["compiled"][2][0] is FMUError and "refusing the step" in runs["compiled"][2][1]
+        prof = {"blocks": True}
+        try:
+            simulate_system(s, profile=prof)
+        except (Diverged, FMUError):
+            pass
+        assert prof["loop"] == "compiled"  # the default: every FMU FMI 2.0, no String
+        assert prof["components"]["G"]["doStep"] > 0 and prof["record_s"] > 0
 
 
 def test_linear_transformation_and_record_patterns(tmp_path, fmus):

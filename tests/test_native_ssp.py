@@ -63,6 +63,25 @@ def test_master_runs_the_native_loop_with_the_pythonfmu_results(archives, which,
     assert worst == 0.0, worst
 
 
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_the_three_loops_give_the_same_bits_on_the_native_archive(archives, coupling):
+    """The compiled, generated and reference loops on the native archive, 1 s: the noise-free set,
+    the robust mode (noise) and the paper's set (diverges): the same rows, the same stop."""
+    from bilateral.cosim.errors import Diverged
+
+    for name in ("noise-free", "robust-bilateral", "paper-bilateral"):
+        runs = []
+        with load_system(archives["native"], parameter_set=name) as s:
+            for loop in ("compiled", "generated", "reference"):
+                try:
+                    r, why = simulate_system(s, stop=1.0, coupling=coupling, loop=loop, logging_on=False), None
+                except Diverged as exc:
+                    r, why = exc.result, str(exc)
+                runs.append((r.dtype, r.tobytes(), why))
+        assert runs[0] == runs[1] == runs[2], name
+        assert (runs[0][2] is None) == (name != "paper-bilateral")
+
+
 @pytest.mark.parametrize("parameter_set", ["noise-free", "robust-bilateral"])
 def test_libcosim_runs_the_native_archive_with_the_masters_results(archives, tmp_path, parameter_set):
     """libcosim on the native archive's ``<set>.ssd`` as shipped (nothing set from outside) = the

@@ -129,8 +129,9 @@ def test_loop_delays_of_the_project_ssd(archive):
 
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
 def test_reference_loop_gives_the_generated_loops_rows_bit_for_bit(archive, coupling):
-    """The plain reference loop (bilateral.cosim.reference) against the generated one on the
-    project's SSP, 1 s: the robust mode (noise 0.01) and the paper's set (noisy, diverges at 0.082 s)."""
+    """The plain reference loop (bilateral.cosim.reference) and the compiled one (the C engine,
+    bilateral.cosim.compiled) against the generated one on the project's SSP, 1 s: the robust mode
+    (noise 0.01) and the paper's set (noisy, diverges at 0.082 s)."""
     def run(s, loop):
         try:
             return simulate_system(s, stop=1.0, coupling=coupling, loop=loop, logging_on=False), None
@@ -139,9 +140,9 @@ def test_reference_loop_gives_the_generated_loops_rows_bit_for_bit(archive, coup
 
     for name, rows in (("robust-bilateral", 501), ("paper-bilateral", 42)):
         with load_system(archive, parameter_set=name) as s:
-            (gen, why), (ref, ref_why) = run(s, "generated"), run(s, "reference")
-        assert gen.dtype == ref.dtype and len(gen) == rows and why == ref_why
-        assert gen.tobytes() == ref.tobytes(), name  # (all numeric: the bytes are the values)
+            (gen, why), (ref, ref_why), (com, com_why) = run(s, "generated"), run(s, "reference"), run(s, "compiled")
+        assert gen.dtype == ref.dtype == com.dtype and len(gen) == rows and why == ref_why == com_why
+        assert gen.tobytes() == ref.tobytes() == com.tobytes(), name  # (all numeric: the bytes are the values)
         assert np.std(gen["scan_mirror.theta_meas"] - gen["scan_mirror.theta"]) > 1e-3  # the noise is on
 
 
