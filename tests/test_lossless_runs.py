@@ -121,6 +121,32 @@ def test_cli_csv_is_byte_identical_to_write_csv_and_parquet_holds_the_same(ssp_d
     assert leftovers(tmp_path) == []
 
 
+def test_every_csv_value_reads_back_as_the_same_double(tmp_path):
+    """The CSV's Reals are formatted in native code (pyarrow's writer, shortest round trip): every
+    value reads back bit for bit -- 200 000 doubles of random bit patterns over every exponent,
+    subnormals, -0.0, the extremes, +-inf, and 1/3-like values -- and so do the Integers and
+    Booleans beside them."""
+    rng = np.random.default_rng(24)
+    bits = rng.integers(0, 2**63, 200_000, dtype=np.int64) * rng.choice([-1, 1], 200_000)
+    x = bits.view(np.float64)
+    x = np.concatenate([x[np.isfinite(x)], [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308,
+                                            1.7976931348623157e308, np.inf, -np.inf, 0.1, 1 / 3, 1e16, 1e-7,
+                                            123456789012345678.0, 0.30000000000000004]])
+    n = len(x)
+    dt = np.dtype([("time", np.float64), ("a.x", np.float64), ("a.n", np.int32), ("a.b", np.bool_)])
+    rows = np.zeros(n, dtype=dt)
+    rows["time"] = np.arange(n) * 0.002
+    rows["a.x"] = x
+    rows["a.n"] = rng.integers(-2**31, 2**31, n, dtype=np.int64).astype(np.int32)
+    rows["a.b"] = rng.random(n) < 0.5
+    write_csv(tmp_path / "x.csv", rows)
+    back = read_csv(tmp_path / "x.csv")
+    assert back.dtype == rows.dtype and back.tobytes() == rows.tobytes()
+    text = (tmp_path / "x.csv").read_text().splitlines()
+    assert text[0] == "time,a.x,a.n,a.b" and len(text) == n + 1
+    assert {line.rsplit(",", 1)[1] for line in text[1:]} == {"0", "1"}
+
+
 def test_a_sidecar_that_describes_other_data_is_refused(ssp_dir, tmp_path, capsys):
     assert run(capsys, ssp_dir, "-o", tmp_path / "o.csv")[0] == 0
     path = tmp_path / "o.csv"

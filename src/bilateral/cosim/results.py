@@ -10,8 +10,9 @@ complete line, or for Parquet an Arrow IPC stream readable up to its last comple
 (:func:`read_result` reads both).
 
 CSV: one header row ``time,component.variable,...``, then one row per communication point.
-Reals are written with Python's shortest round-trip repr, Integers as integers, Booleans as
-0/1, Strings quoted when needed.
+Reals are written as the shortest text that reads back as the same double (pyarrow's CSV writer,
+native code; Python's repr in a file with Strings), Integers as integers, Booleans as 0/1, Strings
+quoted when needed.
 
 Parquet (``OUT.parquet``, pyarrow's ``ParquetWriter``): one column per signal (float64, int32,
 bool, string), row groups of up to 65 536 rows, the sidecar's document also in the file's
@@ -78,21 +79,26 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _csv_text(chunk: np.ndarray) -> str:
-    """The CSV lines of ``chunk`` (no header), exactly as ``csv.writer`` writes ``_fmt`` cells."""
+def _csv_bytes(chunk: np.ndarray) -> bytes:
+    """The CSV lines of ``chunk`` (no header).  Numbers: formatted in native code by pyarrow's CSV
+    writer, Reals as the shortest text that reads back as the same double (Arrow's
+    double-conversion ``ToShortest``: ``0.1``, ``1e-7``, ``-0``, ``nan``, ``inf``; a test reads every
+    value back bit for bit), Booleans as 0/1.  A chunk with Strings: ``csv.writer`` of ``_fmt``
+    cells (Python's repr for Reals, the quoting of the csv module)."""
     if any(chunk.dtype[n].kind == "O" for n in chunk.dtype.names):  # strings: csv quoting
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         for row in chunk.tolist():
             w.writerow([_fmt(v) for v in row])
-        return buf.getvalue()
-    cols = []
-    for n in chunk.dtype.names:
-        kind = chunk.dtype[n].kind
-        vals = chunk[n].tolist()
-        cols.append(list(map(float.__repr__, vals)) if kind == "f"
-                    else ["1" if v else "0" for v in vals] if kind == "b" else list(map(str, vals)))
-    return "".join(",".join(r) + "\n" for r in zip(*cols))
+        return buf.getvalue().encode("utf-8")
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    cols = [pa.array(chunk[n].view(np.uint8) if chunk.dtype[n].kind == "b" else chunk[n]) for n in chunk.dtype.names]
+    out = pa.BufferOutputStream()
+    pa_csv.write_csv(pa.Table.from_arrays(cols, names=[f"c{j}" for j in range(len(cols))]), out,
+                     pa_csv.WriteOptions(include_header=False, batch_size=max(1, len(chunk))))
+    return out.getvalue().to_pybytes()
 
 
 def _np_type(dt) -> str:
@@ -216,7 +222,7 @@ class ResultWriter:
                 self._ipc.write_batch(pa.RecordBatch.from_arrays(arrays, schema=schema))
                 self._fh.flush()
             else:
-                self._put(_csv_text(chunk).encode("utf-8"))
+                self._put(_csv_bytes(chunk))
         except OSError as exc:
             raise self._oserror(exc)
         self.rows += len(chunk)
