@@ -36,8 +36,9 @@ def _fmt(x: Optional[float]) -> str:
     return "n/a" if x is None else ("inf" if math.isinf(x) else f"{x:.6g}")
 
 
-def run_master(case: Case, loop: str = "generated") -> tuple:
-    """(result array, units, stopped reason or None) of a case run by the master."""
+def run_master(case: Case, loop: Optional[str] = None) -> tuple:
+    """(result array, units, stopped reason or None) of a case run by the master (``loop``: None,
+    the master's default -- the compiled loop where it runs --, or one of its loops)."""
     from bilateral.cosim import Interrupted, SimulationStopped, load_system, plan_run, run_plan
     from bilateral.cosim.rows import result_units
 
@@ -183,7 +184,7 @@ def run_case(case: Case, references: bool = True) -> CaseResult:
         elif case.engine == "fmpy":
             result, units, stopped = run_fmu(case)
         else:
-            result, units, stopped = run_master(case, "reference" if case.engine == "master-reference" else "generated")
+            result, units, stopped = run_master(case, "reference" if case.engine == "master-reference" else None)
     except CosimError as exc:
         raise ChecksFileError(case.source, case.line, f"case {case.name!r}: {exc}") from None
     wall = time.perf_counter() - tic
