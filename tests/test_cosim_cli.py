@@ -330,3 +330,30 @@ def test_fmu_logging_leaves_other_fmpy_loggers_alone(tmp_path, fmus):
     p = subprocess.run([sys.executable, "-c", LOGGER_SCRIPT, str(d), str(fmus["Guard"])],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and p.stdout.strip() == "ok", (p.returncode, p.stderr[-1500:])
+
+
+START_UP_PROBE = """
+import sys
+from bilateral.cli import main
+try:
+    code = main(sys.argv[1:])
+except SystemExit as exc:  # --help
+    code = exc.code
+heavy = sorted({m.split(".")[0] for m in sys.modules} & {"dask", "distributed", "matplotlib", "control", "slycot",
+                                                           "pandas", "scipy"})
+print(code, " ".join(heavy) or "-")
+"""
+
+
+def test_help_and_a_one_step_simulate_import_none_of_the_heavy_packages(tmp_path, fmus):
+    """Start-up: ``bilateral --help`` and a 1-step ``bilateral simulate`` (with and without a CSV)
+    leave dask, distributed, matplotlib, control, slycot, pandas and scipy unimported (the modules
+    after the run, in a fresh interpreter: not a timing test)."""
+    ssp = builder().write_ssp(tmp_path / "s.ssp", files(fmus))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    for args in (["--help"], ["simulate", str(ssp), "--stop-time", "0.1"],
+                 ["simulate", str(ssp), "--stop-time", "0.1", "-o", str(tmp_path / "o.csv")]):
+        r = subprocess.run([sys.executable, "-c", START_UP_PROBE, *args], capture_output=True, text=True,
+                           env=env, timeout=120)
+        assert r.stdout.splitlines()[-1] == "0 -", (args, r.stdout[-300:], r.stderr[-500:])
+    assert len((tmp_path / "o.csv").read_text().splitlines()) == 3

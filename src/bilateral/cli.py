@@ -60,8 +60,47 @@ def _paper_layout(result):
     return default_layout(result)
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: the commands: name -> (module with its add_parser, one line of help); only the module of the
+#: command run is imported (``bilateral --help`` and ``bilateral simulate`` start without numpy's
+#: users they do not need: dask, matplotlib, control, slycot, pandas, scipy)
+COMMANDS = {
+    "evaluate": ("bilateral.sim.evaluate", "run the paper's scenarios in plain Python and print metrics"),
+    "simulate": ("bilateral.cosim.cli", None),  # its own (generic) help: bilateral.cosim.cli.HELP
+    "sweep": ("bilateral.sweep.cli", "run a Monte-Carlo / parameter-sweep campaign of the SSP on dask.distributed"),
+    "report": ("bilateral.report", "run the paper's experiments through the FMUs and write results/"),
+    "check": ("bilateral.check.cli",
+              "run the co-simulation checks of a checks file (requirements, golden references) for CI"),
+}
+
+
+class _Subcommands:
+    """The subparsers as the commands' add_parser functions see them: each gets its line of help
+    from :data:`COMMANDS`."""
+
+    def __init__(self, sub, helps: dict):
+        self.sub, self.helps = sub, helps
+
+    def add_parser(self, name, **kw):
+        kw.setdefault("help", self.helps[name])
+        return self.sub.add_parser(name, **kw)
+
+
+def _command_of(argv) -> "str | None":
+    for a in argv:
+        if a in COMMANDS:
+            return a
+        if not a.startswith("-"):
+            return None
+    return None
+
+
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser of ``argv``'s command, with every other command listed by name and help only
+    (``argv`` None: every command's full parser)."""
     import argparse  # here, not at the top: main's start-up signal handlers come first
+    import importlib
+
+    from bilateral.cosim.cli import HELP as simulate_help
 
     parser = argparse.ArgumentParser(
         prog="bilateral",
@@ -69,27 +108,33 @@ def build_parser() -> argparse.ArgumentParser:
         "paper scenarios, FMUs and co-simulation.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    import bilateral.fmi.preload  # noqa: F401  (slycot before the first FMU library: the master's load hook)
-    from bilateral.sim import evaluate as _evaluate
-
-    _evaluate.add_parser(sub)
-    from bilateral.cosim import cli as _cosim_cli; _cosim_cli.add_parser(sub, default_layout=_paper_layout)  # noqa: E702
-    from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
-    from bilateral import report as _report; _report.add_parser(sub)  # noqa: E702
-    from bilateral.check import cli as _check_cli; _check_cli.add_parser(sub)  # noqa: E702
+    helps = {name: help_ or simulate_help for name, (_, help_) in COMMANDS.items()}
+    wanted = _command_of(argv) if argv is not None else None
+    for name, (module, _) in COMMANDS.items():
+        if argv is not None and name != wanted:
+            sub.add_parser(name, help=helps[name], add_help=False)
+            continue
+        mod = importlib.import_module(module)
+        kw = {"default_layout": _paper_layout} if name == "simulate" else {}
+        mod.add_parser(_Subcommands(sub, helps), **kw)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     early = _early_stop_signals()  # before the heavy imports of build_parser
     try:
-        parser = build_parser()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(argv)
         args = parser.parse_args(argv)
     finally:
         _restore_signals(early)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    if args.command != "simulate":
+        # slycot before the first FMU library (the master's load hook; bilateral/fmi/preload.py).  A
+        # simulate runs no synthesis, and the console script ends it with os._exit: no exit-time abort
+        import bilateral.fmi.preload  # noqa: F401
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # e.g. piped into `head`: not an error

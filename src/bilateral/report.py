@@ -35,8 +35,7 @@ PAPER_SCENARIOS = ("dob-low", "dob-high", "gamma", "nsmp-delay", "bilateral-step
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("report", help="run the paper's experiments through the FMUs and write results/",
-                       description=__doc__.split("\n\n")[0])
+    p = sub.add_parser("report", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="results", help="output folder (default: results/)")
     p.add_argument("--ssp", default="dist/bilateral.ssp", help="the SSP archive (default: dist/bilateral.ssp)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

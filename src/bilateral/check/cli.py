@@ -31,7 +31,6 @@ EXIT_CODES = {
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "check",
-        help="run the co-simulation checks of a checks file (requirements, golden references) for CI",
         description="Run every case of CHECKS.toml, judge its requirements and references; exit 0 when "
         "every check passes, 1 when any fails, 2 on bad input. See docs/check.md.",
     )

@@ -14,23 +14,45 @@ The engine is generic: it imports nothing of the application (tests/test_cosim_m
 it); the project's SSP, scenarios and records are :mod:`bilateral.project`.  See docs/cosim.md for
 the sample semantics of the two coupling schemes, the
 step-size annotation and how parameter sets are resolved.
+
+The names below are imported on first use (PEP 562): ``import bilateral.cosim.cli`` (the CLI's
+parser) loads neither fmpy nor numpy.
 """
 
-from .errors import (AlgebraicLoopError, CosimError, Diverged, FMUError, Interrupted,
-                     SimulationStopped)
-from .instances import before_load
-from .master import LOOPS, run_plan, simulate_system
-from .plan import RunPlan, plan_run, steps_between
-from .progress import ProgressBar
-from .rows import result_units
-from .signals import StopSignals
-from .results import plot_result, read_csv, register_layout, write_csv
-from .ssp import ANNOTATION_NS, ANNOTATION_TYPE
-from .system import Component, Connection, System, load_system, loop_delay_samples
+_EXPORTS = {
+    "errors": ("AlgebraicLoopError", "CosimError", "Diverged", "FMUError", "Interrupted", "SimulationStopped"),
+    "instances": ("before_load",),
+    "master": ("run_plan", "simulate_system"),
+    "loops": ("LOOPS",),
+    "plan": ("RunPlan", "plan_run", "steps_between"),
+    "progress": ("ProgressBar",),
+    "rows": ("result_units",),
+    "signals": ("StopSignals",),
+    "results": ("plot_result", "read_csv", "register_layout", "write_csv"),
+    "ssp": ("ANNOTATION_NS", "ANNOTATION_TYPE"),
+    "system": ("Component", "Connection", "System", "load_system", "loop_delay_samples"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 
 __all__ = [
     "load_system", "simulate_system", "write_csv", "read_csv", "plot_result", "register_layout",
     "loop_delay_samples", "result_units", "steps_between", "System", "Component", "Connection",
-    "ProgressBar", "StopSignals", "plan_run", "run_plan", "RunPlan", "LOOPS", "before_load", "CosimError", "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged",
-    "Interrupted", "ANNOTATION_TYPE", "ANNOTATION_NS",
+    "ProgressBar", "StopSignals", "plan_run", "run_plan", "RunPlan", "LOOPS", "before_load", "CosimError",
+    "AlgebraicLoopError", "SimulationStopped", "FMUError", "Diverged", "Interrupted", "ANNOTATION_TYPE",
+    "ANNOTATION_NS",
 ]
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'bilateral.cosim' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -16,9 +16,10 @@ import sys
 import time
 
 from .errors import CosimError, Diverged, FMUError, Interrupted, SimulationStopped, one_line
-from .master import LOOPS
+from .loops import LOOPS
 
 EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 4, 130
+HELP = "co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs"
 
 
 def add_parser(sub, default_layout=None) -> None:
@@ -26,7 +27,7 @@ def add_parser(sub, default_layout=None) -> None:
     ``--plot-layout`` is given (None: one panel per component), e.g. an application's own figure."""
     p = sub.add_parser(
         "simulate",
-        help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 CS FMUs",
+        help=HELP,
         description="Co-simulate an SSP with a fixed step (Gauss-Seidel or Jacobi). Start/stop come "
         "from the SSD's DefaultExperiment, the step and coupling from its org.bilateral.cosim "
         "annotation (or the OSP FixedStepAlgorithm one); options override them. "

@@ -31,6 +31,7 @@ from .errors import CosimError, Diverged, FMUError, Interrupted
 from .fmulog import FMULog, status_name
 from .initialize import Failure, get_value, initialize, instantiate
 from .instances import free_all
+from .loops import LOOPS, choose_loop  # noqa: F401  (LOOPS: API)
 from .plan import MAX_STEPS, RunPlan, plan_run, steps_between  # noqa: F401  (steps_between: API)
 from .progress import ProgressBar  # noqa: F401  (bilateral.cosim.master.ProgressBar: older imports)
 from .reference import reference_loop
@@ -41,9 +42,6 @@ from .system import System
 #: rows recorded in memory before they are handed to the sink (about 2 s of wall time at most)
 CHUNK_ROWS = 4096
 FLUSH_S = 2.0
-#: the step loops (``simulate_system(..., loop=...)``, ``bilateral simulate --loop``); the default
-#: (None) is the compiled loop where it runs (:func:`choose_loop`), else the generated one
-LOOPS = ("compiled", "generated", "reference")
 _available_memory = available_memory  # (a test replaces it)
 
 
@@ -123,23 +121,6 @@ def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Op
         stop_exc.rows = run.written
         raise stop_exc
     return collect.result() if collect is not None else run.written
-
-
-def choose_loop(plan: RunPlan, loop: Optional[str] = None) -> str:
-    """The step loop a run takes: ``loop`` if given (CosimError if ``"compiled"`` cannot run the
-    plan, naming why), else ``"compiled"`` where it can run the plan and ``"generated"`` where not."""
-    if loop is not None and loop not in LOOPS:
-        raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
-    if loop in ("generated", "reference"):
-        return loop
-    from . import compiled
-
-    why = compiled.unsupported(plan) or compiled.available()
-    if why is None:
-        return "compiled"
-    if loop == "compiled":
-        raise CosimError(f"--loop compiled cannot run this system: {why}")
-    return "generated"
 
 
 class _Run:

@@ -27,7 +27,6 @@ EXTENSIONS = ("bilateral.sim.bench",)
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "evaluate",
-        help="run the paper's scenarios in plain Python and print metrics",
         description="Run named paper scenarios with the pure-Python closed loop. "
         "Scenarios: the paper's (dob-low, dob-high, gamma, nsmp-delay, bilateral-step, "
         "bilateral-sine; 'paper' runs these six) and the benchmark ones; 'all' runs every one.",

@@ -12,14 +12,31 @@ See docs/sweep.md (campaign format, resume, reproducibility) and
 ``bilateral sweep --help``.
 """
 
-from .campaign import Campaign, CampaignError, Variable, load_campaign, parse_campaign
-from .runner import (RunReport, journal_path, read_journal, read_table, rows, run_campaign,
-                     write_table)
-from .summary import format_summary, plot_summary, summarize, write_summary
-from .worker import metrics_of, run_sample
+_EXPORTS = {
+    "campaign": ("Campaign", "CampaignError", "Variable", "load_campaign", "parse_campaign"),
+    "runner": ("RunReport", "journal_path", "read_journal", "read_table", "rows", "run_campaign", "write_table"),
+    "summary": ("format_summary", "plot_summary", "summarize", "write_summary"),
+    "worker": ("metrics_of", "run_sample"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 
 __all__ = [
     "Campaign", "CampaignError", "Variable", "load_campaign", "parse_campaign", "RunReport",
     "run_campaign", "rows", "write_table", "read_table", "journal_path", "read_journal",
     "summarize", "format_summary", "plot_summary", "write_summary", "metrics_of", "run_sample",
 ]
+
+
+def __getattr__(name: str):  # imported on first use (PEP 562): ``bilateral sweep --help`` loads no dask
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'bilateral.sweep' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

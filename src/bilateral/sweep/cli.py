@@ -22,7 +22,6 @@ EXIT_INPUT, EXIT_INTERRUPTED = 2, 130
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "sweep",
-        help="run a Monte-Carlo / parameter-sweep campaign of the SSP on dask.distributed",
         description="Run every sample of a campaign file (TOML: SSP, base parameter set, varied "
         "variables, samples, seed, metrics) as one co-simulation, on a local dask cluster (default) "
         "or an existing one; write the results table, a summary and a plot. Finished samples are "
