@@ -17,11 +17,15 @@ from typing import Optional
 from .errors import CosimError
 
 LOOPS = ("compiled", "generated", "reference")
+#: the loop of a run that names none (None: the compiled one where it runs; a benchmark sets
+#: "generated" for its baseline of the campaigns, which call the master without a loop)
+DEFAULT = None
 
 
 def choose_loop(plan, loop: Optional[str] = None) -> str:
     """The step loop a run takes: ``loop`` if given (CosimError if ``"compiled"`` cannot run the
     plan, naming why), else ``"compiled"`` where it can run the plan and ``"generated"`` where not."""
+    loop = DEFAULT if loop is None else loop
     if loop is not None and loop not in LOOPS:
         raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
     if loop in ("generated", "reference"):
