@@ -212,8 +212,8 @@ def main(argv=None) -> int:
             print("|---|---:|---:|---:|---:|---:|---:|---:|")
             for loop in ("compiled", "generated"):
                 for fmt in ("parquet", "csv"):
-                    r = best(lambda: master_run(native, tmp / f"o.{fmt}", loop), args.repeat, key=lambda r: r["total"])
-                    print(f"| {loop}, {fmt} | {10.0 / r["total"]:.0f} | {r['total']:.3f} | {r['load']:.3f} | "
+                    r = best(lambda: master_run(native, tmp / f"o.{fmt}", loop), args.repeat, key=lambda r: r['total'])
+                    print(f"| {loop}, {fmt} | {10.0 / r['total']:.0f} | {r['total']:.3f} | {r['load']:.3f} | "
                           f"{r['init']:.3f} | {r['loop']:.3f} | {r['write']:.3f} | {r['close']:.3f} |")
             print()
         if "pythonfmu" not in args.skip:
