@@ -427,3 +427,24 @@ def test_the_engine_imports_nothing_of_the_application():
             outside += [f"{path.name}:{node.lineno} {n}" for n in names
                         if (n == "bilateral" or n.startswith("bilateral.")) and not n.startswith("bilateral.cosim")]
     assert outside == []
+
+
+def test_the_compiled_loops_engine_in_a_plain_c_host_under_asan_and_ubsan(tmp_path):
+    """The C engine alone (tests/native/engine_host.c: two fake slaves, no Python), built with
+    -Wall -Wextra -Werror -fsanitize=address,undefined: Jacobi values with a LinearTransformation,
+    two chunks into one row buffer, an fmi2Discard and a status stop as the master reads them."""
+    import subprocess
+    from pathlib import Path
+
+    from bilateral.cosim.engine import build
+    from native_host import SANITIZE, SANITIZER_ENV
+
+    host = Path(__file__).parent / "native" / "engine_host.c"
+    exe = tmp_path / "engine_host"
+    subprocess.run(["cc", "-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", *SANITIZE,
+                    f"-I{build.HERE}", str(host), *[str(build.HERE / s) for s in build.SOURCES], "-o", str(exe)],
+                   check=True, capture_output=True, text=True)
+    import os
+
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60, env={**os.environ, **SANITIZER_ENV})
+    assert (r.returncode, r.stdout.strip()) == (0, "ok"), r.stdout + r.stderr[-2000:]
