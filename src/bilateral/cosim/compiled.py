@@ -13,7 +13,7 @@ every FMU is native code.  A pythonfmu FMU's entry points take the GIL themselve
 ``PySlaveInstance.cpp``; its library imports both), as they must under fmpy, whose ``CDLL`` calls
 release it too; so a plan with a pythonfmu FMU calls the engine through ``ctypes.PyDLL`` instead:
 the GIL stays held for the chunk and each entry point's ``PyGILState_Ensure`` is a nested take,
-no hand-over (as :data:`.codegen.HOLD_GIL_FOR_PYTHON_FMUS`).  The FMUs' log callbacks (fmpy's
+no hand-over (both loops follow :data:`.codegen.HOLD_GIL_FOR_PYTHON_FMUS`).  The FMUs' log callbacks (fmpy's
 ctypes callbacks) take the GIL themselves in either case.
 
 What it does not run (:func:`unsupported` says why; the master then takes the generated loop):
@@ -35,6 +35,7 @@ from ctypes import POINTER, Structure, c_char_p, c_double, c_int, c_longlong, c_
 from pathlib import Path
 from typing import Optional
 
+from . import codegen
 from .engine import build
 from .instances import runs_python
 from .plan import RunPlan
@@ -153,8 +154,8 @@ class CompiledLoop:
         if why:
             raise RuntimeError(why)
         path = library_path()
-        python_fmus = any(runs_python(c) for c in plan.system.components)
-        lib = (ctypes.PyDLL if python_fmus else ctypes.CDLL)(str(path))
+        hold_gil = codegen.HOLD_GIL_FOR_PYTHON_FMUS and any(runs_python(c) for c in plan.system.components)
+        lib = (ctypes.PyDLL if hold_gil else ctypes.CDLL)(str(path))
         self.engine = lib.bl_cosim_run
         self.engine.argtypes = [POINTER(Loop), c_longlong, c_longlong, c_double, c_double, c_longlong,
                                 POINTER(Stop)]
