@@ -17,7 +17,8 @@ sets, 10 s at 2 ms (5000 steps), best of ``--repeat`` (interleaved: outside load
    benchmarks/bench_native.py's master_run);
 4. the pythonfmu archive (dist/bilateral.ssp) in process with CSV: compiled against generated;
 5. a campaign's samples/s on one core (``run_campaign(workers=0)``: what one Dask worker, a
-   process with one thread, does) on the native archive, compiled against generated.
+   process with one thread, does; ``--samples`` samples against one, the fixed cost cancelled) on
+   the native archive, compiled against generated.
 
 Whole processes run with bytecode caching on (``PYTHONDONTWRITEBYTECODE`` removed), as an
 installed package does.
@@ -140,24 +141,24 @@ def whole_process(archive: Path, out: Path, loop: str, n: int) -> float:
     return wall
 
 
-def campaign_rate(ssp: Path, samples: int, loop: str, tmp: Path) -> float:
-    """Samples/s of ``samples`` samples of ssp/campaigns/plant-uncertainty.toml in this process
-    (one core: a Dask worker's share), the master's default loop set to ``loop``."""
+def campaign_rate(ssp: Path, samples: int, loop: str) -> float:
+    """Samples/s of ssp/campaigns/plant-uncertainty.toml in this process (one core: what a Dask
+    worker, a process with one thread, does), the master's default loop set to ``loop``: ``samples``
+    samples against 1, so the campaign's fixed cost (its preparation loads the SSP once) cancels."""
     from bilateral.cosim import loops
     from bilateral.sweep import load_campaign, run_campaign
 
     old = loops.DEFAULT
     loops.DEFAULT = loop
     try:
-        def fresh():
-            return load_campaign(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml")
+        def batch(indices) -> float:
+            c = load_campaign(ROOT / "ssp" / "campaigns" / "plant-uncertainty.toml")
+            tic = time.perf_counter()
+            run_campaign(c, None, workers=0, ssp=str(ssp), indices=indices)
+            return time.perf_counter() - tic
 
-        total = fresh().n_samples
-        idx = list(range(min(samples, total)))
-        run_campaign(fresh(), None, workers=0, ssp=str(ssp), indices=idx[:1])  # warm: the SSP loaded once
-        tic = time.perf_counter()
-        run_campaign(fresh(), None, workers=0, ssp=str(ssp), indices=idx)
-        return len(idx) / (time.perf_counter() - tic)
+        batch([0])  # warm: the worker's cached system
+        return (samples - 1) / (batch(list(range(samples))) - batch([0]))
     finally:
         loops.DEFAULT = old
 
@@ -226,7 +227,7 @@ def main(argv=None) -> int:
             print(f"\npythonfmu archive: compiled {res['generated']['total'] / res['compiled']['total']:.2f}x the "
                   f"generated loop (whole run), {res['generated']['loop'] / res['compiled']['loop']:.2f}x (step loop)\n")
         if "campaign" not in args.skip:
-            rates = {loop: max(campaign_rate(native, args.samples, loop, tmp) for _ in range(args.repeat))
+            rates = {loop: max(campaign_rate(native, args.samples, loop) for _ in range(args.repeat))
                      for loop in ("compiled", "generated")}
             print("| campaign plant-uncertainty on the native archive, one core (a Dask worker's share) | samples/s |")
             print("|---|---:|")
