@@ -448,3 +448,30 @@ def test_the_compiled_loops_engine_in_a_plain_c_host_under_asan_and_ubsan(tmp_pa
 
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60, env={**os.environ, **SANITIZER_ENV})
     assert (r.returncode, r.stdout.strip()) == (0, "ok"), r.stdout + r.stderr[-2000:]
+
+
+def test_the_engine_library_is_compiled_on_first_use_and_its_absence_falls_back(tmp_path, monkeypatch, fmus):
+    """No library of the current sources: compiled into the cache folder on first use (a library
+    is loaded only if it carries the sources' digest); no compiler either: the default takes the
+    generated loop, ``loop="compiled"`` is refused naming why."""
+    from bilateral.cosim import compiled
+
+    monkeypatch.setenv("BILATERAL_ENGINE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled, "_LIBRARY", {})
+    monkeypatch.setattr(compiled.build, "library_name", lambda: "libblcosim-test.so")  # none installed
+    path = compiled.library_path()
+    assert path == tmp_path / "cache" / "libblcosim-test.so" and path.is_file()
+    assert compiled._matches(path, compiled.build.source_digest()) and not compiled._matches(path, "another")
+
+    monkeypatch.setattr(compiled, "_LIBRARY", {})
+    monkeypatch.setattr(compiled.build, "library_name", lambda: "libblcosim-none.so")
+    monkeypatch.setattr(compiled.build, "compilers", lambda: [])
+    monkeypatch.setattr(compiled.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    assert "cannot compile" in compiled.available()
+    d = chain(tmp_path, fmus)
+    with load_system(d) as s:
+        prof = {"blocks": False}
+        simulate_system(s, profile=prof)
+        assert prof["loop"] == "generated"
+        with pytest.raises(CosimError, match="--loop compiled cannot run this system: cannot compile"):
+            simulate_system(s, loop="compiled")
