@@ -3,9 +3,10 @@
 A run, in one direction: plan (:func:`bilateral.cosim.plan.plan_run`: the stepping order, the
 delays and start values of the coupling scheme, the value slots) -> instantiate and initialize
 (:mod:`.initialize`: start values set, connected values propagated through the initialization,
-row 0 read at the start time) -> step (the generated loop of :mod:`.codegen`, or the plain
-:mod:`.reference` loop: the same results) in chunks between which the rows go to the sink, the
-progress is shown and the stop signals are checked -> free.
+row 0 read at the start time) -> step (the compiled loop of :mod:`.compiled`, the generated loop
+of :mod:`.codegen` or the plain :mod:`.reference` loop: the same results; :mod:`.loops`) in
+chunks between which the rows go to the sink, the progress is shown and the stop signals are
+checked -> free.
 
 Sample semantics (see docs/cosim.md).  Let y(t_j) be an output's value at
 communication point t_j = t0 + j*h (after the source's doStep(t_{j-1}, h), or
@@ -133,6 +134,7 @@ class _Run:
         self.fatal: set = set()
         self.written = 0  # rows handed to the sink
         self.flush_s = 0.0
+        self.loop = None  # the step loop that runs (LOOPS)
 
     def flush(self, upto: int) -> None:
         """Hand rows written .. upto - 1 (the buffer's first upto - written rows) to the sink."""
@@ -170,15 +172,14 @@ class _Run:
                 tic = time.perf_counter()
                 step_times = None
                 if stop_exc is None:
+                    timed = profile is not None and profile.get("blocks", True)  # per-block clock reads
                     if loop == "reference":
                         step = reference_loop(plan, self.fmus, self.tables)
                     elif loop == "compiled":
                         from .compiled import compiled_loop
 
-                        timed = profile is not None and profile.get("blocks", True)
                         step, step_times = compiled_loop(plan, self.fmus, self.tables, timed=timed)
                     else:
-                        timed = profile is not None and profile.get("blocks", True)
                         step, step_times = generated_loop(plan, self.fmus, self.tables, timed=timed)
                     last_row, stop_exc = self.step_in_chunks(step, stop, progress, callback)
                 if profile is not None:
