@@ -270,6 +270,16 @@ def stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosi
         put(("floor", "jacobi", "libcosim"), run_libcosim(floor_ssd, {}, n, series=False)["run_s"])
         if ecos:
             put(("floor", "jacobi", "Ecos step(n)"), run_ecos(floor_dir, None, n)["step"])
+    if ecos:  # the same system and set: Ecos ends where the master's Jacobi run ends
+        from bilateral.cosim import load_system, simulate_system
+
+        for s in SETS:
+            with load_system(native, parameter_set=s) as system:
+                ours = float(simulate_system(system, coupling="jacobi", stop=n * H)["scan_mirror.theta"][-1])
+            theirs = run_ecos(*ecos_runs[s], n)["theta"]
+            print(f"{s}: scan_mirror.theta at the end, master (jacobi) {ours!r}, Ecos {theirs!r}: "
+                  f"{'equal' if ours == theirs else 'DIFFERENT'}")
+        print()
     print(f"| stepping, native archive, {n} steps | set | coupling | s | us per step | x real time | "
           "master compiled faster by |")
     print("|---|---|---|---:|---:|---:|---:|")
