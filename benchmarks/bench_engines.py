@@ -8,7 +8,8 @@ sets, 10 s at 2 ms (5000 steps), best of ``--repeat`` (interleaved: outside load
 
 1. stepping, Jacobi and Gauss-Seidel: the master's compiled, generated and reference loops
    (``profile["loop_s"]``: the step loop alone), libcosim (``simulate_until``; Jacobi only), Ecos
-   (ecospy, one ``step(n)`` call: its fastest path; Jacobi only) if importable; and each engine's
+   (ecospy, one ``step(n)`` call: its fastest path; Jacobi only) if importable; the models' own
+   work (dist/BilateralLoop.fmu, the same models as one FMU, in a plain C host); and each engine's
    floor: the same SSD with every component a no-op native FMU (benchmarks/bench_native.py's
    ``noop_floor_ssp``: the same slaves and connections, no model work);
 2. whole processes: ``bilateral simulate ... --output x.csv`` (compiled, and generated as today's)
@@ -119,7 +120,7 @@ def master_steps(archive, parameter_set, coupling: str, loop: str, n: int) -> di
             run_plan(plan_run(system, coupling=coupling, stop=n * H), loop=loop, profile=prof, sink=_Null())
         except Diverged:
             pass
-    return {"step": prof["loop_s"], "init": prof["init_s"], "loop": prof["loop"]}
+    return {"step": prof["loop_s"], "cpu": prof["loop_cpu_s"], "init": prof["init_s"], "loop": prof["loop"]}
 
 
 class _Null:
@@ -244,9 +245,20 @@ def stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosi
     master_floor = floor_dir / "master-floor.ssd"
     master_floor.write_text(re.sub(r"<bc:CouplingOffset[^>]*/>", "", floor_ssd.read_text()))
     table: dict = {}
+    cpu: dict = {}
 
-    def put(key, value):
+    def put(key, value, cpu_s=None):
         table[key] = min(table.get(key, float("inf")), value)
+        if cpu_s is not None:
+            cpu[key] = min(cpu.get(key, float("inf")), cpu_s)
+
+    def master(key, *a):
+        r = master_steps(*a)
+        put(key, r["step"], r["cpu"])
+
+    import bench_loop
+
+    loop_host = bench_loop.compile_host(tmp)
 
     ecos_runs = {}
     if ecos:
@@ -258,15 +270,19 @@ def stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosi
         for s in SETS:
             for coupling in COUPLINGS:
                 for loop in ("compiled", "generated") + (("reference",) if _ == 0 else ()):
-                    put((s, coupling, f"master {loop}"), master_steps(native, s, coupling, loop, n)["step"])
+                    master((s, coupling, f"master {loop}"), native, s, coupling, loop, n)
             r = run_libcosim(lc_ssd[s], {}, n, series=False)
             put((s, "jacobi", "libcosim"), r["run_s"])
             if ecos:
                 put((s, "jacobi", "Ecos step(n)"), run_ecos(*ecos_runs[s], n)["step"])
         for coupling in COUPLINGS:
-            put(("floor", coupling, "master compiled"), master_steps(master_floor, None, coupling, "compiled", n)["step"])
-            put(("floor", coupling, "master generated"), master_steps(master_floor, None, coupling,
-                                                                      "generated", n)["step"])
+            master(("floor", coupling, "master compiled"), master_floor, None, coupling, "compiled", n)
+            master(("floor", coupling, "master generated"), master_floor, None, coupling, "generated", n)
+        # the models' own work: the same models as one FMU (dist/BilateralLoop.fmu, its defaults:
+        # robust-bilateral) stepped by a plain C host (benchmarks/loop_host.c), no FMI call between them
+        r = bench_loop.run_host(loop_host, args.dist / "BilateralLoop.fmu", tmp, n)
+        put(("robust-bilateral", "gauss-seidel", "models' own: BilateralLoop.fmu in a C host"), r["wall_s"],
+            r["cpu_s"])
         put(("floor", "jacobi", "libcosim"), run_libcosim(floor_ssd, {}, n, series=False)["run_s"])
         if ecos:
             put(("floor", "jacobi", "Ecos step(n)"), run_ecos(floor_dir, None, n)["step"])
@@ -280,13 +296,14 @@ def stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosi
             print(f"{s}: scan_mirror.theta at the end, master (jacobi) {ours!r}, Ecos {theirs!r}: "
                   f"{'equal' if ours == theirs else 'DIFFERENT'}")
         print()
-    print(f"| stepping, native archive, {n} steps | set | coupling | s | us per step | x real time | "
-          "master compiled faster by |")
-    print("|---|---|---|---:|---:|---:|---:|")
+    print(f"| stepping, native archive, {n} steps | set | coupling | s | us per step | CPU us per step | "
+          "x real time | master compiled faster by |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
     for (s, coupling, engine), t in sorted(table.items(), key=lambda kv: (kv[0][0] == "floor", kv[0])):
         ours = table.get((s, coupling, "master compiled"))
-        print(f"| {engine} | {s} | {coupling} | {t:.4f} | {t / n * 1e6:.2f} | {args.seconds / t:.0f} | "
-              f"{t / ours:.1f}x |")
+        c = cpu.get((s, coupling, engine))
+        print(f"| {engine} | {s} | {coupling} | {t:.4f} | {t / n * 1e6:.2f} | "
+              f"{'' if c is None else f'{c / n * 1e6:.2f}'} | {args.seconds / t:.0f} | {t / ours:.1f}x |")
     print()
     for s in SETS:
         c = table[(s, "jacobi", "master compiled")]
@@ -297,6 +314,10 @@ def stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosi
         fl = table[("floor", "jacobi", "master compiled")]
         parts.append(f"{c / fl:.2f}x its own no-op floor ({fl / n * 1e6:.2f} us/step)")
         print("; ".join(parts))
+    own = cpu[("robust-bilateral", "gauss-seidel", "models' own: BilateralLoop.fmu in a C host")]
+    ours = cpu[("robust-bilateral", "gauss-seidel", "master compiled")]
+    print(f"robust-bilateral, gauss-seidel, CPU time: master compiled {ours / n * 1e6:.2f} us/step against the "
+          f"models' own {own / n * 1e6:.2f} us/step in a C host: {ours / own:.2f}x (target <= 2)")
     print()
 
 

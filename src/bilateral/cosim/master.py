@@ -169,7 +169,7 @@ class _Run:
                     raise Interrupted(f"interrupted during initialization ({stop.name})", plan.t0)
                 stop_exc = self.diverged_at_start()
                 init_s = time.perf_counter() - tic
-                tic = time.perf_counter()
+                tic, cpu = time.perf_counter(), time.thread_time()
                 step_times = None
                 if stop_exc is None:
                     timed = profile is not None and profile.get("blocks", True)  # per-block clock reads
@@ -184,6 +184,7 @@ class _Run:
                     last_row, stop_exc = self.step_in_chunks(step, stop, progress, callback)
                 if profile is not None:
                     self.fill_profile(profile, step_times, last_row, init_s, time.perf_counter() - tic)
+                    profile["loop_cpu_s"] = time.thread_time() - cpu  # (this thread's CPU: the load of others left out)
             except (FMUError, Interrupted) as exc:
                 stop_exc = exc
             finally:
