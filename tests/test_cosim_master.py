@@ -221,6 +221,58 @@ def test_reference_loop_equals_the_generated_one(tmp_path, fmus):
             assert len(runs[0][0]) > 3
         with pytest.raises(CosimError, match="loop 'fast'"):
             simulate_system(s, loop="fast")
+        # Strings: the compiled loop refuses when asked for, and the default takes the generated one
+        with pytest.raises(CosimError, match="--loop compiled cannot run this system: String"):
+            simulate_system(s, loop="compiled")
+        prof = {"blocks": False}
+        with pytest.raises(Diverged):
+            simulate_system(s, profile=prof)
+        assert prof["loop"] == "generated"
+
+
+@pytest.mark.parametrize("guard", [{}, {"diverge_at": 2.5}, {"fail_at": 1.5}, {"refuse_at": 2.0}],
+                         ids=["complete", "status", "discard", "refused-diverged"])
+def test_the_three_loops_give_the_same_bits_and_the_same_stops(tmp_path, fmus, guard):
+    """The compiled loop (C engine), the generated and the reference loop: the same rows bit for
+    bit, the same exception, message and time; a LinearTransformation, an Integer output, both
+    couplings; a run to the end, a status output, an fmi2Discard, a refused step with status set."""
+    from bilateral.cosim import FMUError
+
+    b = SSDBuilder("three")
+    b.component("src", "resources/Source.fmu", io("y"))
+    b.component("G", "resources/Gain.fmu", io("u", "y"))
+    b.component("H", "resources/Filter.fmu", io("u", "y"))
+    b.component("g", "resources/Guard.fmu", io("u", "y"))
+    b.connect("src", "y", "G", "u", factor=0.3, offset=0.1).connect("G", "y", "H", "u").connect("H", "y", "g", "u")
+    b.binding("H", [("a", R, 0.7), ("b", R, 0.3)])
+    if guard:
+        b.binding("g", [(k, R, v) for k, v in guard.items()])
+    b.experiment(stop=4.0, step=0.25)
+    d = b.write_dir(tmp_path / "three", _fmu_files(fmus, "Source", "Gain", "Filter", "Guard"))
+    with load_system(d) as s:
+        for coupling in ("gauss-seidel", "jacobi"):
+            runs = {}
+            for loop in ("compiled", "generated", "reference"):
+                prof = {"blocks": loop == "compiled"}  # the compiled loop's timing changes nothing
+                try:
+                    r, stop = simulate_system(s, coupling=coupling, record=["G.u"], loop=loop, profile=prof), None
+                except (Diverged, FMUError) as exc:
+                    r, stop = exc.result, (type(exc), str(exc), exc.time)
+                assert prof["loop"] == loop
+                runs[loop] = (r.dtype, r.tobytes(), stop)
+            assert runs["compiled"] == runs["generated"] == runs["reference"], coupling
+            rows = len(np.frombuffer(runs["compiled"][1], dtype=runs["compiled"][0]))
+            assert rows == {(): 17, ("diverge_at",): 11, ("fail_at",): 7, ("refuse_at",): 9}[tuple(guard)]
+            assert (runs["compiled"][2] is None) == (not guard)
+            if guard.get("fail_at"):
+                assert runs["compiled"][2][0] is FMUError and "refusing the step" in runs["compiled"][2][1]
+        prof = {"blocks": True}
+        try:
+            simulate_system(s, profile=prof)
+        except (Diverged, FMUError):
+            pass
+        assert prof["loop"] == "compiled"  # the default: every FMU FMI 2.0, no String
+        assert prof["components"]["G"]["doStep"] > 0 and prof["record_s"] > 0
 
 
 def test_linear_transformation_and_record_patterns(tmp_path, fmus):
@@ -375,3 +427,51 @@ def test_the_engine_imports_nothing_of_the_application():
             outside += [f"{path.name}:{node.lineno} {n}" for n in names
                         if (n == "bilateral" or n.startswith("bilateral.")) and not n.startswith("bilateral.cosim")]
     assert outside == []
+
+
+def test_the_compiled_loops_engine_in_a_plain_c_host_under_asan_and_ubsan(tmp_path):
+    """The C engine alone (tests/native/engine_host.c: two fake slaves, no Python), built with
+    -Wall -Wextra -Werror -fsanitize=address,undefined: Jacobi values with a LinearTransformation,
+    two chunks into one row buffer, an fmi2Discard and a status stop as the master reads them."""
+    import subprocess
+    from pathlib import Path
+
+    from bilateral.cosim.engine import build
+    from native_host import SANITIZE, SANITIZER_ENV
+
+    host = Path(__file__).parent / "native" / "engine_host.c"
+    exe = tmp_path / "engine_host"
+    subprocess.run(["cc", "-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", *SANITIZE,
+                    f"-I{build.HERE}", str(host), *[str(build.HERE / s) for s in build.SOURCES], "-o", str(exe)],
+                   check=True, capture_output=True, text=True)
+    import os
+
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60, env={**os.environ, **SANITIZER_ENV})
+    assert (r.returncode, r.stdout.strip()) == (0, "ok"), r.stdout + r.stderr[-2000:]
+
+
+def test_the_engine_library_is_compiled_on_first_use_and_its_absence_falls_back(tmp_path, monkeypatch, fmus):
+    """No library of the current sources: compiled into the cache folder on first use (a library
+    is loaded only if it carries the sources' digest); no compiler either: the default takes the
+    generated loop, ``loop="compiled"`` is refused naming why."""
+    from bilateral.cosim import compiled
+
+    monkeypatch.setenv("BILATERAL_ENGINE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled, "_LIBRARY", {})
+    monkeypatch.setattr(compiled.build, "library_name", lambda: "libblcosim-test.so")  # none installed
+    path = compiled.library_path()
+    assert path == tmp_path / "cache" / "libblcosim-test.so" and path.is_file()
+    assert compiled._matches(path, compiled.build.source_digest()) and not compiled._matches(path, "another")
+
+    monkeypatch.setattr(compiled, "_LIBRARY", {})
+    monkeypatch.setattr(compiled.build, "library_name", lambda: "libblcosim-none.so")
+    monkeypatch.setattr(compiled.build, "compilers", lambda: [])
+    monkeypatch.setattr(compiled.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    assert "cannot compile" in compiled.available()
+    d = chain(tmp_path, fmus)
+    with load_system(d) as s:
+        prof = {"blocks": False}
+        simulate_system(s, profile=prof)
+        assert prof["loop"] == "generated"
+        with pytest.raises(CosimError, match="--loop compiled cannot run this system: cannot compile"):
+            simulate_system(s, loop="compiled")

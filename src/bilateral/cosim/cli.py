@@ -16,9 +16,10 @@ import sys
 import time
 
 from .errors import CosimError, Diverged, FMUError, Interrupted, SimulationStopped, one_line
-from .master import LOOPS
+from .loops import LOOPS
 
 EXIT_INPUT, EXIT_FMU, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 4, 130
+HELP = "co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 / 3.0 CS FMUs"
 
 
 def add_parser(sub, default_layout=None) -> None:
@@ -26,7 +27,7 @@ def add_parser(sub, default_layout=None) -> None:
     ``--plot-layout`` is given (None: one panel per component), e.g. an application's own figure."""
     p = sub.add_parser(
         "simulate",
-        help="co-simulate an SSP (.ssp archive or SSP directory) of FMI 2.0 / 3.0 CS FMUs",
+        help=HELP,
         description="Co-simulate an SSP with a fixed step (Gauss-Seidel or Jacobi). Start/stop come "
         "from the SSD's DefaultExperiment, the step and coupling from its org.bilateral.cosim "
         "annotation (or the OSP FixedStepAlgorithm one); options override them. "
@@ -62,9 +63,10 @@ def add_parser(sub, default_layout=None) -> None:
                    help="always show the progress bar (default: on a terminal, after 1 s)")
     g.add_argument("--no-progress", dest="progress", action="store_false")
     p.add_argument("--fmu-log", action="store_true", help="echo the FMUs' log messages to stderr")
-    p.add_argument("--loop", choices=LOOPS, default="generated",
-                   help="the step loop: generated for the run (default), or the plain reference loop "
-                   "through fmpy (the same results, slower)")
+    p.add_argument("--loop", choices=LOOPS, default=None,
+                   help="the step loop: compiled (chunks of steps in C; the default where every FMU is "
+                   "FMI 2.0 and no String is recorded), generated (Python generated for the run; the "
+                   "default otherwise), or the plain reference loop through fmpy: the same results")
     p.set_defaults(func=run, default_layout=default_layout)
 
 

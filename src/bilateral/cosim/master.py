@@ -3,9 +3,10 @@
 A run, in one direction: plan (:func:`bilateral.cosim.plan.plan_run`: the stepping order, the
 delays and start values of the coupling scheme, the value slots) -> instantiate and initialize
 (:mod:`.initialize`: start values set, connected values propagated through the initialization,
-row 0 read at the start time) -> step (the generated loop of :mod:`.codegen`, or the plain
-:mod:`.reference` loop: the same results) in chunks between which the rows go to the sink, the
-progress is shown and the stop signals are checked -> free.
+row 0 read at the start time) -> step (the compiled loop of :mod:`.compiled`, the generated loop
+of :mod:`.codegen` or the plain :mod:`.reference` loop: the same results; :mod:`.loops`) in
+chunks between which the rows go to the sink, the progress is shown and the stop signals are
+checked -> free.
 
 Sample semantics (see docs/cosim.md).  Let y(t_j) be an output's value at
 communication point t_j = t0 + j*h (after the source's doStep(t_{j-1}, h), or
@@ -31,6 +32,7 @@ from .errors import CosimError, Diverged, FMUError, Interrupted
 from .fmulog import FMULog, status_name
 from .initialize import Failure, get_value, initialize, instantiate
 from .instances import free_all
+from .loops import LOOPS, choose_loop  # noqa: F401  (LOOPS: API)
 from .plan import MAX_STEPS, RunPlan, plan_run, steps_between  # noqa: F401  (steps_between: API)
 from .progress import ProgressBar  # noqa: F401  (bilateral.cosim.master.ProgressBar: older imports)
 from .reference import reference_loop
@@ -41,8 +43,6 @@ from .system import System
 #: rows recorded in memory before they are handed to the sink (about 2 s of wall time at most)
 CHUNK_ROWS = 4096
 FLUSH_S = 2.0
-#: the step loops (``simulate_system(..., loop=...)``, ``bilateral simulate --loop``)
-LOOPS = ("generated", "reference")
 _available_memory = available_memory  # (a test replaces it)
 
 
@@ -56,7 +56,7 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
                     record: Iterable[str] = (), *, progress: Optional[Callable] = None,
                     callback: Optional[Callable] = None, logging_on: bool = True,
                     fmu_log: Optional[Callable[[str], None]] = None,
-                    profile: Optional[dict] = None, sink=None, loop: str = "generated"):
+                    profile: Optional[dict] = None, sink=None, loop: Optional[str] = None):
     """Run ``system`` with a fixed step; return a numpy structured array.
 
     Fields: ``time`` then ``component.variable`` for every output of every
@@ -73,8 +73,11 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
     ``status`` became non-zero) or :class:`Interrupted` -- each with
     ``.result`` holding the rows recorded up to ``.time``.
 
-    ``loop``: ``"generated"`` (the step loop generated for the run, :mod:`.codegen`) or
-    ``"reference"`` (the plain loop through fmpy, :mod:`.reference`): the same results.
+    ``loop``: ``"compiled"`` (chunks of steps in the C engine, :mod:`.compiled`), ``"generated"``
+    (the Python step loop generated for the run, :mod:`.codegen`) or ``"reference"`` (the plain
+    loop through fmpy, :mod:`.reference`): the same results.  None (the default): the compiled
+    loop where it runs (every FMU FMI 2.0, no String values, the engine built), else the generated
+    one (:func:`choose_loop`; ``profile["loop"]`` says which ran).
 
     ``profile``: a dict to fill with where the time went (the generated loop is then made with a
     clock read around every block, unless the dict holds ``blocks=False``; the results are the
@@ -98,10 +101,9 @@ def simulate_system(system: System, start: Optional[float] = None, stop: Optiona
 
 def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Optional[Callable] = None,
              logging_on: bool = True, fmu_log: Optional[Callable[[str], None]] = None,
-             profile: Optional[dict] = None, sink=None, loop: str = "generated"):
+             profile: Optional[dict] = None, sink=None, loop: Optional[str] = None):
     """Run a plan (:func:`bilateral.cosim.plan.plan_run`); the rest as :func:`simulate_system`."""
-    if loop not in LOOPS:
-        raise CosimError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    loop = choose_loop(plan, loop)
     dtype = result_dtype(plan.values)
     collect = None
     if sink is None:  # every row in memory: refuse what cannot fit, before allocating
@@ -132,6 +134,7 @@ class _Run:
         self.fatal: set = set()
         self.written = 0  # rows handed to the sink
         self.flush_s = 0.0
+        self.loop = None  # the step loop that runs (LOOPS)
 
     def flush(self, upto: int) -> None:
         """Hand rows written .. upto - 1 (the buffer's first upto - written rows) to the sink."""
@@ -145,6 +148,7 @@ class _Run:
     def execute(self, loop: str, logging_on: bool, progress, callback, profile) -> Optional[Exception]:
         """Initialize, step, free; the rows are flushed.  Returns the exception that stopped the run."""
         plan = self.plan
+        self.loop = loop
         stop = StopSignals.active or StopSignals()
         own_signals = stop is not StopSignals.active
         last_row = -1
@@ -165,17 +169,22 @@ class _Run:
                     raise Interrupted(f"interrupted during initialization ({stop.name})", plan.t0)
                 stop_exc = self.diverged_at_start()
                 init_s = time.perf_counter() - tic
-                tic = time.perf_counter()
+                tic, cpu = time.perf_counter(), time.thread_time()
                 step_times = None
                 if stop_exc is None:
-                    if loop == "reference" or plan.system.fmi3:  # (the generated loop calls FMI 2.0)
+                    timed = profile is not None and profile.get("blocks", True)  # per-block clock reads
+                    if loop == "reference":
                         step = reference_loop(plan, self.fmus, self.tables)
+                    elif loop == "compiled":
+                        from .compiled import compiled_loop
+
+                        step, step_times = compiled_loop(plan, self.fmus, self.tables, timed=timed)
                     else:
-                        timed = profile is not None and profile.get("blocks", True)
                         step, step_times = generated_loop(plan, self.fmus, self.tables, timed=timed)
                     last_row, stop_exc = self.step_in_chunks(step, stop, progress, callback)
                 if profile is not None:
                     self.fill_profile(profile, step_times, last_row, init_s, time.perf_counter() - tic)
+                    profile["loop_cpu_s"] = time.thread_time() - cpu  # (this thread's CPU: the load of others left out)
             except (FMUError, Interrupted) as exc:
                 stop_exc = exc
             finally:
@@ -262,7 +271,7 @@ class _Run:
     def fill_profile(self, profile: dict, step_times, last_row: int, init_s: float, loop_s: float) -> None:
         comps = self.plan.system.components
         TS = step_times or [0] * (3 * len(comps) + 1)
-        profile.update(steps=max(0, last_row), init_s=init_s, loop_s=loop_s, record_s=TS[-1] * 1e-9,
+        profile.update(loop=self.loop, steps=max(0, last_row), init_s=init_s, loop_s=loop_s, record_s=TS[-1] * 1e-9,
                        flush_s=self.flush_s, components={
                            c.name: {"set": TS[3 * i] * 1e-9, "doStep": TS[3 * i + 1] * 1e-9,
                                     "get": TS[3 * i + 2] * 1e-9}
