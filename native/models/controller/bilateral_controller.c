@@ -206,7 +206,8 @@ typedef struct {
     /* FrequencyTracker */
     double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, tbeta;
     double rho_lock, rho_acquire;
-    double line_r, x1, x2; /* LineObserver */
+    double line_r, line_r0, x1, x2, x0; /* LineObserver: phasor x1, x2 and constant x0 */
+    double qn0, qw0; /* DC gains of z^-m Q_n, z^-m Q_w (A7) */
     double gate_on, gate_off, g_beta, f_beta, theta, g, d_c;
     /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
     double qn_num[MAXN], qn_den[MAXN], qw_num[MAXN], qw_den[MAXN];
@@ -1093,6 +1094,7 @@ static void adaptive_init(State *s)
         ad->rho_lock = c->adaptive_rho;
         ad->rho_acquire = c->adaptive_rho_acquire;
         ad->line_r = bl_exp(-dt / c->adaptive_line_tc);
+        ad->line_r0 = bl_exp(-dt / c->adaptive_dc_tc);
         first_order(&ad->hp, 0, c->adaptive_bp_low_hz, dt);
         first_order(&ad->lp, 1, c->adaptive_bp_high_hz, dt);
         ad->gate_on = c->adaptive_gate_on;
@@ -1100,6 +1102,8 @@ static void adaptive_init(State *s)
         ad->g_beta = -bl_expm1(-dt / c->adaptive_gate_tc);
         ad->f_beta = -bl_expm1(-dt / c->adaptive_freq_tc);
         ad->theta = bl_acos(-0.5 * ad->a);
+        ad->qn0 = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, s->m, cx(1.0, 0.0)).re;
+        ad->qw0 = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, s->m, cx(1.0, 0.0)).re;
     }
 }
 
@@ -1129,33 +1133,38 @@ static void tracker_update(Adapt *t, double x)
     t->pe += b * (e_gate * e_gate - t->pe);
 }
 
-/* LineObserver.update: the phasor after the measurement update into x1, x2; advances the state */
-static void line_update(Adapt *o, double m, double theta, Cx q, double *x1o, double *x2o)
+/* LineObserver.update: the phasor and the constant after the measurement update into x1, x2, x0; advances
+ * the state */
+static void line_update(Adapt *o, double m, double theta, Cx q, double q0, double *x1o, double *x2o, double *x0o)
 {
     double c = bl_cos(theta), s = bl_sin(theta), h1 = q.re, h2 = -q.im, hh = h1 * h1 + h2 * h2;
-    double x1 = o->x1, x2 = o->x2;
-    if (s > 1e-9 && hh > 1e-12) {
-        double r = o->line_r;
-        double b1 = 2.0 * c * (1.0 - r); /* (A8) */
-        double b2 = (r * r - 1.0 + 2.0 * c * c * (1.0 - r)) / s;
-        double v1 = (h1 * b1 + h2 * b2) / hh;
-        double v2 = (h2 * b1 - h1 * b2) / hh;
+    double x1 = o->x1, x2 = o->x2, x0 = o->x0;
+    if (s > 1e-9 && hh > 1e-12 && q0 != 0.0) {
+        double r = o->line_r, r0 = o->line_r0;
+        double w = (1.0 - 2.0 * r * c + r * r) * (1.0 - r0) / (2.0 * (1.0 - c)); /* (A8) */
+        double alpha = (2.0 * c + 1.0) - (2.0 * r * c + r0) - w;
+        double b = (w - (1.0 - r * r * r0) + c * alpha) / s;
+        double v1 = (h1 * alpha + h2 * b) / hh;
+        double v2 = (h2 * alpha - h1 * b) / hh;
         double l1 = c * v1 + s * v2, l2 = -s * v1 + c * v2;
-        double eps = m - (h1 * x1 + h2 * x2);
+        double eps = m - (h1 * x1 + h2 * x2 + q0 * x0);
         x1 += l1 * eps;
         x2 += l2 * eps;
+        x0 += (w / q0) * eps;
     }
     o->x1 = c * x1 - s * x2; /* (A6) */
     o->x2 = s * x1 + c * x2;
+    o->x0 = x0;
     *x1o = x1;
     *x2o = x2;
+    *x0o = x0;
 }
 
 /* AdaptiveRejection.update -> d_c (eq. A11) */
 static double adaptive_update(RobustAxis *ax, double y, int m)
 {
     Adapt *ad = &ax->ad;
-    double dw = obs_update(&ax->obs, y), dn = obs_update(&ad->narrow, y), th, x1, x2, hx_n, r, target, g;
+    double dw = obs_update(&ax->obs, y), dn = obs_update(&ad->narrow, y), th, x1, x2, x0, hx_n, r, target, g;
     Cx z, qn;
     ad->rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * ad->g; /* (A5b) */
     tracker_update(ad, filt_step(&ad->lp, filt_step(&ad->hp, dw)));
@@ -1163,14 +1172,14 @@ static double adaptive_update(RobustAxis *ax, double y, int m)
     th = ad->theta;
     z = cx(bl_cos(th), bl_sin(th)); /* cmath.exp(1j * th) */
     qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
-    line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), &x1, &x2);
-    hx_n = qn.re * x1 - qn.im * x2;
+    line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), ad->qw0, &x1, &x2, &x0);
+    hx_n = qn.re * x1 - qn.im * x2 + ad->qn0 * x0;
     r = ad->px > 0.0 ? ad->pe / ad->px : 1.0;
     target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
     target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
     ad->g += ad->g_beta * (target - ad->g); /* (A10) */
     g = ad->g;
-    ad->d_c = (1.0 - g) * dw + g * (dn + x1 - hx_n); /* (A11) */
+    ad->d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n); /* (A11) */
     return ad->d_c;
 }
 

@@ -178,46 +178,50 @@ class FrequencyTracker:
 
 
 class LineObserver:
-    """Resonant observer of one disturbance line ``d(k) = Re(A e^{j w k T})`` seen through a filter ``q``, (A6)-(A8).
+    """Resonant observer of one disturbance line on a constant, ``d(k) = Re(A e^{j w k T}) + c``, seen through a
+    filter ``q``, (A6)-(A8).
 
-    State ``x = [Re, Im]`` of the phasor, ``x(k+1) = R(w T) x(k)``; measurement
-    ``m = Re(q (x1 + j x2)) = h x``, ``h = [Re q, -Im q]``, where ``q`` is the
-    complex gain of the measuring filter at w (here ``Q_n``).  Current-estimate
-    form ``x <- x + L (m - h x)``; L places the error poles of ``R (I - L h)`` at
-    ``r e^{+-j w T}`` (A8).
+    State ``x = [Re, Im, c]``: the line's phasor, ``[x1, x2](k+1) = R(w T) [x1, x2](k)``, and the constant
+    (a load torque), ``c(k+1) = c(k)`` (A6); measurement ``m = Re(q (x1 + j x2)) + q0 c = h x``,
+    ``h = [Re q, -Im q, q0]``, where ``q`` is the complex gain of the measuring filter at w and ``q0`` its DC
+    gain (A7).  Current-estimate form ``x <- x + L (m - h x)``; L places the error poles of ``A (I - L h)`` at
+    ``r e^{+-j w T}`` and ``r0`` (A8).  Without the constant state a DC offset in ``m`` drives the phasor to
+    a non-zero fixed point (issue 23: 0.73 of the offset in ``x1`` at 6 Hz), a standing error of the line.
     """
 
-    __slots__ = ("r", "x1", "x2")
+    __slots__ = ("r", "r0", "x1", "x2", "c")
 
-    def __init__(self, r: float):
-        self.r = r
-        self.x1 = self.x2 = 0.0
+    def __init__(self, r: float, r0: float):
+        self.r, self.r0 = r, r0
+        self.x1 = self.x2 = self.c = 0.0
 
-    def update(self, m: float, theta: float, q: complex) -> tuple[float, float]:
-        """The phasor ``(x1, x2)`` after the measurement update (x1 = the line now); then advances it by theta."""
+    def update(self, m: float, theta: float, q: complex, q0: float) -> tuple[float, float, float]:
+        """``(x1, x2, c)`` after the measurement update (x1 + c = the disturbance now); then advances the phasor."""
         c, s = fpmath.cos(theta), fpmath.sin(theta)
         h1, h2 = q.real, -q.imag
         hh = h1 * h1 + h2 * h2
-        x1, x2 = self.x1, self.x2
-        if s > 1e-9 and hh > 1e-12:
-            r = self.r
-            # v = R L solves h.v = 2c(1 - r), s (h2 v1 - h1 v2) = r^2 - 1 + 2 c^2 (1 - r)   (A8)
-            b1 = 2.0 * c * (1.0 - r)
-            b2 = (r * r - 1.0 + 2.0 * c * c * (1.0 - r)) / s
-            v1 = (h1 * b1 + h2 * b2) / hh
-            v2 = (h2 * b1 - h1 * b2) / hh
-            l1, l2 = c * v1 + s * v2, -s * v1 + c * v2  # L = R^T v
-            eps = m - (h1 * x1 + h2 * x2)
+        x1, x2, x0 = self.x1, self.x2, self.c
+        if s > 1e-9 and hh > 1e-12 and q0 != 0.0:
+            r, r0 = self.r, self.r0
+            # v = A L matches det(l I - A + v h) = (l^2 - 2 r c l + r^2)(l - r0) coefficient by coefficient   (A8)
+            w = (1.0 - 2.0 * r * c + r * r) * (1.0 - r0) / (2.0 * (1.0 - c))  # h0 v3
+            alpha = (2.0 * c + 1.0) - (2.0 * r * c + r0) - w  # h1 v1 + h2 v2
+            b = (w - (1.0 - r * r * r0) + c * alpha) / s  # h2 v1 - h1 v2
+            v1 = (h1 * alpha + h2 * b) / hh
+            v2 = (h2 * alpha - h1 * b) / hh
+            l1, l2 = c * v1 + s * v2, -s * v1 + c * v2  # L = A^T v
+            eps = m - (h1 * x1 + h2 * x2 + q0 * x0)
             x1 += l1 * eps
             x2 += l2 * eps
-        self.x1, self.x2 = c * x1 - s * x2, s * x1 + c * x2  # (A6)
-        return x1, x2
+            x0 += (w / q0) * eps
+        self.x1, self.x2, self.c = c * x1 - s * x2, s * x1 + c * x2, x0  # (A6)
+        return x1, x2, x0
 
     def get_state(self) -> list:
-        return [self.x1, self.x2]
+        return [self.x1, self.x2, self.c]
 
     def set_state(self, st) -> None:
-        self.x1, self.x2 = float(st[0]), float(st[1])
+        self.x1, self.x2, self.c = float(st[0]), float(st[1]), float(st[2])
 
 
 def _freq(num, den, z: complex) -> complex:
@@ -246,7 +250,9 @@ class AdaptiveRejection:
         self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt,
                                         rho_gate=p.rho_gate)
         self.rho, self.rho_acquire = p.rho, p.rho_acquire
-        self.line = LineObserver(fpmath.exp(-dt / p.line_tc))
+        self.line = LineObserver(fpmath.exp(-dt / p.line_tc), fpmath.exp(-dt / p.dc_tc))
+        self.qn0 = _freq(*self.qn, 1.0 + 0.0j).real  # DC gains (A7)
+        self.qw0 = _freq(*self.qw, 1.0 + 0.0j).real
         self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
         self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
         self.gate_on, self.gate_off = p.gate_on, p.gate_off
@@ -272,14 +278,15 @@ class AdaptiveRejection:
         z = fpmath.cexpi(th)  # cmath.exp(1j * th), the same bits everywhere
         qn = _freq(*self.qn, z)
         # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there
-        x1, x2 = self.line.update(dw, th, _freq(*self.qw, z))
-        hx_n = qn.real * x1 - qn.imag * x2  # the part of the line d^_n already holds: Re(Q_n (x1 + j x2))
+        x1, x2, x0 = self.line.update(dw, th, _freq(*self.qw, z), self.qw0)
+        # the part of the modelled disturbance (line + constant) d^_n already holds: Re(Q_n (x1 + j x2)) + Q_n(1) c
+        hx_n = qn.real * x1 - qn.imag * x2 + self.qn0 * x0
         r = tr.ratio
         target = (self.gate_off - r) / (self.gate_off - self.gate_on)
         target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
         self.g += self.g_beta * (target - self.g)  # (A10)
         g = self.g
-        self.d_c = (1.0 - g) * dw + g * (dn + x1 - hx_n)  # (A11)
+        self.d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n)  # (A11)
         return self.d_c
 
     def apply(self, u: float) -> None:

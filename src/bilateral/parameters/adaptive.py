@@ -49,6 +49,8 @@ RUN_TIME_PARAMETERS = Parameters(
     # resonant line observer (A6)-(A8)
     Param("line_tc", default=0.02, range=POSITIVE, unit="s", equation="A8",
           description="time constant of the line observer's error"),
+    Param("dc_tc", default=0.05, range=POSITIVE, unit="s", equation="A8",
+          description="time constant of the line observer's constant (load torque) error"),
     # confidence gate (A9)-(A10)
     Param("gate_on", default=0.1, range=_UNIT, equation="A10",
           description="power ratio below which the gate opens fully"),
