@@ -204,11 +204,11 @@ typedef struct {
     Obs narrow;   /* the low-noise RDOB Q_n */
     Filt hp, lp;  /* band-pass in front of the tracker */
     /* FrequencyTracker */
-    double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, tbeta;
+    double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, pf, tbeta, tbeta_fast;
     double rho_lock, rho_acquire;
     double line_r, line_r0, x1, x2, x0; /* LineObserver: phasor x1, x2 and constant x0 */
     double qn0, qw0; /* DC gains of z^-m Q_n, z^-m Q_w (A7) */
-    double gate_on, gate_off, g_beta, f_beta, theta, g, d_c;
+    double gate_on, gate_off, g_beta, g_shut, f_beta, theta, g, d_c;
     /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
     double qn_num[MAXN], qn_den[MAXN], qw_num[MAXN], qw_den[MAXN];
     int nqn_num, nqn_den, nqw_num, nqw_den;
@@ -1091,6 +1091,7 @@ static void adaptive_init(State *s)
         ad->a = -2.0 * bl_cos(2 * 3.141592653589793 * c->adaptive_f_init * dt);
         ad->P = c->adaptive_p_max;
         ad->tbeta = -bl_expm1(-dt / c->adaptive_power_tc);
+        ad->tbeta_fast = -bl_expm1(-dt / c->adaptive_shut_tc);
         ad->rho_lock = c->adaptive_rho;
         ad->rho_acquire = c->adaptive_rho_acquire;
         ad->line_r = bl_exp(-dt / c->adaptive_line_tc);
@@ -1100,6 +1101,7 @@ static void adaptive_init(State *s)
         ad->gate_on = c->adaptive_gate_on;
         ad->gate_off = c->adaptive_gate_off;
         ad->g_beta = -bl_expm1(-dt / c->adaptive_gate_tc);
+        ad->g_shut = -bl_expm1(-dt / c->adaptive_shut_tc);
         ad->f_beta = -bl_expm1(-dt / c->adaptive_freq_tc);
         ad->theta = bl_acos(-0.5 * ad->a);
         ad->qn0 = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, s->m, cx(1.0, 0.0)).re;
@@ -1131,6 +1133,7 @@ static void tracker_update(Adapt *t, double x)
     b = t->tbeta;
     t->px += b * (x * x - t->px);
     t->pe += b * (e_gate * e_gate - t->pe);
+    t->pf += t->tbeta_fast * (e_gate * e_gate - t->pf);
 }
 
 /* LineObserver.update: the phasor and the constant after the measurement update into x1, x2, x0; advances
@@ -1174,10 +1177,10 @@ static double adaptive_update(RobustAxis *ax, double y, int m)
     qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
     line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), ad->qw0, &x1, &x2, &x0);
     hx_n = qn.re * x1 - qn.im * x2 + ad->qn0 * x0;
-    r = ad->px > 0.0 ? ad->pe / ad->px : 1.0;
+    r = ad->px > 0.0 ? (ad->pe > ad->pf ? ad->pe : ad->pf) / ad->px : 1.0; /* (A9), (A10b) */
     target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
     target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
-    ad->g += ad->g_beta * (target - ad->g); /* (A10) */
+    ad->g += (target < ad->g ? ad->g_shut : ad->g_beta) * (target - ad->g); /* (A10), shuts fast (A10b) */
     g = ad->g;
     ad->d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n); /* (A11) */
     return ad->d_c;

@@ -126,9 +126,9 @@ class FrequencyTracker:
     """
 
     __slots__ = ("rho", "rho_gate", "lam", "p_max", "a_lo", "a_hi", "a", "P", "v1", "v2", "u1", "u2", "px", "pe",
-                 "beta", "dt")
+                 "pf", "beta", "beta_fast", "dt")
 
-    def __init__(self, f_init, f_min, f_max, rho, forget, p_max, power_tc, dt, rho_gate=None):
+    def __init__(self, f_init, f_min, f_max, rho, forget, p_max, power_tc, dt, rho_gate=None, shut_tc=None):
         self.dt = dt
         self.rho, self.lam, self.p_max = rho, forget, p_max
         self.rho_gate = rho if rho_gate is None else rho_gate
@@ -138,8 +138,9 @@ class FrequencyTracker:
         self.a = -2.0 * fpmath.cos(2 * math.pi * f_init * dt)
         self.P = p_max
         self.v1 = self.v2 = 0.0
-        self.px = self.pe = 0.0
+        self.px = self.pe = self.pf = 0.0
         self.beta = -fpmath.expm1(-dt / power_tc)
+        self.beta_fast = -fpmath.expm1(-dt / (power_tc if shut_tc is None else shut_tc))
 
     @property
     def theta(self) -> float:
@@ -148,7 +149,10 @@ class FrequencyTracker:
 
     @property
     def ratio(self) -> float:
-        return self.pe / self.px if self.px > 0.0 else 1.0
+        """(A9): the gate notch's output power over its input's; the output's also with the short ``shut_tc``
+        (A10b), so a line that moves away from the notch (a frequency jump) raises it within a few samples."""
+        pe = self.pe if self.pe > self.pf else self.pf
+        return pe / self.px if self.px > 0.0 else 1.0
 
     def update(self, x: float) -> None:
         rho, a = self.rho, self.a
@@ -169,12 +173,13 @@ class FrequencyTracker:
         b = self.beta
         self.px += b * (x * x - self.px)
         self.pe += b * (e_gate * e_gate - self.pe)
+        self.pf += self.beta_fast * (e_gate * e_gate - self.pf)
 
     def get_state(self) -> list:
-        return [self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe]
+        return [self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe, self.pf]
 
     def set_state(self, st) -> None:
-        self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe = (float(x) for x in st)
+        self.a, self.P, self.v1, self.v2, self.u1, self.u2, self.px, self.pe, self.pf = (float(x) for x in st)
 
 
 class LineObserver:
@@ -248,7 +253,7 @@ class AdaptiveRejection:
         self.qn = (list(qn[0]), list(qn[1]))
         self.qw = (list(qw[0]), list(qw[1]))
         self.tracker = FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt,
-                                        rho_gate=p.rho_gate)
+                                        rho_gate=p.rho_gate, shut_tc=p.shut_tc)
         self.rho, self.rho_acquire = p.rho, p.rho_acquire
         self.line = LineObserver(fpmath.exp(-dt / p.line_tc), fpmath.exp(-dt / p.dc_tc))
         self.qn0 = _freq(*self.qn, 1.0 + 0.0j).real  # DC gains (A7)
@@ -257,6 +262,7 @@ class AdaptiveRejection:
         self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
         self.gate_on, self.gate_off = p.gate_on, p.gate_off
         self.g_beta = -fpmath.expm1(-dt / p.gate_tc)
+        self.g_shut = -fpmath.expm1(-dt / p.shut_tc)
         self.f_beta = -fpmath.expm1(-dt / p.freq_tc)
         self.theta = self.tracker.theta
         self.g = 0.0
@@ -284,7 +290,7 @@ class AdaptiveRejection:
         r = tr.ratio
         target = (self.gate_off - r) / (self.gate_off - self.gate_on)
         target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
-        self.g += self.g_beta * (target - self.g)  # (A10)
+        self.g += (self.g_shut if target < self.g else self.g_beta) * (target - self.g)  # (A10), shuts fast (A10b)
         g = self.g
         self.d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n)  # (A11)
         return self.d_c

@@ -65,17 +65,27 @@ class LQGDesign:
     axes: tuple
     K_lqr: list  # 2 x 4 rows (or 1 x 2 for one axis): u_i = -K_lqr[i] . [e_s, ev_s, e_I, ev_I]
     poles_cl: list = field(repr=False)
+    lines: tuple = ()  # per axis the internal sine models' frequencies (Hz); () = each axis' osc_hz (0: none)
 
 
-def _axis_matrices(K, tau, dt, delay, dist_order, osc_hz=0.0):
-    """State [theta, omega, dist chain (nd), delay line (delay), oscillator (2, only if osc_hz > 0)]."""
+def _axis_lines(p, lines, i) -> tuple:
+    """The frequencies (Hz) of axis i's internal sine models: ``lines[i]`` if given, else ``(osc_hz,)`` or ()."""
+    if lines:
+        return tuple(float(f) for f in lines[i])
+    f = axis_value(p, "osc_hz", i)
+    return (f,) if f > 0.0 else ()
+
+
+def _axis_matrices(K, tau, dt, delay, dist_order, osc_hz=()):
+    """State [theta, omega, dist chain (nd), delay line (delay), one oscillator (2 states) per frequency of
+    ``osc_hz``]."""
     import math
 
     import numpy as np
 
     m = NominalModel(K, tau, dt)
     nd = dist_order
-    no = 2 if osc_hz > 0.0 else 0
+    no = 2 * len(osc_hz)
     n = 2 + nd + delay + no
     A = np.zeros((n, n))
     B = np.zeros(n)
@@ -93,21 +103,22 @@ def _axis_matrices(K, tau, dt, delay, dist_order, osc_hz=0.0):
     C = np.zeros((2, n))
     C[0, 0] = 1.0  # encoder
     C[1, z0 + delay - 1 if delay else 0] = 1.0  # delayed measurement
-    G = np.zeros((n, 3 if no else 2))
+    G = np.zeros((n, 2 + len(osc_hz)))
     G[1, 0] = 1.0
     if nd:
         G[2 + nd - 1, 1] = 1.0
-    if no:  # d_osc(k) = o1(k): a sine of the given frequency (rotation by w T), adding to the input
-        io = n - 2
-        c, s = math.cos(2 * math.pi * osc_hz * dt), math.sin(2 * math.pi * osc_hz * dt)
+    for j, f in enumerate(osc_hz):  # d_osc(k) = o1(k): a sine of frequency f (rotation by w T), adding to the input
+        io = z0 + delay + 2 * j
+        c, s = math.cos(2 * math.pi * f * dt), math.sin(2 * math.pi * f * dt)
         A[io:io + 2, io:io + 2] = [[c, -s], [s, c]]
         A[0, io], A[1, io] = m.b1, m.b2
-        G[io, 2] = G[io + 1, 2] = 1.0
+        G[io, 2 + j] = G[io + 1, 2 + j] = 1.0
     return m, A, B, C, G
 
 
-def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign:
-    """Kalman gains per axis (``control.dlqe``) and the joint LQR (``control.dlqr``)."""
+def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2, lines: tuple = ()) -> LQGDesign:
+    """Kalman gains per axis (``control.dlqe``) and the joint LQR (``control.dlqr``); ``lines``: per axis the
+    frequencies of its internal sine models (the multi-line lqg-oracle), instead of ``osc_hz_*``."""
     import warnings
 
     import control
@@ -117,9 +128,9 @@ def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign
     axes = []
     lqr_A, lqr_B = [], []
     for i, (K, tau) in enumerate(nominal_motors(p, n_axes)):
-        q_dist, osc = axis_value(p, "q_dist", i), axis_value(p, "osc_hz", i)
+        q_dist, osc = axis_value(p, "q_dist", i), _axis_lines(p, lines, i)
         m, A, B, C, G = _axis_matrices(K, tau, p.dt, p.delay, p.dist_order, osc)
-        QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14] + ([p.q_osc] if osc > 0 else []))
+        QN = np.diag([max(p.q_omega, 1e-14), q_dist if p.dist_order else 1e-14] + [p.q_osc] * len(osc))
         RN = np.diag([p.r_enc, p.r_meas])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -145,7 +156,7 @@ def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign
     R = p.r_u * np.eye(na)
     Kl, _, Ecl = control.dlqr(Aj, Bj, Q, R)
     return LQGDesign(params=p, axes=tuple(axes), K_lqr=np.asarray(Kl).tolist(),
-                     poles_cl=sorted(abs(np.asarray(Ecl)).tolist()))
+                     poles_cl=sorted(abs(np.asarray(Ecl)).tolist()), lines=tuple(tuple(x) for x in lines))
 
 
 class LQGController(AxisController):
@@ -163,9 +174,9 @@ class LQGController(AxisController):
         self._ref = [ReferenceModel(ax.K, ax.tau, dt) for ax in design.axes]
         self._x = [[0.0] * len(ax.B) for ax in design.axes]  # x^(k|k-1)
         self._nd = design.params.dist_order
-        self._osc = [len(ax.B) - 2 if axis_value(design.params, "osc_hz", i) > 0.0 else None
-                     for i, ax in enumerate(design.axes)]
-        self._meas = [-1 if o is None else o - 1 for o in self._osc]  # the delayed measurement's state
+        n_osc = [len(_axis_lines(design.params, design.lines, i)) for i in range(n_axes)]
+        self._osc = [range(len(ax.B) - 2 * k, len(ax.B), 2) for ax, k in zip(design.axes, n_osc)]
+        self._meas = [len(ax.B) - 2 * k - 1 for ax, k in zip(design.axes, n_osc)]  # the delayed measurement's state
 
     def _step(self, yr, yr_next, y_meas, enc):
         n = self.n_axes
@@ -183,8 +194,8 @@ class LQGController(AxisController):
         for i in range(n):
             x = xs[i]
             d_hat = x[2] if self._nd else 0.0
-            if self._osc[i] is not None:  # lqg-oracle: plus the sine's estimate
-                d_hat += x[self._osc[i]]
+            for o in self._osc[i]:  # lqg-oracle: plus the sines' estimates
+                d_hat += x[o]
             uf = ffs[i] - sum(k * e for k, e in zip(self._K[i], err))
             u = uf - d_hat
             out.append([u, uf, d_hat, x[0], err[2 * i]])
@@ -199,20 +210,23 @@ class LQGController(AxisController):
         set_parts_state(st, ref=self._ref)
 
 
-def lqg_design(p: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGDesign:
+def lqg_design(p: LQGParameters = LQGParameters(), n_axes: int = 2, lines: tuple = ()) -> LQGDesign:
     """:func:`design_lqg`: the committed design for the parameters the project ships (:mod:`bilateral.designs`,
     kind ``lqg``: the Riccati solutions move with the BLAS kernel), a fresh one for any other."""
     from dataclasses import fields
 
     from bilateral import designs
 
+    lines = tuple(tuple(float(f) for f in x) for x in lines)
     inputs = {"params": {f.name: getattr(p, f.name) for f in fields(p)}, "n_axes": n_axes}
+    if lines:  # the multi-line oracle's (the keys of the other designs unchanged)
+        inputs["lines"] = [list(x) for x in lines]
 
     def decode(data: dict) -> LQGDesign:
         return LQGDesign(params=p, axes=tuple(LQGAxisDesign(**a) for a in data["axes"]), K_lqr=data["K_lqr"],
-                         poles_cl=data["poles_cl"])
+                         poles_cl=data["poles_cl"], lines=lines)
 
-    return designs.design("lqg", inputs, lambda: design_lqg(p, n_axes), lqg_to_data, decode)
+    return designs.design("lqg", inputs, lambda: design_lqg(p, n_axes, lines), lqg_to_data, decode)
 
 
 def lqg_to_data(d: LQGDesign) -> dict:
@@ -222,16 +236,19 @@ def lqg_to_data(d: LQGDesign) -> dict:
     return {"axes": [asdict(a) for a in d.axes], "K_lqr": d.K_lqr, "poles_cl": d.poles_cl}
 
 
-def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2) -> LQGController:
-    return LQGController(lqg_design(params, n_axes))
+def lqg_controller(params: LQGParameters = LQGParameters(), n_axes: int = 2, lines: tuple = ()) -> LQGController:
+    return LQGController(lqg_design(params, n_axes, lines))
 
 
-def oracle_controller(freq_s: float, freq_I: float, **overrides) -> LQGController:
+def oracle_controller(freq_s: float, freq_I: float, lines: tuple = (), **overrides) -> LQGController:
     """The lqg-oracle: the LQG told the disturbances' true frequencies (Hz; 0 = no line on that axis: that
-    axis keeps the plain lqg's generic disturbance model)."""
+    axis keeps the plain lqg's generic disturbance model).  ``lines``: per axis every line's frequency (the
+    multi-line oracle, instead of freq_s / freq_I); its generic disturbance chain keeps the plain lqg's
+    intensity, which carries a constant load (with the single-line oracle's 1e-16 the Riccati solver reports
+    poor accuracy for two lines and more)."""
     kw = dict(ORACLE)
     for i, f in enumerate((freq_s, freq_I)):
-        kw[axis_name("osc_hz", i)] = f
-        if not f > 0.0:
+        kw[axis_name("osc_hz", i)] = 0.0 if lines else f
+        if lines or not f > 0.0:
             kw[axis_name("q_dist", i)] = LQG[axis_name("q_dist", i)].default
-    return lqg_controller(LQGParameters(**{**kw, **overrides}))
+    return lqg_controller(LQGParameters(**{**kw, **overrides}), lines=lines)

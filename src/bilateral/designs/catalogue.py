@@ -234,7 +234,7 @@ def build_everything_that_ships() -> None:
             rdob_design(model.a, model.b, dt=model.dt, gamma=0.98)
         for b in bench.BENCHES.values():
             for variant in bench.VARIANTS:
-                extra = dict(zip(("freq_s", "freq_I"), bench.oracle_frequencies(b))) if variant == "lqg-oracle" else {}
+                extra = bench.oracle_overrides(b) if variant == "lqg-oracle" else {}
                 bench.make_controller(variant, **extra)
         for variants in scenarios.SCENARIOS.values():
             for _, spec in variants.values():

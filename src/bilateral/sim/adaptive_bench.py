@@ -91,3 +91,34 @@ def step_response(plant: str = "printed") -> dict:
     after = tr.t >= ts + 2.0
     out["sync_rms_after_2s"] = float(np.sqrt(np.mean(sync[after] ** 2)))
     return out
+
+
+def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, level: float = 0.02) -> dict:
+    """After an event at ``t_event``: the peak |sync error| and the time from the event after which it stays
+    under ``level`` (inf if it never does)."""
+    tr = B.run(variant, bench)
+    sync = np.abs(tr.theta[:, 0] - tr.theta[:, 1])
+    after = tr.t >= t_event
+    over = np.nonzero(after & (sync >= level))[0]
+    back = 0.0 if not over.size else math.inf if over[-1] == len(tr.t) - 1 else float(tr.t[over[-1] + 1] - t_event)
+    return {"peak": float(sync[after].max()), "back_under": back, "diverged": tr.diverged}
+
+
+def load_class_rows(classes=None) -> list:
+    """Per bench of :data:`bilateral.sim.bench.LOAD_CLASSES`: ``(class, bench, target, adaptive, robust, oracle,
+    met)`` with the sync rms of each (transients: the peak after the event and the time back under 0.02)."""
+    rows = []
+    for cls, (names, target) in B.LOAD_CLASSES.items():
+        if classes and cls not in classes:
+            continue
+        for name in names:
+            b = B.BENCHES[name]
+            if target == "peak":
+                a, r = event_response("adaptive", b), event_response("robust", b)
+                met = a["peak"] <= r["peak"] and a["back_under"] <= 1.0
+                rows.append((cls, name, target, a, r, None, met))
+                continue
+            a, r, o = (record(v, b)["sync_rms"] for v in ("adaptive", "robust", "lqg-oracle"))
+            met = a <= 1.5 * o if target == "oracle" else a <= 1.05 * r
+            rows.append((cls, name, target, a, r, o, met))
+    return rows

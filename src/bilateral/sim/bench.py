@@ -46,7 +46,7 @@ from bilateral.parameters.motor import noise_seeds
 from bilateral.plants.motor import MotorPlant
 from bilateral.plants.noise import GaussianNoise
 from bilateral.plants.signals import Signal
-from bilateral.sim.disturbances import BandLimitedNoise, Chirp, FrequencyStep
+from bilateral.sim.disturbances import AmplitudeStep, BandLimitedNoise, Chirp, FrequencyStep, Periodic, Sum, known_content
 from bilateral.sim.closed_loop import AxisSetup, simulate
 from bilateral.sim.metrics import closed_loop_record
 
@@ -74,6 +74,7 @@ class Bench:
     delay: int = 10
     K_scale: tuple = (1.0, 1.0)  # plant-side parameter changes (continuous plant only)
     tau_scale: tuple = (1.0, 1.0)
+    coulomb: tuple = (0.0, 0.0)  # Coulomb friction per axis (continuous plant only, eq. 1)
 
 
 BENCHES = {
@@ -92,16 +93,73 @@ _ADAPTIVE_BENCHES = {
 BENCHES.update({name: make() for name, make in _ADAPTIVE_BENCHES.items()})
 
 
+def _lines(*spec):
+    """A :class:`Sum` of sines ``(amplitude, frequency, phase)`` and, for a plain number, a constant load."""
+    return Sum(tuple(Signal("constant", offset=x) if isinstance(x, float) else Signal("sine", x[0], x[1], x[2])
+                     for x in spec))
+
+
+_LOAD_BENCHES = {  # issue 23: the loads a real motor carries (own frequencies and noise seeds; docs/adaptive.md)
+    "load-dc": lambda: Bench(disturbances=(_lines(0.02), _lines(-0.03)), seed=31),
+    "load-dc-lines-small": lambda: Bench(disturbances=(_lines((0.1, 6.0, 0.0), 0.002),
+                                                       _lines((0.1, 13.0, 0.5), -0.002)), seed=32),
+    "load-dc-lines": lambda: Bench(disturbances=(_lines((0.1, 6.0, 0.0), 0.01), _lines((0.1, 13.0, 0.5), 0.01)),
+                                   seed=33),
+    "load-dc-2lines": lambda: Bench(disturbances=(_lines((0.1, 6.0, 0.0), (0.05, 11.0, 1.0), 0.05),
+                                                  _lines((0.08, 3.5, 0.3), (0.04, 13.0, 0.0), -0.05)), seed=34),
+    "load-friction-small": lambda: Bench(plant="continuous", coulomb=(0.005, 0.005), seed=35),
+    "load-friction": lambda: Bench(plant="continuous", coulomb=(0.03, 0.03), seed=36),
+    "load-friction-only": lambda: Bench(plant="continuous", coulomb=(0.03, 0.02), disturbances=NO_DISTURBANCE,
+                                        seed=37),
+    "load-2lines": lambda: Bench(disturbances=(_lines((0.1, 6.0, 0.0), (0.03, 13.0, 0.4)),
+                                               _lines((0.06, 4.0, 0.0), (0.09, 9.5, 1.2))), seed=38),
+    "load-3lines": lambda: Bench(disturbances=(_lines((0.08, 3.0, 0.0), (0.05, 8.0, 0.7), (0.03, 17.0, 1.3)),
+                                               _lines((0.04, 5.0, 0.2), (0.09, 11.0, 0.0), (0.02, 23.0, 2.0))),
+                                 seed=39),
+    "load-square": lambda: Bench(disturbances=(Periodic("square", 0.1, 6.0), Periodic("square", 0.08, 4.0)),
+                                 seed=40),
+    "load-triangle": lambda: Bench(disturbances=(Periodic("triangle", 0.1, 6.0), Periodic("triangle", 0.1, 3.0)),
+                                   seed=41),
+    "load-sawtooth": lambda: Bench(disturbances=(Periodic("sawtooth", 0.1, 5.0), Periodic("sawtooth", 0.06, 3.5)),
+                                   seed=42),
+    "load-random-narrow": lambda: Bench(disturbances=(BandLimitedNoise(f_low=4.0, f_high=7.0, seed=21),
+                                                      BandLimitedNoise(f_low=2.0, f_high=12.0, seed=22)),
+                                        t_ss=1.0, seed=43),
+    "load-mixture": lambda: Bench(disturbances=(
+        Sum((Signal("sine", 0.08, 6.5), BandLimitedNoise(rms=0.02, seed=23), Signal("constant", offset=0.01))),
+        Sum((Signal("sine", 0.05, 12.0), BandLimitedNoise(rms=0.03, f_low=2.0, f_high=30.0, seed=24)))),
+        t_ss=1.0, seed=44),
+    "load-jump": lambda: Bench(disturbances=(FrequencyStep(0.1, 4.0, 9.0), FrequencyStep(0.1, 11.0, 6.0)),
+                               t_ss=7.0, seed=45),
+    "load-amplitude-step": lambda: Bench(disturbances=(AmplitudeStep(0.05, 0.15, 6.0), AmplitudeStep(0.15, 0.05, 10.0)),
+                                         t_ss=7.0, seed=46),
+}
+BENCHES.update({name: make() for name, make in _LOAD_BENCHES.items()})
+LOAD_CLASSES = {  # class -> (benches, target): "oracle" = within 1.5x of the lqg-oracle, "robust" = <= 1.05x robust
+    "dc": (("load-dc",), "robust"),
+    "dc under lines": (("load-dc-lines-small", "load-dc-lines", "load-dc-2lines"), "oracle"),
+    "friction": (("load-friction-small", "load-friction", "load-friction-only"), "robust"),
+    "several lines": (("load-2lines", "load-3lines"), "oracle"),
+    "harmonics": (("load-square", "load-triangle", "load-sawtooth"), "oracle"),
+    "random": (("bench-random", "load-random-narrow"), "robust"),
+    "mixture": (("load-mixture",), "robust"),
+    "transients": (("load-jump", "load-amplitude-step"), "peak"),
+}
+EVENT_TIME = 5.0
+"""The load-jump and load-amplitude-step events' time (s)."""
+
+
 def make_setups(b: Bench) -> list[AxisSetup]:
     setups = []
     for i, model in enumerate(MODELS):
         servo = identify(model)
         if b.plant == "printed":
-            if b.K_scale[i] != 1.0 or b.tau_scale[i] != 1.0:
-                raise ValueError("K/tau changes need the continuous plant")
+            if b.K_scale[i] != 1.0 or b.tau_scale[i] != 1.0 or b.coulomb[i]:
+                raise ValueError("K/tau changes and friction need the continuous plant")
             plant = MotorPlant(K=servo.K, tau=servo.tau, model="printed-discrete", a=model.a, b=model.b, dt=b.dt)
         elif b.plant == "continuous":
-            plant = MotorPlant(K=servo.K * b.K_scale[i], tau=servo.tau * b.tau_scale[i], model="continuous", dt=b.dt)
+            plant = MotorPlant(K=servo.K * b.K_scale[i], tau=servo.tau * b.tau_scale[i], model="continuous", dt=b.dt,
+                               coulomb=b.coulomb[i])
         else:
             raise ValueError(f"plant must be printed or continuous, got {b.plant!r}")
         meas_seed, enc_seed = noise_seeds(b.seed, i)
@@ -146,7 +204,8 @@ def make_controller(variant: str, **overrides):
     if variant == "lqg-oracle":
         from bilateral.control import lqg
 
-        return lqg.oracle_controller(overrides.pop("freq_s", 0.0), overrides.pop("freq_I", 0.0), **overrides)
+        return lqg.oracle_controller(overrides.pop("freq_s", 0.0), overrides.pop("freq_I", 0.0),
+                                     overrides.pop("lines", ()), **overrides)
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
 
 
@@ -155,10 +214,20 @@ def oracle_frequencies(bench: Bench) -> tuple:
     return tuple(d.frequency if isinstance(d, Signal) and d.kind == "sine" else 0.0 for d in bench.disturbances)
 
 
+def oracle_overrides(bench: Bench) -> dict:
+    """What the lqg-oracle is told of a bench: each axis' sine frequency (:func:`oracle_frequencies`), or,
+    where an axis carries several lines, a wave's harmonics or a constant load, every line and the constant
+    (:func:`bilateral.sim.disturbances.known_content`: the multi-line oracle)."""
+    content = [known_content(d) for d in bench.disturbances]
+    if all(len(fs) <= 1 and not dc for fs, dc in content):
+        return dict(zip(("freq_s", "freq_I"), oracle_frequencies(bench)))
+    return {"freq_s": 0.0, "freq_I": 0.0, "lines": tuple(fs for fs, _ in content)}
+
+
 def run(variant: str, bench: Bench, controller=None, **overrides):
     """Simulate one variant on one bench; returns the :class:`~bilateral.sim.closed_loop.Trajectory`."""
     if variant == "lqg-oracle" and controller is None:
-        overrides = {**dict(zip(("freq_s", "freq_I"), oracle_frequencies(bench))), **overrides}
+        overrides = {**oracle_overrides(bench), **overrides}
     ctrl = controller if controller is not None else make_controller(variant, **overrides)
     return simulate(ctrl, make_setups(bench), bench.reference, bench.duration, bench.dt, bench.delay)
 

@@ -81,3 +81,76 @@ class BandLimitedNoise:
     def value(self, t: float) -> float:
         k = int(math.floor(t / self.dt + 1e-9))
         return self._samples[min(max(k, 0), len(self._samples) - 1)]
+
+
+@dataclass(frozen=True)
+class AmplitudeStep:
+    """A sine at ``frequency`` whose amplitude steps from ``a_before`` to ``a_after`` at ``t_step``."""
+
+    a_before: float = 0.05
+    a_after: float = 0.15
+    frequency: float = 6.0
+    t_step: float = 5.0
+
+    def lines(self) -> tuple:
+        return (self.frequency,)
+
+    def value(self, t: float) -> float:
+        a = self.a_before if t < self.t_step else self.a_after
+        return a * fpmath.sin(2 * math.pi * self.frequency * t)
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """A periodic wave of ``amplitude`` (peak) at ``frequency``: ``square`` (odd harmonics, 1/n), ``triangle``
+    (odd, 1/n^2) or ``sawtooth`` (every harmonic, 1/n); phase 0 at t = 0, as ``sin``."""
+
+    shape: str = "square"
+    amplitude: float = 0.1
+    frequency: float = 6.0
+
+    def __post_init__(self):
+        if self.shape not in ("square", "triangle", "sawtooth"):
+            raise ValueError(f"shape must be square, triangle or sawtooth, got {self.shape!r}")
+
+    def lines(self, up_to: int = 5) -> tuple:
+        """The frequencies of its harmonics up to the ``up_to``-th."""
+        step = 1 if self.shape == "sawtooth" else 2
+        return tuple(self.frequency * n for n in range(1, up_to + 1, step))
+
+    def value(self, t: float) -> float:
+        x = (self.frequency * t) % 1.0  # the phase in periods
+        if self.shape == "square":
+            w = 1.0 if x < 0.5 else -1.0
+        elif self.shape == "triangle":
+            w = 4.0 * x if x < 0.25 else 2.0 - 4.0 * x if x < 0.75 else 4.0 * x - 4.0
+        else:
+            w = 2.0 * x if x < 0.5 else 2.0 * x - 2.0
+        return self.amplitude * w
+
+
+@dataclass(frozen=True)
+class Sum:
+    """The sum of several disturbances (``value(t)`` each): lines, a load torque, a wave."""
+
+    parts: tuple = ()
+
+    def value(self, t: float) -> float:
+        return sum(p.value(t) for p in self.parts)
+
+
+def known_content(d) -> tuple:
+    """``(frequencies, has_dc)``: the fixed lines (Hz; a wave's harmonics up to the 5th) and whether a constant
+    is part of disturbance ``d``: what the multi-line lqg-oracle is told.  A chirp, a frequency step or random
+    noise has no fixed line."""
+    if isinstance(d, Sum):
+        parts = [known_content(p) for p in d.parts]
+        return tuple(f for fs, _ in parts for f in fs), any(dc for _, dc in parts)
+    if hasattr(d, "lines"):
+        return tuple(d.lines()), False
+    kind = getattr(d, "kind", None)
+    if kind == "sine":
+        return ((d.frequency,) if d.amplitude else ()), d.offset != 0.0
+    if kind == "constant":
+        return (), d.offset != 0.0
+    return (), False
