@@ -7,6 +7,8 @@
     python benchmarks/bench_adaptive.py ratios     # robust / lqg per metric on bench-A/B (the README's sentence)
     python benchmarks/bench_adaptive.py timing     # run-time cost per controller step, adaptive vs robust
     python benchmarks/bench_adaptive.py fmu [SSP]  # robust-/adaptive-bilateral through the SSP vs plain Python
+    python benchmarks/bench_adaptive.py classes [CLASS ...]  # issue 23's loads: per class the ratio to the
+                                                   # multi-line lqg-oracle and to robust (peaks after events)
 
 Deterministic (seeded noise, see bilateral.sim.bench).
 """
@@ -143,12 +145,27 @@ def cmd_fmu(args) -> None:
               f"{np.max(np.abs(fmu.theta - core.theta)):.2g}, {np.max(np.abs(fmu.u - core.u)):.2g} |")
 
 
+def cmd_classes(args) -> None:
+    print("| class | bench | target | adaptive | robust | lqg-oracle | adaptive / oracle | adaptive / robust | met? |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for cls, name, target, a, r, o, met in AB.load_class_rows(args.classes or None):
+        if target == "peak":
+            print(f"| {cls} | {name} | peak <= robust's, under 0.02 within 1 s | peak {a['peak']:.4f}, back in "
+                  f"{a['back_under']:.2f} s | peak {r['peak']:.4f}, back in {r['back_under']:.2f} s | - | - | "
+                  f"{a['peak'] / r['peak']:.2f} | {_ok(met)} |")
+        else:
+            goal = "<= 1.5 x oracle" if target == "oracle" else "<= 1.05 x robust"
+            print(f"| {cls} | {name} | {goal} | {a:.4f} | {r:.4f} | {o:.4f} | {a / o:.2f} | {a / r:.2f} | {_ok(met)} |")
+
+
 def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing", "fmu"))
-    ap.add_argument("ssp", nargs="?", default=str(ROOT / "dist" / "bilateral.ssp"), help="for fmu: the SSP archive")
+    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing", "fmu", "classes"))
+    ap.add_argument("rest", nargs="*", help="fmu: the SSP archive (default dist/bilateral.ssp); classes: the classes")
     args = ap.parse_args(argv)
+    args.ssp = args.rest[0] if args.what == "fmu" and args.rest else str(ROOT / "dist" / "bilateral.ssp")
+    args.classes = args.rest if args.what == "classes" else []
     globals()["cmd_" + args.what](args)
     return 0
 

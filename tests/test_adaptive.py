@@ -49,26 +49,30 @@ def test_frequency_tracker_finds_a_line_in_noise_from_a_far_start():
 
 
 def test_line_observer_error_poles_are_placed():
-    """R (I - L h) has the poles r e^{+-j theta} (A8), for any complex gain q of the measuring filter."""
-    r = 0.95
-    for theta, q in ((0.03, 0.8 - 0.3j), (0.2, 1.1 + 0.4j), (1.0, 0.2 - 0.9j)):
+    """A (I - L h) has the poles r e^{+-j theta} and r0 (A8), for any complex gain q and DC gain q0 of the
+    measuring filter."""
+    r, r0 = 0.95, 0.9
+    for theta, q, q0 in ((0.03, 0.8 - 0.3j, 1.0), (0.2, 1.1 + 0.4j, 0.9), (1.0, 0.2 - 0.9j, 1.0)):
         cols = []
-        for e in ((1.0, 0.0), (0.0, 1.0)):  # the error map, column by column (m = 0: pure error dynamics)
-            ob = A.LineObserver(r)
-            ob.x1, ob.x2 = e
-            ob.update(0.0, theta, q)
-            cols.append((ob.x1, ob.x2))
-        M = np.array(cols).T
-        assert sorted(np.angle(np.linalg.eigvals(M))) == pytest.approx([-theta, theta], abs=1e-9)
-        assert np.abs(np.linalg.eigvals(M)) == pytest.approx([r, r], abs=1e-9)
+        for e in np.eye(3):  # the error map, column by column (m = 0: pure error dynamics)
+            ob = A.LineObserver(r, r0)
+            ob.set_state(e)
+            ob.update(0.0, theta, q, q0)
+            cols.append(ob.get_state())
+        ev = np.linalg.eigvals(np.array(cols).T)
+        assert sorted(np.angle(ev)) == pytest.approx([-theta, 0.0, theta], abs=1e-9)
+        assert sorted(np.abs(ev)) == pytest.approx([r0, r, r], abs=1e-9)
 
 
-def test_line_observer_recovers_a_line_seen_through_a_filter():
-    theta, q = 2 * math.pi * 7.5 * 0.002, cmath.rect(0.4, -1.1)
-    ob = A.LineObserver(math.exp(-0.002 / 0.02))
-    for k in range(2000):
-        x1, _ = ob.update((q * cmath.exp(1j * theta * k)).real * 0.1, theta, q)
-    assert x1 == pytest.approx(0.1 * math.cos(theta * 1999), abs=1e-9)
+def test_line_observer_separates_a_line_from_a_constant_load():
+    """A line on a constant, seen through a filter: the phasor is the line's alone (no DC bias: issue 23's
+    standing offset) and the constant is the load's."""
+    theta, q, q0 = 2 * math.pi * 6.0 * 0.002, cmath.rect(0.4, -1.1), 0.97
+    ob = A.LineObserver(math.exp(-0.002 / 0.02), math.exp(-0.002 / 0.3))
+    for k in range(4000):
+        x1, _, x0 = ob.update((q * cmath.exp(1j * theta * k)).real * 0.1 + q0 * 0.05, theta, q, q0)
+    assert x1 == pytest.approx(0.1 * math.cos(theta * 3999), abs=1e-9)
+    assert x0 == pytest.approx(0.05, abs=1e-9)
 
 
 # -- the targets (bench conventions, both plants where it is cheap) ------------------------------------

@@ -134,7 +134,12 @@ def design_lqg(p: LQGParameters = LQGParameters(), n_axes: int = 2, lines: tuple
         RN = np.diag([p.r_enc, p.r_meas])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            _, P, E = control.dlqe(A, G, C, QN, RN)
+            try:
+                _, P, E = control.dlqe(A, G, C, QN, RN)
+            except UserWarning:  # SLICOT's "may be inaccurate" (some multi-line oracles): scipy's solver instead
+                if not lines:
+                    raise
+                _, P, E = control.dlqe(A, G, C, QN, RN, method="scipy")
         M = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)
         axes.append(LQGAxisDesign(K=K, tau=tau, A=A.tolist(), B=B.tolist(), M=M.tolist(),
                                   poles_est=sorted(abs(E).tolist())))

@@ -104,10 +104,9 @@ def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, 
     return {"peak": float(sync[after].max()), "back_under": back, "diverged": tr.diverged}
 
 
-def load_class_rows(classes=None) -> list:
-    """Per bench of :data:`bilateral.sim.bench.LOAD_CLASSES`: ``(class, bench, target, adaptive, robust, oracle,
+def load_class_rows(classes=None):
+    """Per bench of :data:`bilateral.sim.bench.LOAD_CLASSES` (a generator): ``(class, bench, target, adaptive, robust, oracle,
     met)`` with the sync rms of each (transients: the peak after the event and the time back under 0.02)."""
-    rows = []
     for cls, (names, target) in B.LOAD_CLASSES.items():
         if classes and cls not in classes:
             continue
@@ -116,9 +115,8 @@ def load_class_rows(classes=None) -> list:
             if target == "peak":
                 a, r = event_response("adaptive", b), event_response("robust", b)
                 met = a["peak"] <= r["peak"] and a["back_under"] <= 1.0
-                rows.append((cls, name, target, a, r, None, met))
+                yield cls, name, target, a, r, None, met
                 continue
             a, r, o = (record(v, b)["sync_rms"] for v in ("adaptive", "robust", "lqg-oracle"))
             met = a <= 1.5 * o if target == "oracle" else a <= 1.05 * r
-            rows.append((cls, name, target, a, r, o, met))
-    return rows
+            yield cls, name, target, a, r, o, met
