@@ -209,3 +209,28 @@ def test_committed_parameter_set_is_generated():
 
     files = project.parameter_set_files()
     assert (project.SSP_DIR / "parameters/adaptive-bilateral.ssv").read_text() == files["parameters/adaptive-bilateral.ssv"]
+
+
+# -- issue 23: the loads a real motor carries (bench.LOAD_CLASSES; `bench_adaptive.py classes` prints all) ---------
+def test_dc_load_under_lines_no_standing_offset_and_near_the_multi_line_oracle():
+    """0.01 under 6 / 13 Hz lines (the issue: 0.226 sync, a standing offset of -0.65 rad): within 1.5x of the
+    lqg-oracle told both lines and the load, and the tracking error's mean over [5, 10] s is noise-sized."""
+    b = B.BENCHES["load-dc-lines"]
+    tr = B.run("adaptive", b)
+    a = AB.closed_loop_record(tr, t_ss=b.t_ss)
+    o = B.record("lqg-oracle", b)
+    assert not a["diverged"] and a["sync_rms"] <= 1.5 * o["sync_rms"]
+    window = tr.t >= b.t_ss
+    offset = np.abs(np.mean(tr.theta[window] - tr.yr[window][:, None], axis=0))
+    assert offset.max() < 1e-3
+
+
+def test_dc_load_alone_is_the_robust_mode():
+    b = B.BENCHES["load-dc"]
+    assert B.record("adaptive", b)["sync_rms"] <= 1.05 * B.record("robust", b)["sync_rms"]
+
+
+def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
+    b = B.BENCHES["load-jump"]
+    a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
+    assert a["peak"] <= r["peak"] and a["back_under"] <= 1.0
