@@ -194,11 +194,12 @@ class LineObserver:
     a non-zero fixed point (issue 23: 0.73 of the offset in ``x1`` at 6 Hz), a standing error of the line.
     """
 
-    __slots__ = ("r", "r0", "x1", "x2", "c")
+    __slots__ = ("r", "r0", "x1", "x2", "c", "eps")
 
     def __init__(self, r: float, r0: float):
         self.r, self.r0 = r, r0
         self.x1 = self.x2 = self.c = 0.0
+        self.eps = 0.0  # the last innovation (A10c)
 
     def update(self, m: float, theta: float, q: complex, q0: float) -> tuple[float, float, float]:
         """``(x1, x2, c)`` after the measurement update (x1 + c = the disturbance now); then advances the phasor."""
@@ -215,7 +216,7 @@ class LineObserver:
             v1 = (h1 * alpha + h2 * b) / hh
             v2 = (h2 * alpha - h1 * b) / hh
             l1, l2 = c * v1 + s * v2, -s * v1 + c * v2  # L = A^T v
-            eps = m - (h1 * x1 + h2 * x2 + q0 * x0)
+            eps = self.eps = m - (h1 * x1 + h2 * x2 + q0 * x0)
             x1 += l1 * eps
             x2 += l2 * eps
             x0 += (w / q0) * eps

@@ -178,7 +178,7 @@ def _lqg_params(inputs: dict):
 def _lqg_synthesise(inputs: dict) -> dict:
     from bilateral.control import lqg
 
-    return lqg.lqg_to_data(lqg.design_lqg(_lqg_params(inputs), inputs["n_axes"]))
+    return lqg.lqg_to_data(lqg.design_lqg(_lqg_params(inputs), inputs["n_axes"], inputs.get("lines", ())))
 
 
 def _lqg_merit(inputs: dict, result: dict) -> dict:

@@ -93,15 +93,19 @@ def step_response(plant: str = "printed") -> dict:
     return out
 
 
-def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, level: float = 0.02) -> dict:
-    """After an event at ``t_event``: the peak |sync error| and the time from the event after which it stays
-    under ``level`` (inf if it never does)."""
+def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, level: float = 0.02,
+                   window: float = 0.1) -> dict:
+    """After an event at ``t_event``: the peak |sync error|, and the time from the event after which its rms
+    over a sliding ``window`` (s) stays under ``level`` (inf if it never does; the noise alone gives
+    instantaneous peaks of ~0.03, bench-B's sync_max)."""
     tr = B.run(variant, bench)
-    sync = np.abs(tr.theta[:, 0] - tr.theta[:, 1])
+    sync = tr.theta[:, 0] - tr.theta[:, 1]
+    n = max(1, int(round(window / bench.dt)))
+    rms = np.sqrt(np.convolve(sync ** 2, np.ones(n) / n)[:len(sync)])  # over the window ending at each sample
     after = tr.t >= t_event
-    over = np.nonzero(after & (sync >= level))[0]
+    over = np.nonzero(after & (rms >= level))[0]
     back = 0.0 if not over.size else math.inf if over[-1] == len(tr.t) - 1 else float(tr.t[over[-1] + 1] - t_event)
-    return {"peak": float(sync[after].max()), "back_under": back, "diverged": tr.diverged}
+    return {"peak": float(np.abs(sync[after]).max()), "back_under": back, "diverged": tr.diverged}
 
 
 def load_class_rows(classes=None):
