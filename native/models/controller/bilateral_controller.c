@@ -207,6 +207,7 @@ typedef struct {
     double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, pf, tbeta, tbeta_fast;
     double rho_lock, rho_acquire;
     double line_r, line_r0, x1, x2, x0; /* LineObserver: phasor x1, x2 and constant x0 */
+    double line_r_lock, line_r_fast; /* its radius with the gate open / shut (A8c) */
     double qn0, qw0; /* DC gains of z^-m Q_n, z^-m Q_w (A7) */
     double gate_on, gate_off, g_beta, g_shut, f_beta, theta, g, d_c;
     /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
@@ -1096,6 +1097,8 @@ static void adaptive_init(State *s)
         ad->rho_acquire = c->adaptive_rho_acquire;
         ad->line_r = bl_exp(-dt / c->adaptive_line_tc);
         ad->line_r0 = bl_exp(-dt / c->adaptive_dc_tc);
+        ad->line_r_lock = ad->line_r;
+        ad->line_r_fast = bl_exp(-dt / c->adaptive_line_tc_fast);
         first_order(&ad->hp, 0, c->adaptive_bp_low_hz, dt);
         first_order(&ad->lp, 1, c->adaptive_bp_high_hz, dt);
         ad->gate_on = c->adaptive_gate_on;
@@ -1175,6 +1178,7 @@ static double adaptive_update(RobustAxis *ax, double y, int m)
     th = ad->theta;
     z = cx(bl_cos(th), bl_sin(th)); /* cmath.exp(1j * th) */
     qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
+    ad->line_r = ad->line_r_fast + (ad->line_r_lock - ad->line_r_fast) * ad->g; /* (A8c) */
     line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), ad->qw0, &x1, &x2, &x0);
     hx_n = qn.re * x1 - qn.im * x2 + ad->qn0 * x0;
     r = ad->px > 0.0 ? (ad->pe > ad->pf ? ad->pe : ad->pf) / ad->px : 1.0; /* (A9), (A10b) */

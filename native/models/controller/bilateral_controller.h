@@ -85,7 +85,7 @@ typedef struct {
     /* adaptive preset (bilateral.control.adaptive.FMU_RULES; fixed while running); it reads robust_* too */
     double adaptive_f_min, adaptive_f_max, adaptive_f_init, adaptive_bp_low_hz, adaptive_bp_high_hz;
     double adaptive_rho, adaptive_rho_acquire, adaptive_rho_gate, adaptive_forget, adaptive_p_max;
-    double adaptive_power_tc, adaptive_freq_tc, adaptive_line_tc, adaptive_dc_tc, adaptive_gate_on, adaptive_gate_off, adaptive_gate_tc,
+    double adaptive_power_tc, adaptive_freq_tc, adaptive_line_tc, adaptive_line_tc_fast, adaptive_dc_tc, adaptive_gate_on, adaptive_gate_off, adaptive_gate_tc,
         adaptive_shut_tc;
     double adaptive_rdob_q_num_s[BLC_ADAPTIVE_TAPS], adaptive_rdob_q_den_s[BLC_ADAPTIVE_TAPS];
     double adaptive_rdob_ks_num_s[BLC_ADAPTIVE_TAPS], adaptive_rdob_ks_den_s[BLC_ADAPTIVE_TAPS];

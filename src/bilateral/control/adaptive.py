@@ -257,6 +257,7 @@ class AdaptiveRejection:
                                         rho_gate=p.rho_gate, shut_tc=p.shut_tc)
         self.rho, self.rho_acquire = p.rho, p.rho_acquire
         self.line = LineObserver(fpmath.exp(-dt / p.line_tc), fpmath.exp(-dt / p.dc_tc))
+        self.r_lock, self.r_fast = self.line.r, fpmath.exp(-dt / p.line_tc_fast)
         self.qn0 = _freq(*self.qn, 1.0 + 0.0j).real  # DC gains (A7)
         self.qw0 = _freq(*self.qw, 1.0 + 0.0j).real
         self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
@@ -284,7 +285,9 @@ class AdaptiveRejection:
         th = self.theta
         z = fpmath.cexpi(th)  # cmath.exp(1j * th), the same bits everywhere
         qn = _freq(*self.qn, z)
-        # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there
+        # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there;
+        # its error poles move with the gate (A8c): fast while the estimate is not used, slow (less noise) once it is
+        self.line.r = self.r_fast + (self.r_lock - self.r_fast) * self.g
         x1, x2, x0 = self.line.update(dw, th, _freq(*self.qw, z), self.qw0)
         # the part of the modelled disturbance (line + constant) d^_n already holds: Re(Q_n (x1 + j x2)) + Q_n(1) c
         hx_n = qn.real * x1 - qn.imag * x2 + self.qn0 * x0

@@ -49,6 +49,8 @@ RUN_TIME_PARAMETERS = Parameters(
     # resonant line observer (A6)-(A8)
     Param("line_tc", default=0.02, range=POSITIVE, unit="s", equation="A8",
           description="time constant of the line observer's error"),
+    Param("line_tc_fast", default=0.01, range=POSITIVE, unit="s", equation="A8c",
+          description="time constant of the line observer's error while the gate is shut"),
     Param("dc_tc", default=0.3, range=POSITIVE, unit="s", equation="A8",
           description="time constant of the line observer's constant (load torque) error"),
     # confidence gate (A9)-(A10)
@@ -58,7 +60,7 @@ RUN_TIME_PARAMETERS = Parameters(
           description="power ratio above which the gate closes"),
     Param("gate_tc", default=0.1, range=POSITIVE, unit="s", equation="A10",
           description="smoothing time constant of the gate"),
-    Param("shut_tc", default=0.01, range=POSITIVE, unit="s", equation="A10b",
+    Param("shut_tc", default=0.004, range=POSITIVE, unit="s", equation="A10b",
           description="time constant of the gate's fast power estimate and of its shutting"),
 )
 
