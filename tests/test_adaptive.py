@@ -230,10 +230,10 @@ def test_dc_load_alone_is_the_robust_mode():
     assert B.record("adaptive", b)["sync_rms"] <= 1.05 * B.record("robust", b)["sync_rms"]
 
 
-def test_frequency_jump_back_within_1_s():
-    """4 -> 9 Hz and 11 -> 6 Hz at 5 s: the 0.1 s rms of the sync error back under 0.02 within 1 s (robust's
-    never is); the peak is 1.2x robust's (measured 0.488 vs 0.406: the issue's target, <= robust's, is not met)."""
+def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
+    """4 -> 9 Hz and 11 -> 6 Hz at 5 s: the peak |sync| no larger than robust's (measured 0.378 vs 0.406; before
+    issue 23: 1.145) and the 0.1 s rms of the sync error back under 0.02 within 1 s (robust's never is)."""
     b = B.BENCHES["load-jump"]
     a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
+    assert a["peak"] <= r["peak"]
     assert a["back_under"] <= 1.0 < r["back_under"]
-    assert a["peak"] <= 1.25 * r["peak"]
