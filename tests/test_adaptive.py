@@ -49,26 +49,30 @@ def test_frequency_tracker_finds_a_line_in_noise_from_a_far_start():
 
 
 def test_line_observer_error_poles_are_placed():
-    """R (I - L h) has the poles r e^{+-j theta} (A8), for any complex gain q of the measuring filter."""
-    r = 0.95
-    for theta, q in ((0.03, 0.8 - 0.3j), (0.2, 1.1 + 0.4j), (1.0, 0.2 - 0.9j)):
+    """A (I - L h) has the poles r e^{+-j theta} and r0 (A8), for any complex gain q and DC gain q0 of the
+    measuring filter."""
+    r, r0 = 0.95, 0.9
+    for theta, q, q0 in ((0.03, 0.8 - 0.3j, 1.0), (0.2, 1.1 + 0.4j, 0.9), (1.0, 0.2 - 0.9j, 1.0)):
         cols = []
-        for e in ((1.0, 0.0), (0.0, 1.0)):  # the error map, column by column (m = 0: pure error dynamics)
-            ob = A.LineObserver(r)
-            ob.x1, ob.x2 = e
-            ob.update(0.0, theta, q)
-            cols.append((ob.x1, ob.x2))
-        M = np.array(cols).T
-        assert sorted(np.angle(np.linalg.eigvals(M))) == pytest.approx([-theta, theta], abs=1e-9)
-        assert np.abs(np.linalg.eigvals(M)) == pytest.approx([r, r], abs=1e-9)
+        for e in np.eye(3):  # the error map, column by column (m = 0: pure error dynamics)
+            ob = A.LineObserver(r, r0)
+            ob.set_state(e)
+            ob.update(0.0, theta, q, q0)
+            cols.append(ob.get_state())
+        ev = np.linalg.eigvals(np.array(cols).T)
+        assert sorted(np.angle(ev)) == pytest.approx([-theta, 0.0, theta], abs=1e-9)
+        assert sorted(np.abs(ev)) == pytest.approx([r0, r, r], abs=1e-9)
 
 
-def test_line_observer_recovers_a_line_seen_through_a_filter():
-    theta, q = 2 * math.pi * 7.5 * 0.002, cmath.rect(0.4, -1.1)
-    ob = A.LineObserver(math.exp(-0.002 / 0.02))
-    for k in range(2000):
-        x1, _ = ob.update((q * cmath.exp(1j * theta * k)).real * 0.1, theta, q)
-    assert x1 == pytest.approx(0.1 * math.cos(theta * 1999), abs=1e-9)
+def test_line_observer_separates_a_line_from_a_constant_load():
+    """A line on a constant, seen through a filter: the phasor is the line's alone (no DC bias: issue 23's
+    standing offset) and the constant is the load's."""
+    theta, q, q0 = 2 * math.pi * 6.0 * 0.002, cmath.rect(0.4, -1.1), 0.97
+    ob = A.LineObserver(math.exp(-0.002 / 0.02), math.exp(-0.002 / 0.3))
+    for k in range(4000):
+        x1, _, x0 = ob.update((q * cmath.exp(1j * theta * k)).real * 0.1 + q0 * 0.05, theta, q, q0)
+    assert x1 == pytest.approx(0.1 * math.cos(theta * 3999), abs=1e-9)
+    assert x0 == pytest.approx(0.05, abs=1e-9)
 
 
 # -- the targets (bench conventions, both plants where it is cheap) ------------------------------------
@@ -206,3 +210,31 @@ def test_committed_parameter_set_is_generated():
 
     files = project.parameter_set_files()
     assert (project.SSP_DIR / "parameters/adaptive-bilateral.ssv").read_text() == files["parameters/adaptive-bilateral.ssv"]
+
+
+# -- issue 23: the loads a real motor carries (bench.LOAD_CLASSES; `bench_adaptive.py classes` prints all) ---------
+def test_dc_load_under_lines_no_standing_offset_and_near_the_multi_line_oracle():
+    """0.01 under 6 / 13 Hz lines (the issue: 0.226 sync, a standing offset of -0.65 rad): within 1.5x of the
+    lqg-oracle told both lines and the load, and the tracking error's mean over [5, 10] s is noise-sized."""
+    b = B.BENCHES["load-dc-lines"]
+    tr = B.run("adaptive", b)
+    a = AB.closed_loop_record(tr, t_ss=b.t_ss)
+    o = B.record("lqg-oracle", b)
+    assert not a["diverged"] and a["sync_rms"] <= 1.5 * o["sync_rms"]
+    window = tr.t >= b.t_ss
+    offset = np.abs(np.mean(tr.theta[window] - tr.yr[window][:, None], axis=0))
+    assert offset.max() < 1e-3
+
+
+def test_dc_load_alone_is_the_robust_mode():
+    b = B.BENCHES["load-dc"]
+    assert B.record("adaptive", b)["sync_rms"] <= 1.05 * B.record("robust", b)["sync_rms"]
+
+
+def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
+    """4 -> 9 Hz and 11 -> 6 Hz at 5 s: the peak |sync| no larger than robust's (measured 0.378 vs 0.406; before
+    issue 23: 1.145) and the 0.1 s rms of the sync error back under 0.02 within 1 s (robust's never is)."""
+    b = B.BENCHES["load-jump"]
+    a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
+    assert a["peak"] <= r["peak"]
+    assert a["back_under"] <= 1.0 < r["back_under"]

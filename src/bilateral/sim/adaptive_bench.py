@@ -91,3 +91,36 @@ def step_response(plant: str = "printed") -> dict:
     after = tr.t >= ts + 2.0
     out["sync_rms_after_2s"] = float(np.sqrt(np.mean(sync[after] ** 2)))
     return out
+
+
+def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, level: float = 0.02,
+                   window: float = 0.1) -> dict:
+    """After an event at ``t_event``: the peak |sync error|, and the time from the event after which its rms
+    over a sliding ``window`` (s) stays under ``level`` (inf if it never does; the noise alone gives
+    instantaneous peaks of ~0.03, bench-B's sync_max)."""
+    tr = B.run(variant, bench)
+    sync = tr.theta[:, 0] - tr.theta[:, 1]
+    n = max(1, int(round(window / bench.dt)))
+    rms = np.sqrt(np.convolve(sync ** 2, np.ones(n) / n)[:len(sync)])  # over the window ending at each sample
+    after = tr.t >= t_event
+    over = np.nonzero(after & (rms >= level))[0]
+    back = 0.0 if not over.size else math.inf if over[-1] == len(tr.t) - 1 else float(tr.t[over[-1] + 1] - t_event)
+    return {"peak": float(np.abs(sync[after]).max()), "back_under": back, "diverged": tr.diverged}
+
+
+def load_class_rows(classes=None):
+    """Per bench of :data:`bilateral.sim.bench.LOAD_CLASSES` (a generator): ``(class, bench, target, adaptive, robust, oracle,
+    met)`` with the sync rms of each (transients: the peak after the event and the time back under 0.02)."""
+    for cls, (names, target) in B.LOAD_CLASSES.items():
+        if classes and cls not in classes:
+            continue
+        for name in names:
+            b = B.BENCHES[name]
+            if target == "peak":
+                a, r = event_response("adaptive", b), event_response("robust", b)
+                met = a["peak"] <= r["peak"] and a["back_under"] <= 1.0
+                yield cls, name, target, a, r, None, met
+                continue
+            a, r, o = (record(v, b)["sync_rms"] for v in ("adaptive", "robust", "lqg-oracle"))
+            met = a <= 1.5 * o if target == "oracle" else a <= 1.05 * r
+            yield cls, name, target, a, r, o, met
