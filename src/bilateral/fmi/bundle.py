@@ -14,8 +14,10 @@ import hashlib
 from pathlib import Path
 from typing import Iterator
 
-#: files of the package that are bundled (and hashed); everything else is left out
-BUNDLED_SUFFIXES = (".py", ".json", ".txt", ".csv", ".npz", ".npy")
+#: files of the package that are bundled (and hashed); everything else is left out.  The C engine of
+#: the compiled step loop (cosim/engine/*.c, .h) too: a process whose `bilateral` is an FMU's copy
+#: compiles it from there (bilateral/fmi/boot.py)
+BUNDLED_SUFFIXES = (".py", ".json", ".txt", ".csv", ".npz", ".npy", ".c", ".h")
 
 
 def package_files(root: Path) -> Iterator[tuple[str, Path]]:
