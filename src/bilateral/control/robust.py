@@ -141,6 +141,23 @@ def _zinv(p, z):
     return np.polyval(np.asarray(p, float)[::-1], 1.0 / z)
 
 
+def _zinv_exact(p, z):
+    """p(z^-1) in extended precision: the realised filters' poles cluster near z = 1, where double
+    evaluation of the polynomial loses ~1e-5 of |S| ~ 1e-5 (the check would measure its own round-off)."""
+    import numpy as np
+
+    zi = 1.0 / np.asarray(z, dtype=np.clongdouble)
+    acc = np.zeros_like(zi)
+    for c in np.asarray(p, dtype=np.longdouble)[::-1]:
+        acc = acc * zi + c
+    return acc.astype(complex)
+
+
+REALISATION_TOLS = (1e-4, 0.0)
+"""The realisations :func:`design_rdob_axis` tries in turn (the tolerance of
+:func:`bilateral.control.hinf.rdob_filters`' division of the cancelled plant poles; 0: none divided)."""
+
+
 def _h2(num, den, n=20000) -> float:
     import numpy as np
     from scipy.signal import lfilter
@@ -222,20 +239,31 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
     else:
         raise hinf.HinfInfeasible(f"no admissible controller between {g0} and {g}")
     kn, kd = hinf.controller_coeffs(Kss)
-    qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd)
-    radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
-    if not radius < 1.0:
-        raise hinf.HinfInfeasible(f"RDOB filters unstable (pole radius {radius})")
     f = np.geomspace(0.5, 0.499 / dt, 400)
     z = np.exp(2j * np.pi * f * dt)
     Gz = _zinv(np.concatenate([[0.0], b]), z) / _zinv(a, z)
     Kz = np.array([complex(np.squeeze(Kss(zz))) for zz in z])
     S = 1.0 / (1.0 + Gz * Kz)
     KSz = Kz * S
-    Qt = _zinv(qn, z) / _zinv(qd, z)
-    KSt = _zinv(ksn, z) / _zinv(ksd, z)
-    fit = float(max(np.max(np.abs((1.0 - Qt) - S) / np.maximum(np.abs(S), 1e-3)),
-                    np.max(np.abs(KSt - KSz) / np.abs(KSz))))
+
+    def realise(tol):
+        qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd, tol=tol)
+        Qt = _zinv_exact(qn, z) / _zinv_exact(qd, z)
+        KSt = _zinv_exact(ksn, z) / _zinv_exact(ksd, z)
+        fit = float(max(np.max(np.abs((1.0 - Qt) - S) / np.maximum(np.abs(S), 1e-3)),
+                        np.max(np.abs(KSt - KSz) / np.abs(KSz))))
+        return fit, (qn, qd, ksn, ksd)
+
+    # the realisation: the plant poles the controller nearly cancels divided out (rdob_filters' 1e-4), or,
+    # where that division is not accurate enough (a slow or strong motor: the cancellation is off by ~1e-5
+    # and the loop's poles cluster near z = 1, docs/retarget.md), kept: one tap more, the same S and KS
+    for tol in REALISATION_TOLS:
+        fit, (qn, qd, ksn, ksd) = realise(tol)
+        if fit <= 1e-2:
+            break
+    radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
+    if not radius < 1.0:
+        raise hinf.HinfInfeasible(f"RDOB filters unstable (pole radius {radius})")
     if fit > 1e-2:
         raise hinf.HinfInfeasible(f"realised RDOB filters deviate from the design by {fit:.2g}")
     z2 = np.exp(2j * np.pi * np.array([2.5, 7.5]) * dt)
