@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bilateral.sweep import cli as _sweep_cli; _sweep_cli.add_parser(sub)  # noqa: E702
     from bilateral import report as _report; _report.add_parser(sub)  # noqa: E702
     from bilateral.check import cli as _check_cli; _check_cli.add_parser(sub)  # noqa: E702
+    from bilateral.retarget import cli as _retarget_cli; _retarget_cli.add_parser(sub)  # noqa: E702
     return parser
 
 

@@ -31,6 +31,10 @@ from bilateral.plants.motor import MotorPlant
 EXCITATIONS = ("prbs", "chirp", "steps")
 """The excitation signals :func:`excitation` designs."""
 
+MIN_EXPLAINED = 0.9
+"""Smallest share of the angle's variance a fit must explain to be a motor (a motor excited well above the noise
+explains > 0.999; a static gain, an unstable plant or pure noise far less)."""
+
 MIN_SAMPLES = 200
 """Fewest samples a fit accepts (below that, 7 parameters of a 2nd-order model with delay are guesswork)."""
 
@@ -293,6 +297,14 @@ def fit(u, theta, dt: float, coulomb: bool = False, offset: bool = False, max_de
         stderr[name] = float(se[i] * (getattr(model, name) if name in ("K", "tau") else 1.0))
     if delay is not None:
         stderr["delay"] = 0.0
+    explained = 1.0 - float(np.sum(r ** 2)) / max(float(np.sum((theta - theta.mean()) ** 2)), 1e-300)
+    if explained < MIN_EXPLAINED:
+        raise NotAMotor(f"the data are not a motor K/(s(tau s+1)): the best fit explains {100 * explained:.3g} % "
+                        f"of the angle's variance (unstable, no integrator, or a response buried in noise: "
+                        f"excite more)")
+    if model.tau >= 0.999 * 1e4 * dt:
+        raise NotAMotor(f"the data are not a motor K/(s(tau s+1)): the time constant runs to its bound "
+                        f"{1e4 * dt:g} s (no integrator)")
     return Fit(model=model, stderr=stderr, rms=float(np.sqrt(np.mean(r ** 2))), n=n, dt=dt,
                fitted=tuple(n_ for n_ in ("K", "tau", "delay", "offset", "coulomb", "theta0")
                             if n_ in names), theta_model=simulate(model, u, dt))

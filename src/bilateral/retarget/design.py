@@ -1,0 +1,355 @@
+"""``bilateral design``: every observer and derived parameter of a preset for an identified plant.
+
+The design functions are the project's own: the robust preset's band RDOB (:func:`bilateral.control.robust.
+design_robust`, :func:`~bilateral.control.robust.design_rdob_axis`), the adaptive preset's low-noise RDOB
+(:func:`bilateral.control.adaptive.design_adaptive`), the paper preset's RDOB (:func:`bilateral.control.hinf.
+design_rdob`, eq. 5-16, 58-59) and nominal model (eq. 4).  The parameter set is written by the functions that
+write the shipped sets (:func:`bilateral.project.ssp.robust_controller`, :func:`~bilateral.project.ssp.
+adaptive_controller`, :func:`~bilateral.project.ssp.parameters_for`, :func:`~bilateral.project.ssp.shipped`,
+:func:`~bilateral.project.ssp.ssv_text`), so the set is what every edition and the SSP take.  A motor the
+project does not ship is synthesised on the spot (the designs store's rule for a design tool,
+docs/designs.md).
+
+The weights follow the plant and the specification (docs/retarget.md):
+
+- ``--band f1-f2``: the W_S corner of both axes at :data:`BAND_CORNER` x f2 (the shipped scan mirror's 8 Hz
+  for its 2.5 Hz disturbance), and the bench's disturbance a sine at f2;
+- ``--noise``: W_KS scaled with the noise (0.3 at the paper's 0.01 rad), within :data:`WKS_SCALE`;
+- where SB10DD's realisation fails at the rule's gamma, gamma is raised (:data:`GAMMA_MARGINS`) before the
+  design is refused.
+
+Every design is run on a simulated bench with the identified plant (:mod:`bilateral.sim`): a design that
+diverges there is refused (exit 2).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from bilateral.control.plant import identify
+from bilateral.parameters.axes import AXES, NAMES
+from bilateral.sim import bench as _bench
+
+PRESETS = ("robust", "adaptive", "paper")
+
+PAPER_NOISE = 0.01
+"""The paper's position noise (rad), at which the shipped W_KS (0.3) was chosen."""
+WKS_SCALE = (0.5, 2.0)
+"""The range of the noise scaling of W_KS (noise / 0.01 clipped to it)."""
+BAND_CORNER = 3.2
+"""W_S corner / the band's upper end (the shipped scan mirror: 8 Hz for 2.5 Hz)."""
+MAX_CORNER_DT = 0.2
+"""The W_S corner must stay below this fraction of the sample rate (0.2 / dt: 100 Hz at 2 ms)."""
+GAMMA_MARGINS = (1.05, 1.1, 1.2)
+"""gamma / gamma_opt tried in turn when the realisation of the rule's design fails."""
+
+SERVED = {"K": (0.3, 3.0), "tau": (0.3, 3.0), "delay": (0.010, 0.040), "noise": (0.0, 2 * PAPER_NOISE)}
+"""The range the design is tested over (tests/test_retarget.py): K and tau as multiples of the paper's (eq. 57,
+62), the measurement delay in s, the noise in rad.  Outside it the design still runs, and says so."""
+
+BENCH_DURATION, BENCH_T_SS = 6.0, 3.0
+"""The predicting bench: bench-B's signals over 6 s, metrics over [3, 6] s."""
+
+PAPER_MOTORS = tuple(identify(m) for m in _bench.MODELS)
+
+
+class Unservable(ValueError):
+    """The specification cannot be met for this plant (one line saying what to change)."""
+
+
+@dataclass
+class Result:
+    preset: str
+    motors: tuple  # (K, tau) per axis
+    delay_s: float
+    delay: int  # samples
+    noise: float
+    band: tuple | None
+    dt: float
+    params: object  # RobustParameters / AdaptiveParameters / (ControllerConfig, [RDOBDesign])
+    controller: dict  # {"controller.name": value}, the set's entries (parameters_for's convention)
+    rdobs: tuple  # per axis: an object with q_num, q_den, ks_num, ks_den, gamma (gamma_opt)
+    bench: object = None  # the predicting Bench
+    predicted: dict = field(default_factory=dict)  # record of the retargeted design on the bench
+    shipped: dict = field(default_factory=dict)  # record of the shipped preset on the same bench
+    trajectories: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+
+def _spec(delay: int, dt: float):
+    from bilateral.sim import scenarios as sc
+
+    return sc.RunSpec(delay=delay, dt=dt)
+
+
+def _weights(band, noise, dt):
+    """``{field: value}`` of the robust RDOB weights for the band and the noise."""
+    from bilateral.control.robust import RobustParameters
+
+    d = RobustParameters()
+    out = {}
+    scale = min(max(noise / PAPER_NOISE, WKS_SCALE[0]), WKS_SCALE[1]) if noise > 0 else WKS_SCALE[0]
+    for a in AXES:
+        out[f"wks_{a.suffix}"] = getattr(d, f"wks_{a.suffix}") * scale
+        if band is not None:
+            out[f"ws_band_hz_{a.suffix}"] = BAND_CORNER * band[1]
+    return out
+
+
+def _check_band(band, dt):
+    if band is None:
+        return
+    corner = BAND_CORNER * band[1]
+    if corner > MAX_CORNER_DT / dt:
+        raise Unservable(f"a band up to {band[1]:g} Hz cannot be served at dt = {dt:g} s: the observer's corner "
+                         f"{corner:g} Hz must stay below {MAX_CORNER_DT / dt:g} Hz; lower f2 or the sample time")
+
+
+def _robust_params(motors, delay, dt, extra):
+    from bilateral.control import robust
+
+    (Ks, ts), (Ki, ti) = motors
+    return robust.RobustParameters(K_s=Ks, tau_s=ts, K_I=Ki, tau_I=ti, delay=delay, dt=dt, **extra)
+
+
+def _synthesise(make, what: str):
+    """``make(gamma_margin)`` for the first of :data:`GAMMA_MARGINS` whose synthesis succeeds."""
+    from bilateral.control.hinf import HinfInfeasible
+
+    last = None
+    for gm in GAMMA_MARGINS:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return make(gm)
+        except HinfInfeasible as exc:
+            last = exc
+    raise Unservable(f"no {what} for this plant ({last}); try another --band or --noise")
+
+
+def _paper_design(motors, delay, dt):
+    """The paper preset for ``motors``: eq. 4's nominal model per axis, the NSMP gains of the paper's axes and the
+    RDOB of eq. 5-16 (W_S eq. 58, W_KS eq. 59) at the paper's gamma (0.98) or, where that is below the optimum,
+    at 1.01 gamma_opt."""
+    from bilateral.control import hinf
+    from bilateral.control.nsmp import AxisConfig
+    from bilateral.control.plant import DiscreteModel
+    from bilateral.sim import scenarios as sc
+    from bilateral.control.smith import NominalModel
+
+    models, rdobs = [], []
+    for (K, tau), name in zip(motors, NAMES):
+        a, b = NominalModel(K, tau, dt).ab
+        model = DiscreteModel(a=tuple(a), b=tuple(b), dt=dt, name=f"retargeted {name}")
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    d = hinf.design_rdob(a, b, dt=dt, gamma=hinf.GAMMA_PAPER)
+                except hinf.HinfInfeasible:
+                    d = hinf.design_rdob(a, b, dt=dt, gamma=None)
+        except hinf.HinfInfeasible as exc:
+            raise Unservable(f"no paper RDOB (eq. 16) for {name} K = {K:.4g}, tau = {tau:.4g} s ({exc})") from None
+        models.append(model)
+        rdobs.append(d)
+    spec = replace(_spec(delay, dt), observer="rdob")
+    cfg = sc.controller_config(spec)
+    cfg = replace(cfg, axes=tuple(AxisConfig(ax.name, m, ax.gains) for ax, m in zip(cfg.axes, models)))
+    return cfg, tuple(models), tuple(rdobs)
+
+
+def _paper_controller_entries(spec, cfg, models, rdobs) -> dict:
+    """The paper preset's ``controller.*``: :func:`bilateral.project.ssp.parameters_for` of the spec, each axis'
+    nominal model and RDOB replaced by the retargeted ones (the same writer, paper_axis_fmu_parameters)."""
+    from bilateral.fmi import controller_presets as cp
+    from bilateral.project import ssp
+
+    p = {k: v for k, v in ssp.parameters_for(spec).items() if k.startswith("controller.")}
+    for index, (ax, model, rdob) in enumerate(zip(cfg.axes, models, rdobs)):
+        p.update((f"controller.{k}", v) for k, v in cp.paper_axis_fmu_parameters(index, ax.gains, model, rdob).items())
+    return p
+
+
+def _controller(preset: str, params):
+    """A fresh run-time controller of ``params`` (the bench runs it)."""
+    if preset == "robust":
+        from bilateral.control import robust
+
+        return robust.robust_controller(params)
+    if preset == "adaptive":
+        from bilateral.control import adaptive
+
+        return adaptive.adaptive_controller(params)
+    from bilateral.control import observers
+    from bilateral.control.nsmp import CompoundController
+
+    cfg, _, rdobs = params
+    return CompoundController(cfg, [observers.RDOB.from_design(d) for d in rdobs])
+
+
+def _shipped_controller(preset: str, delay: int, dt: float):
+    if preset == "robust":
+        from bilateral.control import robust
+
+        return robust.robust_controller(robust.RobustParameters(delay=delay, dt=dt))
+    if preset == "adaptive":
+        from bilateral.control import adaptive
+
+        p = adaptive.AdaptiveParameters()
+        return adaptive.adaptive_controller(replace(p, robust=replace(p.robust, delay=delay, dt=dt)))
+    from bilateral.control import observers
+    from bilateral.control.nsmp import CompoundController
+    from bilateral.sim import scenarios as sc
+
+    spec = _spec(delay, dt)
+    return CompoundController(sc.controller_config(spec), [observers.RDOB.from_design(d)
+                                                          for d in _bench._paper_rdob_designs()])
+
+
+def make_bench(motors, delay: int, noise: float, band, dt: float, duration: float = BENCH_DURATION,
+               t_ss: float = BENCH_T_SS):
+    """bench-B's signals on the continuous plant ``motors`` (per axis K, tau), ``delay`` samples, ``noise``; with
+    a band, its upper end as the disturbance frequency of both axes."""
+    from bilateral.plants.signals import Signal
+
+    dist = _bench.DISTURBANCES if band is None else (Signal("sine", 0.1, band[1]),) * 2
+    return _bench.Bench(plant="continuous", noise=noise, delay=delay, dt=dt, duration=duration, t_ss=t_ss,
+                        disturbances=dist,
+                        K_scale=tuple(K / m.K for (K, _), m in zip(motors, PAPER_MOTORS)),
+                        tau_scale=tuple(t / m.tau for (_, t), m in zip(motors, PAPER_MOTORS)))
+
+
+def run_bench(controller, b):
+    from bilateral.sim.metrics import closed_loop_record
+
+    traj = _bench.run("robust", b, controller=controller)
+    return closed_loop_record(traj, t_ss=b.t_ss), traj
+
+
+def design(plant, preset: str = "robust", delay: float | None = None, noise: float | None = None,
+           band=None, dt: float = 0.002, bench: bool = True) -> Result:
+    """Design ``preset`` for the plant file ``plant`` (:class:`bilateral.retarget.plantfile.PlantFile`).
+
+    ``delay`` (s): the loop's measurement delay (default: the plant file's largest fitted delay, at least one
+    sample); ``noise`` (rad): the position noise (default: the plant file's largest residual rms); ``band``
+    (f1, f2) Hz: the disturbance band.  Raises :class:`Unservable` (a ValueError, one line) when no design
+    meets it, or when the design diverges on the predicting bench.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"--dt must be positive, got {dt!r}")
+    axes = [plant.axis(n) for n in NAMES]
+    motors = tuple((a.model.K, a.model.tau) for a in axes)
+    delay_s = max(a.model.delay for a in axes) if delay is None else float(delay)
+    if not (delay_s >= 0 and math.isfinite(delay_s)):
+        raise ValueError(f"--delay must be >= 0 s, got {delay_s!r}")
+    n_delay = max(1, int(round(delay_s / dt)))
+    sigma = max(a.residual_rms for a in axes) if noise is None else float(noise)
+    if not (sigma >= 0 and math.isfinite(sigma)):
+        raise ValueError(f"--noise must be >= 0 rad, got {sigma!r}")
+    _check_band(band, dt)
+    notes = []
+    if abs(n_delay * dt - delay_s) > 1e-9 and delay_s > 0:
+        notes.append(f"the delay {delay_s:g} s is taken as {n_delay} samples ({n_delay * dt:g} s)")
+    for (K, tau), m, name in zip(motors, PAPER_MOTORS, NAMES):
+        for what, v, ref in (("K", K, m.K), ("tau", tau, m.tau)):
+            lo, hi = SERVED[what]
+            if not lo <= v / ref <= hi:
+                notes.append(f"{name}: {what} = {v:.4g} is {v / ref:.3g} x the paper's, outside the tested "
+                             f"{lo:g}-{hi:g} x")
+    if not SERVED["delay"][0] - 1e-12 <= n_delay * dt <= SERVED["delay"][1] + 1e-12:
+        notes.append(f"the delay {n_delay * dt:g} s is outside the tested {SERVED['delay'][0]:g}-"
+                     f"{SERVED['delay'][1]:g} s")
+    if sigma > SERVED["noise"][1]:
+        notes.append(f"the noise {sigma:g} rad is above the tested {SERVED['noise'][1]:g} rad")
+    spec = _spec(n_delay, dt)
+    from bilateral.project import ssp
+
+    if preset == "robust":
+        extra = _weights(band, sigma, dt)
+        params = _synthesise(lambda gm: _checked(_robust_params(motors, n_delay, dt, {**extra, "gamma_margin": gm})),
+                             "robust RDOB")
+        controller = ssp.robust_controller(spec, params)
+        from bilateral.control.robust import design_robust
+
+        rdobs = design_robust(params).rdob
+    elif preset == "adaptive":
+        from bilateral.control import adaptive
+
+        extra = _weights(band, sigma, dt)
+
+        def make(gm):
+            p = adaptive.AdaptiveParameters(robust=_robust_params(motors, n_delay, dt, {**extra, "gamma_margin": gm}))
+            adaptive.design_adaptive(p)
+            return p
+
+        params = _synthesise(make, "adaptive RDOBs")
+        controller = ssp.adaptive_controller(spec, params)
+        from bilateral.control.robust import design_robust
+
+        rdobs = design_robust(params.robust).rdob
+    else:
+        cfg, models, rdobs = _paper_design(motors, n_delay, dt)
+        params = (cfg, models, rdobs)
+        controller = _paper_controller_entries(spec, cfg, models, rdobs)
+    res = Result(preset=preset, motors=motors, delay_s=delay_s, delay=n_delay, noise=sigma, band=band, dt=dt,
+                 params=params, controller=controller, rdobs=tuple(rdobs), notes=notes)
+    if bench:
+        predict(res)
+    return res
+
+
+def _checked(params):
+    """``params`` once its design synthesises (HinfInfeasible otherwise; memoised by the designs store)."""
+    from bilateral.control.robust import design_robust
+
+    design_robust(params)
+    return params
+
+
+def predict(res: Result) -> None:
+    """The retargeted and the shipped preset on the predicting bench; :class:`Unservable` if the retargeted one
+    diverges."""
+    b = make_bench(res.motors, res.delay, res.noise, res.band, res.dt)
+    res.bench = b
+    res.predicted, res.trajectories["retargeted"] = run_bench(_controller(res.preset, res.params), b)
+    res.shipped, res.trajectories["shipped"] = run_bench(_shipped_controller(res.preset, res.delay, res.dt), b)
+    if res.predicted["diverged"]:
+        raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
+                         f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
+                         f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
+
+
+def set_text(res: Result, name: str) -> str:
+    """The .ssv of the retargeted controller: :func:`bilateral.project.ssp.shipped` (Jacobi sample counting, as
+    every shipped set) of the ``controller.*`` entries, by :func:`bilateral.project.ssp.ssv_text`."""
+    from bilateral.project import ssp
+
+    motors = ", ".join(f"{n} K = {K:.6g}, tau = {t:.6g} s" for n, (K, t) in zip(NAMES, res.motors))
+    desc = (f"the {res.preset} preset retargeted by bilateral design to {motors}; delay {res.delay} samples, "
+            f"noise {res.noise:g} rad" + (f", band {res.band[0]:g}-{res.band[1]:g} Hz" if res.band else "")
+            + ssp.JACOBI_NOTE)
+    return ssp.ssv_text(name, ssp.shipped(res.controller), desc, origin="written by bilateral design")
+
+
+def summary(res: Result) -> str:
+    lines = [f"{res.preset} preset for " + "; ".join(f"{n}: K = {K:.5g}, tau = {t:.4g} s"
+                                                     for n, (K, t) in zip(NAMES, res.motors))
+             + f"; delay {res.delay} samples, noise {res.noise:g} rad"]
+    for n, d in zip(NAMES, res.rdobs):
+        g = getattr(d, "gamma", float("nan"))
+        lines.append(f"  {n}: RDOB gamma = {g:.4g} (gamma_opt {getattr(d, 'gamma_opt', float('nan')):.4g})")
+    for label, rec in (("retargeted", res.predicted), ("shipped", res.shipped)):
+        if rec:
+            if rec["diverged"]:
+                lines.append(f"  {label:>10} on the bench: diverges at t = {rec['t_diverged']:.3g} s")
+            else:
+                lines.append(f"  {label:>10} on the bench: sync rms {rec['sync_rms']:.4g} rad, tracking rms "
+                             f"{rec['track_s_rms']:.4g} / {rec['track_i_rms']:.4g} rad")
+    lines += [f"  note: {n}" for n in res.notes]
+    return "\n".join(lines)

@@ -1,0 +1,101 @@
+"""The identification experiment: an excitation run through a plant FMU (fmpy), or a measured data file.
+
+Any FMI 2.0 or 3.0 co-simulation plant with a named real input (the torque) and a named real output (the
+position) serves: :func:`run_fmu` checks the names against the model description, drives the input with
+the held samples of :func:`bilateral.control.identification.excitation` (``fmpy.simulate_fmu`` with an
+input signal, one communication step per sample) and returns the output at the communication points.
+:func:`read_data` reads the columns of a CSV or Parquet file (pyarrow).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _variables(md) -> dict:
+    return {v.name: v for v in md.modelVariables}
+
+
+def check_fmu(path, input_name: str, output_name: str):
+    """The model description of ``path``; ValueError (one line) naming what is missing."""
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such FMU")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises many kinds for a file that is not an FMU
+        raise ValueError(f"{path}: not an FMU ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") \
+            from None
+    if md.coSimulation is None:
+        raise ValueError(f"{path}: no co-simulation interface (model exchange only)")
+    variables = _variables(md)
+    for name, causality in ((input_name, "input"), (output_name, "output")):
+        v = variables.get(name)
+        if v is None or v.causality != causality:
+            have = ", ".join(x.name for x in md.modelVariables if x.causality == causality) or "none"
+            raise ValueError(f"{path}: no {causality} variable {name!r} (its {causality}s: {have}); "
+                             f"name it with --{causality}")
+        if v.type not in ("Real", "Float64", "Float32"):
+            raise ValueError(f"{path}: {causality} {name!r} is {v.type}, not a real number")
+    return md
+
+
+def run_fmu(path, input_name: str, output_name: str, u: np.ndarray, dt: float, start_values=None) -> np.ndarray:
+    """theta(k dt), k = 0 .. len(u) - 1: the FMU's ``output_name`` at the communication points, with
+    ``input_name`` = u(k) held over [k dt, (k+1) dt)."""
+    from fmpy import simulate_fmu
+
+    md = check_fmu(path, input_name, output_name)
+    n = len(u)
+    t = np.arange(n + 1) * dt
+    # a held input: each value at both ends of its sample (fmpy takes the later row at a repeated time)
+    times = np.repeat(t, 2)[1:-1]
+    values = np.repeat(np.asarray(u, float), 2)
+    # the FMU's other real inputs held at their start values (fmpy warns about any input left out)
+    others = [v for v in md.modelVariables if v.causality == "input" and v.name != input_name
+              and v.type in ("Real", "Float64", "Float32")]
+    signal = np.zeros(times.size, dtype=[("time", np.float64), (input_name, np.float64)]
+                      + [(v.name, np.float64) for v in others])
+    signal["time"], signal[input_name] = times, values
+    for v in others:
+        signal[v.name] = float(v.start) if v.start not in (None, "") else 0.0
+    res = simulate_fmu(str(path), model_description=md, start_time=0.0, stop_time=n * dt, step_size=dt,
+                       output_interval=dt, input=signal, output=[output_name], start_values=start_values or {},
+                       validate=False, record_events=False)
+    y = np.asarray(res[output_name], float)
+    if y.size < n:
+        raise ValueError(f"{path}: the run stopped after {y.size} of {n} samples")
+    return y[:n]
+
+
+def read_data(path, u_column: str = "u", theta_column: str = "theta") -> tuple[np.ndarray, np.ndarray]:
+    """The columns ``u_column`` and ``theta_column`` of a CSV or Parquet file (empty cells become NaN)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such data file")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+        else:
+            import pyarrow.csv as pcsv
+
+            table = pcsv.read_csv(path)
+    except Exception as exc:
+        raise ValueError(f"{path}: not a readable CSV/Parquet table ({str(exc).splitlines()[0]})") from None
+    cols = []
+    for name in (u_column, theta_column):
+        if name not in table.column_names:
+            raise ValueError(f"{path}: no column {name!r} (columns: {', '.join(table.column_names)}); "
+                             f"name it with --u-column / --theta-column")
+        col = table.column(name)
+        try:
+            cols.append(np.asarray(col.to_numpy(zero_copy_only=False), dtype=float))
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}: column {name!r} is not numeric") from None
+    return cols[0], cols[1]
