@@ -10,8 +10,9 @@ project's MotorPlant and every FMU master feed it), an input delay L (any real n
 fractional part exact: the held input switches inside the sample), an optional constant input torque
 ``b`` (offset) and an optional Coulomb friction ``f_c``; theta(0) is always fitted.
 
-The model output is simulated exactly as :class:`bilateral.plants.motor.MotorPlant` computes it (linear:
-the closed-form ZOH response, vectorised as a difference equation; with friction: MotorPlant itself),
+The model output is simulated as :class:`bilateral.plants.motor.MotorPlant` computes it (linear: its
+closed-form ZOH response, vectorised as a difference equation; with friction: the same closed form with the
+friction torque held over the sample),
 and :func:`scipy.optimize.least_squares` minimises the simulated-output error.  Standard errors come
 from the Jacobian at the optimum, cov = s^2 (J^T J)^-1 with s^2 = RSS / (N - n_par).
 
@@ -26,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bilateral.plants.motor import MotorPlant
+from bilateral.plants.motor import zoh_response
 
 EXCITATIONS = ("prbs", "chirp", "steps")
 """The excitation signals :func:`excitation` designs."""
@@ -114,22 +115,27 @@ def simulate(model: MotorModel, u, dt: float) -> np.ndarray:
 
     Linear (no friction): the exact ZOH response of :func:`bilateral.plants.motor.zoh_response` as a
     difference equation (scipy.signal.lfilter), the fractional delay split exactly inside the sample.
-    With friction: :class:`bilateral.plants.motor.MotorPlant` itself (its ETD-RK2 integration), one
-    ``step`` per held piece."""
+    With friction: the same closed form stepped piece by piece, the friction torque held from each piece's
+    start."""
     u = np.asarray(u, float)
     n = u.size
     early, late, frac = delayed_inputs(u, model.delay, dt)
     early = early + model.offset
     late = late + model.offset
     if model.coulomb > 0.0:
-        plant = MotorPlant(K=model.K, tau=model.tau, coulomb=model.coulomb, theta0=model.theta0, dt=dt)
+        # the friction torque -f_c sgn(omega) held over each held piece of the input, from its start: the
+        # closed-form ZOH step of MotorPlant (zoh_response) per piece (MotorPlant's ETD-RK2 ramps the torque
+        # over sub-steps instead; the difference is O(h) at the reversals only)
+        th, om = float(model.theta0), 0.0
         out = np.empty(n)
-        h0 = frac * dt
+        h0, h1 = float(frac * dt), float(dt - frac * dt)
+        K, tau, fc = float(model.K), float(model.tau), float(model.coulomb)
+        early, late = early.tolist(), late.tolist()  # plain floats: the loop runs in Python
         for k in range(n):
-            out[k] = plant.theta
+            out[k] = th
             if h0 > 0.0:
-                plant.step(early[k], 0.0, h0)
-            plant.step(late[k], 0.0, dt - h0)
+                th, om = zoh_response(th, om, early[k] - fc * ((om > 0) - (om < 0)), 0.0, h0, K, tau)
+            th, om = zoh_response(th, om, late[k] - fc * ((om > 0) - (om < 0)), 0.0, h1, K, tau)
         return out
     from scipy.signal import lfilter
 

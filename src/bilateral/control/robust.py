@@ -184,6 +184,9 @@ def wks_weight(wks: float, corner_hz: float, ratio: float, dt: float):
     return [float(x) for x in num], [float(x) for x in den]
 
 
+_GAMMA_OPT: dict = {}
+"""gamma_opt of each S/KS problem bisected in this process (a design tool tries several gamma margins)."""
+
 BISECTION_WINDOW = 5e-3
 """Relative window over which a band design's bisection bridges SB10DD's scattered failures above the optimum
 (:func:`bilateral.control.hinf.is_feasible`): measured, they sit single, 0.2-0.5 % apart."""
@@ -223,7 +226,10 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
     wks = wks_weight(wks, wks_corner_hz, wks_ratio, dt)
     ws_r, wks_r = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
     P = hinf.generalized_plant(a, b, ws_r, wks_r, dt, hinf.DELTA_DEFAULT)
-    _, hi = hinf.gamma_bisection(P, rtol=1e-3, window=BISECTION_WINDOW)
+    key = (K, tau, order, band_hz, lf, hf, repr(wks), dt, wks_corner_hz, wks_ratio)
+    if key not in _GAMMA_OPT:  # the bisection does not depend on gamma_margin: once per problem
+        _GAMMA_OPT[key] = hinf.gamma_bisection(P, rtol=1e-3, window=BISECTION_WINDOW)[1]
+    hi = _GAMMA_OPT[key]
     g0 = gamma_margin * hi if gamma is None else float(gamma)
     # the first success on gamma_margin x gamma_opt, then within the bisection's window (its scattered
     # failures, hinf.is_feasible), then in 5 % steps

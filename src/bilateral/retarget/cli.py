@@ -55,7 +55,7 @@ def add_parser(sub) -> None:
     p.add_argument("--start", action="append", type=_start_value, default=[], metavar="NAME=VALUE",
                    help="a start value of the FMU (repeatable), e.g. --start K=350")
     p.add_argument("--excitation", choices=EXCITATIONS, default="prbs", help="excitation signal (default: prbs)")
-    p.add_argument("--amplitude", type=float, default=0.02, help="|u| limit of the excitation (default: 0.02)")
+    p.add_argument("--amplitude", type=float, default=0.05, help="|u| limit of the excitation (default: 0.05)")
     p.add_argument("--duration", type=float, default=5.0, help="experiment length in s (default: 5)")
     p.add_argument("--seed", type=int, default=1, help="seed of the excitation (default: 1)")
     p.add_argument("--dt", type=float, default=None,

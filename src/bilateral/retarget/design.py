@@ -15,8 +15,8 @@ The weights follow the plant and the specification (docs/retarget.md):
 - ``--band f1-f2``: the W_S corner of both axes at :data:`BAND_CORNER` x f2 (the shipped scan mirror's 8 Hz
   for its 2.5 Hz disturbance), and the bench's disturbance a sine at f2;
 - ``--noise``: W_KS scaled with the noise (0.3 at the paper's 0.01 rad), within :data:`WKS_SCALE`;
-- where SB10DD's realisation fails at the rule's gamma, gamma is raised (:data:`GAMMA_MARGINS`) before the
-  design is refused.
+- where the realisation fails at the rule's gamma, gamma is raised (:data:`GAMMA_MARGINS`) and lf relaxed
+  (:data:`LF_RELAXATION`) before the design is refused.
 
 Every design is run on a simulated bench with the identified plant (:mod:`bilateral.sim`): a design that
 diverges there is refused (exit 2).
@@ -44,8 +44,12 @@ BAND_CORNER = 3.2
 """W_S corner / the band's upper end (the shipped scan mirror: 8 Hz for 2.5 Hz)."""
 MAX_CORNER_DT = 0.2
 """The W_S corner must stay below this fraction of the sample rate (0.2 / dt: 100 Hz at 2 ms)."""
-GAMMA_MARGINS = (1.05, 1.1, 1.2)
+GAMMA_MARGINS = (1.05, 1.1, 1.2, 1.3, 1.5)
 """gamma / gamma_opt tried in turn when the realisation of the rule's design fails."""
+LF_RELAXATION = (1.0, 10.0)
+"""W_S's low-frequency demand lf times these, tried per axis at each gamma margin (a slow motor's realisation
+is ill-conditioned: its loop poles cluster near z = 1, and which (gamma, lf) realises within the 1e-2 rule
+changes with the 7th digit of tau, docs/retarget.md)."""
 
 SERVED = {"K": (0.3, 3.0), "tau": (0.3, 3.0), "delay": (0.010, 0.040), "noise": (0.0, 2 * PAPER_NOISE)}
 """The range the design is tested over (tests/test_retarget.py): K and tau as multiples of the paper's (eq. 57,
@@ -116,18 +120,38 @@ def _robust_params(motors, delay, dt, extra):
     return robust.RobustParameters(K_s=Ks, tau_s=ts, K_I=Ki, tau_I=ti, delay=delay, dt=dt, **extra)
 
 
-def _synthesise(make, what: str):
-    """``make(gamma_margin)`` for the first of :data:`GAMMA_MARGINS` whose synthesis succeeds."""
+def _search_robust(motors, delay, dt, extra, what: str, check=None):
+    """RobustParameters for ``motors`` whose band RDOBs synthesise and realise: the first gamma margin of
+    :data:`GAMMA_MARGINS` at which every axis realises with one of :data:`LF_RELAXATION` x its lf.
+    ``check(params)`` (e.g. the adaptive preset's own RDOBs) must pass too."""
+    from bilateral.control import robust
     from bilateral.control.hinf import HinfInfeasible
 
+    base = _robust_params(motors, delay, dt, extra)
     last = None
-    for gm in GAMMA_MARGINS:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                return make(gm)
-        except HinfInfeasible as exc:
-            last = exc
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for gm in GAMMA_MARGINS:
+            fields = {"gamma_margin": gm}
+            for axis, a in enumerate(AXES):
+                lf0 = getattr(base, f"ws_lf_{a.suffix}")
+                for r in LF_RELAXATION:
+                    trial = replace(base, **fields, **{f"ws_lf_{a.suffix}": lf0 * r})
+                    try:
+                        robust.axis_rdob(trial, axis)
+                    except HinfInfeasible as exc:
+                        last = exc
+                        continue
+                    fields[f"ws_lf_{a.suffix}"] = lf0 * r
+                    break
+                else:
+                    break
+            else:
+                params = replace(base, **fields)
+                try:
+                    return check(params) if check else params
+                except HinfInfeasible as exc:
+                    last = exc
     raise Unservable(f"no {what} for this plant ({last}); try another --band or --noise")
 
 
@@ -272,8 +296,7 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
 
     if preset == "robust":
         extra = _weights(band, sigma, dt)
-        params = _synthesise(lambda gm: _checked(_robust_params(motors, n_delay, dt, {**extra, "gamma_margin": gm})),
-                             "robust RDOB")
+        params = _search_robust(motors, n_delay, dt, extra, "robust RDOB")
         controller = ssp.robust_controller(spec, params)
         from bilateral.control.robust import design_robust
 
@@ -283,12 +306,12 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
 
         extra = _weights(band, sigma, dt)
 
-        def make(gm):
-            p = adaptive.AdaptiveParameters(robust=_robust_params(motors, n_delay, dt, {**extra, "gamma_margin": gm}))
+        def check(robust_params):
+            p = adaptive.AdaptiveParameters(robust=robust_params)
             adaptive.design_adaptive(p)
             return p
 
-        params = _synthesise(make, "adaptive RDOBs")
+        params = _search_robust(motors, n_delay, dt, extra, "adaptive RDOBs", check)
         controller = ssp.adaptive_controller(spec, params)
         from bilateral.control.robust import design_robust
 
@@ -304,14 +327,6 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
     return res
 
 
-def _checked(params):
-    """``params`` once its design synthesises (HinfInfeasible otherwise; memoised by the designs store)."""
-    from bilateral.control.robust import design_robust
-
-    design_robust(params)
-    return params
-
-
 def predict(res: Result) -> None:
     """The retargeted and the shipped preset on the predicting bench; :class:`Unservable` if the retargeted one
     diverges."""
@@ -320,6 +335,10 @@ def predict(res: Result) -> None:
     res.predicted, res.trajectories["retargeted"] = run_bench(_controller(res.preset, res.params), b)
     res.shipped, res.trajectories["shipped"] = run_bench(_shipped_controller(res.preset, res.delay, res.dt), b)
     if res.predicted["diverged"]:
+        if res.preset == "paper" and res.noise > 0:
+            raise Unservable(f"the paper design diverges on the simulated bench at t = {res.predicted['t_diverged']:.3g} "
+                             f"s with noise {res.noise:g} rad (its GPC predictor amplifies the noise, docs/robust-mode.md): "
+                             f"use --preset robust")
         raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
                          f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")

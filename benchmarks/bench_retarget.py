@@ -1,0 +1,99 @@
+"""Identification accuracy and the range `bilateral design` serves (docs/retarget.md).
+
+1. Identification: K, tau and the delay of a motor from a 5 s PRBS experiment (|u| <= 0.02) at the paper's noise
+   (0.01 rad), 10 noise seeds each, on the paper's scan mirror, the docs' example motor and two corners; the
+   target is K and tau within 2 %.
+2. The range: the robust preset (docs/retarget.md): the robust preset retargeted to every corner of
+K, tau in {0.3, 3} x the paper's, delay in {10, 40} ms, noise in {0.01, 0.02} rad (and the centre), run on the
+predicting bench (bench-B's signals, 10 s, metrics over [5, 10] s) next to the shipped robust set.
+
+    PYTHONPATH=src python benchmarks/bench_retarget.py [--short] [--identify-only]
+
+Prints one row per corner: the retargeted and the shipped set's sync rms (or where it diverges), the design
+time; the target is sync rms <= 2 x 0.0159 (the shipped set on its own plant, bench-B)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+import warnings
+
+from bilateral.control.identification import MotorModel
+from bilateral.retarget import design as dz
+from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+TARGET = 2 * 0.0159
+
+
+def plant_file(ks: float, ts: float) -> PlantFile:
+    axes = {name: AxisPlant(MotorModel(m.K * ks, m.tau * ts)) for name, m in zip(("scan_mirror", "detector"),
+                                                                                  dz.PAPER_MOTORS)}
+    return PlantFile(axes=axes, dt=0.002)
+
+
+def corners():
+    yield 1.0, 1.0, 0.02, 0.01
+    yield from itertools.product((0.3, 3.0), (0.3, 3.0), (0.010, 0.040), (0.01, 0.02))
+
+
+def identification(seeds: int = 10) -> bool:
+    import numpy as np
+
+    from bilateral.control import identification as idf
+
+    dt, amp = 0.002, 0.02
+    u = idf.excitation("prbs", 5.0, dt, amp, clock=2)
+    print("| motor | K | tau (s) | delay (s) | max abs K error | max abs tau error | max abs delay error | "
+          "mean stderr tau | fit (s) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    ok = True
+    for label, K, tau, L in (("paper scan mirror", 700.0, 0.0039996, 0.020), ("docs example", 350.0, 0.012, 0.024),
+                             ("K 3x, tau 3x", 2100.0, 0.012, 0.040), ("K 0.3x, tau 1x", 210.0, 0.004, 0.010)):
+        clean = idf.simulate(idf.MotorModel(K, tau, L), u, dt)
+        eK, et, eL, se, took = [], [], [], [], 0.0
+        for seed in range(seeds):
+            y = clean + 0.01 * np.random.default_rng(seed).standard_normal(u.size)
+            t0 = time.perf_counter()
+            f = idf.fit(u, y, dt)
+            took += time.perf_counter() - t0
+            eK.append(abs(f.model.K / K - 1))
+            et.append(abs(f.model.tau / tau - 1))
+            eL.append(abs(f.model.delay - L))
+            se.append(f.stderr["tau"] / tau)
+        ok &= max(eK) <= 0.02 and max(et) <= 0.02
+        print(f"| {label} | {K:g} | {tau:g} | {L:g} | {100 * max(eK):.2f} % | {100 * max(et):.2f} % | "
+              f"{1e3 * max(eL):.2f} ms | {100 * np.mean(se):.2f} % | {took / seeds:.2f} |", flush=True)
+    print(f"\nK and tau within 2 %: {'met' if ok else 'NOT met'}\n")
+    return ok
+
+
+def main(short: bool = False) -> int:
+    warnings.simplefilter("ignore")
+    identification(3 if short else 10)
+    if "--identify-only" in sys.argv:
+        return 0
+    duration, t_ss = (3.0, 1.5) if short else (10.0, 5.0)
+    print(f"| K x | tau x | delay (s) | noise | retargeted sync rms | shipped sync rms | design (s) |")
+    print("|---|---|---|---|---|---|---|")
+    worst = 0.0
+    for ks, ts, delay, noise in corners():
+        t0 = time.perf_counter()
+        try:
+            res = dz.design(plant_file(ks, ts), "robust", delay=delay, noise=noise, bench=False)
+            took = time.perf_counter() - t0
+            b = dz.make_bench(res.motors, res.delay, noise, None, res.dt, duration, t_ss)
+            rec, _ = dz.run_bench(dz._controller("robust", res.params), b)
+            shp, _ = dz.run_bench(dz._shipped_controller("robust", res.delay, res.dt), b)
+            cell = lambda r: f"diverges at {r['t_diverged']:.3g} s" if r["diverged"] else f"{r['sync_rms']:.4f}"  # noqa: E731
+            worst = max(worst, float("inf") if rec["diverged"] else rec["sync_rms"])
+            print(f"| {ks:g} | {ts:g} | {delay:g} | {noise:g} | {cell(rec)} | {cell(shp)} | {took:.1f} |", flush=True)
+        except ValueError as exc:
+            worst = float("inf")
+            print(f"| {ks:g} | {ts:g} | {delay:g} | {noise:g} | refused: {exc} | | |", flush=True)
+    print(f"\nworst retargeted sync rms {worst:.4f} (target <= {TARGET:.4f}): {'met' if worst <= TARGET else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main("--short" in sys.argv))

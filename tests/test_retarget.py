@@ -1,0 +1,187 @@
+"""bilateral identify / bilateral design (docs/retarget.md): the fit, the plant FMU experiment, the designs over
+the served range, and bad input (exit 2, one line, nothing written)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from bilateral.cli import main
+from bilateral.control import identification as idf
+from bilateral.control.identification import MotorModel
+from bilateral.plants.motor import MotorPlant
+
+DT = 0.002
+
+
+def _measured(model, seconds=5.0, amplitude=0.05, noise=0.01, seed=0, kind="prbs"):
+    u = idf.excitation(kind, seconds, DT, amplitude)
+    theta = idf.simulate(model, u, DT) + noise * np.random.default_rng(seed).standard_normal(u.size)
+    return u, theta
+
+
+def test_the_model_output_is_the_motor_plants():
+    """simulate() (a difference equation, the fractional delay split inside the sample) equals MotorPlant
+    stepped piece by piece, linear and with friction (MotorPlant itself, the ETD-RK2 path)."""
+    u = idf.excitation("chirp", 1.0, DT, 0.02)
+    for delay in (0.0, 0.007, 0.02):
+        m = MotorModel(350.0, 0.012, delay, offset=0.001, theta0=0.3)
+        plant = MotorPlant(K=350.0, tau=0.012, theta0=0.3)
+        early, late, frac = idf.delayed_inputs(u, delay, DT)
+        ref = []
+        for k in range(u.size):
+            ref.append(plant.theta)
+            if frac:
+                plant.step(early[k] + 0.001, 0.0, frac * DT)
+            plant.step(late[k] + 0.001, 0.0, DT - frac * DT)
+        assert np.max(np.abs(idf.simulate(m, u, DT) - ref)) < 1e-9
+    # with friction: close to MotorPlant's ETD-RK2 (the torque held per piece instead of ramped)
+    plant = MotorPlant(K=350.0, tau=0.012, coulomb=0.002)
+    ref = []
+    for k in range(u.size):
+        ref.append(plant.theta)
+        plant.step(u[k], 0.0, DT)
+    with_friction = idf.simulate(MotorModel(350.0, 0.012, coulomb=0.002), u, DT)
+    frictionless = idf.simulate(MotorModel(350.0, 0.012), u, DT)
+    assert np.max(np.abs(with_friction - ref)) < 0.05 * np.max(np.abs(frictionless - ref))
+
+
+@pytest.mark.parametrize("K, tau, delay", [(700.0, 0.004, 0.02), (350.0, 0.012, 0.024)])
+def test_fit_recovers_the_motor_within_its_standard_errors(K, tau, delay):
+    u, theta = _measured(MotorModel(K, tau, delay, theta0=0.1))
+    fit = idf.fit(u, theta, DT)
+    m = fit.model
+    assert abs(m.K / K - 1) < 0.01 and abs(m.tau / tau - 1) < 0.04 and abs(m.delay - delay) < 1e-3
+    for name, true in (("K", K), ("tau", tau), ("delay", delay)):
+        assert 0 < fit.stderr[name] and abs(getattr(m, name) - true) < 4 * fit.stderr[name], name
+    assert 0.009 < fit.rms < 0.011  # the residual is the noise
+
+
+def test_fit_with_friction_and_offset():
+    true = MotorModel(700.0, 0.004, 0.01, offset=0.002, coulomb=0.004)
+    u, theta = _measured(true, seconds=1.2, amplitude=0.05, noise=0.005, kind="steps")
+    fit = idf.fit(u, theta, DT, coulomb=True, offset=True, max_delay=0.03)
+    assert abs(fit.model.coulomb / true.coulomb - 1) < 0.2
+    assert abs(fit.model.offset - true.offset) < 5e-4
+    assert abs(fit.model.K / true.K - 1) < 0.03
+
+
+def test_excitations_keep_their_amplitude_limit():
+    for kind in idf.EXCITATIONS:
+        u = idf.excitation(kind, 2.0, DT, 0.03)
+        assert u.size == 1000 and np.max(np.abs(u)) <= 0.03 + 1e-15 and np.ptp(u) > 0.03
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _csv(path, u, theta):
+    path.write_text("u,theta\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(u, theta)))
+
+
+def test_identify_from_data_writes_the_plant_file(tmp_path, capsys):
+    u, theta = _measured(MotorModel(350.0, 0.012, 0.024))
+    _csv(tmp_path / "run.csv", u, theta)
+    code, out, _ = _run(["identify", "--data", str(tmp_path / "run.csv"), "--dt", str(DT), "--out",
+                         str(tmp_path / "plant.toml"), "--plot", str(tmp_path / "fit.png")], capsys)
+    assert code == 0 and "K = 3" in out and "residual rms" in out
+    from bilateral.retarget import plantfile
+
+    p = plantfile.read(tmp_path / "plant.toml")
+    assert abs(p.axis("detector").model.K / 350 - 1) < 0.01 and p.axis("scan_mirror").stderr["tau"] > 0
+    assert (tmp_path / "fit.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("case, message", [
+    ("gap", "missing or non-finite"), ("short", "too short"), ("static", "not a motor"), ("column", "no column"),
+])
+def test_identify_refuses_bad_data(tmp_path, capsys, case, message):
+    u, theta = _measured(MotorModel(700.0, 0.004, 0.02))
+    if case == "gap":
+        theta[500] = np.nan
+    elif case == "short":
+        u, theta = u[:100], theta[:100]
+    elif case == "static":  # no integrator: theta = 20 u
+        theta = 20 * u + 0.01 * np.random.default_rng(1).standard_normal(u.size)
+    _csv(tmp_path / "run.csv", u, theta)
+    extra = ["--theta-column", "angle"] if case == "column" else []
+    code, out, err = _run(["identify", "--data", str(tmp_path / "run.csv"), "--dt", str(DT), "--out",
+                           str(tmp_path / "plant.toml"), *extra], capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "plant.toml").exists()
+
+
+@pytest.fixture(scope="module")
+def motor_fmus(tmp_path_factory):
+    """The project's MotorPlant FMU in its three editions (build_fmu.py --only MotorPlant)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path_factory.mktemp("motor-fmus")
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, str(root / "build_fmu.py"), "--only", "MotorPlant", "--out", str(out)],
+                   check=True, capture_output=True, cwd=root)
+    return {"pythonfmu": out / "MotorPlant.fmu", "native": out / "native" / "MotorPlant.fmu",
+            "fmi3": out / "fmi3" / "MotorPlant.fmu"}
+
+
+def test_identify_through_every_edition_of_the_motor_fmu(motor_fmus, tmp_path, capsys):
+    from bilateral.retarget import experiment, plantfile
+
+    u = idf.excitation("prbs", 1.0, DT, 0.02)
+    ref = idf.simulate(MotorModel(350.0, 0.012), u, DT)
+    for edition, fmu in motor_fmus.items():  # the held input reaches every edition sample for sample
+        y = experiment.run_fmu(fmu, "u", "theta", u, DT, {"K": 350.0, "tau": 0.012})
+        assert np.max(np.abs(y - ref)) < 1e-9, edition
+    code, out, _ = _run(["identify", "--fmu", str(motor_fmus["fmi3"]), "--start", "K=350", "--start", "tau=0.012",
+                         "--out", str(tmp_path / "plant.toml")], capsys)
+    assert code == 0
+    m = plantfile.read(tmp_path / "plant.toml").axis("scan_mirror").model
+    assert abs(m.K / 350 - 1) < 0.01 and abs(m.tau / 0.012 - 1) < 0.05
+    code, _, err = _run(["identify", "--fmu", str(motor_fmus["pythonfmu"]), "--input", "torque", "--out",
+                         str(tmp_path / "other.toml")], capsys)
+    assert code == 2 and "no input variable 'torque'" in err and "u, d" in err
+    assert not (tmp_path / "other.toml").exists()
+
+
+def _plant_toml(path, K, tau, delay=0.0):
+    path.write_text(f"dt = 0.002\n[motor]\nK = {K!r}\ntau = {tau!r}\ndelay = {delay!r}\nresidual_rms = 0.01\n")
+    return path
+
+
+@pytest.mark.parametrize("case, message", [
+    ("negative", "is not a motor's"), ("band", "cannot be served"), ("paper-noise", "use --preset robust"),
+])
+def test_design_refuses_what_it_cannot_serve(tmp_path, capsys, case, message):
+    plant = _plant_toml(tmp_path / "plant.toml", -350.0 if case == "negative" else 350.0, 0.012)
+    extra = {"band": ["--band", "1-40"], "paper-noise": ["--preset", "paper"]}.get(case, [])
+    code, _, err = _run(["design", str(plant), "--delay", "0.02", "--out", str(tmp_path / "set.ssv"), *extra], capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "set.ssv").exists() and not (tmp_path / "set.report").exists()
+
+
+# a coarse grid over the served range (docs/retarget.md; the full grid: benchmarks/bench_retarget.py)
+GRID = [(0.3, 0.3, 0.040, 0.02), (0.3, 3.0, 0.010, 0.01), (3.0, 0.3, 0.010, 0.02), (3.0, 3.0, 0.040, 0.01)]
+
+
+@pytest.mark.parametrize("ks, ts, delay, noise", GRID)
+def test_designs_over_the_range_do_not_diverge(ks, ts, delay, noise):
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    plant = PlantFile(axes={n: AxisPlant(MotorModel(m.K * ks, m.tau * ts)) for n, m in
+                            zip(("scan_mirror", "detector"), dz.PAPER_MOTORS)}, dt=DT)
+    res = dz.design(plant, "robust", delay=delay, noise=noise, bench=False)
+    b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
+    rec, _ = dz.run_bench(dz._controller("robust", res.params), b)
+    assert not rec["diverged"] and rec["sync_rms"] < 0.05
+    # the set carries the plant it was designed for, through the project's set writer
+    text = dz.set_text(res, "grid")
+    assert f'"controller.robust_K_s"><ssv:Real value="{res.motors[0][0]!r}"' in text
