@@ -117,18 +117,10 @@ def test_identify_refuses_bad_data(tmp_path, capsys, case, message):
 
 
 @pytest.fixture(scope="module")
-def motor_fmus(tmp_path_factory):
-    """The project's MotorPlant FMU in its three editions (build_fmu.py --only MotorPlant)."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    out = tmp_path_factory.mktemp("motor-fmus")
-    root = Path(__file__).resolve().parents[1]
-    subprocess.run([sys.executable, str(root / "build_fmu.py"), "--only", "MotorPlant", "--out", str(out)],
-                   check=True, capture_output=True, cwd=root)
-    return {"pythonfmu": out / "MotorPlant.fmu", "native": out / "native" / "MotorPlant.fmu",
-            "fmi3": out / "fmi3" / "MotorPlant.fmu"}
+def motor_fmus(built_fmus):
+    """The project's MotorPlant FMU in its three editions (the session's build_fmu.py output)."""
+    return {"pythonfmu": built_fmus / "MotorPlant.fmu", "native": built_fmus / "native" / "MotorPlant.fmu",
+            "fmi3": built_fmus / "fmi3" / "MotorPlant.fmu"}
 
 
 def test_identify_through_every_edition_of_the_motor_fmu(motor_fmus, tmp_path, capsys):

@@ -19,7 +19,9 @@ N_FREQ = 600
 
 
 def _zinv(p, z):
-    return np.polyval(np.asarray(p, float)[::-1], 1.0 / z)
+    from bilateral.control.robust import _zinv_exact  # extended precision: the poles cluster near z = 1
+
+    return _zinv_exact(p, z)
 
 
 def responses(rdob, dt: float, f=None):
