@@ -174,6 +174,15 @@ def test_designs_over_the_range_do_not_diverge(ks, ts, delay, noise):
     b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
     rec, _ = dz.run_bench(dz._controller("robust", res.params), b)
     assert not rec["diverged"] and rec["sync_rms"] < 0.05
-    # the set carries the plant it was designed for, through the project's set writer
-    text = dz.set_text(res, "grid")
-    assert f'"controller.robust_K_s"><ssv:Real value="{res.motors[0][0]!r}"' in text
+    # the set carries the plant it was designed for, through the project's set writer, and the controller
+    # FMU's own reader takes it (its run-time check: the filters belong to robust_K_*, robust_tau_*)
+    from lxml import etree
+
+    from bilateral.fmi.controller_presets import robust_from_fmu
+
+    root = etree.fromstring(dz.set_text(res, "grid").encode())
+    values = {p.get("name")[len("controller."):]: float(p[0].get("value")) if p[0].tag.endswith("Real")
+              else int(p[0].get("value")) if p[0].tag.endswith("Integer") else p[0].get("value") == "true"
+              for p in root.iter("{*}Parameter")}
+    design = robust_from_fmu(values)
+    assert (design.params.K_s, design.params.tau_I) == (res.motors[0][0], res.motors[1][1])
