@@ -1,6 +1,7 @@
 """Identification accuracy and the range `bilateral design` serves (docs/retarget.md).
 
-1. Identification: K, tau and the delay of a motor from a 5 s PRBS experiment (|u| <= 0.02) at the paper's noise
+1. Identification: K, tau and the delay of a motor from a 5 s PRBS experiment (|u| <= 0.05, bilateral identify's
+   default) at the paper's noise
    (0.01 rad), 10 noise seeds each, on the paper's scan mirror, the docs' example motor and two corners; the
    target is K and tau within 2 %.
 2. The range: the robust preset (docs/retarget.md): the robust preset retargeted to every corner of
@@ -42,7 +43,7 @@ def identification(seeds: int = 10) -> bool:
 
     from bilateral.control import identification as idf
 
-    dt, amp = 0.002, 0.02
+    dt, amp = 0.002, 0.05
     u = idf.excitation("prbs", 5.0, dt, amp, clock=2)
     print("| motor | K | tau (s) | delay (s) | max abs K error | max abs tau error | max abs delay error | "
           "mean stderr tau | fit (s) |")

@@ -107,12 +107,14 @@ def plot_fit(t, u, theta, fit, title: str) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, gridspec_kw={"height_ratios": (3, 1)})
-    a0.plot(t, theta, lw=0.6, color="0.5", label="measured")
-    a0.plot(t, fit.theta_model, lw=1.0, color="C0", label="model")
+    fig, (a0, ar, a1) = plt.subplots(3, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": (3, 1, 1)})
+    a0.plot(t, theta, ".", ms=1.5, color="0.55", label="measured")
+    a0.plot(t, fit.theta_model, lw=0.9, color="C0", label="model")
     a0.set_ylabel("theta (rad)")
     a0.set_title(title, fontsize=9)
     a0.legend(loc="best", fontsize=8)
+    ar.plot(t, theta - fit.theta_model, lw=0.5, color="C3")
+    ar.set_ylabel("residual (rad)")
     a1.plot(t, u, lw=0.6, color="C1")
     a1.set_ylabel("u")
     a1.set_xlabel("t (s)")
@@ -147,8 +149,10 @@ def identify_main(args) -> int:
     print(fit.summary())
     if args.plot:
         t = np.arange(len(u)) * dt
-        _write(Path(args.plot), plot_fit(t, u, theta, fit, f"{source}: K = {fit.model.K:.4g}, tau = "
-                                         f"{fit.model.tau:.4g} s, delay = {fit.model.delay:.4g} s"))
+        m = fit.model
+        title = (f"{source}\nK = {m.K:.4g}, tau = {m.tau:.4g} s, delay = {m.delay:.3g} s, "
+                 f"residual rms {fit.rms:.3g} rad")
+        _write(Path(args.plot), plot_fit(t, u, theta, fit, title))
         print(f"wrote {args.plot}")
     if args.out:
         out = Path(args.out)
