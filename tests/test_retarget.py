@@ -149,11 +149,13 @@ def _plant_toml(path, K, tau, delay=0.0):
 
 @pytest.mark.parametrize("case, message", [
     ("negative", "is not a motor's"), ("band", "cannot be served"), ("paper-noise", "use --preset robust"),
+    ("long-delay", "4096"),
 ])
 def test_design_refuses_what_it_cannot_serve(tmp_path, capsys, case, message):
     plant = _plant_toml(tmp_path / "plant.toml", -350.0 if case == "negative" else 350.0, 0.012)
     extra = {"band": ["--band", "1-40"], "paper-noise": ["--preset", "paper"]}.get(case, [])
-    code, _, err = _run(["design", str(plant), "--delay", "0.02", "--out", str(tmp_path / "set.ssv"), *extra], capsys)
+    delay = "10" if case == "long-delay" else "0.02"  # 5000 samples: beyond the delay line's declared 4096
+    code, _, err = _run(["design", str(plant), "--delay", delay, "--out", str(tmp_path / "set.ssv"), *extra], capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "set.ssv").exists() and not (tmp_path / "set.report").exists()
 

@@ -57,6 +57,13 @@ SERVED = {"K": (0.3, 3.0), "tau": (0.3, 3.0), "delay": (0.010, 0.040), "noise": 
 
 BENCH_DURATION, BENCH_T_SS = 6.0, 3.0
 """The predicting bench: bench-B's signals over 6 s, metrics over [3, 6] s."""
+MISMATCH = ((0.9, 0.8), (0.9, 1.2), (1.1, 0.8), (1.1, 1.2))
+"""(K, tau) factors of the true motors against the identified ones (the corners of K +-10 %, tau +-20 %: ten times
+what bilateral identify's standard errors are in a 5 s experiment at the paper's noise) on which the retargeted set
+must hold (3 s each, metrics over [1.5, 3] s)."""
+MISMATCH_SYNC_FACTOR = 3.0
+"""On those corners the sync rms may grow to this multiple of the nominal prediction; beyond, the design is refused
+(e.g. a delay too long for the mismatch: a Smith predictor's tolerance shrinks with the delay)."""
 
 PAPER_MOTORS = tuple(identify(m) for m in _bench.MODELS)
 
@@ -81,6 +88,7 @@ class Result:
     predicted: dict = field(default_factory=dict)  # record of the retargeted design on the bench
     shipped: dict = field(default_factory=dict)  # record of the shipped preset on the same bench
     trajectories: dict = field(default_factory=dict)
+    mismatch: dict = field(default_factory=dict)  # (K factor, tau factor) -> record of the retargeted set
     notes: list = field(default_factory=list)
 
 
@@ -324,6 +332,7 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
                  params=params, controller=controller, rdobs=tuple(rdobs), notes=notes)
     if bench:
         predict(res)
+        predict_mismatch(res)
     return res
 
 
@@ -342,6 +351,21 @@ def predict(res: Result) -> None:
         raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
                          f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
+
+
+def predict_mismatch(res: Result) -> None:
+    """The retargeted set on motors off the identified ones by :data:`MISMATCH` (``res.mismatch``)."""
+    for kf, tf in MISMATCH:
+        motors = tuple((K * kf, t * tf) for K, t in res.motors)
+        b = make_bench(motors, res.delay, res.noise, res.band, res.dt, duration=3.0, t_ss=1.5)
+        res.mismatch[(kf, tf)], _ = run_bench(_controller(res.preset, res.params), b)
+    limit = MISMATCH_SYNC_FACTOR * res.predicted["sync_rms"]
+    for (kf, tf), rec in res.mismatch.items():
+        if rec["diverged"] or not rec["sync_rms"] <= limit:
+            what = f"diverges at t = {rec['t_diverged']:.3g} s" if rec["diverged"] else \
+                f"reaches sync rms {rec['sync_rms']:.3g} rad (> {MISMATCH_SYNC_FACTOR:g} x {res.predicted['sync_rms']:.3g})"
+            raise Unservable(f"the {res.preset} design {what} on a motor with K x {kf:g}, tau x {tf:g} (delay "
+                             f"{res.delay * res.dt:g} s): shorten the delay or identify the motor more closely")
 
 
 def set_text(res: Result, name: str) -> str:

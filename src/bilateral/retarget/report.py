@@ -187,6 +187,14 @@ def markdown(res, plant, set_name: str) -> str:
               "| set | sync rms | scan-mirror tracking rms | detector tracking rms |", "|---|---|---|---|",
               f"| retargeted | {_fmt(res.predicted)} |", f"| shipped {res.preset} | {_fmt(res.shipped)} |", "",
               "![bench](bench.png)", ""]
+    if res.mismatch:
+        lines += ["## Mismatch in closed loop", "",
+                  "The retargeted set on motors off the identified ones (both axes; 3 s runs, metrics over "
+                  "[1.5, 3] s; the delay and noise as above):", "",
+                  "| true K / identified | true tau / identified | sync rms | scan-mirror tracking rms | "
+                  "detector tracking rms |", "|---|---|---|---|---|"]
+        lines += [f"| {kf:g} | {tf:g} | {_fmt(rec)} |" for (kf, tf), rec in res.mismatch.items()]
+        lines.append("")
     if res.notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in res.notes] + [""]
     return "\n".join(lines)
