@@ -48,7 +48,7 @@ def identification(seeds: int = 10) -> bool:
     print("| motor | K | tau (s) | delay (s) | max abs K error | max abs tau error | max abs delay error | "
           "mean stderr tau | fit (s) |")
     print("|---|---|---|---|---|---|---|---|---|")
-    ok = True
+    missed = []
     for label, K, tau, L in (("paper scan mirror", 700.0, 0.0039996, 0.020), ("docs example", 350.0, 0.012, 0.024),
                              ("K 3x, tau 3x", 2100.0, 0.012, 0.040), ("K 0.3x, tau 1x", 210.0, 0.004, 0.010)):
         clean = idf.simulate(idf.MotorModel(K, tau, L), u, dt)
@@ -62,11 +62,12 @@ def identification(seeds: int = 10) -> bool:
             et.append(abs(f.model.tau / tau - 1))
             eL.append(abs(f.model.delay - L))
             se.append(f.stderr["tau"] / tau)
-        ok &= max(eK) <= 0.02 and max(et) <= 0.02
+        if not (max(eK) <= 0.02 and max(et) <= 0.02):
+            missed.append(label)
         print(f"| {label} | {K:g} | {tau:g} | {L:g} | {100 * max(eK):.2f} % | {100 * max(et):.2f} % | "
               f"{1e3 * max(eL):.2f} ms | {100 * np.mean(se):.2f} % | {took / seeds:.2f} |", flush=True)
-    print(f"\nK and tau within 2 %: {'met' if ok else 'NOT met'}\n")
-    return ok
+    print(f"\nK and tau within 2 %: {'met on every motor' if not missed else 'NOT met on ' + ', '.join(missed)}\n")
+    return not missed
 
 
 def main(short: bool = False) -> int:
@@ -75,7 +76,8 @@ def main(short: bool = False) -> int:
     if "--identify-only" in sys.argv:
         return 0
     duration, t_ss = (3.0, 1.5) if short else (10.0, 5.0)
-    print(f"| K x | tau x | delay (s) | noise | retargeted sync rms | shipped sync rms | design (s) |")
+    # synthesis time of each corner; a motor designed before in this process is memoised (0.0)
+    print("| K x | tau x | delay (s) | noise | retargeted sync rms | shipped sync rms | synthesis (s) |")
     print("|---|---|---|---|---|---|---|")
     worst = 0.0
     for ks, ts, delay, noise in corners():
