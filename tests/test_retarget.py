@@ -97,8 +97,20 @@ def test_identify_from_data_writes_the_plant_file(tmp_path, capsys):
     assert (tmp_path / "fit.png").stat().st_size > 1000
 
 
+def test_identify_from_parquet_takes_dt_from_its_time_column(tmp_path, capsys):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    u, theta = _measured(MotorModel(700.0, 0.004, 0.02))
+    pq.write_table(pa.table({"time": np.arange(u.size) * DT, "torque": u, "angle": theta}), tmp_path / "run.parquet")
+    code, out, _ = _run(["identify", "--data", str(tmp_path / "run.parquet"), "--u-column", "torque",
+                         "--theta-column", "angle"], capsys)
+    assert code == 0 and "(dt = 0.002 s)" in out and "K = 699." in out
+
+
 @pytest.mark.parametrize("case, message", [
     ("gap", "missing or non-finite"), ("short", "too short"), ("static", "not a motor"), ("column", "no column"),
+    ("missing-row", "not evenly spaced"),
 ])
 def test_identify_refuses_bad_data(tmp_path, capsys, case, message):
     u, theta = _measured(MotorModel(700.0, 0.004, 0.02))
@@ -108,7 +120,12 @@ def test_identify_refuses_bad_data(tmp_path, capsys, case, message):
         u, theta = u[:100], theta[:100]
     elif case == "static":  # no integrator: theta = 20 u
         theta = 20 * u + 0.01 * np.random.default_rng(1).standard_normal(u.size)
-    _csv(tmp_path / "run.csv", u, theta)
+    if case == "missing-row":  # a time column with one row left out
+        t = np.delete(np.arange(u.size) * DT, 700)
+        (tmp_path / "run.csv").write_text("t,u,theta\n" + "".join(
+            f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in zip(t, np.delete(u, 700), np.delete(theta, 700))))
+    else:
+        _csv(tmp_path / "run.csv", u, theta)
     extra = ["--theta-column", "angle"] if case == "column" else []
     code, out, err = _run(["identify", "--data", str(tmp_path / "run.csv"), "--dt", str(DT), "--out",
                            str(tmp_path / "plant.toml"), *extra], capsys)

@@ -59,9 +59,13 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=float, default=5.0, help="experiment length in s (default: 5)")
     p.add_argument("--seed", type=int, default=1, help="seed of the excitation (default: 1)")
     p.add_argument("--dt", type=float, default=None,
-                   help="sample time in s (FMU: the communication step, default 0.002; data: required)")
+                   help="sample time in s (FMU: the communication step, default 0.002; data: required without a "
+                        "time column)")
     p.add_argument("--u-column", default="u", help="data column of the input (default: u)")
     p.add_argument("--theta-column", default="theta", help="data column of the angle (default: theta)")
+    p.add_argument("--time-column", default=None,
+                   help="data column of the time (default: time or t if present; then dt comes from it and "
+                        "uneven rows are refused)")
     p.add_argument("--coulomb", action="store_true", help="also fit a Coulomb friction torque")
     p.add_argument("--offset", action="store_true", help="also fit a constant input torque")
     p.add_argument("--max-delay", type=float, default=0.1, help="largest delay searched, s (default: 0.1)")
@@ -139,10 +143,7 @@ def identify_main(args) -> int:
         source = (f"fmu {Path(args.fmu).name}: {args.input} -> {args.output}, {args.excitation} {args.duration:g} s, "
                   f"|u| <= {args.amplitude:g}, seed {args.seed}")
     else:
-        if args.dt is None:
-            raise ValueError("--data needs the sample time: give --dt")
-        dt = args.dt
-        u, theta = experiment.read_data(args.data, args.u_column, args.theta_column)
+        u, theta, dt = experiment.read_data(args.data, args.u_column, args.theta_column, args.time_column, args.dt)
         source = f"data {Path(args.data).name}: {args.u_column} -> {args.theta_column}"
     fit = idf.fit(u, theta, dt, coulomb=args.coulomb, offset=args.offset, max_delay=args.max_delay)
     print(f"identified {args.axis} from {source}")

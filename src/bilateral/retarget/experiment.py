@@ -72,8 +72,16 @@ def run_fmu(path, input_name: str, output_name: str, u: np.ndarray, dt: float, s
     return y[:n]
 
 
-def read_data(path, u_column: str = "u", theta_column: str = "theta") -> tuple[np.ndarray, np.ndarray]:
-    """The columns ``u_column`` and ``theta_column`` of a CSV or Parquet file (empty cells become NaN)."""
+TIME_COLUMNS = ("time", "t")
+"""A data file's time column, if it has one (or name it with ``time_column``)."""
+
+
+def read_data(path, u_column: str = "u", theta_column: str = "theta", time_column: str | None = None,
+              dt: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(u, theta, dt)``: the columns ``u_column`` and ``theta_column`` of a CSV or Parquet file (empty cells
+    become NaN).  With a time column (``time_column``, else ``time`` or ``t`` if present) the rows must be evenly
+    spaced (a missing row is a gap: ValueError naming where) and ``dt`` is taken from it unless given (then they
+    must agree)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such data file")
@@ -98,4 +106,23 @@ def read_data(path, u_column: str = "u", theta_column: str = "theta") -> tuple[n
             cols.append(np.asarray(col.to_numpy(zero_copy_only=False), dtype=float))
         except (TypeError, ValueError):
             raise ValueError(f"{path}: column {name!r} is not numeric") from None
-    return cols[0], cols[1]
+    tname = time_column or next((c for c in TIME_COLUMNS if c in table.column_names), None)
+    if time_column and time_column not in table.column_names:
+        raise ValueError(f"{path}: no column {time_column!r} (columns: {', '.join(table.column_names)})")
+    if tname is not None:
+        t = np.asarray(table.column(tname).to_numpy(zero_copy_only=False), dtype=float)
+        steps = np.diff(t)
+        if t.size < 2 or not np.all(np.isfinite(t)):
+            raise ValueError(f"{path}: the time column {tname!r} has missing values")
+        step = float(np.median(steps))
+        bad = np.nonzero(np.abs(steps - step) > 1e-6 * max(step, 1e-300) + 1e-12)[0]
+        if not step > 0 or bad.size:
+            k = int(bad[0]) if bad.size else 0
+            raise ValueError(f"{path}: the rows are not evenly spaced in {tname!r} (a gap between t = {t[k]:g} and "
+                             f"{t[k + 1]:g} s, the step is {step:g} s): fill or cut the gap")
+        if dt is not None and abs(dt - step) > 1e-6 * step:
+            raise ValueError(f"{path}: --dt {dt:g} s differs from the time column's step {step:g} s")
+        dt = step
+    if dt is None:
+        raise ValueError(f"{path}: no time column ({' or '.join(TIME_COLUMNS)}): give the sample time with --dt")
+    return cols[0], cols[1], float(dt)
