@@ -205,3 +205,39 @@ def test_designs_over_the_range_do_not_diverge(ks, ts, delay, noise):
               for p in root.iter("{*}Parameter")}
     design = robust_from_fmu(values)
     assert (design.params.K_s, design.params.tau_I) == (res.motors[0][0], res.motors[1][1])
+
+
+def _set_values(text: str) -> dict:
+    from lxml import etree
+
+    out = {}
+    for p in etree.fromstring(text.encode()).iter("{*}Parameter"):
+        tag, value = p[0].tag.rsplit("}", 1)[1], p[0].get("value")
+        out[p.get("name")[len("controller."):]] = (float(value) if tag == "Real" else int(value) if tag == "Integer"
+                                                  else value == "true")
+    return out
+
+
+@pytest.mark.parametrize("preset, noise", [("adaptive", 0.01), ("paper", 0.0)])
+def test_other_presets_retarget(preset, noise):
+    """The adaptive and the paper preset designed for a motor half as strong and 2.5x slower: the set is taken by
+    the controller FMU's reader of that preset, and the design does not diverge on a short bench."""
+    from bilateral.fmi import controller_presets as cp
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    plant = PlantFile(axes={"motor": AxisPlant(MotorModel(350.0, 0.010))}, dt=DT)
+    res = dz.design(plant, preset, delay=0.02, noise=noise, bench=False)
+    values = _set_values(dz.set_text(res, preset))
+    if preset == "adaptive":
+        assert cp.adaptive_from_fmu(values).robust.params.K_s == 350.0
+    else:
+        from bilateral.parameters.sampled import SAMPLED
+
+        # parameters_for leaves divergence_bound at the FMU's default, as in the shipped paper sets
+        cfg, _ = cp.paper_from_fmu({"divergence_bound": SAMPLED["divergence_bound"].default, **values})
+        assert cfg.axes[0].model.a == res.params[1][0].a
+    b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
+    rec, _ = dz.run_bench(dz._controller(preset, res.params), b)
+    assert not rec["diverged"]
