@@ -241,3 +241,25 @@ def test_other_presets_retarget(preset, noise):
     b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
     rec, _ = dz.run_bench(dz._controller(preset, res.params), b)
     assert not rec["diverged"]
+
+
+def test_every_controller_edition_takes_the_retargeted_set(built_fmus):
+    """The robust set designed for another motor initialises and steps the controller FMU in every edition
+    (pythonfmu, native FMI 2.0, native FMI 3.0), whose setup checks the filters against robust_K_*, robust_tau_*."""
+    from fmpy import simulate_fmu
+
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    res = dz.design(PlantFile(axes={"motor": AxisPlant(MotorModel(350.0, 0.010))}, dt=DT), "robust", delay=0.02,
+                    noise=0.01, bench=False)
+    values = _set_values(dz.set_text(res, "retargeted"))
+    for fmu in ("BilateralController.fmu", "native/BilateralController.fmu", "fmi3/BilateralController.fmu"):
+        out = simulate_fmu(str(built_fmus / fmu), start_values=values, stop_time=0.02, step_size=DT,
+                           output_interval=DT, validate=False)
+        assert len(out) >= 10, fmu
+    # and the check bites: the same filters with the shipped motor's K are refused
+    with pytest.raises(Exception):
+        simulate_fmu(str(built_fmus / "native/BilateralController.fmu"), start_values={**values, "robust_K_s": 700.0},
+                     stop_time=0.02, step_size=DT, output_interval=DT, validate=False)
