@@ -88,13 +88,16 @@ def main(short: bool = False) -> int:
             b = dz.make_bench(res.motors, res.delay, noise, None, res.dt, duration, t_ss)
             rec, _ = dz.run_bench(dz._controller("robust", res.params), b)
             shp, _ = dz.run_bench(dz._shipped_controller("robust", res.delay, res.dt), b)
-            cell = lambda r: f"diverges at {r['t_diverged']:.3g} s" if r["diverged"] else f"{r['sync_rms']:.4f}"  # noqa: E731
+            def cell(r):
+                return f"diverges at {r['t_diverged']:.3g} s" if r["diverged"] else f"{r['sync_rms']:.4f}"
+
             worst = max(worst, float("inf") if rec["diverged"] else rec["sync_rms"])
             print(f"| {ks:g} | {ts:g} | {delay:g} | {noise:g} | {cell(rec)} | {cell(shp)} | {took:.1f} |", flush=True)
         except ValueError as exc:
             worst = float("inf")
             print(f"| {ks:g} | {ts:g} | {delay:g} | {noise:g} | refused: {exc} | | |", flush=True)
-    print(f"\nworst retargeted sync rms {worst:.4f} (target <= {TARGET:.4f}): {'met' if worst <= TARGET else 'NOT met'}")
+    verdict = "met" if worst <= TARGET else "NOT met"
+    print(f"\nworst retargeted sync rms {worst:.4f} (target <= {TARGET:.4f}): {verdict}")
     return 0
 
 

@@ -122,8 +122,9 @@ def test_identify_refuses_bad_data(tmp_path, capsys, case, message):
         theta = 20 * u + 0.01 * np.random.default_rng(1).standard_normal(u.size)
     if case == "missing-row":  # a time column with one row left out
         t = np.delete(np.arange(u.size) * DT, 700)
+        rows = zip(t, np.delete(u, 700), np.delete(theta, 700))
         (tmp_path / "run.csv").write_text("t,u,theta\n" + "".join(
-            f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in zip(t, np.delete(u, 700), np.delete(theta, 700))))
+            f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in rows))
     else:
         _csv(tmp_path / "run.csv", u, theta)
     extra = ["--theta-column", "angle"] if case == "column" else []

@@ -28,8 +28,6 @@ import math
 import warnings
 from dataclasses import dataclass, field, replace
 
-import numpy as np
-
 from bilateral.control.plant import identify
 from bilateral.parameters.axes import AXES, NAMES
 from bilateral.sim import bench as _bench
@@ -345,9 +343,9 @@ def predict(res: Result) -> None:
     res.shipped, res.trajectories["shipped"] = run_bench(_shipped_controller(res.preset, res.delay, res.dt), b)
     if res.predicted["diverged"]:
         if res.preset == "paper" and res.noise > 0:
-            raise Unservable(f"the paper design diverges on the simulated bench at t = {res.predicted['t_diverged']:.3g} "
-                             f"s with noise {res.noise:g} rad (its GPC predictor amplifies the noise, docs/robust-mode.md): "
-                             f"use --preset robust")
+            raise Unservable(f"the paper design diverges on the simulated bench at t = "
+                             f"{res.predicted['t_diverged']:.3g} s with noise {res.noise:g} rad (its GPC predictor "
+                             f"amplifies the noise, docs/robust-mode.md): use --preset robust")
         raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
                          f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
@@ -363,7 +361,8 @@ def predict_mismatch(res: Result) -> None:
     for (kf, tf), rec in res.mismatch.items():
         if rec["diverged"] or not rec["sync_rms"] <= limit:
             what = f"diverges at t = {rec['t_diverged']:.3g} s" if rec["diverged"] else \
-                f"reaches sync rms {rec['sync_rms']:.3g} rad (> {MISMATCH_SYNC_FACTOR:g} x {res.predicted['sync_rms']:.3g})"
+                (f"reaches sync rms {rec['sync_rms']:.3g} rad (> {MISMATCH_SYNC_FACTOR:g} x "
+                 f"{res.predicted['sync_rms']:.3g})")
             raise Unservable(f"the {res.preset} design {what} on a motor with K x {kf:g}, tau x {tf:g} (delay "
                              f"{res.delay * res.dt:g} s): shorten the delay or identify the motor more closely")
 

@@ -160,14 +160,16 @@ def _fmt(rec) -> str:
 
 def markdown(res, plant, set_name: str) -> str:
     lines = [f"# Design report: {set_name}", "",
-             f"`bilateral design` of the **{res.preset}** preset for the plant of `{plant.source or 'the plant file'}`.",
+             f"`bilateral design` of the **{res.preset}** preset for the plant of "
+             f"`{plant.source or 'the plant file'}`.",
              "", "| axis | K | tau (s) | delay (samples) | noise (rad) |", "|---|---|---|---|---|"]
     for n, (K, t) in zip(NAMES, res.motors):
         lines.append(f"| {n} | {K:.6g} | {t:.6g} | {res.delay} | {res.noise:g} |")
     if res.band:
         lines.append(f"\nDisturbance band {res.band[0]:g}-{res.band[1]:g} Hz.")
     lines += ["", "## Observer (RDOB) per axis", "",
-              "| axis | gamma | gamma_opt | GM (dB, - = a gain reduction) | PM (deg) | crossover (Hz) | max abs S | max abs KS | "
+              "| axis | gamma | gamma_opt | GM (dB, - = a gain reduction) | PM (deg) | crossover (Hz) | max abs S | "
+              "max abs KS | "
               "abs S at 2.5 / 7.5 Hz | K mismatch tolerated | tau'/tau tolerated |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, d, (K, t) in zip(NAMES, res.rdobs, res.motors):
