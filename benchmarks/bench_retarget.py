@@ -49,7 +49,8 @@ def identification(seeds: int = 10) -> bool:
           "mean stderr tau | fit (s) |")
     print("|---|---|---|---|---|---|---|---|---|")
     missed = []
-    for label, K, tau, L in (("paper scan mirror", 700.0, 0.0039996, 0.020), ("K 0.5x, tau 3x", 350.0, 0.012, 0.024),
+    for label, K, tau, L in (("paper scan mirror", 700.0, 0.0039996, 0.020),
+                             ("K 0.5x, tau 3x", 350.0, 0.012, 0.024),
                              ("K 3x, tau 3x", 2100.0, 0.012, 0.040), ("K 0.3x, tau 1x", 210.0, 0.004, 0.010)):
         clean = idf.simulate(idf.MotorModel(K, tau, L), u, dt)
         eK, et, eL, se, took = [], [], [], [], 0.0
