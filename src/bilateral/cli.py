@@ -60,7 +60,7 @@ def _paper_layout(result):
     return default_layout(result)
 
 
-#: the commands: name -> (module with its add_parser, one line of help); only the module of the
+#: the commands: name -> (module with its add_parser, or module:function, one line of help); only the module of the
 #: command run is imported (``bilateral --help`` and ``bilateral simulate`` start without numpy's
 #: users they do not need: dask, matplotlib, control, slycot, pandas, scipy)
 COMMANDS = {
@@ -70,6 +70,10 @@ COMMANDS = {
     "report": ("bilateral.report", "run the paper's experiments through the FMUs and write results/"),
     "check": ("bilateral.check.cli",
               "run the co-simulation checks of a checks file (requirements, golden references) for CI"),
+    "identify": ("bilateral.retarget.cli:add_identify_parser",
+                 "fit a motor model K/(s(tau s+1)) with delay from an FMU or measured data"),
+    "design": ("bilateral.retarget.cli:add_design_parser",
+               "synthesise a controller parameter set for an identified plant"),
 }
 
 
@@ -114,9 +118,10 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
         if argv is not None and name != wanted:
             sub.add_parser(name, help=helps[name], add_help=False)
             continue
-        mod = importlib.import_module(module)
+        module, _, function = module.partition(":")
+        add_parser = getattr(importlib.import_module(module), function or "add_parser")
         kw = {"default_layout": _paper_layout} if name == "simulate" else {}
-        mod.add_parser(_Subcommands(sub, helps), **kw)
+        add_parser(_Subcommands(sub, helps), **kw)
     return parser
 
 

@@ -141,6 +141,23 @@ def _zinv(p, z):
     return np.polyval(np.asarray(p, float)[::-1], 1.0 / z)
 
 
+def _zinv_exact(p, z):
+    """p(z^-1) in extended precision: the realised filters' poles cluster near z = 1, where double
+    evaluation of the polynomial loses ~1e-5 of |S| ~ 1e-5 (the check would measure its own round-off)."""
+    import numpy as np
+
+    zi = 1.0 / np.asarray(z, dtype=np.clongdouble)
+    acc = np.zeros_like(zi)
+    for c in np.asarray(p, dtype=np.longdouble)[::-1]:
+        acc = acc * zi + c
+    return acc.astype(complex)
+
+
+REALISATION_TOLS = (1e-4, 0.0)
+"""The realisations :func:`design_rdob_axis` tries in turn (the tolerance of
+:func:`bilateral.control.hinf.rdob_filters`' division of the cancelled plant poles; 0: none divided)."""
+
+
 def _h2(num, den, n=20000) -> float:
     import numpy as np
     from scipy.signal import lfilter
@@ -166,6 +183,9 @@ def wks_weight(wks: float, corner_hz: float, ratio: float, dt: float):
     num, den = from_tf(control.c2d(wks * (1 + s / w1) / (1 + s / (ratio * w1)), dt, "tustin"))
     return [float(x) for x in num], [float(x) for x in den]
 
+
+_GAMMA_OPT: dict = {}
+"""gamma_opt of each S/KS problem bisected in this process (a design tool tries several gamma margins)."""
 
 BISECTION_WINDOW = 5e-3
 """Relative window over which a band design's bisection bridges SB10DD's scattered failures above the optimum
@@ -206,7 +226,10 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
     wks = wks_weight(wks, wks_corner_hz, wks_ratio, dt)
     ws_r, wks_r = hinf.weights(ws, wks, hinf.EPS_DEFAULT)
     P = hinf.generalized_plant(a, b, ws_r, wks_r, dt, hinf.DELTA_DEFAULT)
-    _, hi = hinf.gamma_bisection(P, rtol=1e-3, window=BISECTION_WINDOW)
+    key = (K, tau, order, band_hz, lf, hf, repr(wks), dt, wks_corner_hz, wks_ratio)
+    if key not in _GAMMA_OPT:  # the bisection does not depend on gamma_margin: once per problem
+        _GAMMA_OPT[key] = hinf.gamma_bisection(P, rtol=1e-3, window=BISECTION_WINDOW)[1]
+    hi = _GAMMA_OPT[key]
     g0 = gamma_margin * hi if gamma is None else float(gamma)
     # the first success on gamma_margin x gamma_opt, then within the bisection's window (its scattered
     # failures, hinf.is_feasible), then in 5 % steps
@@ -222,20 +245,31 @@ def design_rdob_axis(K: float, tau: float, order: int, band_hz: float, lf: float
     else:
         raise hinf.HinfInfeasible(f"no admissible controller between {g0} and {g}")
     kn, kd = hinf.controller_coeffs(Kss)
-    qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd)
-    radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
-    if not radius < 1.0:
-        raise hinf.HinfInfeasible(f"RDOB filters unstable (pole radius {radius})")
     f = np.geomspace(0.5, 0.499 / dt, 400)
     z = np.exp(2j * np.pi * f * dt)
     Gz = _zinv(np.concatenate([[0.0], b]), z) / _zinv(a, z)
     Kz = np.array([complex(np.squeeze(Kss(zz))) for zz in z])
     S = 1.0 / (1.0 + Gz * Kz)
     KSz = Kz * S
-    Qt = _zinv(qn, z) / _zinv(qd, z)
-    KSt = _zinv(ksn, z) / _zinv(ksd, z)
-    fit = float(max(np.max(np.abs((1.0 - Qt) - S) / np.maximum(np.abs(S), 1e-3)),
-                    np.max(np.abs(KSt - KSz) / np.abs(KSz))))
+
+    def realise(tol):
+        qn, qd, ksn, ksd = hinf.rdob_filters(a, b, kn, kd, tol=tol)
+        Qt = _zinv_exact(qn, z) / _zinv_exact(qd, z)
+        KSt = _zinv_exact(ksn, z) / _zinv_exact(ksd, z)
+        fit = float(max(np.max(np.abs((1.0 - Qt) - S) / np.maximum(np.abs(S), 1e-3)),
+                        np.max(np.abs(KSt - KSz) / np.abs(KSz))))
+        return fit, (qn, qd, ksn, ksd)
+
+    # the realisation: the plant poles the controller nearly cancels divided out (rdob_filters' 1e-4), or,
+    # where that division is not accurate enough (a slow or strong motor: the cancellation is off by ~1e-5
+    # and the loop's poles cluster near z = 1, docs/retarget.md), kept: one tap more, the same S and KS
+    for tol in REALISATION_TOLS:
+        fit, (qn, qd, ksn, ksd) = realise(tol)
+        if fit <= 1e-2:
+            break
+    radius = float(np.max(np.abs(hinf.roots_in_z(qd))))
+    if not radius < 1.0:
+        raise hinf.HinfInfeasible(f"RDOB filters unstable (pole radius {radius})")
     if fit > 1e-2:
         raise hinf.HinfInfeasible(f"realised RDOB filters deviate from the design by {fit:.2g}")
     z2 = np.exp(2j * np.pi * np.array([2.5, 7.5]) * dt)
