@@ -4,7 +4,7 @@
     python benchmarks/bench_adaptive.py targets    # the targets table, both plants (~3 min)
     python benchmarks/bench_adaptive.py compare    # robust / lqg / adaptive / lqg-oracle on every adaptive bench
     python benchmarks/bench_adaptive.py campaign   # the frequency campaign's draws in plain Python, adaptive + robust
-    python benchmarks/bench_adaptive.py ratios     # robust / lqg per metric on bench-A/B (the README's sentence)
+    python benchmarks/bench_adaptive.py ratios     # robust / lqg per metric on bench-A/B (docs/robust-mode.md, "What to choose")
     python benchmarks/bench_adaptive.py timing     # run-time cost per controller step, adaptive vs robust
     python benchmarks/bench_adaptive.py fmu [SSP]  # robust-/adaptive-bilateral through the SSP vs plain Python
     python benchmarks/bench_adaptive.py classes [CLASS ...]  # issue 23's loads: per class the ratio to the

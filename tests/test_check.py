@@ -325,13 +325,16 @@ def test_libcosim_engine_equals_the_masters_jacobi(tmp_path, native, capsys):
     assert code == EXIT_INPUT and re.search(r"bad.toml:6: case 'x': libcosim runs the archive as shipped", err)
 
 
-def test_the_exit_code_table_in_the_docs_is_the_commands_own():
+def test_the_exit_code_table_in_the_readme_is_the_commands_own():
     from pathlib import Path
 
     from bilateral.check.exit_codes import markdown_table
+    from bilateral.fmi.docs import replace_between
 
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "check.md").read_text()
-    assert markdown_table() in doc
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    markers = ("<!-- exit-codes:start -->", "<!-- exit-codes:end -->")
+    assert readme == replace_between(readme, *markers, markdown_table().rstrip("\n")), \
+        "run python -m bilateral.check.exit_codes and put its table into the README"
 
 
 def test_dask_scheduler_equals_serial(tmp_path, native, capsys):

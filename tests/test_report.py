@@ -50,23 +50,26 @@ def test_report_writes_everything_and_fmu_equals_core(report_dir):
 
 
 @pytest.mark.slow
-def test_readme_report_section_is_the_report(report_dir):
-    """The README's results come from `bilateral report --readme`: compare with a fresh report."""
+def test_the_results_page_and_the_readme_table_are_the_report(report_dir):
+    """docs/results.md and the README's short table come from `bilateral report --results docs/results.md
+    --readme README.md`: compare both with a fresh report."""
     from bilateral.fmi.docs import replace_between
-    from bilateral.report import README_MARKERS, readme_section
+    from bilateral.report import README_MARKERS, results_page, summary_markdown
 
+    command = "run `bilateral report --results docs/results.md --readme README.md --figures docs/figures`"
+    assert (ROOT / "docs" / "results.md").read_text() == results_page((report_dir / "report.md").read_text()), command
     readme = (ROOT / "README.md").read_text()
-    expected = replace_between(readme, *README_MARKERS, readme_section((report_dir / "report.md").read_text()))
-    assert readme == expected, "README results are stale: run `bilateral report --readme README.md --figures docs/figures`"
+    metrics = json.loads((report_dir / "metrics.json").read_text())
+    assert readme == replace_between(readme, *README_MARKERS, summary_markdown(metrics)), command
 
 
-def test_readme_variable_table_is_the_built_fmu(built_fmus):
+def test_the_variable_table_is_the_built_fmu(built_fmus):
     from bilateral.fmi.docs import markers, replace_between, variables_table
 
-    readme = (ROOT / "README.md").read_text()
-    expected = replace_between(readme, *markers("BilateralController"),
+    page = (ROOT / "docs" / "variables.md").read_text()
+    expected = replace_between(page, *markers("BilateralController"),
                                variables_table(built_fmus / "BilateralController.fmu"))
-    assert readme == expected, "run `python -m bilateral.fmi.docs dist/BilateralController.fmu README.md`"
+    assert page == expected, "run `python -m bilateral.fmi.docs dist/BilateralController.fmu docs/variables.md`"
 
 
 def test_report_without_the_ssp_is_one_plain_line(tmp_path, capsys):

@@ -1,8 +1,8 @@
 """Every exit code of every ``bilateral`` command, from the constants the commands return.
 
-    python -m bilateral.check.exit_codes      # the Markdown table of docs/check.md
+    python -m bilateral.check.exit_codes      # the Markdown table of the README's "Exit codes"
 
-tests/test_check.py holds docs/check.md's table equal to :func:`markdown_table`.
+tests/test_check.py holds the README's table equal to :func:`markdown_table`.
 """
 
 from __future__ import annotations
@@ -36,7 +36,15 @@ def table() -> list:
          "finished sample: the same command resumes"),
     ]
     rows += [("check", str(code), meaning) for code, meaning in _check.EXIT_CODES.items()]
-    order = ["evaluate", "simulate", "sweep", "report", "check"]
+    rows += [("identify", "0", "the fit is printed (and the plant file, the figure written)"),
+             ("identify", str(USAGE), "bad input, one line: an FMU without the named variables, data with gaps, "
+              "too short or constant, a fit that is not a motor (unstable, no integrator, buried in noise); "
+              "nothing is written"),
+             ("design", "0", "the set and its report are written"),
+             ("design", str(USAGE), "bad input or a spec that cannot be met, one line saying what to change "
+              "(a corner of the range no design serves, a band too high for dt, a delay too long); nothing is "
+              "written")]
+    order = ["evaluate", "simulate", "sweep", "report", "check", "identify", "design"]
     return sorted(rows, key=lambda r: (order.index(r[0]), r[1] == SIGNALS, int(r[1]) if r[1].isdigit() else 999))
 
 

@@ -1,7 +1,7 @@
 """Documentation generated from a built FMU, so that it never drifts from the FMU.
 
-``python -m bilateral.fmi.docs dist/BilateralController.fmu README.md``
-rewrites the README's variable table (between the markers
+``python -m bilateral.fmi.docs dist/BilateralController.fmu docs/variables.md``
+rewrites the variable table of docs/variables.md (between the markers
 ``<!-- variables:BilateralController:start -->`` and ``...:end -->``) from the
 FMU's modelDescription.xml; a test fails when the committed table differs.
 """
@@ -72,15 +72,15 @@ def replace_between(text: str, start: str, end: str, body: str) -> str:
     return text[: i + len(start)] + "\n" + body + "\n" + text[j:]
 
 
-def update(fmu, readme) -> bool:
-    """Rewrite the table in ``readme``; return True when it changed."""
+def update(fmu, page) -> bool:
+    """Rewrite the table in the Markdown file ``page``; return True when it changed."""
     from fmpy import read_model_description
 
     model = read_model_description(str(fmu)).modelName
-    text = Path(readme).read_text()
+    text = Path(page).read_text()
     new = replace_between(text, *markers(model), variables_table(fmu))
     if new != text:
-        Path(readme).write_text(new)
+        Path(page).write_text(new)
         return True
     return False
 

@@ -6,7 +6,7 @@ equation it implements, a description -- and every layer reads it: the
 core's validation (:meth:`Param.check`), the dataclasses that carry the
 values (:func:`dataclass_fields`), the FMU faces' variables
 (:func:`bilateral.fmi.variables.from_param`), the ``.ssv`` sets and the
-README tables (generated from the FMUs), and the native edition's tables.
+the variable tables of docs/variables.md (generated from the FMUs), and the native edition's tables.
 
 Plain Python: no numpy, no FMI.
 """
