@@ -76,6 +76,7 @@ def test_line_observer_separates_a_line_from_a_constant_load():
 
 
 # -- the targets (bench conventions, both plants where it is cheap) ------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", AB.PLANTS)
 def test_bench_b_targets(plant):
     r = B.record("adaptive", _bench("bench-B", plant=plant))
@@ -86,6 +87,7 @@ def test_bench_b_targets(plant):
     assert r["u_s_rms"] <= 1.01 * robust["u_s_rms"] and r["u_i_rms"] <= 1.01 * robust["u_i_rms"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", AB.PLANTS)
 @pytest.mark.parametrize("name", ("bench-B-swapped", "bench-B-15Hz"))
 def test_other_frequencies(name, plant):
@@ -94,6 +96,7 @@ def test_other_frequencies(name, plant):
     assert B.record("robust", _bench(name, plant=plant))["sync_rms"] > 0.1  # what the robust mode does here
 
 
+@pytest.mark.slow
 def test_frequency_campaign_draws_in_plain_python():
     """The draws of ssp/campaigns/disturbance-frequency.toml (printed plant): worst sync <= 0.03, none diverged."""
     draws = AB.campaign_draws()
@@ -140,6 +143,7 @@ def test_plant_uncertainty(ks, ts):
     assert not r["diverged"] and r["sync_rms"] <= 0.03
 
 
+@pytest.mark.slow
 def test_60_s():
     r = B.record("adaptive", B.BENCHES["bench-B-60s"])
     assert not r["diverged"] and r["sync_rms"] <= 0.01
