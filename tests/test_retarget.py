@@ -264,3 +264,46 @@ def test_every_controller_edition_takes_the_retargeted_set(built_fmus):
     with pytest.raises(Exception):
         simulate_fmu(str(built_fmus / "native/BilateralController.fmu"), start_values={**values, "robust_K_s": 700.0},
                      stop_time=0.02, step_size=DT, output_interval=DT, validate=False)
+
+
+def test_the_retargeted_set_runs_in_the_ssp_and_names_the_loop_fmus_parameters(built_fmus, tmp_path, capsys):
+    """bilateral design's SSP set (the retargeted controller on its predicting bench) runs 1 s in the project's
+    SSP without diverging, and the same set with the shipped K is refused at initialization; its loop FMU
+    start-values file names loop parameters with the set's values, by the code path of the shipped files."""
+    import build_fmu
+    from bilateral import project
+    from bilateral.fmi import loop
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    res = dz.design(PlantFile(axes={"motor": AxisPlant(MotorModel(350.0, 0.010))}, dt=DT), "robust", delay=0.02,
+                    noise=0.01, bench=False)
+    (tmp_path / "bench.ssv").write_text(dz.ssp_set_text(res, "bench"))
+    ssp = str(built_fmus / "bilateral-native.ssp")
+    code, _, err = _run(["simulate", ssp, "-p", str(tmp_path / "bench.ssv"), "--stop-time", "1"], capsys)
+    assert code == 0, err
+    code, _, err = _run(["simulate", ssp, "-p", str(tmp_path / "bench.ssv"), "--stop-time", "1",
+                         "--set", "controller.robust_K_s=700"], capsys)
+    assert code == 3 and "robust_K_s = 700.0 but robust_rdob_*_s were designed for" in err
+    # the loop's parameters and start values as build_loop declares them
+    fmus = built_fmus / build_fmu.LOOP_FMUS
+    systems = {name: loop._system(fmus, name, tmp_path / "systems") for name in project.PARAMETER_SETS}
+    try:
+        exposed = loop.exposed_parameters(systems)
+        base = loop.resolved(systems[loop.DEFAULT_SET])
+        shipped = loop.start_values_files(systems, set(exposed))
+    finally:
+        for s in systems.values():
+            s.close()
+    params = {k: base[k] for k in exposed}
+    # a shipped set through the new path gives its shipped file
+    assert loop.set_start_values(project.parameter_set_parameters("adaptive-bilateral"), params, "a") \
+        == shipped["adaptive-bilateral"]
+    values = dz.ssp_parameters(res)
+    lines = dict(line.split(" ") for line in loop.set_start_values(values, params, "bench").splitlines())
+    assert set(lines) <= set(exposed) and lines["scan_mirror.K"] == repr(res.motors[0][0])
+    assert all(lines[k] == loop._text(values[k]) for k in lines)
+    assert {k for k in exposed if k in values and loop._text(values[k]) != loop._text(base[k])} <= set(lines)
+    with pytest.raises(ValueError, match="delay_s.D"):  # a delay the loop fixes: refused, naming it
+        loop.set_start_values({**values, "delay_s.D": 0.04}, params, "bench")

@@ -134,21 +134,59 @@ def _text(value) -> str:
 ALWAYS = ("controller.preset",)
 
 
+def start_values_text(values: dict, base: dict, exposed, name: str) -> str:
+    """The ``name value`` lines of a start-values file: the controller preset (:data:`ALWAYS`), then the
+    entries of ``values`` that differ from the loop's ``base``; ValueError naming any of them the loop does
+    not expose (a value it fixes, e.g. its delays)."""
+    values = {**base, **values}
+    changed = {k: values[k] for k in ALWAYS}
+    changed.update({k: v for k, v in values.items() if k not in base or _text(v) != _text(base[k])})
+    hidden = sorted(k for k in changed if k not in exposed)
+    if hidden:
+        raise ValueError(f"set {name}: {', '.join(hidden[:4])} differ from {DEFAULT_SET} but are not parameters "
+                         f"of the loop FMU (it fixes them): run the set in the SSP instead")
+    return "".join(f"{k} {_text(v)}\n" for k, v in changed.items())
+
+
 def start_values_files(systems: dict, exposed) -> dict:
     """``{set: "name value" lines}``: the controller preset, then the scenario parameters in which each
     set differs from the default."""
     base = resolved(systems[DEFAULT_SET])
-    out = {}
-    for name, system in systems.items():
-        vals = resolved(system)
-        changed = {k: vals[k] for k in ALWAYS}
-        changed.update({k: v for k, v in vals.items() if _text(v) != _text(base[k])})
-        hidden = sorted(k for k in changed if k not in exposed)
-        if hidden:
-            raise ValueError(f"set {name}: {hidden[:4]} differ from {DEFAULT_SET} but are not parameters of the loop")
-        out[name] = "".join(f"{k} {_text(v)}\n" for k, v in changed.items())
-    return out
+    return {name: start_values_text(resolved(system), base, exposed, name) for name, system in systems.items()}
 
+
+def exposed_parameters(systems: dict) -> list:
+    """The loop's parameters (:func:`scenario_parameters` of the default set, with every parameter that
+    differs between the sets of ``systems``)."""
+    values = [resolved(s) for s in systems.values()]
+    varying = {k for k in values[0] if len({_text(v[k]) for v in values}) > 1}
+    return scenario_parameters(systems[DEFAULT_SET], varying)
+
+
+def set_start_values(params: dict, loop_parameters: dict, name: str) -> str:
+    """The start-values file of a parameter set that is not shipped (e.g. written by ``bilateral design``):
+    ``params`` counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`),
+    ``loop_parameters`` the loop FMU's ``{parameter: start}`` (:func:`loop_parameters`).  The values the loop
+    fixes are the default set's (:func:`bilateral.project.ssp.parameter_set_parameters`)."""
+    from bilateral import project
+
+    base = {**project.parameter_set_parameters(DEFAULT_SET), **loop_parameters}
+    return start_values_text(params, base, loop_parameters, name)
+
+
+def loop_parameters(loop_fmu) -> dict:
+    """``{parameter: start value}`` of a built loop FMU (its model description)."""
+    from fmpy import read_model_description
+
+    from bilateral.cosim.system import parse_value
+
+    path = Path(loop_fmu)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no loop FMU (build it: python build_fmu.py)")
+    md = read_model_description(str(path), validate=False)
+    if md.modelName != NAME:
+        raise ValueError(f"{path} is {md.modelName}, not the loop FMU {NAME}")
+    return {v.name: parse_value(v, v.start, v.name) for v in md.modelVariables if v.causality == "parameter"}
 
 
 # ------------------------------------------------------------------------- the C table
@@ -326,9 +364,7 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
         systems = {name: _system(fmu_dir, name, tmp) for name in project.PARAMETER_SETS}
         try:
             base = systems[DEFAULT_SET]
-            values = [resolved(s) for s in systems.values()]
-            varying = {k for k in values[0] if len({_text(v[k]) for v in values}) > 1}
-            exposed = scenario_parameters(base, varying)
+            exposed = exposed_parameters(systems)
             starts = start_values_files(systems, set(exposed))
             used = sorted({c.model_description.modelName for c in base.components})
             faces, gen = {}, tmp / "generated"

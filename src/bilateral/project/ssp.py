@@ -115,6 +115,12 @@ def _bench(name: str) -> sc.RunSpec:
     b = BENCHES[name]
     if b.K_scale != (1.0, 1.0) or b.tau_scale != (1.0, 1.0):
         raise ValueError(f"{name}: K/tau scaling has no RunSpec equivalent")
+    return bench_spec(b)
+
+
+def bench_spec(b) -> sc.RunSpec:
+    """The plant side and the signals of a :class:`bilateral.sim.bench.Bench` as a RunSpec (its K/tau scaling
+    aside: the caller sets the motors)."""
     return sc.RunSpec(reference=b.reference, disturbances=tuple(b.disturbances), noise=b.noise, plant=b.plant,
                       seed=b.seed, dt=b.dt, delay=b.delay, duration=b.duration)
 

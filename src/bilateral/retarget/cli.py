@@ -91,6 +91,14 @@ def add_design_parser(sub) -> None:
     d.add_argument("--report", metavar="DIR", default=None,
                    help="the design report's folder (default: SET.report/ beside the set)")
     d.add_argument("--no-report", action="store_true", help="write the set only")
+    d.add_argument("--ssp-set", metavar="BENCH.ssv", default=None,
+                   help="also write a parameter set of the project's SSP: the retargeted controller on its predicting "
+                        "bench (the identified motors), for bilateral simulate dist/bilateral-native.ssp -p BENCH.ssv")
+    d.add_argument("--loop-start-values", metavar="FILE.txt", default=None,
+                   help="also write the loop FMU's start-values file of that bench (fmpy simulate BilateralLoop.fmu "
+                        "--start-values $(cat FILE.txt))")
+    d.add_argument("--loop-fmu", metavar="LOOP.fmu", default="dist/BilateralLoop.fmu",
+                   help="the loop FMU whose parameters --loop-start-values names (default: dist/BilateralLoop.fmu)")
     d.set_defaults(func=design_main)
 
 
@@ -177,6 +185,14 @@ def design_main(args) -> int:
     out = Path(args.out)
     result = design.design(plant, args.preset, delay=args.delay, noise=args.noise, band=args.band, dt=args.dt)
     text = design.set_text(result, out.stem)
+    extra = {}
+    if args.ssp_set:
+        extra[Path(args.ssp_set)] = design.ssp_set_text(result, Path(args.ssp_set).stem)
+    if args.loop_start_values:
+        from bilateral.fmi import loop
+
+        extra[Path(args.loop_start_values)] = loop.set_start_values(
+            design.ssp_parameters(result), loop.loop_parameters(args.loop_fmu), out.stem)
     report_dir = None if args.no_report else Path(args.report) if args.report else out.with_suffix(".report")
     files = {}
     if report_dir is not None:
@@ -186,10 +202,14 @@ def design_main(args) -> int:
     # everything computed: now write, the set last (a set on disk means its report is complete)
     for rel, data in files.items():
         _write(report_dir / rel, data)
+    for path, data in extra.items():
+        _write(path, data)
     _write(out, text)
     print(design.summary(result))
     if report_dir is not None:
         print(f"wrote {report_dir / 'report.md'}")
+    for path in extra:
+        print(f"wrote {path}")
     print(f"wrote {out}")
     return 0
 

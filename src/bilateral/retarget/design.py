@@ -379,6 +379,32 @@ def set_text(res: Result, name: str) -> str:
     return ssp.ssv_text(name, ssp.shipped(res.controller), desc, origin="written by bilateral design")
 
 
+def ssp_parameters(res: Result) -> dict:
+    """The project's SSP running the retargeted set on its predicting bench: bench-B's signals (or the band's),
+    the identified motors (continuous, K and tau per axis), the delay and the noise, and the set's
+    ``controller.*`` entries, counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`).
+    ``bilateral simulate dist/bilateral-native.ssp --parameter-set`` takes it as a file; so does
+    :func:`bilateral.fmi.loop.set_start_values` (the loop FMU's start-values file)."""
+    from bilateral.project import ssp
+
+    b = res.bench or make_bench(res.motors, res.delay, res.noise, res.band, res.dt)
+    p = {k: v for k, v in ssp.parameters_for(ssp.bench_spec(b)).items() if not k.startswith("controller.")}
+    for name, (K, tau) in zip(NAMES, res.motors):
+        p[f"{name}.K"], p[f"{name}.tau"] = K, tau
+    p.update(res.controller)
+    return ssp.shipped(p)
+
+
+def ssp_set_text(res: Result, name: str) -> str:
+    """The .ssv of :func:`ssp_parameters`."""
+    from bilateral.project import ssp
+
+    motors = ", ".join(f"{n} K = {K:.6g}, tau = {t:.6g} s" for n, (K, t) in zip(NAMES, res.motors))
+    desc = (f"the {res.preset} preset retargeted by bilateral design on its predicting bench in the project's SSP: "
+            f"{motors} (continuous), delay {res.delay} samples, noise {res.noise:g} rad" + ssp.JACOBI_NOTE)
+    return ssp.ssv_text(name, ssp_parameters(res), desc, origin="written by bilateral design")
+
+
 def summary(res: Result) -> str:
     lines = [f"{res.preset} preset for " + "; ".join(f"{n}: K = {K:.5g}, tau = {t:.4g} s"
                                                      for n, (K, t) in zip(NAMES, res.motors))
