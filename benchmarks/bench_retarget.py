@@ -1,14 +1,14 @@
 """Identification accuracy and the range `bilateral design` serves (docs/retarget.md).
 
-1. Identification: K, tau and the delay of a motor from a 5 s PRBS experiment (|u| <= 0.05, bilateral identify's
-   default) at the paper's noise
+1. Identification: K, tau and the delay of a motor from a 5 s PRBS experiment (its |u| sized to the motor by a
+   1 s pilot, bilateral identify's default; --amplitude=A: a fixed |u| <= A) at the paper's noise
    (0.01 rad), 10 noise seeds each, on the paper's scan mirror, the docs' example motor and two corners; the
    target is K and tau within 2 %.
 2. The range: the robust preset (docs/retarget.md): the robust preset retargeted to every corner of
 K, tau in {0.3, 3} x the paper's, delay in {10, 40} ms, noise in {0.01, 0.02} rad (and the centre), run on the
 predicting bench (bench-B's signals, 10 s, metrics over [5, 10] s) next to the shipped robust set.
 
-    PYTHONPATH=src python benchmarks/bench_retarget.py [--short] [--identify-only]
+    PYTHONPATH=src python benchmarks/bench_retarget.py [--short] [--identify-only] [--amplitude=A]
 
 Prints one row per corner: the retargeted and the shipped set's sync rms (or where it diverges), the design
 time; the target is sync rms <= 2 x 0.0159 (the shipped set on its own plant, bench-B)."""
@@ -38,24 +38,35 @@ def corners():
     yield from itertools.product((0.3, 3.0), (0.3, 3.0), (0.010, 0.040), (0.01, 0.02))
 
 
-def identification(seeds: int = 10) -> bool:
+def identification(seeds: int = 10, amplitude: float | None = None) -> bool:
+    """``amplitude`` None: the excitation sized to each motor by a pilot, as bilateral identify does without
+    --amplitude (identification.sized_experiment, its defaults); else a fixed |u|."""
     import numpy as np
 
     from bilateral.control import identification as idf
 
-    dt, amp = 0.002, 0.05
-    u = idf.excitation("prbs", 5.0, dt, amp, clock=2)
-    print("| motor | K | tau (s) | delay (s) | max abs K error | max abs tau error | max abs delay error | "
+    dt = 0.002
+    print("| motor | K | tau (s) | delay (s) | |u| | max abs K error | max abs tau error | max abs delay error | "
           "mean stderr tau | fit (s) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     missed = []
     for label, K, tau, L in (("paper scan mirror", 700.0, 0.0039996, 0.020),
                              ("K 0.5x, tau 3x", 350.0, 0.012, 0.024),
                              ("K 3x, tau 3x", 2100.0, 0.012, 0.040), ("K 0.3x, tau 1x", 210.0, 0.004, 0.010)):
-        clean = idf.simulate(idf.MotorModel(K, tau, L), u, dt)
-        eK, et, eL, se, took = [], [], [], [], 0.0
+        true = idf.MotorModel(K, tau, L)
+        eK, et, eL, se, amps, took = [], [], [], [], [], 0.0
         for seed in range(seeds):
-            y = clean + 0.01 * np.random.default_rng(seed).standard_normal(u.size)
+            rng = np.random.default_rng(seed)  # the pilot's and the experiment's noise from one stream
+
+            def run(u):
+                return idf.simulate(true, u, dt) + 0.01 * rng.standard_normal(u.size)
+
+            if amplitude is None:
+                u, y, amp, _ = idf.sized_experiment(run, "prbs", 5.0, dt)
+            else:
+                amp = amplitude
+                u = idf.excitation("prbs", 5.0, dt, amp)
+                y = run(u)
             t0 = time.perf_counter()
             f = idf.fit(u, y, dt)
             took += time.perf_counter() - t0
@@ -63,17 +74,20 @@ def identification(seeds: int = 10) -> bool:
             et.append(abs(f.model.tau / tau - 1))
             eL.append(abs(f.model.delay - L))
             se.append(f.stderr["tau"] / tau)
+            amps.append(amp)
         if not (max(eK) <= 0.02 and max(et) <= 0.02):
             missed.append(label)
-        print(f"| {label} | {K:g} | {tau:g} | {L:g} | {100 * max(eK):.2f} % | {100 * max(et):.2f} % | "
-              f"{1e3 * max(eL):.2f} ms | {100 * np.mean(se):.2f} % | {took / seeds:.2f} |", flush=True)
+        print(f"| {label} | {K:g} | {tau:g} | {L:g} | {min(amps):.3g}-{max(amps):.3g} | {100 * max(eK):.2f} % | "
+              f"{100 * max(et):.2f} % | {1e3 * max(eL):.2f} ms | {100 * np.mean(se):.2f} % | {took / seeds:.2f} |",
+              flush=True)
     print(f"\nK and tau within 2 %: {'met on every motor' if not missed else 'NOT met on ' + ', '.join(missed)}\n")
     return not missed
 
 
 def main(short: bool = False) -> int:
     warnings.simplefilter("ignore")
-    identification(3 if short else 10)
+    fixed = next((float(a.split("=", 1)[1]) for a in sys.argv if a.startswith("--amplitude=")), None)
+    identification(3 if short else 10, fixed)
     if "--identify-only" in sys.argv:
         return 0
     duration, t_ss = (3.0, 1.5) if short else (10.0, 5.0)

@@ -74,6 +74,26 @@ def test_excitations_keep_their_amplitude_limit():
         assert u.size == 1000 and np.max(np.abs(u)) <= 0.03 + 1e-15 and np.ptp(u) > 0.03
 
 
+def test_the_sized_excitation_moves_every_motor_alike_within_the_limit():
+    """Without --amplitude the excitation is sized by a pilot fit: a motor 10x weaker gets ~10x the input, its
+    angle std is the target excursion; the limit holds."""
+    amps = {}
+    for K in (210.0, 2100.0):
+        rng = np.random.default_rng(3)
+
+        def run(u, model=MotorModel(K, 0.004, 0.01)):
+            return idf.simulate(model, u, DT) + 0.01 * rng.standard_normal(u.size)
+
+        u, theta, amps[K], pilot = idf.sized_experiment(run, "prbs", 2.0, DT)
+        assert abs(pilot.model.K / K - 1) < 0.05 and np.max(np.abs(u)) <= amps[K] + 1e-15
+        assert abs(np.std(theta) / idf.EXCURSION - 1) < 0.05
+    assert abs(amps[210.0] / amps[2100.0] / 10 - 1) < 0.05
+    rng = np.random.default_rng(3)
+    _, _, limited, _ = idf.sized_experiment(lambda u: idf.simulate(MotorModel(210.0, 0.004), u, DT)
+                                            + 0.01 * rng.standard_normal(u.size), "prbs", 2.0, DT, max_amplitude=0.02)
+    assert limited == 0.02
+
+
 def _run(argv, capsys):
     code = main(argv)
     out = capsys.readouterr()

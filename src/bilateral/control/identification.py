@@ -314,3 +314,38 @@ def fit(u, theta, dt: float, coulomb: bool = False, offset: bool = False, max_de
     return Fit(model=model, stderr=stderr, rms=float(np.sqrt(np.mean(r ** 2))), n=n, dt=dt,
                fitted=tuple(n_ for n_ in ("K", "tau", "delay", "offset", "coulomb", "theta0")
                             if n_ in names), theta_model=simulate(model, u, dt))
+
+
+# -- the experiment sized to the plant -------------------------------------------------
+PILOT_SECONDS, PILOT_AMPLITUDE = 1.0, 0.05
+"""The pilot experiment of :func:`sized_experiment`: this long (at least :data:`MIN_SAMPLES` + 50 samples), this
+|u| (at most the limit)."""
+EXCURSION = 1.0
+"""The angle std (rad) a sized experiment aims at: what the paper's scan mirror moves under a 5 s PRBS at
+|u| <= 0.05 (0.96 rad), at which K and tau come within 1 % at the paper's noise (docs/retarget.md)."""
+
+
+def sized_experiment(run, kind: str, duration: float, dt: float, seed: int = 1, excursion: float = EXCURSION,
+                     max_amplitude: float = 0.25):
+    """``(u, theta, amplitude, pilot)``: an excitation scaled to the plant, run through ``run(u) -> theta``.
+
+    A pilot (:data:`PILOT_SECONDS` of the same kind, |u| <= :data:`PILOT_AMPLITUDE`) is fitted (:func:`fit`, the
+    linear model); the amplitude is the one at which that model's angle under the full excitation has the std
+    ``excursion`` rad (the response is linear in the amplitude), at most ``max_amplitude``.  A weak motor gets a
+    larger input, a strong one a smaller: the angle, hence the signal-to-noise ratio of the fit, is the same.
+    ``pilot`` is the pilot's :class:`Fit`.  Raises :class:`NotAMotor` when the pilot does not fit (e.g. its
+    response is buried in the noise: give the amplitude)."""
+    if not (excursion > 0 and max_amplitude > 0):
+        raise ValueError("the excursion and the amplitude limit must be positive")
+    n_pilot = max(MIN_SAMPLES + 50, int(round(PILOT_SECONDS / dt)))
+    a_pilot = min(PILOT_AMPLITUDE, max_amplitude)
+    u_pilot = excitation(kind, n_pilot * dt, dt, a_pilot, seed=seed + 1)
+    try:
+        pilot = fit(u_pilot, run(u_pilot), dt)
+    except NotAMotor as exc:
+        raise NotAMotor(f"the pilot experiment (|u| <= {a_pilot:g}, {n_pilot * dt:g} s) does not fit ({exc}); "
+                        f"give --amplitude") from None
+    unit = excitation(kind, duration, dt, 1.0, seed=seed)
+    amplitude = min(max_amplitude, excursion / float(np.std(simulate(pilot.model, unit, dt))))
+    u = amplitude * unit
+    return u, run(u), amplitude, pilot

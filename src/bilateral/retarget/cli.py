@@ -40,7 +40,7 @@ def _band(text: str):
 
 
 def add_identify_parser(sub) -> None:
-    from bilateral.control.identification import EXCITATIONS
+    from bilateral.control.identification import EXCITATIONS, EXCURSION
     from bilateral.parameters.axes import NAMES
     from bilateral.retarget.plantfile import BOTH
 
@@ -53,7 +53,13 @@ def add_identify_parser(sub) -> None:
     p.add_argument("--start", action="append", type=_start_value, default=[], metavar="NAME=VALUE",
                    help="a start value of the FMU (repeatable), e.g. --start K=350")
     p.add_argument("--excitation", choices=EXCITATIONS, default="prbs", help="excitation signal (default: prbs)")
-    p.add_argument("--amplitude", type=float, default=0.05, help="|u| limit of the excitation (default: 0.05)")
+    p.add_argument("--amplitude", type=float, default=None,
+                   help="|u| of the excitation (default: sized to the plant by a 1 s pilot experiment, for an angle "
+                        "std of --excursion within --max-amplitude)")
+    p.add_argument("--max-amplitude", type=float, default=0.25,
+                   help="the largest |u| a sized excitation may use (default: 0.25)")
+    p.add_argument("--excursion", type=float, default=EXCURSION,
+                   help="the angle std (rad) a sized excitation aims at (default: %(default)g)")
     p.add_argument("--duration", type=float, default=5.0, help="experiment length in s (default: 5)")
     p.add_argument("--seed", type=int, default=1, help="seed of the excitation (default: 1)")
     p.add_argument("--dt", type=float, default=None,
@@ -145,12 +151,26 @@ def identify_main(args) -> int:
 
     if args.fmu:
         dt = 0.002 if args.dt is None else args.dt
-        if not (dt > 0 and args.duration > 0 and args.amplitude > 0):
-            raise ValueError("--dt, --duration and --amplitude must be positive")
-        u = idf.excitation(args.excitation, args.duration, dt, args.amplitude, seed=args.seed)
-        theta = experiment.run_fmu(args.fmu, args.input, args.output, u, dt, dict(args.start))
+        if not (dt > 0 and args.duration > 0 and (args.amplitude is None or args.amplitude > 0)
+                and args.max_amplitude > 0 and args.excursion > 0):
+            raise ValueError("--dt, --duration, --amplitude, --max-amplitude and --excursion must be positive")
+
+        def run(u):
+            return experiment.run_fmu(args.fmu, args.input, args.output, u, dt, dict(args.start))
+
+        sized = ""
+        if args.amplitude is None:
+            u, theta, amplitude, pilot = idf.sized_experiment(run, args.excitation, args.duration, dt, args.seed,
+                                                              args.excursion, args.max_amplitude)
+            sized = (f" (sized by a pilot: K ~ {pilot.model.K:.4g}, tau ~ {pilot.model.tau:.3g} s; angle std "
+                     f"{args.excursion:g} rad" + (f", at the limit --max-amplitude" if amplitude >= args.max_amplitude
+                                                  else "") + ")")
+        else:
+            amplitude = args.amplitude
+            u = idf.excitation(args.excitation, args.duration, dt, amplitude, seed=args.seed)
+            theta = run(u)
         source = (f"fmu {Path(args.fmu).name}: {args.input} -> {args.output}, {args.excitation} {args.duration:g} s, "
-                  f"|u| <= {args.amplitude:g}, seed {args.seed}")
+                  f"|u| <= {amplitude:.4g}{sized}, seed {args.seed}")
     else:
         u, theta, dt = experiment.read_data(args.data, args.u_column, args.theta_column, args.time_column, args.dt)
         source = f"data {Path(args.data).name}: {args.u_column} -> {args.theta_column}"
