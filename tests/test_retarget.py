@@ -327,3 +327,25 @@ def test_the_retargeted_set_runs_in_the_ssp_and_names_the_loop_fmus_parameters(b
     assert {k for k in exposed if k in values and loop._text(values[k]) != loop._text(base[k])} <= set(lines)
     with pytest.raises(ValueError, match="delay_s.D"):  # a delay the loop fixes: refused, naming it
         loop.set_start_values({**values, "delay_s.D": 0.04}, params, "bench")
+
+
+def test_design_warns_where_it_misses_the_target():
+    """At twice the paper's noise on the 3x motors with 40 ms the prediction misses 2 x the shipped set's sync rms
+    on its own plant (docs/retarget.md): design says so, with both figures; below the target it does not."""
+    from dataclasses import replace
+
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    plant = PlantFile(axes={n: AxisPlant(MotorModel(m.K * 3, m.tau * 3)) for n, m in
+                            zip(("scan_mirror", "detector"), dz.PAPER_MOTORS)}, dt=DT)
+    res = dz.design(plant, "robust", delay=0.04, noise=0.02)
+    target = dz.TARGET_FACTOR * res.own["sync_rms"]
+    assert 0.014 < res.own["sync_rms"] < 0.018 and res.predicted["sync_rms"] > target
+    (warning,) = res.warnings
+    assert f"{res.predicted['sync_rms']:.4g}" in warning and f"{target:.4g}" in warning
+    assert "warning: predicted sync rms" in dz.summary(res)
+    quiet = replace(res, predicted={**res.predicted, "sync_rms": 0.9 * target}, warnings=[])
+    dz.check_target(quiet)
+    assert not quiet.warnings

@@ -63,6 +63,13 @@ MISMATCH_SYNC_FACTOR = 3.0
 """On those corners the sync rms may grow to this multiple of the nominal prediction; beyond, the design is refused
 (e.g. a delay too long for the mismatch: a Smith predictor's tolerance shrinks with the delay)."""
 
+TARGET_FACTOR = 2.0
+"""The target (issue 27): the retargeted sync rms within this multiple of the shipped preset's on its own plant (the
+paper's motors, 20 ms, the paper's noise) on the same bench; beyond, ``design`` warns (measured: at twice the
+paper's noise on the fast motors, docs/retarget.md)."""
+OWN_DELAY_S = 0.020
+"""The shipped presets' own measurement delay (s)."""
+
 PAPER_MOTORS = tuple(identify(m) for m in _bench.MODELS)
 
 
@@ -87,7 +94,9 @@ class Result:
     shipped: dict = field(default_factory=dict)  # record of the shipped preset on the same bench
     trajectories: dict = field(default_factory=dict)
     mismatch: dict = field(default_factory=dict)  # (K factor, tau factor) -> record of the retargeted set
+    own: dict = field(default_factory=dict)  # record of the shipped preset on its own plant (the target's basis)
     notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
 
 def _spec(delay: int, dt: float):
@@ -331,6 +340,7 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
     if bench:
         predict(res)
         predict_mismatch(res)
+        check_target(res)
     return res
 
 
@@ -349,6 +359,24 @@ def predict(res: Result) -> None:
         raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
                          f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
+
+
+def check_target(res: Result) -> None:
+    """The shipped preset on its own plant (the paper's motors, :data:`OWN_DELAY_S`, the paper's noise) on the same
+    bench's signals (``res.own``); a warning in ``res.warnings`` when the retargeted prediction misses
+    :data:`TARGET_FACTOR` x its sync rms."""
+    delay = max(1, int(round(OWN_DELAY_S / res.dt)))
+    b = make_bench(tuple((m.K, m.tau) for m in PAPER_MOTORS), delay, PAPER_NOISE, res.band, res.dt)
+    res.own, _ = run_bench(_shipped_controller(res.preset, delay, res.dt), b)
+    if res.own["diverged"] or res.predicted["diverged"]:
+        return
+    target = TARGET_FACTOR * res.own["sync_rms"]
+    if res.predicted["sync_rms"] > target:
+        res.warnings.append(
+            f"predicted sync rms {res.predicted['sync_rms']:.4g} rad misses the target {TARGET_FACTOR:g} x "
+            f"{res.own['sync_rms']:.4g} = {target:.4g} rad (the shipped {res.preset} set on its own plant, the same "
+            f"bench); the floor is the position noise ({res.noise:g} rad) through the loop: a quieter measurement "
+            f"lowers it")
 
 
 def predict_mismatch(res: Result) -> None:
@@ -420,4 +448,5 @@ def summary(res: Result) -> str:
                 lines.append(f"  {label:>10} on the bench: sync rms {rec['sync_rms']:.4g} rad, tracking rms "
                              f"{rec['track_s_rms']:.4g} / {rec['track_i_rms']:.4g} rad")
     lines += [f"  note: {n}" for n in res.notes]
+    lines += [f"  warning: {w}" for w in res.warnings]
     return "\n".join(lines)

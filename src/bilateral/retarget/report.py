@@ -197,6 +197,8 @@ def markdown(res, plant, set_name: str) -> str:
                   "detector tracking rms |", "|---|---|---|---|---|"]
         lines += [f"| {kf:g} | {tf:g} | {_fmt(rec)} |" for (kf, tf), rec in res.mismatch.items()]
         lines.append("")
+    if res.warnings:
+        lines += ["## Warnings", ""] + [f"- {w}" for w in res.warnings] + [""]
     if res.notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in res.notes] + [""]
     return "\n".join(lines)
