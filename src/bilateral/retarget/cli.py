@@ -203,16 +203,19 @@ def design_main(args) -> int:
 
     plant = plantfile.read(args.plant)
     out = Path(args.out)
+    loop_parameters = None
+    if args.loop_start_values:  # the loop FMU checked before the design is computed
+        from bilateral.fmi import loop
+
+        loop_parameters = loop.loop_parameters(args.loop_fmu)
     result = design.design(plant, args.preset, delay=args.delay, noise=args.noise, band=args.band, dt=args.dt)
     text = design.set_text(result, out.stem)
     extra = {}
     if args.ssp_set:
         extra[Path(args.ssp_set)] = design.ssp_set_text(result, Path(args.ssp_set).stem)
     if args.loop_start_values:
-        from bilateral.fmi import loop
-
-        extra[Path(args.loop_start_values)] = loop.set_start_values(
-            design.ssp_parameters(result), loop.loop_parameters(args.loop_fmu), out.stem)
+        extra[Path(args.loop_start_values)] = loop.set_start_values(design.ssp_parameters(result), loop_parameters,
+                                                                    out.stem)
     report_dir = None if args.no_report else Path(args.report) if args.report else out.with_suffix(".report")
     files = {}
     if report_dir is not None:
