@@ -63,6 +63,13 @@ MISMATCH_SYNC_FACTOR = 3.0
 """On those corners the sync rms may grow to this multiple of the nominal prediction; beyond, the design is refused
 (e.g. a delay too long for the mismatch: a Smith predictor's tolerance shrinks with the delay)."""
 
+TARGET_FACTOR = 2.0
+"""The target (issue 27): the retargeted sync rms within this multiple of the shipped preset's on its own plant (the
+paper's motors, 20 ms, the paper's noise) on the same bench; beyond, ``design`` warns (measured: at twice the
+paper's noise on the fast motors, docs/retarget.md)."""
+OWN_DELAY_S = 0.020
+"""The shipped presets' own measurement delay (s)."""
+
 PAPER_MOTORS = tuple(identify(m) for m in _bench.MODELS)
 
 
@@ -87,7 +94,9 @@ class Result:
     shipped: dict = field(default_factory=dict)  # record of the shipped preset on the same bench
     trajectories: dict = field(default_factory=dict)
     mismatch: dict = field(default_factory=dict)  # (K factor, tau factor) -> record of the retargeted set
+    own: dict = field(default_factory=dict)  # record of the shipped preset on its own plant (the target's basis)
     notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
 
 def _spec(delay: int, dt: float):
@@ -331,6 +340,7 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
     if bench:
         predict(res)
         predict_mismatch(res)
+        check_target(res)
     return res
 
 
@@ -349,6 +359,24 @@ def predict(res: Result) -> None:
         raise Unservable(f"the {res.preset} design diverges on the simulated bench at t = "
                          f"{res.predicted['t_diverged']:.3g} s (delay {res.delay * res.dt:g} s, noise "
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
+
+
+def check_target(res: Result) -> None:
+    """The shipped preset on its own plant (the paper's motors, :data:`OWN_DELAY_S`, the paper's noise) on the same
+    bench's signals (``res.own``); a warning in ``res.warnings`` when the retargeted prediction misses
+    :data:`TARGET_FACTOR` x its sync rms."""
+    delay = max(1, int(round(OWN_DELAY_S / res.dt)))
+    b = make_bench(tuple((m.K, m.tau) for m in PAPER_MOTORS), delay, PAPER_NOISE, res.band, res.dt)
+    res.own, _ = run_bench(_shipped_controller(res.preset, delay, res.dt), b)
+    if res.own["diverged"] or res.predicted["diverged"]:
+        return
+    target = TARGET_FACTOR * res.own["sync_rms"]
+    if res.predicted["sync_rms"] > target:
+        res.warnings.append(
+            f"predicted sync rms {res.predicted['sync_rms']:.4g} rad misses the target {TARGET_FACTOR:g} x "
+            f"{res.own['sync_rms']:.4g} = {target:.4g} rad (the shipped {res.preset} set on its own plant, the same "
+            f"bench); the floor is the position noise ({res.noise:g} rad) through the loop: a quieter measurement "
+            f"lowers it")
 
 
 def predict_mismatch(res: Result) -> None:
@@ -379,6 +407,32 @@ def set_text(res: Result, name: str) -> str:
     return ssp.ssv_text(name, ssp.shipped(res.controller), desc, origin="written by bilateral design")
 
 
+def ssp_parameters(res: Result) -> dict:
+    """The project's SSP running the retargeted set on its predicting bench: bench-B's signals (or the band's),
+    the identified motors (continuous, K and tau per axis), the delay and the noise, and the set's
+    ``controller.*`` entries, counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`).
+    ``bilateral simulate dist/bilateral-native.ssp --parameter-set`` takes it as a file; so does
+    :func:`bilateral.fmi.loop.set_start_values` (the loop FMU's start-values file)."""
+    from bilateral.project import ssp
+
+    b = res.bench or make_bench(res.motors, res.delay, res.noise, res.band, res.dt)
+    p = {k: v for k, v in ssp.parameters_for(ssp.bench_spec(b)).items() if not k.startswith("controller.")}
+    for name, (K, tau) in zip(NAMES, res.motors):
+        p[f"{name}.K"], p[f"{name}.tau"] = K, tau
+    p.update(res.controller)
+    return ssp.shipped(p)
+
+
+def ssp_set_text(res: Result, name: str) -> str:
+    """The .ssv of :func:`ssp_parameters`."""
+    from bilateral.project import ssp
+
+    motors = ", ".join(f"{n} K = {K:.6g}, tau = {t:.6g} s" for n, (K, t) in zip(NAMES, res.motors))
+    desc = (f"the {res.preset} preset retargeted by bilateral design on its predicting bench in the project's SSP: "
+            f"{motors} (continuous), delay {res.delay} samples, noise {res.noise:g} rad" + ssp.JACOBI_NOTE)
+    return ssp.ssv_text(name, ssp_parameters(res), desc, origin="written by bilateral design")
+
+
 def summary(res: Result) -> str:
     lines = [f"{res.preset} preset for " + "; ".join(f"{n}: K = {K:.5g}, tau = {t:.4g} s"
                                                      for n, (K, t) in zip(NAMES, res.motors))
@@ -394,4 +448,5 @@ def summary(res: Result) -> str:
                 lines.append(f"  {label:>10} on the bench: sync rms {rec['sync_rms']:.4g} rad, tracking rms "
                              f"{rec['track_s_rms']:.4g} / {rec['track_i_rms']:.4g} rad")
     lines += [f"  note: {n}" for n in res.notes]
+    lines += [f"  warning: {w}" for w in res.warnings]
     return "\n".join(lines)
