@@ -19,6 +19,8 @@ The names below are imported on first use (PEP 562): ``import bilateral.cosim.cl
 parser) loads neither fmpy nor numpy.
 """
 
+from .lazy import exports
+
 _EXPORTS = {
     "errors": ("AlgebraicLoopError", "CosimError", "Diverged", "FMUError", "Interrupted", "SimulationStopped"),
     "instances": ("before_load",),
@@ -43,16 +45,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'bilateral.cosim' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, globals(), _WHERE)

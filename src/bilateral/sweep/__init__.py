@@ -12,6 +12,8 @@ See docs/sweep.md (campaign format, resume, reproducibility) and
 ``bilateral sweep --help``.
 """
 
+from bilateral.cosim.lazy import exports
+
 _EXPORTS = {
     "campaign": ("Campaign", "CampaignError", "Variable", "load_campaign", "parse_campaign"),
     "runner": ("RunReport", "journal_path", "read_journal", "read_table", "rows", "run_campaign", "write_table"),
@@ -27,16 +29,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):  # imported on first use (PEP 562): ``bilateral sweep --help`` loads no dask
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'bilateral.sweep' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, globals(), _WHERE)
