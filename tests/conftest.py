@@ -53,6 +53,18 @@ def built_fmus(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def loop_fmu(built_fmus, tmp_path_factory) -> Path:
+    """dist/BilateralLoop.fmu (and dist/BilateralLoop/<set>.txt) beside the session's FMUs, built once
+    from ``built_fmus/native`` for linux64, as build_fmu.py builds it: every test that needs the loop FMU
+    finds it there, whichever worker runs it."""
+    import build_fmu
+
+    built_once(tmp_path_factory, "loop", lambda _: build_fmu.build_loop_fmu(
+        built_fmus, verbose=False, platforms=("linux64",)))
+    return built_fmus / "BilateralLoop.fmu"
+
+
+@pytest.fixture(scope="session")
 def c_host(tmp_path_factory) -> Path:
     """The plain C test host (tests/native/host.c), compiled with cc -Wall -Wextra -Werror."""
     from native_host import compile_host
@@ -77,7 +89,7 @@ def pytest_addoption(parser):
 
 
 #: conftest's session fixtures that build something (its other fixtures and pytest's are cheap)
-_BUILDS = {"built_fmus", "c_host", "asan_host"}
+_BUILDS = {"built_fmus", "loop_fmu", "c_host", "asan_host"}
 
 
 def _quick(item) -> bool:

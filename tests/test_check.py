@@ -409,13 +409,10 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, native):
     assert not (tmp_path / "j.xml").exists()
 
 
-def test_the_loop_fmu_gives_the_masters_figure(tmp_path, native, capsys):
+def test_the_loop_fmu_gives_the_masters_figure(tmp_path, native, loop_fmu, capsys):
     """The loop FMU (one FMU, its parameter set a start-values file dist/BilateralLoop/<set>.txt,
-    its columns the SSP's names) against the master on the SSP: the same sync rms.  Needs
-    BilateralLoop.fmu in the dist (``build_fmu.py`` builds it; the session's dist has none)."""
-    loop = native.parent / "BilateralLoop.fmu"
-    if not loop.is_file():
-        pytest.skip("no BilateralLoop.fmu in the dist (build_fmu.py --loop-from dist/native)")
+    its columns the SSP's names) against the master on the SSP: the same sync rms."""
+    loop = loop_fmu
     f = tmp_path / "loop.toml"
     req = '["rms(scan_mirror.theta - detector.theta, 0.5, 1) < 0"]'
     f.write_text(f'[defaults]\nparameter_set = "robust-bilateral"\nstop = 1.0\n'

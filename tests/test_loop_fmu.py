@@ -25,10 +25,8 @@ HOST_OUTPUTS = ("scan_mirror.theta", "detector.theta", "controller.u_s", "contro
 
 
 @pytest.fixture(scope="module")
-def loop(built_fmus):
-    import build_fmu
-
-    return build_fmu.build_loop_fmu(built_fmus, verbose=False, platforms=("linux64",))
+def loop(loop_fmu):
+    return loop_fmu
 
 
 def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
