@@ -61,10 +61,10 @@ def ensure_archive(dist: Path | None) -> Path:
     """dist/bilateral.ssp, built into a temporary folder when ``dist`` has none."""
     if dist is not None and (Path(dist) / "bilateral.ssp").is_file():
         return Path(dist) / "bilateral.ssp"
-    import build_fmu
+    from bilateral.build import dist
 
     out = Path(tempfile.mkdtemp(prefix="bench_cosim_"))
-    build_fmu.build_all(out, verbose=False, loop=False)
+    dist.build_all(out, verbose=False, loop=False)
     return out / "bilateral.ssp"
 
 

@@ -178,7 +178,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], choices=["stepping", "process", "inproc", "pythonfmu",
                                                               "campaign"])
     args = ap.parse_args(argv)
-    import build_fmu
+    from bilateral.build import fmi2
     from bench_cosim import libcosim_ssd_of, run_libcosim
     from bench_native import master_run, noop_floor_ssp
 
@@ -189,7 +189,7 @@ def main(argv=None) -> int:
           f"{os.getloadavg()[0]:.2f}; ecospy {'importable' if ecos else 'NOT importable (skipped)'}\n")
     with tempfile.TemporaryDirectory(prefix="bench_engines_") as tmp:
         tmp = Path(tmp)
-        noop = build_fmu.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
+        noop = fmi2.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
         floor_ssd = noop_floor_ssp(native, noop, tmp)
         if "stepping" not in args.skip:
             stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosim)

@@ -29,8 +29,10 @@ from typing import Callable
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "tests"))  # fmu_host
 
-import build_fmu  # noqa: E402
+from bilateral.build import python_edition  # noqa: E402
+from bilateral.build.products import load_face  # noqa: E402
 
 H = 0.002
 
@@ -144,7 +146,7 @@ def time_steps(one, n: int) -> float:
 
 
 def bench_fmu(path: Path, b: Bench, n: int) -> float:
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     inst = Instance(path, logging=False)
     inst.initialize()
@@ -170,7 +172,7 @@ def bench_fmu(path: Path, b: Bench, n: int) -> float:
 
 
 def bench_face(b: Bench, n: int) -> float:
-    face_cls = build_fmu.load_face(ROOT / b.script)
+    face_cls = load_face(ROOT / b.script)
     f = face_cls(instance_name="bench", resources=None)
     f.setup_experiment(0.0, None, None)
     f.enter_initialization_mode()
@@ -229,7 +231,7 @@ def build_floor(like: Bench, workdir: Path) -> Bench:
     bundled copy (no binaries) and the build would produce an FMU without binaries."""
     script = workdir / "bilateral_bench_floor.py"  # a unique module name
     script.write_text(FLOOR_SCRIPT.format(inputs=like.inputs, outputs=like.outputs))
-    build_fmu.build_one(build_fmu.FmuSpec(str(script)), workdir, verbose=False)
+    python_edition.build_one(python_edition.FmuSpec(str(script)), workdir, verbose=False)
     return Bench("BilateralBenchFloor", str(script), like.inputs, like.outputs, lambda: (lambda k: None))
 
 
@@ -244,9 +246,9 @@ def main(argv=None) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="bench_fmu_")
         dist = Path(tmp.name)
         scripts = {b.script for b in BENCHES}
-        for spec in build_fmu.FMUS:
+        for spec in python_edition.FMUS:
             if spec.script in scripts:
-                build_fmu.build_one(spec, dist, verbose=False)
+                python_edition.build_one(spec, dist, verbose=False)
     ctl = next(b for b in BENCHES if b.name == "BilateralController")
     work = tempfile.TemporaryDirectory(prefix="bench_floor_")
     floor = build_floor(ctl, Path(work.name))

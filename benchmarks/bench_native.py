@@ -41,16 +41,16 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests"))
 
-import build_fmu  # noqa: E402
+from bilateral.build import dist, fmi2, python_edition  # noqa: E402
 
 H = 0.002
 INPUTS = ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I")
 
 
 def recorded_rows() -> list:
-    """The controller's inputs in the project's 1 s closed loop (bilateral.fmi.crosscheck): a step at
+    """The controller's inputs in the project's 1 s closed loop (bilateral.build.crosscheck): a step at
     0.1 s, the paper's disturbances from 0.2 s; replayed from initialization again after the end."""
-    from bilateral.fmi.crosscheck import _controller_inputs
+    from bilateral.build.crosscheck import _controller_inputs
 
     cols = _controller_inputs()
     return [[float(cols[n][k]) for n in INPUTS] for k in range(len(cols["yr"]))]
@@ -68,7 +68,7 @@ def host_ns(host: Path, fmu, params: dict, steps: int, rows_file: Path) -> float
 
 
 def fmpy_us(path: Path, params: dict, steps: int, rows: list) -> float:
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(path, logging=False) as m:
         f = m.fmu
@@ -183,8 +183,8 @@ def loop_bench(repeat: int, dist: Path | None) -> None:
         tmp = Path(tmp)
         if dist is None:
             dist = tmp / "dist"
-            build_fmu.build_all(dist, verbose=False, native_platforms=("linux64",))
-        noop = build_fmu.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
+            dist.build_all(dist, verbose=False, native_platforms=("linux64",))
+        noop = fmi2.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
         cases = (("master, native archive, generated loop", lambda: master_run(dist / "bilateral-native.ssp",
                                                                                 tmp / "n.csv", "generated")),
                  ("master, native archive, reference loop", lambda: master_run(dist / "bilateral-native.ssp",
@@ -270,7 +270,7 @@ def libcosim_bench(dist: Path, repeat: int, seconds: float) -> None:
 
     with tempfile.TemporaryDirectory(prefix="bench_native_libcosim_") as tmp:
         tmp = Path(tmp)
-        noop = build_fmu.build_native("NoopController", tmp / "native", ("linux64",), verbose=False)
+        noop = fmi2.build_native("NoopController", tmp / "native", ("linux64",), verbose=False)
         floor = noop_floor_ssp(dist / "bilateral-native.ssp", noop, tmp)
         n = int(round(seconds / H))
         # the noise-free set as shipped for libcosim (<set>.ssd: the default set diverges at 0.084 s)
@@ -317,9 +317,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_native_") as tmp:
         tmp = Path(tmp)
         dist = tmp / "dist"
-        build_fmu.build_one(build_fmu.FmuSpec("fmu_src/bilateral_controller.py"), dist, verbose=False)
-        native = build_fmu.build_native("BilateralController", dist / "native", ("linux64",), verbose=False)
-        noop = build_fmu.build_native("NoopController", dist / "native", ("linux64",), verbose=False)
+        python_edition.build_one(python_edition.FmuSpec("fmu_src/bilateral_controller.py"), dist, verbose=False)
+        native = fmi2.build_native("BilateralController", dist / "native", ("linux64",), verbose=False)
+        noop = fmi2.build_native("NoopController", dist / "native", ("linux64",), verbose=False)
         host = compile_host(tmp / "host", ("-O2",))
         cn, nn = Fmu.open(native, tmp / "c"), Fmu.open(noop, tmp / "n")
         rows_data = recorded_rows()

@@ -45,10 +45,10 @@ def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
     edition in dist/native/ for linux64 only, the shipped kind of binary: zig against glibc 2.17;
     the other platforms have their own tests)."""
-    import build_fmu
+    from bilateral.build import dist
 
     # the loop FMU: tests/test_loop_fmu.py
-    return built_once(tmp_path_factory, "dist", lambda out: build_fmu.build_all(
+    return built_once(tmp_path_factory, "dist", lambda out: dist.build_all(
         out, verbose=False, loop=False, native_platforms=("linux64",)))
 
 

@@ -101,14 +101,14 @@ class Host:
 def build_host(platform: str, out: Path) -> Host:
     from native_host import FMI_HEADERS, WARNINGS
 
-    from bilateral.fmi import native
+    from bilateral.build import toolchain
 
     if platform == "linux64":  # a test tool, not shipped: the machine's gcc with its warnings
         exe = out / "foreign-host"
         cmd = ["cc", "-std=c99", "-O1", *WARNINGS, "-I", str(FMI_HEADERS), str(HOST_SRC), "-o", str(exe), "-ldl"]
     else:
         exe = out / ("foreign-host.exe" if platform == "win64" else f"foreign-host-{platform}")
-        cmd = [*native.zig_cc(), "-target", PLATFORMS[platform][1], "-std=c99", "-O1", *WARNINGS, "-I",
+        cmd = [*toolchain.zig_cc(), "-target", PLATFORMS[platform][1], "-std=c99", "-O1", *WARNINGS, "-I",
                str(FMI_HEADERS), str(HOST_SRC), "-o", str(exe), *(["-ldl"] if "linux" in platform else [])]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return Host(platform, exe)
@@ -212,7 +212,7 @@ def compare(a: list, b: list) -> tuple:
 def shipped(tmp_path_factory) -> Path:
     """The native FMUs and the loop FMU as build_fmu.py ships them, for linux64 and the foreign
     platforms that can run here (BILATERAL_FOREIGN_DIST: an existing dist/ instead)."""
-    import build_fmu
+    from bilateral.build import dist, fmi2
 
     given = os.environ.get("BILATERAL_FOREIGN_DIST")
     if given:
@@ -220,8 +220,8 @@ def shipped(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist")
     platforms = ("linux64", *(p for p, (_, _, why) in PLATFORMS.items() if why is None))
     for m in MODELS:
-        build_fmu.build_native(m, out / "native", platforms, verbose=False)
-    build_fmu.build_loop_fmu(out, out / "native", verbose=False, platforms=platforms)
+        fmi2.build_native(m, out / "native", platforms, verbose=False)
+    dist.build_loop_fmu(out, out / "native", verbose=False, platforms=platforms)
     return out
 
 
@@ -242,7 +242,7 @@ def hosts(tmp_path_factory) -> dict:
 @pytest.fixture(scope="module")
 def systems(shipped, tmp_path_factory) -> dict:
     """Per set the master's System of its SSD variant (components, connections, start values)."""
-    from bilateral.fmi.loop import _system
+    from bilateral.build.loop import _system
 
     tmp = tmp_path_factory.mktemp("systems")
     out = {s: _system(shipped / "native", s, tmp) for s in SETS}
@@ -315,7 +315,7 @@ def component_runs(system, loop_rows: list, loop: Unpacked, fmus: dict) -> list:
     """Per component of the set's SSD: (name, model, parameters, input rows), the inputs taken from
     the linux64 loop run (the source's output at the same communication point, through the
     connection's linear transformation)."""
-    from bilateral.fmi.loop import COUPLING
+    from bilateral.build.loop import COUPLING
 
     names = [n for kind in ("r", "i", "b") for n in loop.outputs()[kind]]
     col = {n: i for i, n in enumerate(names)}

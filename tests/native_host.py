@@ -143,7 +143,7 @@ def replay_results(answer: Answer, outputs: Iterable[str], fmu: Fmu) -> list:
 
 def python_replay(fmu_path: Path, params: dict, rows: list, outputs: Iterable[str], h: float = H) -> list:
     """The same run as :func:`replay_lines` through fmpy (the pythonfmu edition or the native one)."""
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     outputs = list(outputs)
     out = []

@@ -329,7 +329,7 @@ def test_the_exit_code_table_in_the_readme_is_the_commands_own():
     from pathlib import Path
 
     from bilateral.check.exit_codes import markdown_table
-    from bilateral.fmi.docs import replace_between
+    from bilateral.build.docs import replace_between
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     markers = ("<!-- exit-codes:start -->", "<!-- exit-codes:end -->")

@@ -13,7 +13,7 @@ import numpy as np
 import fmpy
 import pytest
 
-from bilateral.fmi.host import Instance
+from fmu_host import Instance
 from bilateral.parameters import paper
 from bilateral.sim.scenarios import SINE, STEP, RunSpec, build, rdob_design, run
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR
@@ -217,7 +217,7 @@ def test_divergence_sets_status_and_discards(fmu):
 CRASH = textwrap.dedent("""
     import faulthandler, gc, math, sys
     faulthandler.enable()
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
     fmu, case = sys.argv[1], sys.argv[2]
     for _ in range(3):
         m = Instance(fmu)

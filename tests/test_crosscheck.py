@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bilateral.fmi.crosscheck import STEP, STOP, cases, check
+from bilateral.build.crosscheck import STEP, STOP, cases, check
 
 MODELS = ("MotorPlant", "TransportDelay", "SignalSource", "BilateralController")
 

@@ -97,7 +97,7 @@ def test_the_fingerprint_covers_the_design_and_the_coefficients_and_nothing_else
 # -- every edition -----------------------------------------------------------------------------------
 def _fmi2(fmu, values) -> str:
     """The error messages of an FMI 2.0 instance set to ``values`` up to its first step."""
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(fmu) as m:
         m.fmu.setupExperiment(startTime=0.0)

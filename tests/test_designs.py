@@ -154,10 +154,10 @@ def test_variant_ssds_carry_exactly_the_values_of_their_parameter_sets(built_fmu
 @pytest.mark.slow
 @x86_64_only
 def test_build_is_byte_identical_under_another_kernel(built_fmus, tmp_path):
-    """build_fmu.py as the session's fixture builds it (linux64 native, no loop), run under another kernel."""
+    """The build (bilateral.build.dist) as the session's fixture runs it (linux64 native, no loop), run under another kernel."""
     out = tmp_path / "dist"
-    code = ("import build_fmu, sys; from pathlib import Path; "
-            "build_fmu.build_all(Path(sys.argv[1]), verbose=False, loop=False, native_platforms=('linux64',))")
+    code = ("import sys; from pathlib import Path; from bilateral.build import dist; "
+            "dist.build_all(Path(sys.argv[1]), verbose=False, loop=False, native_platforms=('linux64',))")
     ans = _run(["-c", code, str(out)], "Sandybridge", timeout=900)
     assert ans.returncode == 0, ans.stderr[-3000:]
     ours = sorted(p.relative_to(built_fmus) for p in built_fmus.rglob("*") if p.is_file())

@@ -2,7 +2,7 @@
 
 In-process tests call the face the way pythonfmu's C++ does (no exception
 may come out of any callback); one test builds the test model into an FMU
-with build_fmu.build_one to check the build hook, the fixed sample period
+with python_edition.build_one to check the build hook, the fixed sample period
 and the fault path through fmpy.
 """
 
@@ -274,15 +274,15 @@ class TestHookFace(FmuFace):
 
 
 def test_build_hook_fixed_step_and_fault_through_fmpy(tmp_path):
-    import build_fmu
+    from bilateral.build import python_edition
     import fmpy
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
     from fmpy.validation import validate_fmu
 
     tag = uuid.uuid4().hex[:8]
     script = tmp_path / f"bilateral_test_hook_{tag}.py"  # unique module name
     script.write_text(textwrap.dedent(SCRIPT.format(tag=tag)))
-    path = build_fmu.build_one(build_fmu.FmuSpec(str(script)), tmp_path / "dist", verbose=False)
+    path = python_edition.build_one(python_edition.FmuSpec(str(script)), tmp_path / "dist", verbose=False)
     assert validate_fmu(str(path)) == []
     md = fmpy.read_model_description(str(path))
     gain = [v for v in md.modelVariables if v.name == "gain"][0]

@@ -1,4 +1,4 @@
-"""dist/BilateralLoop.fmu: the closed loop as one FMU (bilateral.fmi.loop, built by build_fmu.py: the
+"""dist/BilateralLoop.fmu: the closed loop as one FMU (bilateral.build.loop, built by build_fmu.py: the
 native models of ``built_fmus/native`` in the generic system engine, native/system), run by ``fmpy
 simulate`` as a user runs it and by the plain C test host, against the master on the SSP.
 
@@ -26,9 +26,9 @@ HOST_OUTPUTS = ("scan_mirror.theta", "detector.theta", "controller.u_s", "contro
 
 @pytest.fixture(scope="module")
 def loop(built_fmus):
-    import build_fmu
+    from bilateral.build import dist
 
-    return build_fmu.build_loop_fmu(built_fmus, verbose=False, platforms=("linux64",))
+    return dist.build_loop_fmu(built_fmus, verbose=False, platforms=("linux64",))
 
 
 def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
@@ -52,13 +52,13 @@ def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
 
 @pytest.fixture(scope="module")
 def reference_ssp(built_fmus):
-    """The project's SSP archive of the FMUs the loop embeds (build_fmu.LOOP_FMUS): dist/bilateral.ssp
+    """The project's SSP archive of the FMUs the loop embeds (dist.LOOP_FMUS): dist/bilateral.ssp
     for the pythonfmu edition, else the same archive packed with the native FMUs."""
-    import build_fmu
+    from bilateral.build import dist
 
-    if build_fmu.LOOP_FMUS == ".":
+    if dist.LOOP_FMUS == ".":
         return built_fmus / "bilateral.ssp"
-    return project.write_archive(built_fmus / build_fmu.LOOP_FMUS)
+    return project.write_archive(built_fmus / dist.LOOP_FMUS)
 
 
 def _master(ssp, name, stop=STOP):
@@ -111,7 +111,7 @@ def test_the_interface(loop, built_fmus, reference_ssp):
             (theirs.type, theirs.min, theirs.max, theirs.unit, theirs.variability, theirs.description, theirs.causality), name
     ssd = read_ssd(str(loop.parent / "bilateral.ssp"))
     ssp_links = sorted([c.startElement, c.startConnector, c.endElement, c.endConnector] for c in ssd.system.connections)
-    from bilateral.fmi import loop as loop_mod
+    from bilateral.build import loop as loop_mod
 
     with load_system(reference_ssp) as s:  # the table compiled in: the SSP's connections and order
         tab = loop_mod.table(s, [])
@@ -150,7 +150,7 @@ def test_a_diverging_set_is_a_discard_and_fmpy_keeps_the_rows(loop, reference_ss
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave, fmi2LastSuccessfulTime, fmi2Terminated
 
-    from bilateral.fmi import host
+    import fmu_host as host
 
     theirs = _fmpy_simulate(loop, tmp_path, "paper-bilateral", 0.2)
     ours, stopped = _master(reference_ssp, "paper-bilateral", 0.2)
@@ -217,7 +217,7 @@ def test_cross_check_material_reproduces(loop):
     """BilateralLoop_ref.csv from the FMU as shipped (its defaults): fmpy's validate_result passes on a re-run."""
     from fmpy.util import read_csv
 
-    from bilateral.fmi.crosscheck import check, write
+    from bilateral.build.crosscheck import check, write
 
     write(loop.parent, ["BilateralLoop"])
     ref = read_csv(loop.parent / "BilateralLoop_ref.csv")
@@ -319,7 +319,7 @@ def test_the_c_host_runs_it_clean_under_address_and_undefined_sanitizers(cloop, 
 def test_the_engine_knows_nothing_of_the_application(built_fmus):
     """native/system is generic: no model, component or variable name of the project in it."""
     from bilateral.project import ssp as project
-    from bilateral.fmi.loop import ENGINE
+    from bilateral.build.loop import ENGINE
 
     import re
 
@@ -338,7 +338,7 @@ def test_the_engine_knows_nothing_of_the_application(built_fmus):
 def test_the_loop_is_built_only_from_the_native_fmus_own_sources(built_fmus):
     """The builder compiles the models' sources into the loop only if they are the very sources of the
     FMUs it reads (the SSP's components): a stale FMU is refused."""
-    from bilateral.fmi.loop import _same_sources
+    from bilateral.build.loop import _same_sources
 
     fmu = built_fmus / "native" / "TransportDelay.fmu"
     with zipfile.ZipFile(fmu) as zf:
@@ -369,7 +369,7 @@ def test_tunable_parameters_reach_their_component_at_the_next_step(loop):
 
     from fmpy.fmi1 import FMICallException
 
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(loop) as m:
         m.fmu.setupExperiment(startTime=0.0)
@@ -445,7 +445,7 @@ def test_a_set_whose_observer_belongs_to_another_motor_or_design_is_refused(loop
     from fmpy.fmi2 import FMU2Slave
 
     from bilateral.fmi import controller_presets as cp
-    from bilateral.fmi import host
+    import fmu_host as host
 
     md = fmpy.read_model_description(str(loop))
     vr = {v.name: v for v in md.modelVariables}

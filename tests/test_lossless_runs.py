@@ -580,7 +580,7 @@ def test_boot_drops_repeated_sys_path_entries(monkeypatch, tmp_path):
 
 # ----------------------------------------------------------------- MotorPlant
 def test_motor_plant_refuses_a_non_finite_state(built_fmus):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(str(built_fmus / "MotorPlant.fmu")) as m:
         m.set(model=1)

@@ -55,9 +55,9 @@ def cfmu(cfmu_path, tmp_path_factory) -> Fmu:
 
 
 def recorded(noise: bool) -> list:
-    """The controller's inputs in the project's closed loop (bilateral.fmi.crosscheck), optionally
+    """The controller's inputs in the project's closed loop (bilateral.build.crosscheck), optionally
     with seeded measurement noise added: one {input: value} per sample."""
-    from bilateral.fmi.crosscheck import _controller_inputs
+    from bilateral.build.crosscheck import _controller_inputs
 
     cols = {k: np.array(v[:N], dtype=float) for k, v in _controller_inputs().items()}
     if noise:
@@ -137,7 +137,7 @@ def test_host_closed_loop_of_its_own_equals_the_pythonfmu_edition(c_host, cfmu, 
     """The host closes the loop itself (the printed plants, eq. 4, a 10-sample measurement delay);
     the same loop in Python around the pythonfmu FMU gives the same numbers."""
     from bilateral.control.plant import DETECTOR, SCAN_MIRROR
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     steps, delay = 400, 10
     p = [SCAN_MIRROR.a[1], SCAN_MIRROR.a[2], SCAN_MIRROR.b[0], SCAN_MIRROR.b[1],
@@ -332,7 +332,7 @@ def test_bad_input_is_refused_with_the_reason(c_host, cfmu, spec, status, text):
 
 def test_refusals_read_as_the_pythonfmu_editions(pyfmu):
     """The table's messages are the pythonfmu edition's, word for word (where it gives one)."""
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(pyfmu) as m:
         m.fmu.setupExperiment(startTime=0.0)
@@ -363,7 +363,7 @@ def test_refused_values_are_not_stored_and_the_run_goes_on(c_host, cfmu):
 def test_parameter_combination_is_refused_at_initialization(c_host, cfmu, pyfmu):
     """A rule across parameters (the algorithm's): fmi2Error at exitInitializationMode, the reason
     as the pythonfmu edition words it."""
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     params = {"preset": 2, "robust_horizon": 1, "beta": 1.0}  # horizon 1 needs beta = 0
     ans = run_host(c_host, init_lines(cfmu, params, {}) + ["exit 0", "step 0 0.0 0.002"])
@@ -396,7 +396,7 @@ def test_host_runs_the_adaptive_bench_as_the_pythonfmu_edition(c_host, cfmu, pyf
 
 
 def test_adaptive_preset_ignores_the_paper_presets_parameters(c_host, cfmu, pyfmu):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     params = {"preset": 3, "k1_s": 3.5}
     ans = run_host(c_host, init_lines(cfmu, params, {}) + ["exit 0", "step 0 0.0 0.002"])
@@ -419,7 +419,7 @@ def test_divergence_sets_status_and_discards(c_host, cfmu):
 
 
 def test_ignored_parameters_warn_as_the_pythonfmu_edition(c_host, cfmu, pyfmu):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     params = {"preset": 2, "k1_s": 3.5, "observer": 2}
     ans = run_host(c_host, init_lines(cfmu, params, {}) + ["exit 0"])
@@ -513,7 +513,7 @@ def test_fmpy_runs_it_bit_for_bit_with_the_pythonfmu_edition(cfmu_path, pyfmu):
 def test_fmpy_simulate_cli_with_the_cross_check_inputs(cfmu_path, built_fmus, tmp_path):
     """``fmpy simulate`` on the native FMU with the pythonfmu edition's cross-check input file
     gives its reference result."""
-    from bilateral.fmi import crosscheck
+    from bilateral.build import crosscheck
 
     ins, outs = crosscheck.cases()["BilateralController"]
     inputs = crosscheck._sampled_inputs(ins)

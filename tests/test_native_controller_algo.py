@@ -85,9 +85,9 @@ LIB_SOURCES = (SRC / "bilateral_controller.c", SHARED / "bl_repr.c", SHARED / "b
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> Path:
     """The generated headers the algorithm includes (``<Model>_ranges.h``), as the build writes them."""
-    from bilateral.fmi import native
+    from bilateral.build import models
 
-    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+    return models.write_ranges_headers(tmp_path_factory.mktemp("generated"))
 
 
 def _compile(out: Path, generated: Path, extra=(), sources=()) -> Path:

@@ -20,7 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from bilateral.fmi import native
+import binaries
+from bilateral.build import toolchain
+from bilateral.build.models import models as native_models
 
 pytestmark = pytest.mark.skipif(os.environ.get("BILATERAL_SKIP_CROSS") == "1", reason="BILATERAL_SKIP_CROSS=1")
 
@@ -42,25 +44,25 @@ def sources(built_fmus, tmp_path_factory) -> Path:
     return out
 
 
-def _build(sources: Path, target: native.Target, tmp: Path) -> Path:
+def _build(sources: Path, target: toolchain.Target, tmp: Path) -> Path:
     work = tmp / "src"
     shutil.copytree(sources, work)
     out = tmp / f"BilateralController{target.suffix}"
-    return native.compile_binary(work, target, out)
+    return toolchain.compile_binary(work, target, out)
 
 
 def _exports_only_fmi(link):
-    assert set(native.FMI2_FUNCTIONS) <= link.exports, set(native.FMI2_FUNCTIONS) - link.exports
+    assert set(binaries.FMI2_FUNCTIONS) <= link.exports, set(binaries.FMI2_FUNCTIONS) - link.exports
     assert {e for e in link.exports if not e.startswith("fmi2")} <= {"_mh_dylib_header", "__mh_dylib_header", "__dso_handle", "_dso_handle"}, \
         link.exports
 
 
 def test_linux64_binary_of_the_fmu(built_fmus, tmp_path):
     with zipfile.ZipFile(built_fmus / "native" / "BilateralController.fmu") as zf:
-        link = native.elf_linkage(zf.read("binaries/linux64/BilateralController.so"))
+        link = binaries.elf_linkage(zf.read("binaries/linux64/BilateralController.so"))
     _exports_only_fmi(link)
     assert link.libraries <= LINUX_LIBC, link.libraries
-    assert native.glibc_max(link.versions) <= native.GLIBC_FLOOR, link.versions
+    assert binaries.glibc_max(link.versions) <= toolchain.GLIBC_FLOOR, link.versions
 
 
 def shipped_elves(folder: Path):
@@ -77,18 +79,16 @@ def shipped_elves(folder: Path):
 def aarch64_and_loop(built_fmus, tmp_path_factory) -> Path:
     """What the test dist/ lacks of the shipped ELF binaries: the aarch64-linux FMI 2.0 and FMI 3.0
     FMUs and the loop FMU (linux64 + aarch64-linux), built from the same checkout."""
-    import build_fmu
-
-    from bilateral.fmi import native_fmi3
+    from bilateral.build import dist, fmi2, fmi3
 
     out = tmp_path_factory.mktemp("elf")
-    for name, model in native.models().items():
+    for name, model in native_models().items():
         if model.script:
-            build_fmu.build_native(name, out / "native", ("aarch64-linux",), verbose=False)
+            fmi2.build_native(name, out / "native", ("aarch64-linux",), verbose=False)
     # only=: the FMUs without the cross-check files (their references run the FMUs: not on aarch64)
-    native_fmi3.build_all(out / "fmi3", build_fmu.build_products, fmi2_platforms=("aarch64-linux",),
-                          only=[m for m, spec in native.models().items() if spec.script], verbose=False)
-    build_fmu.build_loop_fmu(out, built_fmus / "native", verbose=False, platforms=("linux64", "aarch64-linux"))
+    fmi3.build_all(out / "fmi3", fmi2_platforms=("aarch64-linux",),
+                   only=[m for m, spec in native_models().items() if spec.script], verbose=False)
+    dist.build_loop_fmu(out, built_fmus / "native", verbose=False, platforms=("linux64", "aarch64-linux"))
     return out
 
 
@@ -99,35 +99,35 @@ def test_every_shipped_elf_asks_for_glibc_2_17_at_most(built_fmus, aarch64_and_l
     ours = lambda fmu: fmu.parts[0] in ("native", "fmi3") or fmu.name == "BilateralLoop.fmu"  # noqa: E731
     rows = [(str(d.name), *row) for d in (built_fmus, aarch64_and_loop) for row in shipped_elves(d) if ours(row[0])]
     seen = {(Path(fmu).name, entry.split("/")[1]) for _, fmu, entry, _ in rows}
-    models = [m for m, spec in native.models().items() if spec.script]
+    models = [m for m, spec in native_models().items() if spec.script]
     expected = {(f"{m}.fmu", p) for m in models for p in ("linux64", "aarch64-linux", "x86_64-linux")}
     expected |= {("BilateralLoop.fmu", "linux64"), ("BilateralLoop.fmu", "aarch64-linux")}
     assert expected <= seen, expected - seen
     too_new = []
     for where, fmu, entry, data in rows:
-        link = native.elf_linkage(data)
-        newest = native.glibc_max(link.versions)
+        link = binaries.elf_linkage(data)
+        newest = binaries.glibc_max(link.versions)
         print(f"{fmu}:{entry}: {link.libraries} GLIBC max {'.'.join(map(str, newest or ()))}")
         assert link.libraries <= LINUX_LIBC, (fmu, entry, link.libraries)
-        if newest is None or newest > native.GLIBC_FLOOR:
+        if newest is None or newest > toolchain.GLIBC_FLOOR:
             too_new.append((str(fmu), entry, sorted(link.versions)))
     assert not too_new, too_new
 
 
-WIN64_READY = native.zig_warm("x86_64-windows-gnu") or os.environ.get("BILATERAL_CROSS") == "1"
+WIN64_READY = toolchain.zig_warm("x86_64-windows-gnu") or os.environ.get("BILATERAL_CROSS") == "1"
 
 
 @pytest.mark.skipif(not WIN64_READY, reason="zig has not built for win64 on this machine yet (minutes the "
                                             "first time): run make fmus, or BILATERAL_CROSS=1")
 def test_win64_dll(sources, tmp_path):
-    link = native.pe_linkage(_build(sources, native.TARGETS["win64"], tmp_path))
+    link = binaries.pe_linkage(_build(sources, toolchain.TARGETS["win64"], tmp_path))
     _exports_only_fmi(link)
     assert link.libraries and all(WINDOWS_CRT.match(d) for d in link.libraries), link.libraries
 
 
 def test_darwin64_universal_dylib(sources, tmp_path):
-    data = _build(sources, native.TARGETS["darwin64"], tmp_path).read_bytes()
-    links = native.macho_linkage(data)
+    data = _build(sources, toolchain.TARGETS["darwin64"], tmp_path).read_bytes()
+    links = binaries.macho_linkage(data)
     assert [link.format for link in links] == ["Mach-O x86_64", "Mach-O arm64"]
     for link in links:
         _exports_only_fmi(link)
@@ -136,12 +136,12 @@ def test_darwin64_universal_dylib(sources, tmp_path):
 
 @pytest.mark.slow
 def test_native_fmu_build_is_byte_reproducible(tmp_path):
-    import build_fmu
+    from bilateral.build import fmi2
 
     platforms = ("linux64", "aarch64-linux", "darwin64", *(("win64",) if WIN64_READY else ()))
-    a = build_fmu.build_native("NoopController", tmp_path / "a", platforms, verbose=False)
-    b = build_fmu.build_native("NoopController", tmp_path / "b", platforms, verbose=False)
+    a = fmi2.build_native("NoopController", tmp_path / "a", platforms, verbose=False)
+    b = fmi2.build_native("NoopController", tmp_path / "b", platforms, verbose=False)
     with zipfile.ZipFile(a) as za:
         names = za.namelist()
-    assert {f"binaries/{p}/NoopController{native.TARGETS[p].suffix}" for p in platforms} <= set(names)
+    assert {f"binaries/{p}/NoopController{toolchain.TARGETS[p].suffix}" for p in platforms} <= set(names)
     assert a.read_bytes() == b.read_bytes()

@@ -1,4 +1,4 @@
-"""The FMI 3.0 edition of the native FMUs (dist/fmi3/, bilateral.fmi.native_fmi3, docs/fmi3.md):
+"""The FMI 3.0 edition of the native FMUs (dist/fmi3/, bilateral.build.fmi3, docs/fmi3.md):
 the same model code and declarations as the FMI 2.0 native edition, so the same numbers, refusals,
 statuses and state handling -- checked against the FMI 2.0 twin in plain C hosts (no Python in their
 process), through fmpy, and by the tools (fmpy validate, fmpy simulate, fmpy's compile from
@@ -227,9 +227,10 @@ def test_model_description_declares_what_the_fmi2_twin_declares(built_fmus, fmi3
 
 
 def test_the_fmi3_layer_exports_the_fmi3_api_and_nothing_of_fmi2(e3):
-    from bilateral.fmi import native, native_fmi3
+    import binaries
+    from bilateral.build import fmi3 as native_fmi3
 
-    link = native.elf_linkage(e3.binary)
+    link = binaries.elf_linkage(e3.binary)
     assert set(native_fmi3.fmi3_functions()) <= link.exports, set(native_fmi3.fmi3_functions()) - link.exports
     assert {e for e in link.exports if not e.startswith("fmi3")} == set(), link.exports
     assert link.libraries <= {"libc.so.6", "libm.so.6"}, link.libraries
@@ -388,11 +389,11 @@ def test_thousand_instantiate_free_cycles_keep_memory_flat(host3, e3):
 
 
 def test_host3_runs_clean_under_address_and_undefined_sanitizers(e3, tmp_path):
-    from bilateral.fmi import native
+    from bilateral.build import toolchain
 
     src = tmp_path / "sources"
     shutil.copytree(e3.binary.parents[2] / "sources", src)
-    so = native.compile_binary(src, native.MACHINE_CC, tmp_path / "asan.so",
+    so = toolchain.compile_binary(src, toolchain.MACHINE_CC, tmp_path / "asan.so",
                                extra_flags=(*SANITIZE, "-O1"))
     host = compile_host3(tmp_path / "host3-asan", SANITIZE)
     e = Edition("3.0", so, e3.token, e3.resources, e3.vars)
@@ -413,7 +414,7 @@ def test_host3_runs_clean_under_address_and_undefined_sanitizers(e3, tmp_path):
 
 # ------------------------------------------------------------------------------ fmpy and tools
 def test_fmpy_runs_each_fmi3_fmu_bit_for_bit_with_its_fmi2_twin(built_fmus, fmi3_dir):
-    from bilateral.fmi import crosscheck
+    from bilateral.build import crosscheck
 
     for fmu3 in sorted(fmi3_dir.glob("*.fmu")):
         r3 = crosscheck.simulate(fmu3, fmu3.stem)
@@ -426,7 +427,7 @@ def test_fmpy_runs_each_fmi3_fmu_bit_for_bit_with_its_fmi2_twin(built_fmus, fmi3
 def test_fmpy_simulate_cli_with_the_fmi3_cross_check_files(built_fmus, fmi3_dir, tmp_path):
     from fmpy.util import read_csv
 
-    from bilateral.fmi import crosscheck
+    from bilateral.build import crosscheck
 
     for fmu3 in sorted(fmi3_dir.glob("*.fmu")):
         model = fmu3.stem
@@ -457,7 +458,7 @@ def test_fmpy_compiles_it_from_its_build_description(fmi3_dir, tmp_path):
     gets the shipped binary's numbers."""
     from fmpy.build import build_platform_binary
 
-    from bilateral.fmi import crosscheck
+    from bilateral.build import crosscheck
 
     if shutil.which("cmake") is None:
         pytest.skip("needs cmake")
@@ -478,7 +479,8 @@ def test_fmpy_compiles_it_from_its_build_description(fmi3_dir, tmp_path):
 # ------------------------------------------------------------------------------ other platforms
 @pytest.mark.skipif(os.environ.get("BILATERAL_SKIP_CROSS") == "1", reason="BILATERAL_SKIP_CROSS=1")
 def test_cross_compiled_binaries_export_fmi3_and_need_only_the_c_library(e3, tmp_path):
-    from bilateral.fmi import native, native_fmi3
+    import binaries
+    from bilateral.build import fmi3 as native_fmi3, toolchain
 
     fmi3 = set(native_fmi3.fmi3_functions())
     for platform, target in native_fmi3.TARGETS.items():
@@ -486,17 +488,17 @@ def test_cross_compiled_binaries_export_fmi3_and_need_only_the_c_library(e3, tmp
             continue
         work = tmp_path / platform
         shutil.copytree(e3.binary.parents[2] / "sources", work)
-        data = native.compile_binary(work, target, tmp_path / f"{platform}{target.suffix}")
+        data = toolchain.compile_binary(work, target, tmp_path / f"{platform}{target.suffix}")
         if "windows" in platform:
-            links = [native.pe_linkage(data)]
+            links = [binaries.pe_linkage(data)]
             assert all(re.match(r"(?i)^(kernel32\.dll|api-ms-win-crt-[a-z]+-l1-1-0\.dll)$", d)
                        for link in links for d in link.libraries), links
         elif "darwin" in platform:
-            links = native.macho_linkage(data.read_bytes())
+            links = binaries.macho_linkage(data.read_bytes())
             assert [link.format for link in links] == [f"Mach-O {'arm64' if 'aarch64' in platform else 'x86_64'}"]
             assert all(link.libraries <= {"/usr/lib/libSystem.B.dylib"} for link in links)
         else:
-            links = [native.elf_linkage(data)]
+            links = [binaries.elf_linkage(data)]
             assert links[0].libraries <= {"libc.so.6", "libm.so.6"}
         for link in links:
             exported = link.exports
@@ -533,13 +535,13 @@ AARCH64_LIBC = Path("/usr/aarch64-linux-gnu")  # Debian's libc6-arm64-cross
 def test_aarch64_linux_binary_under_qemu_equals_x86_64(host3, e3, tmp_path):
     """The aarch64-linux binary and an aarch64 build of host3, run under qemu-user: the same bits as
     x86_64 on the noisy recorded inputs (glibc's libm on both; no FMA contraction)."""
-    from bilateral.fmi import native, native_fmi3
+    from bilateral.build import fmi3 as native_fmi3, toolchain
 
     work = tmp_path / "sources"
     shutil.copytree(e3.binary.parents[2] / "sources", work)
-    so = native.compile_binary(work, native_fmi3.TARGETS["aarch64-linux"], tmp_path / "arm64.so")
+    so = toolchain.compile_binary(work, native_fmi3.TARGETS["aarch64-linux"], tmp_path / "arm64.so")
     host_arm = tmp_path / "host3-arm64"
-    subprocess.run([*native.zig_cc(), "-target", "aarch64-linux-gnu.2.17", "-std=c99", "-O1", *WARNINGS, "-I",
+    subprocess.run([*toolchain.zig_cc(), "-target", "aarch64-linux-gnu.2.17", "-std=c99", "-O1", *WARNINGS, "-I",
                     str(FMI_HEADERS), str(HOST3_SRC), "-o", str(host_arm), "-ldl"], check=True, capture_output=True)
     wrapper = tmp_path / "host3-qemu"
     wrapper.write_text(f"#!/bin/sh\nexec qemu-aarch64 -L {AARCH64_LIBC} {host_arm} \"$@\"\n")
@@ -597,11 +599,9 @@ def test_state_round_trip_of_every_fmi3_fmu_through_fmpy(fmi3_dir, tmp_path):
 @pytest.mark.slow
 def test_the_fmi3_build_is_byte_reproducible(tmp_path):
     """Two independent builds, the same bytes (both here: the session's build may predate an edit)."""
-    import build_fmu
+    from bilateral.build import fmi3 as native_fmi3
 
-    from bilateral.fmi import native_fmi3
-
-    first, second = (native_fmi3.build_all(tmp_path / d, build_fmu.build_products, fmi2_platforms=("linux64",),
+    first, second = (native_fmi3.build_all(tmp_path / d, fmi2_platforms=("linux64",),
                                            only=["BilateralController"], verbose=False)[0] for d in ("a", "b"))
     assert first.read_bytes() == second.read_bytes()
 

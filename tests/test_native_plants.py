@@ -39,7 +39,7 @@ def pair(model, built_fmus, tmp_path_factory):
 
 
 def _rows(model):
-    from bilateral.fmi.crosscheck import cases
+    from bilateral.build.crosscheck import cases
 
     ins, outs = cases()[model]
     n = 300
@@ -82,7 +82,7 @@ def test_host_replay_equals_the_pythonfmu_edition(c_host, pair, model):
 def test_fmpy_cross_check_files(pair, model, built_fmus):
     """The pythonfmu edition's cross-check reference (<Model>_ref.csv from <Model>_in.csv) is the
     native FMU's result."""
-    from bilateral.fmi import crosscheck
+    from bilateral.build import crosscheck
     from fmpy.util import read_csv
 
     _, native, _ = pair
@@ -158,7 +158,7 @@ def test_the_status_getters(built_fmus):
     from ctypes import byref, c_char_p, c_double, c_int
 
     from fmpy.fmi1 import FMICallException
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     with Instance(built_fmus / "native" / "MotorPlant.fmu") as m:
         m.initialize()

@@ -77,9 +77,9 @@ def _cc():
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> Path:
     """The generated headers the algorithms include (``<Model>_ranges.h``), as the build writes them."""
-    from bilateral.fmi import native
+    from bilateral.build import models
 
-    return native.write_ranges_headers(tmp_path_factory.mktemp("generated"))
+    return models.write_ranges_headers(tmp_path_factory.mktemp("generated"))
 
 
 @pytest.fixture(scope="module")
@@ -246,15 +246,15 @@ def test_motor_equals_python_motor_and_face_rule(lib, case, h):
 @pytest.fixture(scope="module")
 def plant_fmus(tmp_path_factory):
     sys.path.insert(0, str(ROOT))
-    import build_fmu
+    from bilateral.build import python_edition
 
     out = tmp_path_factory.mktemp("dist")
-    fmus = [build_fmu.build_one(s, out, verbose=False) for s in build_fmu.FMUS if s.script.startswith("plants/")]
+    fmus = [python_edition.build_one(s, out, verbose=False) for s in python_edition.FMUS if s.script.startswith("plants/")]
     return {Path(f).stem: Path(f) for f in fmus}
 
 
 def test_motor_equals_the_pythonfmu_fmu(lib, plant_fmus):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     params = dict(coulomb=0.4, imbalance=0.2, enc_noise_std=0.002, enc_noise_seed=21, meas_noise_std=0.01,
                   meas_noise_seed=22, theta0=0.1)
@@ -281,7 +281,7 @@ def test_motor_equals_the_pythonfmu_fmu(lib, plant_fmus):
 
 
 def test_delay_and_source_equal_the_pythonfmu_fmus(lib, plant_fmus):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     rng = random.Random(8)
     with Instance(plant_fmus["TransportDelay"]) as m:
@@ -340,7 +340,7 @@ def test_delay_fifo_equals_python(lib, n):
 
 
 def test_delay_fmu_rule_reasons_are_the_pythonfmu_reasons(lib, plant_fmus):
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
 
     why = C.create_string_buffer(512)
     for D_ in (0.0, 0.005):
@@ -536,11 +536,11 @@ def test_sanitizers_replay_every_model(tmp_path, generated):
 def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
     """Walked over every declared range the native motor and signal source check (<Model>_ranges.h, generated
     from bilateral.parameters): the C refuses exactly what the Python edition refuses, in its words."""
-    from bilateral.fmi import native
+    from bilateral.build import models
 
     motor = motor_config(MotorPlant())
     walked = 0
-    for field, shown, param in native._motor_ranges()["MOTOR"]:
+    for field, shown, param in models._motor_ranges()["MOTOR"]:
         if param.type not in ("Real", "Integer"):  # the model Enumeration: the algorithm's own check
             continue
         r = param.range
@@ -555,7 +555,7 @@ def test_the_c_checks_refuse_what_the_declarations_refuse(lib):
             assert (c.rc != 0) == (py is not None) and (py is None or c.why.value.decode() == py), (field, x)
             walked += 1
     why = C.create_string_buffer(256)
-    for field, shown, param in native._signal_ranges()["SIGNAL"]:
+    for field, shown, param in models._signal_ranges()["SIGNAL"]:
         if param.type not in ("Real", "Integer"):
             continue
         r = param.range

@@ -109,9 +109,9 @@ def test_robust_and_plants_refuse_what_the_declarations_refuse():
 def _face(path):
     from pathlib import Path
 
-    import build_fmu
+    from bilateral.build import products
 
-    return build_fmu.load_face(Path(__file__).resolve().parents[1] / path)
+    return products.load_face(Path(__file__).resolve().parents[1] / path)
 
 
 def _same(var, p: Param, name: str):

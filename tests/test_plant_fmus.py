@@ -20,20 +20,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import build_fmu  # noqa: E402
-from bilateral.fmi.host import Instance  # noqa: E402
+from bilateral.build import python_edition  # noqa: E402
+from fmu_host import Instance  # noqa: E402
 
 
 NAMES = ("MotorPlant", "TransportDelay", "SignalSource")
 H = 0.002
 
 
-PLANT_SPECS = [s for s in build_fmu.FMUS if s.script.startswith("plants/")]
+PLANT_SPECS = [s for s in python_edition.FMUS if s.script.startswith("plants/")]
 
 
 def build_plants(out):
-    """Only the plant FMUs (other entries of build_fmu.FMUS are tested by their owners)."""
-    return [build_fmu.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
+    """Only the plant FMUs (other entries of python_edition.FMUS are tested by their owners)."""
+    return [python_edition.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
 
 
 @pytest.fixture(scope="module")
@@ -330,7 +330,7 @@ def test_messages_are_silent_without_logging_but_refusal_still_happens(dist):
 # ------------------------------------------------------------- no crash
 CRASH_SCRIPT = textwrap.dedent("""
     import gc, math, sys
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
     dist, case = sys.argv[1], sys.argv[2]
     H = 0.002
 

@@ -79,11 +79,11 @@ def test_every_parameter_set_loads(archive, name):
 
 
 def test_archive_is_byte_reproducible(built_fmus, tmp_path):
-    import build_fmu
+    from bilateral.build import dist
 
     # a second, independent build of what the archive holds (the pythonfmu FMUs and ssp/): the native
     # editions' reproducibility, cross builds included, is test_native_cross's and test_native_fmi3's
-    build_fmu.build_all(tmp_path, verbose=False, loop=False, native_platforms=())
+    dist.build_all(tmp_path, verbose=False, loop=False, native_platforms=())
     first, second = (built_fmus / "bilateral.ssp").read_bytes(), (tmp_path / "bilateral.ssp").read_bytes()
     assert first == second
     with zipfile.ZipFile(io.BytesIO(first)) as zf:

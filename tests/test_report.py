@@ -53,7 +53,7 @@ def test_report_writes_everything_and_fmu_equals_core(report_dir):
 def test_the_results_page_and_the_readme_table_are_the_report(report_dir):
     """docs/results.md and the README's short table come from `bilateral report --results docs/results.md
     --readme README.md`: compare both with a fresh report."""
-    from bilateral.fmi.docs import replace_between
+    from bilateral.build.docs import replace_between
     from bilateral.report import README_MARKERS, results_page, summary_markdown
 
     command = "run `bilateral report --results docs/results.md --readme README.md --figures docs/figures`"
@@ -64,12 +64,12 @@ def test_the_results_page_and_the_readme_table_are_the_report(report_dir):
 
 
 def test_the_variable_table_is_the_built_fmu(built_fmus):
-    from bilateral.fmi.docs import markers, replace_between, variables_table
+    from bilateral.build.docs import markers, replace_between, variables_table
 
     page = (ROOT / "docs" / "variables.md").read_text()
     expected = replace_between(page, *markers("BilateralController"),
                                variables_table(built_fmus / "BilateralController.fmu"))
-    assert page == expected, "run `python -m bilateral.fmi.docs dist/BilateralController.fmu docs/variables.md`"
+    assert page == expected, "run `python -m bilateral.build.docs dist/BilateralController.fmu docs/variables.md`"
 
 
 def test_report_without_the_ssp_is_one_plain_line(tmp_path, capsys):

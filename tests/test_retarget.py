@@ -290,9 +290,9 @@ def test_the_retargeted_set_runs_in_the_ssp_and_names_the_loop_fmus_parameters(b
     """bilateral design's SSP set (the retargeted controller on its predicting bench) runs 1 s in the project's
     SSP without diverging, and the same set with the shipped K is refused at initialization; its loop FMU
     start-values file names loop parameters with the set's values, by the code path of the shipped files."""
-    import build_fmu
+    from bilateral.build import dist
     from bilateral import project
-    from bilateral.fmi import loop
+    from bilateral.build import loop
     from bilateral.retarget import design as dz
     from bilateral.retarget.plantfile import AxisPlant, PlantFile
 
@@ -307,7 +307,7 @@ def test_the_retargeted_set_runs_in_the_ssp_and_names_the_loop_fmus_parameters(b
                          "--set", "controller.robust_K_s=700"], capsys)
     assert code == 3 and "robust_K_s = 700.0 but robust_rdob_*_s were designed for" in err
     # the loop's parameters and start values as build_loop declares them
-    fmus = built_fmus / build_fmu.LOOP_FMUS
+    fmus = built_fmus / dist.LOOP_FMUS
     systems = {name: loop._system(fmus, name, tmp_path / "systems") for name in project.PARAMETER_SETS}
     try:
         exposed = loop.exposed_parameters(systems)

@@ -19,7 +19,7 @@ import pytest
 from bilateral.control import robust as R
 from bilateral.fmi import controller_presets as CP
 from bilateral.project.records import trajectory
-from bilateral.fmi.host import Instance
+from fmu_host import Instance
 from bilateral.sim import bench as B
 from bilateral.sim.closed_loop import Trajectory, simulate
 from bilateral.sim.metrics import closed_loop_record
@@ -248,7 +248,7 @@ def test_the_other_presets_parameters_are_ignored_with_a_warning(fmu, design):
 
 CRASH = textwrap.dedent("""
     import gc, sys
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
     fmu = sys.argv[1]
     for case in ("param", "filters", "diverge"):
         m = Instance(fmu)

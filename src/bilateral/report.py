@@ -493,6 +493,6 @@ def summary_markdown(metrics: dict) -> str:
 
 
 def update_readme(readme: Path, metrics: dict) -> None:
-    from bilateral.fmi.docs import replace_between
+    from bilateral.build.docs import replace_between
 
     readme.write_text(replace_between(readme.read_text(), *README_MARKERS, summary_markdown(metrics)))

@@ -1,16 +1,22 @@
-"""The shared FMU face layer (FMI 2.0 co-simulation on pythonfmu).
+"""The run-time layer of the Python edition's FMUs (FMI 2.0 co-simulation on pythonfmu).
 
 - :mod:`bilateral.fmi.variables` -- :class:`Var` / :func:`declare`: each FMU's
   variables declared in exactly one place.
 - :mod:`bilateral.fmi.face` -- :class:`FmuFace`: the base class of every
   face (calling sequence, input/parameter checks, fixed step, full FMU state,
   no exception ever escapes into pythonfmu).
-- :mod:`bilateral.fmi.modeldesc` -- modelDescription.xml completed from the
-  declaration (units, min/max, descriptions, enumerations, ModelStructure).
-- :mod:`bilateral.fmi.bundle` -- digest of the bundled ``bilateral`` sources.
+- :mod:`bilateral.fmi.controller_presets` -- the controller face's presets:
+  its declared variables, their defaults, ranges and design blocks.
+- :mod:`bilateral.fmi.boot` -- the bootstrap each FMU's script runs first
+  (bundled as resources/bilateral_fmu_boot.py).
+- :mod:`bilateral.fmi.preload` -- slycot loaded before any FMU's library.
+- :mod:`bilateral.fmi.bundle` -- digest of the bundled ``bilateral`` sources
+  (written at build time, compared at run time).
 
-See docs/fmi.md.  Importing this package imports pythonfmu (the faces need
-it); :mod:`bilateral.fmi.variables` alone does not.
+What makes the FMUs (both editions, their C, modelDescription.xml, the
+archives) is :mod:`bilateral.build`.  See docs/fmi.md.  Importing this package
+imports pythonfmu (the faces need it); :mod:`bilateral.fmi.variables` alone
+does not.
 """
 
 from .variables import UNITS, Var, Variables, declare

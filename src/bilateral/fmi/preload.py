@@ -5,7 +5,7 @@ slycot (python-control's Fortran back end, with libgfortran), and slycot's
 H-infinity routines run afterwards, the process aborts at exit in about half
 of the runs ("corrupted double-linked list", in libgfortran's cleanup).
 Importing slycot first avoids it (0 aborts in 8 runs against 4 in 8).  The
-project's own hosts -- the test host :class:`bilateral.fmi.host.Instance`,
+project's own hosts -- the test host (tests/fmu_host.py: ``Instance``),
 build_fmu.py -- call :func:`before_fmu` before they load an FMU, and importing this module
 registers it with the generic SSP master (:func:`bilateral.cosim.instances.before_load`; the
 application layer :mod:`bilateral.project` and the CLI import it).  A host that never imports

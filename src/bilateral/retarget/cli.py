@@ -205,7 +205,7 @@ def design_main(args) -> int:
     out = Path(args.out)
     loop_parameters = None
     if args.loop_start_values:  # the loop FMU checked before the design is computed
-        from bilateral.fmi import loop
+        from bilateral.build import loop
 
         loop_parameters = loop.loop_parameters(args.loop_fmu)
     result = design.design(plant, args.preset, delay=args.delay, noise=args.noise, band=args.band, dt=args.dt)

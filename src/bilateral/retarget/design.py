@@ -412,7 +412,7 @@ def ssp_parameters(res: Result) -> dict:
     the identified motors (continuous, K and tau per axis), the delay and the noise, and the set's
     ``controller.*`` entries, counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`).
     ``bilateral simulate dist/bilateral-native.ssp --parameter-set`` takes it as a file; so does
-    :func:`bilateral.fmi.loop.set_start_values` (the loop FMU's start-values file)."""
+    :func:`bilateral.build.loop.set_start_values` (the loop FMU's start-values file)."""
     from bilateral.project import ssp
 
     b = res.bench or make_bench(res.motors, res.delay, res.noise, res.band, res.dt)

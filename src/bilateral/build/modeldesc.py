@@ -13,7 +13,7 @@ from typing import Any, Mapping, Optional
 
 from lxml import etree
 
-from .variables import UNITS, Var, Variables
+from bilateral.fmi.variables import UNITS, Var, Variables
 
 # the FMI 2.0 schema's order of the children of fmiModelDescription
 _ORDER = (

@@ -1,6 +1,6 @@
 """Documentation generated from a built FMU, so that it never drifts from the FMU.
 
-``python -m bilateral.fmi.docs dist/BilateralController.fmu docs/variables.md``
+``python -m bilateral.build.docs dist/BilateralController.fmu docs/variables.md``
 rewrites the variable table of docs/variables.md (between the markers
 ``<!-- variables:BilateralController:start -->`` and ``...:end -->``) from the
 FMU's modelDescription.xml; a test fails when the committed table differs.

@@ -1,7 +1,7 @@
 """The FMI 3.0 edition of the native FMUs, from the same C model code and the same declarations.
 
 Each FMI 3.0 FMU is its FMI 2.0 twin's face, algorithm and generated variable table
-(:mod:`bilateral.fmi.native`) with the FMI 3.0 layer ``native/fmi3/bl_fmi3.c`` in place of the
+(:mod:`bilateral.build.fmi2`) with the FMI 3.0 layer ``native/fmi3/bl_fmi3.c`` in place of the
 exported FMI 2.0 API: that layer compiles the FMI 2.0 layer into itself, privately, and maps
 the FMI 3.0 calls onto it, so both editions compute the same numbers and refuse the same input
 with the same statuses.  This module writes what FMI 3.0 describes differently:
@@ -24,22 +24,28 @@ import hashlib
 import re
 import uuid
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
-from . import native
-from .native import NativeModel, Target
-from .variables import UNITS, Variables
+from bilateral.fmi.variables import UNITS, Variables
 
-LAYER3 = native.NATIVE / "fmi3" / "bl_fmi3.c"
+from . import fmi2, toolchain
+from . import models as native_models
+from .cgen import model_header
+from .models import NATIVE, NativeModel, fmi_headers
+from .package import zip_entries
+from .toolchain import Target, compile_binaries
+
+LAYER3 = NATIVE / "fmi3" / "bl_fmi3.c"
 #: the FMI 2.0 layer is compiled inside bl_fmi3.c (``#include "fmi2/bl_fmi2.c"``), never by itself
 ENGINE_IN_SOURCES = "fmi2/bl_fmi2.c"
 #: FMI 3.0 requires one independent variable; its value reference follows the declared ones
 TIME_NAME, TIME_UNIT = "time", "s"
+#: the namespace of the instantiation tokens (uuid5 of a hash of the FMU's contents)
 NAMESPACE = uuid.UUID("5c7e4b0a-3f0e-4c59-9d2e-6a1f0b8e2d71")
 
 TARGETS = {
-    "x86_64-linux": Target("x86_64-linux", ".so", native.TARGETS["linux64"].zig),
-    "aarch64-linux": Target("aarch64-linux", ".so", native.TARGETS["aarch64-linux"].zig),
+    "x86_64-linux": Target("x86_64-linux", ".so", toolchain.TARGETS["linux64"].zig),
+    "aarch64-linux": Target("aarch64-linux", ".so", toolchain.TARGETS["aarch64-linux"].zig),
     "x86_64-windows": Target("x86_64-windows", ".dll", ("x86_64-windows-gnu",)),
     "x86_64-darwin": Target("x86_64-darwin", ".dylib", ("x86_64-macos",)),
     "aarch64-darwin": Target("aarch64-darwin", ".dylib", ("aarch64-macos",)),
@@ -81,7 +87,7 @@ def fixed_step(face, start: Mapping[str, Any]) -> Optional[float]:
 
 def cosim_attributes(face, start: Mapping[str, Any]) -> dict:
     """The CoSimulation element's attributes (FMI 3.0 names), from the FMI 2.0 edition's flags."""
-    flags = native.cosim_flags(face)
+    flags = fmi2.cosim_flags(face)
     attrs = {
         "needsExecutionTool": flags["needsExecutionTool"],
         "canBeInstantiatedOnlyOncePerProcess": flags["canBeInstantiatedOnlyOncePerProcess"],
@@ -112,7 +118,7 @@ def _text(value) -> str:
 
 def model_description(face, variables: Variables, start: Mapping[str, Any], *, token: str, version: str) -> bytes:
     """The FMI 3.0 modelDescription.xml of a native model (deterministic bytes): the FMI 2.0 twin's
-    (:func:`bilateral.fmi.native.model_description`, from the same declaration) translated element
+    (:func:`bilateral.build.fmi2.model_description`, from the same declaration) translated element
     by element -- ScalarVariable -> Float64/Int32/Boolean/Enumeration with the same attributes,
     SimpleType -> EnumerationType, ModelStructure indices -> value references -- with the FMI 3.0
     CoSimulation capabilities and the independent variable ``time``."""
@@ -120,8 +126,8 @@ def model_description(face, variables: Variables, start: Mapping[str, Any], *, t
 
     from lxml import etree
 
-    twin = etree.fromstring(native.model_description(face, variables, start, guid="", sources=(), version=version,
-                                                     flags=native.cosim_flags(face)))
+    twin = etree.fromstring(fmi2.model_description(face, variables, start, guid="", sources=(), version=version,
+                                                   flags=fmi2.cosim_flags(face)))
     root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=twin.get("modelName"),
                          instantiationToken=token)
     for attr in ("description", "author", "version", "copyright", "license"):
@@ -194,7 +200,7 @@ def build_description(name: str, c_files: Sequence[str]) -> bytes:
 # -------------------------------------------------------------------------- sources
 def fmi3_headers() -> list[Path]:
     """The FMI 3.0 standard headers (shipped with fmpy)."""
-    return [h.parent / n for h in native.fmi_headers()[:1]
+    return [h.parent / n for h in fmi_headers()[:1]
             for n in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")]
 
 
@@ -207,7 +213,7 @@ def fmi3_functions() -> tuple:
 def source_files(model: NativeModel) -> dict[str, bytes]:
     """sources/ of the FMI 3.0 FMU: the FMI 2.0 twin's files (its layer moved to fmi2/, where the
     FMI 3.0 layer includes it) plus bl_fmi3.c and the FMI 3.0 headers: path -> bytes."""
-    files = native.source_files(model)
+    files = native_models.source_files(model)
     engine = files.pop(Path(ENGINE_IN_SOURCES).name)
     files[ENGINE_IN_SOURCES] = engine
     for p in (LAYER3, *fmi3_headers()):
@@ -220,8 +226,8 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
 # ---------------------------------------------------------------------------- the FMU
 def variables_header(model: NativeModel, face, start: Mapping[str, Any], token: str) -> str:
     """``<Model>_variables.h`` exactly as the FMI 2.0 build writes it, with the FMI 3.0 token.
-    (The same arguments as :func:`bilateral.fmi.native.build_fmu` passes; see docs/fmi3.md.)"""
-    return native.model_header(model, face, start, token)
+    (The same arguments as :func:`bilateral.build.fmi2.build_fmu` passes; see docs/fmi3.md.)"""
+    return model_header(model, face, start, token)
 
 
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
@@ -248,32 +254,34 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
         entries[f"sources/{n}"] = data
     entries["resources/README.txt"] = (f"{name}: native C edition (FMI 3.0) of the bilateral project; "
                                        "this model needs no resource files.\n").encode()
-    entries.update(native.compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
+    entries.update(compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.fmu"
-    path.write_bytes(native._zip(entries))
+    path.write_bytes(zip_entries(entries))
     if verbose:
         print(f"built {path}  token {token}  ({', '.join(platforms)})")
     return path
 
 
-def build_all(out: Path, products: Callable, *, fmi2_platforms: Sequence[str] = tuple(native.TARGETS),
+def build_all(out: Path, *, fmi2_platforms: Sequence[str] = tuple(toolchain.TARGETS),
               only: Optional[Sequence[str]] = None, version: Optional[str] = None,
               verbose: bool = True) -> list[Path]:
     """``out/<Model>.fmu`` for every native model with a face, and (for a full build) the cross-check
-    files next to them (bilateral.fmi.crosscheck: ``<Model>_in.csv``, ``_ref.csv``, ``_ref.opt``).
-    build_fmu.py calls this after the FMI 2.0 native build; ``products(script) -> (face, start, ...)``
-    is its ``build_products``; the platforms follow the FMI 2.0 build's (:func:`platforms_for`)."""
+    files next to them (:mod:`bilateral.build.crosscheck`: ``<Model>_in.csv``, ``_ref.csv``, ``_ref.opt``).
+    The declarations and start values are the FMI 2.0 build's (:func:`bilateral.build.products.build_products`);
+    the platforms follow the FMI 2.0 build's (:func:`platforms_for`)."""
     import bilateral
 
+    from . import ROOT
     from .crosscheck import write as write_cross_check
+    from .products import build_products
 
     platforms = platforms_for(fmi2_platforms)
     result = []
-    for name, model in native.models().items():
+    for name, model in native_models.models().items():
         if not model.script or (only and name not in only):
             continue
-        face, start = products(native.ROOT / model.script)[:2]
+        face, start = build_products(ROOT / model.script)[:2]
         result.append(build_fmu(model, face, start, Path(out), platforms=platforms,
                                 version=version or bilateral.__version__, verbose=verbose))
     if result and not only:

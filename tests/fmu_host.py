@@ -1,6 +1,6 @@
 """A small fmpy-based host for one FMU instance: set/get by name, logging captured.
 
-Used by the tests and the benchmark; handy for a master too.  Needs fmpy
+Used by the tests and the benchmarks (tests/ on sys.path: ``from fmu_host import Instance``).  Needs fmpy
 (imported here, not by the faces).
 
     with Instance("dist/MotorPlant.fmu") as m:
