@@ -105,7 +105,7 @@ def noop_fmu(tmp: Path, name: str, md: bytes) -> Path:
 def perf_profile(fmu: Path, exe: Path, tmp: Path, steps: int):
     """``[(percent, source file)]`` of the C host's run of the loop FMU, its sources/ built with -g
     (the native build's flags otherwise); None without perf."""
-    from bilateral.fmi.native import CFLAGS
+    from bilateral.build.toolchain import CFLAGS
 
     if not shutil.which("perf"):
         return None

@@ -141,7 +141,7 @@ def test_ecos_skips_fmi3_enumerations(built_fmus, tmp_path):
     """Why the FMI 3.0 edition declares the structural options as Int32 with min/max (as its FMI 2.0 twin,
     for libcosim): Ecos 0.7.2 leaves Enumeration variables out of its model in every FMI version (its
     fmi3_model_description.cpp), so a set could not reach them -- silently.  If this fails, Ecos reads
-    Enumerations: declare them as FMI 3.0 Enumerations (native_fmi3.model_description, bl_fmi3.c's
+    Enumerations: declare them as FMI 3.0 Enumerations (bilateral.build.fmi3.model_description, bl_fmi3.c's
     fmi3_type: Int64 access)."""
     fmu = _kind_as_enumeration(built_fmus, tmp_path)
     code = ("import pathlib, tempfile\n"

@@ -301,3 +301,17 @@ def test_build_hook_fixed_step_and_fault_through_fmpy(tmp_path):
         m.set(u=1e7)
         assert m.step(0.002) == 2
         assert any("unexpected RuntimeError: model bug" in t for s, c, t in m.messages)
+
+
+def test_the_run_time_layer_and_the_faces_import_nothing_of_the_build():
+    """What an FMU runs (bilateral.fmi and the face scripts) never needs bilateral.build, which makes them."""
+    import subprocess
+
+    scripts = ["plants/bilateral_motor_plant.py", "plants/bilateral_transport_delay.py",
+               "plants/bilateral_signal_source.py", "fmu_src/bilateral_controller.py"]
+    code = ("import runpy, sys; import bilateral.fmi, bilateral.fmi.face, bilateral.fmi.controller_presets, "
+            "bilateral.fmi.boot, bilateral.fmi.preload, bilateral.fmi.bundle; "
+            f"[runpy.run_path(str(sys.argv[1] + '/' + s)) for s in {scripts!r}]; "
+            "print(sorted(m for m in sys.modules if m == 'bilateral.build' or m.startswith('bilateral.build.')))")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout

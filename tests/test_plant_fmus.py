@@ -89,7 +89,7 @@ def test_motor_declares_units_ranges_and_enumeration(dist):
     assert v["theta"].unit == "rad" and v["omega"].unit == "rad/s" and v["u"].unit == "1" == v["d"].unit
     assert v["tau"].unit == "s" and float(v["tau"].min) == 0.0
     # an Enumeration is written as an Integer with min/max and its items in the description
-    # (libcosim drops Enumeration variables; bilateral.fmi.modeldesc.xml_type)
+    # (libcosim drops Enumeration variables; bilateral.build.modeldesc.xml_type)
     assert (v["model"].type, int(v["model"].min), int(v["model"].max)) == ("Integer", 1, 2)
     assert "1 = continuous" in v["model"].description and "2 = printed-discrete" in v["model"].description
 

@@ -6,7 +6,7 @@ A face declares its variables once, as a tuple of :class:`Var` passed to
 - the pythonfmu registration (value references = declaration order, 0-based),
 - the run-time checks in :class:`bilateral.fmi.face.FmuFace` (finite values,
   min/max, enumeration range, fixed parameters, who may set what and when),
-- the modelDescription.xml post-processing in :mod:`bilateral.fmi.modeldesc`
+- the modelDescription.xml post-processing in :mod:`bilateral.build.modeldesc`
   (units, min/max, descriptions, enumeration types, ModelStructure).
 
 Only numbers/strings live here; nothing imports pythonfmu, so the build

@@ -16,7 +16,7 @@ Modules (plain Python data: no numpy, no FMI):
 From these come the core's validation (``bilateral.control``, ``bilateral.plants``), the
 FMU variables (``fmu_src/``, ``plants/`` through :func:`bilateral.fmi.variables.from_param`),
 hence the ``.ssv`` sets and the variable tables of docs/variables.md, and the native edition's tables and range checks
-(``<Model>_ranges.h``, :func:`bilateral.fmi.native.ranges_header`).
+(``<Model>_ranges.h``, :func:`bilateral.build.cgen.ranges_header`).
 """
 
 from bilateral.parameters.declaration import (  # noqa: F401
