@@ -41,7 +41,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from bilateral.build import dist, fmi2, python_edition  # noqa: E402
+from bilateral.build import fmi2, python_edition  # noqa: E402
+from bilateral.build.dist import build_all  # noqa: E402
 
 H = 0.002
 INPUTS = ("yr", "yr_next", "y_s", "y_I", "enc_s", "enc_I")
@@ -183,7 +184,7 @@ def loop_bench(repeat: int, dist: Path | None) -> None:
         tmp = Path(tmp)
         if dist is None:
             dist = tmp / "dist"
-            dist.build_all(dist, verbose=False, native_platforms=("linux64",))
+            build_all(dist, verbose=False, native_platforms=("linux64",))
         noop = fmi2.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
         cases = (("master, native archive, generated loop", lambda: master_run(dist / "bilateral-native.ssp",
                                                                                 tmp / "n.csv", "generated")),
