@@ -47,7 +47,7 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .variables import Var, Variables
 
-#: name of the file that build_fmu.py writes into each FMU's resources
+#: name of the file that the build (bilateral.build.python_edition) writes into each FMU's resources
 BUILD_INFO = "bilateral_fmu_build.json"
 STATE_FORMAT = "bilateral-fmu-state/1"
 
@@ -164,7 +164,7 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
     ``check_step(h)``    step-dependent parameter rules, called at the first step
     ``check_parameters()`` model rules across parameters at exit of initialization
     ``retune(names)``    apply tunable parameters set after initialization
-    ``build_hook(ctx)``  classmethod, build time only (see build_fmu.py)
+    ``build_hook(ctx)``  classmethod, build time only (see bilateral.build.products)
     """
 
     variables: ClassVar[Variables]
@@ -378,7 +378,7 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
 
         ``start`` overrides parameter start values (written into the XML and
         into resources/bilateral_fmu_build.json, which every instance reads);
-        ``files`` are added to the FMU's resources.  Runs in build_fmu.py only.
+        ``files`` are added to the FMU's resources.  Runs at build time only (bilateral.build.products).
         """
         return {}
 
