@@ -217,8 +217,9 @@ def test_divergence_sets_status_and_discards(fmu):
 CRASH = textwrap.dedent("""
     import faulthandler, gc, math, sys
     faulthandler.enable()
+    fmu, case, tests = sys.argv[1], sys.argv[2], sys.argv[3]
+    sys.path.insert(0, tests)  # the test host, tests/fmu_host.py
     from fmu_host import Instance
-    fmu, case = sys.argv[1], sys.argv[2]
     for _ in range(3):
         m = Instance(fmu)
         if case == "nan":
@@ -243,7 +244,7 @@ CRASH = textwrap.dedent("""
 
 @pytest.mark.slow
 def test_bad_input_never_crashes_the_host(fmu):
-    procs = [(c, subprocess.Popen([sys.executable, "-c", CRASH, fmu, c], stdout=subprocess.PIPE,
+    procs = [(c, subprocess.Popen([sys.executable, "-c", CRASH, fmu, c, str(ROOT / "tests")], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, cwd=str(ROOT)))
              for c in ("nan", "param", "diverge", "step") for _ in range(2)]
     bad = []

@@ -330,8 +330,9 @@ def test_messages_are_silent_without_logging_but_refusal_still_happens(dist):
 # ------------------------------------------------------------- no crash
 CRASH_SCRIPT = textwrap.dedent("""
     import gc, math, sys
-    from fmu_host import Instance
     dist, case = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, sys.argv[3])  # the test host, tests/fmu_host.py
+    from fmu_host import Instance
     H = 0.002
 
     def seq():
@@ -384,7 +385,7 @@ def test_bad_sequences_never_crash_the_host(dist):
     for case in CRASH_CASES:
         for _ in range(runs):
             procs.append((case, subprocess.Popen(
-                [sys.executable, "-c", CRASH_SCRIPT, str(dist), case],
+                [sys.executable, "-c", CRASH_SCRIPT, str(dist), case, str(ROOT / "tests")],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(ROOT),
             )))
     failures = []

@@ -248,8 +248,9 @@ def test_the_other_presets_parameters_are_ignored_with_a_warning(fmu, design):
 
 CRASH = textwrap.dedent("""
     import gc, sys
-    from fmu_host import Instance
     fmu = sys.argv[1]
+    sys.path.insert(0, sys.argv[2])  # the test host, tests/fmu_host.py
+    from fmu_host import Instance
     for case in ("param", "filters", "diverge"):
         m = Instance(fmu)
         if case == "param":
@@ -270,7 +271,7 @@ CRASH = textwrap.dedent("""
 
 
 def test_bad_robust_input_never_crashes_the_host(fmu):
-    procs = [subprocess.Popen([sys.executable, "-c", CRASH, fmu], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    procs = [subprocess.Popen([sys.executable, "-c", CRASH, fmu, str(ROOT / "tests")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True, cwd=str(ROOT)) for _ in range(2)]
     for p in procs:
         out, err = p.communicate(timeout=120)
