@@ -2,7 +2,7 @@
 
 In-process tests call the face the way pythonfmu's C++ does (no exception
 may come out of any callback); one test builds the test model into an FMU
-with python_edition.build_one to check the build hook, the fixed sample period
+with bilateral.build.python_edition.build_one to check the build hook, the fixed sample period
 and the fault path through fmpy.
 """
 

@@ -52,7 +52,7 @@ def _fmpy_simulate(loop, tmp_path, name, stop=STOP):
 
 @pytest.fixture(scope="module")
 def reference_ssp(built_fmus):
-    """The project's SSP archive of the FMUs the loop embeds (dist.LOOP_FMUS): dist/bilateral.ssp
+    """The project's SSP archive of the FMUs the loop embeds (bilateral.build.dist.LOOP_FMUS): dist/bilateral.ssp
     for the pythonfmu edition, else the same archive packed with the native FMUs."""
     from bilateral.build import dist
 

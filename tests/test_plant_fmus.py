@@ -32,7 +32,7 @@ PLANT_SPECS = [s for s in python_edition.FMUS if s.script.startswith("plants/")]
 
 
 def build_plants(out):
-    """Only the plant FMUs (other entries of python_edition.FMUS are tested by their owners)."""
+    """Only the plant FMUs (other entries of bilateral.build.python_edition.FMUS are tested by their owners)."""
     return [python_edition.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
 
 
