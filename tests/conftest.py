@@ -45,10 +45,10 @@ def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
     edition in dist/native/ for linux64 only, the shipped kind of binary: zig against glibc 2.17;
     the other platforms have their own tests)."""
-    import build_fmu
+    from bilateral.build import dist
 
-    # the loop FMU: tests/test_loop_fmu.py
-    return built_once(tmp_path_factory, "dist", lambda out: build_fmu.build_all(
+    # the loop FMU: loop_fmu below
+    return built_once(tmp_path_factory, "dist", lambda out: dist.build_all(
         out, verbose=False, loop=False, native_platforms=("linux64",)))
 
 
@@ -57,9 +57,9 @@ def loop_fmu(built_fmus, tmp_path_factory) -> Path:
     """dist/BilateralLoop.fmu (and dist/BilateralLoop/<set>.txt) beside the session's FMUs, built once
     from ``built_fmus/native`` for linux64, as build_fmu.py builds it: every test that needs the loop FMU
     finds it there, whichever worker runs it."""
-    import build_fmu
+    from bilateral.build import dist
 
-    built_once(tmp_path_factory, "loop", lambda _: build_fmu.build_loop_fmu(
+    built_once(tmp_path_factory, "loop", lambda _: dist.build_loop_fmu(
         built_fmus, verbose=False, platforms=("linux64",)))
     return built_fmus / "BilateralLoop.fmu"
 

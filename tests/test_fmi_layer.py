@@ -2,7 +2,7 @@
 
 In-process tests call the face the way pythonfmu's C++ does (no exception
 may come out of any callback); one test builds the test model into an FMU
-with build_fmu.build_one to check the build hook, the fixed sample period
+with bilateral.build.python_edition.build_one to check the build hook, the fixed sample period
 and the fault path through fmpy.
 """
 
@@ -274,15 +274,15 @@ class TestHookFace(FmuFace):
 
 
 def test_build_hook_fixed_step_and_fault_through_fmpy(tmp_path):
-    import build_fmu
+    from bilateral.build import python_edition
     import fmpy
-    from bilateral.fmi.host import Instance
+    from fmu_host import Instance
     from fmpy.validation import validate_fmu
 
     tag = uuid.uuid4().hex[:8]
     script = tmp_path / f"bilateral_test_hook_{tag}.py"  # unique module name
     script.write_text(textwrap.dedent(SCRIPT.format(tag=tag)))
-    path = build_fmu.build_one(build_fmu.FmuSpec(str(script)), tmp_path / "dist", verbose=False)
+    path = python_edition.build_one(python_edition.FmuSpec(str(script)), tmp_path / "dist", verbose=False)
     assert validate_fmu(str(path)) == []
     md = fmpy.read_model_description(str(path))
     gain = [v for v in md.modelVariables if v.name == "gain"][0]
@@ -301,3 +301,17 @@ def test_build_hook_fixed_step_and_fault_through_fmpy(tmp_path):
         m.set(u=1e7)
         assert m.step(0.002) == 2
         assert any("unexpected RuntimeError: model bug" in t for s, c, t in m.messages)
+
+
+def test_the_run_time_layer_and_the_faces_import_nothing_of_the_build():
+    """What an FMU runs (bilateral.fmi and the face scripts) never needs bilateral.build, which makes them."""
+    import subprocess
+
+    scripts = ["plants/bilateral_motor_plant.py", "plants/bilateral_transport_delay.py",
+               "plants/bilateral_signal_source.py", "fmu_src/bilateral_controller.py"]
+    code = ("import runpy, sys; import bilateral.fmi, bilateral.fmi.face, bilateral.fmi.controller_presets, "
+            "bilateral.fmi.boot, bilateral.fmi.preload, bilateral.fmi.bundle; "
+            f"[runpy.run_path(str(sys.argv[1] + '/' + s)) for s in {scripts!r}]; "
+            "print(sorted(m for m in sys.modules if m == 'bilateral.build' or m.startswith('bilateral.build.')))")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout

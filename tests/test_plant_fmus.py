@@ -20,20 +20,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import build_fmu  # noqa: E402
-from bilateral.fmi.host import Instance  # noqa: E402
+from bilateral.build import python_edition  # noqa: E402
+from fmu_host import Instance  # noqa: E402
 
 
 NAMES = ("MotorPlant", "TransportDelay", "SignalSource")
 H = 0.002
 
 
-PLANT_SPECS = [s for s in build_fmu.FMUS if s.script.startswith("plants/")]
+PLANT_SPECS = [s for s in python_edition.FMUS if s.script.startswith("plants/")]
 
 
 def build_plants(out):
-    """Only the plant FMUs (other entries of build_fmu.FMUS are tested by their owners)."""
-    return [build_fmu.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
+    """Only the plant FMUs (other entries of bilateral.build.python_edition.FMUS are tested by their owners)."""
+    return [python_edition.build_one(spec, out, verbose=False) for spec in PLANT_SPECS]
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +89,7 @@ def test_motor_declares_units_ranges_and_enumeration(dist):
     assert v["theta"].unit == "rad" and v["omega"].unit == "rad/s" and v["u"].unit == "1" == v["d"].unit
     assert v["tau"].unit == "s" and float(v["tau"].min) == 0.0
     # an Enumeration is written as an Integer with min/max and its items in the description
-    # (libcosim drops Enumeration variables; bilateral.fmi.modeldesc.xml_type)
+    # (libcosim drops Enumeration variables; bilateral.build.modeldesc.xml_type)
     assert (v["model"].type, int(v["model"].min), int(v["model"].max)) == ("Integer", 1, 2)
     assert "1 = continuous" in v["model"].description and "2 = printed-discrete" in v["model"].description
 
@@ -330,8 +330,9 @@ def test_messages_are_silent_without_logging_but_refusal_still_happens(dist):
 # ------------------------------------------------------------- no crash
 CRASH_SCRIPT = textwrap.dedent("""
     import gc, math, sys
-    from bilateral.fmi.host import Instance
     dist, case = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, sys.argv[3])  # the test host, tests/fmu_host.py
+    from fmu_host import Instance
     H = 0.002
 
     def seq():
@@ -384,7 +385,7 @@ def test_bad_sequences_never_crash_the_host(dist):
     for case in CRASH_CASES:
         for _ in range(runs):
             procs.append((case, subprocess.Popen(
-                [sys.executable, "-c", CRASH_SCRIPT, str(dist), case],
+                [sys.executable, "-c", CRASH_SCRIPT, str(dist), case, str(ROOT / "tests")],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(ROOT),
             )))
     failures = []
