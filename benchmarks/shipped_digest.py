@@ -6,7 +6,9 @@
 
 One line per
 
-- FMU (``DIST/**/*.fmu``): the SHA-256 of its ``modelDescription.xml``;
+- FMU (``DIST/**/*.fmu``): the SHA-256 of its ``modelDescription.xml`` without its ``guid`` (FMI 2.0) or
+  ``instantiationToken`` (FMI 3.0), and that token beside it: the build makes it from a digest of the FMU's
+  sources (the bundled package, the C sources), so it moves with any change of them while the interface stays;
 - archive (``DIST/*.ssp``) and parameter set in it (``parameters/*.ssv``): the SHA-256 of the rows the master
   records over the archive's default experiment (every variable, the default loop), with the row count and how
   the run ended (``ok`` or the reason it stopped, e.g. ``diverged``: the rows up to there are digested);
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import re
 import sys
 import tempfile
 import zipfile
@@ -32,10 +35,16 @@ def sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+TOKEN = re.compile(rb'\b(guid|instantiationToken)="([^"]*)"')
+
+
 def model_descriptions(dist: Path):
     for fmu in sorted(dist.rglob("*.fmu")):
         with zipfile.ZipFile(fmu) as z:
-            yield f"md   {fmu.relative_to(dist)}  {sha(z.read('modelDescription.xml'))}"
+            text = z.read("modelDescription.xml")
+        token = TOKEN.search(text)
+        blanked = TOKEN.sub(rb'\1=""', text, count=1)
+        yield f"md   {fmu.relative_to(dist)}  {sha(blanked)}  token {token.group(2).decode() if token else '-'}"
 
 
 def parameter_sets(archive: Path) -> list[str]:
