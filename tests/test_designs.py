@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from bilateral import designs
-from bilateral.designs import catalogue
+from bilateral import shipped_designs
 
 ROOT = Path(__file__).resolve().parents[1]
 x86_64_only = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
@@ -38,7 +38,7 @@ def _run(args, kernel=None, **kw):
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_every_committed_design_verifies_under_another_kernel(kernel):
     ans = _run(["-m", "bilateral.designs", "verify"], kernel, timeout=600)
-    n = sum(len(designs.records(k)) for k in catalogue.KINDS)
+    n = sum(len(designs.records(k)) for k in shipped_designs.KINDS)
     assert ans.returncode == 0, ans.stdout + ans.stderr
     assert f"{n} of {n} committed designs verified here" in ans.stdout
     assert kernel in ans.stdout or kernel == "Prescott"  # threadpoolctl names Prescott's kernel Katmai
@@ -48,13 +48,13 @@ def test_everything_that_ships_reads_committed_designs_only():
     """The parameter sets, the controller FMU's defaults, every benchmark variant and every scenario: no
     design is synthesised (a missing or stale one raises DesignMissing)."""
     with designs.committed_only():
-        catalogue.build_everything_that_ships()
+        shipped_designs.build_everything_that_ships()
 
 
 def test_the_committed_designs_are_exactly_those_that_ship():
     """No committed design is missing, none is left over, and ``write`` keeps every committed one as it is."""
-    shipped = catalogue.shipped()
-    for kind in catalogue.KINDS:
+    shipped = shipped_designs.shipped()
+    for kind in shipped_designs.KINDS:
         committed = designs.records(kind)
         got = {designs.key(r["inputs"]): r for r in shipped.get(kind, [])}
         assert set(got) == set(committed), kind
@@ -79,7 +79,7 @@ def _mutated(tmp_path, kind, change):
 
 
 def _failures(data, kind):
-    return [(n, f) for n, f in catalogue.verify(data, kinds=[kind]) if not f.ok]
+    return [(n, f) for n, f in shipped_designs.verify(data, kinds=[kind]) if not f.ok]
 
 
 @pytest.mark.slow

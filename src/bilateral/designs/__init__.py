@@ -9,7 +9,8 @@ FMU's start values, a README figure -- is not recomputed where it is used.  It i
 its figures of merit), and read from there; ``python -m bilateral.designs verify`` re-synthesises
 every committed design on this machine and checks that it still means what it says (docs/designs.md).
 
-This module is the store only and knows nothing of control: each design function
+This module is the store only and knows nothing of control (which designs ship and how they are verified is
+:mod:`bilateral.shipped_designs`, a design-time tool above the project): each design function
 (:func:`bilateral.sim.scenarios.rdob_design`, :func:`bilateral.control.robust.axis_rdob`,
 :func:`bilateral.control.lqg.lqg_design`) asks :func:`design` with its kind, its inputs and how to
 synthesise, encode and decode its result.  Inputs that match a committed record give the committed

@@ -1,12 +1,15 @@
 """``python -m bilateral.designs verify|write|list``: the committed designs (docs/designs.md).
 
 - ``verify`` re-synthesises every committed design on this machine and checks what it means
-  (:func:`bilateral.designs.catalogue.verify`); exit 1 naming each failing design.
+  (:func:`bilateral.shipped_designs.verify`); exit 1 naming each failing design.
 - ``write`` writes every design the project ships to ``src/bilateral/designs/data/`` and prints what
   moved: the committed record where a design's inputs are unchanged, a synthesis on this machine where
   they are new -- after an intentional change of a design's inputs (then ``python -m bilateral.project``
   regenerates the parameter sets).  ``write --fresh`` synthesises every one again.
 - ``list`` prints each committed design's kind, inputs and figures of merit.
+
+A command, not part of the store's layer: it runs the design-time :mod:`bilateral.shipped_designs`
+(which builds the project), and nothing imports it (tests/test_layers.py).
 """
 
 from __future__ import annotations
@@ -24,10 +27,10 @@ def main(argv=None) -> int:
     ap.add_argument("-v", "--verbose", action="store_true", help="verify: every check with what it measured")
     ap.add_argument("--fresh", action="store_true", help="write: synthesise every design again, committed or not")
     args = ap.parse_args(argv)
-    from bilateral.designs import catalogue
+    from bilateral import shipped_designs
 
     if args.command == "verify":
-        found = catalogue.verify(kinds=args.kind)
+        found = shipped_designs.verify(kinds=args.kind)
         names = list(dict.fromkeys(name for name, _ in found))
         failed = list(dict.fromkeys(name for name, f in found if not f.ok))
         for name in names:
@@ -36,19 +39,19 @@ def main(argv=None) -> int:
                 for n, f in found:
                     if n == name and (args.verbose or not f.ok):
                         print(f"    {'ok  ' if f.ok else 'FAIL'} {f.text}")
-        print(f"{len(names) - len(failed)} of {len(names)} committed designs verified here ({catalogue.kernel()})"
+        print(f"{len(names) - len(failed)} of {len(names)} committed designs verified here ({shipped_designs.kernel()})"
               + (f"; failed: {', '.join(failed)}" if failed else ""))
         return 1 if failed else 0
     if args.command == "write":
-        old = {k: designs.records(k) for k in catalogue.KINDS}
-        new = catalogue.shipped(fresh=args.fresh)
-        for kind in catalogue.KINDS:
+        old = {k: designs.records(k) for k in shipped_designs.KINDS}
+        new = shipped_designs.shipped(fresh=args.fresh)
+        for kind in shipped_designs.KINDS:
             print(designs.write(kind, new.get(kind, [])))
-        after = {k: designs.records(k) for k in catalogue.KINDS}
-        for line in catalogue.moved(old, after) or ["nothing moved"]:
+        after = {k: designs.records(k) for k in shipped_designs.KINDS}
+        for line in shipped_designs.moved(old, after) or ["nothing moved"]:
             print(line)
         return 0
-    for kind in catalogue.KINDS:
+    for kind in shipped_designs.KINDS:
         for k, rec in designs.records(kind).items():
             merit = ", ".join(f"{n} {v:.6g}" for n, v in rec["merit"].items())
             print(f"{kind} {k}\n    {merit}")

@@ -11,9 +11,13 @@ A *kind* of design is one synthesis routine with its inputs (:data:`KINDS`):
 :func:`shipped` finds the designs the project ships by building everything that ships with the
 store in recording mode (:func:`bilateral.designs.recording`): the parameter sets, the controller
 FMU's start values, every benchmark variant and every ``bilateral evaluate`` scenario.  Each record
-keeps its figures of merit (:func:`merit`); :func:`verify` synthesises each committed design again on
+keeps its figures of merit (:func:`record`); :func:`verify` synthesises each committed design again on
 this machine and checks what the design *means* -- the bisection's gamma within its tolerance, the
 specification met, the filters' frequency responses close over the band -- never its bits.
+
+It builds the project (:mod:`bilateral.project`, :mod:`bilateral.sim`), so it sits above them; the store
+it reads and writes, :mod:`bilateral.designs`, sits below :mod:`bilateral.control`, which asks it
+(tests/test_layers.py).  ``python -m bilateral.designs`` is its command.
 """
 
 from __future__ import annotations
