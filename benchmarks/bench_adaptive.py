@@ -24,8 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "tests"))  # the measurements tests/test_adaptive.py asserts
 
-from bilateral.sim import adaptive_bench as AB  # noqa: E402
+import adaptive_bench as AB  # noqa: E402
 from bilateral.sim import bench as B  # noqa: E402
 
 GRID = (((0.8, 0.8), (0.8, 0.8)), ((0.8, 0.8), (1.2, 1.2)), ((1.2, 1.2), (0.8, 0.8)),
@@ -44,25 +45,25 @@ def _ok(flag):
 def cmd_targets(_args) -> None:
     rows = []
     for plant in AB.PLANTS:
-        r = AB.record("adaptive", replace(B.BENCHES["bench-B"], plant=plant))
+        r = B.record("adaptive", replace(B.BENCHES["bench-B"], plant=plant))
         ok = not r["diverged"] and r["sync_rms"] <= 0.008 and r["track_s_rms"] <= 0.006 and r["track_i_rms"] <= 0.009
         rows.append((f"bench-B ({plant}): sync <= 0.008, track <= 0.006 / 0.009",
                      f"{_fmt(r, 'sync_rms')} / {_fmt(r, 'track_s_rms')} / {_fmt(r, 'track_i_rms')}", ok))
         for name in ("bench-B-swapped", "bench-B-15Hz"):
-            r = AB.record("adaptive", replace(B.BENCHES[name], plant=plant))
+            r = B.record("adaptive", replace(B.BENCHES[name], plant=plant))
             rows.append((f"{name} ({plant}): sync <= 0.03", _fmt(r, "sync_rms"), not r["diverged"] and r["sync_rms"] <= 0.03))
         worst, div = 0.0, 0
         for fs, fi, seed in AB.campaign_draws():
-            r = AB.record("adaptive", AB.campaign_bench(fs, fi, seed, plant))
+            r = B.record("adaptive", AB.campaign_bench(fs, fi, seed, plant))
             div += r["diverged"]
             worst = max(worst, r["sync_rms"] or 0.0)
         rows.append((f"frequency campaign draws, plain Python ({plant}): worst sync <= 0.03, none diverged",
                      f"{worst:.4f}, {div} diverged", worst <= 0.03 and div == 0))
-        r = AB.record("adaptive", replace(B.BENCHES["bench-chirp"], plant=plant))
+        r = B.record("adaptive", replace(B.BENCHES["bench-chirp"], plant=plant))
         rows.append((f"bench-chirp 2 -> 10 Hz ({plant}): sync over [1, 10] s <= 0.03", _fmt(r, "sync_rms"),
                      not r["diverged"] and r["sync_rms"] <= 0.03))
-        ra = AB.record("adaptive", replace(B.BENCHES["bench-random"], plant=plant))
-        rr = AB.record("robust", replace(B.BENCHES["bench-random"], plant=plant))
+        ra = B.record("adaptive", replace(B.BENCHES["bench-random"], plant=plant))
+        rr = B.record("robust", replace(B.BENCHES["bench-random"], plant=plant))
         rows.append((f"bench-random ({plant}): sync rms no worse than robust", f"{ra['sync_rms']:.4f} vs {rr['sync_rms']:.4f}",
                      ra["sync_rms"] <= rr["sync_rms"]))
         st = AB.step_response(plant)
@@ -71,12 +72,12 @@ def cmd_targets(_args) -> None:
                      max(st["settle_s"], st["settle_i"]) <= 2.0 and st["sync_rms_after_2s"] <= 0.03))
     worst, div = 0.0, 0
     for ks, ts in GRID:
-        r = AB.record("adaptive", replace(B.BENCHES["bench-B"], plant="continuous", K_scale=ks, tau_scale=ts))
+        r = B.record("adaptive", replace(B.BENCHES["bench-B"], plant="continuous", K_scale=ks, tau_scale=ts))
         div += r["diverged"]
         worst = max(worst, r["sync_rms"] or 0.0)
     rows.append(("+-20 % K and tau, 6 corners (continuous): no divergence (worst sync)", f"{div} diverged ({worst:.4f})", div == 0))
     for plant in AB.PLANTS:
-        r = AB.record("adaptive", replace(B.BENCHES["bench-B-60s"], plant=plant))
+        r = B.record("adaptive", replace(B.BENCHES["bench-B-60s"], plant=plant))
         rows.append((f"bench-B-60s ({plant}): no divergence (sync over [55, 60] s)",
                      "diverged" if r["diverged"] else f"no ({r['sync_rms']:.4f})", not r["diverged"]))
     print("| target | measured | met? |\n|---|---|---|")
@@ -90,7 +91,7 @@ def cmd_compare(_args) -> None:
     for name in names:
         for plant in AB.PLANTS:
             for v in ("robust", "lqg", "adaptive", "lqg-oracle"):
-                r = AB.record(v, replace(B.BENCHES[name], plant=plant))
+                r = B.record(v, replace(B.BENCHES[name], plant=plant))
                 div = f" (diverged at {r['t_diverged']:.3f} s)" if r["diverged"] else ""
                 print(f"| {name} | {plant} | {v}{div} | " + " | ".join(_fmt(r, k) for k in KEYS) + " |")
 
@@ -99,7 +100,7 @@ def cmd_campaign(_args) -> None:
     print("| draw | f_s (Hz) | f_I (Hz) | robust sync | adaptive sync |\n|---|---|---|---|---|")
     for fs, fi, seed in AB.campaign_draws():
         b = AB.campaign_bench(fs, fi, seed)
-        rr, ra = AB.record("robust", b), AB.record("adaptive", b)
+        rr, ra = B.record("robust", b), B.record("adaptive", b)
         print(f"| {seed} | {fs:.2f} | {fi:.2f} | {_fmt(rr, 'sync_rms')} | {_fmt(ra, 'sync_rms')} |")
 
 
@@ -109,7 +110,7 @@ def cmd_ratios(_args) -> None:
     for name in ("bench-A", "bench-B"):
         for plant in AB.PLANTS:
             b = replace(B.BENCHES[name], plant=plant)
-            r, q = AB.record("robust", b), AB.record("lqg", b)
+            r, q = B.record("robust", b), B.record("lqg", b)
             print(f"| {name} | {plant} | " + " | ".join(f"{r[k] / q[k]:.2f}" for k in ("track_s_rms", "track_i_rms", "sync_rms")) + " |")
 
 

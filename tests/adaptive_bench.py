@@ -1,7 +1,9 @@
 """The adaptive mode's targets (docs/adaptive.md), measured on the benches of :mod:`bilateral.sim.bench`.
 
 ``python benchmarks/bench_adaptive.py targets`` prints the table; ``tests/test_adaptive.py`` asserts the
-same measurements.  Every function here runs plain Python (no FMU).
+same measurements.  Every function here runs plain Python (no FMU).  A helper of the tests and the
+benchmark, not of the package: it draws the campaign's frequencies with the sweep's own generator, which
+the simulator below the sweep must not import (tests/test_layers.py).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 from bilateral.parameters.axes import METRIC_KEYS
 from bilateral.plants.signals import Signal
 from bilateral.sim import bench as B
-from bilateral.sim.metrics import closed_loop_record
+from bilateral.sweep.campaign import Variable
 
 PLANTS = ("printed", "continuous")
 CAMPAIGN_SEED = 2023
@@ -23,16 +25,10 @@ CAMPAIGN_BAND = (1.0, 20.0)
 FREQ_VARIABLES = ("disturbance_s.frequency", "disturbance_I.frequency")
 
 
-def record(variant: str, bench: B.Bench, **overrides) -> dict:
-    return B.record(variant, bench, **overrides)
-
-
 def campaign_draws(seed: int = CAMPAIGN_SEED, samples: int = CAMPAIGN_SAMPLES) -> list:
     """``[(f_scan, f_detector, noise seed)]``: the draws of ssp/campaigns/disturbance-frequency.toml
     (the campaign's own generator, :class:`bilateral.sweep.campaign.Variable`); noise seed k = draw k's
     (bilateral.sim.scenarios.build's seeds 1000 k + 10 axis + 1/2, the campaign's sequences)."""
-    from bilateral.sweep.campaign import Variable
-
     lo, hi = CAMPAIGN_BAND
     vs = [Variable(name, "uniform", {"low": lo, "high": hi}, type="Real") for name in FREQ_VARIABLES]
     return [(vs[0].draw(seed, k), vs[1].draw(seed, k), k) for k in range(samples)]
@@ -121,6 +117,6 @@ def load_class_rows(classes=None):
                 met = a["peak"] <= r["peak"] and a["back_under"] <= 1.0
                 yield cls, name, target, a, r, None, met
                 continue
-            a, r, o = (record(v, b)["sync_rms"] for v in ("adaptive", "robust", "lqg-oracle"))
+            a, r, o = (B.record(v, b)["sync_rms"] for v in ("adaptive", "robust", "lqg-oracle"))
             met = a <= 1.5 * o if target == "oracle" else a <= 1.05 * r
             yield cls, name, target, a, r, o, met

@@ -17,8 +17,10 @@ import pytest
 from bilateral.control import adaptive as A
 from bilateral.control import lqg
 from bilateral.fmi import controller_presets as CP
-from bilateral.sim import adaptive_bench as AB
 from bilateral.sim import bench as B
+from bilateral.sim.metrics import closed_loop_record
+
+import adaptive_bench as AB  # tests/adaptive_bench.py
 
 warnings.simplefilter("ignore")
 
@@ -222,7 +224,7 @@ def test_dc_load_under_lines_no_standing_offset_and_near_the_multi_line_oracle()
     lqg-oracle told both lines and the load, and the tracking error's mean over [5, 10] s is noise-sized."""
     b = B.BENCHES["load-dc-lines"]
     tr = B.run("adaptive", b)
-    a = AB.closed_loop_record(tr, t_ss=b.t_ss)
+    a = closed_loop_record(tr, t_ss=b.t_ss)
     o = B.record("lqg-oracle", b)
     assert not a["diverged"] and a["sync_rms"] <= 1.5 * o["sync_rms"]
     window = tr.t >= b.t_ss
