@@ -16,7 +16,7 @@ import pytest
 
 from bilateral.cosim import (Diverged, FMUError, Interrupted, load_system, read_csv, register_layout,
                              simulate_system)
-from bilateral.cosim import master as _master
+from bilateral.cosim.progress import ProgressBar
 from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error, ssv_xml
 from cosim_fixtures import run_simulate as run
 
@@ -161,7 +161,7 @@ def test_keyboard_interrupt_hook_gives_truncated_valid_csv(tmp_path, fmus, capsy
         if len(calls) == 3:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(_master.ProgressBar, "__call__", fake_bar)
+    monkeypatch.setattr(ProgressBar, "__call__", fake_bar)
     out = tmp_path / "o.csv"
     code, _, err = run(capsys, d, "-o", out, "--progress")
     assert code == 130
@@ -198,7 +198,7 @@ def test_real_sigint_in_a_subprocess(tmp_path, fmus, attempt):
 
 
 def test_progress_bar_draws_on_stderr(tmp_path, fmus, capsys, monkeypatch):
-    monkeypatch.setattr(_master.ProgressBar, "DELAY", 0.0)
+    monkeypatch.setattr(ProgressBar, "DELAY", 0.0)
     d = builder(stop=20.0, step=0.01, guard=False).write_dir(tmp_path / "d", files(fmus))
     code, _, err = run(capsys, d, "--progress")
     assert code == 0 and "100.0%" in err and "[####" in err

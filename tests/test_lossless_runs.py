@@ -28,6 +28,7 @@ from benchmarks.bench_memory import _CYCLES
 from bilateral.cli import main
 from bilateral.cosim import CosimError, load_system, read_csv, simulate_system, write_csv
 from bilateral.cosim import master as _master
+from bilateral.cosim import rows as _rows
 from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
 from bilateral.cosim.rows import Collect
@@ -182,7 +183,7 @@ def test_absurd_step_count_is_refused_before_allocating(ssp_dir, capsys):
 
 
 def test_an_in_memory_run_that_cannot_fit_is_refused(ssp_dir, monkeypatch):
-    monkeypatch.setattr(_master, "_available_memory", lambda: 10_000)
+    monkeypatch.setattr(_rows, "available_memory", lambda: 10_000)
     with load_system(ssp_dir) as s:
         with pytest.raises(CosimError, match="stream them to a file"):
             simulate_system(s, stop=100.0)

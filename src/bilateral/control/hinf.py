@@ -602,11 +602,6 @@ class RDOBDesign:
         """S(e^{j 2 pi f T}) = 1 - Q (eq. 14)."""
         return 1.0 - self.q_at(f_hz)
 
-    def ks_at(self, f_hz):
-        """K S(e^{j 2 pi f T}) (eq. 15)."""
-        z = self._freq(f_hz)
-        return _zinv_eval(self.ks_num, z) / _zinv_eval(self.ks_den, z)
-
     def k_at(self, f_hz):
         """K(e^{j 2 pi f T})."""
         z = self._freq(f_hz)

@@ -178,9 +178,6 @@ class Fit:
     theta_model: np.ndarray = field(repr=False, default=None)
     cost_by_delay: dict = field(repr=False, default_factory=dict)
 
-    def relative_error(self, name: str) -> float:
-        return self.stderr[name] / abs(getattr(self.model, name)) if getattr(self.model, name) else math.inf
-
     def summary(self) -> str:
         lines = []
         for name in self.fitted:

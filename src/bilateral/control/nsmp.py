@@ -76,12 +76,8 @@ from bilateral.control.observers import InputDelayed, NoObserver
 from bilateral.control.plant import DiscreteModel
 from bilateral.control.reaching import ReachingLaw
 from bilateral.parameters import declared_dataclass
-from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER, PREDICTOR, SOLVE, STRUCTURE
+from bilateral.parameters.paper import AXIS_GAINS, CONTROLLER
 from bilateral.plants import fpmath
-
-PREDICTORS = PREDICTOR.items
-STRUCTURES = STRUCTURE.items
-SOLVES = SOLVE.items
 
 
 def _validate_gains(self, name: str = "") -> None:

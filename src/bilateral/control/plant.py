@@ -69,15 +69,6 @@ class ServoParameters:
     K: float
     tau: float
 
-    @property
-    def inertia(self) -> float:
-        """J of eq. (1) in the normalisation B = 1/K."""
-        return self.tau / self.K
-
-    @property
-    def damping(self) -> float:
-        return 1.0 / self.K
-
 
 def zoh_model(K: float, tau: float, dt: float = SAMPLE_PERIOD, name: str = "") -> DiscreteModel:
     """Exact ZOH discretisation of K/(s(tau s + 1)) at period ``dt`` (eq. 3 -> eq. 4)."""

@@ -61,7 +61,7 @@ from bilateral.control.interface import AxisController, parts_state, set_parts_s
 from bilateral.control.smith import NominalModel, ReferenceModel, SmithPredictor
 from bilateral.parameters import declared_dataclass
 from bilateral.parameters.axes import axis_value, nominal_motors
-from bilateral.parameters.robust import ROBUST, RUN_TIME
+from bilateral.parameters.robust import ROBUST
 from bilateral.plants.fpmath import pow_pair as _pow_pair
 
 
@@ -516,14 +516,9 @@ def parameter_list(params: RobustParameters = RobustParameters()) -> dict:
     return asdict(params)
 
 
-RUN_TIME_FIELDS = RUN_TIME
-"""The fields :class:`RobustController` reads.  The others (``ws_*``, ``wks_*``, ``gamma_margin``) only shape the
-RDOB synthesis; a run-time host (e.g. the FMU) carries its result, the filter coefficients."""
 FILTER_MATCH_RTOL = 1e-9
 """Largest relative residual of Q (a) ks_den = z^-1 b KS q_den accepted by :func:`check_filters`
 (the synthesised filters meet it to ~1e-16; a 0.1 % change of K breaks it by 1e-3)."""
-POLYS = ("q_num", "q_den", "ks_num", "ks_den")
-"""The RDOB filter polynomials of a :class:`RobustDesign`, per axis."""
 
 
 def _conv(a, b) -> list[float]:

@@ -55,9 +55,6 @@ class NominalModel:
         m = zoh_model(self.K, self.tau, self.dt)
         return m.a, m.b
 
-    def next_theta(self, v: float) -> float:
-        return self.theta + self.a12 * self.omega + self.b1 * v
-
     def advance(self, v: float) -> None:
         self.theta, self.omega = self.theta + self.a12 * self.omega + self.b1 * v, self.p * self.omega + self.b2 * v
 

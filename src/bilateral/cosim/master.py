@@ -32,18 +32,17 @@ from .errors import CosimError, Diverged, FMUError, Interrupted
 from .fmulog import FMULog, status_name
 from .initialize import Failure, get_value, initialize, instantiate
 from .instances import free_all
-from .loops import LOOPS, choose_loop  # noqa: F401  (LOOPS: API)
-from .plan import MAX_STEPS, RunPlan, plan_run, steps_between  # noqa: F401  (steps_between: API)
-from .progress import ProgressBar  # noqa: F401  (bilateral.cosim.master.ProgressBar: older imports)
+from . import rows
+from .loops import choose_loop
+from .plan import RunPlan, plan_run
 from .reference import reference_loop
-from .rows import Collect, Tables, available_memory, result_dtype, result_units  # noqa: F401
+from .rows import Collect, Tables, result_dtype
 from .signals import StopSignals
 from .system import System
 
 #: rows recorded in memory before they are handed to the sink (about 2 s of wall time at most)
 CHUNK_ROWS = 4096
 FLUSH_S = 2.0
-_available_memory = available_memory  # (a test replaces it)
 
 
 def ft(t: float) -> str:
@@ -108,7 +107,7 @@ def run_plan(plan: RunPlan, *, progress: Optional[Callable] = None, callback: Op
     collect = None
     if sink is None:  # every row in memory: refuse what cannot fit, before allocating
         need = (plan.n + 1) * 2 * dtype.itemsize  # the chunks, then the joined array
-        avail = _available_memory()
+        avail = rows.available_memory()
         if avail is not None and need > avail:
             raise CosimError(f"{plan.n + 1} rows of {dtype.itemsize} bytes would need {need / 1e9:.3g} GB of "
                              f"memory ({avail / 1e9:.3g} GB available): stream them to a file instead "
@@ -134,7 +133,7 @@ class _Run:
         self.fatal: set = set()
         self.written = 0  # rows handed to the sink
         self.flush_s = 0.0
-        self.loop = None  # the step loop that runs (LOOPS)
+        self.loop = None  # the step loop that runs (a name of loops.LOOPS)
 
     def flush(self, upto: int) -> None:
         """Hand rows written .. upto - 1 (the buffer's first upto - written rows) to the sink."""

@@ -43,7 +43,6 @@ except ImportError as _exc:  # pragma: no cover
 NS = dict(_fssd.ns)
 SSD = "{%s}" % NS["ssd"]
 SSC = "{%s}" % NS["ssc"]
-SSM = "{%s}" % NS["ssm"]
 
 #: the project's annotation type for master settings (see docs/cosim.md)
 ANNOTATION_TYPE = "org.bilateral.cosim"

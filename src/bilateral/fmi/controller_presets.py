@@ -310,7 +310,6 @@ def adaptive_filter_name(poly: str, axis: int, k) -> str:
 
 ADAPTIVE_NAMES = {**ROBUST_NAMES, **{f: adaptive_name(f) for f in A.RUN_TIME}}
 """Every run-time field the adaptive preset reads (the robust ones and its own) -> its FMU name."""
-ADAPTIVE_FIELDS = {v: k for k, v in ADAPTIVE_NAMES.items()}
 _NARROW = dict(q_num="n_num", q_den="n_den", ks_num="nks_num", ks_den="nks_den")
 """RDOB polynomial -> the :class:`bilateral.control.adaptive.AdaptiveDesign` field of Q_n's."""
 

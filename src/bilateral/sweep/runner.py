@@ -30,7 +30,6 @@ import io
 import json
 import math
 import os
-import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -277,7 +276,7 @@ class SweepInterrupted(KeyboardInterrupt):
 
 def _check_stop() -> None:
     """Raise KeyboardInterrupt when a stop signal arrived: the command's
-    :class:`bilateral.cosim.master.StopSignals` (installed by ``bilateral sweep``, as by
+    :class:`bilateral.cosim.signals.StopSignals` (installed by ``bilateral sweep``, as by
     ``bilateral simulate``) only sets a flag, so the campaign looks at it between samples."""
     stop = StopSignals.active
     if stop is not None and stop.hit:

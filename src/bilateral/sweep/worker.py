@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import threading
 import time
 from dataclasses import dataclass
