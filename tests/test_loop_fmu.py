@@ -318,7 +318,7 @@ def test_the_c_host_runs_it_clean_under_address_and_undefined_sanitizers(cloop, 
 
 def test_the_engine_knows_nothing_of_the_application(built_fmus):
     """native/system is generic: no model, component or variable name of the project in it."""
-    from bilateral.project import ssp as project
+    from bilateral import project
     from bilateral.fmi.loop import ENGINE
 
     import re

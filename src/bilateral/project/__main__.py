@@ -3,7 +3,7 @@ designs (docs/designs.md: a design that is not committed stops it; ``python -m b
 
 from bilateral import designs
 
-from .ssp import write_parameter_sets
+from .parameter_sets import write_parameter_sets
 
 with designs.committed_only():
     for path in write_parameter_sets():

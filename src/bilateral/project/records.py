@@ -12,7 +12,7 @@ import numpy as np
 
 from bilateral.sim.closed_loop import Trajectory
 
-from .ssp import DELAY, DISTURBANCE, SUFFIX
+from .parameter_sets import DELAY, DISTURBANCE, SUFFIX
 
 AXES = tuple((name, SUFFIX[name], DISTURBANCE[name], DELAY[name]) for name in SUFFIX)  # (motor, suffix, ...)
 
@@ -68,7 +68,7 @@ def run_spec(ssp, spec, coupling: str = "gauss-seidel"):
     """
     from bilateral.cosim import Diverged, load_system, simulate_system
 
-    from .ssp import parameters_for
+    from .parameter_sets import parameters_for
 
     samples = int(round(spec.duration / spec.dt))
     with load_system(ssp, overrides=parameters_for(spec)) as system:

@@ -5,7 +5,7 @@
 - :mod:`bilateral.retarget.experiment`: the identification experiment run through any FMI 2.0/3.0 plant FMU (fmpy)
   or read from a CSV/Parquet file.
 - :mod:`bilateral.retarget.design`: every observer and derived parameter of a preset for that plant, through the
-  project's design functions and parameter-set writer (:mod:`bilateral.project.ssp`).
+  project's design functions and parameter-set writer (:mod:`bilateral.project.parameter_sets`).
 - :mod:`bilateral.retarget.report`: the design report (Bode plots of S, KS, Q; gamma; margins; tolerated mismatch;
   predicted bench errors).
 - :mod:`bilateral.retarget.cli`: ``bilateral identify`` and ``bilateral design``.

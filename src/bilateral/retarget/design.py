@@ -4,9 +4,10 @@ The design functions are the project's own: the robust preset's band RDOB (:func
 design_robust`, :func:`~bilateral.control.robust.design_rdob_axis`), the adaptive preset's low-noise RDOB
 (:func:`bilateral.control.adaptive.design_adaptive`), the paper preset's RDOB (:func:`bilateral.control.hinf.
 design_rdob`, eq. 5-16, 58-59) and nominal model (eq. 4).  The parameter set is written by the functions that
-write the shipped sets (:func:`bilateral.project.ssp.robust_controller`, :func:`~bilateral.project.ssp.
-adaptive_controller`, :func:`~bilateral.project.ssp.parameters_for`, :func:`~bilateral.project.ssp.shipped`,
-:func:`~bilateral.project.ssp.ssv_text`), so the set is what every edition and the SSP take.  A motor the
+write the shipped sets (:mod:`bilateral.project.parameter_sets`: :func:`~bilateral.project.parameter_sets.
+robust_controller`, :func:`~bilateral.project.parameter_sets.adaptive_controller`,
+:func:`~bilateral.project.parameter_sets.parameters_for`, :func:`~bilateral.project.parameter_sets.shipped`,
+:func:`~bilateral.project.parameter_sets.ssv_text`), so the set is what every edition and the SSP take.  A motor the
 project does not ship is synthesised on the spot (the designs store's rule for a design tool,
 docs/designs.md).
 
@@ -202,12 +203,12 @@ def _paper_design(motors, delay, dt):
 
 
 def _paper_controller_entries(spec, cfg, models, rdobs) -> dict:
-    """The paper preset's ``controller.*``: :func:`bilateral.project.ssp.parameters_for` of the spec, each axis'
-    nominal model and RDOB replaced by the retargeted ones (the same writer, paper_axis_fmu_parameters)."""
+    """The paper preset's ``controller.*``: :func:`bilateral.project.parameter_sets.parameters_for` of the spec,
+    each axis' nominal model and RDOB replaced by the retargeted ones (the same writer, paper_axis_fmu_parameters)."""
     from bilateral.fmi import controller_presets as cp
-    from bilateral.project import ssp
+    from bilateral.project import parameter_sets
 
-    p = {k: v for k, v in ssp.parameters_for(spec).items() if k.startswith("controller.")}
+    p = {k: v for k, v in parameter_sets.parameters_for(spec).items() if k.startswith("controller.")}
     for index, (ax, model, rdob) in enumerate(zip(cfg.axes, models, rdobs)):
         p.update((f"controller.{k}", v) for k, v in cp.paper_axis_fmu_parameters(index, ax.gains, model, rdob).items())
     return p
@@ -307,12 +308,12 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
     if sigma > SERVED["noise"][1]:
         notes.append(f"the noise {sigma:g} rad is above the tested {SERVED['noise'][1]:g} rad")
     spec = _spec(n_delay, dt)
-    from bilateral.project import ssp
+    from bilateral.project import parameter_sets
 
     if preset == "robust":
         extra = _weights(band, sigma, dt)
         params = _search_robust(motors, n_delay, dt, extra, "robust RDOB")
-        controller = ssp.robust_controller(spec, params)
+        controller = parameter_sets.robust_controller(spec, params)
         from bilateral.control.robust import design_robust
 
         rdobs = design_robust(params).rdob
@@ -327,7 +328,7 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
             return p
 
         params = _search_robust(motors, n_delay, dt, extra, "adaptive RDOBs", check)
-        controller = ssp.adaptive_controller(spec, params)
+        controller = parameter_sets.adaptive_controller(spec, params)
         from bilateral.control.robust import design_robust
 
         rdobs = design_robust(params.robust).rdob
@@ -396,41 +397,44 @@ def predict_mismatch(res: Result) -> None:
 
 
 def set_text(res: Result, name: str) -> str:
-    """The .ssv of the retargeted controller: :func:`bilateral.project.ssp.shipped` (Jacobi sample counting, as
-    every shipped set) of the ``controller.*`` entries, by :func:`bilateral.project.ssp.ssv_text`."""
-    from bilateral.project import ssp
+    """The .ssv of the retargeted controller: :func:`bilateral.project.parameter_sets.shipped` (Jacobi sample
+    counting, as every shipped set) of the ``controller.*`` entries, by
+    :func:`bilateral.project.parameter_sets.ssv_text`."""
+    from bilateral.project import parameter_sets
 
     motors = ", ".join(f"{n} K = {K:.6g}, tau = {t:.6g} s" for n, (K, t) in zip(NAMES, res.motors))
     desc = (f"the {res.preset} preset retargeted by bilateral design to {motors}; delay {res.delay} samples, "
             f"noise {res.noise:g} rad" + (f", band {res.band[0]:g}-{res.band[1]:g} Hz" if res.band else "")
-            + ssp.JACOBI_NOTE)
-    return ssp.ssv_text(name, ssp.shipped(res.controller), desc, origin="written by bilateral design")
+            + parameter_sets.JACOBI_NOTE)
+    return parameter_sets.ssv_text(name, parameter_sets.shipped(res.controller), desc,
+                                   origin="written by bilateral design")
 
 
 def ssp_parameters(res: Result) -> dict:
     """The project's SSP running the retargeted set on its predicting bench: bench-B's signals (or the band's),
     the identified motors (continuous, K and tau per axis), the delay and the noise, and the set's
-    ``controller.*`` entries, counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`).
+    ``controller.*`` entries, counted as the shipped sets count them (:func:`bilateral.project.parameter_sets.shipped`).
     ``bilateral simulate dist/bilateral-native.ssp --parameter-set`` takes it as a file; so does
     :func:`bilateral.fmi.loop.set_start_values` (the loop FMU's start-values file)."""
-    from bilateral.project import ssp
+    from bilateral.project import parameter_sets
 
     b = res.bench or make_bench(res.motors, res.delay, res.noise, res.band, res.dt)
-    p = {k: v for k, v in ssp.parameters_for(ssp.bench_spec(b)).items() if not k.startswith("controller.")}
+    p = {k: v for k, v in parameter_sets.parameters_for(parameter_sets.bench_spec(b)).items()
+         if not k.startswith("controller.")}
     for name, (K, tau) in zip(NAMES, res.motors):
         p[f"{name}.K"], p[f"{name}.tau"] = K, tau
     p.update(res.controller)
-    return ssp.shipped(p)
+    return parameter_sets.shipped(p)
 
 
 def ssp_set_text(res: Result, name: str) -> str:
     """The .ssv of :func:`ssp_parameters`."""
-    from bilateral.project import ssp
+    from bilateral.project import parameter_sets
 
     motors = ", ".join(f"{n} K = {K:.6g}, tau = {t:.6g} s" for n, (K, t) in zip(NAMES, res.motors))
     desc = (f"the {res.preset} preset retargeted by bilateral design on its predicting bench in the project's SSP: "
-            f"{motors} (continuous), delay {res.delay} samples, noise {res.noise:g} rad" + ssp.JACOBI_NOTE)
-    return ssp.ssv_text(name, ssp_parameters(res), desc, origin="written by bilateral design")
+            f"{motors} (continuous), delay {res.delay} samples, noise {res.noise:g} rad" + parameter_sets.JACOBI_NOTE)
+    return parameter_sets.ssv_text(name, ssp_parameters(res), desc, origin="written by bilateral design")
 
 
 def summary(res: Result) -> str:
