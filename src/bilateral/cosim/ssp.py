@@ -456,6 +456,27 @@ def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
     """Read and check an SSP, and the ``parameter_set`` (see :func:`find_parameter_set`) if
     given; raises CosimError with a one-line message."""
     pkg = Package(Path(path))
+    xroot, fssd = _read_ssd(pkg)
+    info = SSPInfo(path=pkg.path, kind=pkg.kind, ssd_member=pkg.ssd_member, name=fssd.name,
+                   version=fssd.version, package=pkg)
+    info.experiment = read_annotations(xroot)
+    tree = _Tree(pkg)
+    tree.walk(fssd.system, xroot.find("ssd:System", NS), ())
+    links, info.unconnected_system_inputs = _links(tree, _incoming(tree))
+    links.sort(key=lambda l: (components_index(tree.components, l.dst[0]), l.dst[1]))
+    info.links = links
+    info.components = sorted(tree.components.values(), key=lambda c: c.index)
+    # SSP precedence: within a level later bindings win; higher levels win over lower ones
+    info.bindings = sorted(tree.bindings, key=lambda b: -b.level)
+    if parameter_set is not None:
+        data, where = find_parameter_set(pkg, str(parameter_set))
+        info.parameter_set = (where, check_ssv_bytes(data, where).parameters)
+    return info
+
+
+def _read_ssd(pkg: Package) -> tuple:
+    """``(lxml root, fmpy's SystemStructureDescription)`` of the package's SSD, validated (SSP 1.0 schema) and
+    every parameter binding's source checked before fmpy reads it (fmpy's messages name the wrong file)."""
     ssd_where = pkg.describe(pkg.ssd_member)
     data = pkg.read(pkg.ssd_member)
     try:
@@ -470,7 +491,6 @@ def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
         _fssd.validate_tree(xroot, "SystemStructureDescription.xsd")
     except Exception as exc:
         raise CosimError(f"{ssd_where}: not a valid SSP 1.0 SSD: {_first_line_of_validation(exc)}")
-    # check every binding's source ourselves first: fmpy's messages name the wrong file
     for xb in xroot.iter(SSD + "ParameterBinding"):
         owner = xb.getparent().getparent().get("name")
         _check_binding_xml(pkg, xb, f"ParameterBinding of '{owner}'")
@@ -484,25 +504,27 @@ def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
         raise CosimError(f"{ssd_where}: a referenced file is missing from the SSP: {exc.args[0] if exc.args else exc}")
     except Exception as exc:
         raise CosimError(f"{ssd_where}: fmpy could not read it: {_first_line_of_validation(exc)}")
+    return xroot, fssd
 
-    info = SSPInfo(path=pkg.path, kind=pkg.kind, ssd_member=pkg.ssd_member, name=fssd.name,
-                   version=fssd.version, package=pkg)
-    info.experiment = read_annotations(xroot)
-    xsys = xroot.find("ssd:System", NS)
 
-    ports: dict = {}  # (owner tuple, connector) -> (ConnectorInfo, 'component'|'system')
-    edges: list = []
-    components: dict = {}  # owner tuple -> ComponentInfo
-    bindings: list = []
-    xsystems: dict = {}
+class _Tree:
+    """The SSD's systems walked in document order: their connectors, components, bindings and connections."""
 
-    def walk(fsys, xsys, path: tuple):
-        xsystems[path] = xsys
-        level = len(path)
+    def __init__(self, pkg: Package):
+        self.pkg = pkg
+        self.ports: dict = {}  # (owner tuple, connector) -> (ConnectorInfo, 'component'|'system')
+        self.edges: list = []  # (system path, fmpy Connection, its XML element)
+        self.components: dict = {}  # owner tuple -> ComponentInfo
+        self.bindings: list = []
+        self.xsystems: dict = {}  # system path -> its XML element
+
+    def walk(self, fsys, xsys, path: tuple) -> None:
+        """One system (fmpy's and the XML's element) at ``path``, its subsystems recursively."""
+        self.xsystems[path] = xsys
         owner = ".".join(path)
-        bindings.extend(_binding_infos(pkg, fsys, xsys, owner, "system", level))
+        self.bindings.extend(_binding_infos(self.pkg, fsys, xsys, owner, "system", len(path)))
         for name, c in _connector_infos(xsys).items():
-            ports[(path, name)] = (c, "system")
+            self.ports[(path, name)] = (c, "system")
         xchildren = _children_by_name(xsys)
         if len(xchildren) != len([el for el in xsys.findall("ssd:Elements/*", NS) if isinstance(el.tag, str)]):
             names = [el.get("name") for el in xsys.findall("ssd:Elements/*", NS) if isinstance(el.tag, str)]
@@ -515,123 +537,129 @@ def read_ssp(path, parameter_set: Optional[str] = None) -> SSPInfo:
         for name in [n for n in xchildren if n in fel_by_name]:
             el, xel = fel_by_name[name], xchildren[name]
             cpath = path + (el.name,)
-            dotted = ".".join(cpath)
             if isinstance(el, _fssd.Component):
-                typ = el.type or "application/x-fmu-sharedlibrary"
-                if typ != "application/x-fmu-sharedlibrary":
-                    raise CosimError(f"component '{dotted}': type {typ!r} is not supported (FMUs only)")
-                impl = xel.get("implementation", "any") if xel is not None else "any"
-                if impl not in ("any", "CoSimulation"):
-                    raise CosimError(f"component '{dotted}': implementation={impl!r} is not supported "
-                                     "(co-simulation only)")
-                if dotted in {c.path for c in components.values()}:
-                    raise CosimError(f"component name '{dotted}' is used twice")
-                src = pkg.resolve(el.source, f"component '{dotted}'")
-                comp = ComponentInfo(path=dotted, source=src, connectors=_connector_infos(xel),
-                                     index=len(components))
-                components[cpath] = comp
-                for name, c in comp.connectors.items():
-                    ports[(cpath, name)] = (c, "component")
-                bindings.extend(_binding_infos(pkg, el, xel, dotted, "component", level + 1))
+                self.component(el, xel, cpath)
             elif isinstance(el, _fssd.System):
-                walk(el, xel, cpath)
+                self.walk(el, xel, cpath)
             else:
-                raise CosimError(f"element '{dotted}': {type(el).__name__} is not supported")
+                raise CosimError(f"element '{'.'.join(cpath)}': {type(el).__name__} is not supported")
         xconns = xsys.findall("ssd:Connections/ssd:Connection", NS)
         for fc, xc in zip(fsys.connections, xconns):
-            edges.append((path, fc, xc))
+            self.edges.append((path, fc, xc))
 
-    walk(fssd.system, xsys, ())
+    def component(self, el, xel, cpath: tuple) -> None:
+        """One FMU component (fmpy's and the XML's element) at ``cpath``: checked, its connectors and bindings."""
+        dotted = ".".join(cpath)
+        typ = el.type or "application/x-fmu-sharedlibrary"
+        if typ != "application/x-fmu-sharedlibrary":
+            raise CosimError(f"component '{dotted}': type {typ!r} is not supported (FMUs only)")
+        impl = xel.get("implementation", "any") if xel is not None else "any"
+        if impl not in ("any", "CoSimulation"):
+            raise CosimError(f"component '{dotted}': implementation={impl!r} is not supported "
+                             "(co-simulation only)")
+        if dotted in {c.path for c in self.components.values()}:
+            raise CosimError(f"component name '{dotted}' is used twice")
+        src = self.pkg.resolve(el.source, f"component '{dotted}'")
+        comp = ComponentInfo(path=dotted, source=src, connectors=_connector_infos(xel), index=len(self.components))
+        self.components[cpath] = comp
+        for name, c in comp.connectors.items():
+            self.ports[(cpath, name)] = (c, "component")
+        self.bindings.extend(_binding_infos(self.pkg, el, xel, dotted, "component", len(cpath)))
 
-    # connections -> directed edges between ports
+
+def _incoming(tree: _Tree) -> dict:
+    """The connections as directed edges between ports: ``{destination port: (source port, (factor, offset),
+    transformed, text)}``, each port known and each input connected once."""
     incoming: dict = {}
-    for path, fc, xc in edges:
-        def port(element, connector):
-            owner = path + (element,) if element else path
-            return owner, connector
-
-        a = port(fc.startElement, fc.startConnector)
-        b = port(fc.endElement, fc.endConnector)
+    for path, fc, xc in tree.edges:
+        a = (path + (fc.startElement,) if fc.startElement else path, fc.startConnector)
+        b = (path + (fc.endElement,) if fc.endElement else path, fc.endConnector)
         text = (f"connection {(fc.startElement + '.') if fc.startElement else ''}{fc.startConnector} -> "
                 f"{(fc.endElement + '.') if fc.endElement else ''}{fc.endConnector}"
                 + (f" in subsystem '{'.'.join(path)}'" if path else ""))
         for (owner, conn), elname in ((a, fc.startElement), (b, fc.endElement)):
-            if (owner, conn) not in ports:
-                known = list(_children_by_name(xsystems[path]))
+            if (owner, conn) not in tree.ports:
+                known = list(_children_by_name(tree.xsystems[path]))
                 if elname and elname not in known:
                     raise CosimError(f"{text}: unknown element '{elname}' (elements: {', '.join(known)})")
                 who = f"element '{elname}'" if elname else "the system"
                 raise CosimError(f"{text}: {who} has no connector '{conn}' declared in the SSD")
-        ra, rb = _role(ports, a, path), _role(ports, b, path)
+        ra, rb = _role(tree.ports, a, path), _role(tree.ports, b, path)
         if ra == "src" and rb == "dst":
             s, d = a, b
         elif ra == "dst" and rb == "src":
             s, d = b, a
         else:
-            ka, kb = ports[a][0].kind, ports[b][0].kind
+            ka, kb = tree.ports[a][0].kind, tree.ports[b][0].kind
             raise CosimError(f"{text}: cannot connect a connector of kind {ka} to one of kind {kb}")
-        factor, offset, transformed = 1.0, 0.0, False
-        for child in xc:
-            if not isinstance(child.tag, str) or not child.tag.startswith(SSC):
-                continue
-            local = child.tag[len(SSC):]
-            if local == "LinearTransformation":
-                factor = _float_attr(child, "factor", text) if child.get("factor") is not None else 1.0
-                offset = _float_attr(child, "offset", text) if child.get("offset") is not None else 0.0
-                transformed = True
-            elif local.endswith("MappingTransformation"):
-                raise CosimError(f"{text}: {local} is not supported")
+        factor, offset, transformed = _transformation(xc, text)
         if d in incoming:
             raise CosimError(f"{text}: input already connected ({incoming[d][3]})")
         incoming[d] = (s, (factor, offset), transformed, text)
+    return incoming
 
+
+def _transformation(xc, text: str) -> tuple:
+    """``(factor, offset, transformed)`` of a connection's ``ssc:LinearTransformation`` (fmpy misses it)."""
+    factor, offset, transformed = 1.0, 0.0, False
+    for child in xc:
+        if not isinstance(child.tag, str) or not child.tag.startswith(SSC):
+            continue
+        local = child.tag[len(SSC):]
+        if local == "LinearTransformation":
+            factor = _float_attr(child, "factor", text) if child.get("factor") is not None else 1.0
+            offset = _float_attr(child, "offset", text) if child.get("offset") is not None else 0.0
+            transformed = True
+        elif local.endswith("MappingTransformation"):
+            raise CosimError(f"{text}: {local} is not supported")
+    return factor, offset, transformed
+
+
+def _links(tree: _Tree, incoming: dict) -> tuple:
+    """``([LinkInfo], unconnected system inputs)``: every connected component input traced back through
+    system connectors to the component output that feeds it, the transformations on the way composed."""
     links = []
     unconnected_sys = []
-    for (owner, conn), (cinfo, kind) in ports.items():
+    for (owner, conn), (cinfo, kind) in tree.ports.items():
         if kind != "component" or (owner, conn) not in incoming:
             continue
-        chain_f, chain_o, transformed = 1.0, 0.0, False
-        node = (owner, conn)
-        texts = []
-        seen = set()
-        while True:
-            if node in seen:  # pragma: no cover - a cycle of system connectors
-                raise CosimError(f"{texts[-1]}: connections through system connectors form a cycle")
-            seen.add(node)
-            s, (f, o), tr, text = incoming[node]
-            texts.append(text)
-            # compose: value(node) = f * value(s) + o
-            chain_o = chain_f * o + chain_o
-            chain_f = chain_f * f
-            transformed = transformed or tr
-            if ports[s][1] == "component":
-                break
-            if s not in incoming:  # a system connector fed from nowhere
-                s = None
-                break
-            node = s
+        s, chain_f, chain_o, transformed, texts = _trace(tree, incoming, (owner, conn))
         if s is None:
             unconnected_sys.append(f"{'.'.join(owner)}.{conn}")
             continue
-        src_comp = components[s[0]].path
-        dst_comp = components[owner].path
-        if ports[s][0].kind not in ("output", "calculatedParameter"):
-            raise CosimError(f"{texts[-1]}: source {src_comp}.{s[1]} is of kind {ports[s][0].kind}")
+        src_comp = tree.components[s[0]].path
+        dst_comp = tree.components[owner].path
+        if tree.ports[s][0].kind not in ("output", "calculatedParameter"):
+            raise CosimError(f"{texts[-1]}: source {src_comp}.{s[1]} is of kind {tree.ports[s][0].kind}")
         if cinfo.kind == "parameter":
             raise CosimError(f"{texts[0]}: connections into parameters are not supported "
                              f"({dst_comp}.{conn}); use a parameter binding")
         links.append(LinkInfo(src=(src_comp, s[1]), dst=(dst_comp, conn), factor=chain_f, offset=chain_o,
                               transformed=transformed, where=texts[0]))
-    links.sort(key=lambda l: (components_index(components, l.dst[0]), l.dst[1]))
-    info.links = links
-    info.components = sorted(components.values(), key=lambda c: c.index)
-    info.unconnected_system_inputs = unconnected_sys
-    # SSP precedence: within a level later bindings win; higher levels win over lower ones
-    info.bindings = sorted(bindings, key=lambda b: -b.level)
-    if parameter_set is not None:
-        data, where = find_parameter_set(pkg, str(parameter_set))
-        info.parameter_set = (where, check_ssv_bytes(data, where).parameters)
-    return info
+    return links, unconnected_sys
+
+
+def _trace(tree: _Tree, incoming: dict, node: tuple) -> tuple:
+    """``(source port or None, factor, offset, transformed, connection texts)`` of the input port ``node``:
+    value(node) = factor * value(source) + offset; None where a system connector is fed from nowhere."""
+    chain_f, chain_o, transformed = 1.0, 0.0, False
+    texts = []
+    seen = set()
+    while True:
+        if node in seen:  # pragma: no cover - a cycle of system connectors
+            raise CosimError(f"{texts[-1]}: connections through system connectors form a cycle")
+        seen.add(node)
+        s, (f, o), tr, text = incoming[node]
+        texts.append(text)
+        # compose: value(node) = f * value(s) + o
+        chain_o = chain_f * o + chain_o
+        chain_f = chain_f * f
+        transformed = transformed or tr
+        if tree.ports[s][1] == "component":
+            return s, chain_f, chain_o, transformed, texts
+        if s not in incoming:  # a system connector fed from nowhere
+            return None, chain_f, chain_o, transformed, texts
+        node = s
 
 
 def components_index(components: dict, path: str) -> int:
