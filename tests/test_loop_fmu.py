@@ -197,7 +197,7 @@ def test_every_shipped_set_is_one_start_values_file_away(loop, built_fmus):
     them, for every parameter of the loop FMU (the others are equal in every set: checked at build)."""
     import fmpy
 
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     md = fmpy.read_model_description(str(loop))
     params = {x.name: x for x in md.modelVariables if x.causality == "parameter"}

@@ -32,7 +32,8 @@ _EXPORTS = {
     "signals": ("StopSignals",),
     "results": ("plot_result", "read_csv", "register_layout", "write_csv"),
     "ssp": ("ANNOTATION_NS", "ANNOTATION_TYPE"),
-    "system": ("Component", "Connection", "System", "load_system", "loop_delay_samples"),
+    "load": ("load_system",),
+    "system": ("Component", "Connection", "System", "loop_delay_samples"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 

@@ -152,7 +152,7 @@ def _interrupted(stop, what: str) -> int:
 def _run(args: argparse.Namespace, stop) -> int:
     from .outputs import output_target
     from .results import ResultWriter
-    from .system import load_system
+    from .load import load_system
 
     try:
         inputs = run_inputs(args)

@@ -193,7 +193,7 @@ def run(archive, parameter_set: Optional[str] = None, stop: Optional[float] = No
     from .plan import plan_run
     from .results import ResultWriter
     from .rows import Collect
-    from .system import load_system
+    from .load import load_system
 
     ecospy = import_ecospy()
     archive = Path(archive)

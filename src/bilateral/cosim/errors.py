@@ -9,6 +9,7 @@ streamed its rows to a sink) and their count in ``.rows``.
 
 from __future__ import annotations
 
+import difflib
 from typing import Any, Optional
 
 
@@ -16,6 +17,12 @@ def one_line(text: Any) -> str:
     """Collapse a message to one line (newlines -> ' | ')."""
     parts = [p.strip() for p in str(text).splitlines() if p.strip()]
     return " | ".join(parts)
+
+
+def suggest(name: str, options) -> str:
+    """`` (did you mean: a, b?)`` with the options closest to a mistyped ``name``, or nothing."""
+    close = difflib.get_close_matches(name, list(options), n=3)
+    return f" (did you mean: {', '.join(close)}?)" if close else ""
 
 
 class CosimError(ValueError):

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from typing import Iterable, Optional
 
 from .errors import CosimError
-from .system import System, check_coupling
+from .order import check_coupling
+from .system import System
 
 #: the most steps a run may have (1e9 steps of the project's loop take about 2 months of wall time)
 MAX_STEPS = 1e9

@@ -1,48 +1,19 @@
-"""A loaded SSP system: components (FMUs extracted once), connections, start values.
-
-``load_system`` reads the SSP (:mod:`bilateral.cosim.ssp`), extracts every
-distinct FMU once, reads each modelDescription with fmpy, checks every
-connector against its FMU, and resolves all start values, in increasing
-precedence:
-
-1. the FMU's own start values (nothing to do);
-2. the SSD's ParameterBindings, inline or ``.ssv`` (with ``prefix`` and
-   ParameterMapping): bindings at a lower hierarchy level first, so that
-   -- as SSP 1.0 specifies -- system-level bindings take precedence over
-   component-level ones, and later bindings over earlier ones at a level;
-3. the parameter set given to :func:`load_system` (a file path, or a name
-   found in the SSP's ``parameters/``, ``resources/`` or
-   ``resources/parameters/`` folder), whose names are hierarchical
-   (``component.variable``);
-4. the overrides (``--set component.variable=value``).
-
-Unlike SSP 1.0 (which lets tools ignore names that match no variable), an
-unknown component or variable name is an error here, wherever it comes from.
-"""
+"""A loaded SSP system (:func:`bilateral.cosim.load.load_system` makes it): its components (the FMUs extracted
+once), connections and start values, the stepping order and the delays the coupling schemes add."""
 
 from __future__ import annotations
 
-import difflib
-import io
 import fnmatch
-import math
 import shutil
-import tempfile
 import weakref
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Iterable, Mapping, Optional, Sequence
-
-from fmpy import extract, read_model_description
-from fmpy import platform as fmpy_platform
-from fmpy import platform_tuple as fmpy_platform_tuple
+from typing import Any, Iterable, Optional, Sequence
 
 from . import ssp as _ssp
-from .errors import AlgebraicLoopError, CosimError, one_line
-from .fmi3 import fmi2_types, is_fmi3
-
-COUPLINGS = _ssp.COUPLINGS
-DP_LIMIT = 10  # exact minimum-backward-edge ordering up to this many components
+from .errors import AlgebraicLoopError, CosimError, suggest
+from .fmi3 import is_fmi3
+from .order import check_coupling, gauss_seidel_order
+from .values import parse_value, variable_unit
 
 
 # --------------------------------------------------------------------- data
@@ -91,128 +62,9 @@ class Connection:
         return f"Connection({self.name})"
 
 
-def variable_unit(v) -> Optional[str]:
-    if getattr(v, "unit", None):
-        return v.unit
-    dt = getattr(v, "declaredType", None)
-    return getattr(dt, "unit", None) if dt is not None else None
-
-
-def _vtype(v) -> str:
-    return "Integer" if v.type == "Enumeration" else v.type
-
-
-# ------------------------------------------------------------------ values
-_TRUE = {"true", "1", "yes", "on"}
-_FALSE = {"false", "0", "no", "off"}
-
-
-#: an FMI 2.0 Integer (and an Enumeration) is a C int: Int32
-INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1
-
-
-def _integer_in_range(var, value: int, raw: Any, where: str) -> int:
-    """``value`` if it is an Int32 and within the variable's declared min/max; else CosimError (the
-    FMU would receive it wrapped to 32 bits: 4294967307 runs as 11)."""
-    if not INT32_MIN <= value <= INT32_MAX:
-        raise CosimError(f"{where}: {raw!r} is out of the range of an FMI 2.0 {var.type} "
-                         f"({INT32_MIN} .. {INT32_MAX})")
-    for bound, ok in ((getattr(var, "min", None), lambda b: value >= b), (getattr(var, "max", None),
-                                                                          lambda b: value <= b)):
-        if bound is None:
-            continue
-        try:
-            b = int(float(bound))
-        except (TypeError, ValueError, OverflowError):
-            continue
-        if not ok(b):
-            raise CosimError(f"{where}: {raw!r} is outside {var.name}'s declared range "
-                             f"[{var.min if var.min is not None else ''} .. "
-                             f"{var.max if var.max is not None else ''}]")
-    return value
-
-
-def parse_value(var, raw: Any, where: str) -> Any:
-    """A Python value of the variable's type from a string / number (CosimError if not); an
-    Integer or Enumeration must fit an FMI 2.0 Integer (Int32) and its declared min/max."""
-    if var.type in ("Integer", "Enumeration"):
-        value = _parse_value(var, raw, where)
-        return _integer_in_range(var, value, raw, where)
-    return _parse_value(var, raw, where)
-
-
-def _parse_value(var, raw: Any, where: str) -> Any:
-    t = var.type
-    why = f"not a valid {t} value for {var.name}"
-    try:
-        if t == "Real":
-            if isinstance(raw, bool):
-                raise ValueError
-            f = float(raw)
-            if math.isfinite(f):  # NaN, inf in any spelling (nan, NaN, -INF, Infinity, 1e999): refused
-                return f
-            why = "not a finite number (NaN and infinities are refused)"
-            raise ValueError
-        if t in ("Integer", "Enumeration"):
-            if isinstance(raw, bool):
-                raise ValueError
-            if isinstance(raw, int):
-                return raw
-            if isinstance(raw, float):
-                if raw != int(raw):
-                    raise ValueError
-                return int(raw)
-            s = str(raw).strip()
-            try:
-                return int(s)
-            except ValueError:
-                f = float(s)
-                if f != int(f):
-                    raise
-                return int(f)
-        if t == "Boolean":
-            if isinstance(raw, bool):
-                return raw
-            if isinstance(raw, (int, float)) and raw in (0, 1):
-                return bool(raw)
-            s = str(raw).strip().lower()
-            if s in _TRUE:
-                return True
-            if s in _FALSE:
-                return False
-            raise ValueError
-        if t == "String":
-            return str(raw)
-    except (TypeError, ValueError, OverflowError):
-        pass
-    else:
-        raise CosimError(f"{where}: variable type {t} is not supported")
-    raise CosimError(f"{where}: {raw!r} is {why}")
-
-
-def settable(var) -> Optional[str]:
-    """None if FMI 2.0 lets a start value be set before initialization; else why not."""
-    if var.variability == "constant":
-        return "it is a constant"
-    if var.causality in ("calculatedParameter", "independent"):
-        return f"its causality is {var.causality}"
-    if var.causality in ("parameter", "input", "structuralParameter"):
-        return None
-    if var.initial in ("exact", "approx"):
-        return None
-    return f"it is a{'n' if var.causality[0] in 'aeiou' else ''} {var.causality} with initial={var.initial}"
-
-
-_TYPE_OK = {
-    ("Real", "Real"), ("Integer", "Integer"), ("Integer", "Real"), ("Boolean", "Boolean"),
-    ("String", "String"), ("Enumeration", "Integer"), ("Integer", "Enumeration"),
-    ("Enumeration", "Enumeration"),
-}
-
-
 # ------------------------------------------------------------------- system
 class System:
-    """An SSP loaded for co-simulation (see :func:`load_system`)."""
+    """An SSP loaded for co-simulation (see :func:`bilateral.cosim.load.load_system`)."""
 
     def __init__(self, info: _ssp.SSPInfo, components: list, connections: list, tmpdir: str):
         self.info = info
@@ -267,7 +119,7 @@ class System:
         try:
             return self.by_name[name]
         except KeyError:
-            raise CosimError(f"unknown component {name!r}{_suggest(name, self.by_name)}")
+            raise CosimError(f"unknown component {name!r}{suggest(name, self.by_name)}")
 
     def resolve(self, name: str, where: str = "") -> tuple:
         """(Component, variable name) for a hierarchical 'component.variable'."""
@@ -286,7 +138,7 @@ class System:
         if found_comp:
             comp, var = found_comp
             raise CosimError(f"{pre}component '{comp.name}' has no variable {var!r}"
-                             f"{_suggest(var, comp.variables)}")
+                             f"{suggest(var, comp.variables)}")
         if "." not in name:
             raise CosimError(f"{pre}{name!r} is not a 'component.variable' name")
         raise CosimError(f"{pre}unknown component in {name!r} (components: {', '.join(self.by_name)})")
@@ -432,122 +284,6 @@ class System:
         return "\n".join(lines)
 
 
-def _suggest(name: str, options) -> str:
-    close = difflib.get_close_matches(name, list(options), n=3)
-    return f" (did you mean: {', '.join(close)}?)" if close else ""
-
-
-def check_coupling(coupling: str) -> str:
-    if coupling not in COUPLINGS:
-        raise CosimError(f"coupling {coupling!r}: expected {' or '.join(COUPLINGS)}")
-    return coupling
-
-
-# ------------------------------------------------------------- ordering
-def _find_cycle(n: int, succ: list) -> Optional[list]:
-    color = [0] * n
-    stack: list = []
-
-    def dfs(u):
-        color[u] = 1
-        stack.append(u)
-        for v in sorted(succ[u]):
-            if color[v] == 1:
-                return stack[stack.index(v):] + [v]
-            if color[v] == 0:
-                r = dfs(v)
-                if r:
-                    return r
-        stack.pop()
-        color[u] = 2
-        return None
-
-    for u in range(n):
-        if color[u] == 0:
-            r = dfs(u)
-            if r:
-                return r
-    return None
-
-
-def gauss_seidel_order(components: list, connections: list) -> list:
-    """The Gauss-Seidel stepping order.
-
-    Constraint: a connection into an input with direct feedthrough (per the
-    destination's ModelStructure/Outputs dependencies) must go forward (its
-    source steps first).  Objective: the fewest backward connections (each
-    adds one sample of delay); ties go to the SSD's component order (the
-    lexicographically smallest order).  A cycle of feedthrough connections is
-    a true algebraic loop: refused with AlgebraicLoopError.
-    """
-    n = len(components)
-    index = {id(c): i for i, c in enumerate(components)}
-    ft_pred = [0] * n  # bitmask of components that must step before
-    ft_succ = [set() for _ in range(n)]
-    into = [dict() for _ in range(n)]  # into[v][u] = number of connections u -> v (u != v)
-    ft_conns: dict = {}
-    for conn in connections:
-        u, v = index[id(conn.src)], index[id(conn.dst)]
-        if conn.feedthrough:
-            ft_conns.setdefault((u, v), conn)
-            if u == v:
-                _algebraic_loop([u, u], components, ft_conns)
-            ft_pred[v] |= 1 << u
-            ft_succ[u].add(v)
-        if u != v:
-            into[v][u] = into[v].get(u, 0) + 1
-    cycle = _find_cycle(n, ft_succ)
-    if cycle:
-        _algebraic_loop(cycle, components, ft_conns)
-
-    def cost_of(v: int, placed: int) -> int:
-        # connections into v from components not yet placed become backward edges
-        return sum(k for u, k in into[v].items() if not (placed >> u) & 1)
-
-    if n <= DP_LIMIT:
-        best = {0: (0, ())}
-        for mask in range(1 << n):
-            cur = best.get(mask)
-            if cur is None:
-                continue
-            cost, order = cur
-            for v in range(n):
-                if (mask >> v) & 1 or (ft_pred[v] & ~mask):
-                    continue
-                nm = mask | (1 << v)
-                cand = (cost + cost_of(v, nm), order + (v,))
-                old = best.get(nm)
-                if old is None or cand < old:
-                    best[nm] = cand
-        order = best[(1 << n) - 1][1]
-    else:
-        placed, order = 0, []
-        for _ in range(n):
-            eligible = [v for v in range(n) if not (placed >> v) & 1 and not (ft_pred[v] & ~placed)]
-            v = min(eligible, key=lambda v: (cost_of(v, placed | (1 << v)), v))
-            placed |= 1 << v
-            order.append(v)
-    return [components[i] for i in order]
-
-
-def _algebraic_loop(cycle: list, components: list, ft_conns: dict):
-    names = [components[i].name for i in cycle[:-1]]
-    hops = []
-    for a, b in zip(cycle, cycle[1:]):
-        c = ft_conns[(a, b)]
-        hops.append(f"{c.src.name}.{c.src_var} -> {c.dst.name}.{c.dst_var}")
-    undeclared = sorted({f"{components[i].name}.{o}" for i in cycle[:-1]
-                         for o in components[i].undeclared_dependencies})
-    why = (f"; outputs without declared dependencies (FMI: they depend on every input): "
-           f"{', '.join(undeclared)}" if undeclared else "")
-    raise AlgebraicLoopError(
-        f"algebraic loop for gauss-seidel through {', '.join(names)} ({'; '.join(hops)}): every "
-        f"component in it has direct feedthrough from that input to its outputs per its "
-        f"modelDescription{why}. Gauss-Seidel needs a component without direct feedthrough in "
-        f"every loop; declare the outputs' dependencies or use --coupling jacobi",
-        names)
-
-
 def loop_delay_samples(system: System, coupling: str, path: Sequence[str]) -> int:
     """Samples of delay the master adds along ``path`` (component names, consecutive ones connected).
 
@@ -569,235 +305,3 @@ def loop_delay_samples(system: System, coupling: str, path: Sequence[str]) -> in
             raise CosimError(f"loop_delay_samples: no connection from {a!r} to {b!r}")
         total += system.connection_delay(conns[0], coupling)
     return total
-
-
-# ------------------------------------------------------------------ loading
-def _extract_fmus(info: _ssp.SSPInfo, tmpdir: str) -> dict:
-    """source -> unzipped directory; each distinct FMU extracted once."""
-    pkg = info.package
-    out = {}
-    for comp in info.components:
-        src = comp.source
-        if src in out:
-            continue
-        where = f"component '{comp.path}'"
-        if Path(src).is_absolute():
-            p = Path(src)
-            if p.is_dir() and (p / "modelDescription.xml").is_file():
-                out[src] = str(p)
-                continue
-            if not p.is_file():
-                raise CosimError(f"{where}: FMU {src} not found")
-            fmu_file = p
-        elif pkg.kind == "directory" and pkg.is_dir(src) and (pkg.root / src / "modelDescription.xml").is_file():
-            out[src] = str(pkg.root / src)
-            continue
-        elif not pkg.exists(src):
-            raise CosimError(f"{where}: FMU {src} not found in {pkg.path}")
-        elif pkg.kind == "directory":
-            fmu_file = str(pkg.root / src)
-        else:
-            fmu_file = io.BytesIO(pkg.read(src))  # from the archive's one handle, no copy on disk
-        target = Path(tmpdir, "fmu", f"{len(out)}_{Path(src).stem}")
-        try:
-            out[src] = str(extract(fmu_file, unzipdir=str(target), include=_this_platform))
-        except Exception as exc:
-            raise CosimError(f"{where}: cannot extract FMU {src}: {one_line(exc)}")
-    return out
-
-
-def _this_platform(member: str) -> bool:
-    """An FMU member to extract: everything but the other platforms' binaries."""
-    return not member.startswith("binaries/") or member.startswith(
-        (f"binaries/{fmpy_platform}/", f"binaries/{fmpy_platform_tuple}/"))  # FMI 2.0's, FMI 3.0's folder
-
-
-def _model_description(unzipdir: str, comp_name: str, source: str, warnings: list):
-    where = f"component '{comp_name}' ({source})"
-    try:
-        md = read_model_description(unzipdir, validate=True)
-    except Exception as exc:
-        try:
-            md = read_model_description(unzipdir, validate=False)
-        except Exception as exc2:
-            raise CosimError(f"{where}: cannot read modelDescription.xml: {one_line(exc2)}")
-        warnings.append(f"{where}: modelDescription.xml is not valid ({one_line(exc)[:200]}); used anyway")
-    if is_fmi3(md):  # FMI 3.0 co-simulation: the master's FMI 2.0 calls mapped (.fmi3)
-        fmi2_types(md, where)
-    elif md.fmiVersion != "2.0":
-        raise CosimError(f"{where}: FMI {md.fmiVersion} FMU; only FMI 2.0 and 3.0 co-simulation FMUs are supported")
-    if md.coSimulation is None:
-        raise CosimError(f"{where}: the FMU does not support co-simulation")
-    return md
-
-
-def _feedthrough(md) -> tuple:
-    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
-    ft, undeclared = set(), []
-    listed = set()
-    for u in md.outputs:
-        listed.add(u.variable.name)
-        if u.dependencies is None:
-            ft |= inputs
-            undeclared.append(u.variable.name)
-        else:
-            ft |= {d.name for d in u.dependencies if d.name in inputs}
-    for v in md.modelVariables:
-        if v.causality == "output" and v.name not in listed:  # not in ModelStructure: assume all
-            ft |= inputs
-            undeclared.append(v.name)
-    return ft, undeclared
-
-
-def _check_connectors(comp: Component) -> None:
-    for name, c in comp.connectors.items():
-        where = f"component '{comp.name}', connector '{name}'"
-        var = comp.variables.get(name)
-        if var is None:
-            raise CosimError(f"{where}: the FMU has no variable {name!r}{_suggest(name, comp.variables)}")
-        if c.kind in ("input", "output", "parameter", "calculatedParameter") and var.causality != c.kind:
-            raise CosimError(f"{where}: kind {c.kind} but the FMU variable's causality is {var.causality}")
-        if c.type is not None:
-            ct = "Integer" if c.type == "Enumeration" else c.type
-            if ct != _vtype(var):
-                raise CosimError(f"{where}: SSD type {c.type} but the FMU variable is {var.type}")
-
-
-def _apply(comp: Component, var_name: str, raw: Any, ptype: Optional[str], unit: Optional[str],
-           origin: str, factor: float = 1.0, offset: float = 0.0) -> None:
-    var = comp.variables[var_name]
-    where = f"{origin}: {comp.name}.{var_name}"
-    if ptype is not None and (ptype, var.type) not in _TYPE_OK:
-        raise CosimError(f"{where}: a {ptype} value for a {var.type} variable")
-    why = settable(var)
-    if why:
-        raise CosimError(f"{where}: cannot be given a start value ({why})")
-    vunit = variable_unit(var)
-    if unit and vunit and unit != vunit:
-        raise CosimError(f"{where}: value in {unit!r} but the variable is in {vunit!r} "
-                         "(unit conversion is not supported)")
-    value = parse_value(var, raw, where)
-    if (factor, offset) != (1.0, 0.0):
-        if var.type != "Real":
-            raise CosimError(f"{where}: a mapping transformation on a {var.type} variable")
-        value = factor * value + offset
-    comp.start.pop(var_name, None)  # re-insert: dict order = application order
-    comp.start[var_name] = (value, origin)
-
-
-def _apply_binding(system: System, b: _ssp.BindingInfo) -> None:
-    for p in b.parameters:
-        name = b.prefix + p.name
-        factor, offset = 1.0, 0.0
-        if b.mapping and name in b.mapping:
-            name, factor, offset = b.mapping[name]
-        if b.owner_kind == "component":
-            comp = system.by_name[b.owner]
-            if name not in comp.variables:
-                raise CosimError(f"{b.origin}: component '{comp.name}' has no variable {name!r}"
-                                 f"{_suggest(name, comp.variables)}")
-            var = name
-        else:
-            full = f"{b.owner}.{name}" if b.owner else name
-            comp, var = system.resolve(full, b.origin)
-        _apply(comp, var, p.value, p.type, p.unit, b.origin, factor, offset)
-
-
-def _overrides_list(overrides) -> list:
-    if overrides is None:
-        return []
-    if isinstance(overrides, Mapping):
-        return list(overrides.items())
-    out = []
-    for item in overrides:
-        if isinstance(item, str):
-            if "=" not in item:
-                raise CosimError(f"--set {item!r}: expected component.variable=value")
-            k, v = item.split("=", 1)
-            out.append((k.strip(), v))
-        else:
-            k, v = item
-            out.append((k, v))
-    return out
-
-
-def load_system(path, parameter_set=None, overrides=None) -> System:
-    """Load an SSP (``.ssp`` archive, SSP directory or ``.ssd`` file) for simulation.
-
-    ``parameter_set``: an ``.ssv`` path or the name of one in the SSP's
-    ``parameters/``, ``resources/`` or ``resources/parameters/`` folder.
-    ``overrides``: ``{"component.variable": value}`` or ``["c.v=value", ...]``.
-    Raises :class:`CosimError` (one-line message) on any problem.
-    """
-    from .outputs import plain_temp_dir
-
-    info = _ssp.read_ssp(path, parameter_set)  # everything read from the SSP, once
-    # (a folder whose path every FMU takes in its resource URI: pythonfmu crashes on '%', '#', non-ASCII)
-    tmpdir = tempfile.mkdtemp(prefix="bilateral-cosim-", dir=plain_temp_dir())
-    try:
-        return _build(info, tmpdir, overrides)
-    except BaseException:
-        shutil.rmtree(tmpdir, ignore_errors=True)
-        raise
-    finally:
-        info.package.close()  # everything is read
-
-
-def _build(info, tmpdir, overrides) -> System:
-    warnings: list = []
-    dirs = _extract_fmus(info, tmpdir)
-    mds: dict = {}
-    components = []
-    for ci in info.components:
-        if ci.source not in mds:
-            mds[ci.source] = _model_description(dirs[ci.source], ci.path, ci.source, warnings)
-        md = mds[ci.source]
-        variables = {v.name: v for v in md.modelVariables}
-        ft, undeclared = _feedthrough(md)
-        comp = Component(name=ci.path, source=ci.source, index=len(components), model_description=md,
-                         unzipdir=dirs[ci.source], variables=variables, connectors=ci.connectors,
-                         feedthrough_inputs=ft, undeclared_dependencies=undeclared)
-        st = variables.get("status")
-        if st is not None and st.causality == "output" and st.type == "Integer":
-            comp.status = "status"
-        _check_connectors(comp)
-        components.append(comp)
-    by_name = {c.name: c for c in components}
-    connections = []
-    for link in info.links:
-        src, dst = by_name[link.src[0]], by_name[link.dst[0]]
-        sv, dv = src.variables[link.src[1]], dst.variables[link.dst[1]]
-        if sv.causality != "output":
-            raise CosimError(f"{link.where}: {src.name}.{sv.name} is not an output (causality {sv.causality})")
-        if dv.causality != "input":
-            raise CosimError(f"{link.where}: {dst.name}.{dv.name} is not an input (causality {dv.causality})")
-        if _vtype(sv) != _vtype(dv):
-            raise CosimError(f"{link.where}: cannot connect a {sv.type} output to a {dv.type} input")
-        if link.transformed and sv.type != "Real":
-            raise CosimError(f"{link.where}: LinearTransformation on a {sv.type} connection")
-        connections.append(Connection(src, sv.name, dst, dv.name, _vtype(sv), link.factor, link.offset,
-                                      link.transformed, link.where))
-    system = System(info, components, connections, tmpdir)
-    system.warnings.extend(warnings)
-    for name in info.unconnected_system_inputs:
-        system.warnings.append(f"{name}: fed only by a system connector that nothing drives; "
-                               "left at its start value")
-    for b in info.bindings:
-        _apply_binding(system, b)
-    if info.parameter_set is not None:
-        where, parameters = info.parameter_set
-        system.parameter_set = where
-        for p in parameters:
-            if p.type is None:
-                raise CosimError(f"{where}: parameter {p.name!r} has no value element")
-            comp, var = system.resolve(p.name, f"parameter set {where}")
-            _apply(comp, var, p.value, p.type, p.unit, f"parameter set {where}")
-    for key, raw in _overrides_list(overrides):
-        comp, var = system.resolve(key, f"--set {key}")
-        conn = system.connection_into(comp, var)
-        if conn is not None:
-            raise CosimError(f"--set {key}: {comp.name}.{var} is connected ({conn.name}); "
-                             "set the source instead")
-        _apply(comp, var, raw, None, None, "--set")
-        system.overrides.append((key, comp.start[var][0]))
-    return system

@@ -90,7 +90,7 @@ def _system(fmu_dir: Path, parameter_set: str, tmp: Path):
 def resolved(system) -> dict:
     """``{"component.variable": value}`` of every parameter: the start value the master sets for
     :data:`COUPLING`, else the FMU's own."""
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     starts = system.start_values(COUPLING)
     out = {}
@@ -178,7 +178,7 @@ def loop_parameters(loop_fmu) -> dict:
     """``{parameter: start value}`` of a built loop FMU (its model description)."""
     from fmpy import read_model_description
 
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     path = Path(loop_fmu)
     if not path.is_file():

@@ -226,7 +226,7 @@ class Campaign:
     def resolve(self, system) -> "Campaign":
         """Check every name against a loaded system (base parameter set + ``[set]``), record the
         nominal values and types, fix the stop time.  Raises CampaignError."""
-        from bilateral.cosim.system import parse_value, settable
+        from bilateral.cosim.values import parse_value, settable
 
         starts = system.start_values(self.coupling)
         for v in self.variables:

@@ -221,7 +221,7 @@ class _Applied:
 
     def __enter__(self):
         from bilateral.cosim.errors import CosimError
-        from bilateral.cosim.system import parse_value, settable
+        from bilateral.cosim.values import parse_value, settable
 
         try:
             for name, raw in self.values.items():
