@@ -26,6 +26,7 @@ LAYERS = (
     ("fmi",),  # the FMU faces' layer and the controller presets' FMU mapping
     ("project",),  # the project's SSP: parameter sets, the archive, records
     ("sweep", "shipped_designs"),  # campaigns over the SSP; which designs ship and their verification
+    # (issue 26's build package, the artefact builders, goes beside these: above project, below check)
     ("check",),  # `bilateral check`
     ("retarget",),  # `bilateral identify`, `bilateral design`
     ("report",),  # `bilateral report`
