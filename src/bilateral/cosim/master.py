@@ -27,12 +27,12 @@ from __future__ import annotations
 import time
 from typing import Callable, Iterable, Optional
 
+from . import rows
 from .codegen import generated_loop
 from .errors import CosimError, Diverged, FMUError, Interrupted
 from .fmulog import FMULog, status_name
 from .initialize import Failure, get_value, initialize, instantiate
 from .instances import free_all
-from . import rows
 from .loops import choose_loop
 from .plan import RunPlan, plan_run
 from .reference import reference_loop
