@@ -195,7 +195,7 @@ def test_every_shipped_set_is_one_start_values_file_away(loop, built_fmus):
     them, for every parameter of the loop FMU (the others are equal in every set: checked at build)."""
     import fmpy
 
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     md = fmpy.read_model_description(str(loop))
     params = {x.name: x for x in md.modelVariables if x.causality == "parameter"}
@@ -316,7 +316,7 @@ def test_the_c_host_runs_it_clean_under_address_and_undefined_sanitizers(cloop, 
 
 def test_the_engine_knows_nothing_of_the_application(built_fmus):
     """native/system is generic: no model, component or variable name of the project in it."""
-    from bilateral.project import ssp as project
+    from bilateral import project
     from bilateral.build.loop import ENGINE
 
     import re

@@ -1,11 +1,11 @@
 """C text generated from the declarations, so that nothing native is declared twice.
 
-- ``<Model>_variables.h`` (:func:`variables_header`, :func:`model_header`): the value references
+- ``<Model>_variables.h`` (:func:`variables_header`, ``NativeModel.variables_header``): the value references
   (``VR_<name>``), the enumeration items (``BL_<EnumType>_<item>``), the variable table the FMI
   layer checks every access against (types, causality, variability, start, min/max with exclusive
   bounds, the bounds as the Python edition prints them) and X-macros over the parameters, inputs
   and outputs;
-- ``<Model>_ranges.h`` (:func:`ranges_header`, :func:`model_ranges_header`): the declared ranges
+- ``<Model>_ranges.h`` (:func:`ranges_header`, ``NativeModel.ranges_header``): the declared ranges
   (:mod:`bilateral.parameters`) the C algorithm checks, and the controller's design fingerprints
   (:func:`designs_table`).
 
@@ -15,12 +15,10 @@ The native FMUs' builds (:mod:`bilateral.build.fmi2`, :mod:`bilateral.build.fmi3
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 from bilateral.fmi.variables import Variables
 
-if TYPE_CHECKING:
-    from .models import NativeModel
 
 #: the generator the generated files name in their first line.  They are sources of the native FMUs,
 #: so this text is part of every native GUID: kept as it was before the build moved into
@@ -133,15 +131,6 @@ def variables_header(name: str, variables: Variables, start: Mapping[str, Any], 
     return "\n".join(lines)
 
 
-def model_header(model: "NativeModel", face, start: Mapping[str, Any], guid: str,
-                 symbol: Optional[str] = None) -> str:
-    """``<Model>_variables.h`` of a native model as its FMU's build writes it (``symbol``: see
-    :func:`variables_header`)."""
-    extra = model.header_extra(face) if model.header_extra else ()
-    step = getattr(getattr(face, "default_experiment", None), "step_size", None)
-    return variables_header(model.name, face.variables, start, guid, extra, step, symbol)
-
-
 # ---------------------------------------------------------------------- range checks
 def _range_row(field_name: str, shown: str, param) -> str:
     r = param.range
@@ -171,14 +160,6 @@ def ranges_header(name: str, groups: Mapping[str, Sequence]) -> str:
         lines.append("")
     lines += ["#endif", ""]
     return "\n".join(lines)
-
-
-def model_ranges_header(model: "NativeModel") -> str:
-    """``<Model>_ranges.h`` of ``model``: :func:`ranges_header` and the model's ``ranges_extra``."""
-    text = ranges_header(model.name, model.ranges())
-    if model.ranges_extra:
-        text = text.replace("\n#endif\n", "\n" + model.ranges_extra() + "\n#endif\n")
-    return text
 
 
 def designs_table(blocks) -> str:

@@ -23,7 +23,6 @@ from typing import Any, Mapping, Sequence
 
 from bilateral.fmi.variables import Variables
 
-from .cgen import model_header
 from .models import NativeModel, source_files
 from .package import zip_entries
 from .toolchain import TARGETS, compile_binaries
@@ -110,13 +109,13 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
 
     # GUID = hash of the modelDescription and every source, GUID blanked (the binaries follow from them)
     h = hashlib.sha256(md(""))
-    h.update(model_header(model, face, start, "").encode())
+    h.update(model.variables_header(face, start, "").encode())
     for n in sorted(sources):
         h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
     guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
 
     entries: dict[str, bytes] = {"modelDescription.xml": md(guid)}
-    sources[header_name] = model_header(model, face, start, guid).encode()
+    sources[header_name] = model.variables_header(face, start, guid).encode()
     for n, data in sources.items():
         entries[f"sources/{n}"] = data
     # a resources folder, so that every legal resource location names an existing folder

@@ -30,7 +30,6 @@ from bilateral.fmi.variables import UNITS, Variables
 
 from . import fmi2, toolchain
 from . import models as native_models
-from .cgen import model_header
 from .models import NATIVE, NativeModel, fmi_headers
 from .package import zip_entries
 from .toolchain import Target, compile_binaries
@@ -227,7 +226,7 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
 def variables_header(model: NativeModel, face, start: Mapping[str, Any], token: str) -> str:
     """``<Model>_variables.h`` exactly as the FMI 2.0 build writes it, with the FMI 3.0 token.
     (The same arguments as :func:`bilateral.build.fmi2.build_fmu` passes; see docs/fmi3.md.)"""
-    return model_header(model, face, start, token)
+    return model.variables_header(face, start, token)
 
 
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,

@@ -95,7 +95,7 @@ def _system(fmu_dir: Path, parameter_set: str, tmp: Path):
 def resolved(system) -> dict:
     """``{"component.variable": value}`` of every parameter: the start value the master sets for
     :data:`COUPLING`, else the FMU's own."""
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     starts = system.start_values(COUPLING)
     out = {}
@@ -170,9 +170,9 @@ def exposed_parameters(systems: dict) -> list:
 
 def set_start_values(params: dict, loop_parameters: dict, name: str) -> str:
     """The start-values file of a parameter set that is not shipped (e.g. written by ``bilateral design``):
-    ``params`` counted as the shipped sets count them (:func:`bilateral.project.ssp.shipped`),
+    ``params`` counted as the shipped sets count them (:func:`bilateral.project.parameter_sets.shipped`),
     ``loop_parameters`` the loop FMU's ``{parameter: start}`` (:func:`loop_parameters`).  The values the loop
-    fixes are the default set's (:func:`bilateral.project.ssp.parameter_set_parameters`)."""
+    fixes are the default set's (:func:`bilateral.project.parameter_sets.parameter_set_parameters`)."""
     from bilateral import project
 
     base = {**project.parameter_set_parameters(DEFAULT_SET), **loop_parameters}
@@ -183,7 +183,7 @@ def loop_parameters(loop_fmu) -> dict:
     """``{parameter: start value}`` of a built loop FMU (its model description)."""
     from fmpy import read_model_description
 
-    from bilateral.cosim.system import parse_value
+    from bilateral.cosim.values import parse_value
 
     path = Path(loop_fmu)
     if not path.is_file():
@@ -360,7 +360,7 @@ def build_loop(fmu_dir: Path, out: Path, platforms=("linux64",), version: str = 
 
     from bilateral import project
 
-    from . import cgen, fmi2
+    from . import fmi2
     from . import models as native
     from .products import build_products
 
@@ -383,13 +383,13 @@ def build_loop(fmu_dir: Path, out: Path, platforms=("linux64",), version: str = 
                 faces[m] = face
                 guid = fmpy.read_model_description(str(Path(fmu_dir) / f"{m}.fmu")).guid
                 _same_sources(Path(fmu_dir) / f"{m}.fmu",
-                              {**native.source_files(model), f"{m}_variables.h": cgen.model_header(
-                                  model, face, start, guid).encode()})
-                (gen / f"{m}_variables.h").write_text(cgen.model_header(model, face, start, guid,
-                                                                          symbol=f"bl_model_{m}"))
+                              {**native.source_files(model), f"{m}_variables.h": model.variables_header(
+                                  face, start, guid).encode()})
+                (gen / f"{m}_variables.h").write_text(model.variables_header(face, start, guid,
+                                                                            symbol=f"bl_model_{m}"))
                 algorithm += [model.face, *model.algorithm]
                 if model.ranges:  # the declared range checks its algorithm includes
-                    (gen / f"{m}_ranges.h").write_text(cgen.model_ranges_header(model))
+                    (gen / f"{m}_ranges.h").write_text(model.ranges_header())
             decl = declaration(base, exposed, faces)
             tab = table(base, exposed)
             (gen / f"{NAME}.c").write_text(system_source(tab, [v.name for v in decl.variables],

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Mapping, Optional
 
 from bilateral.fmi.variables import Var, declare
 
 from . import ROOT
-from .cgen import designs_table, model_ranges_header
+from .cgen import designs_table, ranges_header, variables_header
 
 NATIVE = ROOT / "native"
 #: the generic layer and what it shares with the algorithms (bl_repr: Python's repr of a float;
@@ -47,6 +47,19 @@ class NativeModel:
     #: design fingerprints, :func:`bilateral.build.cgen.designs_table`)
     ranges_extra: Optional[Callable] = None
 
+    def variables_header(self, face, start: Mapping[str, Any], guid: str, symbol: Optional[str] = None) -> str:
+        """``<Model>_variables.h`` as its FMU's build writes it (``symbol``: see
+        :func:`bilateral.build.cgen.variables_header`)."""
+        extra = self.header_extra(face) if self.header_extra else ()
+        step = getattr(getattr(face, "default_experiment", None), "step_size", None)
+        return variables_header(self.name, face.variables, start, guid, extra, step, symbol)
+
+    def ranges_header(self) -> str:
+        """``<Model>_ranges.h``: :func:`bilateral.build.cgen.ranges_header` and the model's ``ranges_extra``."""
+        text = ranges_header(self.name, self.ranges())
+        if self.ranges_extra:
+            text = text.replace("\n#endif\n", "\n" + self.ranges_extra() + "\n#endif\n")
+        return text
 
 
 class NoopFace:
@@ -162,7 +175,7 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
             raise ValueError(f"{model.name}: two source files named {p.name}")
         out[p.name] = p.read_bytes()
     if model.ranges:
-        out[f"{model.name}_ranges.h"] = model_ranges_header(model).encode()
+        out[f"{model.name}_ranges.h"] = model.ranges_header().encode()
     return out
 
 
@@ -173,6 +186,6 @@ def write_ranges_headers(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     for m in models().values():
         if m.ranges:
-            (folder / f"{m.name}_ranges.h").write_text(model_ranges_header(m))
+            (folder / f"{m.name}_ranges.h").write_text(m.ranges_header())
     return folder
 

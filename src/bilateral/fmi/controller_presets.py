@@ -310,7 +310,6 @@ def adaptive_filter_name(poly: str, axis: int, k) -> str:
 
 ADAPTIVE_NAMES = {**ROBUST_NAMES, **{f: adaptive_name(f) for f in A.RUN_TIME}}
 """Every run-time field the adaptive preset reads (the robust ones and its own) -> its FMU name."""
-ADAPTIVE_FIELDS = {v: k for k, v in ADAPTIVE_NAMES.items()}
 _NARROW = dict(q_num="n_num", q_den="n_den", ks_num="nks_num", ks_den="nks_den")
 """RDOB polynomial -> the :class:`bilateral.control.adaptive.AdaptiveDesign` field of Q_n's."""
 
@@ -383,7 +382,7 @@ def adaptive_only(variables) -> tuple:
 # -- the declared ranges the native algorithm checks ----------------------------------------------
 def range_groups() -> dict:
     """DESIGN TIME: ``{group: [(FMU name, FMU name, Param)]}``, each group in the order the Python edition
-    checks it (the native edition's ``BilateralController_ranges.h``, :func:`bilateral.fmi.native.ranges_header`):
+    checks it (the native edition's ``BilateralController_ranges.h``, :func:`bilateral.build.cgen.ranges_header`):
     ``PAPER`` (ControllerConfig.validate), ``GAINS_<suffix>`` per axis (AxisGains.validate), ``ROBUST``
     (RobustParameters.validate, run-time fields), ``ADAPTIVE`` (AdaptiveParameters.validate, own fields)."""
     groups = {"PAPER": [(n, n, P.CONTROLLER[n]) for n in P.CONTROLLER.names]}

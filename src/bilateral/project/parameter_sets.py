@@ -1,12 +1,12 @@
-"""The project's own SSP: ``ssp/SystemStructure.ssd`` and its parameter sets.
+"""The project's SSP folder: ``ssp/SystemStructure.ssd``'s parameter sets, ``ssp/parameters/*.ssv``.
 
 Each parameter set is derived from a :class:`bilateral.sim.scenarios.RunSpec`
 -- the same object ``bilateral evaluate`` runs in plain Python -- so the
 co-simulation and the pure-Python loop describe one experiment once.
-:func:`parameters_for` maps a spec onto the FMUs' parameters,
+:func:`parameters_for` maps a spec onto the FMUs' parameters and
 :func:`write_parameter_sets` writes ``ssp/parameters/*.ssv`` (a test checks
-that the committed files equal it), and :func:`write_archive` packs
-``dist/bilateral.ssp`` reproducibly.
+that the committed files equal it); :mod:`.archive` packs them into
+``dist/bilateral.ssp``.
 
 Sampling: with the SSD's Gauss-Seidel order (delays, plants, disturbances,
 controller) a co-simulation step samples the loop exactly like
@@ -17,16 +17,10 @@ fmpy's ``simulate_ssp``), adds one sample to each loop, so the shipped files
 (:func:`shipped`: the .ssv sets and the archive's SSDs) carry the Jacobi
 values (``delay`` 11, ``encoder_delay`` 1) and the SSD's Gauss-Seidel
 ``CouplingOffset`` takes the sample off again in the master.
-
-The archive holds, besides ``SystemStructure.ssd`` (the default set), one SSP
-variant ``<set>.ssd`` per parameter set (:func:`variant_ssd`): the same system
-with the set as inline component-level bindings, which is all libcosim reads.
 """
 
 from __future__ import annotations
 
-import io
-import zipfile
 from dataclasses import replace
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -43,7 +37,7 @@ from bilateral.sim import scenarios as sc
 ROOT = Path(__file__).resolve().parents[3]
 SSP_DIR = ROOT / "ssp"
 SSD_NAME = "SystemStructure.ssd"
-FMUS = ("SignalSource", "MotorPlant", "TransportDelay", "BilateralController")
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 
 # the SSP's components per axis (bilateral.parameters.axes): the motor is named as the axis, its
 # disturbance source and its measurement delay carry the axis' suffix
@@ -184,7 +178,8 @@ that :func:`parameters_for` derives from the spec (a controller that is not a Ru
 the robust preset)."""
 
 
-def _ssd_root():
+def committed_ssd():
+    """The committed ``ssp/SystemStructure.ssd`` (an lxml element)."""
     from lxml import etree
 
     return etree.parse(str(SSP_DIR / SSD_NAME), etree.XMLParser(remove_blank_text=True)).getroot()
@@ -193,7 +188,7 @@ def _ssd_root():
 def default_set() -> str:
     """The set the committed SSD binds at system level (its default experiment): ``paper-bilateral``."""
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
-    (binding,) = _ssd_root().findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", ns)
+    (binding,) = committed_ssd().findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", ns)
     return Path(binding.get("source")).stem
 
 
@@ -204,14 +199,14 @@ def shipped(params: dict) -> dict:
     from bilateral.cosim.ssp import read_annotations  # the engine reads the SSD's annotation
 
     out = dict(params)
-    for coupling, name, add in read_annotations(_ssd_root()).offsets:
+    for coupling, name, add in read_annotations(committed_ssd()).offsets:
         if coupling == "gauss-seidel" and name in out:
             value = out[name] - add
             out[name] = int(value) if isinstance(out[name], int) else value
     return out
 
 
-def _typed(value) -> tuple:
+def typed_value(value) -> tuple:
     """(ssv element name, value text) of a parameter value."""
     if isinstance(value, bool):
         return "Boolean", "true" if value else "false"
@@ -221,7 +216,7 @@ def _typed(value) -> tuple:
 
 
 def _value_xml(value) -> str:
-    tag, text = _typed(value)
+    tag, text = typed_value(value)
     return f'<ssv:{tag} value="{text}"/>'
 
 
@@ -233,8 +228,7 @@ def ssv_text(name: str, params: dict, description: str = "",
         # XML comments must not contain "--"
         text = f"{description} ({origin})".replace("--", "- -")
         lines.append(f"<!-- {text} -->")
-    lines.append('<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
-                 f'version="1.0" name={quoteattr(name)}>')
+    lines.append(f'<ssv:ParameterSet xmlns:ssv="{SSV_NS}" version="1.0" name={quoteattr(name)}>')
     lines.append("  <ssv:Parameters>")
     for key in sorted(params):
         lines.append(f"    <ssv:Parameter name={quoteattr(key)}>{_value_xml(params[key])}</ssv:Parameter>")
@@ -262,96 +256,12 @@ def parameter_set_files() -> dict:
             for name, entry in PARAMETER_SETS.items()}
 
 
-SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-
-
-def variant_ssd(name: str) -> bytes:
-    """The SSD with parameter set ``name`` as inline component-level bindings (bare variable names).
-
-    An SSP variant (an extra ``.ssd`` at the archive's root, SSP 1.0 section 4) that any SSP tool
-    reads the same way: libcosim applies only component-level bindings and, through its C API,
-    only the first binding of each component; the system-level binding by reference is dropped
-    (the same values, inline).  ``SystemStructure.ssd`` in the archive is the variant of
-    :func:`default_set`."""
-    from lxml import etree
-
-    nsmap = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-             "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
-    root = _ssd_root()
-    params = parameter_set_parameters(name)
-    # libcosim's XML reader treats xmlns declarations as attributes: declare ssv on the root
-    new_root = etree.Element(root.tag, attrib=dict(root.attrib), nsmap={**root.nsmap, "ssv": SSV_NS})
-    new_root.text, new_root[:] = root.text, list(root)
-    root = new_root
-    system = root.find("ssd:System", nsmap)
-    for old in system.findall("ssd:ParameterBindings", nsmap):
-        system.remove(old)
-    ssd = "{%s}" % nsmap["ssd"]
-    ssv = "{%s}" % SSV_NS
-    seen = set()
-    for comp in system.findall("ssd:Elements/ssd:Component", nsmap):
-        cname = comp.get("name")
-        own = {k[len(cname) + 1:]: v for k, v in params.items() if k.startswith(cname + ".")}
-        seen.update(f"{cname}.{k}" for k in own)
-        if not own:
-            continue
-        bindings = etree.Element(ssd + "ParameterBindings")
-        values = etree.SubElement(etree.SubElement(bindings, ssd + "ParameterBinding"), ssd + "ParameterValues")
-        pset = etree.SubElement(values, ssv + "ParameterSet", version="1.0", name=name)
-        plist = etree.SubElement(pset, ssv + "Parameters")
-        for key in sorted(own):
-            tag, text = _typed(own[key])
-            etree.SubElement(etree.SubElement(plist, ssv + "Parameter", name=key), ssv + tag, value=text)
-        connectors = comp.find("ssd:Connectors", nsmap)
-        connectors.addnext(bindings)
-    if seen != set(params):
-        raise ValueError(f"{name}: parameters for no component: {sorted(set(params) - seen)}")
-    head = (f"<!-- generated by bilateral.project from {SSD_NAME} and parameters/{name}.ssv: "
-            f"the system with parameter set {name} bound inline (an SSP variant) -->")
-    body = etree.tostring(root, encoding="UTF-8", pretty_print=True).decode()
-    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + head + "\n" + body).encode()
-
-
-def archive_ssd_files() -> dict:
-    """``{archive member: bytes}`` of the SSDs: ``SystemStructure.ssd`` (the default set) and ``<set>.ssd`` per set."""
-    out = {SSD_NAME: variant_ssd(default_set())}
-    out.update({f"{name}.ssd": variant_ssd(name) for name in PARAMETER_SETS})
-    return out
-
-
 def write_parameter_sets(ssp_dir: Path = SSP_DIR) -> list:
+    """Write :func:`parameter_set_files` under ``ssp_dir``; the paths written."""
     out = []
     for rel, text in parameter_set_files().items():
         path = Path(ssp_dir) / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
         out.append(path)
-    return out
-
-
-def write_archive(dist: Path, ssp_dir: Path = SSP_DIR, name: str = "bilateral.ssp") -> Path:
-    """``dist/bilateral.ssp``: the SSDs (:func:`archive_ssd_files`), ``parameters/*.ssv`` and ``resources/<FMU>.fmu``.
-
-    Entries sorted, fixed dates and permissions: the same inputs give the same bytes.
-    """
-    dist = Path(dist)
-    entries = archive_ssd_files()
-    for ssv in sorted((Path(ssp_dir) / "parameters").glob("*.ssv")):
-        entries[f"parameters/{ssv.name}"] = ssv.read_bytes()
-    for fmu in FMUS:
-        src = dist / f"{fmu}.fmu"
-        if not src.is_file():
-            raise FileNotFoundError(f"{src} is missing: build the FMUs first (python build_fmu.py)")
-        entries[f"resources/{fmu}.fmu"] = src.read_bytes()
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        for member in sorted(entries):
-            info = zipfile.ZipInfo(member, date_time=(1980, 1, 1, 0, 0, 0))
-            info.create_system = 3
-            info.external_attr = (0o100644) << 16
-            # the FMUs are zips already: store them, deflate the XML
-            method = zipfile.ZIP_STORED if member.endswith(".fmu") else zipfile.ZIP_DEFLATED
-            zf.writestr(info, entries[member], compress_type=method)
-    out = dist / name
-    out.write_bytes(buf.getvalue())
     return out
