@@ -135,7 +135,7 @@ def perf_profile(fmu: Path, exe: Path, tmp: Path, steps: int):
 
 #: source files -> what they are (the rest: the C library)
 PARTS = (("generic system engine (native/system)", ("bl_system.c",)),
-         ("generic FMI 2.0 layer (native/fmi2)", ("bl_fmi2.c", "bl_repr.c")),
+         ("neutral core and FMI 2.0 face (native/core, native/fmi2)", ("bl_core.c", "bl_fmi2.c", "bl_repr.c")),
          ("the models' faces (native/faces)", ("BilateralController.c", "MotorPlant.c", "SignalSource.c",
                                                "TransportDelay.c")),
          ("the models' algorithms (native/models)", ("bilateral_controller.c", "motor_plant.c", "noise.c", "bl_math.c",

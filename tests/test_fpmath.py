@@ -304,11 +304,11 @@ def _c_sources(*folders: str):
 
 
 def test_no_model_calls_the_c_librarys_elementary_functions():
-    """The models, their faces and the system engine call bl_sin & co., never libm's sin & co.
-    (bl_fmi3.c is not scanned: its `log` is the importer's logging callback)."""
+    """The models, their faces, the system engine, the core and its FMI faces call bl_sin & co., never
+    libm's sin & co."""
     call = re.compile(r"(?<![\w.>])(" + "|".join(FORBIDDEN) + r")[fl]?\s*\(")
     found = []
-    for path in _c_sources("models", "faces", "system", "fmi2"):
+    for path in _c_sources("models", "faces", "system", "core", "fmi2", "fmi3"):
         text = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)  # comments may name them
         text = re.sub(r'"(\\.|[^"\\])*"', '""', text)  # and strings
         found += [f"{path.relative_to(ROOT)}: {m.group(0)}" for m in call.finditer(text)]

@@ -92,7 +92,8 @@ def test_model_description_is_the_pythonfmu_editions(pyfmu, cfmu_path):
     cs = etree.fromstring(pb).find("CoSimulation")
     assert cs.get("needsExecutionTool") == "false"
     files = [f.get("name") for f in cs.find("SourceFiles")]
-    assert "bl_fmi2.c" in files and "BilateralController.c" in files and "bilateral_controller.c" in files
+    assert "bl_core.c" in files and "bl_fmi2.c" in files  # the neutral core and its FMI 2.0 face
+    assert "BilateralController.c" in files and "bilateral_controller.c" in files
 
 
 def test_fmpy_validates_it(cfmu_path):

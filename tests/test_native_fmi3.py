@@ -171,7 +171,8 @@ def test_fmpy_validates_every_fmi3_fmu_and_its_build_description(fmi3_dir):
         (config,) = read_build_description(str(fmu), validate=True)
         assert config.modelIdentifier == fmu.stem
         files = config.sourceFileSets[0].sourceFiles
-        assert "bl_fmi3.c" in files and "bl_fmi2.c" not in files  # the FMI 2.0 layer is included, not compiled
+        # the FMI 3.0 face over the neutral core; the FMI 2.0 face is not part of it
+        assert "bl_fmi3.c" in files and "bl_core.c" in files and "bl_fmi2.c" not in files
 
 
 def _declared(root, fmi: str) -> dict:

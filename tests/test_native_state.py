@@ -15,7 +15,7 @@ import pytest
 from native_host import SANITIZER_ENV, Fmu, init_lines, run_host, sanitized_copy
 
 H = 0.002
-#: offsetof(SavedState, checksum) in native/fmi2/bl_fmi2.c; the header is 112 bytes
+#: offsetof(SavedState, checksum) in native/core/bl_core.c; the header is 112 bytes
 CHECKSUM_AT = 96
 HEADER = 112
 #: model, parameters: every native model, the controller's three presets (with an encoder FIFO)

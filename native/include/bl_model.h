@@ -1,12 +1,13 @@
-/* The interface between the generic FMI 2.0 co-simulation layer (native/fmi2/bl_fmi2.c) and one
- * model's thin face (native/faces/<Model>.c).
+/* The interface between the neutral co-simulation core (native/core/bl_core.c, under the FMI 2.0
+ * and 3.0 faces native/fmi2/bl_fmi2.c, native/fmi3/bl_fmi3.c) and one model's thin face
+ * (native/faces/<Model>.c).
  *
- * The layer owns everything FMI: instantiation, the calling sequence, logging, the variable
+ * The core owns everything of co-simulation: instantiation, the calling sequence, logging, the variable
  * values (one double per value reference; Integer/Boolean/Enumeration values are exact in a
  * double), their checks (finite, min/max, enumeration range, who may set what and when), the
  * fixed communication step and the FMU state.  A face only maps the values to its algorithm's
  * config/inputs/outputs; its algorithm keeps every hidden state in ONE pointer-free block that
- * the layer allocates and copies (getFMUstate/setFMUstate/serialization = byte copies).
+ * the core allocates and copies (getFMUstate/setFMUstate/serialization = byte copies).
  *
  * The variable table (BLVar[]) and the value-reference names come from a header generated from
  * the model's single Python declaration (bilateral.fmi.native); nobody writes them by hand.
@@ -42,7 +43,7 @@ typedef struct {
 
 typedef struct BLInstance BLInstance;
 
-/* The name of a face's model table: `bl_model`, the one the FMI layer runs, unless the face is
+/* The name of a face's model table: `bl_model`, the one the FMI face runs, unless the face is
  * linked with others into one binary (a system of models, native/system): its generated
  * <Model>_variables.h then names it (bl_model_<Model>) before including this header. */
 #ifndef BL_MODEL_SYMBOL
@@ -85,14 +86,14 @@ typedef struct {
     /* 0 if the `size` bytes at `state` are a state block the hooks can run with the values v and
      * the latched communication step h (0 before the first doStep): every index, offset, length
      * and count the algorithm keeps is in range and consistent with the fixed parameters in v.
-     * Asked of a restored or deserialized FMU state before it is taken (the layer has checked
+     * Asked of a restored or deserialized FMU state before it is taken (the core has checked
      * its checksum and v already); the reason names what is wrong.  NULL only for a model with no
      * state block (state_size always 0). */
     int (*validate)(const double *v, const void *state, size_t size, double h, char *why, size_t why_len);
 } BLModel;
 
 /* Send a message to the host's logger: status >= BL_WARNING always, BL_OK only when debug
- * logging is on.  printf-style; the layer formats it (the host receives plain text). */
+ * logging is on.  printf-style; the core formats it (the host receives plain text). */
 void bl_log(BLInstance *inst, int status, const char *fmt, ...)
 #if defined(__GNUC__) || defined(__clang__)
     __attribute__((format(printf, 3, 4)))

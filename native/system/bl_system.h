@@ -15,7 +15,7 @@
  *   at t_{k+1} of the components before it, at t_k of those after it) and steps by h.
  *
  * The system is itself a BLModel (its generated face calls the bl_system_* functions below with its
- * table), run by the generic FMI layer: calling sequence, checks, logging, fixed step and FMU state
+ * table), run by the neutral core under the FMI face: calling sequence, checks, logging, fixed step and FMU state
  * come from there.  Its state is ONE pointer-free block: a header, every component's values, then
  * every component's state block, so getFMUstate / setFMUstate are byte copies.  A communication
  * step of the system must be a whole multiple of the components' step h (that many steps of h).

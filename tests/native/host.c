@@ -202,7 +202,7 @@ static void *run_job(void *arg) {
 }
 
 /* FNV-1a 64 over size bytes, the 8 bytes at `at` taken as zero: the FMU state's checksum (its
- * layer, native/fmi2/bl_fmi2.c), so that a damaged block can be made consistent again */
+ * core, native/core/bl_core.c), so that a damaged block can be made consistent again */
 static unsigned long long checksum_of(const unsigned char *b, size_t size, size_t at) {
     unsigned long long h = 14695981039346656037ull;
     for (size_t i = 0; i < size; i++) h = (h ^ (i - at < 8u ? 0u : b[i])) * 1099511628211ull;

@@ -4,9 +4,10 @@
 
 The FMU is the native edition's generic system engine (``native/system/bl_system.c``: component
 instances of native models called through their hooks, a connection table, the Gauss-Seidel
-order, the master's initialization and steps) over the generic FMI 2.0 layer
-(``native/fmi2/bl_fmi2.c``), with a C table generated here from the project's SSP, read by the
-master (:func:`bilateral.cosim.load_system`), so the SSP and the loop FMU never drift:
+order, the master's initialization and steps) over the neutral core and its FMI 2.0 face
+(``native/core/bl_core.c``, ``native/fmi2/bl_fmi2.c``), with a C table generated here from the
+project's SSP, read by the master (:func:`bilateral.cosim.load_system`), so the SSP and the loop
+FMU never drift:
 
 - the eight components of the SSD, each an instance of one of the four native models (their
   faces and algorithms, compiled in: the very sources of the FMUs in ``fmu_dir``, checked byte

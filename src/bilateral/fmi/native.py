@@ -1,7 +1,7 @@
 """The native (C) edition of the FMUs, generated from the same single declaration.
 
-Each native FMU is the generic FMI 2.0 layer (``native/fmi2/bl_fmi2.c``), a thin
-face (``native/faces/<Model>.c``) and the model's algorithm in C
+Each native FMU is the neutral co-simulation core (``native/core/bl_core.c``) under its FMI
+2.0 face (``native/fmi2/bl_fmi2.c``), a thin model face (``native/faces/<Model>.c``) and the model's algorithm in C
 (``native/models/...``).  This module writes what would otherwise be a second
 declaration -- and so is never written by hand:
 
@@ -41,10 +41,11 @@ from .variables import Var, Variables, declare
 
 ROOT = Path(__file__).resolve().parents[3]
 NATIVE = ROOT / "native"
-#: the generic layer and what it shares with the algorithms (bl_repr: Python's repr of a float;
+#: the neutral co-simulation core, its FMI 2.0 face, and what they share with the algorithms (bl_repr: Python's repr of a float;
 #: bl_strict_fp.h: no FMA contraction; bl_math: the elementary functions, the same bits on every
 #: platform, docs/fpmath.md), which live with the plants' algorithms
-LAYER = (NATIVE / "fmi2" / "bl_fmi2.c", NATIVE / "include" / "bl_model.h",
+LAYER = (NATIVE / "core" / "bl_core.c", NATIVE / "core" / "bl_core.h", NATIVE / "fmi2" / "bl_fmi2.c",
+         NATIVE / "include" / "bl_model.h",
          *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_range.h", "bl_strict_fp.h",
                                                       "bl_math.c", "bl_math.h", "bl_fnv1a.h")))
 

@@ -1,10 +1,9 @@
 """The FMI 3.0 edition of the native FMUs, from the same C model code and the same declarations.
 
 Each FMI 3.0 FMU is its FMI 2.0 twin's face, algorithm and generated variable table
-(:mod:`bilateral.fmi.native`) with the FMI 3.0 layer ``native/fmi3/bl_fmi3.c`` in place of the
-exported FMI 2.0 API: that layer compiles the FMI 2.0 layer into itself, privately, and maps
-the FMI 3.0 calls onto it, so both editions compute the same numbers and refuse the same input
-with the same statuses.  This module writes what FMI 3.0 describes differently:
+(:mod:`bilateral.fmi.native`) with the FMI 3.0 face ``native/fmi3/bl_fmi3.c`` in place of the
+FMI 2.0 face ``bl_fmi2.c``: both map their API onto the same neutral core ``native/core/bl_core.c``,
+so both editions compute the same numbers and refuse the same input with the same statuses.  This module writes what FMI 3.0 describes differently:
 
 - ``modelDescription.xml`` (FMI 3.0): ``Float64``/``Int32``/``Boolean``/``Enumeration``
   variables with units and unit definitions, an ``EnumerationType`` per enumeration,
@@ -31,8 +30,8 @@ from .native import NativeModel, Target
 from .variables import UNITS, Variables
 
 LAYER3 = native.NATIVE / "fmi3" / "bl_fmi3.c"
-#: the FMI 2.0 layer is compiled inside bl_fmi3.c (``#include "fmi2/bl_fmi2.c"``), never by itself
-ENGINE_IN_SOURCES = "fmi2/bl_fmi2.c"
+#: the FMI 2.0 face and headers of the twin's sources, which the FMI 3.0 face replaces
+FMI2_ONLY = ("bl_fmi2.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: FMI 3.0 requires one independent variable; its value reference follows the declared ones
 TIME_NAME, TIME_UNIT = "time", "s"
 NAMESPACE = uuid.UUID("5c7e4b0a-3f0e-4c59-9d2e-6a1f0b8e2d71")
@@ -205,11 +204,9 @@ def fmi3_functions() -> tuple:
 
 
 def source_files(model: NativeModel) -> dict[str, bytes]:
-    """sources/ of the FMI 3.0 FMU: the FMI 2.0 twin's files (its layer moved to fmi2/, where the
-    FMI 3.0 layer includes it) plus bl_fmi3.c and the FMI 3.0 headers: path -> bytes."""
-    files = native.source_files(model)
-    engine = files.pop(Path(ENGINE_IN_SOURCES).name)
-    files[ENGINE_IN_SOURCES] = engine
+    """sources/ of the FMI 3.0 FMU: the FMI 2.0 twin's files (the core, the face, the algorithm)
+    with bl_fmi3.c and the FMI 3.0 headers in place of the FMI 2.0 face and headers: name -> bytes."""
+    files = {n: b for n, b in native.source_files(model).items() if n not in FMI2_ONLY}
     for p in (LAYER3, *fmi3_headers()):
         if p.name in files:
             raise ValueError(f"{model.name}: two source files named {p.name}")
