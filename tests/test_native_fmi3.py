@@ -327,6 +327,25 @@ def test_bad_input_gives_the_fmi2_twins_statuses_and_reasons(c_host, host3, e2, 
     assert all(s >= 1 for s, _ in log3)  # logging off: no debug messages, the refusals (and warnings) only
 
 
+#: words of FMI 2.0 that no message of an FMI 3.0 FMU may carry (its function, state, type and
+#: parameter names; FMI 3.0 has no startAndEnd, stepInProgress or stepCanceled state)
+FMI2_WORDS = re.compile(r"fmi2|getReal|setReal|getInteger|setInteger|setupExperiment|stepComplete|stepFailed|"
+                        r"stepInProgress|stepCanceled|startAndEnd|FMUstate|a Real variable|an Integer variable")
+
+
+def test_fmi3_messages_are_written_in_fmi3_words(host3, e3):
+    """The core writes every message with the names the FMI 3.0 face gives it: no FMI 2.0 word in
+    any refusal of the scenarios, of the state calls or of the calling sequence."""
+    logs = [m for lines in SCENARIOS.values() for _, m in _run_scenario(e3, host3, lines)[1]]
+    ans = answers(host3, [e3.expand(s) for s in e3.start() + ["restore 0 7", "exit 0", "step 0 0.0 0.002",
+                                                               "step 0 0.002 0.001", "enter 0", "free 0"]])
+    logs += [m for _, _, m in ans.logs]
+    assert [m for m in logs if FMI2_WORDS.search(m)] == [], logs
+    for text in ("setFMUState: FMUState is NULL",
+                 "enterInitializationMode is not allowed in mode stepDiscarded (allowed: instantiated)"):
+        assert text in logs, (text, logs)
+
+
 def test_a_refused_step_ends_the_run_with_terminate_simulation(host3, e3):
     ans = answers(host3, e3.start() + ["exit 0", "step 0 0.0 0.002", "step 0 0.002 0.001", "terminate 0", "free 0"])
     assert ans.results[-4:] == ["0 0 0.002", "2 1 0.002", "0", "freed"], ans.results
