@@ -1,7 +1,7 @@
 """The native (C) edition's FMI 2.0 FMUs, generated from the same single declaration.
 
-Each native FMU is the generic FMI 2.0 layer (``native/fmi2/bl_fmi2.c``), a thin face
-(``native/faces/<Model>.c``) and the model's algorithm in C (``native/models/...``), as
+Each native FMU is the neutral co-simulation core (``native/core/bl_core.c``) under its FMI 2.0
+face (``native/fmi2/bl_fmi2.c``), a thin model face (``native/faces/<Model>.c``) and the model's algorithm in C (``native/models/...``), as
 :mod:`bilateral.build.models` lists them.  This module writes
 
 - ``modelDescription.xml``: the pythonfmu edition's, completed by the same

@@ -4,7 +4,7 @@ A :class:`NativeModel` is a face in C (``native/faces/<Model>.c``), the model's 
 (``native/models/...``) and its declaration: a pythonfmu face script's face class (the declared
 variables and the build-time start values, :func:`bilateral.build.products.build_products`) or a
 face-like object.  :func:`models` lists them; :func:`source_files` gathers a model's ``sources/``
-(the generic FMI 2.0 layer :data:`LAYER`, the face, the algorithm, the FMI headers and the
+(the neutral core and its FMI 2.0 face, :data:`LAYER`, the face, the algorithm, the FMI headers and the
 generated ``<Model>_ranges.h``).  See docs/native.md.
 """
 
@@ -20,10 +20,11 @@ from . import ROOT
 from .cgen import designs_table, ranges_header, variables_header
 
 NATIVE = ROOT / "native"
-#: the generic layer and what it shares with the algorithms (bl_repr: Python's repr of a float;
-#: bl_strict_fp.h: no FMA contraction; bl_math: the elementary functions, the same bits on every
-#: platform, docs/fpmath.md), which live with the plants' algorithms
-LAYER = (NATIVE / "fmi2" / "bl_fmi2.c", NATIVE / "include" / "bl_model.h",
+#: the neutral co-simulation core, its FMI 2.0 face, and what they share with the algorithms (bl_repr:
+#: Python's repr of a float; bl_strict_fp.h: no FMA contraction; bl_math: the elementary functions, the
+#: same bits on every platform, docs/fpmath.md), which live with the plants' algorithms
+LAYER = (NATIVE / "core" / "bl_core.c", NATIVE / "core" / "bl_core.h", NATIVE / "fmi2" / "bl_fmi2.c",
+         NATIVE / "include" / "bl_model.h",
          *(NATIVE / "models" / "plants" / n for n in ("bl_repr.c", "bl_repr.h", "bl_range.h", "bl_strict_fp.h",
                                                       "bl_math.c", "bl_math.h", "bl_fnv1a.h")))
 
