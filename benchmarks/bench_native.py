@@ -30,7 +30,6 @@ The FMUs are built (linux64) into a temporary folder.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import tempfile
 import time

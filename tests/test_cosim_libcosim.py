@@ -13,7 +13,6 @@ import sys
 
 import libcosimpy  # noqa: F401  (the test extra: a missing one must fail)
 import numpy as np
-import pytest
 
 from bilateral.cosim import load_system, simulate_system
 from cosim_fixtures import SSDBuilder, build_test_fmus

@@ -6,11 +6,9 @@ another CPU would run them."""
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import platform
-import re
 import shutil
 import subprocess
 import sys

@@ -14,7 +14,6 @@ import ctypes
 import math
 import re
 import shutil
-import struct
 import subprocess
 import sys
 from pathlib import Path

@@ -5,10 +5,8 @@ import pytest
 
 from bilateral.control import presets
 from bilateral.control.interface import DIVERGED, OK
-from bilateral.control.nsmp import AxisGains, CompoundController
 from bilateral.sim.metrics import closed_loop_record
 from bilateral.sim.scenarios import SCAN_ONLY, SINE, STEP, ZERO, RunSpec, build, run
-from bilateral.sim.closed_loop import simulate
 
 QUIET = dict(noise=0.0, observer="none", disturbances=(ZERO, ZERO))
 

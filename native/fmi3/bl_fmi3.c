@@ -246,7 +246,7 @@ static int fmi3_type(unsigned vr) {
     switch (bl_model.vars[vr].type) {
         case BL_REAL: return T_FLOAT64;
         /* an Enumeration is declared as an Int32 with min/max, as the FMI 2.0 twin declares it as an
-         * Integer (bilateral.fmi.modeldesc.xml_type: libcosim drops Enumeration variables) */
+         * Integer (bilateral.build.modeldesc.xml_type: libcosim drops Enumeration variables) */
         case BL_INTEGER:
         case BL_ENUMERATION: return T_INT32;
         case BL_BOOLEAN: return T_BOOLEAN;

@@ -10,7 +10,7 @@
  * the core allocates and copies (getFMUstate/setFMUstate/serialization = byte copies).
  *
  * The variable table (BLVar[]) and the value-reference names come from a header generated from
- * the model's single Python declaration (bilateral.fmi.native); nobody writes them by hand.
+ * the model's single Python declaration (bilateral.build.cgen); nobody writes them by hand.
  */
 #ifndef BL_MODEL_H
 #define BL_MODEL_H

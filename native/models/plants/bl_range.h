@@ -1,5 +1,5 @@
 /* A declared range checked as the Python edition checks it (bilateral.parameters: Param.check),
- * for the range tables that bilateral.fmi.native generates from the declarations into
+ * for the range tables that bilateral.build.cgen generates from the declarations into
  * <Model>_ranges.h.  Header only (static inline): every algorithm that includes it gets its copy. */
 #ifndef BILATERAL_RANGE_H
 #define BILATERAL_RANGE_H

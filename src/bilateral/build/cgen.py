@@ -20,10 +20,8 @@ from typing import Any, Mapping, Optional, Sequence
 from bilateral.fmi.variables import Variables
 
 
-#: the generator the generated files name in their first line.  They are sources of the native FMUs,
-#: so this text is part of every native GUID: kept as it was before the build moved into
-#: bilateral.build (issue 26), so that every FMU stays the same bytes
-GENERATOR = "bilateral.fmi.native"
+#: the generator the generated files name in their first line (a source of every native FMU: part of its GUID)
+GENERATOR = "bilateral.build.cgen"
 
 _TYPES = {"Real": "BL_REAL", "Integer": "BL_INTEGER", "Boolean": "BL_BOOLEAN", "String": "BL_STRING",
           "Enumeration": "BL_ENUMERATION"}

@@ -53,9 +53,8 @@ from typing import Optional, Sequence
 from . import ROOT
 from .cgen import c_double
 
-#: the generator BilateralLoop.c names in its first line.  It is a source of the loop FMU, so this text
-#: is part of its GUID: kept as it was before the build moved into bilateral.build (issue 26)
-GENERATOR = "bilateral.fmi.loop"
+#: the generator BilateralLoop.c names in its first line (a source of the loop FMU: part of its GUID)
+GENERATOR = "bilateral.build.loop"
 
 NAME = "BilateralLoop"
 DEFAULT_SET = "robust-bilateral"
