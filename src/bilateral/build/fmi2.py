@@ -16,7 +16,6 @@ compile`` builds it as it is) and ``binaries/`` for the platforms of
 
 from __future__ import annotations
 
-import hashlib
 import uuid
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -24,7 +23,7 @@ from typing import Any, Mapping, Sequence
 from bilateral.fmi.variables import Variables
 
 from .models import NativeModel, source_files
-from .package import zip_entries
+from .package import digest_token, write_fmu
 from .toolchain import TARGETS, compile_binaries
 
 #: the log categories of every FMU of the project (pythonfmu's, so both editions declare the same)
@@ -108,11 +107,7 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
                                  version=version, flags=flags)
 
     # GUID = hash of the modelDescription and every source, GUID blanked (the binaries follow from them)
-    h = hashlib.sha256(md(""))
-    h.update(model.variables_header(face, start, "").encode())
-    for n in sorted(sources):
-        h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
-    guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+    guid = digest_token(NAMESPACE, (md(""), model.variables_header(face, start, "").encode()), sources)
 
     entries: dict[str, bytes] = {"modelDescription.xml": md(guid)}
     sources[header_name] = model.variables_header(face, start, guid).encode()
@@ -122,9 +117,7 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     entries["resources/README.txt"] = (f"{name}: native C edition of the bilateral project; "
                                        "this model needs no resource files.\n").encode()
     entries.update(compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{name}.fmu"
-    path.write_bytes(zip_entries(entries))
+    path = write_fmu(out, name, entries)
     if verbose:
         print(f"built {path}  guid {guid}  ({', '.join(platforms)})")
     return path

@@ -20,7 +20,6 @@ and builds ``<out>/<Model>.fmu`` reproducibly with binaries for the FMI 3.0 plat
 
 from __future__ import annotations
 
-import hashlib
 import re
 import uuid
 from pathlib import Path
@@ -31,7 +30,7 @@ from bilateral.fmi.variables import UNITS, Variables
 from . import fmi2, toolchain
 from . import models as native_models
 from .models import NATIVE, NativeModel, fmi_headers
-from .package import zip_entries
+from .package import digest_token, write_fmu
 from .toolchain import Target, compile_binaries
 
 LAYER3 = NATIVE / "fmi3" / "bl_fmi3.c"
@@ -237,11 +236,8 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     c_files = sorted(n for n in [*sources] if n.endswith(".c") and "/" not in n)
 
     # token = hash of the modelDescription and every source, token blanked
-    h = hashlib.sha256(model_description(face, variables, start, token="", version=version))
-    h.update(variables_header(model, face, start, "").encode())
-    for n in sorted(sources):
-        h.update(n.encode() + b"\0" + hashlib.sha256(sources[n]).digest())
-    token = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+    token = digest_token(NAMESPACE, (model_description(face, variables, start, token="", version=version),
+                                     variables_header(model, face, start, "").encode()), sources)
 
     sources[header] = variables_header(model, face, start, token).encode()
     sources["buildDescription.xml"] = build_description(name, c_files)
@@ -252,9 +248,7 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     entries["resources/README.txt"] = (f"{name}: native C edition (FMI 3.0) of the bilateral project; "
                                        "this model needs no resource files.\n").encode()
     entries.update(compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{name}.fmu"
-    path.write_bytes(zip_entries(entries))
+    path = write_fmu(out, name, entries)
     if verbose:
         print(f"built {path}  token {token}  ({', '.join(platforms)})")
     return path

@@ -1,10 +1,14 @@
-"""The FMU archive of every edition: a zip whose bytes follow from its entries alone."""
+"""The FMU archive of every edition: a zip whose bytes follow from its entries alone, and the FMU's
+identity (GUID, instantiation token) from a digest of what it is made of."""
 
 from __future__ import annotations
 
+import hashlib
 import io
+import uuid
 import zipfile
-from typing import Mapping
+from pathlib import Path
+from typing import Iterable, Mapping
 
 #: fixed zip metadata: the DOS epoch (and unix permissions, :func:`zip_entries`)
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -23,3 +27,23 @@ def zip_entries(entries: Mapping[str, bytes]) -> bytes:
             info.external_attr = (0o100000 | mode) << 16
             zf.writestr(info, entries[name], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
     return buf.getvalue()
+
+
+def digest_token(namespace: uuid.UUID, head: Iterable[bytes], files: Mapping[str, bytes]) -> str:
+    """``{uuid5}`` of a SHA-256 over ``head`` (e.g. the modelDescription with its token blanked) and every
+    file's name and digest, in name order: the same inputs give the same token, any change another."""
+    h = hashlib.sha256()
+    for part in head:
+        h.update(part)
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
+    return "{" + str(uuid.uuid5(namespace, h.hexdigest())) + "}"
+
+
+def write_fmu(out: Path, name: str, entries: Mapping[str, bytes]) -> Path:
+    """``out/<name>.fmu`` holding ``entries`` (:func:`zip_entries`)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.fmu"
+    path.write_bytes(zip_entries(entries))
+    return path

@@ -17,7 +17,6 @@ See docs/fmi.md.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import tempfile
 import uuid
@@ -29,7 +28,7 @@ import bilateral.fmi.boot
 from bilateral.fmi.bundle import package_digest, package_files
 
 from . import ROOT
-from .package import zip_entries
+from .package import digest_token, write_fmu
 from .products import build_products
 
 PACKAGE = ROOT / "src" / "bilateral"
@@ -136,15 +135,10 @@ def build_one(spec: FmuSpec, out: Path, verbose: bool = True) -> Path:
 
     # GUID = hash of every entry, with the GUID itself blanked
     entries["modelDescription.xml"] = md("")
-    h = hashlib.sha256()
-    for fname in sorted(entries):
-        h.update(fname.encode() + b"\0" + hashlib.sha256(entries[fname]).digest())
-    guid = "{" + str(uuid.uuid5(NAMESPACE, h.hexdigest())) + "}"
+    guid = digest_token(NAMESPACE, (), entries)
     entries["modelDescription.xml"] = md(guid)
 
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / f"{name}.fmu"
-    target.write_bytes(zip_entries(entries))
+    target = write_fmu(out, name, entries)
     if verbose:
         print(f"built {target.relative_to(ROOT) if target.is_relative_to(ROOT) else target}  guid {guid}")
     return target
