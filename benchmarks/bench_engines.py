@@ -6,6 +6,7 @@
 On dist/bilateral-native.ssp (the 8 native FMUs), the ``noise-free`` and ``robust-bilateral``
 sets, 10 s at 2 ms (5000 steps), best of ``--repeat`` (interleaved: outside load hits each alike):
 
+0. start-up: ``bilateral --help`` and a 1-step ``bilateral simulate`` (with a CSV, and without output);
 1. stepping, Jacobi and Gauss-Seidel: the master's compiled, generated and reference loops
    (``profile["loop_s"]``: the step loop alone), libcosim (``simulate_until``; Jacobi only), Ecos
    (ecospy, one ``step(n)`` call: its fastest path; Jacobi only) if importable; the models' own
@@ -131,14 +132,34 @@ class _Null:
 
 
 def whole_process(archive: Path, out: Path, loop: str, n: int) -> float:
-    args = [sys.executable, "-m", "bilateral", "simulate", str(archive), "-p", "noise-free", "--coupling", "jacobi",
-            "--stop-time", repr(n * H), "--output", str(out), "--loop", loop]
+    return timed([sys.executable, "-m", "bilateral", "simulate", str(archive), "-p", "noise-free", "--coupling",
+                  "jacobi", "--stop-time", repr(n * H), "--output", str(out), "--loop", loop])
+
+
+def timed(args) -> float:
+    """Wall seconds of one process running ``args`` (it must succeed)."""
     tic = time.perf_counter()
     r = subprocess.run(args, capture_output=True, text=True, env=env(), timeout=600)
     wall = time.perf_counter() - tic
     if r.returncode != 0:
         raise RuntimeError(r.stderr[-1000:])
     return wall
+
+
+def startup(native: Path, tmp: Path, repeat: int) -> None:
+    """Issue 24's start-up target: ``bilateral --help`` and a 1-step ``bilateral simulate`` (with a CSV and
+    without output) in <= 0.5 s wall each, best of ``repeat``, bytecode cached as an installed package's."""
+    cli = [sys.executable, "-m", "bilateral"]
+    one = [*cli, "simulate", str(native), "-p", "robust-bilateral", "--stop-time", repr(H)]
+    rows = {"bilateral --help": [*cli, "--help"], "1-step bilateral simulate, CSV": [*one, "--output", str(tmp / "1.csv")],
+            "1-step bilateral simulate, no output": one}
+    for args in rows.values():
+        timed(args)  # bytecode written once
+    print("| start-up (target <= 0.5 s) | s wall |")
+    print("|---|---:|")
+    for label, args in rows.items():
+        print(f"| {label} | {best(lambda: timed(args), repeat):.3f} |")
+    print()
 
 
 def campaign_rate(ssp: Path, samples: int, loop: str) -> float:
@@ -174,8 +195,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--samples", type=int, default=12, help="campaign samples per timing")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["stepping", "process", "inproc", "pythonfmu",
-                                                              "campaign"])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["startup", "stepping", "process", "inproc",
+                                                              "pythonfmu", "campaign"])
     args = ap.parse_args(argv)
     from bilateral.build import fmi2
     from bench_cosim import libcosim_ssd_of, run_libcosim
@@ -190,6 +211,8 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         noop = fmi2.build_native("NoopController", tmp / "noop", ("linux64",), verbose=False)
         floor_ssd = noop_floor_ssp(native, noop, tmp)
+        if "startup" not in args.skip:
+            startup(native, tmp, args.repeat)
         if "stepping" not in args.skip:
             stepping(args, n, native, floor_ssd, ecos, tmp, libcosim_ssd_of, run_libcosim)
         if "process" not in args.skip:
