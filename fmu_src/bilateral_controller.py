@@ -107,16 +107,7 @@ class BilateralController(FmuFace):
         Var("enc_I", "input", start=0.0, description="imaging detector encoder (undelayed), read by its observer", **RAD),
         *_outputs(),
         Var("status", "output", "Integer", description="0 = running, 1 = diverged (the step that diverged returns fmi2Discard)"),
-        *cp.paper_variables((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)),
-        # appended after the paper's variables: their value references are unchanged
-        Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESET, enum_type="Preset",
-            description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
-                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters), 3 = adaptive "
-                        "(bilateral.control.adaptive: robust_* and adaptive_*); all read "
-                        "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
-        *cp.robust_variables(),
-        *cp.adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
-        *cp.design_variables(),  # what each observer was designed for, and its fingerprint (docs/designs.md)
+        *cp.parameter_variables(),  # the three presets' parameters (the native build reads the same list)
     )
 
     # ------------------------------------------------------------------ preset

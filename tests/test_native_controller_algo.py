@@ -41,9 +41,17 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C co
 
 
 # ---------------------------------------------------------------------- the C side
+def _config_header() -> str:
+    """The generated BilateralController_config.h (blc_Config), as the build writes it."""
+    from bilateral.fmi import native_config
+
+    return native_config.controller_config_header()
+
+
 def _struct_fields(name: str):
-    """(field, ctype) of a typedef struct in the header (so the test cannot drift from it)."""
-    text = re.sub(r"/\*.*?\*/", "", HEADER.read_text(), flags=re.S)
+    """(field, ctype) of a typedef struct in the header or the generated config header (so the test cannot
+    drift from them)."""
+    text = re.sub(r"/\*.*?\*/", "", HEADER.read_text() + _config_header(), flags=re.S)
     macros = {m[0]: int(m[1]) for m in re.findall(r"#define\s+(\w+)\s+(\d+)", text)}
     body = re.search(r"typedef struct \{([^{}]*)\}\s*" + name + ";", text).group(1)
     fields = []

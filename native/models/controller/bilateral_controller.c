@@ -30,6 +30,25 @@
 /* repr(x) into a local buffer `buf` (a char array), as an expression */
 #define REPR(buf, x) bl_repr(buf, sizeof buf, (x))
 
+/* The FMU name of the config field at byte `offset` (BLC_FIELDS, generated from the declarations:
+ * no parameter name is written here) */
+static const char *field_name(size_t offset)
+{
+    int i;
+    for (i = 0; i < BLC_NFIELDS; i++)
+        if (BLC_FIELDS[i].offset == offset) return BLC_FIELDS[i].name;
+    return "?";
+}
+
+/* the name of the field (or block) `field` points to in *c */
+static const char *name_at(const blc_Config *c, const void *field)
+{
+    return field_name((size_t)((const char *)field - (const char *)c));
+}
+
+#define NAME(f) field_name(offsetof(blc_Config, f))
+#define AXIS_NAME(c, f, axis) name_at(c, &BLC_AXIS_FIELD(c, f, axis))
+
 /* ------------------------------------------------------------------ filters */
 
 /* bilateral.control.filters.Filter: B/A in direct form II transposed. */
@@ -337,23 +356,21 @@ static void gpc_init(PaperAxis *ax, double *tail, const double a[3], const doubl
 
 /* ------------------------------------------------------------ paper preset */
 
-typedef struct { double alpha, c, k1, k2, k3, alpha1, alpha2, rho; } Gains;
+/* one axis' gains (BLC_AXIS_GAINS: bilateral.parameters.paper.AXIS_GAINS) */
+typedef struct {
+#define GAIN(g) double g;
+    BLC_AXIS_GAINS(GAIN)
+#undef GAIN
+} Gains;
 
 static Gains gains_of(const blc_Config *c, int axis)
 {
     Gains g;
-    if (axis == 0) {
-        g.alpha = c->alpha_s; g.c = c->c_s; g.k1 = c->k1_s; g.k2 = c->k2_s;
-        g.k3 = c->k3_s; g.alpha1 = c->alpha1_s; g.alpha2 = c->alpha2_s; g.rho = c->rho_s;
-    } else {
-        g.alpha = c->alpha_I; g.c = c->c_I; g.k1 = c->k1_I; g.k2 = c->k2_I;
-        g.k3 = c->k3_I; g.alpha1 = c->alpha1_I; g.alpha2 = c->alpha2_I; g.rho = c->rho_I;
-    }
+#define GAIN(f) g.f = BLC_AXIS_FIELD(c, f, axis);
+    BLC_AXIS_GAINS(GAIN)
+#undef GAIN
     return g;
 }
-
-static const char *const GAIN_NAMES[8] = {"alpha", "c", "k1", "k2", "k3", "alpha1", "alpha2", "rho"};
-static const char *const SFX[2] = {"s", "I"};
 
 /* nsmp.AxisGains.validate, with the FMU names (alpha_s for scan_mirror.alpha): the declared ranges
  * (BilateralController_ranges.h, generated from bilateral.parameters.paper.AXIS_GAINS) */
@@ -480,57 +497,53 @@ static int paper_observer(State *s, int axis, char *why, size_t why_len)
     char rb[40];
     const blc_Config *c = &s->cfg;
     Obs *o = &s->pa[axis].obs;
-    const char *x = SFX[axis];
     memset(o, 0, sizeof *o);
     if (c->observer == BLC_OBSERVER_NONE) {
         o->kind = OBS_NONE;
     } else if (c->observer == BLC_OBSERVER_DOB) {
         double a[3], b[2];
         a[0] = 1.0;
-        a[1] = axis ? c->a1_I : c->a1_s;
-        a[2] = axis ? c->a2_I : c->a2_s;
-        b[0] = axis ? c->b0_I : c->b0_s;
-        b[1] = axis ? c->b1_I : c->b1_s;
+        a[1] = BLC_AXIS_FIELD(c, a1, axis);
+        a[2] = BLC_AXIS_FIELD(c, a2, axis);
+        b[0] = BLC_AXIS_FIELD(c, b0, axis);
+        b[1] = BLC_AXIS_FIELD(c, b1, axis);
         if (!isfinite(a[1]) || !isfinite(a[2])) {
-            WHY("%s_%s = %s must be finite", isfinite(a[1]) ? "a2" : "a1", x, REPR(rb, isfinite(a[1]) ? a[2] : a[1]));
+            WHY("%s = %s must be finite", isfinite(a[1]) ? AXIS_NAME(c, a2, axis) : AXIS_NAME(c, a1, axis),
+                REPR(rb, isfinite(a[1]) ? a[2] : a[1]));
             return BLC_REFUSED;
         }
         if (!isfinite(b[0]) || !isfinite(b[1])) {
-            WHY("%s_%s = %s must be finite", isfinite(b[0]) ? "b1" : "b0", x, REPR(rb, isfinite(b[0]) ? b[1] : b[0]));
+            WHY("%s = %s must be finite", isfinite(b[0]) ? AXIS_NAME(c, b1, axis) : AXIS_NAME(c, b0, axis),
+                REPR(rb, isfinite(b[0]) ? b[1] : b[0]));
             return BLC_REFUSED;
         }
         if (b[0] == 0.0) {
-            WHY("b0_%s must be non-zero: (A/B) is realised as a causal filter", x);
+            WHY("%s must be non-zero: (A/B) is realised as a causal filter", AXIS_NAME(c, b0, axis));
             return BLC_REFUSED;
         }
-        if (check_finite_block(c->dob_q_num, BLC_DOB_TAPS, "dob_q_num", why, why_len)) return BLC_REFUSED;
-        if (check_finite_block(c->dob_q_den, BLC_DOB_TAPS, "dob_q_den", why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(c->dob_q_num, BLC_DOB_TAPS, NAME(dob_q_num), why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(c->dob_q_den, BLC_DOB_TAPS, NAME(dob_q_den), why, why_len)) return BLC_REFUSED;
         if (c->dob_q_den[0] == 0.0) {
-            WHY("dob_q_den_0 must be non-zero (the denominator must start with a non-zero coefficient)");
+            WHY("%s_0 must be non-zero (the denominator must start with a non-zero coefficient)", NAME(dob_q_den));
             return BLC_REFUSED;
         }
         o->kind = OBS_DOB;
         filt_init(&o->f1, a, 3, b, 2);
         filt_init(&o->f2, c->dob_q_num, BLC_DOB_TAPS, c->dob_q_den, BLC_DOB_TAPS);
     } else {
-        const double *qn = axis ? c->rdob_q_num_I : c->rdob_q_num_s, *qd = axis ? c->rdob_q_den_I : c->rdob_q_den_s;
-        const double *kn = axis ? c->rdob_ks_num_I : c->rdob_ks_num_s, *kd = axis ? c->rdob_ks_den_I : c->rdob_ks_den_s;
+        const double *qn = BLC_AXIS_FIELD(c, rdob_q_num, axis), *qd = BLC_AXIS_FIELD(c, rdob_q_den, axis);
+        const double *kn = BLC_AXIS_FIELD(c, rdob_ks_num, axis), *kd = BLC_AXIS_FIELD(c, rdob_ks_den, axis);
         int nqn = trimmed(qn, BLC_PAPER_TAPS), nqd = trimmed(qd, BLC_PAPER_TAPS);
         int nkn = trimmed(kn, BLC_PAPER_TAPS), nkd = trimmed(kd, BLC_PAPER_TAPS);
-        char nm[32];
-        if (qd[0] == 0.0) { WHY("rdob_q_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
-        if (kd[0] == 0.0) { WHY("rdob_ks_den_%s_0 must be non-zero (the RDOB filter denominator)", x); return BLC_REFUSED; }
+        if (qd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, qd)); return BLC_REFUSED; }
+        if (kd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, kd)); return BLC_REFUSED; }
         /* RDOB._floats order: ks_num, q_num, ks_den, q_den */
-        snprintf(nm, sizeof nm, "rdob_ks_num_%s", x);
-        if (check_finite_block(kn, nkn, nm, why, why_len)) return BLC_REFUSED;
-        snprintf(nm, sizeof nm, "rdob_q_num_%s", x);
-        if (check_finite_block(qn, nqn, nm, why, why_len)) return BLC_REFUSED;
-        snprintf(nm, sizeof nm, "rdob_ks_den_%s", x);
-        if (check_finite_block(kd, nkd, nm, why, why_len)) return BLC_REFUSED;
-        snprintf(nm, sizeof nm, "rdob_q_den_%s", x);
-        if (check_finite_block(qd, nqd, nm, why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(kn, nkn, name_at(c, kn), why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(qn, nqn, name_at(c, qn), why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(kd, nkd, name_at(c, kd), why, why_len)) return BLC_REFUSED;
+        if (check_finite_block(qd, nqd, name_at(c, qd), why, why_len)) return BLC_REFUSED;
         if (qn[0] / qd[0] != 0.0) { /* Filter.strictly_proper: b[0] == 0 after normalisation */
-            WHY("rdob_q_num_%s_0 = %s: Q must be strictly proper (q_num[0] == 0): G contains z^-1", x, REPR(rb, qn[0]));
+            WHY("%s_0 = %s: Q must be strictly proper (q_num[0] == 0): G contains z^-1", name_at(c, qn), REPR(rb, qn[0]));
             return BLC_REFUSED;
         }
         rdob_init(o, kn, nkn, kd, nkd, qn, nqn, qd, nqd);
@@ -559,18 +572,15 @@ static int paper_validate(State *s, char *why, size_t why_len)
 {
     const blc_Config *c = &s->cfg;
     int i;
-    if (check_enum(c->structure, 2, "structure", "1 (bilateral), 2 (unilateral)", why, why_len) ||
-        check_enum(c->solve, 2, "solve", "1 (joint), 2 (decentralised)", why, why_len) ||
-        check_enum(c->predictor, 2, "predictor", "1 (gpc), 2 (none)", why, why_len) ||
-        check_enum(c->switching, 3, "switching", "1 (fal), 2 (saturation), 3 (sgn)", why, why_len) ||
-        check_enum(c->observer, 3, "observer", "1 (rdob), 2 (dob), 3 (none)", why, why_len))
-        return BLC_REFUSED;
+#define ENUM(f, n, allowed) check_enum(c->f, n, NAME(f), allowed, why, why_len) ||
+    if (BLC_PAPER_ENUMS(ENUM) 0) return BLC_REFUSED;
+#undef ENUM
     for (i = 0; i < 2; i++)
         if (paper_observer(s, i, why, why_len)) return BLC_REFUSED;
     if (paper_ranges(c, why, why_len)) return BLC_REFUSED;
     for (i = 0; i < 2; i++) {
         if (gains_validate(c, i, why, why_len)) return BLC_REFUSED;
-        if ((i ? c->b0_I : c->b0_s) == 0.0) { WHY("b0_%s must be non-zero", SFX[i]); return BLC_REFUSED; }
+        if (BLC_AXIS_FIELD(c, b0, i) == 0.0) { WHY("%s must be non-zero", AXIS_NAME(c, b0, i)); return BLC_REFUSED; }
     }
     return BLC_OK;
 }
@@ -588,10 +598,10 @@ static void paper_init(State *s)
         double a[3], b[2];
         Gains g = gains_of(c, i);
         a[0] = 1.0;
-        a[1] = i ? c->a1_I : c->a1_s;
-        a[2] = i ? c->a2_I : c->a2_s;
-        b[0] = i ? c->b0_I : c->b0_s;
-        b[1] = i ? c->b1_I : c->b1_s;
+        a[1] = BLC_AXIS_FIELD(c, a1, i);
+        a[2] = BLC_AXIS_FIELD(c, a2, i);
+        b[0] = BLC_AXIS_FIELD(c, b0, i);
+        b[1] = BLC_AXIS_FIELD(c, b1, i);
         ax->gpc = c->predictor == BLC_PREDICTOR_GPC;
         ax->c_now = off;
         ax->c_next = off + (size_t)(NY + d + 1);
@@ -879,8 +889,6 @@ static double max_root_radius(const double *c, int n)
     return rad;
 }
 
-static const char *const RPOLY[4] = {"q_num", "q_den", "ks_num", "ks_den"};
-
 /* robust.RobustParameters.validate(names=FMU_NAMES) for the run-time fields: the declared ranges
  * (BilateralController_ranges.h, from bilateral.parameters.robust.ROBUST; the design-time fields are
  * always their defaults here), then the relation of horizon and beta */
@@ -888,66 +896,65 @@ static int robust_validate(const blc_Config *c, char *why, size_t why_len)
 {
     BLR_ROBUST(BLR_CHECK, c)
     if (c->robust_horizon == 1 && c->beta > 0) {
-        WHY("robust_horizon = 1 with beta > 0: the per-axis solve of the coupled surfaces is unstable (see "
-            "correction_loop_radius); use robust_horizon >= 2 or beta = 0");
+        WHY("%s = 1 with %s > 0: the per-axis solve of the coupled surfaces is unstable (see "
+            "correction_loop_radius); use %s >= 2 or %s = 0", NAME(robust_horizon), NAME(beta), NAME(robust_horizon),
+            NAME(beta));
         return BLC_REFUSED;
     }
     return BLC_OK;
 }
 
-static const double *robust_poly(const blc_Config *c, int axis, int poly)
-{
-    static const size_t off[2][4] = {
-        {offsetof(blc_Config, robust_rdob_q_num_s), offsetof(blc_Config, robust_rdob_q_den_s),
-         offsetof(blc_Config, robust_rdob_ks_num_s), offsetof(blc_Config, robust_rdob_ks_den_s)},
-        {offsetof(blc_Config, robust_rdob_q_num_I), offsetof(blc_Config, robust_rdob_q_den_I),
-         offsetof(blc_Config, robust_rdob_ks_num_I), offsetof(blc_Config, robust_rdob_ks_den_I)}};
-    return (const double *)(const void *)((const char *)c + off[axis][poly]);
-}
-
-/* coefficient block `poly` (RPOLY order) of one axis' RDOB: the robust preset's (Q_w) or the adaptive Q_n */
+/* coefficient block `poly` (0 q_num, 1 q_den, 2 ks_num, 3 ks_den) of one axis' RDOB: the robust preset's (Q_w)
+ * or (narrow) the adaptive Q_n */
 static const double *rdob_poly(const blc_Config *c, int narrow, int axis, int poly)
 {
-    static const size_t off[2][4] = {
-        {offsetof(blc_Config, adaptive_rdob_q_num_s), offsetof(blc_Config, adaptive_rdob_q_den_s),
-         offsetof(blc_Config, adaptive_rdob_ks_num_s), offsetof(blc_Config, adaptive_rdob_ks_den_s)},
-        {offsetof(blc_Config, adaptive_rdob_q_num_I), offsetof(blc_Config, adaptive_rdob_q_den_I),
-         offsetof(blc_Config, adaptive_rdob_ks_num_I), offsetof(blc_Config, adaptive_rdob_ks_den_I)}};
-    if (!narrow) return robust_poly(c, axis, poly);
-    return (const double *)(const void *)((const char *)c + off[axis][poly]);
+    if (narrow) {
+        switch (poly) {
+        case 0: return BLC_AXIS_FIELD(c, adaptive_rdob_q_num, axis);
+        case 1: return BLC_AXIS_FIELD(c, adaptive_rdob_q_den, axis);
+        case 2: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_num, axis);
+        default: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_den, axis);
+        }
+    }
+    switch (poly) {
+    case 0: return BLC_AXIS_FIELD(c, robust_rdob_q_num, axis);
+    case 1: return BLC_AXIS_FIELD(c, robust_rdob_q_den, axis);
+    case 2: return BLC_AXIS_FIELD(c, robust_rdob_ks_num, axis);
+    default: return BLC_AXIS_FIELD(c, robust_rdob_ks_den, axis);
+    }
 }
+
+static const double *robust_poly(const blc_Config *c, int axis, int poly) { return rdob_poly(c, 0, axis, poly); }
 
 /* the filter checks of robust.design_from_fmu, on the robust_rdob_* blocks or (narrow) on the adaptive_rdob_*
  * ones, worded as adaptive.design_from_fmu rewords them */
 static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len)
 {
     char rb[40];
-    const char *pre = narrow ? "adaptive_rdob_" : "robust_rdob_";
     const char *hint = narrow ? "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))"
                               : "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))";
     int taps = narrow ? BLC_ADAPTIVE_TAPS : BLC_ROBUST_TAPS, i, k;
     for (i = 0; i < 2 && c->robust_observer; i++) {
-        const char *x = SFX[i];
         const double *qn = rdob_poly(c, narrow, i, 0), *qd = rdob_poly(c, narrow, i, 1);
         const double *kn = rdob_poly(c, narrow, i, 2), *kd = rdob_poly(c, narrow, i, 3);
         int nqn = trimmed(qn, taps), nqd = trimmed(qd, taps);
         int nkn = trimmed(kn, taps), nkd = trimmed(kd, taps);
+        int block = narrow ? (i ? BLD_adaptive_I : BLD_adaptive_s) : (i ? BLD_robust_I : BLD_robust_s);
         double r;
-        if (designed_for(c, narrow ? (i ? BLD_adaptive_I : BLD_adaptive_s) : (i ? BLD_robust_I : BLD_robust_s), why,
-                         why_len))
-            return BLC_REFUSED;
-        if (qd[0] == 0.0) { WHY("%sq_den_%s_0 must be non-zero (the RDOB filter denominator)", pre, x); return BLC_REFUSED; }
-        if (kd[0] == 0.0) { WHY("%sks_den_%s_0 must be non-zero (the RDOB filter denominator)", pre, x); return BLC_REFUSED; }
+        if (designed_for(c, block, why, why_len)) return BLC_REFUSED;
+        if (qd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, qd)); return BLC_REFUSED; }
+        if (kd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, kd)); return BLC_REFUSED; }
         if (qn[0] != 0.0) {
-            WHY("%sq_num_%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", pre, x, REPR(rb, qn[0]));
+            WHY("%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", name_at(c, qn), REPR(rb, qn[0]));
             return BLC_REFUSED;
         }
-        r = filter_residual(i ? c->robust_K_I : c->robust_K_s, i ? c->robust_tau_I : c->robust_tau_s, c->dt,
+        r = filter_residual(BLC_AXIS_FIELD(c, robust_K, i), BLC_AXIS_FIELD(c, robust_tau, i), c->dt,
                             qn, nqn, qd, nqd, kn, nkn, kd, nkd);
         if (!(r <= 1e-9)) {
-            WHY("%s*_%s do not belong to the nominal model %s, %s, dt (Q != G KS, relative residual "
+            WHY("%s do not belong to the nominal model %s, %s, %s (Q != G KS, relative residual "
                 "%.3g > %g): synthesise them for that model with %s",
-                pre, x, i ? "robust_K_I" : "robust_K_s", i ? "robust_tau_I" : "robust_tau_s", r, 1e-9, hint);
+                BLD_BLOCKS[block].block, AXIS_NAME(c, robust_K, i), AXIS_NAME(c, robust_tau, i), NAME(dt), r, 1e-9,
+                hint);
             return BLC_REFUSED;
         }
         for (k = 0; k < 2; k++) {
@@ -955,17 +962,14 @@ static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len
             int np = k ? nkd : nqd;
             double radius = np > 1 ? max_root_radius(p, np) : 0.0;
             if (!(radius < 1.0)) {
-                WHY("%s%s_%s_*: the RDOB filter is unstable (pole radius %.6g)", pre, k ? "ks_den" : "q_den", x,
-                    radius);
+                WHY("%s_*: the RDOB filter is unstable (pole radius %.6g)", name_at(c, p), radius);
                 return BLC_REFUSED;
             }
         }
         /* RDOB._floats: the face refuses non-finite values; an inf that slipped through is refused here */
         for (k = 0; k < 4; k++) {
-            char nm[40];
             const double *p = rdob_poly(c, narrow, i, k);
-            snprintf(nm, sizeof nm, "%s%s_%s", pre, RPOLY[k], x);
-            if (check_finite_block(p, trimmed(p, taps), nm, why, why_len)) return BLC_REFUSED;
+            if (check_finite_block(p, trimmed(p, taps), name_at(c, p), why, why_len)) return BLC_REFUSED;
         }
     }
     return BLC_OK;
@@ -976,27 +980,24 @@ static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len
  * bilateral.parameters.adaptive), then the relations between the fields, as the Python edition does */
 static int adaptive_validate(const blc_Config *c, char *why, size_t why_len)
 {
-    char rb[40];
+    char rb[40], rule[96];
     double nyq = 0.5 / c->dt;
-    struct { const char *name, *rule; int ok; double v; } chk[7];
-    int n = 0, i;
     BLR_ADAPTIVE(BLR_CHECK, c)
-#define CHK(nm, text, cond, val) do { chk[n].name = nm; chk[n].rule = text; chk[n].ok = (cond); chk[n].v = (val); n++; } while (0)
-    CHK("adaptive_f_min", "< adaptive_f_max", c->adaptive_f_min < c->adaptive_f_max, c->adaptive_f_min);
-    CHK("adaptive_f_max", "< 1/(2 dt)", c->adaptive_f_max < nyq, c->adaptive_f_max);
-    CHK("adaptive_f_init", "in [adaptive_f_min, adaptive_f_max]",
-        c->adaptive_f_min <= c->adaptive_f_init && c->adaptive_f_init <= c->adaptive_f_max, c->adaptive_f_init);
-    CHK("adaptive_bp_low_hz", "< adaptive_bp_high_hz", c->adaptive_bp_low_hz < c->adaptive_bp_high_hz,
-        c->adaptive_bp_low_hz);
-    CHK("adaptive_bp_high_hz", "< 1/(2 dt)", c->adaptive_bp_high_hz < nyq, c->adaptive_bp_high_hz);
-    CHK("adaptive_rho_acquire", "<= adaptive_rho", c->adaptive_rho_acquire <= c->adaptive_rho, c->adaptive_rho_acquire);
-    CHK("adaptive_gate_on", "< adaptive_gate_off", c->adaptive_gate_on < c->adaptive_gate_off, c->adaptive_gate_on);
-#undef CHK
-    for (i = 0; i < n; i++)
-        if (!chk[i].ok) {
-            WHY("%s = %s must be %s", chk[i].name, REPR(rb, chk[i].v), chk[i].rule);
-            return BLC_REFUSED;
-        }
+#define REL(f, ok, ...) \
+    if (!(ok)) { \
+        snprintf(rule, sizeof rule, __VA_ARGS__); \
+        WHY("%s = %s must be %s", NAME(f), REPR(rb, c->f), rule); \
+        return BLC_REFUSED; \
+    }
+    REL(adaptive_f_min, c->adaptive_f_min < c->adaptive_f_max, "< %s", NAME(adaptive_f_max))
+    REL(adaptive_f_max, c->adaptive_f_max < nyq, "< 1/(2 %s)", NAME(dt))
+    REL(adaptive_f_init, c->adaptive_f_min <= c->adaptive_f_init && c->adaptive_f_init <= c->adaptive_f_max,
+        "in [%s, %s]", NAME(adaptive_f_min), NAME(adaptive_f_max))
+    REL(adaptive_bp_low_hz, c->adaptive_bp_low_hz < c->adaptive_bp_high_hz, "< %s", NAME(adaptive_bp_high_hz))
+    REL(adaptive_bp_high_hz, c->adaptive_bp_high_hz < nyq, "< 1/(2 %s)", NAME(dt))
+    REL(adaptive_rho_acquire, c->adaptive_rho_acquire <= c->adaptive_rho, "<= %s", NAME(adaptive_rho))
+    REL(adaptive_gate_on, c->adaptive_gate_on < c->adaptive_gate_off, "< %s", NAME(adaptive_gate_off))
+#undef REL
     return BLC_OK;
 }
 
@@ -1020,7 +1021,7 @@ static void robust_init(State *s)
     s->beta = c->beta;
     for (i = 0; i < 2; i++) {
         RobustAxis *ax = &s->ra[i];
-        double K = i ? c->robust_K_I : c->robust_K_s, tau = i ? c->robust_tau_I : c->robust_tau_s;
+        double K = BLC_AXIS_FIELD(c, robust_K, i), tau = BLC_AXIS_FIELD(c, robust_tau, i);
         double cw = 0.0, pw = 1.0;
         Nominal m0;
         nominal_init(&ax->smith, K, tau, c->dt);
@@ -1344,7 +1345,7 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     if (!state || !cfg) { WHY("no state or config"); return BLC_REFUSED; }
     memset(s, 0, sizeof *s);
     if (cfg->preset != BLC_PRESET_PAPER && cfg->preset != BLC_PRESET_ROBUST && cfg->preset != BLC_PRESET_ADAPTIVE) {
-        WHY("preset = %d must be one of 1 (paper), 2 (robust), 3 (adaptive)", cfg->preset);
+        WHY("%s = %d must be one of %s", NAME(preset), cfg->preset, BLC_PRESET_ALLOWED);
         return BLC_REFUSED;
     }
     s->cfg = *cfg;
@@ -1353,8 +1354,8 @@ int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
     if (rc != BLC_OK) return BLC_REFUSED;
     n = tail_doubles(cfg, &ok);
     if (!ok) {
-        WHY("delay = %d, encoder_delay = %d: more than %d samples of history", cfg->delay, cfg->encoder_delay,
-            MAX_DELAY);
+        WHY("%s = %d, %s = %d: more than %d samples of history", NAME(delay), cfg->delay, NAME(encoder_delay),
+            cfg->encoder_delay, MAX_DELAY);
         return BLC_REFUSED;
     }
     s->d = cfg->delay;
@@ -1446,159 +1447,64 @@ int blc_state_valid(const void *state, size_t size)
     return 1;
 }
 
-/* the per-axis paper gain fields, by FMU name */
-static double *paper_gain_field(blc_Config *c, const char *name, int *axis)
+/* the field named `name` (a scalar, or element *k of a block "<name>_<k>"), NULL if there is none */
+static const BLCField *field_named(const char *name, int *k)
 {
-    double *f[2][8] = {{&c->alpha_s, &c->c_s, &c->k1_s, &c->k2_s, &c->k3_s, &c->alpha1_s, &c->alpha2_s, &c->rho_s},
-                       {&c->alpha_I, &c->c_I, &c->k1_I, &c->k2_I, &c->k3_I, &c->alpha1_I, &c->alpha2_I, &c->rho_I}};
-    int a, g;
-    for (a = 0; a < 2; a++)
-        for (g = 0; g < 8; g++) {
-            size_t n = strlen(GAIN_NAMES[g]);
-            if (!strncmp(name, GAIN_NAMES[g], n) && name[n] == '_' && !strcmp(name + n + 1, SFX[a])) {
-                *axis = a;
-                return f[a][g];
-            }
-        }
+    int i;
+    for (i = 0; i < BLC_NFIELDS; i++) {
+        const BLCField *f = &BLC_FIELDS[i];
+        size_t n = strlen(f->name);
+        const char *d;
+        if (strncmp(name, f->name, n)) continue;
+        if (!name[n] && f->n == 1) { *k = 0; return f; }
+        if (name[n] != '_' || !name[n + 1] || (name[n + 1] == '0' && name[n + 2])) continue;
+        for (*k = 0, d = name + n + 1; *d >= '0' && *d <= '9' && *k < f->n; d++) *k = 10 * *k + (*d - '0');
+        if (!*d && *k < f->n) return f;
+    }
     return NULL;
 }
 
-/* "<prefix><k>" with 0 <= k < n */
-static int indexed(const char *name, const char *prefix, int n)
+/* 1 if `preset` does not read a field of BLCField.reads class `reads` (fmu_src _ignored) */
+static int ignored_in(int preset, int reads)
 {
-    size_t lp = strlen(prefix);
-    int k = 0;
-    const char *c;
-    if (strncmp(name, prefix, lp) || !name[lp]) return 0;
-    for (c = name + lp; *c; c++) {
-        if (*c < '0' || *c > '9' || k > n) return 0;
-        k = 10 * k + (*c - '0');
-    }
-    return k < n && !(name[lp] == '0' && name[lp + 1]);
+    if (preset == BLC_PRESET_PAPER) return reads == 2 || reads == 3;
+    if (preset == BLC_PRESET_ADAPTIVE) return reads == 1;
+    return reads == 1 || reads == 3;
 }
 
-/* a design parameter or fingerprint of a block of `preset` (controller_presets.DESIGN_PARAMETERS) */
-static int design_parameter_of(const char *name, const char *preset)
-{
-    size_t i;
-    int k;
-    for (i = 0; i < sizeof BLD_BLOCKS / sizeof *BLD_BLOCKS; i++) {
-        const BLDesignBlock *b = &BLD_BLOCKS[i];
-        if (strcmp(b->preset, preset)) continue;
-        if (!strcmp(name, b->fingerprint_name)) return 1;
-        for (k = 0; k < b->n_inputs; k++)
-            if (!strcmp(name, b->design_name[k])) return 1;
-    }
-    return 0;
-}
-
-/* an FMU parameter only the paper preset reads (fmu_src PAPER_ONLY) */
-static int paper_only(const char *name)
-{
-    static const char *const scalars[] = {"structure", "solve", "predictor", "switching", "observer", "preview",
-                                          "a1_s", "a2_s", "b0_s", "b1_s", "a1_I", "a2_I", "b0_I", "b1_I"};
-    char prefix[32];
-    size_t i;
-    int axis, x;
-    blc_Config scratch;
-    for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
-        if (!strcmp(name, scalars[i])) return 1;
-    if (paper_gain_field(&scratch, name, &axis) || design_parameter_of(name, "paper")) return 1;
-    for (i = 0; i < 4; i++)
-        for (x = 0; x < 2; x++) {
-            snprintf(prefix, sizeof prefix, "rdob_%s_%s_", RPOLY[i], SFX[x]);
-            if (indexed(name, prefix, BLC_PAPER_TAPS)) return 1;
-        }
-    return indexed(name, "dob_q_num_", BLC_DOB_TAPS) || indexed(name, "dob_q_den_", BLC_DOB_TAPS);
-}
-
-/* an FMU parameter only the robust preset reads (fmu_src ROBUST_ONLY) */
-static int robust_only(const char *name)
-{
-    static const char *const scalars[] = {"robust_K_s", "robust_tau_s", "robust_K_I", "robust_tau_I", "robust_c",
-                                          "robust_k1", "robust_k2", "robust_k3", "robust_alpha1", "robust_alpha2",
-                                          "robust_phi", "robust_horizon", "robust_mismatch_pole", "robust_observer"};
-    char prefix[40];
-    size_t i;
-    int x;
-    for (i = 0; i < sizeof scalars / sizeof *scalars; i++)
-        if (!strcmp(name, scalars[i])) return 1;
-    if (design_parameter_of(name, "robust")) return 1;
-    for (i = 0; i < 4; i++)
-        for (x = 0; x < 2; x++) {
-            snprintf(prefix, sizeof prefix, "robust_rdob_%s_%s_", RPOLY[i], SFX[x]);
-            if (indexed(name, prefix, BLC_ROBUST_TAPS)) return 1;
-        }
-    return 0;
-}
-
+/* fmu_src BilateralController.retune for one parameter: the paper preset's CompoundController.set_beta /
+ * set_gains, the robust and adaptive presets' RobustController.set_beta / set_gains (_replace_params) */
 int blc_retune(void *state, const char *name, double value, char *why, size_t why_len)
 {
     State *s = (State *)state;
     blc_Config *c;
+    const BLCField *f;
+    double *field, old;
+    int k = 0, rc;
     if (why && why_len) why[0] = 0;
     if (!s || s->magic != MAGIC || !name) { WHY("the controller is not initialized"); return BLC_REFUSED; }
     c = &s->cfg;
-    if (!strncmp(name, "adaptive_", 9)) { /* fmu_src ADAPTIVE_ONLY: read by preset 3 only, fixed there */
-        if (c->preset == BLC_PRESET_ADAPTIVE) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
-        WHY("%s is ignored in the %s preset (a parameter of the other preset)", name,
-            c->preset == BLC_PRESET_PAPER ? "paper" : "robust");
+    f = field_named(name, &k);
+    if (f && ignored_in(c->preset, f->reads)) {
+        WHY("%s is ignored in the %s preset (a parameter of the other preset)", name, BLC_PRESET_ITEM[c->preset]);
         return BLC_IGNORED;
     }
-    if (c->preset == BLC_PRESET_PAPER) {
-        int axis;
-        double *field;
-        if (robust_only(name)) {
-            WHY("%s is ignored in the paper preset (a parameter of the other preset)", name);
-            return BLC_IGNORED;
-        }
-        if (!strcmp(name, "beta")) { /* CompoundController.set_beta */
-            double old = c->beta;
-            c->beta = value;
-            if (paper_ranges(c, why, why_len)) { c->beta = old; return BLC_REFUSED; }
-            s->beta = coupling(c);
-            return BLC_OK;
-        }
-        field = paper_gain_field(c, name, &axis);
-        if (!field) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
-        { /* CompoundController.set_gains */
-            double old = *field;
-            Gains g;
-            *field = value;
-            if (gains_validate(c, axis, why, why_len)) { *field = old; return BLC_REFUSED; }
-            g = gains_of(c, axis);
-            paper_set_gains(&s->pa[axis], &g, c);
-        }
-        return BLC_OK;
+    if (!f || !f->tunable || f->is_int) { WHY("%s cannot be changed while running", name); return BLC_REFUSED; }
+    field = (double *)(void *)((char *)c + f->offset) + k;
+    old = *field;
+    *field = value;
+    if (c->preset == BLC_PRESET_PAPER)
+        rc = f->gain_axis < 0 ? paper_ranges(c, why, why_len) : gains_validate(c, f->gain_axis, why, why_len);
+    else
+        rc = robust_validate(c, why, why_len);
+    if (rc) { *field = old; return BLC_REFUSED; }
+    if (c->preset != BLC_PRESET_PAPER) {
+        s->beta = c->beta;
+    } else if (f->gain_axis < 0) {
+        s->beta = coupling(c);
+    } else {
+        Gains g = gains_of(c, f->gain_axis);
+        paper_set_gains(&s->pa[f->gain_axis], &g, c);
     }
-    /* robust and adaptive presets (the adaptive one retunes as the robust one) */
-    if (paper_only(name)) {
-        WHY("%s is ignored in the %s preset (a parameter of the other preset)", name,
-            c->preset == BLC_PRESET_ADAPTIVE ? "adaptive" : "robust");
-        return BLC_IGNORED;
-    }
-    if (!strcmp(name, "beta")) { /* RobustController.set_beta */
-        double old = c->beta;
-        c->beta = value;
-        if (robust_validate(c, why, why_len)) { c->beta = old; return BLC_REFUSED; }
-        s->beta = value;
-        return BLC_OK;
-    }
-    {
-        static const char *const tunable[] = {"robust_c", "robust_k1", "robust_k2", "robust_k3",
-                                              "robust_alpha1", "robust_alpha2", "robust_phi"};
-        double *fields[7];
-        size_t i;
-        fields[0] = &c->robust_c; fields[1] = &c->robust_k1; fields[2] = &c->robust_k2; fields[3] = &c->robust_k3;
-        fields[4] = &c->robust_alpha1; fields[5] = &c->robust_alpha2; fields[6] = &c->robust_phi;
-        for (i = 0; i < 7; i++)
-            if (!strcmp(name, tunable[i])) { /* RobustController.set_gains -> _replace_params */
-                double old = *fields[i];
-                *fields[i] = value;
-                if (robust_validate(c, why, why_len)) { *fields[i] = old; return BLC_REFUSED; }
-                return BLC_OK;
-            }
-    }
-    WHY("%s cannot be changed while running", name);
-    return BLC_REFUSED;
+    return BLC_OK;
 }

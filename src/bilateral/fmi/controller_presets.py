@@ -22,6 +22,7 @@ parameter plus its own ``adaptive_<field>``; the parameters all presets read
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 
@@ -361,6 +362,28 @@ def adaptive_from_fmu(values):
                              "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))",
                              "adaptive")
     return AdaptiveDesign(params=p, robust=rd, **{attr: filt[poly] for poly, attr in _NARROW.items()})
+
+
+@functools.lru_cache(maxsize=None)
+def parameter_variables() -> tuple:
+    """Every parameter of the BilateralController FMU, in value-reference order (after its inputs and
+    outputs): the paper preset's, ``preset``, the robust and adaptive presets' own and the design records.
+    The pythonfmu face declares them and the native build generates the C config from the same list
+    (:mod:`bilateral.fmi.native_config`)."""
+    from bilateral.control import presets
+
+    return (
+        *paper_variables((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)),
+        # appended after the paper's variables: their value references are unchanged
+        Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESET, enum_type="Preset",
+            description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
+                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters), 3 = adaptive "
+                        "(bilateral.control.adaptive: robust_* and adaptive_*); all read "
+                        "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
+        *robust_variables(),
+        *adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
+        *design_variables(),  # what each observer was designed for, and its fingerprint (docs/designs.md)
+    )
 
 
 def paper_only(variables) -> tuple:

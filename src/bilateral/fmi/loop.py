@@ -369,7 +369,7 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
             used = sorted({c.model_description.modelName for c in base.components})
             faces, gen = {}, tmp / "generated"
             gen.mkdir()
-            algorithm = []
+            algorithm, generated = [], []
             for m in used:
                 model = models[m]
                 face, start, _ = products(native.ROOT / model.script)
@@ -381,8 +381,9 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
                 (gen / f"{m}_variables.h").write_text(native.model_header(model, face, start, guid,
                                                                           symbol=f"bl_model_{m}"))
                 algorithm += [model.face, *model.algorithm]
-                if model.ranges:  # the declared range checks its algorithm includes
-                    (gen / f"{m}_ranges.h").write_text(native.model_ranges_header(model))
+                for n, text in native.generated_headers(model).items():  # what its algorithm includes
+                    (gen / n).write_text(text)
+                    generated.append(gen / n)
             decl = declaration(base, exposed, faces)
             tab = table(base, exposed)
             (gen / f"{NAME}.c").write_text(system_source(tab, [v.name for v in decl.variables],
@@ -390,7 +391,7 @@ def build_loop(fmu_dir: Path, out: Path, products: Callable, platforms=("linux64
             loop_model = native.NativeModel(NAME, gen / f"{NAME}.c", tuple(algorithm),
                                             declaration=decl,
                                             extra_sources=(*ENGINE, *(gen / f"{m}_variables.h" for m in used),
-                                                           *sorted(gen.glob("*_ranges.h"))))
+                                                           *sorted(generated)))
             target = native.build_fmu(loop_model, decl, {}, out, platforms=platforms, version=version)
         finally:
             for s in systems.values():

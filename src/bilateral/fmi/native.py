@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence
 
+from . import native_config
 from .variables import Var, Variables, declare
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -110,6 +111,9 @@ class NativeModel:
     #: () -> C text appended to <Model>_ranges.h: further checks declared in Python (the controller's
     #: design fingerprints, :func:`designs_table`)
     ranges_extra: Optional[Callable] = None
+    #: () -> {file name: C text}: further generated headers of the algorithm (the controller's config struct,
+    #: :mod:`bilateral.fmi.native_config`)
+    headers: Optional[Callable] = None
 
 
 # ------------------------------------------------------------------------------ C table
@@ -298,14 +302,21 @@ def designs_table(blocks) -> str:
     return "\n".join(lines) + "\n"
 
 
+def generated_headers(model: "NativeModel") -> dict[str, str]:
+    """``{file name: text}``: the headers generated for ``model``'s algorithm (``<Model>_ranges.h``, its
+    ``headers``)."""
+    out = {f"{model.name}_ranges.h": model_ranges_header(model)} if model.ranges else {}
+    return {**out, **(model.headers() if model.headers else {})}
+
+
 def write_ranges_headers(folder: Path) -> Path:
-    """Every native model's ``<Model>_ranges.h`` into ``folder`` (for compiling an algorithm on its own,
-    e.g. in the tests); returns ``folder``."""
+    """Every native model's generated algorithm headers (:func:`generated_headers`) into ``folder`` (for
+    compiling an algorithm on its own, e.g. in the tests); returns ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for m in models().values():
-        if m.ranges:
-            (folder / f"{m.name}_ranges.h").write_text(model_ranges_header(m))
+        for n, text in generated_headers(m).items():
+            (folder / n).write_text(text)
     return folder
 
 
@@ -387,8 +398,7 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
         if p.name in out:
             raise ValueError(f"{model.name}: two source files named {p.name}")
         out[p.name] = p.read_bytes()
-    if model.ranges:
-        out[f"{model.name}_ranges.h"] = model_ranges_header(model).encode()
+    out.update((n, text.encode()) for n, text in generated_headers(model).items())
     return out
 
 
@@ -577,7 +587,8 @@ def models() -> dict[str, NativeModel]:
         NativeModel("NoopController", faces / "NoopController.c", declaration=NoopFace),
         NativeModel("BilateralController", faces / "BilateralController.c", (NATIVE / "models" / "controller",),
                     script="fmu_src/bilateral_controller.py", header_extra=_controller_extra,
-                    ranges=_controller_ranges, ranges_extra=_controller_designs),
+                    ranges=_controller_ranges, ranges_extra=_controller_designs,
+                    headers=native_config.controller_headers),
         NativeModel("MotorPlant", faces / "MotorPlant.c", _files(plants, "motor_plant", "noise"),
                     script="plants/bilateral_motor_plant.py", ranges=_motor_ranges),
         NativeModel("TransportDelay", faces / "TransportDelay.c", _files(plants, "transport_delay"),
@@ -597,7 +608,7 @@ def _controller_ranges() -> dict:
 def _controller_designs() -> str:
     from .controller_presets import DESIGN_BLOCKS
 
-    return designs_table(DESIGN_BLOCKS)
+    return designs_table(DESIGN_BLOCKS) + native_config.controller_fields_table()
 
 
 def _motor_ranges() -> dict:
