@@ -45,8 +45,6 @@ static size_t state_size(const double *v, double h) {
     return blc_state_size(&cfg);
 }
 
-static const char *const PRESET_NAME[] = {"", "paper", "robust", "adaptive"};
-
 /* 1 if the preset does not read a parameter of BL_PRESET_OF class `of` (fmu_src _ignored) */
 static int ignored_in(int preset, unsigned of) {
     if (preset == BL_Preset_paper) return of == 2 || of == 3;
@@ -60,8 +58,9 @@ static void warn_ignored(BLInstance *inst, const double *v, const unsigned char 
     char msg[4096], value[48];
     size_t j = 0;
     int preset = (int)v[VR_preset], any = 0;
+    int known = preset >= 1 && (size_t)preset < sizeof BLC_PRESET_ITEM / sizeof *BLC_PRESET_ITEM;
     j += (size_t)snprintf(msg, sizeof msg, "ignored in the %s preset (parameters of the other preset): ",
-                          PRESET_NAME[preset >= 1 && preset <= 3 ? preset : 0]);
+                          BLC_PRESET_ITEM[known ? preset : 0]);
     for (unsigned vr = 0; vr < BL_NVARS; vr++) {
         if (!ignored_in(preset, BL_PRESET_OF[vr]) || (names && !names[vr])) continue;
         if (v[vr] == BL_VARIABLES[vr].start || !bl_first_warning(inst, vr)) continue;

@@ -5,14 +5,15 @@
 :mod:`bilateral.parameters`), the same list the pythonfmu face declares:
 
 - :func:`config_header`, ``BilateralController_config.h`` (included by ``bilateral_controller.h``): the
-  filter block lengths ``BLC_<PRESET>_TAPS``, the Enumerations' values ``BLC_<PARAM>_<ITEM>``, the struct
+  filter block lengths ``BLC_<PRESET>_TAPS``, the Enumerations' values ``BLC_<PARAM>_<ITEM>``, item names
+  ``BLC_<PARAM>_ITEM[value]`` and allowed values ``BLC_<PARAM>_ALLOWED``, the struct
   ``blc_Config`` -- one field per parameter in value-reference order, named as it (a block
   ``<base>_<k>`` is the array ``<base>[n]``), ``double`` for Real and ``int`` for Integer, Enumeration and
   Boolean -- and ``BLC_AXIS_FIELD`` (the field of one axis from the name without the axis suffix);
 - :func:`fields_table`, appended to ``BilateralController_ranges.h`` (the algorithm's own header): per
   field its name, offset, length, type, which preset reads it, whether it is tunable and, for a paper
-  gain, its axis (``BLC_FIELDS[]``: the retune table and the names in the messages); per Enumeration the
-  item names and the text of the allowed values; ``BLC_AXIS_GAINS`` over the paper preset's gains;
+  gain, its axis (``BLC_FIELDS[]``: the retune table and the names in the messages); ``BLC_AXIS_GAINS``
+  over the paper preset's gains;
   ``BLC_PAPER_ENUMS`` over the paper preset's Enumerations, in the order the algorithm checks them.
 """
 
@@ -58,11 +59,15 @@ def config_header(parameters: Sequence, taps: dict, axis_suffixes: Sequence[str]
              "#ifndef BL_BILATERALCONTROLLER_CONFIG_H", "#define BL_BILATERALCONTROLLER_CONFIG_H", "",
              "/* coefficients per filter block (bilateral.fmi.controller_presets) */"]
     lines += [f"#define BLC_{name} {taps[name]}" for name in _TAPS]
-    lines += ["", "/* Enumerations: the FMU's values (1-based, as declared) */"]
+    lines += ["", "/* Enumerations: the FMU's values (1-based, as declared), the items' names, the allowed values */"]
     for v in parameters:
         if v.type == "Enumeration":
             items = ", ".join(f"BLC_{_item(v.name)}_{_item(it)} = {k}" for k, it in enumerate(v.items, 1))
-            lines.append(f"enum {{ {items} }};")
+            names = ", ".join(f'"{it}"' for it in v.items)
+            allowed = ", ".join(f"{k} ({it})" for k, it in enumerate(v.items, 1))
+            lines += [f"enum {{ {items} }};",
+                      f'static const char *const BLC_{_item(v.name)}_ITEM[{len(v.items) + 1}] = {{"", {names}}};',
+                      f'#define BLC_{_item(v.name)}_ALLOWED "{allowed}"']
     lines += ["", "/* Every parameter the algorithm reads, in value-reference order; field name = FMU variable name",
               "   (coefficient k of the block <base>_<k> is <base>[k]); Booleans are int 0/1 */",
               "typedef struct {"]
@@ -85,8 +90,8 @@ def reader_classes(parameters: Sequence, paper_only, robust_only, adaptive_only)
 
 def fields_table(parameters: Sequence, readers: dict, gains: Sequence[str], axis_suffixes: Sequence[str],
                  paper_enums: Sequence[str]) -> str:
-    """The algorithm's tables (appended to ``BilateralController_ranges.h``): ``BLC_FIELDS[]``, the item
-    names and allowed values of each Enumeration, ``BLC_AXIS_GAINS(X)`` over ``gains`` (the paper preset's
+    """The algorithm's tables (appended to ``BilateralController_ranges.h``): ``BLC_FIELDS[]``,
+    ``BLC_AXIS_GAINS(X)`` over ``gains`` (the paper preset's
     per-axis gains) and ``BLC_PAPER_ENUMS(CHECK)`` over ``paper_enums``."""
     gain_axis = {f"{g}_{sfx}": i for g in gains for i, sfx in enumerate(axis_suffixes)}
     rows = []
@@ -107,13 +112,7 @@ def fields_table(parameters: Sequence, readers: dict, gains: Sequence[str], axis
              "} BLCField;",
              f"#define BLC_NFIELDS {len(rows)}",
              "static const BLCField BLC_FIELDS[BLC_NFIELDS] = {", *rows, "};", ""]
-    for v in parameters:
-        if v.type == "Enumeration":
-            names = ", ".join(f'"{it}"' for it in v.items)
-            allowed = ", ".join(f"{k} ({it})" for k, it in enumerate(v.items, 1))
-            lines += [f"static const char *const BLC_{_item(v.name)}_ITEM[{len(v.items) + 1}] = {{NULL, {names}}};",
-                      f'#define BLC_{_item(v.name)}_ALLOWED "{allowed}"']
-    lines += ["", "/* X(gain): the paper preset's per-axis gains (bilateral.parameters.paper.AXIS_GAINS) */",
+    lines += ["/* X(gain): the paper preset's per-axis gains (bilateral.parameters.paper.AXIS_GAINS) */",
               "#define BLC_AXIS_GAINS(X) " + " ".join(f"X({g})" for g in gains), "",
               "/* CHECK(field, number of items, allowed values): the paper preset's Enumerations */",
               "#define BLC_PAPER_ENUMS(CHECK) " + " ".join(
