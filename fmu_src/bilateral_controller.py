@@ -71,23 +71,7 @@ from bilateral.parameters.paper import AXIS_GAINS
 from pythonfmu.enums import Fmi2Status
 
 from bilateral.fmi.face import FmuFace
-from bilateral.fmi.variables import Var, declare
-
-RAD = dict(unit="rad")
-
-
-def _outputs():
-    out = []
-    for sfx, label in ((ax.suffix, ax.label) for ax in cp.AXES):
-        out += [
-            Var(f"u_{sfx}", "output", description=f"{label}: compound control input u = u_f - d_hat (held over the step)"),
-            Var(f"uf_{sfx}", "output", description=f"{label}: NSMP output u_f"),
-            Var(f"d_hat_{sfx}", "output", description=f"{label}: disturbance estimate d_hat"),
-            Var(f"y_hat_{sfx}", "output", description=f"{label}: predicted position at the current sample", **RAD),
-            Var(f"s_{sfx}", "output", description=f"{label}: predicted sliding variable s (eq. 35)"),
-        ]
-    return out
-
+from bilateral.fmi.variables import declare
 
 class BilateralController(FmuFace):
     model_name = "BilateralController"
@@ -99,14 +83,7 @@ class BilateralController(FmuFace):
     fixed_step_parameter = "dt"
 
     variables = declare(
-        Var("yr", "input", start=0.0, description="position reference yr(t)", **RAD),
-        Var("yr_next", "input", start=0.0, description="position reference one sample ahead, yr(t + dt) (preview)", **RAD),
-        Var("y_s", "input", start=0.0, description="scan mirror position measurement, delayed by `delay` samples", **RAD),
-        Var("y_I", "input", start=0.0, description="imaging detector position measurement, delayed by `delay` samples", **RAD),
-        Var("enc_s", "input", start=0.0, description="scan mirror encoder (undelayed), read by its observer", **RAD),
-        Var("enc_I", "input", start=0.0, description="imaging detector encoder (undelayed), read by its observer", **RAD),
-        *_outputs(),
-        Var("status", "output", "Integer", description="0 = running, 1 = diverged (the step that diverged returns fmi2Discard)"),
+        *cp.io_variables(),  # the inputs and outputs (the native build reads the same list)
         *cp.parameter_variables(),  # the three presets' parameters (the native build reads the same list)
     )
 

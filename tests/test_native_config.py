@@ -23,9 +23,9 @@ CONTROLLER = ROOT / "native" / "models" / "controller"
 C_TYPES = {"Real": "double", "Integer": "int", "Enumeration": "int", "Boolean": "int"}
 
 
-def _struct(header: str) -> list[tuple[str, str, int]]:
-    """``[(type, field, length)]`` of blc_Config in a generated header (length 0: a scalar)."""
-    body = re.search(r"typedef struct \{(.*?)\} blc_Config;", header, re.S).group(1)
+def _struct(header: str, typedef: str = "blc_Config") -> list[tuple[str, str, int]]:
+    """``[(type, field, length)]`` of a struct in a generated header (length 0: a scalar)."""
+    body = re.search(r"typedef struct \{([^{}]*)\} " + typedef + ";", header, re.S).group(1)
     return [(t, n, int(k) if k else 0) for t, n, k in re.findall(r"^\s+(double|int) (\w+)(?:\[(\d+)\])?;$", body, re.M)]
 
 
@@ -46,8 +46,14 @@ def face_module():
 
 
 def test_the_face_and_the_native_build_read_one_list(face_module):
-    face = [v for v in face_module.BilateralController.variables if v.causality == "parameter"]
-    assert face == list(cp.parameter_variables())
+    assert list(face_module.BilateralController.variables) == [*cp.io_variables(), *cp.parameter_variables()]
+
+
+def test_the_inputs_and_outputs_are_the_declaration():
+    header = native_config.controller_config_header()
+    for typedef, causality in (("blc_Inputs", "input"), ("blc_Outputs", "output")):
+        declared = [(C_TYPES[v.type], v.name, 0) for v in cp.io_variables() if v.causality == causality]
+        assert _struct(header, typedef) == declared
 
 
 def test_the_struct_is_the_declaration():
@@ -111,6 +117,7 @@ def _literals(path: Path) -> list[str]:
     return re.findall(r'"((?:[^"\\]|\\.)*)"', text)
 
 
+PRINTF = r"%[-+ #0-9.]*(?:hh|h|ll|l|z)?[diouxXeEfgGcsp%]"
 #: single-word parameter names that the messages use as English words ("the paper preset", "design the
 #: observer", "the per-axis solve": the Python edition's texts)
 ENGLISH = {"preset", "observer", "solve"}
@@ -121,6 +128,7 @@ def test_no_parameter_name_is_written_by_hand_in_the_controller():
     block, a name prefix (``adaptive_``) or an Enumeration item: they come from the generated tables."""
     params = cp.parameter_variables()
     names = {p.name for p in params} | {name for name, _, _ in native_config.fields(params)}
+    names |= {v.name for v in cp.io_variables() if "_" in v.name}  # "u" and "s" are the Python message's lists
     items = {it for p in params for it in p.items}
     sources = [*sorted(CONTROLLER.glob("*.[ch]")), ROOT / "native" / "faces" / "BilateralController.c"]
     found = []
@@ -128,7 +136,7 @@ def test_no_parameter_name_is_written_by_hand_in_the_controller():
         for lit in _literals(path):
             if lit in items:
                 found.append((path.name, lit))
-            for word in re.findall(r"[A-Za-z_]\w*", lit):
+            for word in re.findall(r"[A-Za-z_]\w*", re.sub(PRINTF, " ", lit)):
                 if word in ENGLISH:
                     continue
                 if word in names or (word.endswith("_") and any(n.startswith(word) for n in names)):

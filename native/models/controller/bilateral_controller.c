@@ -676,11 +676,13 @@ static int latch(State *s, double out[2][5], double bound)
             for (k = 0; k < 5; k++)
                 if (!(-bound <= out[i][k] && out[i][k] <= bound)) out[i][k] = 0.0;
         }
-    s->out.u_s = out[0][0]; s->out.u_I = out[1][0];
-    s->out.uf_s = out[0][1]; s->out.uf_I = out[1][1];
-    s->out.d_hat_s = out[0][2]; s->out.d_hat_I = out[1][2];
-    s->out.y_hat_s = out[0][3]; s->out.y_hat_I = out[1][3];
-    s->out.s_s = out[0][4]; s->out.s_I = out[1][4];
+    for (i = 0; i < 2; i++) {
+        BLC_AXIS_FIELD(&s->out, u, i) = out[i][0];
+        BLC_AXIS_FIELD(&s->out, uf, i) = out[i][1];
+        BLC_AXIS_FIELD(&s->out, d_hat, i) = out[i][2];
+        BLC_AXIS_FIELD(&s->out, y_hat, i) = out[i][3];
+        BLC_AXIS_FIELD(&s->out, s, i) = out[i][4];
+    }
     return ok;
 }
 
@@ -689,7 +691,8 @@ static int paper_step(State *s, const blc_Inputs *in)
 {
     const blc_Config *c = &s->cfg;
     double *tail = tail_of(s);
-    const double ym[2] = {in->y_s, in->y_I}, enc[2] = {in->enc_s, in->enc_I};
+    const double ym[2] = {BLC_AXIS_FIELD(in, y, 0), BLC_AXIS_FIELD(in, y, 1)};
+    const double enc[2] = {BLC_AXIS_FIELD(in, enc, 0), BLC_AXIS_FIELD(in, enc, 1)};
     double yr = in->yr, yr_next = c->preview ? in->yr_next : in->yr;
     double beta = s->beta, bp1 = 1.0 + beta, bound = c->divergence_bound;
     double y_now[2], fr[2], w_now[2], w_next[2], sv[2], rhs[2], du[2], uf[2], dh[2], u[2], out[2][5];
@@ -1282,7 +1285,8 @@ static int robust_step(State *st, const blc_Inputs *in)
 {
     const blc_Config *c = &st->cfg;
     double *tail = tail_of(st);
-    const double ym[2] = {in->y_s, in->y_I}, enc[2] = {in->enc_s, in->enc_I};
+    const double ym[2] = {BLC_AXIS_FIELD(in, y, 0), BLC_AXIS_FIELD(in, y, 1)};
+    const double enc[2] = {BLC_AXIS_FIELD(in, enc, 0), BLC_AXIS_FIELD(in, enc, 1)};
     double y_hat[2], th_r[2], u_ff[2], dev_free[2], mis[2], x_now[2], x_free[2], s_now[2], uc[2];
     double out[2][5], beta = st->beta, cc = c->robust_c, bound = c->divergence_bound;
     int i, h = c->robust_horizon, d = st->d;

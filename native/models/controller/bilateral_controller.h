@@ -36,21 +36,12 @@ extern "C" {
 #define BLC_DIVERGED 2
 #define BLC_IGNORED 3
 
-/* blc_Config (every parameter the algorithm reads; field name = FMU variable name), the filter block
- * lengths BLC_<PRESET>_TAPS and the Enumerations' values BLC_<PARAM>_<ITEM>: generated from the
- * declarations by bilateral.fmi.native_config */
+/* blc_Config (every parameter the algorithm reads; field name = FMU variable name), blc_Inputs and
+ * blc_Outputs (the FMU's inputs and outputs of one step), the filter block lengths BLC_<PRESET>_TAPS and
+ * the Enumerations' values BLC_<PARAM>_<ITEM>: generated from the declarations by
+ * bilateral.fmi.native_config */
 #include "BilateralController_config.h"
 
-/* The sampled inputs of one step (FMU inputs). */
-typedef struct {
-    double yr, yr_next, y_s, y_I, enc_s, enc_I;
-} blc_Inputs;
-
-/* The outputs of one step (FMU outputs); status 0 = running, 1 = diverged. */
-typedef struct {
-    double u_s, u_I, uf_s, uf_I, d_hat_s, d_hat_I, y_hat_s, y_hat_I, s_s, s_I;
-    int status;
-} blc_Outputs;
 
 /* Bytes of the state block for this config (>= a fixed header even for an invalid config;
  * blc_init refuses such a config without touching memory beyond what this returned). */

@@ -364,6 +364,37 @@ def adaptive_from_fmu(values):
     return AdaptiveDesign(params=p, robust=rd, **{attr: filt[poly] for poly, attr in _NARROW.items()})
 
 
+_RAD = dict(unit="rad")
+
+
+def _outputs():
+    out = []
+    for sfx, label in ((ax.suffix, ax.label) for ax in AXES):
+        out += [
+            Var(f"u_{sfx}", "output", description=f"{label}: compound control input u = u_f - d_hat (held over the step)"),
+            Var(f"uf_{sfx}", "output", description=f"{label}: NSMP output u_f"),
+            Var(f"d_hat_{sfx}", "output", description=f"{label}: disturbance estimate d_hat"),
+            Var(f"y_hat_{sfx}", "output", description=f"{label}: predicted position at the current sample", **_RAD),
+            Var(f"s_{sfx}", "output", description=f"{label}: predicted sliding variable s (eq. 35)"),
+        ]
+    return out
+
+
+def io_variables() -> tuple:
+    """The BilateralController FMU's inputs and outputs, in value-reference order (before its parameters,
+    :func:`parameter_variables`); the native build generates ``blc_Inputs`` and ``blc_Outputs`` from them."""
+    return (
+        Var("yr", "input", start=0.0, description="position reference yr(t)", **_RAD),
+        Var("yr_next", "input", start=0.0, description="position reference one sample ahead, yr(t + dt) (preview)", **_RAD),
+        Var("y_s", "input", start=0.0, description="scan mirror position measurement, delayed by `delay` samples", **_RAD),
+        Var("y_I", "input", start=0.0, description="imaging detector position measurement, delayed by `delay` samples", **_RAD),
+        Var("enc_s", "input", start=0.0, description="scan mirror encoder (undelayed), read by its observer", **_RAD),
+        Var("enc_I", "input", start=0.0, description="imaging detector encoder (undelayed), read by its observer", **_RAD),
+        *_outputs(),
+        Var("status", "output", "Integer", description="0 = running, 1 = diverged (the step that diverged returns fmi2Discard)"),
+    )
+
+
 @functools.lru_cache(maxsize=None)
 def parameter_variables() -> tuple:
     """Every parameter of the BilateralController FMU, in value-reference order (after its inputs and
