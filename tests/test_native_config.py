@@ -97,7 +97,8 @@ def test_the_retune_table_is_the_faces(face_module):
     assert list(table) == [name for name, _, _ in fields]
     for name, _, elements in fields:
         v = elements[0]
-        reads = 1 if v.name in bc.PAPER_ONLY else 2 if v.name in bc.ROBUST_ONLY else 3 if v.name in bc.ADAPTIVE_ONLY else 0
+        reads = (1 if v.name in bc.PAPER_ONLY else 2 if v.name in bc.ROBUST_ONLY else
+                 3 if v.name in bc.ADAPTIVE_ONLY else 0)
         gain, _, sfx = name.rpartition("_")
         axis = cp.SUFFIXES.index(sfx) if gain in cp.P.AXIS_GAINS.names and sfx in cp.SUFFIXES else -1
         assert table[name] == (len(elements), int(v.type != "Real"), reads, int(v.variability == "tunable"), axis)

@@ -427,6 +427,22 @@ static int check_finite_block(const double *c, int n, const char *name, char *wh
     return BLC_OK;
 }
 
+/* an RDOB's Q and KS denominators (blocks of *c) start with a non-zero coefficient (fmu_src _observer,
+ * robust.design_from_fmu) */
+static int check_denominators(const blc_Config *c, const double *qd, const double *kd, char *why, size_t why_len)
+{
+    const double *den[2];
+    int k;
+    den[0] = qd;
+    den[1] = kd;
+    for (k = 0; k < 2; k++)
+        if (den[k][0] == 0.0) {
+            WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, den[k]));
+            return BLC_REFUSED;
+        }
+    return BLC_OK;
+}
+
 static double cfg_double(const blc_Config *c, size_t off)
 {
     double x;
@@ -538,15 +554,15 @@ static int paper_observer(State *s, int axis, char *why, size_t why_len)
         const double *kn = BLC_AXIS_FIELD(c, rdob_ks_num, axis), *kd = BLC_AXIS_FIELD(c, rdob_ks_den, axis);
         int nqn = trimmed(qn, BLC_PAPER_TAPS), nqd = trimmed(qd, BLC_PAPER_TAPS);
         int nkn = trimmed(kn, BLC_PAPER_TAPS), nkd = trimmed(kd, BLC_PAPER_TAPS);
-        if (qd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, qd)); return BLC_REFUSED; }
-        if (kd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, kd)); return BLC_REFUSED; }
+        if (check_denominators(c, qd, kd, why, why_len)) return BLC_REFUSED;
         /* RDOB._floats order: ks_num, q_num, ks_den, q_den */
         if (check_finite_block(kn, nkn, name_at(c, kn), why, why_len)) return BLC_REFUSED;
         if (check_finite_block(qn, nqn, name_at(c, qn), why, why_len)) return BLC_REFUSED;
         if (check_finite_block(kd, nkd, name_at(c, kd), why, why_len)) return BLC_REFUSED;
         if (check_finite_block(qd, nqd, name_at(c, qd), why, why_len)) return BLC_REFUSED;
         if (qn[0] / qd[0] != 0.0) { /* Filter.strictly_proper: b[0] == 0 after normalisation */
-            WHY("%s_0 = %s: Q must be strictly proper (q_num[0] == 0): G contains z^-1", name_at(c, qn), REPR(rb, qn[0]));
+            WHY("%s_0 = %s: Q must be strictly proper (q_num[0] == 0): G contains z^-1", name_at(c, qn),
+                REPR(rb, qn[0]));
             return BLC_REFUSED;
         }
         rdob_init(o, kn, nkn, kd, nkd, qn, nqn, qd, nqd);
@@ -948,8 +964,7 @@ static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len
         int block = narrow ? (i ? BLD_adaptive_I : BLD_adaptive_s) : (i ? BLD_robust_I : BLD_robust_s);
         double r;
         if (designed_for(c, block, why, why_len)) return BLC_REFUSED;
-        if (qd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, qd)); return BLC_REFUSED; }
-        if (kd[0] == 0.0) { WHY("%s_0 must be non-zero (the RDOB filter denominator)", name_at(c, kd)); return BLC_REFUSED; }
+        if (check_denominators(c, qd, kd, why, why_len)) return BLC_REFUSED;
         if (qn[0] != 0.0) {
             WHY("%s_0 = %s must be 0 (Q = GK/(1+GK) is strictly proper)", name_at(c, qn), REPR(rb, qn[0]));
             return BLC_REFUSED;

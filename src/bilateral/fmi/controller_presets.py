@@ -2,6 +2,10 @@
 
 One way for every preset (``fmu_src/bilateral_controller.py`` is the face):
 
+- ``io_variables()`` / ``parameter_variables()``: the FMU's inputs and outputs and every parameter, in
+  value-reference order -- the list the face declares and the native build generates its C from
+  (:mod:`bilateral.fmi.native_config`);
+
 - ``paper_variables()`` / ``robust_variables()`` / ``adaptive_variables()``: the presets' parameters
   as FMU variables, built from the declarations (:mod:`bilateral.parameters.paper`,
   :mod:`bilateral.parameters.robust`, :mod:`bilateral.parameters.adaptive`);

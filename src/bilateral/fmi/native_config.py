@@ -10,7 +10,8 @@
   ``blc_Config`` -- one field per parameter in value-reference order, named as it (a block
   ``<base>_<k>`` is the array ``<base>[n]``), ``double`` for Real and ``int`` for Integer, Enumeration and
   Boolean --, ``blc_Inputs`` and ``blc_Outputs`` from the FMU's inputs and outputs
-  (:func:`bilateral.fmi.controller_presets.io_variables`) and ``BLC_AXIS_FIELD`` (the field of one axis from the name without the axis suffix);
+  (:func:`bilateral.fmi.controller_presets.io_variables`) and ``BLC_AXIS_FIELD`` (the field of one axis
+  from the name without the axis suffix);
 - :func:`fields_table`, appended to ``BilateralController_ranges.h`` (the algorithm's own header): per
   field its name, offset, length, type, which preset reads it, whether it is tunable and, for a paper
   gain, its axis (``BLC_FIELDS[]``: the retune table and the names in the messages); ``BLC_AXIS_GAINS``
@@ -53,8 +54,9 @@ def _item(text: str) -> str:
 
 
 def _struct(typedef: str, variables: Sequence) -> list[str]:
-    return ["typedef struct {", *(f"    {_C_TYPE[typ]} {name}{f'[{len(elements)}]' if elements[0].name != name else ''};"
-                                  for name, typ, elements in fields(variables)), f"}} {typedef};"]
+    rows = [f"    {_C_TYPE[typ]} {name}{f'[{len(elements)}]' if elements[0].name != name else ''};"
+            for name, typ, elements in fields(variables)]
+    return ["typedef struct {", *rows, f"}} {typedef};"]
 
 
 def config_header(parameters: Sequence, taps: dict, axis_suffixes: Sequence[str], io: Sequence = ()) -> str:
