@@ -16,7 +16,7 @@ from typing import Any, Callable, Mapping, Optional
 
 from bilateral.fmi.variables import Var, declare
 
-from . import ROOT
+from . import ROOT, controller_config
 from .cgen import designs_table, ranges_header, variables_header
 
 NATIVE = ROOT / "native"
@@ -47,6 +47,9 @@ class NativeModel:
     #: () -> C text appended to <Model>_ranges.h: further checks declared in Python (the controller's
     #: design fingerprints, :func:`bilateral.build.cgen.designs_table`)
     ranges_extra: Optional[Callable] = None
+    #: () -> {file name: C text}: further generated headers of the algorithm (the controller's config struct,
+    #: :mod:`bilateral.build.controller_config`)
+    headers: Optional[Callable] = None
 
     def variables_header(self, face, start: Mapping[str, Any], guid: str, symbol: Optional[str] = None) -> str:
         """``<Model>_variables.h`` as its FMU's build writes it (``symbol``: see
@@ -61,6 +64,11 @@ class NativeModel:
         if self.ranges_extra:
             text = text.replace("\n#endif\n", "\n" + self.ranges_extra() + "\n#endif\n")
         return text
+
+    def generated_headers(self) -> dict[str, str]:
+        """``{file name: text}``: the headers generated for the algorithm (``<Model>_ranges.h``, ``headers``)."""
+        out = {f"{self.name}_ranges.h": self.ranges_header()} if self.ranges else {}
+        return {**out, **(self.headers() if self.headers else {})}
 
 
 class NoopFace:
@@ -104,7 +112,8 @@ def models() -> dict[str, NativeModel]:
         NativeModel("NoopController", faces / "NoopController.c", declaration=NoopFace),
         NativeModel("BilateralController", faces / "BilateralController.c", (NATIVE / "models" / "controller",),
                     script="fmu_src/bilateral_controller.py", header_extra=_controller_extra,
-                    ranges=_controller_ranges, ranges_extra=_controller_designs),
+                    ranges=_controller_ranges, ranges_extra=_controller_designs,
+                    headers=controller_config.controller_headers),
         NativeModel("MotorPlant", faces / "MotorPlant.c", _files(plants, "motor_plant", "noise"),
                     script="plants/bilateral_motor_plant.py", ranges=_motor_ranges),
         NativeModel("TransportDelay", faces / "TransportDelay.c", _files(plants, "transport_delay"),
@@ -124,7 +133,7 @@ def _controller_ranges() -> dict:
 def _controller_designs() -> str:
     from bilateral.fmi.controller_presets import DESIGN_BLOCKS
 
-    return designs_table(DESIGN_BLOCKS)
+    return designs_table(DESIGN_BLOCKS) + controller_config.controller_fields_table()
 
 
 def _motor_ranges() -> dict:
@@ -175,18 +184,17 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
         if p.name in out:
             raise ValueError(f"{model.name}: two source files named {p.name}")
         out[p.name] = p.read_bytes()
-    if model.ranges:
-        out[f"{model.name}_ranges.h"] = model.ranges_header().encode()
+    out.update((n, text.encode()) for n, text in model.generated_headers().items())
     return out
 
 
 def write_ranges_headers(folder: Path) -> Path:
-    """Every native model's ``<Model>_ranges.h`` into ``folder`` (for compiling an algorithm on its own,
-    e.g. in the tests); returns ``folder``."""
+    """Every native model's generated algorithm headers (``NativeModel.generated_headers``) into ``folder``
+    (for compiling an algorithm on its own, e.g. in the tests); returns ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for m in models().values():
-        if m.ranges:
-            (folder / f"{m.name}_ranges.h").write_text(m.ranges_header())
+        for n, text in m.generated_headers().items():
+            (folder / n).write_text(text)
     return folder
 

@@ -2,6 +2,10 @@
 
 One way for every preset (``fmu_src/bilateral_controller.py`` is the face):
 
+- ``io_variables()`` / ``parameter_variables()``: the FMU's inputs and outputs and every parameter, in
+  value-reference order -- the list the face declares and the native build generates its C from
+  (:mod:`bilateral.build.controller_config`);
+
 - ``paper_variables()`` / ``robust_variables()`` / ``adaptive_variables()``: the presets' parameters
   as FMU variables, built from the declarations (:mod:`bilateral.parameters.paper`,
   :mod:`bilateral.parameters.robust`, :mod:`bilateral.parameters.adaptive`);
@@ -22,6 +26,7 @@ parameter plus its own ``adaptive_<field>``; the parameters all presets read
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 
@@ -360,6 +365,59 @@ def adaptive_from_fmu(values):
                              "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))",
                              "adaptive")
     return AdaptiveDesign(params=p, robust=rd, **{attr: filt[poly] for poly, attr in _NARROW.items()})
+
+
+_RAD = dict(unit="rad")
+
+
+def _outputs():
+    out = []
+    for sfx, label in ((ax.suffix, ax.label) for ax in AXES):
+        out += [
+            Var(f"u_{sfx}", "output", description=f"{label}: compound control input u = u_f - d_hat (held over the step)"),
+            Var(f"uf_{sfx}", "output", description=f"{label}: NSMP output u_f"),
+            Var(f"d_hat_{sfx}", "output", description=f"{label}: disturbance estimate d_hat"),
+            Var(f"y_hat_{sfx}", "output", description=f"{label}: predicted position at the current sample", **_RAD),
+            Var(f"s_{sfx}", "output", description=f"{label}: predicted sliding variable s (eq. 35)"),
+        ]
+    return out
+
+
+def io_variables() -> tuple:
+    """The BilateralController FMU's inputs and outputs, in value-reference order (before its parameters,
+    :func:`parameter_variables`); the native build generates ``blc_Inputs`` and ``blc_Outputs`` from them."""
+    return (
+        Var("yr", "input", start=0.0, description="position reference yr(t)", **_RAD),
+        Var("yr_next", "input", start=0.0, description="position reference one sample ahead, yr(t + dt) (preview)", **_RAD),
+        Var("y_s", "input", start=0.0, description="scan mirror position measurement, delayed by `delay` samples", **_RAD),
+        Var("y_I", "input", start=0.0, description="imaging detector position measurement, delayed by `delay` samples", **_RAD),
+        Var("enc_s", "input", start=0.0, description="scan mirror encoder (undelayed), read by its observer", **_RAD),
+        Var("enc_I", "input", start=0.0, description="imaging detector encoder (undelayed), read by its observer", **_RAD),
+        *_outputs(),
+        Var("status", "output", "Integer", description="0 = running, 1 = diverged (the step that diverged returns fmi2Discard)"),
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def parameter_variables() -> tuple:
+    """Every parameter of the BilateralController FMU, in value-reference order (after its inputs and
+    outputs): the paper preset's, ``preset``, the robust and adaptive presets' own and the design records.
+    The pythonfmu face declares them and the native build generates the C config from the same list
+    (:mod:`bilateral.build.controller_config`)."""
+    from bilateral.control import presets
+
+    return (
+        *paper_variables((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)),
+        # appended after the paper's variables: their value references are unchanged
+        Var("preset", "parameter", "Enumeration", start=PAPER, items=PRESET, enum_type="Preset",
+            description="structural: the controller, 1 = paper (NSMP + RDOB of Ren & Wang 2023: the 'paper preset' "
+                        "parameters), 2 = robust (bilateral.control.robust: the robust_* parameters), 3 = adaptive "
+                        "(bilateral.control.adaptive: robust_* and adaptive_*); all read "
+                        "dt, delay, encoder_delay, beta, divergence_bound (same defaults)"),
+        *robust_variables(),
+        *adaptive_variables(),  # preset = 3 reads these and every robust_* parameter
+        *design_variables(),  # what each observer was designed for, and its fingerprint (docs/designs.md)
+    )
 
 
 def paper_only(variables) -> tuple:
