@@ -42,9 +42,9 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C co
 # ---------------------------------------------------------------------- the C side
 def _config_header() -> str:
     """The generated BilateralController_config.h (blc_Config), as the build writes it."""
-    from bilateral.fmi import native_config
+    from bilateral.build import controller_config
 
-    return native_config.controller_config_header()
+    return controller_config.controller_config_header()
 
 
 def _struct_fields(name: str):
