@@ -263,9 +263,11 @@ CRASH = textwrap.dedent("""
                 if m.step(0.002):
                     break
         assert m.step(0.002) == 2
+        m.fmu.terminate()  # as a host ends an instance (pythonfmu: freed unterminated, a process can abort at exit)
         m.free()
         gc.collect()
-    ok = Instance(fmu); ok.initialize(preset=2); assert ok.step(0.002) == 0; ok.free(); gc.collect()
+    ok = Instance(fmu); ok.initialize(preset=2); assert ok.step(0.002) == 0
+    ok.fmu.terminate(); ok.free(); gc.collect()
     print("done")
 """)
 
