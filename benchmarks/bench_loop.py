@@ -138,8 +138,9 @@ PARTS = (("generic system engine (native/system)", ("bl_system.c",)),
          ("neutral core and FMI 2.0 face (native/core, native/fmi2)", ("bl_core.c", "bl_fmi2.c", "bl_repr.c")),
          ("the models' faces (native/faces)", ("BilateralController.c", "MotorPlant.c", "SignalSource.c",
                                                "TransportDelay.c")),
-         ("the models' algorithms (native/models)", ("bilateral_controller.c", "motor_plant.c", "noise.c", "bl_math.c",
-                                                     "signal_source.c", "transport_delay.c")))
+         ("the models' algorithms (native/models)", ("bilateral_controller.c", "blc_filters.c", "blc_checks.c",
+                                                     "blc_paper.c", "blc_robust.c", "blc_adaptive.c", "motor_plant.c",
+                                                     "noise.c", "bl_math.c", "signal_source.c", "transport_delay.c")))
 
 
 def embeds_python(fmu: Path) -> bool:

@@ -94,6 +94,8 @@ def test_model_description_is_the_pythonfmu_editions(pyfmu, cfmu_path):
     files = [f.get("name") for f in cs.find("SourceFiles")]
     assert "bl_core.c" in files and "bl_fmi2.c" in files  # the neutral core and its FMI 2.0 face
     assert "BilateralController.c" in files and "bilateral_controller.c" in files
+    algorithm = Path(__file__).resolve().parents[1] / "native" / "models" / "controller"
+    assert {p.name for p in algorithm.glob("*.c")} <= set(files)  # every C file of the algorithm's folder
 
 
 def test_fmpy_validates_it(cfmu_path):

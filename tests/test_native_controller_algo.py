@@ -86,7 +86,8 @@ ARRAYS = {n: t._length_ for n, t in Config._fields_ if hasattr(t, "_length_")}
 
 
 SHARED = ROOT / "native" / "models" / "plants"  # bl_repr (Python's float repr), bl_math, bl_strict_fp.h
-LIB_SOURCES = (SRC / "bilateral_controller.c", SHARED / "bl_repr.c", SHARED / "bl_math.c")
+# every C file of the folder, as the build takes them (bilateral.build.models.source_files)
+LIB_SOURCES = (*sorted(SRC.glob("*.c")), SHARED / "bl_repr.c", SHARED / "bl_math.c")
 
 
 @pytest.fixture(scope="module")
