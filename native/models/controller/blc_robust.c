@@ -323,7 +323,8 @@ int blc_robust_step(State *st, const blc_Inputs *in)
         RobustAxis *ax = &st->ra[i];
         double *hist = tail + ax->hist;
         int adaptive = c->preset == BLC_PRESET_ADAPTIVE;
-        double uf = u_ff[i] + uc[i], dh = adaptive ? blc_adaptive_update(ax, enc[i], st->m) : blc_obs_update(&ax->obs, enc[i]);
+        double uf = u_ff[i] + uc[i],
+               dh = adaptive ? blc_adaptive_update(ax, enc[i], st->m) : blc_obs_update(&ax->obs, enc[i]);
         double u = uf - dh;
         if (adaptive) { /* InputDelayed(AdaptiveRejection).apply: both RDOBs get u(k - m) */
             double ud = blc_fifo_shift(tail + ax->obs.fifo, st->m, u);
