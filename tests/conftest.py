@@ -65,6 +65,17 @@ def loop_fmu(built_fmus, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def face_module():
+    """The controller's pythonfmu face script (fmu_src/bilateral_controller.py) as a module."""
+    sys.path.insert(0, str(ROOT / "fmu_src"))
+    try:
+        import bilateral_controller
+    finally:
+        sys.path.remove(str(ROOT / "fmu_src"))
+    return bilateral_controller
+
+
+@pytest.fixture(scope="session")
 def c_host(tmp_path_factory) -> Path:
     """The plain C test host (tests/native/host.c), compiled with cc -Wall -Wextra -Werror."""
     from native_host import compile_host

@@ -9,7 +9,6 @@ in a string (docs/native.md, "One declaration").
 from __future__ import annotations
 
 import re
-import sys
 from pathlib import Path
 
 import pytest
@@ -33,16 +32,6 @@ def _table(text: str) -> dict[str, tuple]:
     """``{field: (length, is_int, reads, tunable, gain_axis)}`` of BLC_FIELDS."""
     rows = re.findall(r'\{"(\w+)", offsetof\(blc_Config, \1\), (\d+), (\d), (\d), (\d), (-?\d)\},', text)
     return {r[0]: tuple(map(int, r[1:])) for r in rows}
-
-
-@pytest.fixture(scope="module")
-def face_module():
-    sys.path.insert(0, str(ROOT / "fmu_src"))
-    try:
-        import bilateral_controller as bc
-    finally:
-        sys.path.remove(str(ROOT / "fmu_src"))
-    return bc
 
 
 def test_the_face_and_the_native_build_read_one_list(face_module):

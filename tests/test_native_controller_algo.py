@@ -15,7 +15,6 @@ import math
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -185,16 +184,6 @@ def config_from_values(values: dict) -> Config:
 
 
 # ---------------------------------------------------------------------- the Python side
-@pytest.fixture(scope="module")
-def face_module():
-    sys.path.insert(0, str(ROOT / "fmu_src"))
-    try:
-        import bilateral_controller as bc
-    finally:
-        sys.path.remove(str(ROOT / "fmu_src"))
-    return bc
-
-
 @pytest.fixture(scope="module")
 def defaults(face_module):
     """Every FMU parameter at its start value, the RDOB filters from the build hook (as in the FMU)."""
