@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import fcntl
+import hashlib
+import json
 import os
 import shutil
 import sys
@@ -40,16 +42,36 @@ def built_once(tmp_path_factory, name: str, build) -> Path:
     return out
 
 
+def file_digests(folder: Path) -> dict[str, str]:
+    """``{relative path: sha256}`` of every file under ``folder``."""
+    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def _manifest(dist: Path) -> Path:
+    return dist.with_name(f"{dist.name}.manifest.json")
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native
     edition in dist/native/ for linux64 only, the shipped kind of binary: zig against glibc 2.17;
-    the other platforms have their own tests)."""
+    the other platforms have their own tests).  What the build wrote is recorded beside it
+    (:func:`built_manifest`): tests add files to the folder (the loop FMU, archives of their own)."""
     from bilateral.build import dist
 
+    def build(out: Path) -> None:
+        dist.build_all(out, verbose=False, loop=False, native_platforms=("linux64",))
+        _manifest(out).write_text(json.dumps(file_digests(out), indent=1))
+
     # the loop FMU: loop_fmu below
-    return built_once(tmp_path_factory, "dist", lambda out: dist.build_all(
-        out, verbose=False, loop=False, native_platforms=("linux64",)))
+    return built_once(tmp_path_factory, "dist", build)
+
+
+@pytest.fixture(scope="session")
+def built_manifest(built_fmus) -> dict[str, str]:
+    """``{relative path: sha256}`` of what the build of :func:`built_fmus` wrote, as it wrote it."""
+    return json.loads(_manifest(built_fmus).read_text())
 
 
 @pytest.fixture(scope="session")

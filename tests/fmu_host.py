@@ -134,6 +134,15 @@ class Instance:
         self.time = self.time + h  # the same arithmetic as the FMU's own clock
         return 0
 
+    def drive(self, inputs_at, k0: int, k1: int, outputs, h: float) -> list:
+        """Steps ``k0 .. k1 - 1``: set ``inputs_at(k)``, step ``h`` (which must be OK), get ``outputs``; the rows."""
+        rows = []
+        for k in range(k0, k1):
+            self.set(**inputs_at(k))
+            assert self.step(h) == 0
+            rows.append(self.get(*outputs))
+        return rows
+
     @property
     def messages(self) -> list[tuple[int, str, str]]:
         return [(s, c, m) for (i, s, c, m) in _MESSAGES if i == self.name]
@@ -155,3 +164,23 @@ class Instance:
         except Exception:
             pass
         self.free()
+
+
+def assert_state_round_trip(fmu, m: Instance, drive, k0: int, k1: int) -> None:
+    """From ``m`` as it stands: its FMU state saved (and serialized), ``drive(m, k0, k1)``'s rows, the state
+    restored, the same rows again; and in a fresh instance of ``fmu`` given the deserialized state, the same
+    rows a third time (bit for bit: the rows are compared as Python floats)."""
+    st = m.fmu.getFMUstate()
+    blob = m.fmu.serializeFMUstate(st)
+    t1 = m.time
+    first = drive(m, k0, k1)
+    m.fmu.setFMUstate(st)
+    m.fmu.freeFMUstate(st)  # FMI: free every state before the instance
+    m.time = t1
+    assert drive(m, k0, k1) == first
+    with Instance(fmu) as other:
+        s2 = other.fmu.deSerializeFMUstate(blob)
+        other.fmu.setFMUstate(s2)
+        other.fmu.freeFMUstate(s2)
+        other.time = t1
+        assert drive(other, k0, k1) == first

@@ -12,7 +12,7 @@ import numpy as np
 import fmpy
 import pytest
 
-from fmu_host import Instance
+from fmu_host import Instance, assert_state_round_trip
 from bilateral.parameters import paper
 from bilateral.sim.scenarios import SINE, STEP, RunSpec, build, rdob_design, run
 from bilateral.control.plant import DETECTOR, SCAN_MIRROR
@@ -129,31 +129,12 @@ def test_state_save_restore_is_bitwise(fmu):
     traj = run(spec)
 
     def drive(m, k0, k1):
-        rows = []
-        for k in range(k0, k1):
-            m.set(**_inputs(spec, traj, k))
-            assert m.step(H) == 0
-            rows.append(m.get(*OUTPUTS))
-        return rows
+        return m.drive(lambda k: _inputs(spec, traj, k), k0, k1, OUTPUTS, H)
 
     with Instance(fmu) as m:
         m.initialize(switching=2, **_inputs(spec, traj, 0))
         drive(m, 1, 40)
-        st = m.fmu.getFMUstate()
-        blob = m.fmu.serializeFMUstate(st)
-        t1 = m.time
-        first = drive(m, 40, 140)
-        m.fmu.setFMUstate(st)
-        m.fmu.freeFMUstate(st)  # FMI: free every state before the instance
-        m.time = t1
-        again = drive(m, 40, 140)
-    assert first == again
-    with Instance(fmu) as other:
-        s2 = other.fmu.deSerializeFMUstate(blob)
-        other.fmu.setFMUstate(s2)
-        other.fmu.freeFMUstate(s2)
-        other.time = t1
-        assert drive(other, 40, 140) == first
+        assert_state_round_trip(fmu, m, drive, 40, 140)
 
 
 def test_wrong_communication_step_is_refused(fmu):

@@ -151,15 +151,17 @@ def test_variant_ssds_carry_exactly_the_values_of_their_parameter_sets(built_fmu
 
 @pytest.mark.slow
 @x86_64_only
-def test_build_is_byte_identical_under_another_kernel(built_fmus, tmp_path):
-    """The build (bilateral.build.dist) as the session's fixture runs it (linux64 native, no loop), run under another kernel."""
+def test_build_is_byte_identical_under_another_kernel(built_manifest, tmp_path):
+    """The build (bilateral.build.dist) as the session's fixture runs it (linux64 native, no loop), run under
+    another kernel: the same files, the same bytes (against what the session's build wrote, as it wrote it)."""
+    from conftest import file_digests
+
     out = tmp_path / "dist"
     code = ("import sys; from pathlib import Path; from bilateral.build import dist; "
             "dist.build_all(Path(sys.argv[1]), verbose=False, loop=False, native_platforms=('linux64',))")
     ans = _run(["-c", code, str(out)], "Sandybridge", timeout=900)
     assert ans.returncode == 0, ans.stderr[-3000:]
-    ours = sorted(p.relative_to(built_fmus) for p in built_fmus.rglob("*") if p.is_file())
-    theirs = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
-    assert ours == theirs
-    differ = [str(p) for p in ours if (built_fmus / p).read_bytes() != (out / p).read_bytes()]
+    theirs = file_digests(out)
+    assert sorted(built_manifest) == sorted(theirs)
+    differ = [p for p in theirs if built_manifest[p] != theirs[p]]
     assert not differ, differ

@@ -19,7 +19,7 @@ import pytest
 from bilateral.control import robust as R
 from bilateral.fmi import controller_presets as CP
 from bilateral.project.records import trajectory
-from fmu_host import Instance
+from fmu_host import Instance, assert_state_round_trip
 from bilateral.sim import bench as B
 from bilateral.sim.closed_loop import Trajectory, simulate
 from bilateral.sim.metrics import closed_loop_record
@@ -162,33 +162,14 @@ def test_state_save_restore_is_bitwise(fmu, design):
     traj = B.run("robust", bench, controller=_controller(design))
 
     def drive(m, k0, k1):
-        rows = []
-        for k in range(k0, k1):
-            m.set(**_inputs(bench, traj, k))
-            assert m.step(H) == 0
-            rows.append(m.get(*OUTPUTS))
-        return rows
+        return m.drive(lambda k: _inputs(bench, traj, k), k0, k1, OUTPUTS, H)
 
     with Instance(fmu) as m:
         m.initialize(**_fmu_params(encoder_delay=1), **_inputs(bench, traj, 0))
         drive(m, 1, 40)
         m.set(robust_k1=9.0)  # a retuned gain is part of the state
         drive(m, 40, 45)
-        st = m.fmu.getFMUstate()
-        blob = m.fmu.serializeFMUstate(st)
-        t1 = m.time
-        first = drive(m, 45, 145)
-        m.fmu.setFMUstate(st)
-        m.fmu.freeFMUstate(st)
-        m.time = t1
-        again = drive(m, 45, 145)
-    assert first == again
-    with Instance(fmu) as other:
-        s2 = other.fmu.deSerializeFMUstate(blob)
-        other.fmu.setFMUstate(s2)
-        other.fmu.freeFMUstate(s2)
-        other.time = t1
-        assert drive(other, 45, 145) == first
+        assert_state_round_trip(fmu, m, drive, 45, 145)
 
 
 # -- refusals and warnings ---------------------------------------------------------------------------
