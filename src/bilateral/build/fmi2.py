@@ -23,8 +23,8 @@ from typing import Any, Mapping, Sequence
 from bilateral.fmi.variables import Variables
 
 from .models import NativeModel, source_files
-from .package import digest_token, write_fmu
-from .toolchain import TARGETS, compile_binaries
+from .package import digest_token, write_native_fmu
+from .toolchain import TARGETS
 
 #: the log categories of every FMU of the project (pythonfmu's, so both editions declare the same)
 LOG_CATEGORIES = (
@@ -109,15 +109,8 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
     # GUID = hash of the modelDescription and every source, GUID blanked (the binaries follow from them)
     guid = digest_token(NAMESPACE, (md(""), model.variables_header(face, start, "").encode()), sources)
 
-    entries: dict[str, bytes] = {"modelDescription.xml": md(guid)}
     sources[header_name] = model.variables_header(face, start, guid).encode()
-    for n, data in sources.items():
-        entries[f"sources/{n}"] = data
-    # a resources folder, so that every legal resource location names an existing folder
-    entries["resources/README.txt"] = (f"{name}: native C edition of the bilateral project; "
-                                       "this model needs no resource files.\n").encode()
-    entries.update(compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
-    path = write_fmu(out, name, entries)
+    path = write_native_fmu(out, name, md(guid), sources, {p: TARGETS[p] for p in platforms}, "native C edition")
     if verbose:
         print(f"built {path}  guid {guid}  ({', '.join(platforms)})")
     return path

@@ -30,8 +30,8 @@ from bilateral.fmi.variables import UNITS, Variables
 from . import fmi2, toolchain
 from . import models as native_models
 from .models import NATIVE, NativeModel, fmi_headers
-from .package import digest_token, write_fmu
-from .toolchain import Target, compile_binaries
+from .package import digest_token, write_native_fmu
+from .toolchain import Target
 
 LAYER3 = NATIVE / "fmi3" / "bl_fmi3.c"
 #: the FMI 2.0 face and headers of the twin's sources, which the FMI 3.0 face replaces
@@ -241,14 +241,8 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
 
     sources[header] = variables_header(model, face, start, token).encode()
     sources["buildDescription.xml"] = build_description(name, c_files)
-    entries: dict[str, bytes] = {"modelDescription.xml": model_description(face, variables, start, token=token,
-                                                                           version=version)}
-    for n, data in sources.items():
-        entries[f"sources/{n}"] = data
-    entries["resources/README.txt"] = (f"{name}: native C edition (FMI 3.0) of the bilateral project; "
-                                       "this model needs no resource files.\n").encode()
-    entries.update(compile_binaries(name, sources, {p: TARGETS[p] for p in platforms}))
-    path = write_fmu(out, name, entries)
+    path = write_native_fmu(out, name, model_description(face, variables, start, token=token, version=version),
+                            sources, {p: TARGETS[p] for p in platforms}, "native C edition (FMI 3.0)")
     if verbose:
         print(f"built {path}  token {token}  ({', '.join(platforms)})")
     return path

@@ -47,3 +47,17 @@ def write_fmu(out: Path, name: str, entries: Mapping[str, bytes]) -> Path:
     path = out / f"{name}.fmu"
     path.write_bytes(zip_entries(entries))
     return path
+
+
+def write_native_fmu(out: Path, name: str, model_description: bytes, sources: Mapping[str, bytes], targets,
+                     edition: str) -> Path:
+    """``out/<name>.fmu`` of a native edition (FMI 2.0 or 3.0): its model description, ``sources/``, a
+    ``resources/`` folder (so that every legal resource location names an existing folder) and the binaries
+    compiled from ``sources`` for ``targets`` (``{platform: Target}``)."""
+    from .toolchain import compile_binaries
+
+    entries = {"modelDescription.xml": model_description, **{f"sources/{n}": d for n, d in sources.items()}}
+    entries["resources/README.txt"] = (f"{name}: {edition} of the bilateral project; "
+                                       "this model needs no resource files.\n").encode()
+    entries.update(compile_binaries(name, sources, targets))
+    return write_fmu(out, name, entries)
