@@ -32,6 +32,7 @@ status error at once and makes the next ``doStep`` return fmi2Discard.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import math
 import os
@@ -97,6 +98,22 @@ def _setter(names: tuple):
 
 #: module namespaces kept alive on behalf of pythonfmu (see _OneClassPerModule)
 _PINNED: list = []
+
+
+def _fmi_call(call: str, allowed: tuple):
+    """A pythonfmu callback: refused with a logged reason outside the ``allowed`` modes, and no exception
+    escapes it (an escaping one crashes the host later: docs/fmi.md)."""
+    def wrap(method):
+        @functools.wraps(method)
+        def guarded(self, *args, **kwargs):
+            try:
+                if self._sequence_error(call, allowed):
+                    return None
+                return method(self, *args, **kwargs)
+            except BaseException as exc:
+                self._fault(call, exc)
+        return guarded
+    return wrap
 
 
 class _OneClassPerModule(type(Fmi2Slave)):
@@ -429,41 +446,29 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
         return abs(a - b) <= type(self).time_tolerance * max(1.0, abs(a), abs(b))
 
     # ------------------------------------------------------ pythonfmu callbacks
+    @_fmi_call("setupExperiment", (INSTANTIATED,))
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        try:
-            if self._sequence_error("setupExperiment", (INSTANTIATED,)):
-                return
-            self.time = float(start_time)
-            self.stop_time = None if stop_time is None else float(stop_time)
-        except BaseException as exc:
-            self._fault("setupExperiment", exc)
+        self.time = float(start_time)
+        self.stop_time = None if stop_time is None else float(stop_time)
 
+    @_fmi_call("enterInitializationMode", (INSTANTIATED,))
     def enter_initialization_mode(self):
-        try:
-            if self._sequence_error("enterInitializationMode", (INSTANTIATED,)):
-                return
-            self.mode = INIT_MODE
-        except BaseException as exc:
-            self._fault("enterInitializationMode", exc)
+        self.mode = INIT_MODE
 
+    @_fmi_call("exitInitializationMode", (INIT_MODE,))
     def exit_initialization_mode(self):
-        try:
-            if self._sequence_error("exitInitializationMode", (INIT_MODE,)):
-                return
-            problems = self._check_all_parameters()
-            if not problems:
-                reason = self._build(start=True)
-                if reason:
-                    problems.append(reason)
-            self.mode = STEP_COMPLETE
-            # fmi2ExitInitializationMode returns fmi2OK whatever we do (pythonfmu):
-            # log now, refuse at the first doStep.
-            for p in problems:
-                self._log(Fmi2Status.error, f"exitInitializationMode: {p}; the first doStep will be refused")
-                if p not in self._rejected.values():
-                    self._errors.append(p)
-        except BaseException as exc:
-            self._fault("exitInitializationMode", exc)
+        problems = self._check_all_parameters()
+        if not problems:
+            reason = self._build(start=True)
+            if reason:
+                problems.append(reason)
+        self.mode = STEP_COMPLETE
+        # fmi2ExitInitializationMode returns fmi2OK whatever we do (pythonfmu):
+        # log now, refuse at the first doStep.
+        for p in problems:
+            self._log(Fmi2Status.error, f"exitInitializationMode: {p}; the first doStep will be refused")
+            if p not in self._rejected.values():
+                self._errors.append(p)
 
     def do_step(self, current_time, step_size, no_set_fmu_state_prior=None):
         try:
@@ -555,14 +560,10 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
             self._fault("doStep", exc)
             return False
 
+    @_fmi_call("terminate", (STEP_COMPLETE, STEP_FAILED, ERROR))
     def terminate(self):
-        try:
-            if self._sequence_error("terminate", (STEP_COMPLETE, STEP_FAILED, ERROR)):
-                return
-            if self.mode != ERROR:
-                self.mode = TERMINATED
-        except BaseException as exc:
-            self._fault("terminate", exc)
+        if self.mode != ERROR:
+            self.mode = TERMINATED
 
     # getters: always return exactly len(vrs) values of the right Python type,
     # or pythonfmu's C++ reads past the list with an exception pending.
@@ -598,32 +599,25 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
             cache[key] = f
         return f
 
-    def get_real(self, vrs):
+    def _get_numbers(self, vrs, kind: str, getters: dict, names: dict, cast_name: str, cast):
         try:
             if not self._dirty or self.mode != INIT_MODE:
-                # fast path: a generated getter per list of value references (only Reals)
+                # fast path: a generated getter per list of value references (Reals, Integers)
                 key = tuple(vrs)
-                f = self._real_getters.get(key)
-                if f is None and key not in self._real_getters:
-                    f = self._fast_getter(self._real_getters, self._real_names, key, "float")
+                f = getters.get(key)
+                if f is None and key not in getters:
+                    f = self._fast_getter(getters, names, key, cast_name)
                 if f is not None:
                     return f(self.values)
         except BaseException:
             pass
-        return self._get("Real", vrs, float)
+        return self._get(kind, vrs, cast)
+
+    def get_real(self, vrs):
+        return self._get_numbers(vrs, "Real", self._real_getters, self._real_names, "float", float)
 
     def get_integer(self, vrs):
-        try:
-            if not self._dirty or self.mode != INIT_MODE:
-                key = tuple(vrs)
-                f = self._int_getters.get(key)
-                if f is None and key not in self._int_getters:
-                    f = self._fast_getter(self._int_getters, self._int_names, key, "int")
-                if f is not None:
-                    return f(self.values)
-        except BaseException:
-            pass
-        return self._get("Integer", vrs, int)
+        return self._get_numbers(vrs, "Integer", self._int_getters, self._int_names, "int", int)
 
     def get_boolean(self, vrs):
         return self._get("Boolean", vrs, bool)
