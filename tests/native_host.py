@@ -20,6 +20,25 @@ SANITIZE = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-san
 H = 0.002
 
 
+#: the flags of the native FMUs' C (bilateral.build.toolchain.CFLAGS: no FMA contraction), strict ISO C
+STRICT_C = ("-std=c99", "-ffp-contract=off", *WARNINGS, "-pedantic", "-O2")
+
+
+def compile_library(sources: Iterable[Path], out: Path):
+    """``out``, a shared library of the C ``sources`` compiled as the FMUs' C is (:data:`STRICT_C`), loaded
+    with ctypes; the test is skipped on a machine without a C compiler."""
+    import ctypes
+    import shutil
+
+    import pytest
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    subprocess.run([cc, *STRICT_C, "-shared", "-fPIC", *map(str, sources), "-o", str(out), "-lm"], check=True)
+    return ctypes.CDLL(str(out))
+
+
 def compile_host(out: Path, flags: Iterable[str] = ()) -> Path:
     cmd = ["cc", "-std=c99", "-O1", *WARNINGS, *flags, "-pthread", "-I", str(FMI_HEADERS), str(HOST_SRC), "-o",
            str(out), "-ldl", "-lm"]

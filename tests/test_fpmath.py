@@ -17,6 +17,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
+from native_host import compile_library
 
 from bilateral.plants import fpmath as F
 
@@ -105,13 +106,7 @@ def binary_arguments(name: str, n: int = 20000) -> list[tuple[float, float]]:
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    so = tmp_path_factory.mktemp("fpmath") / "libblmath.so"
-    subprocess.run([cc, "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared",
-                    "-fPIC", str(PLANTS / "bl_math.c"), "-o", str(so)], check=True)
-    L = ctypes.CDLL(str(so))
+    L = compile_library([PLANTS / "bl_math.c"], tmp_path_factory.mktemp("fpmath") / "libblmath.so")
     for name in UNARY:
         f = getattr(L, f"bl_{name}")
         f.argtypes, f.restype = [ctypes.c_double], ctypes.c_double

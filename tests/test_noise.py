@@ -5,11 +5,10 @@ import ctypes
 import json
 import math
 import random
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
+from native_host import compile_library
 
 from bilateral.plants import noise as N
 from bilateral.plants.noise import GaussianNoise
@@ -25,13 +24,7 @@ class Noise(ctypes.Structure):  # bln_Noise
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    so = tmp_path_factory.mktemp("noise") / "libnoise.so"
-    subprocess.run([cc, "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared", "-fPIC",
-                    str(PLANTS / "noise.c"), "-o", str(so), "-lm"], check=True)
-    L = ctypes.CDLL(str(so))
+    L = compile_library([PLANTS / "noise.c"], tmp_path_factory.mktemp("noise") / "libnoise.so")
     P = ctypes.POINTER(Noise)
     L.bln_seed.argtypes = [P, ctypes.c_uint64, ctypes.c_double]
     L.bln_seed.restype = None
