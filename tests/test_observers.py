@@ -12,6 +12,7 @@ import pytest
 from bilateral.control.filters import Filter
 from bilateral.control.observers import (DOB, PAPER_QS_DEN, PAPER_QS_NUM, RDOB, NoObserver,
                                          Observer)
+from bilateral.control.plant import difference_response
 from bilateral.control.polynomials import roots_in_z
 from bilateral.parameters.motor import PRINTED_MODELS
 
@@ -28,17 +29,6 @@ def designs():
     return {name: hinf.design_rdob(a, b, gamma=0.98) for name, (a, b) in PLANTS.items()}
 
 
-def simulate_plant(a, b, v):
-    """The printed difference equation y(k) = -a1 y(k-1) - a2 y(k-2) + b0 v(k-1) + b1 v(k-2)."""
-    y = [0.0] * len(v)
-    for k in range(len(v)):
-        acc = 0.0
-        if k >= 1:
-            acc += -a[1] * y[k - 1] + b[0] * v[k - 1]
-        if k >= 2:
-            acc += -a[2] * y[k - 2] + b[1] * v[k - 2]
-        y[k] = acc
-    return y
 
 
 def run(obs, y, u):
@@ -68,7 +58,7 @@ def test_rdob_estimate_is_q_times_d(designs, name):
     a, b = PLANTS[name]
     des = designs[name]
     u, d = signals(1000, 1)
-    y = simulate_plant(a, b, list(u + d))
+    y = difference_response(a, b, list(u + d))
     d_hat = run(RDOB.from_design(des), y, u)
     qd = np.array([f for f in map(Filter(des.q_num, des.q_den).step, d)])
     # exact algebra up to round-off, which scales with the size of y (KS y - Q u cancels)
@@ -79,7 +69,7 @@ def test_rdob_estimate_is_q_times_d(designs, name):
 def test_dob_estimate_is_qs_times_delayed_d(name):
     a, b = PLANTS[name]
     u, d = signals(1000, 2)
-    y = simulate_plant(a, b, list(u + d))
+    y = difference_response(a, b, list(u + d))
     d_hat = run(DOB(a, b), y, u)
     d_prev = np.concatenate([[0.0], d[:-1]])  # d(k-1)
     f = Filter(PAPER_QS_NUM, PAPER_QS_DEN)
@@ -110,7 +100,7 @@ def test_estimation_error_bounded_by_sensitivity(designs, name, f_hz):
     k = np.arange(n)
     d = 0.1 * np.sin(2 * np.pi * f_hz * k * T)
     u = np.zeros(n)
-    y = simulate_plant(a, b, list(u + d))
+    y = difference_response(a, b, list(u + d))
     z = np.exp(2j * np.pi * f_hz * T)
     after = k[1:] * T >= 1.0
 
@@ -147,7 +137,7 @@ def observers_under_test(designs):
 
 def test_state_save_restore_and_reset(designs):
     u, d = signals(600, 3)
-    y = simulate_plant(*PLANTS["scan"], list(u + d))
+    y = difference_response(*PLANTS["scan"], list(u + d))
     for obs in observers_under_test(designs):
         fresh = run(obs, y[:100], u[:100])
         run(obs, y[:300], u[:300])

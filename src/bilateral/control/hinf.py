@@ -728,18 +728,12 @@ def _simulate_errors(a, b, design, f_hz, t_end=4.0, t_from=1.0, amp=0.1):
     traditional DOB (printed Q_S) see the same y.
     """
     from .observers import DOB, RDOB
+    from .plant import difference_response
 
     dt = design.dt
     n = int(round(t_end / dt))
     d = [amp * np.sin(2 * np.pi * f_hz * k * dt) for k in range(n)]
-    y = [0.0] * n
-    for k in range(n):
-        acc = 0.0
-        if k >= 1:
-            acc += -a[1] * y[k - 1] + b[0] * d[k - 1]
-        if k >= 2:
-            acc += -a[2] * y[k - 2] + b[1] * d[k - 2]
-        y[k] = acc
+    y = difference_response(a, b, d)
     out = {}
     for name, obs in (("RDOB", RDOB.from_design(design)), ("DOB", DOB(a, b))):
         err = []

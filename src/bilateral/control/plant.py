@@ -24,6 +24,20 @@ SAMPLE_PERIOD = 0.002
 """T of the simulation section (s)."""
 
 
+def difference_response(a, b, v) -> list:
+    """``y`` of eq. 4's difference equation ``y(k) = -a1 y(k-1) - a2 y(k-2) + b0 v(k-1) + b1 v(k-2)`` for the
+    input sequence ``v``, from rest (plain floats, in this order: the bits the tests compare)."""
+    y = [0.0] * len(v)
+    for k in range(len(v)):
+        acc = 0.0
+        if k >= 1:
+            acc += -a[1] * y[k - 1] + b[0] * v[k - 1]
+        if k >= 2:
+            acc += -a[2] * y[k - 2] + b[1] * v[k - 2]
+        y[k] = acc
+    return y
+
+
 @dataclass(frozen=True)
 class DiscreteModel:
     """``A(z^-1) y(k) = B(z^-1) u(k-1)`` (eq. 4/17), z^-1 coefficient arrays."""
