@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,10 +93,15 @@ def test_plot_default_and_registered_layout(tmp_path, fmus, capsys):
     assert code == 2 and "no column 'nope.y'" in one_line_error(err)
 
 
-def test_fmu_error_names_component_time_and_log_message(tmp_path, fmus, capsys):
+def _guarded(tmp_path, fmus, param: str, t: float) -> Path:
+    """The test system with its guard told ``param = t`` (fail_at, diverge_at, refuse_at)."""
     b = builder()
-    b.binding("guard", [("fail_at", R, 0.3)])
-    d = b.write_dir(tmp_path / "d", files(fmus))
+    b.binding("guard", [(param, R, t)])
+    return b.write_dir(tmp_path / "d", files(fmus))
+
+
+def test_fmu_error_names_component_time_and_log_message(tmp_path, fmus, capsys):
+    d = _guarded(tmp_path, fmus, "fail_at", 0.3)
     out = tmp_path / "o.csv"
     code, _, err = run(capsys, d, "-o", out)
     assert code == 3
@@ -113,9 +119,7 @@ def test_fmu_error_names_component_time_and_log_message(tmp_path, fmus, capsys):
 
 
 def test_status_output_nonzero_stops_the_run(tmp_path, fmus, capsys):
-    b = builder()
-    b.binding("guard", [("diverge_at", R, 0.5)])
-    d = b.write_dir(tmp_path / "d", files(fmus))
+    d = _guarded(tmp_path, fmus, "diverge_at", 0.5)
     out = tmp_path / "o.csv"
     code, _, err = run(capsys, d, "-o", out)
     assert code == 4
@@ -130,9 +134,7 @@ def test_status_output_nonzero_stops_the_run(tmp_path, fmus, capsys):
 
 
 def test_step_refused_with_status_nonzero_is_reported_as_divergence(tmp_path, fmus, capsys):
-    b = builder()
-    b.binding("guard", [("refuse_at", R, 0.4)])
-    d = b.write_dir(tmp_path / "d", files(fmus))
+    d = _guarded(tmp_path, fmus, "refuse_at", 0.4)
     code, _, err = run(capsys, d, "-o", tmp_path / "o.csv")
     assert code == 4
     line = one_line_error(err)
@@ -324,9 +326,7 @@ print("ok")
 
 def test_fmu_logging_leaves_other_fmpy_loggers_alone(tmp_path, fmus):
     """A run must not re-point fmpy's global logger proxy at a logger it frees afterwards."""
-    b = builder()
-    b.binding("guard", [("fail_at", R, 0.2)])
-    d = b.write_dir(tmp_path / "d", files(fmus))
+    d = _guarded(tmp_path, fmus, "fail_at", 0.2)
     p = subprocess.run([sys.executable, "-c", LOGGER_SCRIPT, str(d), str(fmus["Guard"])],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and p.stdout.strip() == "ok", (p.returncode, p.stderr[-1500:])
