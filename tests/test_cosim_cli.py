@@ -100,12 +100,17 @@ def _guarded(tmp_path, fmus, param: str, t: float) -> Path:
     return b.write_dir(tmp_path / "d", files(fmus))
 
 
+def _one_line_stop(capsys, d, out) -> tuple:
+    """``bilateral simulate d -o out`` that stops: its exit code and its one line on stderr."""
+    code, _, err = run(capsys, d, "-o", out)
+    return code, one_line_error(err)
+
+
 def test_fmu_error_names_component_time_and_log_message(tmp_path, fmus, capsys):
     d = _guarded(tmp_path, fmus, "fail_at", 0.3)
     out = tmp_path / "o.csv"
-    code, _, err = run(capsys, d, "-o", out)
+    code, line = _one_line_stop(capsys, d, out)
     assert code == 3
-    line = one_line_error(err)
     assert "component 'guard'" in line and "t = 0.3" in line and "fmi2Discard" in line
     assert "guard: refusing the step at t=0.3" in line  # the FMU's own log message
     r = read_csv(out)
@@ -121,9 +126,8 @@ def test_fmu_error_names_component_time_and_log_message(tmp_path, fmus, capsys):
 def test_status_output_nonzero_stops_the_run(tmp_path, fmus, capsys):
     d = _guarded(tmp_path, fmus, "diverge_at", 0.5)
     out = tmp_path / "o.csv"
-    code, _, err = run(capsys, d, "-o", out)
+    code, line = _one_line_stop(capsys, d, out)
     assert code == 4
-    line = one_line_error(err)
     assert "guard.status = 1 at t = 0.5" in line and "diverged" in line and "wrote 6 rows" in line
     r = read_csv(out)
     assert list(r["guard.status"]) == [0, 0, 0, 0, 0, 1]
@@ -135,9 +139,8 @@ def test_status_output_nonzero_stops_the_run(tmp_path, fmus, capsys):
 
 def test_step_refused_with_status_nonzero_is_reported_as_divergence(tmp_path, fmus, capsys):
     d = _guarded(tmp_path, fmus, "refuse_at", 0.4)
-    code, _, err = run(capsys, d, "-o", tmp_path / "o.csv")
+    code, line = _one_line_stop(capsys, d, tmp_path / "o.csv")
     assert code == 4
-    line = one_line_error(err)
     assert "guard.status = 2 in the step from t = 0.4 s" in line and "guard: diverged at t=0.4" in line
     assert len(read_csv(tmp_path / "o.csv")) == 5
 
