@@ -44,34 +44,6 @@ static void diverged_why(const State *s, double t, char *why, size_t why_len)
     WHY("controller diverged at t = %.6g s (u = %s, s = %s); status = 1", t, u, sv);
 }
 
-/* AxisController.step (bilateral.control.interface), after a preset's _step: the rows [u, uf, d_hat,
- * y_hat, s] per axis; diverged when u, uf, y_hat or s (CHECKED) is non-finite or beyond the bound,
- * then u and s as computed are kept for the message (tripped) and the outputs beyond the bound are 0.
- * Returns 1 (ok) or 0 (diverged). */
-int blc_latch(State *s, double out[2][5], double bound)
-{
-    static const int checked[4] = {0, 1, 3, 4};
-    int i, k, ok = 1;
-    for (i = 0; i < 2; i++)
-        for (k = 0; k < 4; k++)
-            if (!(-bound <= out[i][checked[k]] && out[i][checked[k]] <= bound)) ok = 0; /* also catches NaN */
-    if (!ok)
-        for (i = 0; i < 2; i++) {
-            s->tripped[i][0] = out[i][0];
-            s->tripped[i][1] = out[i][4];
-            for (k = 0; k < 5; k++)
-                if (!(-bound <= out[i][k] && out[i][k] <= bound)) out[i][k] = 0.0;
-        }
-    for (i = 0; i < 2; i++) {
-        BLC_AXIS_FIELD(&s->out, u, i) = out[i][0];
-        BLC_AXIS_FIELD(&s->out, uf, i) = out[i][1];
-        BLC_AXIS_FIELD(&s->out, d_hat, i) = out[i][2];
-        BLC_AXIS_FIELD(&s->out, y_hat, i) = out[i][3];
-        BLC_AXIS_FIELD(&s->out, s, i) = out[i][4];
-    }
-    return ok;
-}
-
 /* ------------------------------------------------------------- public API */
 
 int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)

@@ -1,5 +1,6 @@
-/* BilateralController algorithm: the FMU names in the messages, the configuration checks shared by the
- * presets and the design fingerprints (controller_presets.check_designs).  See blc_internal.h. */
+/* BilateralController algorithm: the FMU names in the messages, the configuration's RDOB blocks and the
+ * checks shared by the presets (the design fingerprints, controller_presets.check_designs; the divergence
+ * latch every preset's step ends with).  See blc_internal.h. */
 #include "blc_internal.h"
 #include "bl_fnv1a.h"
 
@@ -119,4 +120,54 @@ int blc_check_enum(int v, int n, const char *name, const char *items, char *why,
     if (v >= 1 && v <= n) return BLC_OK;
     WHY("%s = %d must be one of %s", name, v, items);
     return BLC_REFUSED;
+}
+
+/* coefficient block `poly` (0 q_num, 1 q_den, 2 ks_num, 3 ks_den) of one axis' RDOB: the robust preset's (Q_w)
+ * or (narrow) the adaptive Q_n */
+const double *blc_rdob_poly(const blc_Config *c, int narrow, int axis, int poly)
+{
+    if (narrow) {
+        switch (poly) {
+        case 0: return BLC_AXIS_FIELD(c, adaptive_rdob_q_num, axis);
+        case 1: return BLC_AXIS_FIELD(c, adaptive_rdob_q_den, axis);
+        case 2: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_num, axis);
+        default: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_den, axis);
+        }
+    }
+    switch (poly) {
+    case 0: return BLC_AXIS_FIELD(c, robust_rdob_q_num, axis);
+    case 1: return BLC_AXIS_FIELD(c, robust_rdob_q_den, axis);
+    case 2: return BLC_AXIS_FIELD(c, robust_rdob_ks_num, axis);
+    default: return BLC_AXIS_FIELD(c, robust_rdob_ks_den, axis);
+    }
+}
+
+const double *blc_robust_poly(const blc_Config *c, int axis, int poly) { return blc_rdob_poly(c, 0, axis, poly); }
+
+/* AxisController.step (bilateral.control.interface), after a preset's _step: the rows [u, uf, d_hat,
+ * y_hat, s] per axis; diverged when u, uf, y_hat or s (CHECKED) is non-finite or beyond the bound,
+ * then u and s as computed are kept for the message (tripped) and the outputs beyond the bound are 0.
+ * Returns 1 (ok) or 0 (diverged). */
+int blc_latch(State *s, double out[2][5], double bound)
+{
+    static const int checked[4] = {0, 1, 3, 4};
+    int i, k, ok = 1;
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < 4; k++)
+            if (!(-bound <= out[i][checked[k]] && out[i][checked[k]] <= bound)) ok = 0; /* also catches NaN */
+    if (!ok)
+        for (i = 0; i < 2; i++) {
+            s->tripped[i][0] = out[i][0];
+            s->tripped[i][1] = out[i][4];
+            for (k = 0; k < 5; k++)
+                if (!(-bound <= out[i][k] && out[i][k] <= bound)) out[i][k] = 0.0;
+        }
+    for (i = 0; i < 2; i++) {
+        BLC_AXIS_FIELD(&s->out, u, i) = out[i][0];
+        BLC_AXIS_FIELD(&s->out, uf, i) = out[i][1];
+        BLC_AXIS_FIELD(&s->out, d_hat, i) = out[i][2];
+        BLC_AXIS_FIELD(&s->out, y_hat, i) = out[i][3];
+        BLC_AXIS_FIELD(&s->out, s, i) = out[i][4];
+    }
+    return ok;
 }

@@ -136,7 +136,7 @@ static inline Cx cx(double re, double im) { Cx z; z.re = re; z.im = im; return z
 
 static inline double *tail_of(State *s) { return (double *)(void *)((char *)s + sizeof(State)); }
 
-/* ------------------------------------------- blc_checks.c: messages, configuration checks, design fingerprints */
+/* -------------- blc_checks.c: messages, the RDOB blocks, configuration checks, design fingerprints, the latch */
 
 const char *blc_field_name(size_t offset);
 const char *blc_name_at(const blc_Config *c, const void *field);
@@ -145,6 +145,9 @@ int blc_check_denominators(const blc_Config *c, const double *qd, const double *
 int blc_check_enum(int v, int n, const char *name, const char *items, char *why, size_t why_len);
 int blc_designed_for(const blc_Config *c, int block, char *why, size_t why_len);
 int blc_designs_check(const blc_Config *c, char *why, size_t why_len);
+const double *blc_rdob_poly(const blc_Config *c, int narrow, int axis, int poly);
+const double *blc_robust_poly(const blc_Config *c, int axis, int poly);
+int blc_latch(State *s, double out[2][5], double bound);
 
 /* ------------------------------------------------------ blc_filters.c: filters and observers */
 
@@ -171,8 +174,6 @@ int blc_paper_step(State *s, const blc_Inputs *in);
 /* --------------------------------------------------------- blc_robust.c: the robust preset */
 
 int blc_robust_validate(const blc_Config *c, char *why, size_t why_len);
-const double *blc_rdob_poly(const blc_Config *c, int narrow, int axis, int poly);
-const double *blc_robust_poly(const blc_Config *c, int axis, int poly);
 int blc_robust_check(State *s, char *why, size_t why_len);
 void blc_robust_init(State *s);
 int blc_robust_step(State *st, const blc_Inputs *in);
@@ -183,8 +184,5 @@ int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len);
 void blc_adaptive_init(State *s);
 double blc_adaptive_update(RobustAxis *ax, double y, int m);
 
-/* ------------------------------------------------ bilateral_controller.c: the state and the API */
-
-int blc_latch(State *s, double out[2][5], double bound);
 
 #endif

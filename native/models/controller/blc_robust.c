@@ -147,27 +147,6 @@ int blc_robust_validate(const blc_Config *c, char *why, size_t why_len)
     return BLC_OK;
 }
 
-/* coefficient block `poly` (0 q_num, 1 q_den, 2 ks_num, 3 ks_den) of one axis' RDOB: the robust preset's (Q_w)
- * or (narrow) the adaptive Q_n */
-const double *blc_rdob_poly(const blc_Config *c, int narrow, int axis, int poly)
-{
-    if (narrow) {
-        switch (poly) {
-        case 0: return BLC_AXIS_FIELD(c, adaptive_rdob_q_num, axis);
-        case 1: return BLC_AXIS_FIELD(c, adaptive_rdob_q_den, axis);
-        case 2: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_num, axis);
-        default: return BLC_AXIS_FIELD(c, adaptive_rdob_ks_den, axis);
-        }
-    }
-    switch (poly) {
-    case 0: return BLC_AXIS_FIELD(c, robust_rdob_q_num, axis);
-    case 1: return BLC_AXIS_FIELD(c, robust_rdob_q_den, axis);
-    case 2: return BLC_AXIS_FIELD(c, robust_rdob_ks_num, axis);
-    default: return BLC_AXIS_FIELD(c, robust_rdob_ks_den, axis);
-    }
-}
-
-const double *blc_robust_poly(const blc_Config *c, int axis, int poly) { return blc_rdob_poly(c, 0, axis, poly); }
 
 /* the filter checks of robust.design_from_fmu, on the robust_rdob_* blocks or (narrow) on the adaptive_rdob_*
  * ones, worded as adaptive.design_from_fmu rewords them */
