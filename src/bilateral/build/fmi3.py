@@ -220,12 +220,6 @@ def source_files(model: NativeModel) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------------- the FMU
-def variables_header(model: NativeModel, face, start: Mapping[str, Any], token: str) -> str:
-    """``<Model>_variables.h`` exactly as the FMI 2.0 build writes it, with the FMI 3.0 token.
-    (The same arguments as :func:`bilateral.build.fmi2.build_fmu` passes; see docs/fmi3.md.)"""
-    return model.variables_header(face, start, token)
-
-
 def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
               platforms: Sequence[str] = PLATFORMS, version: str = "0.1.0", verbose: bool = False) -> Path:
     """Build ``out/<Model>.fmu``, the FMI 3.0 edition of ``model`` (byte-reproducible)."""
@@ -237,9 +231,9 @@ def build_fmu(model: NativeModel, face, start: Mapping[str, Any], out: Path, *,
 
     # token = hash of the modelDescription and every source, token blanked
     token = digest_token(NAMESPACE, (model_description(face, variables, start, token="", version=version),
-                                     variables_header(model, face, start, "").encode()), sources)
+                                     model.variables_header(face, start, "").encode()), sources)
 
-    sources[header] = variables_header(model, face, start, token).encode()
+    sources[header] = model.variables_header(face, start, token).encode()  # the FMI 2.0 header, FMI 3.0 token
     sources["buildDescription.xml"] = build_description(name, c_files)
     path = write_native_fmu(out, name, model_description(face, variables, start, token=token, version=version),
                             sources, {p: TARGETS[p] for p in platforms}, "native C edition (FMI 3.0)")
