@@ -64,8 +64,13 @@ else:
 from bilateral.control import adaptive, presets, robust
 from bilateral.control.interface import DIVERGED
 from bilateral.control.nsmp import CompoundController
-from bilateral.fmi import controller_presets as cp
-from bilateral.fmi.controller_presets import ADAPTIVE, PAPER, PRESET, ROBUST
+from bilateral.fmi.controller.declarations import (adaptive_only, io_variables, paper_only, parameter_variables,
+                                                   robust_only)
+from bilateral.fmi.controller.fingerprints import check_designs
+from bilateral.fmi.controller.from_fmu import adaptive_from_fmu, paper_from_fmu, robust_from_fmu
+from bilateral.fmi.controller.names import ADAPTIVE, PAPER, PRESET, ROBUST, ROBUST_FIELDS, ROBUST_NAMES
+from bilateral.fmi.controller.to_fmu import adaptive_fmu_parameters, paper_axis_fmu_parameters, robust_fmu_parameters
+from bilateral.parameters.axes import SUFFIXES
 from bilateral.parameters.paper import AXIS_GAINS
 
 from pythonfmu.enums import Fmi2Status
@@ -83,8 +88,8 @@ class BilateralController(FmuFace):
     fixed_step_parameter = "dt"
 
     variables = declare(
-        *cp.io_variables(),  # the inputs and outputs (the native build reads the same list)
-        *cp.parameter_variables(),  # the three presets' parameters (the native build reads the same list)
+        *io_variables(),  # the inputs and outputs (the native build reads the same list)
+        *parameter_variables(),  # the three presets' parameters (the native build reads the same list)
     )
 
     # ------------------------------------------------------------------ preset
@@ -116,12 +121,12 @@ class BilateralController(FmuFace):
         self._warn_ignored(self._ignored())
         preset = self.values["preset"]
         if preset == ADAPTIVE:
-            self.controller = adaptive.AdaptiveController(cp.adaptive_from_fmu(self.values))
+            self.controller = adaptive.AdaptiveController(adaptive_from_fmu(self.values))
         elif preset == ROBUST:
-            self.controller = robust.RobustController(cp.robust_from_fmu(self.values))
+            self.controller = robust.RobustController(robust_from_fmu(self.values))
         else:
-            self.controller = CompoundController(*cp.paper_from_fmu(self.values))
-        cp.check_designs(self.values)  # no silent mismatch of an observer and its design (docs/designs.md)
+            self.controller = CompoundController(*paper_from_fmu(self.values))
+        check_designs(self.values)  # no silent mismatch of an observer and its design (docs/designs.md)
         self._y = [0.0, 0.0]
         self._e = [0.0, 0.0]
 
@@ -151,11 +156,11 @@ class BilateralController(FmuFace):
             self._warn_ignored(ignored)
         for name in sorted(set(names) - set(ignored)):
             if self.values["preset"] in (ROBUST, ADAPTIVE):  # the adaptive preset's tunables are the robust ones
-                field = cp.ROBUST_FIELDS.get(name)
+                field = ROBUST_FIELDS.get(name)
                 if field == "beta":
-                    self.controller.set_beta(self.values[name], names=cp.ROBUST_NAMES)
+                    self.controller.set_beta(self.values[name], names=ROBUST_NAMES)
                 elif field in robust.TUNABLE_GAINS:
-                    self.controller.set_gains(names=cp.ROBUST_NAMES, **{field: self.values[name]})
+                    self.controller.set_gains(names=ROBUST_NAMES, **{field: self.values[name]})
                 else:
                     raise ValueError(f"{name} cannot be changed while running")
                 continue
@@ -163,9 +168,9 @@ class BilateralController(FmuFace):
                 self.controller.set_beta(self.values["beta"])
                 continue
             gain, _, sfx = name.rpartition("_")
-            if gain not in AXIS_GAINS or sfx not in cp.SUFFIXES:
+            if gain not in AXIS_GAINS or sfx not in SUFFIXES:
                 raise ValueError(f"{name} cannot be changed while running")
-            self.controller.set_gains(cp.SUFFIXES.index(sfx), **{gain: self.values[name]})
+            self.controller.set_gains(SUFFIXES.index(sfx), **{gain: self.values[name]})
 
     def get_state(self):
         return self.controller.get_state()
@@ -183,12 +188,12 @@ class BilateralController(FmuFace):
         from bilateral.control.plant import DETECTOR, SCAN_MIRROR
 
         decl = cls.variables
-        robust_values = cp.robust_fmu_parameters(robust.design_robust(robust.RobustParameters()))
+        robust_values = robust_fmu_parameters(robust.design_robust(robust.RobustParameters()))
         for name, value in robust_values.items():  # every default of the robust preset is the robust mode's
             if not name.startswith("robust_rdob_") and decl[name].start != value:
                 raise ValueError(f"{name}: FMU default {decl[name].start!r} != robust-mode default {value!r}")
         start = {n: v for n, v in robust_values.items() if n.startswith("robust_rdob_")}
-        adaptive_values = cp.adaptive_fmu_parameters(adaptive.design_adaptive())
+        adaptive_values = adaptive_fmu_parameters(adaptive.design_adaptive())
         for name, value in adaptive_values.items():  # every default of the adaptive preset is the adaptive mode's
             if name.startswith(("adaptive_rdob_", "robust_rdob_")):
                 start[name] = value  # robust_rdob_*: the same synthesis as above (cached)
@@ -197,14 +202,14 @@ class BilateralController(FmuFace):
         for axis, gains in enumerate((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)):
             model = (SCAN_MIRROR, DETECTOR)[axis]
             design = rdob_design(model.a, model.b, dt=model.dt, gamma=0.98)
-            start.update((n, v) for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
+            start.update((n, v) for n, v in paper_axis_fmu_parameters(axis, gains, model, design).items()
                          if n.startswith("rdob_"))
         return {"start": start}
 
 
-ROBUST_ONLY = cp.robust_only(BilateralController.variables)
+ROBUST_ONLY = robust_only(BilateralController.variables)
 """The robust preset's own parameters (the adaptive preset reads them too)."""
-ADAPTIVE_ONLY = cp.adaptive_only(BilateralController.variables)
+ADAPTIVE_ONLY = adaptive_only(BilateralController.variables)
 """Parameters only the adaptive preset reads."""
-PAPER_ONLY = cp.paper_only(BilateralController.variables)
+PAPER_ONLY = paper_only(BilateralController.variables)
 """Parameters only the paper preset reads."""

@@ -16,7 +16,8 @@ import pytest
 
 from bilateral.control import adaptive as A
 from bilateral.control import lqg
-from bilateral.fmi import controller_presets as CP
+from bilateral.fmi.controller.from_fmu import adaptive_from_fmu
+from bilateral.fmi.controller.to_fmu import adaptive_fmu_parameters
 from bilateral.sim import bench as B
 from bilateral.sim.metrics import closed_loop_record
 
@@ -181,19 +182,19 @@ def test_lqg_oracle_uses_the_true_frequencies_and_beats_lqg():
 
 # -- the FMU preset and the SSP ---------------------------------------------------------------------------
 def test_fmu_parameters_round_trip_and_refuse_foreign_filters(design):
-    values = CP.adaptive_fmu_parameters(design)
-    back = CP.adaptive_from_fmu(values)
+    values = adaptive_fmu_parameters(design)
+    back = adaptive_from_fmu(values)
     assert back.params == design.params
     assert [list(x) + [0.0] * (len(y) - len(x)) for x, y in zip(back.n_num, design.n_num)] == [list(y) for y in design.n_num]
     bad = dict(values, robust_K_s=700.7, **{
-        k: v for k, v in CP.adaptive_fmu_parameters(A.design_adaptive(replace(
+        k: v for k, v in adaptive_fmu_parameters(A.design_adaptive(replace(
             A.AdaptiveParameters(), robust=replace(A.AdaptiveParameters().robust, K_s=700.7)))).items()
         if k.startswith("robust_rdob_")})
     with pytest.raises(ValueError, match=r"adaptive preset: robust_K_s = 700.7 but adaptive_rdob_\*_s were designed "
                                          r"for robust_K_s = 700.0 \(adaptive_rdob_design_K_s\)"):
-        CP.adaptive_from_fmu(bad)
+        adaptive_from_fmu(bad)
     with pytest.raises(ValueError, match="adaptive_rho"):
-        CP.adaptive_from_fmu(dict(values, adaptive_rho=1.5))
+        adaptive_from_fmu(dict(values, adaptive_rho=1.5))
 
 
 def test_ssp_adaptive_preset_equals_plain_python(built_fmus):

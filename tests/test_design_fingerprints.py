@@ -13,7 +13,9 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from bilateral.fmi import controller_presets as cp
+from bilateral.fmi.controller.fingerprints import blocks_of, check_designs, fingerprint, signed, used_blocks
+from bilateral.fmi.controller.from_fmu import robust_from_fmu
+from bilateral.fmi.controller.names import ADAPTIVE_TAPS, RDOB_POLYS, ROBUST_TAPS, adaptive_filter_name, robust_filter_name
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 0.002
@@ -52,10 +54,10 @@ def _swapped(values: dict) -> dict:
     """The robust preset with the scan mirror's robust_rdob_* block replaced by the adaptive preset's Q_n
     (another design for the same motor: it passes Q = G KS, so only the fingerprint can tell)."""
     out = dict(values, preset=2)
-    for poly in cp.RDOB_POLYS:
-        for k in range(cp.ROBUST_TAPS):
-            out[cp.robust_filter_name(poly, 0, k)] = (values[cp.adaptive_filter_name(poly, 0, k)]
-                                                      if k < cp.ADAPTIVE_TAPS else 0.0)
+    for poly in RDOB_POLYS:
+        for k in range(ROBUST_TAPS):
+            out[robust_filter_name(poly, 0, k)] = (values[adaptive_filter_name(poly, 0, k)]
+                                                      if k < ADAPTIVE_TAPS else 0.0)
     return out
 
 
@@ -71,26 +73,26 @@ def test_every_shipped_set_and_the_defaults_carry_their_designs(defaults):
     from bilateral import project
 
     for preset in (1, 2, 3):
-        cp.check_designs({**defaults, "preset": preset})
+        check_designs({**defaults, "preset": preset})
     for name in project.PARAMETER_SETS:
         values = {**defaults, **_ssv(name)}
-        assert cp.used_blocks(values), name  # every shipped set runs an observer of a design
-        cp.check_designs(values)
-        runtime = cp.used_blocks(values)[0].inputs[0][0]
+        assert used_blocks(values), name  # every shipped set runs an observer of a design
+        check_designs(values)
+        runtime = used_blocks(values)[0].inputs[0][0]
         bad = dict(values, **{runtime: values[runtime] * 1.5})
         with pytest.raises(ValueError, match=f"{re.escape(runtime)} = .* but .* were designed for"):
-            (cp.check_designs if values["preset"] == 1 else cp.robust_from_fmu)(bad)
+            (check_designs if values["preset"] == 1 else robust_from_fmu)(bad)
 
 
 def test_the_fingerprint_covers_the_design_and_the_coefficients_and_nothing_else(defaults):
-    b = cp.blocks_of("robust", 0)[0]
-    fp = cp.fingerprint(defaults, b)
+    b = blocks_of("robust", 0)[0]
+    fp = fingerprint(defaults, b)
     assert fp == defaults[b.fingerprint] and 0 <= fp < 2**31
     for name in (b.coefficients[3], b.inputs[0][1]):  # one coefficient, one design parameter: one bit
         bits = struct.unpack("<q", struct.pack("<d", defaults[name]))[0] ^ 1
-        assert cp.fingerprint({**defaults, name: struct.unpack("<d", struct.pack("<q", bits))[0]}, b) != fp
+        assert fingerprint({**defaults, name: struct.unpack("<d", struct.pack("<q", bits))[0]}, b) != fp
     # what a user changes without redesign is outside it: gains, the reference, beta, the run-time K
-    assert cp.fingerprint({**defaults, "robust_k1": 9.0, "beta": 0.3, "robust_K_s": 1.0}, b) == fp
+    assert fingerprint({**defaults, "robust_k1": 9.0, "beta": 0.3, "robust_K_s": 1.0}, b) == fp
     assert not set(b.hashed) & {"robust_k1", "beta", "robust_phi", "robust_K_s", "dt"}
 
 
@@ -195,11 +197,11 @@ def test_both_editions_compute_the_same_fingerprint(built_fmus, defaults):
     pythonfmu edition's words."""
     rng = random.Random(27)
     fmu, py = built_fmus / "native" / "BilateralController.fmu", built_fmus / "BilateralController.fmu"
-    for preset, block in ((1, cp.blocks_of("paper", 1)[0]), (2, cp.blocks_of("robust", 0)[0]),
-                          (3, cp.blocks_of("adaptive", 1)[0])):
+    for preset, block in ((1, blocks_of("paper", 1)[0]), (2, blocks_of("robust", 0)[0]),
+                          (3, blocks_of("adaptive", 1)[0])):
         for _ in range(3):
-            values = cp.signed({**defaults, "preset": preset, **_random_design(rng, defaults, block)})
-            want = cp.fingerprint(values, block)
+            values = signed({**defaults, "preset": preset, **_random_design(rng, defaults, block)})
+            want = fingerprint(values, block)
             values[block.fingerprint] = (want + 1) % 2**31
             status, text = _fmi2(fmu, values)
             got = re.search(rf"{block.fingerprint} = {values[block.fingerprint]} \(they give (\d+)\)", text)

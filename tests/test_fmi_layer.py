@@ -309,7 +309,8 @@ def test_the_run_time_layer_and_the_faces_import_nothing_of_the_build():
 
     scripts = ["plants/bilateral_motor_plant.py", "plants/bilateral_transport_delay.py",
                "plants/bilateral_signal_source.py", "fmu_src/bilateral_controller.py"]
-    code = ("import runpy, sys; import bilateral.fmi, bilateral.fmi.face, bilateral.fmi.controller_presets, "
+    code = ("import runpy, sys; import bilateral.fmi, bilateral.fmi.face, bilateral.fmi.controller.declarations, bilateral.fmi.controller.from_fmu, "
+            "bilateral.fmi.controller.to_fmu, bilateral.fmi.controller.fingerprints, "
             "bilateral.fmi.boot, bilateral.fmi.preload, bilateral.fmi.bundle; "
             f"[runpy.run_path(str(sys.argv[1] + '/' + s)) for s in {scripts!r}]; "
             "print(sorted(m for m in sys.modules if m == 'bilateral.build' or m.startswith('bilateral.build.')))")

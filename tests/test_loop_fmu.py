@@ -442,7 +442,7 @@ def test_a_set_whose_observer_belongs_to_another_motor_or_design_is_refused(loop
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
 
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.names import ADAPTIVE_TAPS, RDOB_POLYS, ROBUST_TAPS, adaptive_filter_name, robust_filter_name
     import fmu_host as host
 
     md = fmpy.read_model_description(str(loop))
@@ -450,9 +450,9 @@ def test_a_set_whose_observer_belongs_to_another_motor_or_design_is_refused(loop
     unzipped = fmpy.extract(str(loop), unzipdir=str(tmp_path / "x"))
     text = (loop.parent / "BilateralLoop" / "robust-bilateral.txt").read_text().split()
     shipped = {n: (float(t) if vr[n].type == "Real" else int(t)) for n, t in zip(text[::2], text[1::2])}
-    swap = {f"controller.{cp.robust_filter_name(p, 0, k)}":
-            (float(vr[f"controller.{cp.adaptive_filter_name(p, 0, k)}"].start) if k < cp.ADAPTIVE_TAPS else 0.0)
-            for p in cp.RDOB_POLYS for k in range(cp.ROBUST_TAPS)}
+    swap = {f"controller.{robust_filter_name(p, 0, k)}":
+            (float(vr[f"controller.{adaptive_filter_name(p, 0, k)}"].start) if k < ADAPTIVE_TAPS else 0.0)
+            for p in RDOB_POLYS for k in range(ROBUST_TAPS)}
     cases = {"shipped": ({}, None),
              "another motor": ({"controller.robust_K_s": 350.0},
                                "controller: robust preset: robust_K_s = 350.0 but robust_rdob_*_s were designed for "

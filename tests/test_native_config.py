@@ -2,7 +2,7 @@
 
 ``bilateral.build.controller_config`` writes ``blc_Config`` (BilateralController_config.h) and the retune and
 name table ``BLC_FIELDS`` (BilateralController_ranges.h) from
-``bilateral.fmi.controller_presets.parameter_variables``; native/models/controller names no parameter
+``bilateral.fmi.controller.declarations.parameter_variables``; native/models/controller names no parameter
 in a string (docs/native.md, "One declaration").
 """
 
@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from bilateral.fmi import controller_presets as cp
+from bilateral.fmi.controller.declarations import io_variables, parameter_variables
+from bilateral.parameters import paper as P
+from bilateral.parameters.axes import SUFFIXES
 from bilateral.build import controller_config as native_config, models as native
 from bilateral.fmi.variables import Var
 
@@ -35,20 +37,20 @@ def _table(text: str) -> dict[str, tuple]:
 
 
 def test_the_face_and_the_native_build_read_one_list(face_module):
-    assert list(face_module.BilateralController.variables) == [*cp.io_variables(), *cp.parameter_variables()]
+    assert list(face_module.BilateralController.variables) == [*io_variables(), *parameter_variables()]
 
 
 def test_the_inputs_and_outputs_are_the_declaration():
     header = native_config.controller_config_header()
     for typedef, causality in (("blc_Inputs", "input"), ("blc_Outputs", "output")):
-        declared = [(C_TYPES[v.type], v.name, 0) for v in cp.io_variables() if v.causality == causality]
+        declared = [(C_TYPES[v.type], v.name, 0) for v in io_variables() if v.causality == causality]
         assert _struct(header, typedef) == declared
 
 
 def test_the_struct_is_the_declaration():
     """One field per declared parameter in value-reference order, blocks <base>_<k> as arrays, the declared
     type; every FMU parameter is a field or an element."""
-    params = cp.parameter_variables()
+    params = parameter_variables()
     struct = _struct(native_config.controller_config_header())
     names = []
     for typ, name, n in struct:
@@ -59,7 +61,7 @@ def test_the_struct_is_the_declaration():
 
 
 def test_a_declared_parameter_added_or_removed_changes_the_generated_c():
-    params = list(cp.parameter_variables())
+    params = list(parameter_variables())
     added = [*params, Var("robust_zeta", "parameter", start=0.5, variability="tunable"),
              *(Var(f"robust_w_{k}", "parameter", "Integer", start=0) for k in range(3))]
     struct = _struct(native_config.controller_config_header(added))
@@ -82,14 +84,14 @@ def test_the_retune_table_is_the_faces(face_module):
     PAPER_ONLY / ROBUST_ONLY / ADAPTIVE_ONLY and the declared variabilities."""
     bc = face_module
     table = _table(native_config.controller_fields_table())
-    fields = native_config.fields(cp.parameter_variables())
+    fields = native_config.fields(parameter_variables())
     assert list(table) == [name for name, _, _ in fields]
     for name, _, elements in fields:
         v = elements[0]
         reads = (1 if v.name in bc.PAPER_ONLY else 2 if v.name in bc.ROBUST_ONLY else
                  3 if v.name in bc.ADAPTIVE_ONLY else 0)
         gain, _, sfx = name.rpartition("_")
-        axis = cp.SUFFIXES.index(sfx) if gain in cp.P.AXIS_GAINS.names and sfx in cp.SUFFIXES else -1
+        axis = SUFFIXES.index(sfx) if gain in P.AXIS_GAINS.names and sfx in SUFFIXES else -1
         assert table[name] == (len(elements), int(v.type != "Real"), reads, int(v.variability == "tunable"), axis)
 
 
@@ -116,9 +118,9 @@ ENGLISH = {"preset", "observer", "solve"}
 def test_no_parameter_name_is_written_by_hand_in_the_controller():
     """No string literal of native/models/controller (or of the controller's face) names a parameter, a
     block, a name prefix (``adaptive_``) or an Enumeration item: they come from the generated tables."""
-    params = cp.parameter_variables()
+    params = parameter_variables()
     names = {p.name for p in params} | {name for name, _, _ in native_config.fields(params)}
-    names |= {v.name for v in cp.io_variables() if "_" in v.name}  # "u" and "s" are the Python message's lists
+    names |= {v.name for v in io_variables() if "_" in v.name}  # "u" and "s" are the Python message's lists
     items = {it for p in params for it in p.items}
     sources = [*sorted(CONTROLLER.glob("*.[ch]")), ROOT / "native" / "faces" / "BilateralController.c"]
     found = []

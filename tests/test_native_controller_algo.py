@@ -190,19 +190,19 @@ def defaults(face_module):
     cls = face_module.BilateralController
     from bilateral.control import adaptive, presets, robust
     from bilateral.control.plant import DETECTOR, SCAN_MIRROR
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.to_fmu import adaptive_fmu_parameters, paper_axis_fmu_parameters, robust_fmu_parameters
     from bilateral.sim.scenarios import rdob_design
 
     values = {v.name: v.start for v in cls.variables if v.causality == "parameter"}
     # = cls.build_hook(None)["start"] (test_controller_fmu checks that), from the designs the
     # closed-loop recordings use too (cached: each H-infinity synthesis runs once)
-    values.update({n: v for n, v in cp.robust_fmu_parameters(robust.design_robust()).items()
+    values.update({n: v for n, v in robust_fmu_parameters(robust.design_robust()).items()
                    if n.startswith("robust_rdob_")})
-    values.update({n: v for n, v in cp.adaptive_fmu_parameters(adaptive.design_adaptive()).items()
+    values.update({n: v for n, v in adaptive_fmu_parameters(adaptive.design_adaptive()).items()
                    if n.startswith("adaptive_rdob_")})
     for axis, (model, gains) in enumerate(((SCAN_MIRROR, presets.NSMP_SCAN_MIRROR), (DETECTOR, presets.NSMP_DETECTOR))):
         design = rdob_design(model, 0.98)
-        values.update({n: v for n, v in cp.paper_axis_fmu_parameters(axis, gains, model, design).items()
+        values.update({n: v for n, v in paper_axis_fmu_parameters(axis, gains, model, design).items()
                        if n.startswith("rdob_")})
     return values
 
@@ -345,9 +345,9 @@ def _unfused(values: dict) -> dict:
 
 def _signed(values: dict) -> dict:
     """``values`` whose edited coefficients are taken as their design's (the fingerprints computed again)."""
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.fingerprints import signed
 
-    return cp.signed(values)
+    return signed(values)
 
 ROBUST_CASES = {
     "default": {},
@@ -549,6 +549,7 @@ def test_robust_refusals_are_the_python_refusals(lib, face_module, defaults):
     native, py = Native(lib, values), _python_setup_error(face_module, values)
     assert native.rc == BLC_REFUSED and native.reason == py
     assert "do not belong to the nominal model robust_K_s, robust_tau_s, dt" in native.reason
+    assert native.reason.endswith("synthesise them for that model with bilateral design PLANT.toml --preset robust")
     values = _unstable_but_matching_filters(base, base["robust_K_s"], base["robust_tau_s"], base["dt"])
     native, py = Native(lib, values), _python_setup_error(face_module, values)
     assert native.rc == BLC_REFUSED and py and native.reason == py
@@ -620,9 +621,9 @@ def test_every_fmu_parameter_is_retuned_ignored_or_refused_as_the_face_does(lib,
     names = [v.name for v in cls.variables if v.causality == "parameter"]
     paper_tunable = {"beta", *(f"{g}_{x}" for g in GAINS for x in "sI")}
     from bilateral.control import robust
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.names import robust_name
 
-    robust_tunable = {cp.robust_name(f) for f in ("beta", *robust.TUNABLE_GAINS)}
+    robust_tunable = {robust_name(f) for f in ("beta", *robust.TUNABLE_GAINS)}
     for preset, ignored, tunable in ((1, face_module.ROBUST_ONLY + face_module.ADAPTIVE_ONLY, paper_tunable),
                                      (2, face_module.PAPER_ONLY + face_module.ADAPTIVE_ONLY, robust_tunable)):
         native = Native(lib, {**defaults, "preset": preset})
@@ -760,7 +761,7 @@ def _probes(param) -> list:
 def test_the_c_checks_refuse_what_the_declarations_refuse(lib, defaults):
     """Walked over every declared range the native controller checks (BilateralController_ranges.h, generated
     from bilateral.parameters): a value the declaration refuses is refused with the declaration's words."""
-    from bilateral.fmi.controller_presets import range_groups
+    from bilateral.fmi.controller.declarations import range_groups
 
     preset_of = {"PAPER": 1, "ROBUST": 2, "ADAPTIVE": 3}
     walked = 0

@@ -13,7 +13,7 @@ from bilateral.control import presets
 from bilateral.control.nsmp import AxisGains, ControllerConfig
 from bilateral.control.adaptive import AdaptiveParameters
 from bilateral.control.robust import RobustParameters
-from bilateral.fmi import controller_presets as cp
+from bilateral.fmi.controller.names import ADAPTIVE_NAMES, adaptive_name, paper_name, robust_name
 from bilateral.parameters import Param, Range, adaptive, paper, robust
 from bilateral.parameters.delay import DELAY
 from bilateral.parameters.motor import MOTOR, NOISE, noise_seeds
@@ -129,7 +129,7 @@ def test_fmu_variables_are_the_declarations():
     controller = _face("fmu_src/bilateral_controller.py").variables
     for axis, gains in enumerate((presets.NSMP_SCAN_MIRROR, presets.NSMP_DETECTOR)):
         for p in paper.AXIS_GAINS:
-            v = controller[cp.paper_name(p.name, axis)]
+            v = controller[paper_name(p.name, axis)]
             _same(v, p, v.name)
             assert v.start == getattr(gains, p.name)
     for p in paper.OPTIONS:
@@ -137,12 +137,12 @@ def test_fmu_variables_are_the_declarations():
         assert controller[p.name].start == (p.items.index(p.default) + 1 if p.items else p.default)
     for f in robust.RUN_TIME:
         p = robust.ROBUST[f]
-        _same(controller[cp.robust_name(f)], p, f)
-        assert controller[cp.robust_name(f)].start == p.default
+        _same(controller[robust_name(f)], p, f)
+        assert controller[robust_name(f)].start == p.default
     for f in adaptive.RUN_TIME:
         p = adaptive.ADAPTIVE[f]
-        _same(controller[cp.adaptive_name(f)], p, f)
-        assert controller[cp.adaptive_name(f)].start == p.default
+        _same(controller[adaptive_name(f)], p, f)
+        assert controller[adaptive_name(f)].start == p.default
     for path, decl in (("plants/bilateral_motor_plant.py", MOTOR + NOISE),
                        ("plants/bilateral_transport_delay.py", DELAY),
                        ("plants/bilateral_signal_source.py", SIGNAL)):
@@ -157,9 +157,9 @@ def test_adaptive_relations_name_the_fmu_parameters():
                          (dict(f_init=45.0), "adaptive_f_init"), (dict(bp_low_hz=40.0), "adaptive_bp_low_hz"),
                          (dict(rho_acquire=0.95), "adaptive_rho_acquire"), (dict(gate_on=0.3), "adaptive_gate_on")):
         with pytest.raises(ValueError, match=rf"^{name} = "):
-            AdaptiveParameters(**change).validate(names=cp.ADAPTIVE_NAMES)
+            AdaptiveParameters(**change).validate(names=ADAPTIVE_NAMES)
     with pytest.raises(ValueError, match="robust_k1"):
-        AdaptiveParameters(robust=RobustParameters(k1=-1.0)).validate(names=cp.ADAPTIVE_NAMES)
+        AdaptiveParameters(robust=RobustParameters(k1=-1.0)).validate(names=ADAPTIVE_NAMES)
 
 
 def test_noise_seed_rule():
@@ -205,10 +205,10 @@ def test_run_spec_and_controller_config_are_the_declaration():
 
 def test_one_axis_table():
     from bilateral.control import lqg, pid_smith
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller import declarations, names
     from bilateral.parameters import axes, baselines
 
-    assert cp.AXES is axes.AXES and cp.SUFFIXES == ("s", "I")
+    assert declarations.AXES is axes.AXES and names.SUFFIXES is axes.SUFFIXES == ("s", "I")
     for decl in (robust.ROBUST, baselines.PID_SMITH, baselines.LQG):  # per-axis names end in _s / _I only
         assert not [n for n in decl.names if n.endswith("_i")], decl.names
     # the nominal motors and the RDOB weights: one declaration shared by the robust mode and the baselines

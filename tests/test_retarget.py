@@ -218,7 +218,7 @@ def test_designs_over_the_range_do_not_diverge(ks, ts, delay, noise):
     # FMU's own reader takes it (its run-time check: the filters belong to robust_K_*, robust_tau_*)
     from lxml import etree
 
-    from bilateral.fmi.controller_presets import robust_from_fmu
+    from bilateral.fmi.controller.from_fmu import robust_from_fmu
 
     root = etree.fromstring(dz.set_text(res, "grid").encode())
     values = {p.get("name")[len("controller."):]: float(p[0].get("value")) if p[0].tag.endswith("Real")
@@ -243,7 +243,7 @@ def _set_values(text: str) -> dict:
 def test_other_presets_retarget(preset, noise):
     """The adaptive and the paper preset designed for a motor half as strong and 2.5x slower: the set is taken by
     the controller FMU's reader of that preset, and the design does not diverge on a short bench."""
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.from_fmu import adaptive_from_fmu, paper_from_fmu
     from bilateral.retarget import design as dz
     from bilateral.retarget.plantfile import AxisPlant, PlantFile
 
@@ -252,12 +252,12 @@ def test_other_presets_retarget(preset, noise):
     res = dz.design(plant, preset, delay=0.02, noise=noise, bench=False)
     values = _set_values(dz.set_text(res, preset))
     if preset == "adaptive":
-        assert cp.adaptive_from_fmu(values).robust.params.K_s == 350.0
+        assert adaptive_from_fmu(values).robust.params.K_s == 350.0
     else:
         from bilateral.parameters.sampled import SAMPLED
 
         # parameters_for leaves divergence_bound at the FMU's default, as in the shipped paper sets
-        cfg, _ = cp.paper_from_fmu({"divergence_bound": SAMPLED["divergence_bound"].default, **values})
+        cfg, _ = paper_from_fmu({"divergence_bound": SAMPLED["divergence_bound"].default, **values})
         assert cfg.axes[0].model.a == res.params[1][0].a
     b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
     rec, _ = dz.run_bench(dz._controller(preset, res.params), b)

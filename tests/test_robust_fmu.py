@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from bilateral.control import robust as R
-from bilateral.fmi import controller_presets as CP
+from bilateral.fmi.controller.names import ROBUST_TAPS, SHARED, robust_name
+from bilateral.fmi.controller.to_fmu import robust_fmu_parameters
 from bilateral.project.records import trajectory
 from fmu_host import Instance, assert_state_round_trip
 from bilateral.sim import bench as B
@@ -49,7 +50,7 @@ def _controller(design, **fields):
 
 
 def _fmu_params(**fields) -> dict:
-    return {"preset": ROBUST, **{CP.robust_name(k): (bool(v) if k == "observer" else v) for k, v in fields.items()}}
+    return {"preset": ROBUST, **{robust_name(k): (bool(v) if k == "observer" else v) for k, v in fields.items()}}
 
 
 def _inputs(bench, traj, k):
@@ -91,9 +92,9 @@ def test_validates_and_declares_the_preset(fmu):
     assert (int(preset.min), int(preset.max)) == (1, 3)  # an Enumeration, written as Integer (libcosim)
     assert all(s in preset.description for s in ("1 = paper", "2 = robust", "3 = adaptive"))
     for f in R.TUNABLE_GAINS:
-        assert v[CP.robust_name(f)].variability == "tunable"
+        assert v[robust_name(f)].variability == "tunable"
     for f in ("K_s", "tau_I", "horizon", "mismatch_pole", "observer"):
-        assert v[CP.robust_name(f)].variability == "fixed"
+        assert v[robust_name(f)].variability == "fixed"
     assert v["robust_phi"].min == "0.0" and v["robust_mismatch_pole"].max == "1.0"
     assert v["robust_tau_I"].unit == "s" and v["robust_horizon"].type == "Integer"
     assert v["robust_observer"].type == "Boolean"
@@ -110,13 +111,13 @@ def test_every_robust_default_is_the_robust_mode(fmu, design):
     synthesised filters (build time), bit for bit."""
     md = fmpy.read_model_description(fmu)
     start = {x.name: x for x in md.modelVariables}
-    want = CP.robust_fmu_parameters(design)
-    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * CP.ROBUST_TAPS + 2 * 4  # + design, fp
+    want = robust_fmu_parameters(design)
+    assert len([n for n in want if n.startswith("robust_rdob_")]) == 2 * 4 * ROBUST_TAPS + 2 * 4  # + design, fp
     for name, value in want.items():
         s = start[name].start
         got = (s == "true") if isinstance(value, bool) else int(s) if isinstance(value, int) else float(s)
         assert got == value, name
-    assert set(CP.SHARED) <= set(want)  # shared with the paper preset, same defaults
+    assert set(SHARED) <= set(want)  # shared with the paper preset, same defaults
 
 
 # -- number for number -------------------------------------------------------------------------------

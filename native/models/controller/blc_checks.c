@@ -1,5 +1,5 @@
 /* BilateralController algorithm: the FMU names in the messages, the configuration's RDOB blocks and the
- * checks shared by the presets (the design fingerprints, controller_presets.check_designs; the divergence
+ * checks shared by the presets (the design fingerprints, controller.fingerprints.check_designs; the divergence
  * latch every preset's step ends with).  See blc_internal.h. */
 #include "blc_internal.h"
 #include "bl_fnv1a.h"
@@ -55,7 +55,7 @@ static double cfg_double(const blc_Config *c, size_t off)
     return x;
 }
 
-/* controller_presets.fingerprint: 64-bit FNV-1a over the bits of each covered value, 8 bytes
+/* controller.fingerprints.fingerprint: 64-bit FNV-1a over the bits of each covered value, 8 bytes
  * little-endian each (whatever the platform's byte order), folded to 31 bits */
 static long design_fingerprint(const blc_Config *c, const BLDesignBlock *b)
 {
@@ -69,7 +69,7 @@ static long design_fingerprint(const blc_Config *c, const BLDesignBlock *b)
     return (long)((h ^ (h >> 32)) & 0x7fffffffu);
 }
 
-/* controller_presets.check_designed_for: the block's run-time inputs equal, bit for bit, what it was designed for */
+/* controller.fingerprints.check_designed_for: the block's run-time inputs equal, bit for bit, what it was designed for */
 int blc_designed_for(const blc_Config *c, int block, char *why, size_t why_len)
 {
     const BLDesignBlock *b = &BLD_BLOCKS[block];
@@ -88,7 +88,7 @@ int blc_designed_for(const blc_Config *c, int block, char *why, size_t why_len)
     return BLC_OK;
 }
 
-/* controller_presets.check_designs: the last check of the set-up (docs/designs.md, no silent mismatch) */
+/* controller.fingerprints.check_designs: the last check of the set-up (docs/designs.md, no silent mismatch) */
 int blc_designs_check(const blc_Config *c, char *why, size_t why_len)
 {
     int used[6], n = 0, i;

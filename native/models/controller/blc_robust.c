@@ -153,8 +153,7 @@ int blc_robust_validate(const blc_Config *c, char *why, size_t why_len)
 static int rdob_check(const blc_Config *c, int narrow, char *why, size_t why_len)
 {
     char rb[40];
-    const char *hint = narrow ? "bilateral.fmi.controller_presets.adaptive_fmu_parameters(design_adaptive(...))"
-                              : "bilateral.fmi.controller_presets.robust_fmu_parameters(design_robust(RobustParameters(...)))";
+    const char *hint = narrow ? BLC_SYNTHESISE_ADAPTIVE : BLC_SYNTHESISE_ROBUST;
     int taps = narrow ? BLC_ADAPTIVE_TAPS : BLC_ROBUST_TAPS, i, k;
     for (i = 0; i < 2 && c->robust_observer; i++) {
         const double *qn = blc_rdob_poly(c, narrow, i, 0), *qd = blc_rdob_poly(c, narrow, i, 1);

@@ -1,5 +1,5 @@
 /* 64-bit FNV-1a, one byte at a time: the core's state checksum (native/core/bl_core.c) and the
- * controller's design fingerprints (bilateral.fmi.controller_presets.fingerprint) take it from here. */
+ * controller's design fingerprints (bilateral.fmi.controller.fingerprints.fingerprint) take it from here. */
 #ifndef BL_FNV1A_H
 #define BL_FNV1A_H
 

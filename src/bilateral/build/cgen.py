@@ -161,11 +161,11 @@ def ranges_header(name: str, groups: Mapping[str, Sequence]) -> str:
 
 
 def designs_table(blocks) -> str:
-    """The controller's design fingerprints in C (:data:`bilateral.fmi.controller_presets.DESIGN_BLOCKS`):
+    """The controller's design fingerprints in C (:data:`bilateral.fmi.controller.fingerprints.DESIGN_BLOCKS`):
     ``BLD_BLOCKS[]``, per block the preset, the messages' names, the config offsets of the run-time inputs,
     of the design parameters and of every value the fingerprint covers (in its order), and of the
     fingerprint; ``BLD_<preset>_<suffix>`` its index.  The algorithm computes and compares as
-    :func:`~bilateral.fmi.controller_presets.fingerprint` and :func:`~bilateral.fmi.controller_presets.check_design`."""
+    :func:`~bilateral.fmi.controller.fingerprints.fingerprint` and :func:`~bilateral.fmi.controller.fingerprints.check_designs`."""
     import re
 
     def off(name: str) -> str:
@@ -175,7 +175,7 @@ def designs_table(blocks) -> str:
         return f"offsetof(blc_Config, {c_name(name)})"
 
     n_in, n_hash = max(len(b.inputs) for b in blocks), max(len(b.hashed) for b in blocks)
-    lines = ["/* the design fingerprints (bilateral.fmi.controller_presets.DESIGN_BLOCKS): checked at set-up */",
+    lines = ["/* the design fingerprints (bilateral.fmi.controller.fingerprints.DESIGN_BLOCKS): checked at set-up */",
              f"#define BLD_MAX_INPUTS {n_in}", f"#define BLD_MAX_HASHED {n_hash}",
              "typedef struct {",
              "    const char *preset, *block, *designs, *fingerprint_name; /* names in the messages */",

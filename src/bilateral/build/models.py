@@ -93,11 +93,11 @@ class NoopFace:
 
 def _controller_extra(face) -> list[str]:
     """Which preset reads each parameter (0 all / not a parameter, 1 paper only, 2 robust (and adaptive),
-    3 adaptive only), from the declared variables (:func:`bilateral.fmi.controller_presets.paper_only`,
+    3 adaptive only), from the declared variables (:func:`bilateral.fmi.controller.declarations.paper_only`,
     ``robust_only``, ``adaptive_only``: what the face's PAPER_ONLY / ROBUST_ONLY / ADAPTIVE_ONLY are)."""
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.declarations import adaptive_only, paper_only, robust_only
 
-    paper, robust, adaptive = (set(f(face.variables)) for f in (cp.paper_only, cp.robust_only, cp.adaptive_only))
+    paper, robust, adaptive = (set(f(face.variables)) for f in (paper_only, robust_only, adaptive_only))
     of = [1 if v.name in paper else 2 if v.name in robust else 3 if v.name in adaptive else 0 for v in face.variables]
     rows = [", ".join(map(str, of[i:i + 32])) for i in range(0, len(of), 32)]
     return ["/* 1: read by the paper preset only, 2: by the robust and adaptive presets (ROBUST_ONLY), 3: by the",
@@ -125,13 +125,13 @@ def models() -> dict[str, NativeModel]:
 
 
 def _controller_ranges() -> dict:
-    from bilateral.fmi.controller_presets import range_groups
+    from bilateral.fmi.controller.declarations import range_groups
 
     return range_groups()
 
 
 def _controller_designs() -> str:
-    from bilateral.fmi.controller_presets import DESIGN_BLOCKS
+    from bilateral.fmi.controller.fingerprints import DESIGN_BLOCKS
 
     return designs_table(DESIGN_BLOCKS) + controller_config.controller_fields_table()
 

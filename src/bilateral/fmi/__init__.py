@@ -5,8 +5,9 @@
 - :mod:`bilateral.fmi.face` -- :class:`FmuFace`: the base class of every
   face (calling sequence, input/parameter checks, fixed step, full FMU state,
   no exception ever escapes into pythonfmu).
-- :mod:`bilateral.fmi.controller_presets` -- the controller face's presets:
-  its declared variables, their defaults, ranges and design blocks.
+- :mod:`bilateral.fmi.controller` -- the controller face's presets, a module per
+  job: names, declared variables, run time (from the FMU's values), design time
+  (to the FMU's values), design fingerprints.
 - :mod:`bilateral.fmi.boot` -- the bootstrap each FMU's script runs first
   (bundled as resources/bilateral_fmu_boot.py).
 - :mod:`bilateral.fmi.preload` -- slycot loaded before any FMU's library.

@@ -26,7 +26,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from bilateral.control.plant import identify
-from bilateral.fmi import controller_presets as cp
+from bilateral.fmi.controller.names import ADAPTIVE, ROBUST, enum_value
+from bilateral.fmi.controller.to_fmu import adaptive_fmu_parameters, paper_axis_fmu_parameters, robust_fmu_parameters
 from bilateral.parameters import paper
 from bilateral.parameters.axes import AXES, NAMES
 from bilateral.parameters.motor import MOTOR, noise_seeds
@@ -44,12 +45,12 @@ SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SUFFIX = {a.name: a.suffix for a in AXES}
 DISTURBANCE = {a.name: f"disturbance_{a.suffix}" for a in AXES}
 DELAY = {a.name: f"delay_{a.suffix}" for a in AXES}
-MOTOR_MODEL = {"continuous": cp.enum_value(MOTOR["model"], "continuous"),
-               "printed": cp.enum_value(MOTOR["model"], "printed-discrete")}
+MOTOR_MODEL = {"continuous": enum_value(MOTOR["model"], "continuous"),
+               "printed": enum_value(MOTOR["model"], "printed-discrete")}
 
 
 def _signal(prefix: str, sig: Signal) -> dict:
-    return {f"{prefix}.kind": cp.enum_value(SIGNAL["kind"], sig.kind), f"{prefix}.amplitude": sig.amplitude,
+    return {f"{prefix}.kind": enum_value(SIGNAL["kind"], sig.kind), f"{prefix}.amplitude": sig.amplitude,
             f"{prefix}.frequency": sig.frequency, f"{prefix}.phase": sig.phase,
             f"{prefix}.offset": sig.offset, f"{prefix}.start_time": sig.start_time}
 
@@ -85,12 +86,12 @@ def parameters_for(spec: sc.RunSpec) -> dict:
         p[f"{m}.meas_noise_seed"], p[f"{m}.enc_noise_seed"] = noise_seeds(spec.seed, i)  # as scenarios.build
         p[f"{DELAY[axis]}.D"] = spec.delay * spec.dt
         rdob = sc.rdob_design(model, spec.gamma) if spec.observer == "rdob" else None
-        axis_params = cp.paper_axis_fmu_parameters(index, gains.get(axis, sc.NSMP_GAINS[axis]), model, rdob)
+        axis_params = paper_axis_fmu_parameters(index, gains.get(axis, sc.NSMP_GAINS[axis]), model, rdob)
         p.update((f"controller.{k}", v) for k, v in axis_params.items())
-    p["controller.structure"] = cp.enum_value(paper.STRUCTURE, "unilateral" if single else spec.structure)
+    p["controller.structure"] = enum_value(paper.STRUCTURE, "unilateral" if single else spec.structure)
     p["controller.beta"] = spec.beta
     for key in ("solve", "predictor", "switching", "observer"):
-        p[f"controller.{key}"] = cp.enum_value(paper.OPTIONS[key], getattr(spec, key))
+        p[f"controller.{key}"] = enum_value(paper.OPTIONS[key], getattr(spec, key))
     p["controller.delay"] = spec.delay
     p["controller.encoder_delay"] = 0
     p["controller.preview"] = spec.preview
@@ -128,20 +129,20 @@ def robust_controller(spec: sc.RunSpec, params=None) -> dict:
     params = params or robust.RobustParameters()
     if (params.delay, params.dt) != (spec.delay, spec.dt):
         raise ValueError(f"robust parameters delay/dt {params.delay}/{params.dt} != the spec's {spec.delay}/{spec.dt}")
-    values = cp.robust_fmu_parameters(robust.design_robust(params))
-    return {"controller.preset": cp.ROBUST, **{f"controller.{k}": v for k, v in values.items()}}
+    values = robust_fmu_parameters(robust.design_robust(params))
+    return {"controller.preset": ROBUST, **{f"controller.{k}": v for k, v in values.items()}}
 
 
 def adaptive_controller(spec: sc.RunSpec, params=None) -> dict:
     """``controller.*`` of the adaptive preset (``preset = 3``): every parameter it reads (the robust preset's
-    and adaptive_*, :func:`bilateral.fmi.controller_presets.adaptive_fmu_parameters`; DESIGN TIME, python-control)."""
+    and adaptive_*, :func:`bilateral.fmi.controller.to_fmu.adaptive_fmu_parameters`; DESIGN TIME, python-control)."""
     from bilateral.control import adaptive
 
     params = params or adaptive.AdaptiveParameters()
     if (params.robust.delay, params.robust.dt) != (spec.delay, spec.dt):
         raise ValueError("adaptive parameters delay/dt differ from the spec's")
-    values = cp.adaptive_fmu_parameters(adaptive.design_adaptive(params))
-    return {"controller.preset": cp.ADAPTIVE, **{f"controller.{k}": v for k, v in values.items()}}
+    values = adaptive_fmu_parameters(adaptive.design_adaptive(params))
+    return {"controller.preset": ADAPTIVE, **{f"controller.{k}": v for k, v in values.items()}}
 
 
 PARAMETER_SETS: dict = {

@@ -205,12 +205,12 @@ def _paper_design(motors, delay, dt):
 def _paper_controller_entries(spec, cfg, models, rdobs) -> dict:
     """The paper preset's ``controller.*``: :func:`bilateral.project.parameter_sets.parameters_for` of the spec,
     each axis' nominal model and RDOB replaced by the retargeted ones (the same writer, paper_axis_fmu_parameters)."""
-    from bilateral.fmi import controller_presets as cp
+    from bilateral.fmi.controller.to_fmu import paper_axis_fmu_parameters
     from bilateral.project import parameter_sets
 
     p = {k: v for k, v in parameter_sets.parameters_for(spec).items() if k.startswith("controller.")}
     for index, (ax, model, rdob) in enumerate(zip(cfg.axes, models, rdobs)):
-        p.update((f"controller.{k}", v) for k, v in cp.paper_axis_fmu_parameters(index, ax.gains, model, rdob).items())
+        p.update((f"controller.{k}", v) for k, v in paper_axis_fmu_parameters(index, ax.gains, model, rdob).items())
     return p
 
 
