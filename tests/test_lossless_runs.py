@@ -539,7 +539,7 @@ def test_memory_is_flat_over_a_streamed_run(fmus, tmp_path):
 @pytest.mark.parametrize("name", ["BilateralController", "MotorPlant", "SignalSource", "TransportDelay"])
 def test_300_instantiate_free_cycles_grow_rss_by_at_most_5_mb(built_fmus, tmp_path, name):
     # 50 warm-up cycles first: the first instances pay one-time costs (imports, caches, allocator
-    # arenas); pythonfmu 0.7 itself still leaks a little per instance (see bilateral/fmi/face.py)
+    # arenas); pythonfmu 0.7 itself still leaks a little per instance (see bilateral/fmi/class_reuse.py)
     r = subprocess.run([sys.executable, "-c", _CYCLES, str(built_fmus / f"{name}.fmu"), "300", "50"],
                        env=_env(tmp_path), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -553,17 +553,17 @@ def test_a_re_executed_fmu_script_reuses_its_class():
     the class statement then gives back the module's class (nothing new to leak)."""
     import types
 
-    from bilateral.fmi import face
+    from bilateral.fmi import class_reuse
 
     src = ("from bilateral.fmi.face import FmuFace\nfrom bilateral.fmi.variables import Var, declare\n"
            "class Probe(FmuFace):\n    variables = declare(Var('y', 'output'))\n")
     mod = types.ModuleType("probe_script")
     exec(compile(src, "probe_script", "exec"), mod.__dict__)
     first = mod.Probe
-    pinned = len(face._PINNED)
+    pinned = len(class_reuse._PINNED)
     local: dict = {}
     exec(compile(src, "probe_script", "exec"), mod.__dict__, local)  # what pythonfmu does
-    assert local["Probe"] is first and len(face._PINNED) == pinned + 1
+    assert local["Probe"] is first and len(class_reuse._PINNED) == pinned + 1
     exec(compile(src, "probe_script", "exec"), mod.__dict__)  # an ordinary re-import: a new class
     assert mod.Probe is not first
 

@@ -7,7 +7,7 @@
  * names (BLFace): the core writes every message with them where the message is made, so an
  * FMI 3.0 FMU refuses what its FMI 2.0 twin refuses, with the same status, in FMI 3.0's words.
  *
- * The rules are the pythonfmu edition's (src/bilateral/fmi/face.py), with the statuses a C FMU
+ * The rules are the pythonfmu edition's (src/bilateral/fmi/face.py, access.py, fmu_state.py), with the statuses a C FMU
  * can give:
  *
  *   BL_ERROR    invalid argument (NULL, unknown value reference, wrong type, NaN/inf, out of

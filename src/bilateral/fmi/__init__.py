@@ -4,7 +4,10 @@
   variables declared in exactly one place.
 - :mod:`bilateral.fmi.face` -- :class:`FmuFace`: the base class of every
   face (calling sequence, input/parameter checks, fixed step, full FMU state,
-  no exception ever escapes into pythonfmu).
+  no exception ever escapes into pythonfmu), with its getters and setters
+  (:mod:`bilateral.fmi.access`), its FMU state (:mod:`bilateral.fmi.fmu_state`),
+  the calling-sequence modes (:mod:`bilateral.fmi.modes`) and the class reuse
+  that stops pythonfmu's per-instantiation leak (:mod:`bilateral.fmi.class_reuse`).
 - :mod:`bilateral.fmi.controller` -- the controller face's presets, a module per
   job: names, declared variables, run time (from the FMU's values), design time
   (to the FMU's values), design fingerprints.

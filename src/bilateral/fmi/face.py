@@ -20,6 +20,12 @@ and implements a few model hooks; this class does everything FMI:
   exception makes pythonfmu release the instance twice and the host crashes
   later in garbage collection).
 
+The getters and setters are :class:`bilateral.fmi.access.ValueAccess`, the FMU
+state :class:`bilateral.fmi.fmu_state.FmuState` (mixed in); the metaclass that
+keeps pythonfmu from leaking a class per instantiation is
+:class:`bilateral.fmi.class_reuse.OneClassPerModule`; the calling-sequence
+modes are :mod:`bilateral.fmi.modes`.
+
 What pythonfmu 0.7.0 maps return values to (``PySlaveInstance.cpp``,
 ``fmi2.cpp``): only ``do_step`` has a meaningful return value -- truthy ->
 fmi2OK, falsy -> fmi2Discard (and ``fmi2GetBooleanStatus(fmi2Terminated)``
@@ -31,7 +37,6 @@ status error at once and makes the next ``doStep`` return fmi2Discard.
 
 from __future__ import annotations
 
-import copy
 import functools
 import json
 import math
@@ -46,58 +51,20 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from .access import ValueAccess
+from .class_reuse import OneClassPerModule
+from .fmu_state import FmuState
+from .modes import DEFAULT, ERROR, INIT_MODE, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED
 from .variables import Var, Variables
 
 #: name of the file that the build (bilateral.build.python_edition) writes into each FMU's resources
 BUILD_INFO = "bilateral_fmu_build.json"
-STATE_FORMAT = "bilateral-fmu-state/1"
-
-# calling-sequence modes (the FMI 2.0 co-simulation state machine)
-INSTANTIATED = "instantiated"
-INIT_MODE = "initializationMode"
-STEP_COMPLETE = "stepComplete"
-STEP_FAILED = "stepFailed"
-TERMINATED = "terminated"
-ERROR = "error"
 
 _PYFMU_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_DEFAULT = {"Real": 0.0, "Integer": 0, "Enumeration": 1, "Boolean": False, "String": ""}
 _MAX_MSG = 1500  # fmpy's logger proxy formats into a 2048-byte buffer
 #: digest of the host's ``bilateral`` package per folder, computed at the first instantiation
 #: (the package a process imported does not change under it)
 _HOST_DIGESTS: dict = {}
-#: generated accessors kept per instance and kind (a host that asks for ever new lists of value
-#: references gets correct answers without the cache)
-_MAX_ACCESSORS = 256
-
-
-def _getter(names: tuple, cast: str):
-    """``f(values) -> [cast(values[n0]), cast(values[n1]), ...]`` for one list of value references
-    (a list display, no comprehension frame: the getters run once per FMU and step)."""
-    items = ", ".join(f"c(v[{n!r}])" for n in names)
-    ns: dict = {}
-    exec(f"def get(v, c={cast}):\n    return [{items}]\n", {}, ns)
-    return ns["get"]
-
-
-def _setter(names: tuple):
-    """``f(store, values) -> bool`` for one list of free Real inputs: stores the values and
-    returns True if every value is finite, else stores nothing and returns False."""
-    xs = [f"x{i}" for i in range(len(names))]
-    lines = [f"def put(store, values):",
-             f"    {', '.join(xs)}, = values",
-             # x - x is 0.0 for finite values, NaN for NaN and +-inf
-             f"    if {' or '.join(f'{x} - {x} != 0.0' for x in xs)}:",
-             "        return False"]
-    lines += [f"    store[{n!r}] = {x}" for n, x in zip(names, xs)]
-    lines.append("    return True")
-    ns: dict = {}
-    exec("\n".join(lines) + "\n", {}, ns)
-    return ns["put"]
-
-
-#: module namespaces kept alive on behalf of pythonfmu (see _OneClassPerModule)
-_PINNED: list = []
 
 
 def _fmi_call(call: str, allowed: tuple):
@@ -116,48 +83,7 @@ def _fmi_call(call: str, allowed: tuple):
     return wrap
 
 
-class _OneClassPerModule(type(Fmi2Slave)):
-    """Re-running an FMU script's ``class`` statement gives back the module's existing class.
-
-    pythonfmu 0.7.0 (``findClass`` in ``PySlaveInstance.cpp``) imports the script as a module
-    once, then at *every* ``fmi2Instantiate`` executes the script's source again with the
-    module's namespace as globals and a fresh dict as locals, and instantiates the module's
-    class (``getattr(module, name)``), not the one that second execution made.  That new class
-    is garbage, but pythonfmu leaks it (a ``PySequence_List`` of its ``__mro__`` is never
-    released): about 170 kB per instantiate for the controller.  Returning the module's class
-    from the re-executed statement leaves nothing new to leak.
-
-    The same function also ``Py_DECREF``s the module's namespace, which it only borrowed, once per
-    instantiate; the leaked classes' functions used to make up for it.  So a reused class pins
-    the namespace once in ``_PINNED`` (8 bytes per instantiate instead of ~170 kB).
-    """
-
-    def __new__(mcls, name, bases, ns, **kwargs):
-        existing = _module_class(name, ns)
-        if existing is not None:
-            return existing
-        return super().__new__(mcls, name, bases, ns, **kwargs)
-
-
-def _module_class(name: str, ns: dict):
-    """The module's class ``name`` if this class statement is pythonfmu re-running a script's
-    module-level code with separate locals (else None)."""
-    try:
-        frame = sys._getframe(2)  # the statement's frame (1 is _OneClassPerModule.__new__)
-    except ValueError:  # pragma: no cover
-        return None
-    g = frame.f_globals
-    if frame.f_code.co_name != "<module>" or frame.f_locals is g or "<locals>" in ns.get("__qualname__", "<locals>"):
-        return None
-    existing = g.get(name)
-    if (isinstance(existing, _OneClassPerModule) and existing.__module__ == ns.get("__module__")
-            and existing.__qualname__ == ns.get("__qualname__") and g.get("__name__") == existing.__module__):
-        _PINNED.append(g)
-        return existing
-    return None
-
-
-class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
+class FmuFace(ValueAccess, FmuState, Fmi2Slave, metaclass=OneClassPerModule):
     """Base class of every bilateral FMU face.  See the module docstring.
 
     Class attributes a face sets:
@@ -250,7 +176,7 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
     def _register(self) -> None:
         decl = type(self).variables
         for vr, var in enumerate(decl):
-            self.values[var.name] = var.start if var.start is not None else _DEFAULT[var.type]
+            self.values[var.name] = var.start if var.start is not None else DEFAULT[var.type]
             self._specs[vr] = var
             if var.causality == "input" and var.type == "Real" and var.min is None and var.max is None:
                 self._free_real_inputs[vr] = var.name
@@ -480,12 +406,7 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
                 d = abs(t - self.time)  # (d <= tol * max(1, |t|), without the call)
                 if (h > 0.0 and (ref is None or abs(h - ref) <= tol * ref)
                         and (d <= tol or d <= tol * abs(t))):
-                    try:
-                        self.step(t, h)
-                    except ValueError as exc:
-                        return self._refuse_step(str(exc))
-                    self.time = t + h
-                    return True
+                    return self._advance(t, h)
             return self._do_step_checked(current_time, step_size)
         except BaseException as exc:
             self._fault("doStep", exc)
@@ -550,224 +471,24 @@ class FmuFace(Fmi2Slave, metaclass=_OneClassPerModule):
                 except ValueError as exc:
                     return self._refuse_step(f"tunable parameter change refused: {exc}")
                 self._step_ref = self._reference_step()
-            try:
-                self.step(t, h)
-            except ValueError as exc:
-                return self._refuse_step(str(exc))
-            self.time = t + h
-            return True
+            return self._advance(t, h)
         except BaseException as exc:
             self._fault("doStep", exc)
             return False
+
+    def _advance(self, t: float, h: float) -> bool:
+        """The model stepped from t to t + h (a ValueError refuses the step)."""
+        try:
+            self.step(t, h)
+        except ValueError as exc:
+            return self._refuse_step(str(exc))
+        self.time = t + h
+        return True
 
     @_fmi_call("terminate", (STEP_COMPLETE, STEP_FAILED, ERROR))
     def terminate(self):
         if self.mode != ERROR:
             self.mode = TERMINATED
-
-    # getters: always return exactly len(vrs) values of the right Python type,
-    # or pythonfmu's C++ reads past the list with an exception pending.
-    def _get(self, kind: str, vrs, cast):
-        try:
-            if self._dirty and self.mode == INIT_MODE:
-                # outputs read during initialization: compute them now
-                if not self._check_all_parameters():
-                    self._build(start=True)
-            values = self.values
-            names = self._names
-            specs = self._specs
-            out = []
-            for vr in vrs:
-                spec = specs.get(vr)
-                if spec is None or spec.pythonfmu_type != kind:
-                    self._fail(f"get{kind}: value reference {vr} is not a {kind} variable")
-                    out.append(cast(_DEFAULT[kind]) if kind != "Real" else math.nan)
-                else:
-                    out.append(cast(values[names[vr]]))
-            return out
-        except BaseException as exc:
-            self._fault(f"get{kind}", exc)
-            return [math.nan if kind == "Real" else cast(_DEFAULT[kind]) for _ in vrs]
-
-    def _fast_getter(self, cache: dict, names: dict, key: tuple, cast: str):
-        """The generated getter of ``key`` (None if a reference is not of the type)."""
-        try:
-            f = _getter(tuple(names[vr] for vr in key), cast)
-        except KeyError:
-            f = None
-        if len(cache) < _MAX_ACCESSORS:
-            cache[key] = f
-        return f
-
-    def _get_numbers(self, vrs, kind: str, getters: dict, names: dict, cast_name: str, cast):
-        try:
-            if not self._dirty or self.mode != INIT_MODE:
-                # fast path: a generated getter per list of value references (Reals, Integers)
-                key = tuple(vrs)
-                f = getters.get(key)
-                if f is None and key not in getters:
-                    f = self._fast_getter(getters, names, key, cast_name)
-                if f is not None:
-                    return f(self.values)
-        except BaseException:
-            pass
-        return self._get(kind, vrs, cast)
-
-    def get_real(self, vrs):
-        return self._get_numbers(vrs, "Real", self._real_getters, self._real_names, "float", float)
-
-    def get_integer(self, vrs):
-        return self._get_numbers(vrs, "Integer", self._int_getters, self._int_names, "int", int)
-
-    def get_boolean(self, vrs):
-        return self._get("Boolean", vrs, bool)
-
-    def get_string(self, vrs):
-        return self._get("String", vrs, str)
-
-    def _set(self, kind: str, vrs, values) -> None:
-        try:
-            mode = self.mode
-            for vr, value in zip(vrs, values):
-                spec = self._specs.get(vr)
-                if spec is None or spec.pythonfmu_type != kind:
-                    self._fail(f"set{kind}: value reference {vr} is not a {kind} variable")
-                    continue
-                name = spec.name
-                if spec.causality == "output":
-                    self._reject(name, value, "it is an output and cannot be set")
-                    continue
-                if mode in (STEP_FAILED, TERMINATED, ERROR):
-                    self._reject(name, value, f"variables cannot be set in mode {mode}")
-                    continue
-                if mode == STEP_COMPLETE and spec.causality == "parameter":
-                    if spec.variability == "fixed":
-                        self._reject(
-                            name, value,
-                            f"{name} is a fixed parameter; it cannot be changed after initialization "
-                            f"(it stays {self.values[name]!r})",
-                        )
-                        continue
-                reason = spec.check_value(value)
-                if reason:
-                    self._reject(name, value, reason)
-                    continue
-                self.values[name] = spec.coerce(value)
-                if self._rejected:
-                    self._rejected.pop(name, None)
-                if mode == STEP_COMPLETE:
-                    if spec.causality == "parameter":
-                        self._retuned.add(name)
-                else:  # before the end of initialization: outputs read now must be recomputed
-                    self._dirty = True
-        except BaseException as exc:
-            self._fault(f"set{kind}", exc)
-
-    def set_real(self, vrs, values):
-        try:
-            # fast path: inputs without min/max in stepComplete, every value finite; a generated
-            # setter per list of value references (anything else: the checked path)
-            if self.mode == STEP_COMPLETE:
-                key = tuple(vrs)
-                put = self._real_setters.get(key)
-                if put is None and key not in self._real_setters:
-                    free = self._free_real_inputs
-                    put = _setter(tuple(free[vr] for vr in key)) if key and all(vr in free for vr in key) else None
-                    if len(self._real_setters) < _MAX_ACCESSORS:
-                        self._real_setters[key] = put
-                if put is not None and len(values) == len(key) and put(self.values, values):
-                    if self._rejected:
-                        for vr in key:
-                            self._rejected.pop(self._free_real_inputs[vr], None)
-                    return
-        except BaseException:
-            pass
-        self._set("Real", vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._set("Integer", vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._set("Boolean", vrs, values)
-
-    def set_string(self, vrs, values):
-        self._set("String", vrs, values)
-
-    # ------------------------------------------------------------ FMU state
-    def _get_fmu_state(self):
-        try:
-            return {
-                "format": STATE_FORMAT,
-                "model": self.modelName,
-                "mode": self.mode,
-                "time": self.time,
-                "stop_time": self.stop_time,
-                "latched_step": self.latched_step,
-                "first_step_done": self.first_step_done,
-                "step_ref": self._step_ref,
-                "built": self.built,
-                "dirty": self._dirty,
-                "values": dict(self.values),
-                "rejected": dict(self._rejected),
-                "errors": list(self._errors),
-                "retuned": sorted(self._retuned),
-                "model_state": copy.deepcopy(self.get_state()) if self.built else None,
-            }
-        except BaseException as exc:
-            self._fault("getFMUstate", exc)
-            return {"format": "invalid", "reason": f"getFMUstate failed: {exc!r}"}
-
-    def _set_fmu_state(self, state):
-        try:
-            if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
-                reason = state.get("reason") if isinstance(state, dict) else None
-                self._fail(f"setFMUstate: not a state of this FMU ({reason or 'unknown format'})")
-                return
-            if state.get("model") != self.modelName:
-                self._fail(f"setFMUstate: state of model {state.get('model')!r}, this is {self.modelName!r}")
-                return
-            decl = type(self).variables
-            values = dict(state["values"])
-            if set(values) != {v.name for v in decl}:
-                self._fail("setFMUstate: the state's variables do not match this FMU")
-                return
-            for var in decl:
-                values[var.name] = var.coerce(values[var.name])
-            self.values = values
-            self.time = float(state["time"])
-            self.stop_time = state["stop_time"]
-            self.latched_step = state["latched_step"]
-            self.first_step_done = bool(state["first_step_done"])
-            self._step_ref = state.get("step_ref")
-            self._rejected = dict(state["rejected"])
-            self._errors = list(state["errors"])
-            self._retuned = set(state["retuned"])
-            self.mode = state["mode"]
-            if state["built"]:
-                reason = self._build(start=False)
-                if reason:
-                    self._fail(f"setFMUstate: {reason}")
-                    return
-                self.set_state(copy.deepcopy(state["model_state"]))
-            else:
-                self.built = False
-            self._dirty = bool(state["dirty"])
-        except BaseException as exc:
-            self._fault("setFMUstate", exc)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
-        try:
-            return json.dumps(state, allow_nan=True, separators=(",", ":")).encode("utf-8")
-        except BaseException as exc:
-            return json.dumps({"format": "invalid", "reason": f"serialization failed: {exc!r}"}).encode()
-
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes):
-        try:
-            return json.loads(bytes(data).decode("utf-8"))
-        except BaseException as exc:
-            return {"format": "invalid", "reason": f"deserialization failed: {exc!r}"}
 
     def _get_log_queue(self):
         return self.log_queue
