@@ -97,6 +97,10 @@ typedef struct {
     double time, start_time, stop_time, latched_step;
     uint64_t checksum, reserved;
 } SavedState;
+/* X(field): the instance's fields a state carries, the same name in BLInstance and SavedState */
+#define BL_SAVED_FIELDS(X) \
+    X(mode) X(stop_defined) X(first_step_done) X(built) X(dirty) X(retune_pending) \
+    X(time) X(start_time) X(stop_time) X(latched_step)
 
 /* Clear a magic number so that a later call with the freed pointer is refused (best effort).  A
  * plain `x->magic = 0; free(x);` is a dead store the optimiser removes (the object's lifetime
@@ -544,17 +548,10 @@ static void save_into(const BLInstance *c, SavedState *s) {
     s->total = saved_size(c);
     s->nvars = nv;
     s->state_size = c->state_size;
-    s->mode = c->mode;
-    s->stop_defined = c->stop_defined;
-    s->first_step_done = c->first_step_done;
-    s->built = c->built;
-    s->dirty = c->dirty;
-    s->retune_pending = c->retune_pending;
+#define BL_SAVE(f) s->f = c->f;
+    BL_SAVED_FIELDS(BL_SAVE)
+#undef BL_SAVE
     s->pad = 0;
-    s->time = c->time;
-    s->start_time = c->start_time;
-    s->stop_time = c->stop_time;
-    s->latched_step = c->latched_step;
     s->checksum = 0;
     s->reserved = 0;
     memcpy(p, c->v, nv * sizeof(double));
@@ -723,16 +720,9 @@ int bl_core_set_state(BLInstance *c, const void *state) {
     memcpy(c->changed, p, nv);
     p += (nv + 7u) & ~(size_t)7u;
     if (c->state_size) memcpy(c->state, p, c->state_size);
-    c->mode = s->mode;
-    c->stop_defined = s->stop_defined;
-    c->first_step_done = s->first_step_done;
-    c->built = s->built;
-    c->dirty = s->dirty;
-    c->retune_pending = s->retune_pending;
-    c->time = s->time;
-    c->start_time = s->start_time;
-    c->stop_time = s->stop_time;
-    c->latched_step = s->latched_step;
+#define BL_RESTORE(f) c->f = s->f;
+    BL_SAVED_FIELDS(BL_RESTORE)
+#undef BL_RESTORE
     return BL_OK;
 }
 
