@@ -278,27 +278,12 @@ static double now_ns(void) {
 }
 
 int main(int argc, char **argv) {
-    char line[8192];
-    FILE *in = argc > 1 ? fopen(argv[1], "r") : stdin;
-    if (!in) {
-        fprintf(stderr, "cannot open %s\n", argv[1]);
-        return 2;
-    }
-    setvbuf(stdout, NULL, _IOLBF, 0);
-    while (fgets(line, sizeof line, in)) {
-        char *tok[64];
-        int n = 0;
+    char line[8192], *tok[64];
+    int n;
+    FILE *in = open_script(argc, argv);
+    if (!in) return 2;
+    while ((n = next_command(in, line, (int)sizeof line, tok, 64)) > 0) {
         Fmu *f;
-        for (char *s = strtok(line, " \t\r\n"); s && n < 64; s = strtok(NULL, " \t\r\n")) tok[n++] = s;
-        if (n == 0 || tok[0][0] == '#') continue;
-        if (strcmp(tok[0], "maps") == 0) {
-            printf("= %s\n", python_mapped() ? "python" : "none");
-            continue;
-        }
-        if (n < 2) {
-            printf("= bad-command\n");
-            continue;
-        }
         f = &fmus[atoi(tok[1]) % MAX_FMUS];
         if (strcmp(tok[0], "load") == 0 && n >= 3) {
             if (load(f, tok[2])) return 3;

@@ -37,4 +37,33 @@ static int python_mapped(void) {
     return found;
 }
 
+/* The script: the file argv[1], else stdin (NULL and a message if it cannot be opened); answers line-buffered */
+static FILE *open_script(int argc, char **argv) {
+    FILE *in = argc > 1 ? fopen(argv[1], "r") : stdin;
+    if (!in) fprintf(stderr, "cannot open %s\n", argv[1]);
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    return in;
+}
+
+/* The script's next command, ``line`` split at blanks into ``tok`` (at most ``max`` words): the number of
+ * words (>= 2: a command and an FMU id), 0 at the end of the script.  Blank and comment lines are skipped,
+ * "maps" is answered here (is a libpython mapped into the host?), a lone word is a bad command. */
+static int next_command(FILE *in, char *line, int size, char **tok, int max) {
+    while (fgets(line, size, in)) {
+        int n = 0;
+        for (char *s = strtok(line, " \t\r\n"); s && n < max; s = strtok(NULL, " \t\r\n")) tok[n++] = s;
+        if (n == 0 || tok[0][0] == '#') continue;
+        if (strcmp(tok[0], "maps") == 0) {
+            printf("= %s\n", python_mapped() ? "python" : "none");
+            continue;
+        }
+        if (n < 2) {
+            printf("= bad-command\n");
+            continue;
+        }
+        return n;
+    }
+    return 0;
+}
+
 #endif
