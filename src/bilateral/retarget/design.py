@@ -16,6 +16,9 @@ The weights follow the plant and the specification (docs/retarget.md):
 - ``--band f1-f2``: the W_S corner of both axes at :data:`BAND_CORNER` x f2 (the shipped scan mirror's 8 Hz
   for its 2.5 Hz disturbance), and the bench's disturbance a sine at f2;
 - ``--noise``: W_KS scaled with the noise (0.3 at the paper's 0.01 rad), within :data:`WKS_SCALE`;
+- where that design misses the target on the predicting bench (the robust preset; e.g. twice the paper's noise on
+  strong motors), a small deterministic search (:func:`tune_to_noise`): W_KS per axis over :data:`WKS_CANDIDATES`,
+  then the outer loop's gains over :data:`GAIN_SCALES`, the predicted sync rms as the cost;
 - where the realisation fails at the rule's gamma, gamma is raised (:data:`GAMMA_MARGINS`) and lf relaxed
   (:data:`LF_RELAXATION`) before the design is refused.
 
@@ -28,6 +31,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 from bilateral.control.plant import identify
 from bilateral.parameters.axes import AXES, NAMES
@@ -70,6 +74,17 @@ paper's motors, 20 ms, the paper's noise) on the same bench; beyond, ``design`` 
 paper's noise on the fast motors, docs/retarget.md)."""
 OWN_DELAY_S = 0.020
 """The shipped presets' own measurement delay (s)."""
+WKS_CANDIDATES = (1.0, 1.0 / 3.0)
+"""W_KS as multiples of the shipped one (0.3) that :func:`tune_to_noise` tries per axis besides the noise rule's:
+W_KS bounds K S = Q / G, so for a strong motor (large |G|) it hardly bounds Q, through which the encoder noise
+reaches the angle, and a smaller W_KS buys a deeper S at the disturbance for little noise (measured,
+docs/retarget.md); for a weak motor the rule's larger W_KS is better."""
+GAIN_SCALES = (0.5, 0.25)
+"""Multiples of the outer loop's gains (the reaching law's k1 and k3 and the bilateral coupling beta, eq. 33, 37)
+that :func:`tune_to_noise` tries after W_KS: the sliding-mode law acts on the Smith predictor's measured mismatch,
+which carries the delayed position noise and the RDOB's residual; gentler gains pass less of it."""
+OUTER_GAINS = ("k1", "k3", "beta")
+"""The run-time gains :data:`GAIN_SCALES` multiplies."""
 
 PAPER_MOTORS = tuple(identify(m) for m in _bench.MODELS)
 
@@ -106,14 +121,20 @@ def _spec(delay: int, dt: float):
     return sc.RunSpec(delay=delay, dt=dt)
 
 
-def _weights(band, noise, dt):
-    """``{field: value}`` of the robust RDOB weights for the band and the noise."""
+def _wks_scale(noise: float) -> float:
+    """The noise rule: W_KS / the shipped W_KS = noise / 0.01 within :data:`WKS_SCALE`."""
+    return min(max(noise / PAPER_NOISE, WKS_SCALE[0]), WKS_SCALE[1]) if noise > 0 else WKS_SCALE[0]
+
+
+def _weights(band, noise, dt, wks_scales=None):
+    """``{field: value}`` of the robust RDOB weights for the band and the noise (``wks_scales``: per axis, W_KS
+    as a multiple of the shipped one in place of the noise rule's)."""
     from bilateral.control.robust import RobustParameters
 
     d = RobustParameters()
     out = {}
-    scale = min(max(noise / PAPER_NOISE, WKS_SCALE[0]), WKS_SCALE[1]) if noise > 0 else WKS_SCALE[0]
-    for a in AXES:
+    scales = wks_scales or (_wks_scale(noise),) * len(AXES)
+    for a, scale in zip(AXES, scales):
         out[f"wks_{a.suffix}"] = getattr(d, f"wks_{a.suffix}") * scale
         if band is not None:
             out[f"ws_band_hz_{a.suffix}"] = BAND_CORNER * band[1]
@@ -313,6 +334,8 @@ def design(plant, preset: str = "robust", delay: float | None = None, noise: flo
     if preset == "robust":
         extra = _weights(band, sigma, dt)
         params = _search_robust(motors, n_delay, dt, extra, "robust RDOB")
+        params, tuned = tune_to_noise(motors, n_delay, dt, band, sigma, params)
+        notes += tuned
         controller = parameter_sets.robust_controller(spec, params)
         from bilateral.control.robust import design_robust
 
@@ -362,22 +385,103 @@ def predict(res: Result) -> None:
                          f"{res.noise:g} rad): shorten the delay, lower the band or the noise")
 
 
+@lru_cache(maxsize=None)
+def _own_record(preset: str, band, dt: float) -> dict:
+    """The shipped ``preset`` on its own plant (the paper's motors, :data:`OWN_DELAY_S`, the paper's noise) on the
+    predicting bench's signals: the target's basis (memoised: the same for every design of a band and dt)."""
+    delay = max(1, int(round(OWN_DELAY_S / dt)))
+    b = make_bench(tuple((m.K, m.tau) for m in PAPER_MOTORS), delay, PAPER_NOISE, band, dt)
+    return run_bench(_shipped_controller(preset, delay, dt), b)[0]
+
+
+def _target(preset: str, band, dt: float) -> float:
+    own = _own_record(preset, band, dt)
+    return math.inf if own["diverged"] else TARGET_FACTOR * own["sync_rms"]
+
+
+def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
+    """The robust design ``params`` (the noise rule's, :func:`_weights`) or, where it misses the target on the
+    predicting bench (:data:`TARGET_FACTOR` x the shipped set on its own plant), the best of a small search with
+    the predicted sync rms as the cost (deterministic: the bench is seeded; ties keep the earlier candidate):
+
+    1. W_KS per axis: both axes at each of the rule's scale and :data:`WKS_CANDIDATES`, then each axis at the
+       scale that gave it the smallest tracking rms (the axes' errors add in quadrature in the sync error:
+       their noise and disturbances are independent);
+    2. the outer loop's gains :data:`OUTER_GAINS` times each of :data:`GAIN_SCALES` on the best of 1.
+
+    Returns ``(params, notes)``; the notes say what was changed and the prediction before and after.  A design
+    that meets the target is returned unchanged (the shipped motors at the paper's noise: the committed design).
+    """
+    from bilateral.control import robust
+    from bilateral.parameters.axes import METRIC_KEYS
+
+    target = _target("robust", band, dt)
+    b = make_bench(motors, delay, noise, band, dt)
+
+    def cost(p):
+        rec, _ = run_bench(robust.robust_controller(p), b)
+        return (math.inf, rec) if rec["diverged"] else (rec["sync_rms"], rec)
+
+    first, rec0 = cost(params)
+    if first <= target:
+        return params, []
+    rule = _wks_scale(noise)
+    runs = {(rule,) * len(AXES): (first, rec0, params)}
+
+    def trial(scales):
+        if scales not in runs:
+            try:
+                p = _search_robust(motors, delay, dt, _weights(band, noise, dt, scales), "robust RDOB")
+            except Unservable:
+                return
+            runs[scales] = (*cost(p), p)
+
+    for c in WKS_CANDIDATES:
+        trial((c,) * len(AXES))
+    uniform = [k for k in runs if len(set(k)) == 1 and not math.isinf(runs[k][0])]
+    if uniform:
+        trial(tuple(min(uniform, key=lambda k: runs[k][1][f"track_{METRIC_KEYS[i]}_rms"])[i]
+                    for i in range(len(AXES))))
+    scales = min(runs, key=lambda k: runs[k][0])  # dicts keep insertion order: ties keep the earlier
+    best, _, chosen = runs[scales]
+    gain = 1.0
+    for g in GAIN_SCALES:
+        trial_p = replace(chosen, **{f: getattr(chosen, f) * g for f in OUTER_GAINS})
+        c, _ = cost(trial_p)
+        if c < best:
+            best, gain, tuned = c, g, trial_p
+    if gain != 1.0:
+        chosen = tuned
+    if not best < first:
+        return params, [f"the noise rule's design misses the target (predicted sync rms {first:.4g} > {target:.4g} "
+                        f"rad); no candidate of the search did better"]
+    wks = " / ".join(f"{s:.3g}" for s in scales)
+    return chosen, [f"tuned to the noise (the rule's design predicted sync rms {first:.4g} > the target {target:.4g} "
+                    f"rad): W_KS x {wks} of the shipped per axis, the outer gains {', '.join(OUTER_GAINS)} x {gain:g}; "
+                    f"predicted {best:.4g} rad"]
+
+
 def check_target(res: Result) -> None:
     """The shipped preset on its own plant (the paper's motors, :data:`OWN_DELAY_S`, the paper's noise) on the same
     bench's signals (``res.own``); a warning in ``res.warnings`` when the retargeted prediction misses
-    :data:`TARGET_FACTOR` x its sync rms."""
-    delay = max(1, int(round(OWN_DELAY_S / res.dt)))
-    b = make_bench(tuple((m.K, m.tau) for m in PAPER_MOTORS), delay, PAPER_NOISE, res.band, res.dt)
-    res.own, _ = run_bench(_shipped_controller(res.preset, delay, res.dt), b)
+    :data:`TARGET_FACTOR` x its sync rms.  For the robust preset the warning names the floor: the encoder noise
+    through each axis' RDOB, noise x ||Q||_2 (the angle's response to it is -Q n, eq. 12)."""
+    res.own = dict(_own_record(res.preset, res.band, res.dt))
     if res.own["diverged"] or res.predicted["diverged"]:
         return
     target = TARGET_FACTOR * res.own["sync_rms"]
     if res.predicted["sync_rms"] > target:
+        if res.preset == "robust":
+            floor = [res.noise * d.q_h2 for d in res.rdobs]
+            why = (f"the floor is the encoder noise through the RDOBs ({res.noise:g} rad x ||Q||_2 = "
+                   + " / ".join(f"{x:.3g}" for x in floor) + f" rad on the axes, {math.hypot(*floor):.3g} rad "
+                   "together): a quieter encoder lowers it")
+        else:
+            why = f"the floor is the position noise ({res.noise:g} rad) through the loop: a quieter measurement lowers it"
         res.warnings.append(
             f"predicted sync rms {res.predicted['sync_rms']:.4g} rad misses the target {TARGET_FACTOR:g} x "
             f"{res.own['sync_rms']:.4g} = {target:.4g} rad (the shipped {res.preset} set on its own plant, the same "
-            f"bench); the floor is the position noise ({res.noise:g} rad) through the loop: a quieter measurement "
-            f"lowers it")
+            f"bench); {why}")
 
 
 def predict_mismatch(res: Result) -> None:
