@@ -3,6 +3,7 @@ the served range, and bad input (exit 2, one line, nothing written)."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -345,7 +346,46 @@ def test_design_warns_where_it_misses_the_target():
     assert 0.014 < res.own["sync_rms"] < 0.018 and res.predicted["sync_rms"] > target
     (warning,) = res.warnings
     assert f"{res.predicted['sync_rms']:.4g}" in warning and f"{target:.4g}" in warning
+    # the floor it names: the encoder noise through the RDOBs, noise x ||Q||_2 per axis, most of the prediction
+    floor = [0.02 * d.q_h2 for d in res.rdobs]
+    assert " / ".join(f"{x:.3g}" for x in floor) in warning and 0.8 < math.hypot(*floor) / res.predicted["sync_rms"] < 1
+    # the noise rule's design missed the target too, by more: design tuned W_KS and the outer gains to the noise
+    rule = dz._search_robust(res.motors, res.delay, DT, dz._weights(None, 0.02, DT), "robust RDOB")
+    before, _ = dz.run_bench(dz._controller("robust", rule), res.bench)
+    assert res.predicted["sync_rms"] < 0.9 * before["sync_rms"]
+    assert res.params.wks_I < rule.wks_I and res.params.k1 < rule.k1
+    assert any(n.startswith("tuned to the noise") and f"{before['sync_rms']:.4g}" in n for n in res.notes)
     assert "warning: predicted sync rms" in dz.summary(res)
     quiet = replace(res, predicted={**res.predicted, "sync_rms": 0.9 * target}, warnings=[])
     dz.check_target(quiet)
     assert not quiet.warnings
+
+
+def test_a_design_that_meets_the_target_is_not_tuned():
+    """The paper's motors at the paper's noise: the noise rule's design meets the target, so tune_to_noise returns it
+    as it is (the shipped default design stays the committed one)."""
+    from bilateral.control.robust import RobustParameters
+    from bilateral.retarget import design as dz
+
+    warnings.simplefilter("ignore")
+    p = RobustParameters(delay=10, dt=DT)
+    tuned, notes = dz.tune_to_noise(tuple((m.K, m.tau) for m in dz.PAPER_MOTORS), 10, DT, None, 0.01, p)
+    assert tuned is p and notes == []
+
+
+# the adaptive preset's range (docs/retarget.md "The range it serves"): its two worst corners at twice the noise
+@pytest.mark.parametrize("ks, ts, delay, noise", [(0.3, 3.0, 0.040, 0.02), (3.0, 3.0, 0.040, 0.02)])
+def test_adaptive_designs_over_the_range_do_not_diverge(ks, ts, delay, noise):
+    from bilateral.retarget import design as dz
+    from bilateral.retarget.plantfile import AxisPlant, PlantFile
+
+    warnings.simplefilter("ignore")
+    plant = PlantFile(axes={n: AxisPlant(MotorModel(m.K * ks, m.tau * ts)) for n, m in
+                            zip(("scan_mirror", "detector"), dz.PAPER_MOTORS)}, dt=DT)
+    res = dz.design(plant, "adaptive", delay=delay, noise=noise, bench=False)
+    assert (res.params.robust.K_s, res.params.robust.tau_I) == (res.motors[0][0], res.motors[1][1])
+    b = dz.make_bench(res.motors, res.delay, noise, None, DT, duration=3.0, t_ss=1.5)
+    rec, _ = dz.run_bench(dz._controller("adaptive", res.params), b)
+    shipped, _ = dz.run_bench(dz._shipped_controller("adaptive", res.delay, DT), b)
+    assert not rec["diverged"] and rec["sync_rms"] < 0.05
+    assert shipped["diverged"] or shipped["sync_rms"] > 2 * rec["sync_rms"]
