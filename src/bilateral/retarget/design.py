@@ -465,7 +465,8 @@ def check_target(res: Result) -> None:
     """The shipped preset on its own plant (the paper's motors, :data:`OWN_DELAY_S`, the paper's noise) on the same
     bench's signals (``res.own``); a warning in ``res.warnings`` when the retargeted prediction misses
     :data:`TARGET_FACTOR` x its sync rms.  For the robust preset the warning names the floor: the encoder noise
-    through each axis' RDOB, noise x ||Q||_2 (the angle's response to it is -Q n, eq. 12)."""
+    through each axis' RDOB, noise x ||Q||_2 (the angle's response to it is -Q n on the nominal plant,
+    docs/adaptive.md (A1))."""
     res.own = dict(_own_record(res.preset, res.band, res.dt))
     if res.own["diverged"] or res.predicted["diverged"]:
         return
