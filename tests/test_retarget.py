@@ -349,6 +349,7 @@ def test_design_warns_where_it_misses_the_target():
     # the floor it names: the encoder noise through the RDOBs, noise x ||Q||_2 per axis, most of the prediction
     floor = [0.02 * d.q_h2 for d in res.rdobs]
     assert " / ".join(f"{x:.3g}" for x in floor) in warning and 0.8 < math.hypot(*floor) / res.predicted["sync_rms"] < 1
+    assert warning.endswith("--preset adaptive (its line observer rejects the lines without that bandwidth; docs/retarget.md)")
     # the noise rule's design missed the target too, by more: design tuned W_KS and the outer gains to the noise
     rule = dz._search_robust(res.motors, res.delay, DT, dz._weights(None, 0.02, DT), "robust RDOB")
     before, _ = dz.run_bench(dz._controller("robust", rule), res.bench)

@@ -476,7 +476,8 @@ def check_target(res: Result) -> None:
             floor = [res.noise * d.q_h2 for d in res.rdobs]
             why = (f"the floor is the encoder noise through the RDOBs ({res.noise:g} rad x ||Q||_2 = "
                    + " / ".join(f"{x:.3g}" for x in floor) + f" rad on the axes, {math.hypot(*floor):.3g} rad "
-                   "together): a quieter encoder lowers it")
+                   "together): a quieter encoder lowers it, or, for a periodic disturbance, --preset adaptive "
+                   "(its line observer rejects the lines without that bandwidth; docs/retarget.md)")
         else:
             why = f"the floor is the position noise ({res.noise:g} rad) through the loop: a quieter measurement lowers it"
         res.warnings.append(
