@@ -32,6 +32,7 @@ from fmpy import extract, read_model_description
 from fmpy import platform as fmpy_platform
 from fmpy import platform_tuple as fmpy_platform_tuple
 
+from . import fmucache as _fmucache
 from . import ssp as _ssp
 from .errors import CosimError, one_line, suggest
 from .fmi3 import fmi2_types, is_fmi3
@@ -39,8 +40,10 @@ from .system import Component, Connection, System
 from .values import TYPE_OK, parse_value, settable, value_type, variable_unit
 
 
-def _extract_fmus(info: _ssp.SSPInfo, tmpdir: str) -> dict:
-    """source -> unzipped directory; each distinct FMU extracted once."""
+def _fmus(info: _ssp.SSPInfo, tmpdir, warnings: list) -> dict:
+    """source -> (unzipped directory, model description); each distinct FMU read once, an FMU file
+    (in the archive or beside it) taken from the cache of extracted FMUs (:mod:`.fmucache`) when
+    that is on, else extracted into ``tmpdir()`` (a folder made on first use)."""
     pkg = info.package
     out = {}
     for comp in info.components:
@@ -51,44 +54,81 @@ def _extract_fmus(info: _ssp.SSPInfo, tmpdir: str) -> dict:
         if Path(src).is_absolute():
             p = Path(src)
             if p.is_dir() and (p / "modelDescription.xml").is_file():
-                out[src] = str(p)
+                out[src] = _in_place(str(p), comp.path, src, warnings)
                 continue
             if not p.is_file():
                 raise CosimError(f"{where}: FMU {src} not found")
-            fmu_file = p
+            data = _read_fmu(lambda: p.read_bytes(), where, src)
         elif pkg.kind == "directory" and pkg.is_dir(src) and (pkg.root / src / "modelDescription.xml").is_file():
-            out[src] = str(pkg.root / src)
+            out[src] = _in_place(str(pkg.root / src), comp.path, src, warnings)
             continue
         elif not pkg.exists(src):
             raise CosimError(f"{where}: FMU {src} not found in {pkg.path}")
         elif pkg.kind == "directory":
-            fmu_file = str(pkg.root / src)
+            data = _read_fmu(lambda: (pkg.root / src).read_bytes(), where, src)
         else:
-            fmu_file = io.BytesIO(pkg.read(src))  # from the archive's one handle, no copy on disk
-        target = Path(tmpdir, "fmu", f"{len(out)}_{Path(src).stem}")
-        try:
-            out[src] = str(extract(fmu_file, unzipdir=str(target), include=_this_platform))
-        except Exception as exc:
-            raise CosimError(f"{where}: cannot extract FMU {src}: {one_line(exc)}")
+            data = pkg.read(src)  # from the archive's one handle
+        mwhere = f"component '{comp.path}' ({src})"
+
+        def unpack(folder, data=data, where=where, src=src):
+            try:
+                return str(extract(io.BytesIO(data), unzipdir=folder, include=_this_platform))
+            except Exception as exc:
+                raise CosimError(f"{where}: cannot extract FMU {src}: {one_line(exc)}")
+
+        cached = _fmucache.entry(data, _PLATFORMS, unpack, lambda d, w=mwhere: _describe(d, w))
+        if cached is None:
+            unzipdir = unpack(str(Path(tmpdir(), "fmu", f"{len(out)}_{Path(src).stem}")))
+            md, invalid = _describe(unzipdir, mwhere)
+        else:
+            unzipdir, md, invalid = cached.unzipdir, cached.model_description, cached.invalid
+            if md.coSimulation is not None and md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+                # its library must not be the one another system of this process loaded: a copy of its own
+                unzipdir = unpack(str(Path(tmpdir(), "fmu", f"{len(out)}_{Path(src).stem}")))
+        out[src] = (unzipdir, _checked(md, invalid, mwhere, warnings))
     return out
+
+
+def _read_fmu(read, where: str, src: str) -> bytes:
+    try:
+        return read()
+    except OSError as exc:
+        raise CosimError(f"{where}: cannot read FMU {src} ({exc.strerror or exc})")
+
+
+#: the binary folders extracted: FMI 2.0's and FMI 3.0's name for this platform
+_PLATFORMS = (f"binaries/{fmpy_platform}/", f"binaries/{fmpy_platform_tuple}/")
 
 
 def _this_platform(member: str) -> bool:
     """An FMU member to extract: everything but the other platforms' binaries."""
-    return not member.startswith("binaries/") or member.startswith(
-        (f"binaries/{fmpy_platform}/", f"binaries/{fmpy_platform_tuple}/"))  # FMI 2.0's, FMI 3.0's folder
+    return not member.startswith("binaries/") or member.startswith(_PLATFORMS)
 
 
-def _model_description(unzipdir: str, comp_name: str, source: str, warnings: list):
-    where = f"component '{comp_name}' ({source})"
+def _describe(unzipdir: str, where: str) -> tuple:
+    """``(model description, the schema validation's complaint or None)`` of an extracted FMU."""
     try:
-        md = read_model_description(unzipdir, validate=True)
+        return read_model_description(unzipdir, validate=True), None
     except Exception as exc:
         try:
             md = read_model_description(unzipdir, validate=False)
         except Exception as exc2:
             raise CosimError(f"{where}: cannot read modelDescription.xml: {one_line(exc2)}")
-        warnings.append(f"{where}: modelDescription.xml is not valid ({one_line(exc)[:200]}); used anyway")
+        return md, one_line(exc)[:200]
+
+
+def _in_place(unzipdir: str, comp_name: str, source: str, warnings: list) -> tuple:
+    """An FMU given as an extracted folder: used where it is."""
+    where = f"component '{comp_name}' ({source})"
+    md, invalid = _describe(unzipdir, where)
+    return unzipdir, _checked(md, invalid, where, warnings)
+
+
+def _checked(md, invalid: Optional[str], where: str, warnings: list):
+    """The model description of an FMU the master runs (CosimError otherwise); ``invalid``: the
+    schema validation's complaint, a warning."""
+    if invalid is not None:
+        warnings.append(f"{where}: modelDescription.xml is not valid ({invalid}); used anyway")
     if is_fmi3(md):  # FMI 3.0 co-simulation: the master's FMI 2.0 calls mapped (.fmi3)
         fmi2_types(md, where)
     elif md.fmiVersion != "2.0":
@@ -196,33 +236,47 @@ def load_system(path, parameter_set=None, overrides=None) -> System:
     ``overrides``: ``{"component.variable": value}`` or ``["c.v=value", ...]``.
     Raises :class:`CosimError` (one-line message) on any problem.
     """
-    from .outputs import plain_temp_dir
-
     info = _ssp.read_ssp(path, parameter_set)  # everything read from the SSP, once
-    # (a folder whose path every FMU takes in its resource URI: pythonfmu crashes on '%', '#', non-ASCII)
-    tmpdir = tempfile.mkdtemp(prefix="bilateral-cosim-", dir=plain_temp_dir())
+    tmp = _TempDir()
     try:
-        return _build(info, tmpdir, overrides)
+        return _build(info, tmp, overrides)
     except BaseException:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+        tmp.remove()
         raise
     finally:
         info.package.close()  # everything is read
 
 
-def _build(info, tmpdir, overrides) -> System:
+class _TempDir:
+    """The system's folder of FMUs extracted for it alone (those not in the cache), made on first use
+    in a folder whose path every FMU takes in its resource URI (pythonfmu crashes on '%', '#',
+    non-ASCII)."""
+
+    def __init__(self):
+        self.path = None
+
+    def __call__(self) -> str:
+        if self.path is None:
+            from .outputs import plain_temp_dir
+
+            self.path = tempfile.mkdtemp(prefix="bilateral-cosim-", dir=plain_temp_dir())
+        return self.path
+
+    def remove(self) -> None:
+        if self.path is not None:
+            shutil.rmtree(self.path, ignore_errors=True)
+
+
+def _build(info, tmp, overrides) -> System:
     warnings: list = []
-    dirs = _extract_fmus(info, tmpdir)
-    mds: dict = {}
+    fmus = _fmus(info, tmp, warnings)
     components = []
     for ci in info.components:
-        if ci.source not in mds:
-            mds[ci.source] = _model_description(dirs[ci.source], ci.path, ci.source, warnings)
-        md = mds[ci.source]
+        unzipdir, md = fmus[ci.source]
         variables = {v.name: v for v in md.modelVariables}
         ft, undeclared = _feedthrough(md)
         comp = Component(name=ci.path, source=ci.source, index=len(components), model_description=md,
-                         unzipdir=dirs[ci.source], variables=variables, connectors=ci.connectors,
+                         unzipdir=unzipdir, variables=variables, connectors=ci.connectors,
                          feedthrough_inputs=ft, undeclared_dependencies=undeclared)
         st = variables.get("status")
         if st is not None and st.causality == "output" and st.type == "Integer":
@@ -244,7 +298,7 @@ def _build(info, tmpdir, overrides) -> System:
             raise CosimError(f"{link.where}: LinearTransformation on a {sv.type} connection")
         connections.append(Connection(src, sv.name, dst, dv.name, value_type(sv), link.factor, link.offset,
                                       link.transformed, link.where))
-    system = System(info, components, connections, tmpdir)
+    system = System(info, components, connections, tmp.path)
     system.warnings.extend(warnings)
     for name in info.unconnected_system_inputs:
         system.warnings.append(f"{name}: fed only by a system connector that nothing drives; "

@@ -63,10 +63,15 @@ class Connection:
 
 
 # ------------------------------------------------------------------- system
+def _remove(tmpdir: Optional[str]) -> None:
+    if tmpdir is not None:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
 class System:
     """An SSP loaded for co-simulation (see :func:`bilateral.cosim.load.load_system`)."""
 
-    def __init__(self, info: _ssp.SSPInfo, components: list, connections: list, tmpdir: str):
+    def __init__(self, info: _ssp.SSPInfo, components: list, connections: list, tmpdir: Optional[str]):
         self.info = info
         self.path = info.path
         self.name = info.name
@@ -86,12 +91,13 @@ class System:
         self.order_origin = "computed (fewest backward connections, then SSD order)"
         if exp.order is not None:
             self.set_order(exp.order, f"annotation {_ssp.ANNOTATION_TYPE} order")
-        self._tmpdir = tmpdir
-        self._finalizer = weakref.finalize(self, shutil.rmtree, tmpdir, True)
+        self._tmpdir = tmpdir  # the FMUs extracted for this system alone (None: all from the cache)
+        self._finalizer = weakref.finalize(self, _remove, tmpdir)
 
     # -------------------------------------------------------------- basics
     def close(self) -> None:
-        """Unload the FMU libraries kept for this system's runs and remove the extracted FMUs."""
+        """Unload the FMU libraries kept for this system's runs and remove the FMUs extracted for it
+        (those of the cache stay, :mod:`.fmucache`)."""
         from .instances import unload
 
         unload(self)
