@@ -43,6 +43,36 @@ def runs_python(comp) -> bool:
     return os.path.isfile(os.path.join(comp.unzipdir, "resources", "slavemodule.txt"))
 
 
+class _Bound:
+    """fmpy's binding of the FMI functions done once per class: fmpy's ``_loadFunctions`` reads the
+    argument and result types of each of its ~40 wrapper methods with ``inspect.getmembers`` and
+    ``inspect.signature`` for every instance (a millisecond and more each), though they are the
+    class's.  The first instance of a class binds them as fmpy does and the types are kept; the next
+    ones give the same types to their library's entry points."""
+
+    _TYPES: dict = {}  # class -> {function name: (argnames, argtypes, restype)}
+
+    def _loadFunctions(self) -> None:  # noqa: N802 (fmpy's name)
+        types = _Bound._TYPES.get(type(self))
+        if types is None:
+            super()._loadFunctions()
+            _Bound._TYPES[type(self)] = {n: (f.argnames, f.argtypes, f.restype) for n, f in self._functions.items()}
+            return
+        for name, (argnames, argtypes, restype) in types.items():
+            c_fun = getattr(self.dll, name)
+            c_fun.argnames, c_fun.argtypes, c_fun.restype = argnames, argtypes, restype
+            self._functions[name] = c_fun
+
+
+# (fmpy picks the FMI prefix of the functions by the class name: "FMU2..." binds fmi2*, others fmi3*)
+class FMU2SlaveBound(_Bound, FMU2Slave):
+    """fmpy's ``FMU2Slave``, its FMI functions bound with the types kept (:class:`_Bound`)."""
+
+
+class FMI3InstanceBound(_Bound, FMI3Instance):
+    """:class:`bilateral.cosim.fmi3.FMI3Instance`, its FMI functions bound with the types kept."""
+
+
 def take_slave(system, comp) -> FMU2Slave:
     """An ``FMU2Slave`` for ``comp`` (not instantiated): an idle pooled one, or a newly loaded library."""
     with _POOL_LOCK:
@@ -53,9 +83,9 @@ def take_slave(system, comp) -> FMU2Slave:
         hook()
     md = comp.model_description
     if is_fmi3(md):
-        return FMI3Instance(md, guid=md.guid, unzipDirectory=comp.unzipdir,
+        return FMI3InstanceBound(md, guid=md.guid, unzipDirectory=comp.unzipdir,
                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
-    return FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
+    return FMU2SlaveBound(guid=md.guid, unzipDirectory=comp.unzipdir,
                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
 
 
