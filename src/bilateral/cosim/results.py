@@ -79,8 +79,8 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _csv_bytes(chunk: np.ndarray) -> bytes:
-    """The CSV lines of ``chunk`` (no header).  Numbers: formatted in native code by pyarrow's CSV
+def _csv_bytes(chunk: np.ndarray):
+    """The CSV lines of ``chunk`` (no header), bytes or a bytes-like pyarrow Buffer.  Numbers: formatted in native code by pyarrow's CSV
     writer, Reals as the shortest text that reads back as the same double (Arrow's
     double-conversion ``ToShortest``: ``0.1``, ``1e-7``, ``-0``, ``nan``, ``inf``; a test reads every
     value back bit for bit), Booleans as 0/1.  A chunk with Strings: ``csv.writer`` of ``_fmt``
@@ -94,11 +94,25 @@ def _csv_bytes(chunk: np.ndarray) -> bytes:
     import pyarrow as pa
     import pyarrow.csv as pa_csv
 
-    cols = [pa.array(chunk[n].view(np.uint8) if chunk.dtype[n].kind == "b" else chunk[n]) for n in chunk.dtype.names]
+    cols = [_arrow(chunk[n].view(np.uint8) if chunk.dtype[n].kind == "b" else chunk[n]) for n in chunk.dtype.names]
     out = pa.BufferOutputStream()
     pa_csv.write_csv(pa.Table.from_arrays(cols, names=[f"c{j}" for j in range(len(cols))]), out,
                      pa_csv.WriteOptions(include_header=False, batch_size=max(1, len(chunk))))
-    return out.getvalue().to_pybytes()
+    return out.getvalue()  # (a pyarrow Buffer: written and hashed without a copy into bytes)
+
+
+def _arrow(values: np.ndarray, typ=None):
+    """A column of numbers or Booleans as a pyarrow array (no nulls) made from its bytes: ``pa.array``
+    would give the same array but import numpy.ma to ask whether it is a masked one (10 ms of a
+    short run)."""
+    import pyarrow as pa
+
+    typ = typ if typ is not None else pa.from_numpy_dtype(values.dtype)
+    if values.dtype.kind == "b":  # Arrow's Booleans are bits
+        data = np.packbits(values, bitorder="little")
+    else:
+        data = np.ascontiguousarray(values, dtype=typ.to_pandas_dtype())
+    return pa.Array.from_buffers(typ, len(values), [None, pa.py_buffer(data)])
 
 
 def _np_type(dt) -> str:
@@ -203,7 +217,7 @@ class ResultWriter:
         except OSError as exc:
             raise self._oserror(exc)
 
-    def _put(self, data: bytes) -> None:
+    def _put(self, data) -> None:
         self._fh.write(data)
         self._fh.flush()
         self._hash.update(data)
@@ -217,8 +231,8 @@ class ResultWriter:
                 import pyarrow as pa
 
                 schema = self._schema
-                arrays = [pa.array(chunk[n] if chunk.dtype[n].kind != "O" else chunk[n].tolist(),
-                                   type=schema.field(n).type) for n in chunk.dtype.names]
+                arrays = [_arrow(chunk[n], schema.field(n).type) if chunk.dtype[n].kind != "O"
+                          else pa.array(chunk[n].tolist(), type=schema.field(n).type) for n in chunk.dtype.names]
                 self._ipc.write_batch(pa.RecordBatch.from_arrays(arrays, schema=schema))
                 self._fh.flush()
             else:
