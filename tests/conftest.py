@@ -52,6 +52,16 @@ def _manifest(dist: Path) -> Path:
     return dist.with_name(f"{dist.name}.manifest.json")
 
 
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache(tmp_path_factory) -> Path:
+    """The runs' cache of extracted FMUs (bilateral.cosim.fmucache) in this test run's temporary
+    folder, not the user's (the processes the tests start inherit it); an explicit
+    ``BILATERAL_FMU_CACHE`` is kept."""
+    if "BILATERAL_FMU_CACHE" not in os.environ:
+        os.environ["BILATERAL_FMU_CACHE"] = str(tmp_path_factory.mktemp("fmu-cache"))
+    return Path(os.environ["BILATERAL_FMU_CACHE"])
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> Path:
     """A dist/ folder with every FMU, built by build_fmu.py exactly as a user builds it (the native

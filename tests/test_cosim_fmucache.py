@@ -1,0 +1,162 @@
+"""The cache of extracted FMUs and parsed model descriptions (bilateral.cosim.fmucache): a changed FMU
+is a new entry, a broken entry is rebuilt, ``BILATERAL_FMU_CACHE=off`` turns it off, processes
+building one entry at once all get it whole, and a cached run gives the uncached run's bits."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bilateral.cosim import load_system, simulate_system
+from bilateral.cosim import fmucache
+from cosim_fixtures import SSDBuilder, build_test_fmus
+
+R = "Real"
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"), ["Source", "Gain"])
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch) -> Path:
+    folder = tmp_path / "cache"
+    monkeypatch.setenv(fmucache.ENV, str(folder))
+    return folder
+
+
+def _ssp(path: Path, source: Path, gain: Path, k: float = 2.0) -> Path:
+    b = SSDBuilder("pair")
+    b.component("src", "resources/Source.fmu", [("y", "output", None)])
+    b.component("G", "resources/Gain.fmu", [("u", "input", None), ("y", "output", None)])
+    b.connect("src", "y", "G", "u")
+    b.binding("G", [("k", R, k)])
+    b.experiment(start=0.0, stop=0.5, step=0.1)
+    return b.write_ssp(path, {"resources/Source.fmu": source, "resources/Gain.fmu": gain})
+
+
+def _rewritten(fmu: Path, out: Path, edit) -> Path:
+    """A copy of ``fmu`` whose modelDescription.xml is ``edit(text)``."""
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                data = edit(data.decode("utf-8")).encode("utf-8")
+            zout.writestr(info, data)
+    return out
+
+
+def _entries(cache: Path) -> list:
+    return sorted(p for p in cache.iterdir() if not p.name.startswith("."))
+
+
+def _run(ssp: Path):
+    with load_system(ssp) as s:
+        return simulate_system(s), {c.name: c.unzipdir for c in s.components}, list(s.warnings)
+
+
+def test_a_cached_load_gives_the_uncached_bits_and_keeps_the_files(tmp_path, fmus, cache, monkeypatch):
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"])
+    first, dirs, _ = _run(ssp)  # builds the entries
+    assert len(_entries(cache)) == 2 and all(Path(d).parent == cache for d in dirs.values())
+    assert all(Path(d).is_dir() for d in dirs.values())  # closing the system leaves the cache's files
+    again, dirs2, _ = _run(ssp)  # from the cache
+    assert dirs2 == dirs
+    monkeypatch.setenv(fmucache.ENV, "off")
+    plain, dirs3, _ = _run(ssp)
+    assert all(Path(d).parent != cache and not Path(d).exists() for d in dirs3.values())  # extracted, removed
+    for r in (again, plain):
+        assert r.dtype == first.dtype and r.tobytes() == first.tobytes()
+    np.testing.assert_array_equal(first["G.y"], 2 * first["src.y"])
+
+
+def test_the_off_switch_writes_nothing(tmp_path, fmus, cache, monkeypatch):
+    for word in ("off", "OFF", "0", "none"):
+        monkeypatch.setenv(fmucache.ENV, word)
+        assert fmucache.root() is None
+    _run(_ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"]))
+    assert not cache.exists()
+
+
+def test_a_changed_fmu_is_a_new_entry(tmp_path, fmus, cache):
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"])
+    r1, dirs1, _ = _run(ssp)
+    # the same FMU with another description and an attribute the schema refuses
+    gain2 = _rewritten(fmus["Gain"], tmp_path / "Gain.fmu",
+                       lambda x: x.replace('name="k"', 'name="k" description="changed"', 1)
+                       .replace("<fmiModelDescription", '<fmiModelDescription bogus="1"', 1))
+    ssp2 = _ssp(tmp_path / "b.ssp", fmus["Source"], gain2)
+    for _ in range(2):  # built, then from the cache: the same warning both times
+        with load_system(ssp2) as s:
+            assert s.component("G").variables["k"].description == "changed"
+            assert s.component("G").unzipdir != dirs1["G"]
+            assert s.component("src").unzipdir == dirs1["src"]
+            [w] = [w for w in s.warnings if "Gain.fmu" in w]
+            assert "modelDescription.xml is not valid" in w and "bogus" in w and "used anyway" in w
+            assert simulate_system(s).tobytes() == r1.tobytes()
+    assert len(_entries(cache)) == 3
+    with load_system(ssp) as s:  # the first FMU's entry is still its own
+        assert s.component("G").variables["k"].description != "changed" and not s.warnings
+
+
+@pytest.mark.parametrize("damage", ["truncated file", "missing file", "garbage pickle", "no pickle",
+                                    "another format"])
+def test_a_broken_entry_is_ignored_and_rebuilt(tmp_path, fmus, cache, damage):
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"])
+    ref, dirs, _ = _run(ssp)
+    entry = Path(dirs["G"])
+    meta = entry / fmucache.META
+    # (not the library: this process loaded it, and may still have it mapped)
+    xml, res = entry / "modelDescription.xml", entry / "resources" / "slavemodule.txt"
+    size, res_size = xml.stat().st_size, res.stat().st_size
+    if damage == "truncated file":
+        xml.write_bytes(xml.read_bytes()[: size // 2])
+    elif damage == "missing file":
+        res.unlink()
+    elif damage == "garbage pickle":
+        meta.write_bytes(b"\x80\x05garbage")
+    elif damage == "no pickle":
+        meta.unlink()
+    else:
+        doc = pickle.loads(meta.read_bytes())
+        doc["format"] = "something-else/0"
+        meta.write_bytes(pickle.dumps(doc))
+    again, dirs2, _ = _run(ssp)
+    assert dirs2 == dirs and again.tobytes() == ref.tobytes()
+    assert xml.stat().st_size == size and res.stat().st_size == res_size
+    assert pickle.loads(meta.read_bytes())["format"] == fmucache.FORMAT
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # nothing set aside is left
+
+
+_WORKER = """
+import sys
+from bilateral.cosim import load_system, simulate_system
+with load_system(sys.argv[1]) as s:
+    r = simulate_system(s)
+    print(s.component("G").unzipdir, r.tobytes().hex())
+"""
+
+
+def test_processes_building_an_entry_at_once_all_get_it_whole(tmp_path, fmus, cache):
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"])
+    env = {**os.environ, fmucache.ENV: str(cache),
+           "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[1] / "src"),
+                                          os.environ.get("PYTHONPATH", "")])}
+    procs = [subprocess.Popen([sys.executable, "-c", _WORKER, str(ssp)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(6)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0] * 6, [e[-2000:] for _, e in outs]
+    answers = {o.strip() for o, _ in outs}
+    assert len(answers) == 1  # one entry, the same bits
+    assert len(_entries(cache)) == 2
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # no builder's folder left
+    ref, dirs, _ = _run(ssp)
+    assert answers == {f"{dirs['G']} {ref.tobytes().hex()}"}
