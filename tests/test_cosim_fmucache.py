@@ -55,7 +55,7 @@ def _rewritten(fmu: Path, out: Path, edit) -> Path:
 
 
 def _entries(cache: Path) -> list:
-    return sorted(p for p in cache.iterdir() if not p.name.startswith("."))
+    return sorted(p for p in cache.iterdir() if len(p.name) == 64)  # (not xml-valid/, not temporaries)
 
 
 def _run(ssp: Path):
@@ -160,3 +160,24 @@ def test_processes_building_an_entry_at_once_all_get_it_whole(tmp_path, fmus, ca
     assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # no builder's folder left
     ref, dirs, _ = _run(ssp)
     assert answers == {f"{dirs['G']} {ref.tobytes().hex()}"}
+
+
+def test_a_schema_validation_is_remembered_only_when_it_passed(tmp_path, cache, monkeypatch):
+    calls = []
+
+    def passes():
+        calls.append("ok")
+
+    def fails():
+        calls.append("bad")
+        raise ValueError("not valid")
+
+    for _ in range(2):
+        fmucache.validated(b"<a/>", "S.xsd", passes)
+        with pytest.raises(ValueError):
+            fmucache.validated(b"<b/>", "S.xsd", fails)
+    fmucache.validated(b"<a/>", "T.xsd", passes)  # another schema: validated
+    assert calls == ["ok", "bad", "bad", "ok"]
+    monkeypatch.setenv(fmucache.ENV, "off")
+    fmucache.validated(b"<a/>", "S.xsd", passes)
+    assert calls[-1] == "ok" and len(calls) == 5

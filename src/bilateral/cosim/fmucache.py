@@ -18,6 +18,9 @@ cache folder, one entry per FMU content:
 - an entry that does not read back -- its pickle unreadable, a file missing or of another size --
   is moved aside, removed and built again.
 
+The same folder remembers which XML documents passed their schema validation (:func:`validated`:
+an SSD or parameter set validated once is not validated again; its other checks still run).
+
 The root: ``$BILATERAL_FMU_CACHE`` (``off`` turns the cache off), else ``$XDG_CACHE_HOME`` (if an
 absolute path), else ``~/.cache``, then ``bilateral/fmu``.  It is made private (0700) and used only
 if it belongs to this user (a pickle is loaded from it) and its path is plain enough for every FMU's
@@ -170,3 +173,28 @@ def entry(data: bytes, platforms: tuple, extract: Callable[[str], str],
     if found is None:  # (lost a race against a broken entry, a read-only cache...): uncached
         return None
     return found
+
+
+def validated(data: bytes, schema: str, validate: Callable[[], None]) -> None:
+    """``validate()`` (raising if the document ``data`` does not pass ``schema``) unless these bytes
+    passed that schema before: a marker file ``<root>/xml-valid/<digest>`` says so."""
+    base = root()
+    if base is None:
+        validate()
+        return
+    from lxml import etree
+    import fmpy
+
+    h = hashlib.sha256()
+    for part in (FORMAT, fmpy.__version__, ".".join(map(str, etree.LXML_VERSION)), schema):
+        h.update(part.encode("utf-8") + b"\0")
+    h.update(hashlib.sha256(data).digest())
+    marker = base / "xml-valid" / h.hexdigest()
+    if marker.is_file():
+        return
+    validate()
+    try:
+        marker.parent.mkdir(mode=0o700, exist_ok=True)
+        marker.touch()
+    except OSError:
+        pass

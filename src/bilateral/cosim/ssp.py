@@ -216,14 +216,19 @@ class Package:
                 out.append(Path(dirpath, f).relative_to(self.root).as_posix())
         return sorted(out)
 
-    def fmpy_source(self):
-        """What fmpy's read_ssd gets: an in-memory zip of the XML files (read through this package)."""
+    def fmpy_source(self, xroot=None):
+        """What fmpy's read_ssd gets: an in-memory zip of the XML files (read through this package).
+        Given the SSD's root element, only the files fmpy opens: those its ``source`` attributes
+        name as they are written (fmpy opens no other; an archive's other variants and parameter
+        sets were most of the copying)."""
+        named = None if xroot is None else {v for v in xroot.xpath("//@source")}
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as zf:
             zf.writestr(SSD_NAME, self.read(self.ssd_member))
             for m in self.members():
                 # (a variant x.ssd beside SystemStructure.ssd: the chosen one goes in under that name)
-                if m not in (self.ssd_member, SSD_NAME) and m.lower().endswith(XML_SUFFIXES) and "/binaries/" not in m:
+                if (m not in (self.ssd_member, SSD_NAME) and m.lower().endswith(XML_SUFFIXES) and "/binaries/" not in m
+                        and (named is None or m in named)):
                     zf.writestr(m, self.read(m))
         buf.seek(0)
         return buf
@@ -403,16 +408,23 @@ def _check_binding_xml(pkg: Package, xb, where: str) -> None:
 def _refuse_non_finite(root, where: str) -> None:
     """NaN and infinities in any spelling (xs:double's NaN/INF pass the schema, nan/Infinity do
     not): one message naming the parameter, whichever spelling."""
-    for p in root.iter(f"{{{NS['ssv']}}}Parameter"):
-        for real in p.iterfind("ssv:Real", NS):
-            raw = real.get("value")
-            try:
-                ok = math.isfinite(float(raw))
-            except (TypeError, ValueError):
-                continue  # not a number at all: the schema check says so
-            if not ok:
-                raise CosimError(f"{where}: parameter {p.get('name')!r}: {raw!r} is not a finite number "
-                                 "(NaN and infinities are refused)")
+    for real in root.iterfind(".//ssv:Parameter/ssv:Real", NS):  # (one path for all: one per parameter was slow)
+        raw = real.get("value")
+        try:
+            ok = math.isfinite(float(raw))
+        except (TypeError, ValueError):
+            continue  # not a number at all: the schema check says so
+        if not ok:
+            raise CosimError(f"{where}: parameter {real.getparent().get('name')!r}: {raw!r} is not a finite number "
+                             "(NaN and infinities are refused)")
+
+
+def _validate(data: bytes, root, schema: str) -> None:
+    """fmpy's schema validation of the document ``data`` (parsed: ``root``), once per content
+    (:func:`bilateral.cosim.fmucache.validated`: building the schema is most of reading an SSP)."""
+    from .fmucache import validated
+
+    validated(data, schema, lambda: _fssd.validate_tree(root, schema))
 
 
 def check_ssv_bytes(data: bytes, where: str):
@@ -423,7 +435,7 @@ def check_ssv_bytes(data: bytes, where: str):
         raise CosimError(f"{where}: malformed XML: {exc}")
     _refuse_non_finite(root, where)
     try:
-        _fssd.validate_tree(root, "SystemStructureParameterValues.xsd")
+        _validate(data, root, "SystemStructureParameterValues.xsd")
     except Exception as exc:
         raise CosimError(f"{where}: not a valid SSP 1.0 parameter set: {_first_line_of_validation(exc)}")
     return _fssd._get_parameter_set(root)
@@ -488,14 +500,14 @@ def _read_ssd(pkg: Package) -> tuple:
                          f"(root element {etree.QName(xroot).localname!r} in namespace "
                          f"{etree.QName(xroot).namespace!r}; fmpy reads SSP 1.0 only)")
     try:
-        _fssd.validate_tree(xroot, "SystemStructureDescription.xsd")
+        _validate(data, xroot, "SystemStructureDescription.xsd")
     except Exception as exc:
         raise CosimError(f"{ssd_where}: not a valid SSP 1.0 SSD: {_first_line_of_validation(exc)}")
     for xb in xroot.iter(SSD + "ParameterBinding"):
         owner = xb.getparent().getparent().get("name")
         _check_binding_xml(pkg, xb, f"ParameterBinding of '{owner}'")
     try:
-        fssd = _fssd.read_ssd(pkg.fmpy_source(), validate=False)
+        fssd = _fssd.read_ssd(pkg.fmpy_source(xroot), validate=False)
     except CosimError:
         raise
     except etree.XMLSyntaxError as exc:
