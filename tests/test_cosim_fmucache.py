@@ -181,3 +181,34 @@ def test_a_schema_validation_is_remembered_only_when_it_passed(tmp_path, cache, 
     monkeypatch.setenv(fmucache.ENV, "off")
     fmucache.validated(b"<a/>", "S.xsd", passes)
     assert calls[-1] == "ok" and len(calls) == 5
+
+
+def _fields_tree(obj, seen: dict):
+    """An attrs object graph as nested tuples (a shared object: its first path), for comparing."""
+    import attr
+
+    if attr.has(type(obj)):
+        if id(obj) in seen:
+            return ("same object as", seen[id(obj)])
+        seen[id(obj)] = len(seen)
+        return (type(obj).__name__, tuple((a.name, _fields_tree(getattr(obj, a.name), seen))
+                                         for a in attr.fields(type(obj))))
+    if isinstance(obj, (list, tuple)):
+        return [_fields_tree(x, seen) for x in obj]
+    if isinstance(obj, dict):
+        return {k: _fields_tree(v, seen) for k, v in obj.items()}
+    return repr(obj)
+
+
+def test_the_cached_model_description_is_fmpys_field_for_field(tmp_path, fmus, cache):
+    from fmpy import read_model_description
+
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"])
+    for _ in range(2):  # built, then read back from the cache
+        with load_system(ssp) as s:
+            for name, fmu in (("src", fmus["Source"]), ("G", fmus["Gain"])):
+                fresh = read_model_description(str(fmu), validate=False)
+                cached = s.component(name).model_description
+                assert _fields_tree(cached, {}) == _fields_tree(fresh, {})
+                assert cached.outputs and cached.outputs[0].variable is s.component(name).variables[
+                    cached.outputs[0].variable.name]  # references kept

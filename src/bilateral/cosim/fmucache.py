@@ -30,17 +30,20 @@ before.  Nothing is ever evicted: the folder may be removed whenever no run is u
 
 from __future__ import annotations
 
+import copyreg
 import hashlib
 import os
 import pickle
 import shutil
 import tempfile
 import time
+from collections import deque
+from itertools import repeat
 from pathlib import Path
 from typing import Callable, Optional
 
 #: the entry's layout; a new value makes new entries
-FORMAT = "bilateral-fmu-cache/1"
+FORMAT = "bilateral-fmu-cache/2"
 ENV = "BILATERAL_FMU_CACHE"
 OFF = ("off", "0", "no", "false", "none")
 META = ".entry.pickle"
@@ -67,6 +70,8 @@ def root() -> Optional[Path]:
         if not os.path.isabs(base):
             base = os.path.join(os.path.expanduser("~"), ".cache")
         path = Path(base) / "bilateral" / "fmu"
+    if path in _USABLE and path.is_dir():  # checked before in this process
+        return path
     from .outputs import _plain
 
     try:
@@ -78,7 +83,11 @@ def root() -> Optional[Path]:
             return None
     except OSError:
         return None
+    _USABLE.add(path)
     return path
+
+
+_USABLE: set = set()
 
 
 def key(data: bytes, platforms: tuple) -> str:
@@ -90,6 +99,41 @@ def key(data: bytes, platforms: tuple) -> str:
         h.update(part.encode("utf-8") + b"\0")
     h.update(hashlib.sha256(data).digest())
     return h.hexdigest()
+
+
+class _Pickler(pickle.Pickler):
+    """fmpy's model description objects (attrs classes) pickled as a tuple of their fields' values,
+    set back by :func:`_set_fields` in one C loop: attrs' own ``__setstate__`` takes a Python loop
+    per object, twice the time for a controller's 400 variables."""
+
+    def reducer_override(self, obj):
+        cls = type(obj)
+        if isinstance(cls, type) and _has_fields(cls):
+            return copyreg.__newobj__, (cls,), tuple(getattr(obj, n) for n in _fields(cls)), None, None, _set_fields
+        return NotImplemented
+
+
+_FIELDS: dict = {}
+
+
+def _has_fields(cls) -> bool:
+    import attr
+
+    return attr.has(cls)
+
+
+def _fields(cls) -> tuple:
+    names = _FIELDS.get(cls)
+    if names is None:
+        import attr
+
+        names = _FIELDS[cls] = tuple(a.name for a in attr.fields(cls))
+    return names
+
+
+def _set_fields(obj, values: tuple) -> None:
+    """The unpickling of a :class:`_Pickler` object: its fields set as attrs' ``__setstate__`` does."""
+    deque(map(object.__setattr__, repeat(obj), _fields(type(obj)), values), 0)
 
 
 def _read(folder: Path) -> Optional[Entry]:
@@ -162,7 +206,7 @@ def entry(data: bytes, platforms: tuple, extract: Callable[[str], str],
         md, invalid = describe(str(unzipdir))
         meta = {"format": FORMAT, "files": _files(unzipdir), "model_description": md, "invalid": invalid}
         with open(unzipdir / META, "wb") as fh:
-            pickle.dump(meta, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            _Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL).dump(meta)
         try:
             os.rename(unzipdir, final)
         except OSError:  # another process's entry is in place: use it
