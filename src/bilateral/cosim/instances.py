@@ -1,14 +1,15 @@
 """Loading and freeing the FMU instances of a run, and the pool of loaded FMU libraries.
 
 Idle ``FMU2Slave`` objects are kept per system and component from one run to the next (the
-campaign's samples run one system again and again).  Creating an ``FMU2Slave`` loads the library
-and wraps ~40 entry points (``inspect.signature`` for each: milliseconds), and fmpy's
-``freeInstance`` also unloads the library, which the next run loads again: for the native
-archive that was two thirds of a short sample (docs/cosim.md, "Loaded libraries").  Keeping the library
+campaign's samples run one system again and again).  Creating fmpy's ``FMU2Slave`` loads the
+library and wraps ~40 entry points (``inspect.signature`` for each: milliseconds; the master's
+:class:`FMU2Slave` does that once per class), and fmpy's ``freeInstance`` also unloads the library,
+which the next run loads again: for the native archive that was two thirds of a short sample
+(docs/cosim.md, "Loaded libraries").  Keeping the library
 is what FMI 2.0 provides for: after ``fmi2FreeInstance`` the FMU is back in its start state, where
 ``fmi2Instantiate`` may be called again, and an FMU that may be instantiated more than once per
 process keeps no instance's state in its library.  :meth:`System.close` unloads the pool before
-the extracted files go.
+the files extracted for the system go.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import threading
 import weakref
 from typing import Callable
 
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave as _FmpyFMU2Slave
 
 from .fmi3 import FMI3Instance, is_fmi3
 
@@ -65,8 +66,9 @@ class _Bound:
 
 
 # (fmpy picks the FMI prefix of the functions by the class name: "FMU2..." binds fmi2*, others fmi3*)
-class FMU2SlaveBound(_Bound, FMU2Slave):
-    """fmpy's ``FMU2Slave``, its FMI functions bound with the types kept (:class:`_Bound`)."""
+class FMU2Slave(_Bound, _FmpyFMU2Slave):
+    """fmpy's ``FMU2Slave``, its FMI functions bound with the types kept (:class:`_Bound`): the class
+    of the master's FMI 2.0 instances."""
 
 
 class FMI3InstanceBound(_Bound, FMI3Instance):
@@ -85,7 +87,7 @@ def take_slave(system, comp) -> FMU2Slave:
     if is_fmi3(md):
         return FMI3InstanceBound(md, guid=md.guid, unzipDirectory=comp.unzipdir,
                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
-    return FMU2SlaveBound(guid=md.guid, unzipDirectory=comp.unzipdir,
+    return FMU2Slave(guid=md.guid, unzipDirectory=comp.unzipdir,
                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=comp.name)
 
 
