@@ -343,19 +343,20 @@ try:
 except SystemExit as exc:  # --help
     code = exc.code
 heavy = sorted({m.split(".")[0] for m in sys.modules} & {"dask", "distributed", "matplotlib", "control", "slycot",
-                                                           "pandas", "scipy"})
+                                                           "pandas", "scipy"} | {"numpy.ma"} & set(sys.modules))
 print(code, " ".join(heavy) or "-")
 """
 
 
 def test_help_and_a_one_step_simulate_import_none_of_the_heavy_packages(tmp_path, fmus):
-    """Start-up: ``bilateral --help`` and a 1-step ``bilateral simulate`` (with and without a CSV)
-    leave dask, distributed, matplotlib, control, slycot, pandas and scipy unimported (the modules
-    after the run, in a fresh interpreter: not a timing test)."""
+    """Start-up: ``bilateral --help`` and a 1-step ``bilateral simulate`` (without output, with a CSV,
+    with Parquet) leave dask, distributed, matplotlib, control, slycot, pandas, scipy and numpy.ma
+    (10 ms) unimported (the modules after the run, in a fresh interpreter: not a timing test)."""
     ssp = builder().write_ssp(tmp_path / "s.ssp", files(fmus))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     for args in (["--help"], ["simulate", str(ssp), "--stop-time", "0.1"],
-                 ["simulate", str(ssp), "--stop-time", "0.1", "-o", str(tmp_path / "o.csv")]):
+                 ["simulate", str(ssp), "--stop-time", "0.1", "-o", str(tmp_path / "o.csv")],
+                 ["simulate", str(ssp), "--stop-time", "0.1", "-o", str(tmp_path / "o.parquet")]):
         r = subprocess.run([sys.executable, "-c", START_UP_PROBE, *args], capture_output=True, text=True,
                            env=env, timeout=120)
         assert r.stdout.splitlines()[-1] == "0 -", (args, r.stdout[-300:], r.stderr[-500:])
