@@ -212,3 +212,14 @@ def test_the_cached_model_description_is_fmpys_field_for_field(tmp_path, fmus, c
                 assert _fields_tree(cached, {}) == _fields_tree(fresh, {})
                 assert cached.outputs and cached.outputs[0].variable is s.component(name).variables[
                     cached.outputs[0].variable.name]  # references kept
+
+
+def test_a_cache_path_an_fmus_resource_uri_cannot_take_is_not_used(tmp_path, fmus, monkeypatch):
+    """pythonfmu crashes on a resource URI with '%', '#' or non-ASCII: such a cache folder is left
+    alone (not even made) and the FMUs are extracted per run as without the cache."""
+    odd = tmp_path / "cache_%23#ü"
+    monkeypatch.setenv(fmucache.ENV, str(odd))
+    assert fmucache.root() is None
+    r, dirs, _ = _run(_ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"]))
+    np.testing.assert_array_equal(r["G.y"], 2 * r["src.y"])
+    assert not odd.exists() and not any(Path(d).exists() for d in dirs.values())

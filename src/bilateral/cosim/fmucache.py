@@ -74,12 +74,14 @@ def root() -> Optional[Path]:
         return path
     from .outputs import _plain
 
+    if not _plain(str(path)):  # (before anything is made there)
+        return None
     try:
         path.mkdir(mode=0o700, parents=True, exist_ok=True)
         st = path.stat()
         if hasattr(os, "getuid") and st.st_uid != os.getuid():
             return None
-        if not os.access(path, os.W_OK | os.X_OK) or not _plain(str(path)):
+        if not os.access(path, os.W_OK | os.X_OK):
             return None
     except OSError:
         return None
