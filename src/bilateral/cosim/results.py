@@ -83,8 +83,8 @@ def _csv_bytes(chunk: np.ndarray):
     """The CSV lines of ``chunk`` (no header), bytes or a bytes-like pyarrow Buffer.  Numbers:
     formatted in native code by pyarrow's CSV writer, Reals as the shortest text that reads back as
     the same double (Arrow's double-conversion ``ToShortest``: ``0.1``, ``1e-7``, ``-0``, ``nan``,
-    ``inf``; a test reads every value back bit for bit), Booleans as 0/1.  A chunk with Strings: ``csv.writer`` of ``_fmt``
-    cells (Python's repr for Reals, the quoting of the csv module)."""
+    ``inf``; a test reads every value back bit for bit), Booleans as 0/1.  A chunk with Strings:
+    ``csv.writer`` of ``_fmt`` cells (Python's repr for Reals, the quoting of the csv module)."""
     if any(chunk.dtype[n].kind == "O" for n in chunk.dtype.names):  # strings: csv quoting
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
