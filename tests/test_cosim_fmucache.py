@@ -223,3 +223,34 @@ def test_a_cache_path_an_fmus_resource_uri_cannot_take_is_not_used(tmp_path, fmu
     r, dirs, _ = _run(_ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"]))
     np.testing.assert_array_equal(r["G.y"], 2 * r["src.y"])
     assert not odd.exists() and not any(Path(d).exists() for d in dirs.values())
+
+
+def test_an_entry_that_cannot_be_written_leaves_the_run_uncached(tmp_path, fmus, cache, monkeypatch):
+    """A full disk under the cache (here: writing the entry's pickle fails) costs the cache, not
+    the run: the FMUs are extracted for the run as without it, and no entry or temporary is left."""
+    import errno
+
+    def full(self, obj):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(fmucache._Pickler, "dump", full)
+    r, dirs, _ = _run(_ssp(tmp_path / "a.ssp", fmus["Source"], fmus["Gain"]))
+    np.testing.assert_array_equal(r["G.y"], 2 * r["src.y"])
+    assert _entries(cache) == [] and [p.name for p in cache.iterdir() if p.name.startswith(".")] == []
+    assert not any(Path(d).exists() for d in dirs.values())  # extracted for the run, removed at its close
+
+
+def test_a_broken_fmu_gives_the_error_it_gave_without_the_cache(tmp_path, fmus, cache, monkeypatch):
+    from bilateral.cosim import CosimError
+
+    bad = tmp_path / "Gain.fmu"
+    bad.write_bytes(b"not a zip file")
+    ssp = _ssp(tmp_path / "a.ssp", fmus["Source"], bad)
+    msgs = []
+    for setting in (str(cache), "off"):
+        monkeypatch.setenv(fmucache.ENV, setting)
+        with pytest.raises(CosimError) as exc:
+            load_system(ssp)
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1] and "cannot extract FMU" in msgs[0]
+    assert len(_entries(cache)) == 1  # the good FMU's

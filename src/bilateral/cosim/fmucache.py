@@ -183,7 +183,9 @@ def entry(data: bytes, platforms: tuple, extract: Callable[[str], str],
     """The cache entry of the FMU whose file is ``data``, built if missing; None if the cache is off.
 
     ``extract(folder)`` unpacks the FMU into ``folder``; ``describe(unzipdir)`` returns
-    ``(model description, complaint or None)``.  Their exceptions pass through (nothing is cached).
+    ``(model description, complaint or None)``.  Their exceptions pass through (nothing is cached);
+    an entry that cannot be written (a full disk, a model description that does not pickle) gives
+    None too.
     """
     base = root()
     if base is None:
@@ -201,14 +203,20 @@ def entry(data: bytes, platforms: tuple, extract: Callable[[str], str],
             pass  # another process moved it first
         shutil.rmtree(aside, ignore_errors=True)
     _clean_stale(base)
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{name[:16]}-", dir=base))
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{name[:16]}-", dir=base))
+    except OSError:
+        return None
     try:
         unzipdir = tmp / "entry"
         extract(str(unzipdir))
         md, invalid = describe(str(unzipdir))
-        meta = {"format": FORMAT, "files": _files(unzipdir), "model_description": md, "invalid": invalid}
-        with open(unzipdir / META, "wb") as fh:
-            _Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL).dump(meta)
+        try:
+            meta = {"format": FORMAT, "files": _files(unzipdir), "model_description": md, "invalid": invalid}
+            with open(unzipdir / META, "wb") as fh:
+                _Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL).dump(meta)
+        except Exception:  # (OSError, PicklingError, ...): the run goes on uncached
+            return None
         try:
             os.rename(unzipdir, final)
         except OSError:  # another process's entry is in place: use it

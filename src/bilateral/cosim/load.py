@@ -76,7 +76,10 @@ def _fmus(info: _ssp.SSPInfo, tmpdir, warnings: list) -> dict:
             except Exception as exc:
                 raise CosimError(f"{where}: cannot extract FMU {src}: {one_line(exc)}")
 
-        cached = _fmucache.entry(data, _PLATFORMS, unpack, lambda d, w=mwhere: _describe(d, w))
+        try:
+            cached = _fmucache.entry(data, _PLATFORMS, unpack, lambda d, w=mwhere: _describe(d, w))
+        except CosimError:  # the FMU's fault (said again below) or the cache folder's (a full disk)
+            cached = None
         if cached is None:
             unzipdir = unpack(str(Path(tmpdir(), "fmu", f"{len(out)}_{Path(src).stem}")))
             md, invalid = _describe(unzipdir, mwhere)
