@@ -16,7 +16,9 @@ cache folder, one entry per FMU content:
   or none, and of two processes building it at once one rename wins and the other uses the
   winner's entry;
 - an entry that does not read back -- its pickle unreadable, a file missing or of another size --
-  is moved aside, removed and built again.
+  is moved aside, removed and built again (a file changed in place at its size is not noticed);
+- an entry is every later run's folder of that FMU: what an FMU writes into its own folder stays
+  (a pythonfmu FMU's ``__pycache__`` in ``resources/``: files the check does not list).
 
 The same folder remembers which XML documents passed their schema validation (:func:`validated`:
 an SSD or parameter set validated once is not validated again; its other checks still run).
