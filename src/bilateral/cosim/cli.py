@@ -117,9 +117,9 @@ def run(args: argparse.Namespace) -> int:
     from .outputs import OwnedFolder, TemporariesIn, plain_temp_dir, remove_dead_pid_folders
     from .signals import StopSignals
 
-    # every stop signal, from the start: loading, the run and the writing finish cleanly.  The
-    # extracted FMUs go into a bilateral-run-PID-* folder: what a run killed with SIGKILL left is
-    # removed by the next one (its owner lock is free)
+    # every stop signal, from the start: loading, the run and the writing finish cleanly.  The FMUs
+    # extracted for the run (those the FMU cache does not hold) go into a bilateral-run-PID-* folder:
+    # what a run killed with SIGKILL left is removed by the next one (its owner lock is free)
     with StopSignals() as stop:  # (the cleanup too: a second signal must not cut it)
         try:  # (a TMPDIR whose path pythonfmu cannot take: /tmp instead)
             base = plain_temp_dir()

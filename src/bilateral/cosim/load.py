@@ -1,8 +1,9 @@
 """A loaded SSP system: components (FMUs extracted once), connections, start values.
 
-``load_system`` reads the SSP (:mod:`bilateral.cosim.ssp`), extracts every
-distinct FMU once, reads each modelDescription with fmpy, checks every
-connector against its FMU, and resolves all start values, in increasing
+``load_system`` reads the SSP (:mod:`bilateral.cosim.ssp`), takes every
+distinct FMU, extracted and its modelDescription read with fmpy, from the
+cache of extracted FMUs (:mod:`.fmucache`; or extracts and reads it for the
+system alone when the cache is off), checks every connector against its FMU, and resolves all start values, in increasing
 precedence:
 
 1. the FMU's own start values (nothing to do);
