@@ -3,8 +3,8 @@
 ``load_system`` reads the SSP (:mod:`bilateral.cosim.ssp`), takes every
 distinct FMU, extracted and its modelDescription read with fmpy, from the
 cache of extracted FMUs (:mod:`.fmucache`; or extracts and reads it for the
-system alone when the cache is off), checks every connector against its FMU, and resolves all start values, in increasing
-precedence:
+system alone when the cache is off), checks every connector against its
+FMU, and resolves all start values, in increasing precedence:
 
 1. the FMU's own start values (nothing to do);
 2. the SSD's ParameterBindings, inline or ``.ssv`` (with ``prefix`` and
