@@ -598,11 +598,13 @@ def test_motor_plant_refuses_a_non_finite_state(built_fmus):
 def test_a_stop_signal_during_start_up_gives_the_one_line_of_a_run(long_ssp, tmp_path, sig):
     """Issue 28, item 8: a stop signal during the imports (the first ~0.6 s) gave a 41-83 line
     traceback (SIGINT) or killed silently (SIGTERM, SIGHUP).  Now the CLI's first act is to install
-    minimal handlers: the signal is sent as soon as the process catches SIGTERM (before the heavy
-    imports) and it ends with one line and 128 + N, nothing written, nothing left."""
+    minimal handlers: the signal is sent as soon as the process catches SIGTERM and SIGHUP (before the
+    heavy imports; it installs SIGINT's first, and Python catches SIGINT from the start, so a wait for it
+    would prove nothing) and it ends with one line and 128 + N, nothing written, nothing left."""
     out = tmp_path / "o.csv"
     p = _start(tmp_path, long_ssp, "-o", out, "--no-progress")
-    wait_until_it_catches(p, signal.SIGTERM)
+    for caught in (signal.SIGTERM, signal.SIGHUP):  # (SIGHUP alone raced: sent between the two handlers)
+        wait_until_it_catches(p, caught)
     signum = send_stop_signals(p, sig, 1)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 128 + signum, err
