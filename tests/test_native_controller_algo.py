@@ -641,6 +641,8 @@ ADAPTIVE_CASES = {
     "encoder-delay-1": {"encoder_delay": 1},
     "no-robust-observer": {"robust_observer": False},
     "fast-gate": {"adaptive_gate_tc": 0.01, "adaptive_rho_acquire": 0.8, "adaptive_power_tc": 0.05},
+    # the residual gate (A12)-(A13) open on bench-B's printed scan-mirror mismatch (its ratio there ~5e-5)
+    "residual-gate": {"adaptive_resid_on": 1e-6, "adaptive_resid_off": 1e-5, "adaptive_resid_tc": 0.02},
 }
 
 
@@ -668,6 +670,23 @@ def test_adaptive_gate_opens_on_the_recording(lib, face_module, defaults, record
     assert max(diff) > 1e-3  # the C adaptive preset is not the robust one on this run
 
 
+def test_adaptive_residual_gate_opens_in_the_residual_gate_case(lib, face_module, defaults, recordings):
+    """The ``residual-gate`` comparison exercises the residual gate's blend (A11, b > 0), not only b = 0, and
+    the C edition's outputs then differ from those with the default thresholds (where b stays ~0)."""
+    rows = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))
+    face = Face(face_module, {**defaults, "preset": 3, **ADAPTIVE_CASES["residual-gate"]})
+    bs = []
+    for k, row in enumerate(rows.tolist()):
+        face.step(row, k * H)
+        bs.append(max(r.b for r in face.f.controller.rejection))
+    assert max(bs) > 0.5
+    gated = Native(lib, {**defaults, "preset": 3, **ADAPTIVE_CASES["residual-gate"]})
+    plain = Native(lib, {**defaults, "preset": 3})
+    d_hat = OUTPUTS.index("d_hat_s")
+    diff = [abs(gated.step(r, k * H)[1][d_hat] - plain.step(r, k * H)[1][d_hat]) for k, r in enumerate(rows.tolist())]
+    assert max(diff) > 1e-4
+
+
 def test_adaptive_retune_and_refusals_are_the_python_ones(lib, face_module, defaults, recordings):
     rows = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))[:600]
     changes = {150: {"beta": 0.5, "robust_k1": 8.0}, 300: {"robust_phi": 0.1, "robust_c": 2.0}}
@@ -678,6 +697,7 @@ def test_adaptive_retune_and_refusals_are_the_python_ones(lib, face_module, defa
     assert native.reason == "adaptive_rho cannot be changed while running"
     assert native.retune("k1_s", 2.0) == BLC_IGNORED
     bad = [{"adaptive_f_max": 300.0}, {"adaptive_rho_acquire": 0.95}, {"adaptive_gate_on": 0.5},
+           {"adaptive_resid_on": 0.01}, {"adaptive_resid_high_hz": 300.0}, {"adaptive_resid_max": 1.5},
            {"adaptive_forget": 0.0}, {"adaptive_rdob_q_den_s_0": 0.0}, {"adaptive_rdob_q_num_I_0": 0.1},
            {"adaptive_rdob_ks_num_s_1": defaults["adaptive_rdob_ks_num_s_1"] * 1.01}]
     for change in bad:

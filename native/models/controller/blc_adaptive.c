@@ -25,6 +25,10 @@ int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len)
     REL(adaptive_bp_high_hz, c->adaptive_bp_high_hz < nyq, "< 1/(2 %s)", NAME(dt))
     REL(adaptive_rho_acquire, c->adaptive_rho_acquire <= c->adaptive_rho, "<= %s", NAME(adaptive_rho))
     REL(adaptive_gate_on, c->adaptive_gate_on < c->adaptive_gate_off, "< %s", NAME(adaptive_gate_off))
+    REL(adaptive_resid_low_hz, c->adaptive_resid_low_hz < c->adaptive_resid_high_hz, "< %s",
+        NAME(adaptive_resid_high_hz))
+    REL(adaptive_resid_high_hz, c->adaptive_resid_high_hz < nyq, "< 1/(2 %s)", NAME(dt))
+    REL(adaptive_resid_on, c->adaptive_resid_on < c->adaptive_resid_off, "< %s", NAME(adaptive_resid_off))
 #undef REL
     return BLC_OK;
 }
@@ -155,6 +159,13 @@ void blc_adaptive_init(State *s)
         ad->g_shut = -bl_expm1(-dt / c->adaptive_shut_tc);
         ad->f_beta = -bl_expm1(-dt / c->adaptive_freq_tc);
         ad->theta = bl_acos(-0.5 * ad->a);
+        first_order(&ad->rl1, 1, c->adaptive_resid_low_hz, dt); /* the residual gate (A12)-(A13) */
+        first_order(&ad->rl2, 1, c->adaptive_resid_low_hz, dt);
+        first_order(&ad->rh, 0, c->adaptive_resid_high_hz, dt);
+        ad->resid_on = c->adaptive_resid_on;
+        ad->resid_off = c->adaptive_resid_off;
+        ad->resid_max = c->adaptive_resid_max;
+        ad->b_beta = -bl_expm1(-dt / c->adaptive_resid_tc);
         ad->qn0 = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, s->m, cx(1.0, 0.0)).re;
         ad->qw0 = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, s->m, cx(1.0, 0.0)).re;
     }
@@ -214,12 +225,13 @@ static void line_update(Adapt *o, double m, double theta, Cx q, double q0, doubl
     *x0o = x0;
 }
 
-/* AdaptiveRejection.update -> d_c (eq. A11) */
-double blc_adaptive_update(RobustAxis *ax, double y, int m)
+/* AdaptiveRejection.update -> d_c (eq. A11); peer: the other axis (its residual gate, A13b) */
+double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m)
 {
     Adapt *ad = &ax->ad;
-    double dw = blc_obs_update(&ax->obs, y), dn = blc_obs_update(&ad->narrow, y), th, x1, x2, x0, hx_n, r, target, g;
-    Cx z, qn;
+    double dw = blc_obs_update(&ax->obs, y), dn = blc_obs_update(&ad->narrow, y), th, x1, x2, x0, hx_n, hx_w, r, target, g;
+    double r_n, r_w, delta, lo, hi, rb, tb, b;
+    Cx z, qn, qw;
     ad->rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * ad->g; /* (A5b) */
     tracker_update(ad, blc_filt_step(&ad->lp, blc_filt_step(&ad->hp, dw)));
     ad->theta += ad->f_beta * (bl_acos(-0.5 * ad->a) - ad->theta); /* (A5c) */
@@ -227,13 +239,27 @@ double blc_adaptive_update(RobustAxis *ax, double y, int m)
     z = cx(bl_cos(th), bl_sin(th)); /* cmath.exp(1j * th) */
     qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
     ad->line_r = ad->line_r_fast + (ad->line_r_lock - ad->line_r_fast) * ad->g; /* (A8c) */
-    line_update(ad, dw, th, freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z), ad->qw0, &x1, &x2, &x0);
+    qw = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z);
+    line_update(ad, dw, th, qw, ad->qw0, &x1, &x2, &x0);
     hx_n = qn.re * x1 - qn.im * x2 + ad->qn0 * x0;
+    hx_w = qw.re * x1 - qw.im * x2 + ad->qw0 * x0;
+    r_n = dn - hx_n; /* the residuals (A12) */
+    r_w = dw - hx_w;
+    delta = r_w - r_n;
+    lo = blc_filt_step(&ad->rl2, blc_filt_step(&ad->rl1, delta));
+    hi = blc_filt_step(&ad->rh, delta);
+    ad->p_lo += ad->tbeta * (lo * lo - ad->p_lo);
+    ad->p_hi += ad->tbeta * (hi * hi - ad->p_hi);
+    rb = ad->p_hi > 0.0 ? ad->p_lo / ad->p_hi : 0.0;
+    tb = (rb - ad->resid_on) / (ad->resid_off - ad->resid_on);
+    tb = tb < 0.0 ? 0.0 : tb > 1.0 ? ad->resid_max : ad->resid_max * tb;
+    ad->b += ad->b_beta * (tb - ad->b); /* (A13) */
+    b = peer->ad.b > ad->b ? peer->ad.b : ad->b; /* one weight for both axes (A13b) */
     r = ad->px > 0.0 ? (ad->pe > ad->pf ? ad->pe : ad->pf) / ad->px : 1.0; /* (A9), (A10b) */
     target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
     target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
     ad->g += (target < ad->g ? ad->g_shut : ad->g_beta) * (target - ad->g); /* (A10), shuts fast (A10b) */
     g = ad->g;
-    ad->d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n); /* (A11) */
+    ad->d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w); /* (A11) */
     return ad->d_c;
 }

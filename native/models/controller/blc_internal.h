@@ -94,6 +94,8 @@ typedef struct {
     double line_r_lock, line_r_fast; /* its radius with the gate open / shut (A8c) */
     double qn0, qw0; /* DC gains of z^-m Q_n, z^-m Q_w (A7) */
     double gate_on, gate_off, g_beta, g_shut, f_beta, theta, g, d_c;
+    Filt rl1, rl2, rh; /* the residual gate's two low-passes and high-pass (A12) */
+    double resid_on, resid_off, resid_max, b_beta, p_lo, p_hi, b; /* the residual gate (A13) */
     /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
     double qn_num[MAXN], qn_den[MAXN], qw_num[MAXN], qw_den[MAXN];
     int nqn_num, nqn_den, nqw_num, nqw_den;
@@ -182,7 +184,7 @@ int blc_robust_step(State *st, const blc_Inputs *in);
 
 int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len);
 void blc_adaptive_init(State *s);
-double blc_adaptive_update(RobustAxis *ax, double y, int m);
+double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m);
 
 
 #endif

@@ -302,7 +302,8 @@ int blc_robust_step(State *st, const blc_Inputs *in)
         double *hist = tail + ax->hist;
         int adaptive = c->preset == BLC_PRESET_ADAPTIVE;
         double uf = u_ff[i] + uc[i],
-               dh = adaptive ? blc_adaptive_update(ax, enc[i], st->m) : blc_obs_update(&ax->obs, enc[i]);
+               dh = adaptive ? blc_adaptive_update(ax, &st->ra[1 - i], enc[i], st->m)
+                               : blc_obs_update(&ax->obs, enc[i]);
         double u = uf - dh;
         if (adaptive) { /* InputDelayed(AdaptiveRejection).apply: both RDOBs get u(k - m) */
             double ud = blc_fifo_shift(tail + ax->obs.fifo, st->m, u);

@@ -6,7 +6,7 @@ from it the residual ``(1 - Q) d`` grows and the band costs measurement noise.
 This mode keeps the robust mode's outer loop unchanged -- Smith predictor,
 2-DOF sliding-mode law with the bilateral coupling of eq. (33)/(35), reaching
 law of eq. (37) with sat -- and replaces the per-axis observer by
-:class:`AdaptiveRejection` (docs/adaptive.md, equation numbers (A1)-(A12)):
+:class:`AdaptiveRejection` (docs/adaptive.md, equation numbers (A1)-(A13)):
 
 - two RDOBs on the encoder (Fig. 1, eq. 12-16): the robust mode's band RDOB
   ``Q_w`` (broadband fallback) and a low-noise RDOB ``Q_n`` (bandwidth ~3 Hz).
@@ -20,8 +20,12 @@ law of eq. (37) with sat -- and replaces the per-axis observer by
   line's phasor from ``d^_n``, knowing ``Q_n(e^{j w T})`` (A6)-(A8); the line is
   then cancelled in full, not only by ``Q_n``;
 - a confidence gate ``g`` in [0, 1] (A9)-(A10) that blends the compensation
-  ``d_c = (1 - g) d^_w + g (d^_n + line residual)`` (A11): g = 0 (no dominant
-  line: noise, a broadband disturbance) is exactly the robust mode.
+  ``d_c = (1 - g) d^_w + g (line + residual)`` (A11): g = 0 (no dominant
+  line: noise, a broadband disturbance) is exactly the robust mode;
+- a residual gate ``b`` in [0, 1] (A12)-(A13), one for all axes: the residual
+  (what is not the line) comes from ``Q_n`` (low noise) unless ``Q_w`` and
+  ``Q_n`` disagree on it at low frequency (friction, a load the line model
+  misses), then from ``Q_w``.
 
 RUN TIME: plain floats (no numpy); DESIGN TIME: :func:`design_adaptive`
 (the RDOB syntheses, python-control + slycot through :mod:`bilateral.control.robust`).
@@ -55,6 +59,9 @@ def _validate(self, names: dict | None = None) -> None:
         ("bp_high_hz", self.bp_high_hz < nyq, f"< 1/(2 {n('dt')})"),
         ("rho_acquire", self.rho_acquire <= self.rho, f"<= {n('rho')}"),
         ("gate_on", self.gate_on < self.gate_off, f"< {n('gate_off')}"),
+        ("resid_low_hz", self.resid_low_hz < self.resid_high_hz, f"< {n('resid_high_hz')}"),
+        ("resid_high_hz", self.resid_high_hz < nyq, f"< 1/(2 {n('dt')})"),
+        ("resid_on", self.resid_on < self.resid_off, f"< {n('resid_off')}"),
     )
     for name, ok, rule in relations:
         if not ok:
@@ -65,7 +72,8 @@ AdaptiveParameters = declared_dataclass(
     "AdaptiveParameters", ADAPTIVE, __name__,
     "The adaptive layer's parameters, one field per :data:`bilateral.parameters.adaptive.ADAPTIVE` (defaults = "
     "the benchmark's ``adaptive`` variant); the outer loop and the broadband RDOB are ``robust``'s: the low-noise "
-    "RDOB Q_n, the frequency tracker (A3)-(A5), the line observer (A6)-(A8), the gate (A9)-(A10).",
+    "RDOB Q_n, the frequency tracker (A3)-(A5), the line observer (A6)-(A8), the gate (A9)-(A10), the residual "
+    "gate (A12)-(A13).",
     fields=[("robust", robust.RobustParameters, field(default_factory=robust.RobustParameters))], validate=_validate)
 
 
@@ -241,7 +249,9 @@ def _freq(num, den, z: complex) -> complex:
 class AdaptiveRejection:
     """One axis' disturbance compensation ``d_c`` (the observer protocol: ``update(y) -> d_c``, ``apply(u)``).
 
-    Eq. (A11): ``d_c = (1 - g) d^_w + g (d^_n + line - h x)``.
+    Eq. (A11): ``d_c = (1 - g) d^_w + g (x1 + c + (1 - b) r_n + b r_w)``, ``r_n``, ``r_w`` what each RDOB holds
+    besides the modelled line and constant; ``b`` the residual gate (A12)-(A13), the largest of its own and
+    its ``peers``' (the other axes' rejections, set by :class:`AdaptiveController`).
     """
 
     def __init__(self, wide, narrow, qn, qw, p: AdaptiveParameters):
@@ -269,6 +279,15 @@ class AdaptiveRejection:
         self.theta = self.tracker.theta
         self.g = 0.0
         self.d_c = 0.0
+        # residual gate (A12)-(A13): the low band of r_w - r_n against its high band (encoder noise only)
+        self._rl1 = Filter(*_first_order("low", p.resid_low_hz, dt))
+        self._rl2 = Filter(*_first_order("low", p.resid_low_hz, dt))
+        self._rh = Filter(*_first_order("high", p.resid_high_hz, dt))
+        self.resid_on, self.resid_off, self.resid_max = p.resid_on, p.resid_off, p.resid_max
+        self.b_beta = -fpmath.expm1(-dt / p.resid_tc)
+        self.p_lo = self.p_hi = 0.0
+        self.b = 0.0
+        self.peers = ()
 
     @property
     def frequency(self) -> float:
@@ -288,15 +307,31 @@ class AdaptiveRejection:
         # the line is observed in d^_w, which sees it through Q_w ~ 1 (A7): off-line content leaks in least there;
         # its error poles move with the gate (A8c): fast while the estimate is not used, slow (less noise) once it is
         self.line.r = self.r_fast + (self.r_lock - self.r_fast) * self.g
-        x1, x2, x0 = self.line.update(dw, th, _freq(*self.qw, z), self.qw0)
-        # the part of the modelled disturbance (line + constant) d^_n already holds: Re(Q_n (x1 + j x2)) + Q_n(1) c
+        qw = _freq(*self.qw, z)
+        x1, x2, x0 = self.line.update(dw, th, qw, self.qw0)
+        # the part of the modelled disturbance (line + constant) each RDOB already holds: Re(Q (x1 + j x2)) + Q(1) c
         hx_n = qn.real * x1 - qn.imag * x2 + self.qn0 * x0
+        hx_w = qw.real * x1 - qw.imag * x2 + self.qw0 * x0
+        r_n, r_w = dn - hx_n, dw - hx_w  # the residuals (A12)
+        delta = r_w - r_n
+        lo = self._rl2.step(self._rl1.step(delta))
+        hi = self._rh.step(delta)
+        beta = tr.beta
+        self.p_lo += beta * (lo * lo - self.p_lo)
+        self.p_hi += beta * (hi * hi - self.p_hi)
+        rb = self.p_lo / self.p_hi if self.p_hi > 0.0 else 0.0
+        tb = (rb - self.resid_on) / (self.resid_off - self.resid_on)
+        tb = 0.0 if tb < 0.0 else self.resid_max if tb > 1.0 else self.resid_max * tb
+        self.b += self.b_beta * (tb - self.b)  # (A13)
+        b = self.b
+        for peer in self.peers:  # one weight for all axes: their errors then cancel in the sync error (A13b)
+            b = peer.b if peer.b > b else b
         r = tr.ratio
         target = (self.gate_off - r) / (self.gate_off - self.gate_on)
         target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
         self.g += (self.g_shut if target < self.g else self.g_beta) * (target - self.g)  # (A10), shuts fast (A10b)
         g = self.g
-        self.d_c = (1.0 - g) * dw + g * (dn + x1 + x0 - hx_n)  # (A11)
+        self.d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w)  # (A11)
         return self.d_c
 
     def apply(self, u: float) -> None:
@@ -305,16 +340,18 @@ class AdaptiveRejection:
 
     def get_state(self) -> list:
         return (self.wide.get_state() + self.narrow.get_state() + self.tracker.get_state() + self.line.get_state()
-                + self._hp.get_state() + self._lp.get_state() + [self.theta, self.g, self.d_c])
+                + self._hp.get_state() + self._lp.get_state() + self._rl1.get_state() + self._rl2.get_state()
+                + self._rh.get_state() + [self.theta, self.g, self.d_c, self.p_lo, self.p_hi, self.b])
 
     def set_state(self, st) -> None:
         st = [float(x) for x in st]
         i = 0
-        for part in (self.wide, self.narrow, self.tracker, self.line, self._hp, self._lp):
+        for part in (self.wide, self.narrow, self.tracker, self.line, self._hp, self._lp, self._rl1, self._rl2,
+                     self._rh):
             n = len(part.get_state())
             part.set_state(st[i:i + n])
             i += n
-        self.theta, self.g, self.d_c = st[i], st[i + 1], st[i + 2]
+        self.theta, self.g, self.d_c, self.p_lo, self.p_hi, self.b = st[i:i + 6]
 
 
 class AdaptiveController(robust.RobustController):
@@ -339,6 +376,9 @@ class AdaptiveController(robust.RobustController):
             obs.append(InputDelayed(rej, m) if m else rej)
         self._obs = obs
         self.adaptive = design
+        rej = self.rejection
+        for r in rej:
+            r.peers = tuple(o for o in rej if o is not r)
 
     @property
     def rejection(self) -> list:

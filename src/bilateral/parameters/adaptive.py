@@ -62,6 +62,21 @@ RUN_TIME_PARAMETERS = Parameters(
           description="smoothing time constant of the gate"),
     Param("shut_tc", default=0.004, range=POSITIVE, unit="s", equation="A10b",
           description="time constant of the gate's fast power estimate and of its shutting"),
+    # residual gate (A12)-(A13)
+    Param("resid_low_hz", default=2.0, range=POSITIVE, unit="Hz", equation="A12",
+          description="corner of the two low-passes on the residual difference of the two RDOBs ({eq})"),
+    Param("resid_high_hz", default=40.0, range=POSITIVE, unit="Hz", equation="A12",
+          description="corner of the high-pass on the residual difference (its noise reference, {eq})"),
+    Param("resid_on", default=1e-3, range=POSITIVE, equation="A13",
+          description="low/high power ratio of the residual difference above which Q_w's residual starts to replace "
+                      "Q_n's"),
+    Param("resid_off", default=3e-3, range=POSITIVE, equation="A13",
+          description="low/high power ratio of the residual difference above which Q_w's residual has its full "
+                      "weight resid_max"),
+    Param("resid_max", default=0.6, range=Range(0.0, 1.0, min_open=True), equation="A13",
+          description="the weight of Q_w's residual at full disagreement (the rest stays Q_n's)"),
+    Param("resid_tc", default=0.05, range=POSITIVE, unit="s", equation="A13",
+          description="smoothing time constant of the residual gate"),
 )
 
 ADAPTIVE = SYNTHESIS + RUN_TIME_PARAMETERS
