@@ -245,3 +245,33 @@ def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
     a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
     assert a["peak"] <= r["peak"]
     assert a["back_under"] <= 1.0 < r["back_under"]
+
+
+def test_friction_under_lines_no_worse_than_robust():
+    """Coulomb friction under bench-B's lines (continuous plant; the issue: 1.4-1.9x robust): the residual
+    gate (A13) hands Q_w part of the residual, so the sync rms is within 1.05x robust (measured 0.65x / 0.99x)."""
+    for name in ("load-friction-small", "load-friction"):
+        b = B.BENCHES[name]
+        a, r = B.record("adaptive", b), B.record("robust", b)
+        assert not a["diverged"] and a["sync_rms"] <= 1.05 * r["sync_rms"], name
+
+
+def test_residual_gate_opens_on_friction_and_stays_shut_on_bench_b():
+    """(A13)/(A13b): the shared residual weight is resid_max under friction and ~0 on bench-B over [5, 10] s
+    (its printed scan-mirror model's mismatch stays below resid_on)."""
+    p = A.AdaptiveParameters()
+    weights = {}
+    for name in ("bench-B", "load-friction-small"):
+        c = A.adaptive_controller(p)
+        bs = []
+
+        class Rec(AB.Recorder):
+            def step(self, *args):
+                status = super().step(*args)
+                bs.append(max(r.b for r in self.controller.rejection))
+                return status
+
+        tr = B.run("adaptive", B.BENCHES[name], controller=Rec(c))
+        weights[name] = np.array(bs)[tr.t >= 5.0]
+    assert weights["bench-B"].max() < 0.01 * p.resid_max
+    assert weights["load-friction-small"].min() > 0.99 * p.resid_max
