@@ -22,10 +22,10 @@ law of eq. (37) with sat -- and replaces the per-axis observer by
 - a confidence gate ``g`` in [0, 1] (A9)-(A10) that blends the compensation
   ``d_c = (1 - g) d^_w + g (line + residual)`` (A11): g = 0 (no dominant
   line: noise, a broadband disturbance) is exactly the robust mode;
-- a residual gate ``b`` in [0, 1] (A12)-(A13), one for all axes: the residual
-  (what is not the line) comes from ``Q_n`` (low noise) unless ``Q_w`` and
-  ``Q_n`` disagree on it at low frequency (friction, a load the line model
-  misses), then from ``Q_w``.
+- a residual gate ``b`` in [0, resid_max] (A12)-(A13), one for all axes: the
+  residual (what is not the line) comes from ``Q_n`` (low noise) unless ``Q_w``
+  and ``Q_n`` disagree on it at low frequency (friction, a load the line model
+  misses), then partly (``resid_max`` = 0.6) from ``Q_w``.
 
 RUN TIME: plain floats (no numpy); DESIGN TIME: :func:`design_adaptive`
 (the RDOB syntheses, python-control + slycot through :mod:`bilateral.control.robust`).

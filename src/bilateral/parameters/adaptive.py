@@ -5,7 +5,7 @@ fields (it carries the robust mode's :class:`bilateral.control.robust.RobustPara
 ``robust``: the outer loop and the broadband RDOB ``Q_w``); the defaults are the benchmark's
 ``adaptive`` variant.  :data:`SYNTHESIS` only shape the low-noise RDOB ``Q_n`` at design time
 (an FMU carries its result, the filter coefficients); :data:`RUN_TIME` are read at run time.
-Equation numbers (A1)-(A12) are docs/adaptive.md's.  The ranges here are each parameter's own;
+Equation numbers (A1)-(A13) are docs/adaptive.md's.  The ranges here are each parameter's own;
 the relations between parameters (``f_min < f_max < 1/(2 dt)``, ``rho_acquire <= rho``, ...) are
 checked by ``AdaptiveParameters.validate``.
 """
