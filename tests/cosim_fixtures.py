@@ -322,6 +322,16 @@ def _wait(condition, what: str, timeout: float = 30.0) -> None:
         time.sleep(0.001)
 
 
+def default_stop_signals() -> None:
+    """A ``Popen`` ``preexec_fn``: the child starts with the stop signals' default dispositions, whatever this
+    process inherited.  A suite run under ``nohup`` ignores SIGHUP, an ignored signal stays ignored across
+    exec, and the CLI rightly keeps it ignored (docs/cosim.md): a test that sends it must not inherit that."""
+    import signal
+
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
+
+
 def wait_until_it_catches(p, signum: int, timeout: float = 30.0) -> None:
     """Until process ``p`` has installed its handler for ``signum`` (or has ended)."""
     _wait(lambda: p.poll() is not None or catches(p.pid, signum), f"a handler for signal {signum}", timeout)

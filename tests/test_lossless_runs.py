@@ -31,7 +31,8 @@ from bilateral.cosim.outputs import OutputLock
 from bilateral.cosim.results import ResultWriter, read_result, sidecar_path
 from bilateral.cosim.rows import Collect
 from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error as one_line, ssv_xml
-from cosim_fixtures import catches, run_simulate as run, send_stop_signals, wait_until_it_catches
+from cosim_fixtures import (catches, default_stop_signals, run_simulate as run, send_stop_signals,
+                            wait_until_it_catches)
 
 R = "Real"
 ROOT = Path(__file__).resolve().parents[1]
@@ -391,7 +392,8 @@ def _env(tmp: Path) -> dict:
 
 def _start(tmp: Path, ssp, *argv) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "bilateral", "simulate", str(ssp), *map(str, argv)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp))
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp),
+                            preexec_fn=default_stop_signals)
 
 
 def _wait_for_rows(folder: Path, name: str, rows: int = 2, timeout: float = 60.0) -> Path:

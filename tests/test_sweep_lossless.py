@@ -28,7 +28,7 @@ import pytest
 
 from bilateral.sweep import load_campaign, read_table, rows, run_campaign
 from bilateral.sweep.campaign import DEFAULT_SSPS
-from cosim_fixtures import send_stop_signals
+from cosim_fixtures import default_stop_signals, send_stop_signals
 
 pytestmark = pytest.mark.slow  # campaigns in subprocesses and on dask: seconds each
 
@@ -127,7 +127,7 @@ def _sweep(tmp: Path, campaign: Path, out: Path, *argv, session: bool = False) -
     return subprocess.Popen([sys.executable, "-m", "bilateral", "sweep", str(campaign), "--out", str(out),
                              "--no-progress", "--no-plot", *map(str, argv)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp),
-                            start_new_session=session)
+                            start_new_session=session, preexec_fn=default_stop_signals)
 
 
 def _journal_lines(out: Path) -> list:

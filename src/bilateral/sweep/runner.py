@@ -320,9 +320,12 @@ def dask_client(workers: int, scheduler: Optional[str] = None):
         return
     cluster = None
     try:
+        # the workers' own logs only from CRITICAL: a sample's failure comes back as its row, and a stop
+        # closing the cluster under load made a worker log a heartbeat to the closed scheduler at ERROR,
+        # a traceback where the stop's one line should stand
         with stop_signals_kept_from_children():
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL,
                                    config=EMBEDDED_WORKER_CONFIG)
             client = Client(cluster)
         try:
