@@ -79,6 +79,13 @@ WKS_CANDIDATES = (1.0, 1.0 / 3.0)
 W_KS bounds K S = Q / G, so for a strong motor (large |G|) it hardly bounds Q, through which the encoder noise
 reaches the angle, and a smaller W_KS buys a deeper S at the disturbance for little noise (measured,
 docs/retarget.md); for a weak motor the rule's larger W_KS is better."""
+WS_STEP = (1, 3.0, 0.5)
+"""The sharper W_S that :func:`tune_to_noise` tries per axis after W_KS: (order + this, lf x this, hf x this), taken
+where its realised filters fit the :data:`~bilateral.fmi.controller.names.ROBUST_TAPS` coefficients the FMU carries
+per filter.  One order more makes S steeper at the band's edge for the same log-area (the discrete Bode integral),
+and the lower hf spreads the peak of |S| > 1 above the band, where Q passes the encoder noise, over a wider range
+(measured on the K 3x, tau 3x detector at 0.02 rad: ||Q||_2 x 0.02 from 0.0261 to 0.0247 with |S| at 7.5 Hz
+nearly kept, docs/retarget.md)."""
 GAIN_SCALES = (0.5, 0.25)
 """Multiples of the outer loop's gains (the reaching law's k1 and k3 and the bilateral coupling beta, eq. 33, 37)
 that :func:`tune_to_noise` tries after W_KS: the sliding-mode law acts on the Smith predictor's measured mismatch,
@@ -399,6 +406,28 @@ def _target(preset: str, band, dt: float) -> float:
     return math.inf if own["diverged"] else TARGET_FACTOR * own["sync_rms"]
 
 
+def _sharper(sharp) -> dict:
+    """``{field: value}`` of :data:`WS_STEP`'s W_S on the axes ``sharp`` marks (the declared W_S otherwise)."""
+    from bilateral.control.robust import RobustParameters
+
+    d, (d_order, f_lf, f_hf), out = RobustParameters(), WS_STEP, {}
+    for a, on in zip(AXES, sharp):
+        if on:
+            out[f"ws_order_{a.suffix}"] = getattr(d, f"ws_order_{a.suffix}") + d_order
+            out[f"ws_lf_{a.suffix}"] = getattr(d, f"ws_lf_{a.suffix}") * f_lf
+            out[f"ws_hf_{a.suffix}"] = getattr(d, f"ws_hf_{a.suffix}") * f_hf
+    return out
+
+
+def _fits(params) -> bool:
+    """Every realised RDOB filter of ``params`` fits the FMU's :data:`~bilateral.fmi.controller.names.ROBUST_TAPS`."""
+    from bilateral.control import robust
+    from bilateral.fmi.controller.names import ROBUST_TAPS
+
+    return all(len(c) <= ROBUST_TAPS for i in range(len(AXES)) for c in
+               (lambda d: (d.q_num, d.q_den, d.ks_num, d.ks_den))(robust.axis_rdob(params, i)))
+
+
 def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
     """The robust design ``params`` (the noise rule's, :func:`_weights`) or, where it misses the target on the
     predicting bench (:data:`TARGET_FACTOR` x the shipped set on its own plant), the best of a small search with
@@ -407,7 +436,9 @@ def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
     1. W_KS per axis: both axes at each of the rule's scale and :data:`WKS_CANDIDATES`, then each axis at the
        scale that gave it the smallest tracking rms (the axes' errors add in quadrature in the sync error:
        their noise and disturbances are independent);
-    2. the outer loop's gains :data:`OUTER_GAINS` times each of :data:`GAIN_SCALES` on the best of 1.
+    2. W_S per axis on the best of 1: :data:`WS_STEP`'s sharper W_S on each axis alone (where it realises within
+       the FMU's taps), then on both if it lowered each one's tracking rms;
+    3. the outer loop's gains :data:`OUTER_GAINS` times each of :data:`GAIN_SCALES` on the best of 2.
 
     Returns ``(params, notes)``; the notes say what was changed and the prediction before and after.  A design
     that meets the target is returned unchanged (the shipped motors at the paper's noise: the committed design).
@@ -417,33 +448,51 @@ def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
 
     target = _target("robust", band, dt)
     b = make_bench(motors, delay, noise, band, dt)
+    n = len(AXES)
+    plain = (False,) * n
 
     def cost(p):
         rec, _ = run_bench(robust.robust_controller(p), b)
         return (math.inf, rec) if rec["diverged"] else (rec["sync_rms"], rec)
 
+    def track(key, i):
+        return runs[key][1][f"track_{METRIC_KEYS[i]}_rms"]
+
     first, rec0 = cost(params)
     if first <= target:
         return params, []
     rule = _wks_scale(noise)
-    runs = {(rule,) * len(AXES): (first, rec0, params)}
+    runs = {((rule,) * n, plain): (first, rec0, params)}  # (W_KS scales, sharper W_S per axis) -> cost, record, params
 
-    def trial(scales):
-        if scales not in runs:
+    def trial(scales, sharp=plain):
+        key = (scales, sharp)
+        if key not in runs:
             try:
-                p = _search_robust(motors, delay, dt, _weights(band, noise, dt, scales), "robust RDOB")
+                p = _search_robust(motors, delay, dt, {**_weights(band, noise, dt, scales), **_sharper(sharp)},
+                                   "robust RDOB")
             except Unservable:
-                return
-            runs[scales] = (*cost(p), p)
+                return None
+            if not _fits(p):
+                return None
+            runs[key] = (*cost(p), p)
+        return key
 
     for c in WKS_CANDIDATES:
-        trial((c,) * len(AXES))
-    uniform = [k for k in runs if len(set(k)) == 1 and not math.isinf(runs[k][0])]
+        trial((c,) * n)
+    uniform = [k for k in runs if len(set(k[0])) == 1 and not math.isinf(runs[k][0])]
     if uniform:
-        trial(tuple(min(uniform, key=lambda k: runs[k][1][f"track_{METRIC_KEYS[i]}_rms"])[i]
-                    for i in range(len(AXES))))
-    scales = min(runs, key=lambda k: runs[k][0])  # dicts keep insertion order: ties keep the earlier
-    best, _, chosen = runs[scales]
+        trial(tuple(min(uniform, key=lambda k: track(k, i))[0][i] for i in range(n)))
+    scales, _ = min(runs, key=lambda k: runs[k][0])  # dicts keep insertion order: ties keep the earlier
+    base = (scales, plain)
+    better = []
+    for i in range(n):
+        key = trial(scales, tuple(j == i for j in range(n)))
+        if key is not None and not math.isinf(runs[key][0]) and track(key, i) < track(base, i):
+            better.append(i)
+    if len(better) > 1:
+        trial(scales, tuple(j in better for j in range(n)))
+    best_key = min(runs, key=lambda k: runs[k][0])
+    best, _, chosen = runs[best_key]
     gain = 1.0
     for g in GAIN_SCALES:
         trial_p = replace(chosen, **{f: getattr(chosen, f) * g for f in OUTER_GAINS})
@@ -455,10 +504,13 @@ def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
     if not best < first:
         return params, [f"the noise rule's design misses the target (predicted sync rms {first:.4g} > {target:.4g} "
                         f"rad); no candidate of the search did better"]
+    scales, sharp = best_key
     wks = " / ".join(f"{s:.3g}" for s in scales)
+    ws = "".join(f", W_S of the {a.label} order {getattr(chosen, f'ws_order_{a.suffix}')}, lf x {WS_STEP[1]:g}, hf x "
+                 f"{WS_STEP[2]:g}" for a, on in zip(AXES, sharp) if on)
     return chosen, [f"tuned to the noise (the rule's design predicted sync rms {first:.4g} > the target {target:.4g} "
-                    f"rad): W_KS x {wks} of the shipped per axis, the outer gains {', '.join(OUTER_GAINS)} x {gain:g}; "
-                    f"predicted {best:.4g} rad"]
+                    f"rad): W_KS x {wks} of the shipped per axis{ws}, the outer gains {', '.join(OUTER_GAINS)} x "
+                    f"{gain:g}; predicted {best:.4g} rad"]
 
 
 def check_target(res: Result) -> None:
