@@ -330,11 +330,14 @@ def test_the_retargeted_set_runs_in_the_ssp_and_names_the_loop_fmus_parameters(b
         loop.set_start_values({**values, "delay_s.D": 0.04}, params, "bench")
 
 
-def test_design_warns_where_it_misses_the_target():
-    """At twice the paper's noise on the 3x motors with 40 ms the prediction misses 2 x the shipped set's sync rms
-    on its own plant (docs/retarget.md): design says so, with both figures; below the target it does not."""
+def test_design_tunes_the_strong_slow_motors_to_the_target_and_warns_where_it_misses():
+    """At twice the paper's noise on the 3x motors with 40 ms the noise rule's design misses 2 x the shipped set's
+    sync rms on its own plant; the tuning (W_KS, the detector's sharper W_S within the FMU's taps, the outer gains)
+    meets it (docs/retarget.md), so design does not warn; a prediction above the target is warned about, with both
+    figures and the floor."""
     from dataclasses import replace
 
+    from bilateral.fmi.controller.names import ROBUST_TAPS
     from bilateral.retarget import design as dz
     from bilateral.retarget.plantfile import AxisPlant, PlantFile
 
@@ -343,20 +346,34 @@ def test_design_warns_where_it_misses_the_target():
                             zip(("scan_mirror", "detector"), dz.PAPER_MOTORS)}, dt=DT)
     res = dz.design(plant, "robust", delay=0.04, noise=0.02)
     target = dz.TARGET_FACTOR * res.own["sync_rms"]
-    assert 0.014 < res.own["sync_rms"] < 0.018 and res.predicted["sync_rms"] > target
-    (warning,) = res.warnings
-    assert f"{res.predicted['sync_rms']:.4g}" in warning and f"{target:.4g}" in warning
-    # the floor it names: the encoder noise through the RDOBs, noise x ||Q||_2 per axis, most of the prediction
-    floor = [0.02 * d.q_h2 for d in res.rdobs]
-    assert " / ".join(f"{x:.3g}" for x in floor) in warning and 0.8 < math.hypot(*floor) / res.predicted["sync_rms"] < 1
-    assert warning.endswith("--preset adaptive (its line observer rejects the lines without that bandwidth; docs/retarget.md)")
-    # the noise rule's design missed the target too, by more: design tuned W_KS and the outer gains to the noise
+    assert 0.014 < res.own["sync_rms"] < 0.018 and res.predicted["sync_rms"] <= target and not res.warnings
+    # the noise rule's design missed the target, by more than 10 %: design tuned W_KS, the detector's W_S and the
+    # outer gains to the noise, and the realised filters still fit the FMU's taps
     rule = dz._search_robust(res.motors, res.delay, DT, dz._weights(None, 0.02, DT), "robust RDOB")
     before, _ = dz.run_bench(dz._controller("robust", rule), res.bench)
-    assert res.predicted["sync_rms"] < 0.9 * before["sync_rms"]
+    assert before["sync_rms"] > target and res.predicted["sync_rms"] < 0.9 * before["sync_rms"]
     assert res.params.wks_I < rule.wks_I and res.params.k1 < rule.k1
-    assert any(n.startswith("tuned to the noise") and f"{before['sync_rms']:.4g}" in n for n in res.notes)
-    assert "warning: predicted sync rms" in dz.summary(res)
+    assert res.params.ws_order_I == rule.ws_order_I + dz.WS_STEP[0] and res.params.ws_order_s == rule.ws_order_s
+    assert all(len(c) <= ROBUST_TAPS for d in res.rdobs for c in (d.q_num, d.q_den, d.ks_num, d.ks_den))
+    assert len(res.rdobs[1].q_den) == ROBUST_TAPS  # all of them: the FMU's reader takes the set's filters whole
+    from bilateral.fmi.controller.from_fmu import robust_from_fmu
+
+    read = robust_from_fmu(_set_values(dz.set_text(res, "tuned")))
+    pad = lambda c: np.pad(np.array(c, float), (0, ROBUST_TAPS - len(c)))  # noqa: E731
+    assert all(np.array_equal(pad(getattr(read, poly)[1]), pad(getattr(res.rdobs[1], poly)))
+               for poly in ("q_num", "q_den", "ks_num", "ks_den"))
+    assert any(n.startswith("tuned to the noise") and f"{before['sync_rms']:.4g}" in n and "W_S of the imaging "
+               "detector order 7" in n for n in res.notes)
+    # the floor a warning names: the encoder noise through the RDOBs, noise x ||Q||_2 per axis, most of the prediction
+    floor = [0.02 * d.q_h2 for d in res.rdobs]
+    assert 0.8 < math.hypot(*floor) / res.predicted["sync_rms"] < 1
+    missed = replace(res, predicted={**res.predicted, "sync_rms": 1.1 * target}, warnings=[])
+    dz.check_target(missed)
+    (warning,) = missed.warnings
+    assert f"{1.1 * target:.4g}" in warning and f"{target:.4g}" in warning
+    assert " / ".join(f"{x:.3g}" for x in floor) in warning
+    assert warning.endswith("--preset adaptive (its line observer rejects the lines without that bandwidth; docs/retarget.md)")
+    assert "warning: predicted sync rms" in dz.summary(missed)
     quiet = replace(res, predicted={**res.predicted, "sync_rms": 0.9 * target}, warnings=[])
     dz.check_target(quiet)
     assert not quiet.warnings
