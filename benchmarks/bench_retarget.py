@@ -8,9 +8,10 @@
 delay in {10, 40} ms, noise in {0.01, 0.02} rad (and the centre), run on the predicting bench (bench-B's signals,
 10 s, metrics over [5, 10] s) next to the shipped robust set; ``--preset=adaptive``: the adaptive preset the same
 way, next to the shipped adaptive set (no identification table).
-3. ``--decompose``: for each corner whose robust design misses the target, the sync error of the retargeted design
-with only the encoder noise (the RDOBs' input), only the position noise (the Smith predictor's), only the
-disturbance, and the encoder noise's floor noise x ||Q||_2 per axis (the angle's response to it is -Q n).
+3. ``--decompose``: for each corner whose robust design misses the target (none: the worst corner), the sync error
+of the retargeted design with only the encoder noise (the RDOBs' input), only the position noise (the Smith
+predictor's), only the disturbance, and the encoder noise's floor noise x ||Q||_2 per axis (the angle's response to
+it is -Q n).
 
     PYTHONPATH=src python benchmarks/bench_retarget.py [--short] [--identify-only] [--amplitude=A]
         [--preset=adaptive] [--decompose]
@@ -134,7 +135,7 @@ def main(short: bool = False) -> int:
     print(f"{preset} preset:\n")
     print("| K x | tau x | delay (s) | noise | retargeted sync rms | shipped sync rms | synthesis (s) |")
     print("|---|---|---|---|---|---|---|")
-    worst, missed = 0.0, []
+    worst, missed, worst_res = 0.0, [], None
     for ks, ts, delay, noise in corners():
         t0 = time.perf_counter()
         try:
@@ -143,7 +144,9 @@ def main(short: bool = False) -> int:
             b = dz.make_bench(res.motors, res.delay, noise, None, res.dt, duration, t_ss)
             rec, _ = dz.run_bench(dz._controller(preset, res.params), b)
             shp, _ = dz.run_bench(dz._shipped_controller(preset, res.delay, res.dt), b)
-            worst = max(worst, float("inf") if rec["diverged"] else rec["sync_rms"])
+            this = float("inf") if rec["diverged"] else rec["sync_rms"]
+            if worst_res is None or this > worst:
+                worst, worst_res = this, res
             if rec["diverged"] or rec["sync_rms"] > TARGET:
                 missed.append(res)
             print(f"| {ks:g} | {ts:g} | {delay:g} | {noise:g} | {_cell(rec)} | {_cell(shp)} | {took:.1f} |", flush=True)
@@ -153,12 +156,13 @@ def main(short: bool = False) -> int:
     verdict = "met" if worst <= TARGET else "NOT met"
     whose = "target" if preset == "robust" else "the robust preset's target"
     print(f"\nworst retargeted sync rms {worst:.4f} ({whose} <= {TARGET:.4f}): {verdict}")
-    if "--decompose" in sys.argv and preset == "robust" and missed:
-        print("\nthe corners that miss it, the retargeted design's sync rms with every source and with one only:\n")
+    if "--decompose" in sys.argv and preset == "robust" and (missed or worst_res is not None):
+        which = "the corners that miss it" if missed else "the worst corner"
+        print(f"\n{which}, the retargeted design's sync rms with every source and with one only:\n")
         print("| K x | tau x | delay (s) | noise | all | encoder noise only | position noise only | disturbance only | "
               "noise x ||Q||_2 per axis (rss) |")
         print("|---|---|---|---|---|---|---|---|---|")
-        for res in missed:
+        for res in missed or [worst_res]:
             ks, ts = (res.motors[0][0] / dz.PAPER_MOTORS[0].K, res.motors[0][1] / dz.PAPER_MOTORS[0].tau)
             print(f"| {ks:.2g} | {ts:.2g} | {res.delay * res.dt:g} | {res.noise:g} | {decompose(res, duration, t_ss)} |",
                   flush=True)
