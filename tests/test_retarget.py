@@ -277,10 +277,16 @@ def test_every_controller_edition_takes_the_retargeted_set(built_fmus):
     res = dz.design(PlantFile(axes={"motor": AxisPlant(MotorModel(350.0, 0.010))}, dt=DT), "robust", delay=0.02,
                     noise=0.01, bench=False)
     values = _set_values(dz.set_text(res, "retargeted"))
-    for fmu in ("BilateralController.fmu", "native/BilateralController.fmu", "fmi3/BilateralController.fmu"):
-        out = simulate_fmu(str(built_fmus / fmu), start_values=values, stop_time=0.02, step_size=DT,
-                           output_interval=DT, validate=False)
-        assert len(out) >= 10, fmu
+    # and a tuned set whose detector filters take all ROBUST_TAPS coefficients (the order-7 W_S, docs/retarget.md)
+    tuned = dz.design(PlantFile(axes={n: AxisPlant(MotorModel(m.K * 3, m.tau * 3)) for n, m in
+                                      zip(("scan_mirror", "detector"), dz.PAPER_MOTORS)}, dt=DT),
+                      "robust", delay=0.04, noise=0.02, bench=False)
+    assert len(tuned.rdobs[1].q_den) == 12
+    for set_values in (values, _set_values(dz.set_text(tuned, "tuned"))):
+        for fmu in ("BilateralController.fmu", "native/BilateralController.fmu", "fmi3/BilateralController.fmu"):
+            out = simulate_fmu(str(built_fmus / fmu), start_values=set_values, stop_time=0.02, step_size=DT,
+                               output_interval=DT, validate=False)
+            assert len(out) >= 10, fmu
     # and the check bites: the same filters with the shipped motor's K are refused
     with pytest.raises(Exception):
         simulate_fmu(str(built_fmus / "native/BilateralController.fmu"), start_values={**values, "robust_K_s": 700.0},

@@ -18,7 +18,8 @@ The weights follow the plant and the specification (docs/retarget.md):
 - ``--noise``: W_KS scaled with the noise (0.3 at the paper's 0.01 rad), within :data:`WKS_SCALE`;
 - where that design misses the target on the predicting bench (the robust preset; e.g. twice the paper's noise on
   strong motors), a small deterministic search (:func:`tune_to_noise`): W_KS per axis over :data:`WKS_CANDIDATES`,
-  then the outer loop's gains over :data:`GAIN_SCALES`, the predicted sync rms as the cost;
+  a sharper W_S per axis (:data:`WS_STEP`, within the FMU's taps), then the outer loop's gains over
+  :data:`GAIN_SCALES`, the predicted sync rms as the cost;
 - where the realisation fails at the rule's gamma, gamma is raised (:data:`GAMMA_MARGINS`) and lf relaxed
   (:data:`LF_RELAXATION`) before the design is refused.
 
@@ -506,8 +507,9 @@ def tune_to_noise(motors, delay: int, dt: float, band, noise: float, params):
                         f"rad); no candidate of the search did better"]
     scales, sharp = best_key
     wks = " / ".join(f"{s:.3g}" for s in scales)
-    ws = "".join(f", W_S of the {a.label} order {getattr(chosen, f'ws_order_{a.suffix}')}, lf x {WS_STEP[1]:g}, hf x "
-                 f"{WS_STEP[2]:g}" for a, on in zip(AXES, sharp) if on)
+    ws = "".join(f", W_S of the {a.label} order {getattr(chosen, f'ws_order_{a.suffix}')}, lf "
+                 f"{getattr(chosen, f'ws_lf_{a.suffix}'):.3g}, hf {getattr(chosen, f'ws_hf_{a.suffix}'):.3g}"
+                 for a, on in zip(AXES, sharp) if on)
     return chosen, [f"tuned to the noise (the rule's design predicted sync rms {first:.4g} > the target {target:.4g} "
                     f"rad): W_KS x {wks} of the shipped per axis{ws}, the outer gains {', '.join(OUTER_GAINS)} x "
                     f"{gain:g}; predicted {best:.4g} rad"]
