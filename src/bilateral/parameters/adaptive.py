@@ -5,7 +5,7 @@ fields (it carries the robust mode's :class:`bilateral.control.robust.RobustPara
 ``robust``: the outer loop and the broadband RDOB ``Q_w``); the defaults are the benchmark's
 ``adaptive`` variant.  :data:`SYNTHESIS` only shape the low-noise RDOB ``Q_n`` at design time
 (an FMU carries its result, the filter coefficients); :data:`RUN_TIME` are read at run time.
-Equation numbers (A1)-(A13) are docs/adaptive.md's.  The ranges here are each parameter's own;
+Equation numbers (A1)-(A17) are docs/adaptive.md's.  The ranges here are each parameter's own;
 the relations between parameters (``f_min < f_max < 1/(2 dt)``, ``rho_acquire <= rho``, ...) are
 checked by ``AdaptiveParameters.validate``.
 """
@@ -77,9 +77,47 @@ RUN_TIME_PARAMETERS = Parameters(
           description="the weight of Q_w's residual at full disagreement (the rest stays Q_n's)"),
     Param("resid_tc", default=0.05, range=POSITIVE, unit="s", equation="A13",
           description="smoothing time constant of the residual gate"),
+    # several lines: the line finder (A14)-(A15), the sections (A16), the joint observer and gate (A17)
+    Param("lines", INTEGER, default=3, range=Range(1, 5), equation="A16",
+          description="line sections per axis (1: one line, no line finder)"),
+    Param("peak_window", default=1.0, range=POSITIVE, unit="s", equation="A14",
+          description="length of the line finder's sliding DFT (its bins are 1/peak_window apart)"),
+    Param("peak_hop", default=0.1, range=POSITIVE, unit="s", equation="A15",
+          description="time between two peak searches"),
+    Param("peak_f_low", default=1.5, range=POSITIVE, unit="Hz", equation="A15",
+          description="lowest frequency the line finder reports"),
+    Param("peak_f_high", default=38.0, range=POSITIVE, unit="Hz", equation="A15",
+          description="highest frequency the line finder reports"),
+    Param("peak_floor", default=30.0, range=POSITIVE, equation="A15",
+          description="a peak's power must exceed this times the spectrum's 10th percentile"),
+    Param("peak_prominence", default=20.0, range=POSITIVE, equation="A15",
+          description="a peak's power must exceed this times the smaller of the powers two bins either side"),
+    Param("peak_rel", default=0.01, range=_OPEN_UNIT, equation="A15",
+          description="a peak's power must exceed this times the largest peak's"),
+    Param("peak_tol", default=0.5, range=POSITIVE, unit="Hz", equation="A16",
+          description="a peak within this (or 5 % of its frequency) of a section's frequency is that section's"),
+    Param("peak_sep", default=1.5, range=POSITIVE, unit="Hz", equation="A16",
+          description="least distance between two sections' frequencies"),
+    Param("peak_stale", default=0.5, range=POSITIVE, unit="s", equation="A16",
+          description="a section whose line no peak search has found for this long is dropped"),
+    Param("peak_confirm", default=1.0, range=POSITIVE, unit="s", equation="A16",
+          description="a section's line is used once the peak searches have found it this long within peak_steady"),
+    Param("peak_steady", default=0.2, range=POSITIVE, unit="Hz", equation="A16",
+          description="how far a confirmed line's peak may move from where it was first found"),
+    Param("peak_reset_gate", default=0.5, range=_UNIT, equation="A16",
+          description="a section with its gate above this keeps its frequency when a peak search disagrees"),
+    Param("multi_band", default=0.1, range=POSITIVE, unit="Hz", equation="A16",
+          description="with several sections, each tracker is confined to its peak's frequency +- this"),
+    Param("multi_line_tc", default=0.05, range=POSITIVE, unit="s", equation="A17",
+          description="time constant of the joint observer's errors with several sections"),
 )
 
 ADAPTIVE = SYNTHESIS + RUN_TIME_PARAMETERS
+
+PEAK_MAX_WINDOW = 2048
+"""The most samples the line finder's window may hold (``peak_window / dt``; the C edition's buffer)."""
+PEAK_MAX_BINS = 256
+"""The most sliding-DFT bins the line finder may keep (``peak_f_high * peak_window + 4``)."""
 
 RUN_TIME = RUN_TIME_PARAMETERS.names
 """What :class:`bilateral.control.adaptive.AdaptiveRejection` reads (besides the robust mode's run-time fields)."""
