@@ -44,6 +44,23 @@ static void diverged_why(const State *s, double t, char *why, size_t why_len)
     WHY("controller diverged at t = %.6g s (u = %s, s = %s); status = 1", t, u, sv);
 }
 
+/* the several-lines part of an adaptive axis (A14)-(A17): its indices and counts inside their arrays */
+static int lines_valid(const Adapt *ad)
+{
+    const Finder *fd = &ad->fd;
+    int k;
+    if (ad->lines < 1 || ad->lines > BLC_MAX_LINES) return 0;
+    if (ad->lines == 1) return 1;
+    if (fd->W < 1 || fd->W > BLC_PEAK_MAX_WINDOW || fd->H < 1 || fd->n < 0 || fd->k_lo < 2 || fd->k_hi < fd->k_lo ||
+        fd->nb != fd->k_hi + 4 || fd->nb > BLC_PEAK_MAX_BINS || fd->n_max != ad->lines || fd->hp.n != 1 ||
+        fd->lp.n != 1 || ad->t_hp.n != 1 || ad->t_lp.n != 1 || ad->n_cands < 0 || ad->n_cands > ad->lines ||
+        !ad->sec[0].active)
+        return 0;
+    for (k = 1; k < ad->lines; k++)
+        if (ad->sec[k].hp.n != 1 || ad->sec[k].lp.n != 1) return 0;
+    return 1;
+}
+
 /* ------------------------------------------------------------- public API */
 
 int blc_init(void *state, const blc_Config *cfg, char *why, size_t why_len)
@@ -151,7 +168,7 @@ int blc_state_valid(const void *state, size_t size)
                 (!obs_valid(&ax->ad.narrow, n, 0) || ax->ad.hp.n != 1 || ax->ad.lp.n != 1 || ax->ad.rl1.n != 1 ||
                  ax->ad.rl2.n != 1 || ax->ad.rh.n != 1 || ax->ad.nqn_num < 1 ||
                  ax->ad.nqn_num > MAXN || ax->ad.nqn_den < 1 || ax->ad.nqn_den > MAXN || ax->ad.nqw_num < 1 ||
-                 ax->ad.nqw_num > MAXN || ax->ad.nqw_den < 1 || ax->ad.nqw_den > MAXN))
+                 ax->ad.nqw_num > MAXN || ax->ad.nqw_den < 1 || ax->ad.nqw_den > MAXN || !lines_valid(&ax->ad)))
                 return 0;
         }
     }

@@ -29,6 +29,13 @@ int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len)
         NAME(adaptive_resid_high_hz))
     REL(adaptive_resid_high_hz, c->adaptive_resid_high_hz < nyq, "< 1/(2 %s)", NAME(dt))
     REL(adaptive_resid_on, c->adaptive_resid_on < c->adaptive_resid_off, "< %s", NAME(adaptive_resid_off))
+    REL(adaptive_peak_window, nearbyint(c->adaptive_peak_window / c->dt) <= BLC_PEAK_MAX_WINDOW, "<= %d %s",
+        BLC_PEAK_MAX_WINDOW, NAME(dt))
+    REL(adaptive_peak_f_low, c->adaptive_peak_f_low < c->adaptive_peak_f_high, "< %s", NAME(adaptive_peak_f_high))
+    REL(adaptive_peak_f_high, c->adaptive_peak_f_high < nyq, "< 1/(2 %s)", NAME(dt))
+    REL(adaptive_peak_f_high,
+        c->adaptive_peak_f_high * nearbyint(c->adaptive_peak_window / c->dt) * c->dt + 4 <= BLC_PEAK_MAX_BINS,
+        "<= %d / %s", BLC_PEAK_MAX_BINS - 4, NAME(adaptive_peak_window))
 #undef REL
     return BLC_OK;
 }
@@ -105,6 +112,84 @@ static void first_order(Filt *f, int low, double f_hz, double dt)
     blc_filt_init(f, num, 2, den, 2);
 }
 
+#define TWO_PI_DT(f, dt) (2 * 3.141592653589793 * (f) * (dt))
+
+/* FrequencyTracker(f_init, f_min, f_max, rho_acquire, forget, p_max, power_tc, dt, rho_gate, shut_tc) */
+static void tracker_init(Tracker *t, const blc_Config *c)
+{
+    double dt = c->dt;
+    memset(t, 0, sizeof *t);
+    t->rho = c->adaptive_rho_acquire;
+    t->lam = c->adaptive_forget;
+    t->p_max = c->adaptive_p_max;
+    t->rho_gate = c->adaptive_rho_gate;
+    t->a_lo = -2.0 * bl_cos(TWO_PI_DT(c->adaptive_f_min, dt));
+    t->a_hi = -2.0 * bl_cos(TWO_PI_DT(c->adaptive_f_max, dt));
+    t->a = -2.0 * bl_cos(TWO_PI_DT(c->adaptive_f_init, dt));
+    t->P = c->adaptive_p_max;
+    t->tbeta = -bl_expm1(-dt / c->adaptive_power_tc);
+    t->tbeta_fast = -bl_expm1(-dt / c->adaptive_shut_tc);
+}
+
+static void first_order(Filt *f, int low, double f_hz, double dt);
+
+/* AdaptiveRejection.__init__'s several-lines part and LineFinder.__init__ (A14)-(A17) */
+static void lines_init(Adapt *ad, const blc_Config *c)
+{
+    double dt = c->dt;
+    Finder *fd = &ad->fd;
+    int k, W;
+    ad->lines = c->adaptive_lines;
+    ad->dt = dt;
+    if (ad->lines <= 1) return;
+    for (k = 0; k < ad->lines; k++) {
+        Section *sec = &ad->sec[k];
+        if (k) {
+            tracker_init(&sec->tr, c);
+            first_order(&sec->hp, 0, c->adaptive_bp_low_hz, dt);
+            first_order(&sec->lp, 1, c->adaptive_bp_high_hz, dt);
+            sec->theta = bl_acos(-0.5 * sec->tr.a);
+        }
+    }
+    ad->sec[0].active = 1;
+    ad->f_lo_a = ad->tr.a_lo;
+    ad->f_hi_a = ad->tr.a_hi;
+    ad->f_min = c->adaptive_f_min;
+    ad->f_max = c->adaptive_f_max;
+    ad->peak_tol = c->adaptive_peak_tol;
+    ad->peak_sep = c->adaptive_peak_sep;
+    ad->reset_gate = c->adaptive_peak_reset_gate;
+    ad->band = c->adaptive_multi_band;
+    ad->stale = (int)nearbyint(c->adaptive_peak_stale / c->adaptive_peak_hop);
+    if (ad->stale < 1) ad->stale = 1;
+    ad->confirm = (int)nearbyint(c->adaptive_peak_confirm / c->adaptive_peak_hop);
+    if (ad->confirm < 1) ad->confirm = 1;
+    ad->steady = c->adaptive_peak_steady;
+    ad->r_multi = bl_exp(-dt / c->adaptive_multi_line_tc);
+    first_order(&ad->t_hp, 0, c->adaptive_bp_low_hz, dt);
+    first_order(&ad->t_lp, 1, c->adaptive_bp_high_hz, dt);
+    W = (int)nearbyint(c->adaptive_peak_window / dt);
+    fd->W = W;
+    fd->H = (int)nearbyint(c->adaptive_peak_hop / dt);
+    if (fd->H < 1) fd->H = 1;
+    fd->df = 1.0 / (W * dt);
+    fd->k_lo = (int)ceil(c->adaptive_peak_f_low * W * dt);
+    if (fd->k_lo < 2) fd->k_lo = 2;
+    fd->k_hi = (int)floor(c->adaptive_peak_f_high * W * dt);
+    fd->nb = fd->k_hi + 4;
+    for (k = 0; k < fd->nb; k++) {
+        fd->cs[k] = bl_cos(2 * 3.141592653589793 * k / W);
+        fd->sn[k] = bl_sin(2 * 3.141592653589793 * k / W);
+    }
+    first_order(&fd->hp, 0, c->adaptive_bp_low_hz, dt);
+    first_order(&fd->lp, 1, c->adaptive_bp_high_hz, dt);
+    fd->floor = c->adaptive_peak_floor;
+    fd->prom = c->adaptive_peak_prominence;
+    fd->rel = c->adaptive_peak_rel;
+    fd->sep = c->adaptive_peak_sep;
+    fd->n_max = ad->lines;
+}
+
 /* AdaptiveRejection.__init__ (+ FrequencyTracker, LineObserver), after robust_init built the wide RDOB */
 void blc_adaptive_init(State *s)
 {
@@ -134,17 +219,7 @@ void blc_adaptive_init(State *s)
         for (k = 0; k < ad->nqn_den; k++) ad->qn_den[k] = nqd[k];
         for (k = 0; k < ad->nqw_num; k++) ad->qw_num[k] = wqn[k];
         for (k = 0; k < ad->nqw_den; k++) ad->qw_den[k] = wqd[k];
-        /* FrequencyTracker(f_init, f_min, f_max, rho_acquire, forget, p_max, power_tc, dt, rho_gate) */
-        ad->rho = c->adaptive_rho_acquire;
-        ad->lam = c->adaptive_forget;
-        ad->p_max = c->adaptive_p_max;
-        ad->rho_gate = c->adaptive_rho_gate;
-        ad->a_lo = -2.0 * bl_cos(2 * 3.141592653589793 * c->adaptive_f_min * dt);
-        ad->a_hi = -2.0 * bl_cos(2 * 3.141592653589793 * c->adaptive_f_max * dt);
-        ad->a = -2.0 * bl_cos(2 * 3.141592653589793 * c->adaptive_f_init * dt);
-        ad->P = c->adaptive_p_max;
-        ad->tbeta = -bl_expm1(-dt / c->adaptive_power_tc);
-        ad->tbeta_fast = -bl_expm1(-dt / c->adaptive_shut_tc);
+        tracker_init(&ad->tr, c);
         ad->rho_lock = c->adaptive_rho;
         ad->rho_acquire = c->adaptive_rho_acquire;
         ad->line_r = bl_exp(-dt / c->adaptive_line_tc);
@@ -158,7 +233,7 @@ void blc_adaptive_init(State *s)
         ad->g_beta = -bl_expm1(-dt / c->adaptive_gate_tc);
         ad->g_shut = -bl_expm1(-dt / c->adaptive_shut_tc);
         ad->f_beta = -bl_expm1(-dt / c->adaptive_freq_tc);
-        ad->theta = bl_acos(-0.5 * ad->a);
+        ad->theta = bl_acos(-0.5 * ad->tr.a);
         first_order(&ad->rl1, 1, c->adaptive_resid_low_hz, dt); /* the residual gate (A12)-(A13) */
         first_order(&ad->rl2, 1, c->adaptive_resid_low_hz, dt);
         first_order(&ad->rh, 0, c->adaptive_resid_high_hz, dt);
@@ -168,11 +243,12 @@ void blc_adaptive_init(State *s)
         ad->b_beta = -bl_expm1(-dt / c->adaptive_resid_tc);
         ad->qn0 = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, s->m, cx(1.0, 0.0)).re;
         ad->qw0 = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, s->m, cx(1.0, 0.0)).re;
+        lines_init(ad, c);
     }
 }
 
 /* FrequencyTracker.update */
-static void tracker_update(Adapt *t, double x)
+static void tracker_update(Tracker *t, double x)
 {
     double rho = t->rho, a = t->a, v, e, phi, P, k, rg, w, e_gate, b;
     v = x - rho * a * t->v1 - rho * rho * t->v2;
@@ -225,16 +301,38 @@ static void line_update(Adapt *o, double m, double theta, Cx q, double q0, doubl
     *x0o = x0;
 }
 
-/* AdaptiveRejection.update -> d_c (eq. A11); peer: the other axis (its residual gate, A13b) */
-double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m)
+/* AdaptiveRejection._residual_gate (A12)-(A13b) */
+static double residual_gate(Adapt *ad, const RobustAxis *peer, double r_n, double r_w)
 {
-    Adapt *ad = &ax->ad;
-    double dw = blc_obs_update(&ax->obs, y), dn = blc_obs_update(&ad->narrow, y), th, x1, x2, x0, hx_n, hx_w, r, target, g;
-    double r_n, r_w, delta, lo, hi, rb, tb, b;
+    double delta = r_w - r_n, lo, hi, rb, tb;
+    lo = blc_filt_step(&ad->rl2, blc_filt_step(&ad->rl1, delta));
+    hi = blc_filt_step(&ad->rh, delta);
+    ad->p_lo += ad->tr.tbeta * (lo * lo - ad->p_lo);
+    ad->p_hi += ad->tr.tbeta * (hi * hi - ad->p_hi);
+    rb = ad->p_hi > 0.0 ? ad->p_lo / ad->p_hi : 0.0;
+    tb = (rb - ad->resid_on) / (ad->resid_off - ad->resid_on);
+    tb = tb < 0.0 ? 0.0 : tb > 1.0 ? ad->resid_max : ad->resid_max * tb;
+    ad->b += ad->b_beta * (tb - ad->b); /* (A13) */
+    return peer->ad.b > ad->b ? peer->ad.b : ad->b; /* one weight for both axes (A13b) */
+}
+
+/* AdaptiveRejection._gate: g one sample on from a tracker's power ratio (A9)-(A10b) */
+static double gate_step(const Adapt *ad, const Tracker *t, double g)
+{
+    double r = t->px > 0.0 ? (t->pe > t->pf ? t->pe : t->pf) / t->px : 1.0, target; /* (A9), (A10b) */
+    target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
+    target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
+    return g + (target < g ? ad->g_shut : ad->g_beta) * (target - g); /* (A10), shuts fast (A10b) */
+}
+
+/* AdaptiveRejection._one_line: one line (A3)-(A13) */
+static double one_line(Adapt *ad, const RobustAxis *peer, double dw, double dn, int m)
+{
+    double th, x1, x2, x0, hx_n, hx_w, r_n, r_w, b, g;
     Cx z, qn, qw;
-    ad->rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * ad->g; /* (A5b) */
-    tracker_update(ad, blc_filt_step(&ad->lp, blc_filt_step(&ad->hp, dw)));
-    ad->theta += ad->f_beta * (bl_acos(-0.5 * ad->a) - ad->theta); /* (A5c) */
+    ad->tr.rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * ad->g; /* (A5b) */
+    tracker_update(&ad->tr, blc_filt_step(&ad->lp, blc_filt_step(&ad->hp, dw)));
+    ad->theta += ad->f_beta * (bl_acos(-0.5 * ad->tr.a) - ad->theta); /* (A5c) */
     th = ad->theta;
     z = cx(bl_cos(th), bl_sin(th)); /* cmath.exp(1j * th) */
     qn = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
@@ -245,21 +343,390 @@ double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int
     hx_w = qw.re * x1 - qw.im * x2 + ad->qw0 * x0;
     r_n = dn - hx_n; /* the residuals (A12) */
     r_w = dw - hx_w;
-    delta = r_w - r_n;
-    lo = blc_filt_step(&ad->rl2, blc_filt_step(&ad->rl1, delta));
-    hi = blc_filt_step(&ad->rh, delta);
-    ad->p_lo += ad->tbeta * (lo * lo - ad->p_lo);
-    ad->p_hi += ad->tbeta * (hi * hi - ad->p_hi);
-    rb = ad->p_hi > 0.0 ? ad->p_lo / ad->p_hi : 0.0;
-    tb = (rb - ad->resid_on) / (ad->resid_off - ad->resid_on);
-    tb = tb < 0.0 ? 0.0 : tb > 1.0 ? ad->resid_max : ad->resid_max * tb;
-    ad->b += ad->b_beta * (tb - ad->b); /* (A13) */
-    b = peer->ad.b > ad->b ? peer->ad.b : ad->b; /* one weight for both axes (A13b) */
-    r = ad->px > 0.0 ? (ad->pe > ad->pf ? ad->pe : ad->pf) / ad->px : 1.0; /* (A9), (A10b) */
-    target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
-    target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
-    ad->g += (target < ad->g ? ad->g_shut : ad->g_beta) * (target - ad->g); /* (A10), shuts fast (A10b) */
+    b = residual_gate(ad, peer, r_n, r_w);
+    ad->g = gate_step(ad, &ad->tr, ad->g);
     g = ad->g;
     ad->d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w); /* (A11) */
     return ad->d_c;
+}
+
+/* ---------------------------------------------------------- several lines (A14)-(A17) */
+
+static Tracker *sec_tr(Adapt *ad, int k) { return k ? &ad->sec[k].tr : &ad->tr; }
+static double sec_theta(const Adapt *ad, int k) { return k ? ad->sec[k].theta : ad->theta; }
+static double sec_x1(const Adapt *ad, int k) { return k ? ad->sec[k].x1 : ad->x1; }
+static double sec_x2(const Adapt *ad, int k) { return k ? ad->sec[k].x2 : ad->x2; }
+static double own_gate(const Adapt *ad, int k) { return k == 0 && !ad->multi ? ad->g : ad->sec[k].g; }
+static double sec_weight(const Adapt *ad, int k) { return ad->sec[k].hits >= ad->confirm ? 1.0 : own_gate(ad, k); }
+static double sec_hz(const Adapt *ad, int k) { return sec_theta(ad, k) / (2 * 3.141592653589793 * ad->dt); }
+
+static int active_list(const Adapt *ad, int *act)
+{
+    int k, n = 0;
+    for (k = 0; k < ad->lines; k++)
+        if (ad->sec[k].active) act[n++] = k;
+    return n;
+}
+
+/* LineFinder.update (A14): returns the band-passed sample */
+static double finder_update(Finder *fd, double dw)
+{
+    double x = blc_filt_step(&fd->lp, blc_filt_step(&fd->hp, dw)), d, r, q;
+    int i = (int)(fd->n % fd->W), k;
+    d = x - fd->buf[i];
+    fd->buf[i] = x;
+    fd->n++;
+    for (k = 0; k < fd->nb; k++) {
+        r = fd->re[k] + d;
+        q = fd->im[k];
+        fd->re[k] = fd->cs[k] * r - fd->sn[k] * q;
+        fd->im[k] = fd->sn[k] * r + fd->cs[k] * q;
+    }
+    return x;
+}
+
+/* LineFinder.peaks (A15): the lines' frequencies, strongest first; returns how many */
+static int finder_peaks(const Finder *fd, double *out)
+{
+    double P[BLC_PEAK_MAX_BINS], band[BLC_PEAK_MAX_BINS], floor_, hr, hi;
+    int cand[BLC_PEAK_MAX_BINS], nc = 0, nbnd = 0, n = 0, k, i, j;
+    for (k = 0; k < BLC_PEAK_MAX_BINS; k++) P[k] = 0.0;
+    for (k = 1; k < fd->k_hi + 3; k++) {
+        hr = 0.5 * fd->re[k] - 0.25 * (fd->re[k - 1] + fd->re[k + 1]);
+        hi = 0.5 * fd->im[k] - 0.25 * (fd->im[k - 1] + fd->im[k + 1]);
+        P[k] = hr * hr + hi * hi;
+    }
+    for (k = fd->k_lo; k <= fd->k_hi; k++) { /* sorted(P[lo:hi + 1]): insertion sort */
+        double v = P[k];
+        for (i = nbnd; i > 0 && band[i - 1] > v; i--) band[i] = band[i - 1];
+        band[i] = v;
+        nbnd++;
+    }
+    floor_ = fd->floor * band[nbnd / 10];
+    for (k = fd->k_lo; k <= fd->k_hi; k++) {
+        double side_l = P[k > 2 ? k - 2 : 1], side_r = P[k + 2];
+        if (P[k] > P[k - 1] && P[k] >= P[k + 1] && P[k] > floor_ && P[k] > fd->prom * (side_r < side_l ? side_r : side_l)) {
+            for (i = nc; i > 0 && P[cand[i - 1]] < P[k]; i--) cand[i] = cand[i - 1]; /* stable, largest first */
+            cand[i] = k;
+            nc++;
+        }
+    }
+    for (j = 0; j < nc; j++) {
+        double a, b, f;
+        int ok = 1;
+        k = cand[j];
+        if (!(P[k] > fd->rel * P[cand[0]])) break;
+        a = sqrt(P[k]);
+        if (P[k + 1] >= P[k - 1]) {
+            b = sqrt(P[k + 1]);
+            f = (k + (2.0 * b - a) / (a + b)) * fd->df;
+        } else {
+            b = sqrt(P[k - 1]);
+            f = (k - (2.0 * b - a) / (a + b)) * fd->df;
+        }
+        for (i = 0; i < n; i++)
+            if (!(fabs(f - out[i]) >= fd->sep)) ok = 0;
+        if (ok) {
+            out[n++] = f;
+            if (n == fd->n_max) break;
+        }
+    }
+    return n;
+}
+
+/* AdaptiveRejection._total_gate (A17) */
+static void total_gate(Adapt *ad, double x, double rest)
+{
+    double e = blc_filt_step(&ad->t_lp, blc_filt_step(&ad->t_hp, rest)), beta = ad->tr.tbeta, pe, r, target;
+    ad->t_px += beta * (x * x - ad->t_px);
+    ad->t_pe += beta * (e * e - ad->t_pe);
+    ad->t_pf += ad->tr.tbeta_fast * (e * e - ad->t_pf);
+    pe = ad->t_pe > ad->t_pf ? ad->t_pe : ad->t_pf;
+    r = ad->t_px > 0.0 ? pe / ad->t_px : 1.0;
+    target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
+    target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
+    ad->g_total += (target < ad->g_total ? ad->g_shut : ad->g_beta) * (target - ad->g_total);
+}
+
+/* adaptive.joint_gains (A17) */
+static void joint_gains(int n, const double *cs, const double *sn, const double *rs, double r0, const double *h1s,
+                        const double *h2s, double q0, double *l1s, double *l2s, double *wq)
+{
+    int k, i;
+    double w;
+    for (k = 0; k < n; k++) {
+        double c = cs[k], s = sn[k], l2r = c * c - s * s, l2i = 2.0 * c * s, pr = c - r0, pi = s, dr = c - 1.0,
+               di = s, t, dd, xr, xi, alpha, b, h1, h2, hh, v1, v2;
+        for (i = 0; i < n; i++) {
+            double br = l2r - 2.0 * rs[i] * cs[i] * c + rs[i] * rs[i], bi = l2i - 2.0 * rs[i] * cs[i] * s;
+            t = pr * br - pi * bi;
+            pi = pr * bi + pi * br;
+            pr = t;
+            if (i != k) {
+                br = l2r - 2.0 * cs[i] * c + 1.0;
+                bi = l2i - 2.0 * cs[i] * s;
+                t = dr * br - di * bi;
+                di = dr * bi + di * br;
+                dr = t;
+            }
+        }
+        dd = dr * dr + di * di;
+        xr = (pr * dr + pi * di) / dd;
+        xi = (pi * dr - pr * di) / dd;
+        alpha = xi / s;
+        b = xr / s;
+        h1 = h1s[k];
+        h2 = h2s[k];
+        hh = h1 * h1 + h2 * h2;
+        v1 = (h1 * alpha + h2 * b) / hh;
+        v2 = (h2 * alpha - h1 * b) / hh;
+        l1s[k] = c * v1 + s * v2;
+        l2s[k] = -s * v1 + c * v2;
+    }
+    w = 1.0 - r0;
+    for (i = 0; i < n; i++) w *= 1.0 - 2.0 * rs[i] * cs[i] + rs[i] * rs[i];
+    for (i = 0; i < n; i++) w /= 2.0 * (1.0 - cs[i]);
+    *wq = w / q0;
+}
+
+/* AdaptiveRejection._lines: several sections, the joint observer, the compensation (A17) */
+static double lines_step(Adapt *ad, const RobustAxis *peer, double dw, double dn, const int *act, int na,
+                         const double *hw, double tot, int m)
+{
+    double ws[BLC_MAX_LINES], gs[BLC_MAX_LINES], cs[BLC_MAX_LINES], sn[BLC_MAX_LINES], rs[BLC_MAX_LINES];
+    double h1[BLC_MAX_LINES], h2[BLC_MAX_LINES], l1[BLC_MAX_LINES], l2[BLC_MAX_LINES];
+    Cx qws[BLC_MAX_LINES], qns[BLC_MAX_LINES];
+    double w, x0, eps, M, hx_n, hx_w, r_n, r_w, b, g;
+    int j;
+    for (j = 0; j < na; j++) ws[j] = sec_weight(ad, act[j]);
+    for (j = 0; j < na; j++) {
+        int k = act[j];
+        Section *sec = &ad->sec[k];
+        Tracker *tr = sec_tr(ad, k);
+        Filt *hp = k ? &sec->hp : &ad->hp, *lp = k ? &sec->lp : &ad->lp;
+        double th;
+        tr->rho = ad->rho_acquire + (ad->rho_lock - ad->rho_acquire) * sec->g; /* (A5b) */
+        tracker_update(tr, blc_filt_step(lp, blc_filt_step(hp, dw - (tot - hw[j]))));
+        th = sec_theta(ad, k);
+        th += ad->f_beta * (bl_acos(-0.5 * tr->a) - th); /* (A5c) */
+        if (k == 0) ad->theta = th;
+        else sec->theta = th;
+        sec->g = gate_step(ad, tr, sec->g);
+        cs[j] = bl_cos(th);
+        sn[j] = bl_sin(th);
+        gs[j] = sec->g;
+    }
+    for (j = 0; j < na; j++) {
+        Cx z = cx(cs[j], sn[j]);
+        qws[j] = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, z);
+        qns[j] = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, m, z);
+        rs[j] = ad->r_multi;
+        h1[j] = qws[j].re;
+        h2[j] = -qws[j].im;
+    }
+    joint_gains(na, cs, sn, rs, ad->line_r0, h1, h2, ad->qw0, l1, l2, &w);
+    x0 = ad->x0;
+    eps = dw - ad->qw0 * x0;
+    for (j = 0; j < na; j++) eps -= qws[j].re * sec_x1(ad, act[j]) - qws[j].im * sec_x2(ad, act[j]);
+    x0 += w * eps;
+    M = x0;
+    hx_n = ad->qn0 * x0;
+    hx_w = ad->qw0 * x0;
+    for (j = 0; j < na; j++) {
+        int k = act[j];
+        double x1 = sec_x1(ad, k) + l1[j] * eps, x2 = sec_x2(ad, k) + l2[j] * eps, wk = ws[j], y1, y2;
+        M += wk * x1;
+        hx_n += wk * (qns[j].re * x1 - qns[j].im * x2);
+        hx_w += wk * (qws[j].re * x1 - qws[j].im * x2);
+        y1 = cs[j] * x1 - sn[j] * x2; /* (A6) */
+        y2 = sn[j] * x1 + cs[j] * x2;
+        if (k == 0) {
+            ad->x1 = y1;
+            ad->x2 = y2;
+        } else {
+            ad->sec[k].x1 = y1;
+            ad->sec[k].x2 = y2;
+        }
+    }
+    ad->x0 = x0;
+    r_n = dn - hx_n; /* (A12) */
+    r_w = dw - hx_w;
+    b = residual_gate(ad, peer, r_n, r_w);
+    g = ad->g_total;
+    for (j = 0; j < na; j++) g = gs[j] > g ? gs[j] : g;
+    ad->g = g;
+    ad->d_c = M + (1.0 - g) * r_w + g * ((1.0 - b) * r_n + b * r_w); /* (A17) */
+    return ad->d_c;
+}
+
+static void retune(Adapt *ad, int k, double f)
+{
+    Tracker *tr = sec_tr(ad, k);
+    tr->a = -2.0 * bl_cos(TWO_PI_DT(f, ad->dt));
+    tr->P = tr->p_max;
+    if (k == 0) ad->theta = bl_acos(-0.5 * tr->a);
+    else ad->sec[k].theta = bl_acos(-0.5 * tr->a);
+}
+
+static void filt_zero(Filt *f) { memset(f->z, 0, sizeof f->z); }
+
+/* AdaptiveRejection._assign (A16) */
+static void assign(Adapt *ad, const double *peaks, int np)
+{
+    int act[BLC_MAX_LINES], na = active_list(ad, act), has[BLC_MAX_LINES] = {0}, i, j, k, nfree = 0, nnew = 0;
+    double at[BLC_MAX_LINES], fr[BLC_MAX_LINES], nf[BLC_MAX_LINES], na_[BLC_MAX_LINES];
+    int nh[BLC_MAX_LINES], multi, entering;
+    double dt = ad->dt;
+    for (i = 0; i < np; i++) {
+        double f = peaks[i], tol = ad->peak_tol >= 0.05 * f ? ad->peak_tol : 0.05 * f, dist = 0.0;
+        int best = -1;
+        for (j = 0; j < na; j++) {
+            double d;
+            k = act[j];
+            d = fabs(sec_hz(ad, k) - f);
+            if (!has[k] && d <= tol && (best < 0 || d < dist)) {
+                best = k;
+                dist = d;
+            }
+        }
+        if (best < 0) fr[nfree++] = f;
+        else {
+            has[best] = 1;
+            at[best] = f;
+        }
+    }
+    for (j = 0; j < na; j++) {
+        Section *sec = &ad->sec[act[j]];
+        k = act[j];
+        sec->miss = has[k] ? 0 : sec->miss + 1;
+        if (has[k]) {
+            if (fabs(at[k] - sec->anchor) <= ad->steady) sec->hits++;
+            else {
+                sec->anchor = at[k];
+                sec->hits = 0;
+            }
+        }
+    }
+    for (i = 0; i < nfree; i++) { /* the peaks no section has: candidates */
+        double f = fr[i], dist = 0.0;
+        int best = -1, near = 0;
+        for (j = 0; j < na; j++)
+            if (fabs(sec_hz(ad, act[j]) - f) < ad->peak_sep && own_gate(ad, act[j]) >= ad->reset_gate) near = 1;
+        if (near) continue; /* a locked section is near */
+        for (j = 0; j < ad->n_cands; j++) {
+            double d = fabs(f - ad->cand_anchor[j]);
+            if (d <= ad->steady && (best < 0 || d < dist)) {
+                best = j;
+                dist = d;
+            }
+        }
+        nf[nnew] = f;
+        if (best < 0) {
+            na_[nnew] = f;
+            nh[nnew] = 0;
+        } else {
+            na_[nnew] = ad->cand_anchor[best];
+            nh[nnew] = ad->cand_hits[best] + 1;
+            ad->cand_anchor[best] = INFINITY; /* taken */
+            ad->cand_hits[best] = 0;
+        }
+        nnew++;
+    }
+    ad->n_cands = 0;
+    for (i = 0; i < nnew; i++) {
+        int target = -1;
+        Section *sec;
+        if (nh[i] < ad->confirm) {
+            ad->cand_anchor[ad->n_cands] = na_[i];
+            ad->cand_hits[ad->n_cands++] = nh[i];
+            continue;
+        }
+        na = active_list(ad, act);
+        for (j = 0; j < na && target < 0; j++)
+            if (!has[act[j]] && own_gate(ad, act[j]) < ad->reset_gate) target = act[j];
+        for (k = 0; k < ad->lines && target < 0; k++)
+            if (!ad->sec[k].active) target = k;
+        if (target < 0) {
+            ad->cand_anchor[ad->n_cands] = na_[i];
+            ad->cand_hits[ad->n_cands++] = nh[i];
+            continue;
+        }
+        sec = &ad->sec[target];
+        if (!sec->active) { /* a fresh section: nothing of its last line */
+            double a = sec->tr.a, pm = sec->tr.p_max;
+            sec->active = 1;
+            sec->x1 = sec->x2 = sec->g = 0.0;
+            sec->tr.a = a;
+            sec->tr.P = pm;
+            sec->tr.v1 = sec->tr.v2 = sec->tr.u1 = sec->tr.u2 = sec->tr.px = sec->tr.pe = sec->tr.pf = 0.0;
+            filt_zero(&sec->hp);
+            filt_zero(&sec->lp);
+        }
+        retune(ad, target, nf[i]);
+        sec->miss = 0;
+        sec->anchor = na_[i];
+        sec->hits = nh[i];
+        has[target] = 1;
+        at[target] = nf[i];
+    }
+    na = active_list(ad, act);
+    for (j = 1; j < na; j++) {
+        Section *sec = &ad->sec[act[j]];
+        int drop = sec->miss >= ad->stale;
+        for (i = 0; i < j && !drop; i++)
+            if (ad->sec[act[i]].active && fabs(sec_hz(ad, act[j]) - sec_hz(ad, act[i])) < ad->peak_sep) drop = 1;
+        if (drop) {
+            sec->active = 0;
+            sec->x1 = sec->x2 = sec->g = 0.0;
+            sec->hits = 0;
+        }
+    }
+    na = active_list(ad, act);
+    multi = na > 1;
+    entering = multi && !ad->multi;
+    if (entering) ad->sec[0].g = ad->g; /* section 0's own gate, the one-line mode's g */
+    else if (ad->multi && !multi) ad->g = ad->sec[0].g;
+    ad->multi = multi;
+    for (j = 0; j < na; j++) {
+        Tracker *tr;
+        k = act[j];
+        tr = sec_tr(ad, k);
+        if (multi) {
+            double f, lo, hi;
+            if (has[k]) ad->sec[k].centre = at[k];
+            else if (entering) ad->sec[k].centre = sec_hz(ad, k);
+            f = ad->sec[k].centre;
+            lo = f - ad->band > ad->f_min ? f - ad->band : ad->f_min;
+            hi = f + ad->band < ad->f_max ? f + ad->band : ad->f_max;
+            tr->a_lo = -2.0 * bl_cos(TWO_PI_DT(lo, dt));
+            tr->a_hi = -2.0 * bl_cos(TWO_PI_DT(hi, dt));
+            tr->a = tr->a < tr->a_lo ? tr->a_lo : tr->a > tr->a_hi ? tr->a_hi : tr->a;
+        } else {
+            tr->a_lo = ad->f_lo_a;
+            tr->a_hi = ad->f_hi_a;
+        }
+    }
+}
+
+/* AdaptiveRejection.update -> d_c (A11, A17); peer: the other axis (its residual gate, A13b) */
+double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m)
+{
+    Adapt *ad = &ax->ad;
+    double dw = blc_obs_update(&ax->obs, y), dn = blc_obs_update(&ad->narrow, y), hw[BLC_MAX_LINES], used = 0.0,
+           tot = 0.0, d_c, peaks[BLC_MAX_LINES];
+    int act[BLC_MAX_LINES], na, j;
+    if (ad->lines <= 1) return one_line(ad, peer, dw, dn, m);
+    na = active_list(ad, act);
+    for (j = 0; j < na; j++) { /* each section's line in d^_w now (the prior) */
+        int k = act[j];
+        double th = sec_theta(ad, k);
+        Cx q = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, m, cx(bl_cos(th), bl_sin(th)));
+        hw[j] = q.re * sec_x1(ad, k) - q.im * sec_x2(ad, k);
+        used += sec_weight(ad, k) * hw[j];
+    }
+    for (j = 0; j < na; j++) tot += hw[j];
+    total_gate(ad, finder_update(&ad->fd, dw), dw - used);
+    d_c = ad->multi ? lines_step(ad, peer, dw, dn, act, na, hw, tot, m) : one_line(ad, peer, dw, dn, m);
+    if (ad->fd.n >= ad->fd.W && ad->fd.n % ad->fd.H == 0) assign(ad, peaks, finder_peaks(&ad->fd, peaks));
+    return d_c;
 }

@@ -83,12 +83,38 @@ typedef struct {
     double K, tau, dt, p, q, a12, b1, b2, theta, omega;
 } Nominal;
 
+/* adaptive.FrequencyTracker */
+typedef struct {
+    double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, pf, tbeta, tbeta_fast;
+} Tracker;
+
+#define BLC_MAX_LINES 5        /* the adaptive_lines range's maximum */
+#define BLC_PEAK_MAX_WINDOW 2048 /* adaptive.PEAK_MAX_WINDOW */
+#define BLC_PEAK_MAX_BINS 256  /* adaptive.PEAK_MAX_BINS */
+
+/* adaptive._Section: one line section (A16); section 0's tracker, band-pass, frequency and phasor are Adapt's */
+typedef struct {
+    Tracker tr;
+    Filt hp, lp;
+    double theta, x1, x2, g, centre, anchor;
+    int active, miss, hits;
+} Section;
+
+/* adaptive.LineFinder (A14)-(A15) */
+typedef struct {
+    int W, H, k_lo, k_hi, nb, n_max;
+    long long n;
+    double df, floor, prom, rel, sep;
+    double cs[BLC_PEAK_MAX_BINS], sn[BLC_PEAK_MAX_BINS], re[BLC_PEAK_MAX_BINS], im[BLC_PEAK_MAX_BINS];
+    double buf[BLC_PEAK_MAX_WINDOW];
+    Filt hp, lp;
+} Finder;
+
 /* Adaptive preset, one axis: adaptive.AdaptiveRejection (its wide RDOB is RobustAxis.obs). */
 typedef struct {
     Obs narrow;   /* the low-noise RDOB Q_n */
     Filt hp, lp;  /* band-pass in front of the tracker */
-    /* FrequencyTracker */
-    double rho, rho_gate, lam, p_max, a_lo, a_hi, a, P, v1, v2, u1, u2, px, pe, pf, tbeta, tbeta_fast;
+    Tracker tr;   /* FrequencyTracker */
     double rho_lock, rho_acquire;
     double line_r, line_r0, x1, x2, x0; /* LineObserver: phasor x1, x2 and constant x0 */
     double line_r_lock, line_r_fast; /* its radius with the gate open / shut (A8c) */
@@ -99,6 +125,16 @@ typedef struct {
     /* Q_n and Q_w for the complex gains (the z^-m of the encoder delay is the exponent offset m) */
     double qn_num[MAXN], qn_den[MAXN], qw_num[MAXN], qw_den[MAXN];
     int nqn_num, nqn_den, nqw_num, nqw_den;
+    /* several lines (A14)-(A17); lines = 1: none of it runs */
+    int lines, multi, stale, confirm, n_cands;
+    double dt;
+    Section sec[BLC_MAX_LINES];
+    Finder fd;
+    double f_lo_a, f_hi_a, f_min, f_max, peak_tol, peak_sep, reset_gate, band, steady, r_multi;
+    Filt t_hp, t_lp; /* the total gate's band-pass (A17) */
+    double t_px, t_pe, t_pf, g_total;
+    double cand_anchor[BLC_MAX_LINES];
+    int cand_hits[BLC_MAX_LINES];
 } Adapt;
 
 /* Robust preset, one axis: SmithPredictor, ReferenceModel, observer, h-step constants. */
