@@ -249,7 +249,8 @@ def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
 
 def test_friction_under_lines_no_worse_than_robust():
     """Coulomb friction under bench-B's lines (continuous plant; the issue: 1.4-1.9x robust): the residual
-    gate (A13) hands Q_w part of the residual, so the sync rms is within 1.05x robust (measured 0.65x / 0.99x)."""
+    gate (A13) hands Q_w part of the residual, so the sync rms is within 1.05x robust (measured 0.65x / 0.30x;
+    0.99x on load-friction before the line finder, which takes the friction's harmonics as lines, A16)."""
     for name in ("load-friction-small", "load-friction"):
         b = B.BENCHES[name]
         a, r = B.record("adaptive", b), B.record("robust", b)
@@ -275,3 +276,86 @@ def test_residual_gate_opens_on_friction_and_stays_shut_on_bench_b():
         weights[name] = np.array(bs)[tr.t >= 5.0]
     assert weights["bench-B"].max() < 0.01 * p.resid_max
     assert weights["load-friction-small"].min() > 0.99 * p.resid_max
+
+
+# -- several lines (A14)-(A17) -----------------------------------------------------------------------------
+def test_joint_observer_error_poles_are_placed():
+    """A (I - L h) of the joint observer of N lines and the constant has the poles r_k e^{+-j theta_k} and r0
+    (A17), for any complex gains; for one line its gains are (A8)'s."""
+    r0 = 0.99
+    cases = (((0.05,), (0.9,), (0.8 - 0.3j,)), ((0.07, 0.16), (0.9, 0.95), (1.0 + 0.05j, 0.7 - 0.4j)),
+             ((0.04, 0.1, 0.21), (0.9, 0.9, 0.85), (0.9 - 0.1j, 1.0 + 0.05j, 0.8 - 0.3j)))
+    for thetas, rs, qs in cases:
+        n, q0 = len(thetas), 0.98
+        gains, w = A.joint_gains([math.cos(t) for t in thetas], [math.sin(t) for t in thetas], list(rs), r0,
+                                 [(q.real, -q.imag) for q in qs], q0)
+        Am, h, L = np.zeros((2 * n + 1, 2 * n + 1)), np.zeros(2 * n + 1), np.zeros(2 * n + 1)
+        for k, (t, q) in enumerate(zip(thetas, qs)):
+            Am[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
+            h[2 * k:2 * k + 2] = q.real, -q.imag
+            L[2 * k:2 * k + 2] = gains[k]
+        Am[-1, -1], h[-1], L[-1] = 1.0, q0, w
+        ev = np.linalg.eigvals(Am @ (np.eye(2 * n + 1) - np.outer(L, h)))
+        want = [r * cmath.exp(s * 1j * t) for t, r in zip(thetas, rs) for s in (1, -1)] + [r0]
+        assert sorted(ev, key=lambda z: (z.real, z.imag)) == pytest.approx(
+            sorted(want, key=lambda z: (z.real, z.imag)), abs=1e-9)
+    theta, q, r = 0.2, 1.1 + 0.4j, 0.95
+    ob = A.LineObserver(r, r0)
+    ob.update(1.0, theta, q, q0)  # from 0 with m = 1: A L
+    gains, w = A.joint_gains([math.cos(theta)], [math.sin(theta)], [r], r0, [(q.real, -q.imag)], q0)
+    l1, l2 = gains[0]
+    c, s = math.cos(theta), math.sin(theta)
+    assert ob.get_state() == pytest.approx([c * l1 - s * l2, s * l1 + c * l2, w], abs=1e-12)
+
+
+def test_line_finder_finds_three_lines_and_no_line_in_white_noise():
+    """(A14)-(A15): three sines of unequal power in noise, found to 0.05 Hz, strongest first; white noise of
+    the same power gives no peak."""
+    p, dt = A.AdaptiveParameters(), 0.002
+    rng = np.random.default_rng(3)
+    lines = ((0.1, 6.0), (0.05, 13.3), (0.02, 21.7))
+    for sig in ("lines", "noise"):
+        fd = A.LineFinder(p, dt)
+        found = None
+        for k in range(1000):
+            x = (sum(a * math.sin(2 * math.pi * f * k * dt) for a, f in lines) if sig == "lines" else
+                 0.08 * rng.standard_normal()) + 0.002 * rng.standard_normal()
+            fd.update(x)
+            if fd.due:
+                found = fd.peaks()
+        if sig == "lines":
+            assert found == pytest.approx([f for _, f in lines], abs=0.05)
+        else:
+            assert found == []
+
+
+def test_several_lines_and_harmonics_near_the_multi_line_oracle():
+    """Issue 23: 2-3 lines of unequal power per axis, a triangle wave, 2 lines on a load: within 1.5x of the
+    lqg-oracle told every line (measured 0.68x / 0.65x / 1.24x / 0.73x; with one line 10-15x)."""
+    for name in ("load-2lines", "load-3lines", "load-triangle", "load-dc-2lines"):
+        b = B.BENCHES[name]
+        a, o = B.record("adaptive", b), B.record("lqg-oracle", b)
+        assert not a["diverged"] and a["sync_rms"] <= 1.5 * o["sync_rms"], name
+
+
+def test_one_section_is_the_one_line_mode_bit_for_bit():
+    """lines = 1 (no line finder) and the default on bench-B, where the finder sees one line per axis: the
+    same trajectory, bit for bit; on load-2lines they differ."""
+    for name, same in (("bench-B", True), ("load-2lines", False)):
+        b = _bench(name, duration=3.0, t_ss=2.0)
+        t1 = B.run("adaptive", b, controller=A.adaptive_controller(A.AdaptiveParameters(lines=1)))
+        t3 = B.run("adaptive", b)
+        assert (np.array_equal(t1.theta, t3.theta) and np.array_equal(t1.u, t3.u)) == same, name
+
+
+def test_several_lines_state_save_restore_is_exact():
+    b = _bench("load-3lines", duration=2.6)
+    c1 = A.adaptive_controller()
+    B.run("adaptive", b, controller=c1)
+    assert all(r.multi for r in c1.rejection)
+    st = c1.get_state()
+    c2 = A.adaptive_controller()
+    c2.set_state(st)
+    for c in (c1, c2):
+        c.step(0.1, 0.11, [0.01, 0.02], [0.03, 0.04])
+    assert c1.u == c2.u and c1.get_state() == c2.get_state()
