@@ -747,7 +747,11 @@ def test_adaptive_retune_and_refusals_are_the_python_ones(lib, face_module, defa
     bad = [{"adaptive_f_max": 300.0}, {"adaptive_rho_acquire": 0.95}, {"adaptive_gate_on": 0.5},
            {"adaptive_resid_on": 0.01}, {"adaptive_resid_high_hz": 300.0}, {"adaptive_resid_max": 1.5},
            {"adaptive_forget": 0.0}, {"adaptive_rdob_q_den_s_0": 0.0}, {"adaptive_rdob_q_num_I_0": 0.1},
-           {"adaptive_rdob_ks_num_s_1": defaults["adaptive_rdob_ks_num_s_1"] * 1.01}]
+           {"adaptive_rdob_ks_num_s_1": defaults["adaptive_rdob_ks_num_s_1"] * 1.01},
+           # the several lines' relations (A14)-(A16) and ranges
+           {"adaptive_peak_window": 5.0}, {"adaptive_peak_f_low": 39.0}, {"adaptive_peak_f_high": 300.0},
+           {"adaptive_peak_window": 2.0, "adaptive_peak_f_high": 200.0}, {"adaptive_lines": 6},
+           {"adaptive_peak_rel": 1.0}]
     for change in bad:
         values = {**defaults, "preset": 3, **change}
         face, native = Face(face_module, values), Native(lib, values)
