@@ -133,6 +133,8 @@ def pytest_addoption(parser):
 
 #: conftest's session fixtures that build something (its other fixtures and pytest's are cheap)
 _BUILDS = {"built_fmus", "loop_fmu", "c_host", "asan_host"}
+#: conftest's session fixtures that every test takes and that build nothing (autouse)
+_CHEAP = {"fmu_cache"}
 
 
 def _quick(item) -> bool:
@@ -142,7 +144,8 @@ def _quick(item) -> bool:
         return False
     info = getattr(item, "_fixtureinfo", None)
     defs = [d for ds in (info.name2fixturedefs.values() if info else ()) for d in ds]
-    return not any(d.argname in _BUILDS or (d.scope != "function" and "tests" in str(d.baseid)) for d in defs)
+    return not any(d.argname in _BUILDS or (d.scope != "function" and "tests" in str(d.baseid)
+                                            and d.argname not in _CHEAP) for d in defs)
 
 
 def pytest_collection_modifyitems(session, config, items):
