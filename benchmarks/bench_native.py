@@ -8,7 +8,7 @@ Measured side by side (best of --repeat, each a mean over the steps):
 
 - ``C host``: the plain C test host (tests/native/host.c, no Python in the process) calls
   6 x fmi2SetReal + fmi2DoStep + 2 x fmi2GetReal per step on the native controller (paper
-  preset: both axes, RDOB, joint solve, GPC prediction; robust preset) and on a no-op native FMU
+  preset: both axes, RDOB, joint solve, GPC prediction; robust preset; adaptive preset) and on a no-op native FMU
   with the same inputs and outputs (the FMI call floor);
 - ``fmpy``: the same calls through fmpy's FMU2Slave (6 setReal + doStep + 2 getReal, one value
   each) on the native controller, the no-op native FMU and the pythonfmu controller.
@@ -329,14 +329,18 @@ def main(argv=None) -> int:
         best = lambda f: min(f() for _ in range(args.repeat))  # noqa: E731
         for label, fmu, params in (("native controller, paper preset", cn, {}),
                                    ("native controller, robust preset", cn, {"preset": 2}),
+                                   ("native controller, adaptive preset", cn, {"preset": 3}),
                                    ("no-op native FMU (floor)", nn, {})):
             rows.append(("C host", label, best(lambda: host_ns(host, fmu, params, args.steps, rows_file)) / 1000.0))
         for label, path, params in (("native controller, paper preset", native, {}),
                                     ("native controller, robust preset", native, {"preset": 2}),
+                                    ("native controller, adaptive preset", native, {"preset": 3}),
                                     ("no-op native FMU (floor)", noop, {}),
                                     ("pythonfmu controller, paper preset", dist / "BilateralController.fmu", {}),
                                     ("pythonfmu controller, robust preset", dist / "BilateralController.fmu",
-                                     {"preset": 2})):
+                                     {"preset": 2}),
+                                    ("pythonfmu controller, adaptive preset", dist / "BilateralController.fmu",
+                                     {"preset": 3})):
             rows.append(("fmpy FMU2Slave", label, best(lambda: fmpy_us(path, params, args.fmpy_steps, rows_data))))
     print("| host | FMU | us per step (6 setReal + doStep + 2 getReal) |")
     print("|---|---|---:|")
@@ -346,7 +350,7 @@ def main(argv=None) -> int:
     f = {label: us for h, label, us in rows if h == "fmpy FMU2Slave"}
     floor_c, floor_f = c["no-op native FMU (floor)"], f["no-op native FMU (floor)"]
     print()
-    for preset in ("paper", "robust"):
+    for preset in ("paper", "robust", "adaptive"):
         name = f"native controller, {preset} preset"
         print(f"{preset}: C host {c[name]:.3f} us (controller over the floor {c[name] - floor_c:.3f} us); "
               f"fmpy {f[name]:.2f} us = floor + {f[name] - floor_f:.2f} us; "
