@@ -152,16 +152,21 @@ def test_60_s():
     assert not r["diverged"] and r["sync_rms"] <= 0.01
 
 
-def test_state_save_restore_is_exact():
-    b = _bench("bench-B", duration=0.6)
+def _assert_state_round_trip(name: str, duration: float, ran=lambda c: None) -> None:
+    """A controller run on bench ``name`` for ``duration`` s (``ran(controller)`` checks it there) and a
+    fresh one given its state take one more step to the same output and state."""
     c1 = A.adaptive_controller()
-    B.run("adaptive", b, controller=c1)
-    st = c1.get_state()
+    B.run("adaptive", _bench(name, duration=duration), controller=c1)
+    ran(c1)
     c2 = A.adaptive_controller()
-    c2.set_state(st)
+    c2.set_state(c1.get_state())
     for c in (c1, c2):
         c.step(0.1, 0.11, [0.01, 0.02], [0.03, 0.04])
     assert c1.u == c2.u and c1.get_state() == c2.get_state()
+
+
+def test_state_save_restore_is_exact():
+    _assert_state_round_trip("bench-B", 0.6)
 
 
 # -- the lqg-oracle ----------------------------------------------------------------------------------
@@ -349,13 +354,7 @@ def test_one_section_is_the_one_line_mode_bit_for_bit():
 
 
 def test_several_lines_state_save_restore_is_exact():
-    b = _bench("load-3lines", duration=2.6)
-    c1 = A.adaptive_controller()
-    B.run("adaptive", b, controller=c1)
-    assert all(r.multi for r in c1.rejection)
-    st = c1.get_state()
-    c2 = A.adaptive_controller()
-    c2.set_state(st)
-    for c in (c1, c2):
-        c.step(0.1, 0.11, [0.01, 0.02], [0.03, 0.04])
-    assert c1.u == c2.u and c1.get_state() == c2.get_state()
+    def several_sections_active(c):
+        assert all(r.multi for r in c.rejection)
+
+    _assert_state_round_trip("load-3lines", 2.6, several_sections_active)
