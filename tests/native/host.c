@@ -411,13 +411,15 @@ int main(int argc, char **argv) {
             printf("= %ld %ld\n", before, rss_kb());
         } else if (strcmp(tok[0], "bench") == 0 && n >= 7) {
             /* n steps of 6 setReal (vr 0..5) + doStep + 2 getReal (tok[4], tok[5]) on the input rows of
-             * the file tok[6] (6 values a line), started again from initialization (not timed) after
-             * the last row: the cost of one sample of a running loop */
+             * the file tok[6] (6 values a line), on an FMU the script initialized; after the last row it
+             * starts again from the FMU state it had then (not timed; an fmi2Reset would put the script's
+             * parameters back to their start values): the cost of one sample of a running loop */
             fmi2ValueReference in_vr[6] = {0, 1, 2, 3, 4, 5}, out_vr[2];
             static double rows[4096][6];
             double y[2], elapsed = 0.0, h = strtod(tok[3], NULL), t = 0.0, t0;
             long steps = atol(tok[2]), done = 0;
             int nrows = 0, ok = 1;
+            fmi2FMUstate initialized = NULL;
             FILE *fp = fopen(tok[6], "r");
             out_vr[0] = (fmi2ValueReference)atoi(tok[4]);
             out_vr[1] = (fmi2ValueReference)atoi(tok[5]);
@@ -425,12 +427,12 @@ int main(int argc, char **argv) {
                                                 &rows[nrows][2], &rows[nrows][3], &rows[nrows][4], &rows[nrows][5]) == 6)
                 nrows++;
             if (fp) fclose(fp);
+            if (f->fmi2GetFMUstate(f->c, &initialized) != fmi2OK) ok = 0;
             while (ok && nrows > 1 && done < steps) {
-                f->fmi2Reset(f->c);
-                f->fmi2SetupExperiment(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-                f->fmi2EnterInitializationMode(f->c);
-                f->fmi2SetReal(f->c, in_vr, 6, rows[0]);
-                f->fmi2ExitInitializationMode(f->c);
+                if (f->fmi2SetFMUstate(f->c, initialized) != fmi2OK) {
+                    ok = 0;
+                    break;
+                }
                 t = 0.0;
                 t0 = now_ns();
                 for (int k = 1; k < nrows && done < steps; k++, done++) {
@@ -445,6 +447,7 @@ int main(int argc, char **argv) {
                 }
                 elapsed += now_ns() - t0;
             }
+            if (initialized) f->fmi2FreeFMUstate(f->c, &initialized);
             if (ok && done > 0) printf("= %.1f\n", elapsed / (double)done);
             else printf("= failed %ld\n", done);
         } else {
