@@ -112,6 +112,13 @@ static void first_order(Filt *f, int low, double f_hz, double dt)
     blc_filt_init(f, num, 2, den, 2);
 }
 
+/* _band_pass: the band [bp_low_hz, bp_high_hz] the trackers, the line finder and the total gate see d^_w through */
+static void band_pass(Filt *hp, Filt *lp, const blc_Config *c)
+{
+    first_order(hp, 0, c->adaptive_bp_low_hz, c->dt);
+    first_order(lp, 1, c->adaptive_bp_high_hz, c->dt);
+}
+
 #define TWO_PI_DT(f, dt) (2 * 3.141592653589793 * (f) * (dt))
 
 /* FrequencyTracker(f_init, f_min, f_max, rho_acquire, forget, p_max, power_tc, dt, rho_gate, shut_tc) */
@@ -131,8 +138,6 @@ static void tracker_init(Tracker *t, const blc_Config *c)
     t->tbeta_fast = -bl_expm1(-dt / c->adaptive_shut_tc);
 }
 
-static void first_order(Filt *f, int low, double f_hz, double dt);
-
 /* AdaptiveRejection.__init__'s several-lines part and LineFinder.__init__ (A14)-(A17) */
 static void lines_init(Adapt *ad, const blc_Config *c)
 {
@@ -146,8 +151,7 @@ static void lines_init(Adapt *ad, const blc_Config *c)
         Section *sec = &ad->sec[k];
         if (k) {
             tracker_init(&sec->tr, c);
-            first_order(&sec->hp, 0, c->adaptive_bp_low_hz, dt);
-            first_order(&sec->lp, 1, c->adaptive_bp_high_hz, dt);
+            band_pass(&sec->hp, &sec->lp, c);
             sec->theta = bl_acos(-0.5 * sec->tr.a);
         }
     }
@@ -166,8 +170,7 @@ static void lines_init(Adapt *ad, const blc_Config *c)
     if (ad->confirm < 1) ad->confirm = 1;
     ad->steady = c->adaptive_peak_steady;
     ad->r_multi = bl_exp(-dt / c->adaptive_multi_line_tc);
-    first_order(&ad->t_hp, 0, c->adaptive_bp_low_hz, dt);
-    first_order(&ad->t_lp, 1, c->adaptive_bp_high_hz, dt);
+    band_pass(&ad->t_hp, &ad->t_lp, c);
     W = (int)nearbyint(c->adaptive_peak_window / dt);
     fd->W = W;
     fd->H = (int)nearbyint(c->adaptive_peak_hop / dt);
@@ -181,8 +184,7 @@ static void lines_init(Adapt *ad, const blc_Config *c)
         fd->cs[k] = bl_cos(2 * 3.141592653589793 * k / W);
         fd->sn[k] = bl_sin(2 * 3.141592653589793 * k / W);
     }
-    first_order(&fd->hp, 0, c->adaptive_bp_low_hz, dt);
-    first_order(&fd->lp, 1, c->adaptive_bp_high_hz, dt);
+    band_pass(&fd->hp, &fd->lp, c);
     fd->floor = c->adaptive_peak_floor;
     fd->prom = c->adaptive_peak_prominence;
     fd->rel = c->adaptive_peak_rel;
@@ -226,8 +228,7 @@ void blc_adaptive_init(State *s)
         ad->line_r0 = bl_exp(-dt / c->adaptive_dc_tc);
         ad->line_r_lock = ad->line_r;
         ad->line_r_fast = bl_exp(-dt / c->adaptive_line_tc_fast);
-        first_order(&ad->hp, 0, c->adaptive_bp_low_hz, dt);
-        first_order(&ad->lp, 1, c->adaptive_bp_high_hz, dt);
+        band_pass(&ad->hp, &ad->lp, c);
         ad->gate_on = c->adaptive_gate_on;
         ad->gate_off = c->adaptive_gate_off;
         ad->g_beta = -bl_expm1(-dt / c->adaptive_gate_tc);

@@ -131,6 +131,14 @@ def _first_order(kind: str, f_hz: float, dt: float):
     return [1 / (1 + k), -1 / (1 + k)], [1.0, (k - 1) / (1 + k)]
 
 
+def _band_pass(p: "AdaptiveParameters", dt: float) -> tuple:
+    """The band ``[bp_low_hz, bp_high_hz]`` the trackers, the line finder and the total gate see ``d^_w``
+    through: a fresh ``(high-pass, low-pass)`` pair of :func:`_first_order` filters."""
+    from bilateral.control.filters import Filter
+
+    return Filter(*_first_order("high", p.bp_low_hz, dt)), Filter(*_first_order("low", p.bp_high_hz, dt))
+
+
 class FrequencyTracker:
     """Adaptive notch filter (constrained poles, Nehorai 1985) with recursive least squares, eq. (A3)-(A5).
 
@@ -267,8 +275,6 @@ class LineFinder:
                  "prom", "rel", "sep", "n_max")
 
     def __init__(self, p: "AdaptiveParameters", dt: float):
-        from bilateral.control.filters import Filter
-
         W = int(round(p.peak_window / dt))
         self.W, self.H = W, max(1, int(round(p.peak_hop / dt)))
         self.df = 1.0 / (W * dt)
@@ -280,8 +286,7 @@ class LineFinder:
         self.re, self.im = [0.0] * nb, [0.0] * nb
         self.buf = [0.0] * W
         self.n = 0
-        self.hp = Filter(*_first_order("high", p.bp_low_hz, dt))
-        self.lp = Filter(*_first_order("low", p.bp_high_hz, dt))
+        self.hp, self.lp = _band_pass(p, dt)
         self.floor, self.prom, self.rel, self.sep, self.n_max = (p.peak_floor, p.peak_prominence, p.peak_rel,
                                                                  p.peak_sep, p.lines)
 
@@ -458,8 +463,7 @@ class AdaptiveRejection:
         self.r_lock, self.r_fast = self.line.r, fpmath.exp(-dt / p.line_tc_fast)
         self.qn0 = _freq(*self.qn, 1.0 + 0.0j).real  # DC gains (A7)
         self.qw0 = _freq(*self.qw, 1.0 + 0.0j).real
-        self._hp = Filter(*_first_order("high", p.bp_low_hz, dt))
-        self._lp = Filter(*_first_order("low", p.bp_high_hz, dt))
+        self._hp, self._lp = _band_pass(p, dt)
         self.gate_on, self.gate_off = p.gate_on, p.gate_off
         self.g_beta = -fpmath.expm1(-dt / p.gate_tc)
         self.g_shut = -fpmath.expm1(-dt / p.shut_tc)
@@ -483,7 +487,7 @@ class AdaptiveRejection:
             self.sections.append(_Section(
                 FrequencyTracker(p.f_init, p.f_min, p.f_max, p.rho_acquire, p.forget, p.p_max, p.power_tc, dt,
                                  rho_gate=p.rho_gate, shut_tc=p.shut_tc),
-                Filter(*_first_order("high", p.bp_low_hz, dt)), Filter(*_first_order("low", p.bp_high_hz, dt))))
+                *_band_pass(p, dt)))
         self.sections[0].active = True
         self.multi = False
         self.f_lo_a, self.f_hi_a = self.tracker.a_lo, self.tracker.a_hi
@@ -494,8 +498,7 @@ class AdaptiveRejection:
         self.cands: list = []  # (anchor, hits) of the peaks no section has (A16)
         self.steady = p.peak_steady
         self.r_multi = fpmath.exp(-dt / p.multi_line_tc)
-        self._th = Filter(*_first_order("high", p.bp_low_hz, dt))  # the total gate's band-pass (A17)
-        self._tl = Filter(*_first_order("low", p.bp_high_hz, dt))
+        self._th, self._tl = _band_pass(p, dt)  # the total gate's (A17)
         self.t_px = self.t_pe = self.t_pf = self.g_total = 0.0
 
     @property
