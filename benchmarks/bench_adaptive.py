@@ -9,6 +9,8 @@
     python benchmarks/bench_adaptive.py fmu [SSP]  # robust-/adaptive-bilateral through the SSP vs plain Python
     python benchmarks/bench_adaptive.py classes [CLASS ...]  # issue 23's loads: per class the ratio to the
                                                    # multi-line lqg-oracle and to robust (peaks after events)
+    python benchmarks/bench_adaptive.py reaction   # load-amplitude-step: how soon a detector must shut the gate,
+                                                   # how soon any detector can know, what its false alarms cost
 
 Deterministic (seeded noise, see bilateral.sim.bench).
 """
@@ -16,6 +18,7 @@ Deterministic (seeded noise, see bilateral.sim.bench).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 import warnings
@@ -159,10 +162,108 @@ def cmd_classes(args) -> None:
             print(f"| {cls} | {name} | {goal} | {a:.4f} | {r:.4f} | {o:.4f} | {a / o:.2f} | {a / r:.2f} | {_ok(met)} |")
 
 
+def _forced_shut(ctrl, shut) -> None:
+    """Make each axis' gate (A10) 0 at the samples ``shut[axis](j)`` says (j counted from the run's start): the
+    robust mode's compensation there, then the gate's own law again (an oracle's or a false alarm's switch)."""
+    for axis, when in shut.items():
+        rej = ctrl.rejection[axis]
+        update, gate, count = rej.update, rej._gate, [-1]
+
+        def counted(y, update=update, count=count):
+            count[0] += 1
+            return update(y)
+
+        def forced(tr, g, gate=gate, count=count, when=when):
+            return 0.0 if when(count[0]) else gate(tr, g)
+
+        rej.update, rej._gate = counted, forced
+
+
+NO_EVENT_DETECTOR = {"event_threshold": 1e150}
+"""The adaptive mode without (A18)-(A19): the threshold out of reach."""
+
+
+def _sync_peak(bench, shut, t_event=B.EVENT_TIME, **overrides) -> float:
+    import numpy as np
+
+    ctrl = B.make_controller("adaptive", **overrides)
+    _forced_shut(ctrl, shut)
+    tr = B.run("adaptive", bench, controller=ctrl)
+    sync = tr.theta[:, 0] - tr.theta[:, 1]
+    return float(np.abs(sync[tr.t >= t_event]).max())
+
+
+def event_signature(bench, samples: int) -> list:
+    """Per axis, the event's own effect on the encoder at the samples ``j = 0 .. samples-1`` after it, in units of
+    the encoder noise: the plant from rest driven by the disturbance's change alone (what a controller that
+    knows the plant, the event's time and its shape sees above the noise; the loop's reaction is its own input,
+    known to it)."""
+    n0 = int(round(B.EVENT_TIME / bench.dt))
+    out = []
+    for ax, d in zip(B.make_setups(bench), bench.disturbances):
+        plant, sig = ax.plant, []
+        for j in range(samples):
+            t = (n0 + j) * bench.dt
+            sig.append(plant.theta / bench.noise)
+            plant.step(0.0, d.value(t) - d.a_before * math.sin(2 * math.pi * d.frequency * t), bench.dt)
+        out.append(sig)
+    return out
+
+
+def cmd_reaction(_args) -> None:
+    """Issue 23's amplitude step: the gate must be shut by a given sample after the event (part 1), the event is
+    only so far above the encoder noise by then (part 2), and a detector that fires that early on the noise
+    alone shuts the gate that often on bench-B (part 3)."""
+    import numpy as np
+    from statistics import NormalDist
+
+    b = B.BENCHES["load-amplitude-step"]
+    n0 = int(round(B.EVENT_TIME / b.dt))
+    robust = AB.event_response("robust", b)["peak"]
+    print(f"1. load-amplitude-step, the adaptive mode without the event detector (A18)-(A19): the peak |sync error| "
+          f"after the event when an oracle shuts each axis' gate from sample j after it on (robust's peak "
+          f"{robust:.4f}; the gates' own law: {_sync_peak(b, {}, **NO_EVENT_DETECTOR):.4f}; with the event "
+          f"detector: {_sync_peak(b, {}):.4f})\n")
+    print("| scan mirror's gate shut from j | detector's from j | peak | / robust's |\n|---|---|---|---|")
+    for js, jd in ((0, 0), (7, 4), (6, 5), (7, 5), (5, 6), (None, 4), (4, None)):
+        shut = {ax: (lambda k, j=j: k >= n0 + j) for ax, j in ((0, js), (1, jd)) if j is not None}
+        pk = _sync_peak(b, shut, **NO_EVENT_DETECTOR)
+        print(f"| {'-' if js is None else js} | {'-' if jd is None else jd} | {pk:.4f} | {pk / robust:.4f} |")
+    sig = event_signature(b, 9)
+    print("\n2. the event on each encoder, in encoder-noise units, at sample j after it: single sample | matched "
+          "filter over samples 0..j (the Neyman-Pearson best for a known shape and time)\n")
+    print("| axis | " + " | ".join(f"j = {j}" for j in range(1, 9)) + " |\n|---|" + "---|" * 8)
+    for name, s in zip(("scan mirror", "detector"), sig):
+        cum = np.sqrt(np.cumsum(np.square(s)))
+        print(f"| {name} | " + " | ".join(f"{abs(s[j]):.1f} \\| {cum[j]:.1f}" for j in range(1, 9)) + " |")
+    print("\n3. a detector testing each sample's innovation (the event's single-sample size above plus unit noise) "
+          "against a threshold T: the chance it is in time for robust's peak (part 1: the detector axis by j = 4, "
+          "or by j = 5 with the scan mirror by j = 6), and bench-B with its false alarms (each axis' gate shut at "
+          "random samples at the two-sided rate 2 Q(T), seeded; without the event detector)\n")
+    nd = NormalDist()
+    bench_b = B.BENCHES["bench-B"]
+    n = int(round(bench_b.duration / bench_b.dt))
+    rng = np.random.default_rng(23)
+    print("| T (noise sigmas) | false alarms per axis per 10 s | P(in time) | "
+          "bench-B sync rms (0.0070 without) |\n|---|---|---|---|")
+
+    def fired_by(s, last, T):
+        return 1 - math.prod(nd.cdf(T - abs(x)) for x in s[:last + 1])
+
+    for T in (3.0, 4.0, 5.0, 5.5):
+        rate = 2 * (1 - nd.cdf(T))
+        d4, d5, s6 = fired_by(sig[1], 4, T), fired_by(sig[1], 5, T), fired_by(sig[0], 6, T)
+        alarms = {ax: set(np.nonzero(rng.random(n) < rate)[0].tolist()) for ax in (0, 1)}
+        ctrl = B.make_controller("adaptive", **NO_EVENT_DETECTOR)
+        _forced_shut(ctrl, {ax: (lambda k, a=a: k in a) for ax, a in alarms.items()})
+        rms = B.record("adaptive", bench_b, controller=ctrl)["sync_rms"]
+        print(f"| {T:g} | {rate * n:.3f} | {d4 + (d5 - d4) * s6:.3f} | {rms:.4f} |")
+
+
 def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing", "fmu", "classes"))
+    ap.add_argument("what", choices=("targets", "compare", "campaign", "ratios", "timing", "fmu", "classes", "reaction"))
     ap.add_argument("rest", nargs="*", help="fmu: the SSP archive (default dist/bilateral.ssp); classes: the classes")
     args = ap.parse_args(argv)
     args.ssp = args.rest[0] if args.what == "fmu" and args.rest else str(ROOT / "dist" / "bilateral.ssp")

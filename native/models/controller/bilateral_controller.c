@@ -166,7 +166,7 @@ int blc_state_valid(const void *state, size_t size)
                 return 0;
             if (s->cfg.preset == BLC_PRESET_ADAPTIVE &&
                 (!obs_valid(&ax->ad.narrow, n, 0) || ax->ad.hp.n != 1 || ax->ad.lp.n != 1 || ax->ad.rl1.n != 1 ||
-                 ax->ad.rl2.n != 1 || ax->ad.rh.n != 1 || ax->ad.nqn_num < 1 ||
+                 ax->ad.rl2.n != 1 || ax->ad.rh.n != 1 || ax->ad.ev_hp.n != 1 || ax->ad.nqn_num < 1 ||
                  ax->ad.nqn_num > MAXN || ax->ad.nqn_den < 1 || ax->ad.nqn_den > MAXN || ax->ad.nqw_num < 1 ||
                  ax->ad.nqw_num > MAXN || ax->ad.nqw_den < 1 || ax->ad.nqw_den > MAXN || !lines_valid(&ax->ad)))
                 return 0;

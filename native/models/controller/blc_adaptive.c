@@ -192,6 +192,42 @@ static void lines_init(Adapt *ad, const blc_Config *c)
     fd->n_max = ad->lines;
 }
 
+/* EventDetector.__init__ (A18): the Smith predictor's nominal model from rest, the observer's poles at
+ * exp(-dt / event_tc) */
+static void event_init(Adapt *ad, const Nominal *smith, const blc_Config *c)
+{
+    double dt = c->dt, r = bl_exp(-dt / c->adaptive_event_tc);
+    ad->ev = *smith;
+    ad->ev.theta = ad->ev.omega = 0.0;
+    ad->ev_l1 = 1.0 + ad->ev.p - 2.0 * r; /* A - L C has the characteristic polynomial (z - r)^2 */
+    ad->ev_l2 = (r * r - (1.0 - ad->ev_l1) * ad->ev.p) / ad->ev.a12;
+    first_order(&ad->ev_hp, 0, c->adaptive_event_hp_hz, dt);
+    ad->ev_beta = -bl_expm1(-dt / c->adaptive_power_tc);
+    ad->ev_thr2 = c->adaptive_event_threshold * c->adaptive_event_threshold;
+    ad->ev_e = ad->ev_s2 = 0.0;
+    ad->ev_alarm = 0;
+}
+
+/* EventDetector.test (A19): on the encoder sample, before the observers use it */
+static void event_test(Adapt *ad, double y)
+{
+    double h, h2;
+    ad->ev_e = y - ad->ev.theta;
+    h = blc_filt_step(&ad->ev_hp, ad->ev_e);
+    h2 = h * h;
+    ad->ev_alarm = ad->ev_s2 > 0.0 && h2 > ad->ev_thr2 * ad->ev_s2;
+    ad->ev_s2 += ad->ev_beta * (h2 - ad->ev_s2);
+}
+
+/* EventDetector.advance (A18): one sample on with v = u + d_c and the innovation of event_test */
+void blc_adaptive_advance(Adapt *ad, double u)
+{
+    Nominal *m = &ad->ev;
+    double v = u + ad->d_c, e = ad->ev_e, th = m->theta + m->a12 * m->omega + m->b1 * v + ad->ev_l1 * e;
+    m->omega = m->p * m->omega + m->b2 * v + ad->ev_l2 * e;
+    m->theta = th;
+}
+
 /* AdaptiveRejection.__init__ (+ FrequencyTracker, LineObserver), after robust_init built the wide RDOB */
 void blc_adaptive_init(State *s)
 {
@@ -245,6 +281,7 @@ void blc_adaptive_init(State *s)
         ad->qn0 = freq_at(ad->qn_num, ad->nqn_num, ad->qn_den, ad->nqn_den, s->m, cx(1.0, 0.0)).re;
         ad->qw0 = freq_at(ad->qw_num, ad->nqw_num, ad->qw_den, ad->nqw_den, s->m, cx(1.0, 0.0)).re;
         lines_init(ad, c);
+        event_init(ad, &ax->smith, c);
     }
 }
 
@@ -345,7 +382,7 @@ static double one_line(Adapt *ad, const RobustAxis *peer, double dw, double dn, 
     r_n = dn - hx_n; /* the residuals (A12) */
     r_w = dw - hx_w;
     b = residual_gate(ad, peer, r_n, r_w);
-    ad->g = gate_step(ad, &ad->tr, ad->g);
+    ad->g = ad->ev_alarm ? 0.0 : gate_step(ad, &ad->tr, ad->g); /* an event shuts the gate at once (A19) */
     g = ad->g;
     ad->d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w); /* (A11) */
     return ad->d_c;
@@ -447,6 +484,7 @@ static void total_gate(Adapt *ad, double x, double rest)
     target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
     target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
     ad->g_total += (target < ad->g_total ? ad->g_shut : ad->g_beta) * (target - ad->g_total);
+    if (ad->ev_alarm) ad->g_total = 0.0; /* (A19) */
 }
 
 /* adaptive.joint_gains (A17) */
@@ -512,7 +550,7 @@ static double lines_step(Adapt *ad, const RobustAxis *peer, double dw, double dn
         th += ad->f_beta * (bl_acos(-0.5 * tr->a) - th); /* (A5c) */
         if (k == 0) ad->theta = th;
         else sec->theta = th;
-        sec->g = gate_step(ad, tr, sec->g);
+        sec->g = ad->ev_alarm ? 0.0 : gate_step(ad, tr, sec->g); /* (A19) */
         cs[j] = bl_cos(th);
         sn[j] = bl_sin(th);
         gs[j] = sec->g;
@@ -713,9 +751,11 @@ static void assign(Adapt *ad, const double *peaks, int np)
 double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m)
 {
     Adapt *ad = &ax->ad;
-    double dw = blc_obs_update(&ax->obs, y), dn = blc_obs_update(&ad->narrow, y), hw[BLC_MAX_LINES], used = 0.0,
-           tot = 0.0, d_c, peaks[BLC_MAX_LINES];
+    double dw, dn, hw[BLC_MAX_LINES], used = 0.0, tot = 0.0, d_c, peaks[BLC_MAX_LINES];
     int act[BLC_MAX_LINES], na, j;
+    event_test(ad, y);
+    dw = blc_obs_update(&ax->obs, y);
+    dn = blc_obs_update(&ad->narrow, y);
     if (ad->lines <= 1) return one_line(ad, peer, dw, dn, m);
     na = active_list(ad, act);
     for (j = 0; j < na; j++) { /* each section's line in d^_w now (the prior) */

@@ -135,6 +135,11 @@ typedef struct {
     double t_px, t_pe, t_pf, g_total;
     double cand_anchor[BLC_MAX_LINES];
     int cand_hits[BLC_MAX_LINES];
+    /* adaptive.EventDetector (A18)-(A19): a nominal-plant observer, its innovation's high-pass and power */
+    Nominal ev;
+    Filt ev_hp;
+    double ev_l1, ev_l2, ev_beta, ev_thr2, ev_e, ev_s2;
+    int ev_alarm;
 } Adapt;
 
 /* Robust preset, one axis: SmithPredictor, ReferenceModel, observer, h-step constants. */
@@ -221,6 +226,7 @@ int blc_robust_step(State *st, const blc_Inputs *in);
 int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len);
 void blc_adaptive_init(State *s);
 double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m);
+void blc_adaptive_advance(Adapt *ad, double u);
 
 
 #endif

@@ -309,6 +309,7 @@ int blc_robust_step(State *st, const blc_Inputs *in)
             double ud = blc_fifo_shift(tail + ax->obs.fifo, st->m, u);
             blc_obs_apply(&ax->obs, tail, 0, ud);
             blc_obs_apply(&ax->ad.narrow, tail, 0, ud);
+            blc_adaptive_advance(&ax->ad, ud);
         } else {
             blc_obs_apply(&ax->obs, tail, st->m, u);
         }

@@ -6,7 +6,7 @@ from it the residual ``(1 - Q) d`` grows and the band costs measurement noise.
 This mode keeps the robust mode's outer loop unchanged -- Smith predictor,
 2-DOF sliding-mode law with the bilateral coupling of eq. (33)/(35), reaching
 law of eq. (37) with sat -- and replaces the per-axis observer by
-:class:`AdaptiveRejection` (docs/adaptive.md, equation numbers (A1)-(A17)):
+:class:`AdaptiveRejection` (docs/adaptive.md, equation numbers (A1)-(A19)):
 
 - two RDOBs on the encoder (Fig. 1, eq. 12-16): the robust mode's band RDOB
   ``Q_w`` (broadband fallback) and a low-noise RDOB ``Q_n`` (bandwidth ~3 Hz).
@@ -30,7 +30,10 @@ law of eq. (37) with sat -- and replaces the per-axis observer by
   and a peak search every ``peak_hop``) starts up to ``lines`` sections, each a tracker (A3)-(A5) confined
   to its peak and fed ``d^_w`` without the other sections' lines; one joint observer (:func:`joint_gains`)
   holds every line and the constant, a gate on what all the lines leave (A17) replaces the one-line gate.
-  With one section it is the one-line mode above, bit for bit.
+  With one section it is the one-line mode above, bit for bit;
+- an event detector (A18)-(A19) (:class:`EventDetector`): a nominal-plant observer's innovation on the
+  encoder; where it jumps (an amplitude step, a load change) every gate shuts at once, before the gates'
+  band-passed view of ``d^_w`` shows the change.
 
 RUN TIME: plain floats (no numpy); DESIGN TIME: :func:`design_adaptive`
 (the RDOB syntheses, python-control + slycot through :mod:`bilateral.control.robust`).
@@ -84,7 +87,7 @@ AdaptiveParameters = declared_dataclass(
     "The adaptive layer's parameters, one field per :data:`bilateral.parameters.adaptive.ADAPTIVE` (defaults = "
     "the benchmark's ``adaptive`` variant); the outer loop and the broadband RDOB are ``robust``'s: the low-noise "
     "RDOB Q_n, the frequency tracker (A3)-(A5), the line observer (A6)-(A8), the gate (A9)-(A10), the residual "
-    "gate (A12)-(A13), several lines (A14)-(A17).",
+    "gate (A12)-(A13), several lines (A14)-(A17), the event detector (A18)-(A19).",
     fields=[("robust", robust.RobustParameters, field(default_factory=robust.RobustParameters))], validate=_validate)
 
 
@@ -255,6 +258,59 @@ class LineObserver:
 
     def set_state(self, st) -> None:
         self.x1, self.x2, self.c = float(st[0]), float(st[1]), float(st[2])
+
+
+class EventDetector:
+    """An abrupt change of the disturbance on the encoder, eq. (A18)-(A19).
+
+    A nominal-plant observer ``K/(s(tau s+1))`` (ZOH, :class:`bilateral.control.smith.NominalModel`) driven by
+    the applied input plus the compensation, ``u + d_c``, its two poles at ``exp(-dt / event_tc)``: its
+    innovation ``e = y - theta^`` is encoder noise plus what the model of the disturbance misses, and an
+    abrupt change shows in it as the plant's own response to the change, well above the noise within a few
+    samples, before ``d^_w``'s band-pass shows it to the gate (docs/adaptive.md, "What any detector could do").
+    ``h`` = ``e`` high-passed at ``event_hp_hz`` (what a nominal model's mismatch leaves is slow); ``alarm`` when
+    ``h^2 > event_threshold^2 s2``, ``s2`` the power of ``h`` over ``power_tc`` before this sample (A19).
+    """
+
+    __slots__ = ("model", "l1", "l2", "hp", "beta", "thr2", "e", "s2", "alarm")
+
+    def __init__(self, K: float, tau: float, p: "AdaptiveParameters"):
+        from bilateral.control.filters import Filter
+        from bilateral.control.smith import NominalModel
+
+        dt = p.robust.dt
+        m = self.model = NominalModel(K, tau, dt)
+        r = fpmath.exp(-dt / p.event_tc)
+        # A - L C = [[1 - l1, a12], [-l2, p]] has the characteristic polynomial (z - r)^2 (A18)
+        self.l1 = 1.0 + m.p - 2.0 * r
+        self.l2 = (r * r - (1.0 - self.l1) * m.p) / m.a12
+        self.hp = Filter(*_first_order("high", p.event_hp_hz, dt))
+        self.beta = -fpmath.expm1(-dt / p.power_tc)
+        self.thr2 = p.event_threshold * p.event_threshold
+        self.e = self.s2 = 0.0
+        self.alarm = False
+
+    def test(self, y: float) -> None:
+        """(A19) on the encoder sample ``y``, before the observers use it."""
+        self.e = e = y - self.model.theta
+        h = self.hp.step(e)
+        h2 = h * h
+        self.alarm = self.s2 > 0.0 and h2 > self.thr2 * self.s2
+        self.s2 += self.beta * (h2 - self.s2)
+
+    def advance(self, v: float) -> None:
+        """(A18): one sample on with the input ``v = u + d_c`` and the innovation of :meth:`test`."""
+        m, e = self.model, self.e
+        m.theta, m.omega = (m.theta + m.a12 * m.omega + m.b1 * v + self.l1 * e,
+                            m.p * m.omega + m.b2 * v + self.l2 * e)
+
+    def get_state(self) -> list:
+        return self.model.get_state() + [self.e, self.s2, float(self.alarm)] + self.hp.get_state()
+
+    def set_state(self, st) -> None:
+        self.model.set_state(st[:2])
+        self.e, self.s2, self.alarm = float(st[2]), float(st[3]), bool(st[4])
+        self.hp.set_state(st[5:])
 
 
 class LineFinder:
@@ -447,12 +503,13 @@ class AdaptiveRejection:
     line plus the constant.
     """
 
-    def __init__(self, wide, narrow, qn, qw, p: AdaptiveParameters):
+    def __init__(self, wide, narrow, qn, qw, p: AdaptiveParameters, motor: tuple):
         """``wide``/``narrow``: the RDOBs; ``qn``/``qw``: their Q filters ``(num, den)`` (z^-1 lists, including any
-        encoder delay) for the line's complex gains."""
+        encoder delay) for the line's complex gains; ``motor``: the nominal ``(K, tau)`` (the event detector's)."""
         from bilateral.control.filters import Filter
 
         dt = p.robust.dt
+        self.event = EventDetector(*motor, p)
         self.wide, self.narrow = wide, narrow
         self.qn = (list(qn[0]), list(qn[1]))
         self.qw = (list(qw[0]), list(qw[1]))
@@ -507,6 +564,7 @@ class AdaptiveRejection:
         return self.theta / (2 * math.pi * self.tracker.dt)
 
     def update(self, y: float) -> float:
+        self.event.test(y)
         dw = self.wide.update(y)
         dn = self.narrow.update(y)
         if self.finder is None:
@@ -546,7 +604,7 @@ class AdaptiveRejection:
         hx_w = qw.real * x1 - qw.imag * x2 + self.qw0 * x0
         r_n, r_w = dn - hx_n, dw - hx_w  # the residuals (A12)
         b = self._residual_gate(r_n, r_w)
-        self.g = self._gate(tr, self.g)
+        self.g = 0.0 if self.event.alarm else self._gate(tr, self.g)  # an event shuts the gate at once (A19)
         g = self.g
         self.d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w)  # (A11)
         return self.d_c
@@ -610,6 +668,8 @@ class AdaptiveRejection:
         target = (self.gate_off - r) / (self.gate_off - self.gate_on)
         target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
         self.g_total += (self.g_shut if target < self.g_total else self.g_beta) * (target - self.g_total)
+        if self.event.alarm:  # (A19)
+            self.g_total = 0.0
 
     def _lines(self, dw: float, dn: float, act: list, hw: list, tot: float) -> float:
         """Several sections: their trackers, the joint observer (A17), the compensation."""
@@ -626,7 +686,7 @@ class AdaptiveRejection:
                 self.theta = th
             else:
                 sec.theta = th
-            sec.g = self._gate(tr, sec.g)
+            sec.g = 0.0 if self.event.alarm else self._gate(tr, sec.g)  # (A19)
             ths.append(th)
             gs.append(sec.g)
         zs = [fpmath.cexpi(th) for th in ths]
@@ -771,12 +831,13 @@ class AdaptiveRejection:
     def apply(self, u: float) -> None:
         self.wide.apply(u)
         self.narrow.apply(u)
+        self.event.advance(u + self.d_c)
 
     def get_state(self) -> list:
         return (self.wide.get_state() + self.narrow.get_state() + self.tracker.get_state() + self.line.get_state()
                 + self._hp.get_state() + self._lp.get_state() + self._rl1.get_state() + self._rl2.get_state()
                 + self._rh.get_state() + [self.theta, self.g, self.d_c, self.p_lo, self.p_hi, self.b]
-                + self._lines_state())
+                + self.event.get_state() + self._lines_state())
 
     def _lines_state(self) -> list:
         if self.finder is None:
@@ -799,6 +860,9 @@ class AdaptiveRejection:
             i += n
         self.theta, self.g, self.d_c, self.p_lo, self.p_hi, self.b = st[i:i + 6]
         i += 6
+        n = len(self.event.get_state())
+        self.event.set_state(st[i:i + n])
+        i += n
         if self.finder is None:
             return
         for part in (self.finder, *self.sections):
@@ -827,13 +891,14 @@ class AdaptiveController(robust.RobustController):
         rd = design.robust
         m = p.robust.encoder_delay
         obs = []
+        motors = nominal_motors(p.robust, len(rd.q_num))
         for i in range(len(rd.q_num)):
             wide = RDOB(rd.ks_num[i], rd.ks_den[i], rd.q_num[i], rd.q_den[i])
             narrow = RDOB(design.nks_num[i], design.nks_den[i], design.n_num[i], design.n_den[i])
             delay = [0.0] * m  # the encoder arrives m samples late: the line is seen through z^-m Q
             qn = (delay + list(design.n_num[i]), list(design.n_den[i]))
             qw = (delay + list(rd.q_num[i]), list(rd.q_den[i]))
-            rej = AdaptiveRejection(wide, narrow, qn, qw, p)
+            rej = AdaptiveRejection(wide, narrow, qn, qw, p, motors[i])
             obs.append(InputDelayed(rej, m) if m else rej)
         self._obs = obs
         self.adaptive = design

@@ -5,7 +5,7 @@ fields (it carries the robust mode's :class:`bilateral.control.robust.RobustPara
 ``robust``: the outer loop and the broadband RDOB ``Q_w``); the defaults are the benchmark's
 ``adaptive`` variant.  :data:`SYNTHESIS` only shape the low-noise RDOB ``Q_n`` at design time
 (an FMU carries its result, the filter coefficients); :data:`RUN_TIME` are read at run time.
-Equation numbers (A1)-(A17) are docs/adaptive.md's.  The ranges here are each parameter's own;
+Equation numbers (A1)-(A19) are docs/adaptive.md's.  The ranges here are each parameter's own;
 the relations between parameters (``f_min < f_max < 1/(2 dt)``, ``rho_acquire <= rho``, ...) are
 checked by ``AdaptiveParameters.validate``.
 """
@@ -110,6 +110,13 @@ RUN_TIME_PARAMETERS = Parameters(
           description="with several sections, each tracker is confined to its peak's frequency +- this"),
     Param("multi_line_tc", default=0.05, range=POSITIVE, unit="s", equation="A17",
           description="time constant of the joint observer's errors with several sections"),
+    # the event detector (A18)-(A19)
+    Param("event_tc", default=0.05, range=POSITIVE, unit="s", equation="A18",
+          description="time constant of the event detector's nominal-plant observer ({eq})"),
+    Param("event_hp_hz", default=2.0, range=POSITIVE, unit="Hz", equation="A18",
+          description="corner of the high-pass on the event detector's innovation ({eq})"),
+    Param("event_threshold", default=5.0, range=POSITIVE, equation="A19",
+          description="the innovation, in its own rms, above which the gates shut at once ({eq})"),
 )
 
 ADAPTIVE = SYNTHESIS + RUN_TIME_PARAMETERS
