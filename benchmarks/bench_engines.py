@@ -221,6 +221,11 @@ def main(argv=None) -> int:
             for label, loop in (("bilateral simulate, compiled, CSV", "compiled"),
                                 ("bilateral simulate, generated, CSV", "generated")):
                 rows[label] = best(lambda: whole_process(native, tmp / "p.csv", loop, n), args.repeat)
+            # the floors: a process that only starts, one that only imports numpy (fmpy's package imports it),
+            # one that only imports what a CSV run needs before its first step and for its output
+            for label, code in (("floor: python -c pass", "pass"), ("floor: python -c 'import numpy'", "import numpy"),
+                                ("floor: python -c 'import fmpy.fmi2, pyarrow.csv'", "import fmpy.fmi2, pyarrow.csv")):
+                rows[label] = best(lambda: timed([sys.executable, "-c", code]), args.repeat)
             if ecos:
                 folder, name = ecos_folder(native, "noise-free", tmp)
                 rows["Ecos process (import, load, init, step(n)), no output"] = best(
@@ -234,11 +239,15 @@ def main(argv=None) -> int:
             print("| 8-FMU native loop in process, load to close (noise-free, jacobi) | x real time | s total | "
                   "load | init | step loop | write | close |")
             print("|---|---:|---:|---:|---:|---:|---:|---:|")
-            for loop in ("compiled", "generated"):
-                for fmt in ("parquet", "csv"):
-                    r = best(lambda: master_run(native, tmp / f"o.{fmt}", loop), args.repeat, key=lambda r: r['total'])
-                    print(f"| {loop}, {fmt} | {10.0 / r['total']:.0f} | {r['total']:.3f} | {r['load']:.3f} | "
-                          f"{r['init']:.3f} | {r['loop']:.3f} | {r['write']:.3f} | {r['close']:.3f} |")
+            # the floor: the same SSD with every component the no-op FMU (the same load, calls and rows to write)
+            for label, archive, pset, loops in (("", native, "noise-free", ("compiled", "generated")),
+                                                ("no-op floor, ", floor_ssd, None, ("compiled",))):
+                for loop in loops:
+                    for fmt in ("parquet", "csv"):
+                        r = best(lambda: master_run(archive, tmp / f"o.{fmt}", loop, pset), args.repeat,
+                                 key=lambda r: r['total'])
+                        print(f"| {label}{loop}, {fmt} | {10.0 / r['total']:.0f} | {r['total']:.3f} | {r['load']:.3f} | "
+                              f"{r['init']:.3f} | {r['loop']:.3f} | {r['write']:.3f} | {r['close']:.3f} |")
             print()
         if "pythonfmu" not in args.skip:
             res = {loop: best(lambda: master_run(pyfmu, tmp / "py.csv", loop), args.repeat, key=lambda r: r["total"])

@@ -109,7 +109,7 @@ class _TimedSink:
         self.seconds += time.perf_counter() - t0
 
 
-def master_run(archive: Path, out: Path, loop: str) -> dict:
+def master_run(archive: Path, out: Path, loop: str, parameter_set: str | None = "noise-free") -> dict:
     """``bilateral simulate ARCHIVE -p noise-free --coupling jacobi --output OUT.csv`` in this process, timed
     by stage: load (read the archive, extract, resolve), run (instantiate, initialize, step: the CSV
     writing taken out), write (the CSV and its sidecar), close (the extracted FMUs removed)."""
@@ -117,7 +117,7 @@ def master_run(archive: Path, out: Path, loop: str) -> dict:
     from bilateral.cosim.results import ResultWriter
 
     t0 = time.perf_counter()
-    system = load_system(archive, parameter_set="noise-free")
+    system = load_system(archive, parameter_set=parameter_set)
     t1 = time.perf_counter()
     writer = ResultWriter(out, system, inputs=[archive])
     sink = _TimedSink(writer)

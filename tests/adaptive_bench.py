@@ -90,11 +90,11 @@ def step_response(plant: str = "printed") -> dict:
 
 
 def event_response(variant: str, bench: B.Bench, t_event: float = B.EVENT_TIME, level: float = 0.02,
-                   window: float = 0.1) -> dict:
+                   window: float = 0.1, **overrides) -> dict:
     """After an event at ``t_event``: the peak |sync error|, and the time from the event after which its rms
     over a sliding ``window`` (s) stays under ``level`` (inf if it never does; the noise alone gives
-    instantaneous peaks of ~0.03, bench-B's sync_max)."""
-    tr = B.run(variant, bench)
+    instantaneous peaks of ~0.03, bench-B's sync_max); ``overrides``: the variant's parameters."""
+    tr = B.run(variant, bench, **overrides)
     sync = tr.theta[:, 0] - tr.theta[:, 1]
     n = max(1, int(round(window / bench.dt)))
     rms = np.sqrt(np.convolve(sync ** 2, np.ones(n) / n)[:len(sync)])  # over the window ending at each sample

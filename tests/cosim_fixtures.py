@@ -324,8 +324,10 @@ def _wait(condition, what: str, timeout: float = 30.0) -> None:
 
 def default_stop_signals() -> None:
     """A ``Popen`` ``preexec_fn``: the child starts with the stop signals' default dispositions, whatever this
-    process inherited.  A suite run under ``nohup`` ignores SIGHUP, an ignored signal stays ignored across
-    exec, and the CLI rightly keeps it ignored (docs/cosim.md): a test that sends it must not inherit that."""
+    process inherited.  A suite run under ``nohup`` ignores SIGHUP, one started in the background of a
+    non-interactive shell ignores SIGINT; an ignored signal stays ignored across exec, and the CLI rightly
+    keeps it ignored (docs/cosim.md, and Python installs no KeyboardInterrupt for an ignored SIGINT): a test
+    that sends it must not inherit that."""
     import signal
 
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):

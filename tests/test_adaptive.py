@@ -252,6 +252,61 @@ def test_frequency_jump_peak_no_larger_than_robust_and_back_within_1_s():
     assert a["back_under"] <= 1.0 < r["back_under"]
 
 
+def test_amplitude_step_peak_no_larger_than_robust_and_back_within_1_s():
+    """0.05 -> 0.15 at 6 Hz and 0.15 -> 0.05 at 10 Hz at 5 s: the event detector (A18)-(A19) shuts both gates
+    within 6 samples of the step, so the peak |sync| is no larger than robust's (measured 0.2134 vs 0.2207;
+    0.3678 without the detector) and the sync error is back under 0.02 within 1 s."""
+    b = B.BENCHES["load-amplitude-step"]
+    a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
+    assert a["peak"] <= r["peak"]
+    assert a["back_under"] <= 1.0 < r["back_under"]
+    assert AB.event_response("adaptive", b, **{"event_threshold": 1e150})["peak"] > r["peak"]  # the detector's doing
+
+
+def _alarms(name: str, **overrides) -> list:
+    """The samples at which each axis' event detector (A19) raised an alarm on bench ``name``."""
+    c = A.adaptive_controller(A.AdaptiveParameters(**overrides))
+    out = [[], []]
+
+    class Rec(AB.Recorder):
+        def step(self, *args):
+            status = super().step(*args)
+            for i, r in enumerate(self.controller.rejection):
+                if r.event.alarm:
+                    out[i].append(self.k)
+            self.k += 1
+            return status
+
+    rec = Rec(c)
+    rec.k = 0
+    B.run("adaptive", B.BENCHES[name], controller=rec)
+    return out
+
+
+def test_event_detector_fires_within_6_samples_of_an_amplitude_step_and_not_on_bench_b():
+    """(A19): on load-amplitude-step each axis' first alarm after the step (sample 2500) is within 6 samples
+    (measured 5 on the detector, 6 on the scan mirror); on bench-B none after the first second, so bench-B is
+    bit for bit the adaptive mode without the detector."""
+    step = int(round(B.EVENT_TIME / B.BENCHES["load-amplitude-step"].dt))
+    for axis in _alarms("load-amplitude-step"):
+        assert 0 < min(k for k in axis if k >= step) - step <= 6
+    assert all(k < 500 for axis in _alarms("bench-B") for k in axis)
+    b = B.BENCHES["bench-B"]
+    on, off = B.run("adaptive", b), B.run("adaptive", b, event_threshold=1e150)
+    assert np.array_equal(on.theta, off.theta) and np.array_equal(on.u, off.u)
+
+
+def test_event_detector_observer_poles_are_placed():
+    """(A18): A - L C of the nominal-plant observer has the double pole exp(-dt / event_tc)."""
+    p = A.AdaptiveParameters()
+    det = A.EventDetector(700.0, 0.004, p)
+    m = det.model
+    closed = np.array([[1.0 - det.l1, m.a12], [-det.l2, m.p]])
+    r = np.exp(-p.robust.dt / p.event_tc)
+    assert np.allclose(np.sort(np.linalg.eigvals(closed).real), [r, r], atol=1e-6)
+    assert np.allclose(np.linalg.eigvals(closed).imag, 0.0, atol=1e-6)
+
+
 def test_friction_under_lines_no_worse_than_robust():
     """Coulomb friction under bench-B's lines (continuous plant; the issue: 1.4-1.9x robust): the residual
     gate (A13) hands Q_w part of the residual, so the sync rms is within 1.05x robust (measured 0.65x / 0.30x;

@@ -394,12 +394,13 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, native):
     import signal
     import subprocess
     import sys
-    from cosim_fixtures import wait_until_it_maps
+    from cosim_fixtures import default_stop_signals, wait_until_it_maps
 
     f = checks(tmp_path, native, '[[case]]\nname = "long"\nparameter_set = "noise-free"\nstop = 1000.0\n'
                'requirements = ["all(controller.status == 0)"]\n')
     proc = subprocess.Popen([sys.executable, "-m", "bilateral", "check", str(f), "--junit", str(tmp_path / "j.xml")],
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_stop_signals)  # not an ignored SIGINT inherited from a background run
     wait_until_it_maps(proc, "/binaries/linux64/")  # an FMU is loaded: the check is running
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)

@@ -18,7 +18,7 @@ import pytest
 from bilateral.cosim import (Diverged, FMUError, Interrupted, load_system, read_csv, register_layout,
                              simulate_system)
 from bilateral.cosim.progress import ProgressBar
-from cosim_fixtures import SSDBuilder, build_test_fmus, one_line_error, ssv_xml
+from cosim_fixtures import SSDBuilder, build_test_fmus, default_stop_signals, one_line_error, ssv_xml
 from cosim_fixtures import run_simulate as run
 
 R = "Real"
@@ -185,7 +185,8 @@ def test_real_sigint_in_a_subprocess(tmp_path, fmus, attempt):
     out = tmp_path / "o.csv"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     p = subprocess.Popen([sys.executable, "-m", "bilateral", "simulate", str(d), "-o", str(out), "--progress"],
-                         stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+                         stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+                         preexec_fn=default_stop_signals)  # not an ignored SIGINT inherited from a background run
     # wait for the progress bar: the run is under way
     buf = ""
     t_end = time.time() + 30

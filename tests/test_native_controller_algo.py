@@ -643,6 +643,8 @@ ADAPTIVE_CASES = {
     "fast-gate": {"adaptive_gate_tc": 0.01, "adaptive_rho_acquire": 0.8, "adaptive_power_tc": 0.05},
     # the residual gate (A12)-(A13) open on bench-B's printed scan-mirror mismatch (its ratio there ~5e-5)
     "residual-gate": {"adaptive_resid_on": 1e-6, "adaptive_resid_off": 1e-5, "adaptive_resid_tc": 0.02},
+    # the event detector (A18)-(A19) raising alarms on the noise itself (2 sigma): its gates' resets exercised
+    "event-alarms": {"adaptive_event_threshold": 2.0},
 }
 
 
@@ -687,6 +689,23 @@ def test_adaptive_residual_gate_opens_in_the_residual_gate_case(lib, face_module
     assert max(diff) > 1e-4
 
 
+def test_adaptive_event_alarms_fire_in_the_event_alarms_case(lib, face_module, defaults, recordings):
+    """The ``event-alarms`` comparison exercises the event detector's alarm (A19), not only its silence, and the
+    C edition's outputs then differ from those with the default threshold (no alarm after the start)."""
+    rows = _recorded(recordings, ("adaptive", 0.01), lambda: _record_adaptive(0.01, 2.0))
+    face = Face(face_module, {**defaults, "preset": 3, **ADAPTIVE_CASES["event-alarms"]})
+    alarms = 0
+    for k, row in enumerate(rows.tolist()):
+        face.step(row, k * H)
+        alarms += k >= 500 and any(r.event.alarm for r in face.f.controller.rejection)
+    assert alarms > 10
+    alarmed = Native(lib, {**defaults, "preset": 3, **ADAPTIVE_CASES["event-alarms"]})
+    plain = Native(lib, {**defaults, "preset": 3})
+    d_hat = OUTPUTS.index("d_hat_s")
+    diff = [abs(alarmed.step(r, k * H)[1][d_hat] - plain.step(r, k * H)[1][d_hat]) for k, r in enumerate(rows.tolist())]
+    assert max(diff) > 1e-4
+
+
 def _record_lines(duration: float = 3.5) -> np.ndarray:
     """3.5 s of load-3lines (three lines on each axis): the line finder promotes its sections (A16) and the
     joint observer (A17) runs from about 2 s."""
@@ -698,11 +717,12 @@ def _record_lines(duration: float = 3.5) -> np.ndarray:
     return _rows(bench.run("adaptive", b), b.reference)
 
 
-@pytest.mark.parametrize("case", ["default", "encoder-delay-1"])
+@pytest.mark.parametrize("case", ["default", "encoder-delay-1", "event-alarms"])
 def test_adaptive_several_lines_are_bit_for_bit_the_python_controller(lib, face_module, defaults, recordings, case):
     """The line finder, the sections and the joint observer (A14)-(A17) on three lines per axis: every output of
     every sample equal to the pythonfmu face's, and the run does reach several sections on both axes."""
-    extra = {"default": {}, "encoder-delay-1": {"encoder_delay": 1}}[case]
+    extra = {"default": {}, "encoder-delay-1": {"encoder_delay": 1},
+             "event-alarms": {"adaptive_event_threshold": 2.0}}[case]
     rows = _recorded(recordings, ("lines",), _record_lines)
     values = {**defaults, "preset": 3, **extra}
     py, c = _replay(lib, face_module, values, rows)
