@@ -173,8 +173,8 @@ def _forced_shut(ctrl, shut) -> None:
             count[0] += 1
             return update(y)
 
-        def forced(tr, g, gate=gate, count=count, when=when):
-            return 0.0 if when(count[0]) else gate(tr, g)
+        def forced(r, g, gate=gate, count=count, when=when):
+            return 0.0 if when(count[0]) else gate(r, g)
 
         rej.update, rej._gate = counted, forced
 
@@ -236,6 +236,20 @@ def cmd_reaction(_args) -> None:
     for name, s in zip(("scan mirror", "detector"), sig):
         cum = np.sqrt(np.cumsum(np.square(s)))
         print(f"| {name} | " + " | ".join(f"{abs(s[j]):.1f} \\| {cum[j]:.1f}" for j in range(1, 9)) + " |")
+    ctrl, seen = B.make_controller("adaptive"), ([], [])
+    for rej, out in zip(ctrl.rejection, seen):
+        def update(y, det=rej.event, update=rej.update, out=out):
+            d_c = update(y)
+            out.append((det.e, det.s2))
+            return d_c
+        rej.update = update
+    B.run("adaptive", b, controller=ctrl)
+    before = slice(n0 - int(round(1.0 / b.dt)), n0)  # [4, 5) s
+    print("\nthe event detector (A18)-(A19) on the same run over [4, 5) s, before the step, in encoder-noise units: "
+          "the rms of its innovation e, and of e high-passed (sqrt(s2) at the step)")
+    for name, rec in zip(("scan mirror", "detector"), seen):
+        e = np.array([x[0] for x in rec[before]])
+        print(f"- {name}: e {np.sqrt(np.mean(e ** 2)) / b.noise:.1f}, high-passed {math.sqrt(rec[n0][1]) / b.noise:.1f}")
     print("\n3. a detector testing each sample's innovation (the event's single-sample size above plus unit noise) "
           "against a threshold T: the chance it is in time for robust's peak (part 1: the detector axis by j = 4, "
           "or by j = 5 with the scan mirror by j = 6), and bench-B with its false alarms (each axis' gate shut at "

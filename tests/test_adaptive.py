@@ -260,7 +260,7 @@ def test_amplitude_step_peak_no_larger_than_robust_and_back_within_1_s():
     a, r = AB.event_response("adaptive", b), AB.event_response("robust", b)
     assert a["peak"] <= r["peak"]
     assert a["back_under"] <= 1.0 < r["back_under"]
-    assert AB.event_response("adaptive", b, **{"event_threshold": 1e150})["peak"] > r["peak"]  # the detector's doing
+    assert AB.event_response("adaptive", b, event_threshold=1e150)["peak"] > r["peak"]  # the detector's doing
 
 
 def _alarms(name: str, **overrides) -> list:
@@ -269,6 +269,8 @@ def _alarms(name: str, **overrides) -> list:
     out = [[], []]
 
     class Rec(AB.Recorder):
+        k = 0  # the sample
+
         def step(self, *args):
             status = super().step(*args)
             for i, r in enumerate(self.controller.rejection):
@@ -277,9 +279,7 @@ def _alarms(name: str, **overrides) -> list:
             self.k += 1
             return status
 
-    rec = Rec(c)
-    rec.k = 0
-    B.run("adaptive", B.BENCHES[name], controller=rec)
+    B.run("adaptive", B.BENCHES[name], controller=Rec(c))
     return out
 
 

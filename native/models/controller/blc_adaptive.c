@@ -219,13 +219,16 @@ static void event_test(Adapt *ad, double y)
     ad->ev_s2 += ad->ev_beta * (h2 - ad->ev_s2);
 }
 
-/* EventDetector.advance (A18): one sample on with v = u + d_c and the innovation of event_test */
-void blc_adaptive_advance(Adapt *ad, double u)
+/* AdaptiveRejection.apply with u(k - m) (InputDelayed's FIFO is the caller's): both RDOBs, then
+ * EventDetector.advance (A18), its model one sample on with v = u + d_c and the innovation of event_test */
+void blc_adaptive_apply(RobustAxis *ax, double *tail, double u)
 {
-    Nominal *m = &ad->ev;
-    double v = u + ad->d_c, e = ad->ev_e, th = m->theta + m->a12 * m->omega + m->b1 * v + ad->ev_l1 * e;
-    m->omega = m->p * m->omega + m->b2 * v + ad->ev_l2 * e;
-    m->theta = th;
+    Adapt *ad = &ax->ad;
+    blc_obs_apply(&ax->obs, tail, 0, u);
+    blc_obs_apply(&ad->narrow, tail, 0, u);
+    blc_nominal_advance(&ad->ev, u + ad->d_c);
+    ad->ev.theta += ad->ev_l1 * ad->ev_e;
+    ad->ev.omega += ad->ev_l2 * ad->ev_e;
 }
 
 /* AdaptiveRejection.__init__ (+ FrequencyTracker, LineObserver), after robust_init built the wide RDOB */
@@ -354,10 +357,18 @@ static double residual_gate(Adapt *ad, const RobustAxis *peer, double r_n, doubl
     return peer->ad.b > ad->b ? peer->ad.b : ad->b; /* one weight for both axes (A13b) */
 }
 
-/* AdaptiveRejection._gate: g one sample on from a tracker's power ratio (A9)-(A10b) */
-static double gate_step(const Adapt *ad, const Tracker *t, double g)
+/* adaptive._power_ratio (A9), (A10b) */
+static double power_ratio(double px, double pe, double pf)
 {
-    double r = t->px > 0.0 ? (t->pe > t->pf ? t->pe : t->pf) / t->px : 1.0, target; /* (A9), (A10b) */
+    return px > 0.0 ? (pe > pf ? pe : pf) / px : 1.0;
+}
+
+/* AdaptiveRejection._gate: a gate g one sample on from its power ratio r (A9)-(A10b); an event shuts it at
+ * once (A19) */
+static double gate_step(const Adapt *ad, double r, double g)
+{
+    double target;
+    if (ad->ev_alarm) return 0.0;
     target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
     target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
     return g + (target < g ? ad->g_shut : ad->g_beta) * (target - g); /* (A10), shuts fast (A10b) */
@@ -382,7 +393,7 @@ static double one_line(Adapt *ad, const RobustAxis *peer, double dw, double dn, 
     r_n = dn - hx_n; /* the residuals (A12) */
     r_w = dw - hx_w;
     b = residual_gate(ad, peer, r_n, r_w);
-    ad->g = ad->ev_alarm ? 0.0 : gate_step(ad, &ad->tr, ad->g); /* an event shuts the gate at once (A19) */
+    ad->g = gate_step(ad, power_ratio(ad->tr.px, ad->tr.pe, ad->tr.pf), ad->g);
     g = ad->g;
     ad->d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w); /* (A11) */
     return ad->d_c;
@@ -475,16 +486,11 @@ static int finder_peaks(const Finder *fd, double *out)
 /* AdaptiveRejection._total_gate (A17) */
 static void total_gate(Adapt *ad, double x, double rest)
 {
-    double e = blc_filt_step(&ad->t_lp, blc_filt_step(&ad->t_hp, rest)), beta = ad->tr.tbeta, pe, r, target;
+    double e = blc_filt_step(&ad->t_lp, blc_filt_step(&ad->t_hp, rest)), beta = ad->tr.tbeta;
     ad->t_px += beta * (x * x - ad->t_px);
     ad->t_pe += beta * (e * e - ad->t_pe);
     ad->t_pf += ad->tr.tbeta_fast * (e * e - ad->t_pf);
-    pe = ad->t_pe > ad->t_pf ? ad->t_pe : ad->t_pf;
-    r = ad->t_px > 0.0 ? pe / ad->t_px : 1.0;
-    target = (ad->gate_off - r) / (ad->gate_off - ad->gate_on);
-    target = target < 0.0 ? 0.0 : target > 1.0 ? 1.0 : target;
-    ad->g_total += (target < ad->g_total ? ad->g_shut : ad->g_beta) * (target - ad->g_total);
-    if (ad->ev_alarm) ad->g_total = 0.0; /* (A19) */
+    ad->g_total = gate_step(ad, power_ratio(ad->t_px, ad->t_pe, ad->t_pf), ad->g_total);
 }
 
 /* adaptive.joint_gains (A17) */
@@ -550,7 +556,7 @@ static double lines_step(Adapt *ad, const RobustAxis *peer, double dw, double dn
         th += ad->f_beta * (bl_acos(-0.5 * tr->a) - th); /* (A5c) */
         if (k == 0) ad->theta = th;
         else sec->theta = th;
-        sec->g = ad->ev_alarm ? 0.0 : gate_step(ad, tr, sec->g); /* (A19) */
+        sec->g = gate_step(ad, power_ratio(tr->px, tr->pe, tr->pf), sec->g);
         cs[j] = bl_cos(th);
         sn[j] = bl_sin(th);
         gs[j] = sec->g;

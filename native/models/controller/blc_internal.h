@@ -220,13 +220,14 @@ int blc_robust_validate(const blc_Config *c, char *why, size_t why_len);
 int blc_robust_check(State *s, char *why, size_t why_len);
 void blc_robust_init(State *s);
 int blc_robust_step(State *st, const blc_Inputs *in);
+void blc_nominal_advance(Nominal *m, double v);
 
 /* ----------------------------------------------------- blc_adaptive.c: the adaptive preset */
 
 int blc_adaptive_validate(const blc_Config *c, char *why, size_t why_len);
 void blc_adaptive_init(State *s);
 double blc_adaptive_update(RobustAxis *ax, const RobustAxis *peer, double y, int m);
-void blc_adaptive_advance(Adapt *ad, double u);
+void blc_adaptive_apply(RobustAxis *ax, double *tail, double u);
 
 
 #endif

@@ -18,7 +18,7 @@ static void nominal_init(Nominal *m, double K, double tau, double dt)
 }
 
 /* NominalModel.advance */
-static void nominal_advance(Nominal *m, double v)
+void blc_nominal_advance(Nominal *m, double v)
 {
     double th = m->theta + m->a12 * m->omega + m->b1 * v;
     double om = m->p * m->omega + m->b2 * v;
@@ -240,7 +240,7 @@ void blc_robust_init(State *s)
             pw *= ax->smith.p;
         }
         nominal_init(&m0, K, tau, c->dt);
-        for (k = 0; k < h; k++) nominal_advance(&m0, 1.0);
+        for (k = 0; k < h; k++) blc_nominal_advance(&m0, 1.0);
         ax->gh = m0.theta;
         ax->free = cw;
         ax->uc = 0.0;
@@ -281,7 +281,7 @@ int blc_robust_step(State *st, const blc_Inputs *in)
         th = r->theta;
         om = r->omega;
         uff = (in->yr_next - r->theta - r->a12 * r->omega) / r->b1;
-        nominal_advance(r, uff);
+        blc_nominal_advance(r, uff);
         th_r[i] = th;
         u_ff[i] = uff;
         dev_free[i] = (m->theta - th) + ax->free * (m->omega - om);
@@ -306,15 +306,12 @@ int blc_robust_step(State *st, const blc_Inputs *in)
                                : blc_obs_update(&ax->obs, enc[i]);
         double u = uf - dh;
         if (adaptive) { /* InputDelayed(AdaptiveRejection).apply: both RDOBs get u(k - m) */
-            double ud = blc_fifo_shift(tail + ax->obs.fifo, st->m, u);
-            blc_obs_apply(&ax->obs, tail, 0, ud);
-            blc_obs_apply(&ax->ad.narrow, tail, 0, ud);
-            blc_adaptive_advance(&ax->ad, ud);
+            blc_adaptive_apply(ax, tail, blc_fifo_shift(tail + ax->obs.fifo, st->m, u));
         } else {
             blc_obs_apply(&ax->obs, tail, st->m, u);
         }
         /* SmithPredictor.advance: model.advance(v); hist.pop(); hist.insert(0, theta) */
-        nominal_advance(&ax->smith, uf);
+        blc_nominal_advance(&ax->smith, uf);
         memmove(hist + 1, hist, (size_t)d * sizeof *hist);
         hist[0] = ax->smith.theta;
         out[i][0] = u; out[i][1] = uf; out[i][2] = dh; out[i][3] = y_hat[i]; out[i][4] = s_now[i];

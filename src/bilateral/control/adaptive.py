@@ -134,6 +134,12 @@ def _first_order(kind: str, f_hz: float, dt: float):
     return [1 / (1 + k), -1 / (1 + k)], [1.0, (k - 1) / (1 + k)]
 
 
+def _power_ratio(px: float, pe: float, pf: float) -> float:
+    """(A9), (A10b): the larger of a notch output's slow and fast powers over its input's (1 before any input)."""
+    pe = pe if pe > pf else pf
+    return pe / px if px > 0.0 else 1.0
+
+
 def _band_pass(p: "AdaptiveParameters", dt: float) -> tuple:
     """The band ``[bp_low_hz, bp_high_hz]`` the trackers, the line finder and the total gate see ``d^_w``
     through: a fresh ``(high-pass, low-pass)`` pair of :func:`_first_order` filters."""
@@ -181,8 +187,7 @@ class FrequencyTracker:
     def ratio(self) -> float:
         """(A9): the gate notch's output power over its input's; the output's also with the short ``shut_tc``
         (A10b), so a line that moves away from the notch (a frequency jump) raises it within a few samples."""
-        pe = self.pe if self.pe > self.pf else self.pf
-        return pe / self.px if self.px > 0.0 else 1.0
+        return _power_ratio(self.px, self.pe, self.pf)
 
     def update(self, x: float) -> None:
         rho, a = self.rho, self.a
@@ -300,9 +305,10 @@ class EventDetector:
 
     def advance(self, v: float) -> None:
         """(A18): one sample on with the input ``v = u + d_c`` and the innovation of :meth:`test`."""
-        m, e = self.model, self.e
-        m.theta, m.omega = (m.theta + m.a12 * m.omega + m.b1 * v + self.l1 * e,
-                            m.p * m.omega + m.b2 * v + self.l2 * e)
+        m = self.model
+        m.advance(v)
+        m.theta += self.l1 * self.e
+        m.omega += self.l2 * self.e
 
     def get_state(self) -> list:
         return self.model.get_state() + [self.e, self.s2, float(self.alarm)] + self.hp.get_state()
@@ -604,7 +610,7 @@ class AdaptiveRejection:
         hx_w = qw.real * x1 - qw.imag * x2 + self.qw0 * x0
         r_n, r_w = dn - hx_n, dw - hx_w  # the residuals (A12)
         b = self._residual_gate(r_n, r_w)
-        self.g = 0.0 if self.event.alarm else self._gate(tr, self.g)  # an event shuts the gate at once (A19)
+        self.g = self._gate(tr.ratio, self.g)
         g = self.g
         self.d_c = (1.0 - g) * dw + g * (x1 + x0 + (1.0 - b) * r_n + b * r_w)  # (A11)
         return self.d_c
@@ -626,9 +632,10 @@ class AdaptiveRejection:
             b = peer.b if peer.b > b else b
         return b
 
-    def _gate(self, tr: FrequencyTracker, g: float) -> float:
-        """(A9)-(A10b): ``g`` one sample on from a tracker's power ratio."""
-        r = tr.ratio
+    def _gate(self, r: float, g: float) -> float:
+        """(A9)-(A10b): a gate ``g`` one sample on from its power ratio ``r``; an event shuts it at once (A19)."""
+        if self.event.alarm:
+            return 0.0
         target = (self.gate_off - r) / (self.gate_off - self.gate_on)
         target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
         return g + (self.g_shut if target < g else self.g_beta) * (target - g)  # (A10), shuts fast (A10b)
@@ -663,13 +670,7 @@ class AdaptiveRejection:
         self.t_px += beta * (x * x - self.t_px)
         self.t_pe += beta * (e * e - self.t_pe)
         self.t_pf += self.tracker.beta_fast * (e * e - self.t_pf)
-        pe = self.t_pe if self.t_pe > self.t_pf else self.t_pf
-        r = pe / self.t_px if self.t_px > 0.0 else 1.0
-        target = (self.gate_off - r) / (self.gate_off - self.gate_on)
-        target = 0.0 if target < 0.0 else 1.0 if target > 1.0 else target
-        self.g_total += (self.g_shut if target < self.g_total else self.g_beta) * (target - self.g_total)
-        if self.event.alarm:  # (A19)
-            self.g_total = 0.0
+        self.g_total = self._gate(_power_ratio(self.t_px, self.t_pe, self.t_pf), self.g_total)
 
     def _lines(self, dw: float, dn: float, act: list, hw: list, tot: float) -> float:
         """Several sections: their trackers, the joint observer (A17), the compensation."""
@@ -686,7 +687,7 @@ class AdaptiveRejection:
                 self.theta = th
             else:
                 sec.theta = th
-            sec.g = 0.0 if self.event.alarm else self._gate(tr, sec.g)  # (A19)
+            sec.g = self._gate(tr.ratio, sec.g)
             ths.append(th)
             gs.append(sec.g)
         zs = [fpmath.cexpi(th) for th in ths]
@@ -891,14 +892,14 @@ class AdaptiveController(robust.RobustController):
         rd = design.robust
         m = p.robust.encoder_delay
         obs = []
-        motors = nominal_motors(p.robust, len(rd.q_num))
         for i in range(len(rd.q_num)):
             wide = RDOB(rd.ks_num[i], rd.ks_den[i], rd.q_num[i], rd.q_den[i])
             narrow = RDOB(design.nks_num[i], design.nks_den[i], design.n_num[i], design.n_den[i])
             delay = [0.0] * m  # the encoder arrives m samples late: the line is seen through z^-m Q
             qn = (delay + list(design.n_num[i]), list(design.n_den[i]))
             qw = (delay + list(rd.q_num[i]), list(rd.q_den[i]))
-            rej = AdaptiveRejection(wide, narrow, qn, qw, p, motors[i])
+            smith = self._smith[i].model  # the event detector's nominal motor is the Smith predictor's
+            rej = AdaptiveRejection(wide, narrow, qn, qw, p, (smith.K, smith.tau))
             obs.append(InputDelayed(rej, m) if m else rej)
         self._obs = obs
         self.adaptive = design
